@@ -1,0 +1,44 @@
+"""dmpctl: learn Dynamic Movement Primitives from demonstrations and manage them.
+
+The public Python API (see README.md, "Python API")::
+
+    import dmpctl
+    demo = dmpctl.Demo(t, y, names=("x", "y"))
+    dmp = dmpctl.learn(demo, n_kernels=50)
+    traj = dmpctl.rollout(dmp, goal=[1.0, 2.0])
+
+Submodules are imported lazily so that ``import dmpctl`` stays cheap.
+"""
+
+from __future__ import annotations
+
+__version__ = "0.1.0"
+
+_LAZY = {
+    "Demo": "dmpctl.core.demo",
+    "DMP": "dmpctl.core.primitive",
+    "Trajectory": "dmpctl.core.trajectory",
+    "BatchTrajectory": "dmpctl.core.trajectory",
+    "learn": "dmpctl.core.fit",
+    "rollout": "dmpctl.core.integrate",
+    "rollout_batch": "dmpctl.core.integrate",
+    "DMPStepper": "dmpctl.core.stepper",
+    "DmpctlError": "dmpctl.errors",
+    "DataError": "dmpctl.errors",
+    "LibraryError": "dmpctl.errors",
+    "NotFoundError": "dmpctl.errors",
+    "UsageError": "dmpctl.errors",
+}
+
+__all__ = ["__version__", *_LAZY]
+
+
+def __getattr__(name: str):
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'dmpctl' has no attribute {name!r}")
+    import importlib
+
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value

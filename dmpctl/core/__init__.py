@@ -1,0 +1,1 @@
+"""The DMP engine: numpy and scipy only, pure functions and frozen dataclasses."""

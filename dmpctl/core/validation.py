@@ -1,0 +1,112 @@
+"""``check_*`` validators: each returns a clean array or raises DataError.
+
+Messages are exact and tested; ``where`` prefixes them with the file or
+argument the data came from.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from dmpctl.errors import DataError
+
+MIN_SAMPLES = 5
+
+
+def _fail(where: str, message: str) -> DataError:
+    return DataError(f"{where}: {message}" if where else message)
+
+
+def check_finite(a: np.ndarray, what: str, where: str = "", names: Sequence[str] = ()) -> None:
+    """Raise if ``a`` holds NaN or inf, naming the first offending sample."""
+    bad = ~np.isfinite(a)
+    if bad.any():
+        idx = np.argwhere(bad)[0]
+        detail = f"sample {idx[0]}"
+        if a.ndim == 2:
+            col = names[idx[1]] if len(names) > idx[1] else str(idx[1])
+            detail += f", dimension {col!r}"
+        raise _fail(where, f"{what} contains NaN or inf (first at {detail})")
+
+
+def check_times(t, where: str = "") -> np.ndarray:
+    """Return ``t`` as a float array of shape (n_steps,), strictly increasing.
+
+    Raises DataError for a wrong shape, NaN/inf, fewer than ``MIN_SAMPLES``
+    samples, repeated or decreasing timestamps, or zero duration.
+    """
+    t = np.asarray(t, dtype=float)
+    if t.ndim != 1:
+        raise _fail(where, f"t must have shape (n_steps,), got {t.shape}")
+    if t.shape[0] < MIN_SAMPLES:
+        raise _fail(
+            where, f"demonstration has {t.shape[0]} samples; at least {MIN_SAMPLES} are needed"
+        )
+    check_finite(t, "t", where)
+    dt = np.diff(t)
+    if (dt <= 0).any():
+        k = int(np.argmax(dt <= 0)) + 1
+        kind = "repeated" if dt[k - 1] == 0 else "decreasing"
+        raise _fail(
+            where,
+            f"timestamps must be strictly increasing: {kind} timestamp at sample {k} "
+            f"(t = {float(t[k])!r} after {float(t[k - 1])!r})",
+        )
+    return t
+
+
+def check_positions(y, n_steps: int, where: str = "", names: Sequence[str] = ()) -> np.ndarray:
+    """Return ``y`` as a float array of shape (n_steps, n_dims).
+
+    A 1-D ``y`` is taken as one dimension.
+    """
+    y = np.asarray(y, dtype=float)
+    if y.ndim == 1:
+        y = y[:, None]
+    if y.ndim != 2 or y.shape[0] != n_steps or y.shape[1] < 1:
+        raise _fail(where, f"y must have shape (n_steps, n_dims) = ({n_steps}, d), got {y.shape}")
+    check_finite(y, "y", where, names)
+    return y
+
+
+def check_vector(value, n_dims: int, what: str, where: str = "") -> np.ndarray:
+    """Return ``value`` as a finite float vector of shape (n_dims,).
+
+    A scalar is broadcast to every dimension.
+    """
+    a = np.asarray(value, dtype=float)
+    if a.ndim == 0:
+        a = np.full(n_dims, float(a))
+    if a.shape != (n_dims,):
+        raise _fail(where, f"{what} must have {n_dims} values, got shape {a.shape}")
+    if not np.isfinite(a).all():
+        raise _fail(where, f"{what} contains NaN or inf")
+    return a
+
+
+def check_batch(value, n_dims: int, what: str, where: str = "") -> np.ndarray:
+    """Return ``value`` as a finite float array of shape (n_runs, n_dims).
+
+    A vector of shape (n_dims,) is one run.
+    """
+    a = np.asarray(value, dtype=float)
+    if a.ndim == 1:
+        a = a[None, :]
+    if a.ndim != 2 or a.shape[1] != n_dims:
+        raise _fail(where, f"{what} must have shape (n_runs, {n_dims}), got {a.shape}")
+    if not np.isfinite(a).all():
+        raise _fail(where, f"{what} contains NaN or inf")
+    return a
+
+
+def check_positive(value, what: str, where: str = "") -> float:
+    """Return ``value`` as a float that is finite and > 0."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise _fail(where, f"{what} must be a number, got {value!r}") from None
+    if not np.isfinite(v) or v <= 0:
+        raise _fail(where, f"{what} must be positive, got {v!r}")
+    return v
