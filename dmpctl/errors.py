@@ -33,3 +33,7 @@ class UsageError(DmpctlError):
     """The caller asked for something that cannot be done as asked (exit 2)."""
 
     exit_code = 2
+
+
+class DmpctlWarning(UserWarning):
+    """Something is usable but probably not what the user wants (printed as ``Warning:``)."""

@@ -44,9 +44,9 @@ class Demo:
     def __post_init__(self) -> None:
         t = check_times(self.t, self.source)
         names = tuple(str(n) for n in self.names)
+        n_cols = np.shape(self.y)[1] if np.ndim(self.y) == 2 else 1
+        names = names or tuple(f"y{i}" for i in range(n_cols))
         y = check_positions(self.y, t.shape[0], self.source, names)
-        if not names:
-            names = tuple(f"y{i}" for i in range(y.shape[1]))
         if len(names) != y.shape[1]:
             raise DataError(
                 f"{self.source + ': ' if self.source else ''}"

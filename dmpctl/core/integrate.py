@@ -1,0 +1,205 @@
+"""Exact rollout of a discrete DMP without coupling terms, single and batched.
+
+With no coupling term the transformation system is linear with an input known
+in advance, ``F = g.(goal) + x0.(start) + (free)`` over the basis ``(1, s, f)``
+(:mod:`dmpctl.core.formulation`). The state is therefore a superposition
+
+    x(t) = g R_g(t) + x0 R_x0(t) + v0 R_v0(t) + R_c(t)
+
+of responses that depend only on the primitive and the time grid. They are
+computed once with the exact discretization of :mod:`dmpctl.core.lti`; any
+number of starts and goals at one duration then costs a few multiply-adds per
+sample.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from dmpctl.core import lti
+from dmpctl.core.primitive import DMP
+from dmpctl.core.trajectory import BatchTrajectory, Trajectory
+from dmpctl.core.validation import check_batch, check_positive, check_vector
+from dmpctl.errors import UsageError
+
+
+def time_grid(duration: float, dt: float, t_end: float | None = None) -> np.ndarray:
+    """Uniform grid from 0 to ``t_end`` (default: the duration), shape (n_steps,).
+
+    The step is adjusted (by less than half a step in total) so that the
+    grid lands exactly on the duration.
+    """
+    duration = check_positive(duration, "duration")
+    dt = check_positive(dt, "dt")
+    if dt > duration:
+        raise UsageError(f"dt ({dt:g} s) is longer than the duration ({duration:g} s)")
+    n = max(2, int(round(duration / dt)) + 1)
+    step = duration / (n - 1)
+    if t_end is not None:
+        t_end = check_positive(t_end, "t_end")
+        n = max(n, int(round(t_end / step)) + 1)
+    return np.arange(n) * step
+
+
+@dataclass(frozen=True)
+class Responses:
+    """Unit responses on one grid, for x, v (per s) and a (per s^2).
+
+    ``goal, start, free`` have shape (3, n_steps, n_dims) (x, v, a stacked);
+    ``vel0`` has shape (3, n_steps, 1): the response to a unit initial velocity.
+    """
+
+    t: np.ndarray
+    goal: np.ndarray
+    start: np.ndarray
+    vel0: np.ndarray
+    free: np.ndarray
+
+    def combine(self, x0: np.ndarray, goal: np.ndarray, v0: np.ndarray) -> np.ndarray:
+        """States (3, n_steps, n_dims) for one start, goal and initial velocity (n_dims,)."""
+        return goal * self.goal + x0 * self.start + v0 * self.vel0 + self.free
+
+    def combine_batch(self, x0: np.ndarray, goal: np.ndarray, v0: np.ndarray) -> np.ndarray:
+        """States (3, n_runs, n_steps, n_dims) for (n_runs, n_dims) starts, goals, velocities."""
+        out = goal[None, :, None, :] * self.goal[:, None]
+        out += x0[None, :, None, :] * self.start[:, None]
+        out += v0[None, :, None, :] * self.vel0[:, None]
+        out += self.free[:, None]
+        return out
+
+
+def responses(dmp: DMP, duration: float, t: np.ndarray) -> Responses:
+    """Responses of ``dmp`` with time constant ``duration`` on a uniform grid ``t``."""
+    tau = duration
+    K, D, alpha = dmp.K, dmp.D, dmp.alpha
+    n_out = t.shape[0]
+    # The cubic Hermite input is accurate to ~1e-9 of the forcing term while a
+    # step is at most a quarter of the narrowest kernel's width in time; a
+    # coarser output grid is integrated on sub-steps and decimated.
+    h_out = (t[1] - t[0]) / tau
+    sub = max(1, min(int(np.ceil(h_out / (0.25 * kernel_time_width(dmp)))), 200_000 // n_out))
+    h = h_out / sub
+    n = (n_out - 1) * sub + 1
+    u = np.arange(n) * h
+    s = np.exp(-alpha * u)
+    f, df = dmp.kernels.forcing_and_derivative(s, dmp.weights)
+    df *= (-alpha * s)[:, None]  # df/du = df/ds ds/du
+    d = dmp.n_dims
+    # Input columns: 1, s, f_1..f_d.
+    F = np.empty((n, d + 2))
+    dF = np.empty((n, d + 2))
+    F[:, 0], dF[:, 0] = 1.0, 0.0
+    F[:, 1], dF[:, 1] = s, -alpha * s
+    F[:, 2:], dF[:, 2:] = f, df
+    G = lti.hermite_step(K, D, h)
+    z = lti.propagate(K, D, h, np.zeros((2, d + 2)), lti.step_inputs(G, F, dF))
+    acc = -K * z[:, 0] - D * z[:, 1] + F  # dv/du
+    # Physical units: dx/dt = v / tau, d2x/dt2 = (dv/du) / tau^2.
+    R = np.stack([z[:, 0], z[:, 1] / tau, acc / tau**2])  # (3, n, d + 2)
+    P = lti.expm_2x2(K, D, u)  # homogeneous responses to x(0) = 1 and v(0) = 1
+    hom_x = np.stack([P[:, 0, 0], P[:, 1, 0] / tau, (-K * P[:, 0, 0] - D * P[:, 1, 0]) / tau**2])
+    hom_v = np.stack([P[:, 0, 1], P[:, 1, 1] / tau, (-K * P[:, 0, 1] - D * P[:, 1, 1]) / tau**2])
+    sysf = dmp.system
+
+    def mix(coef: tuple[float, float, float]) -> np.ndarray:
+        c1, cs, cf = coef
+        return c1 * R[:, :, 0:1] + cs * R[:, :, 1:2] + cf * R[:, :, 2:]
+
+    start = mix(sysf.start) + hom_x[:, :, None]
+    # A physical initial velocity v0 is a scaled velocity tau * v0.
+    vel0 = (tau * hom_v)[:, :, None]
+    out = (mix(sysf.goal), start, vel0, mix(sysf.free))
+    if sub > 1:
+        out = tuple(np.ascontiguousarray(a[:, ::sub]) for a in out)
+    return Responses(t, *out)
+
+
+def kernel_time_width(dmp: DMP) -> float:
+    """Narrowest kernel's standard deviation in normalized time ``u = t / tau``.
+
+    ``ds/du = -alpha s``, so a width ``1 / sqrt(2 h)`` in phase at center c
+    spans ``1 / (alpha c sqrt(2 h))`` in u.
+    """
+    c, h = dmp.kernels.centers, dmp.kernels.widths
+    with np.errstate(divide="ignore"):
+        w = 1.0 / (dmp.alpha * np.abs(c) * np.sqrt(2.0 * h))
+    w = w[np.isfinite(w) & (w > 0)]
+    return float(w.min()) if w.size else 1.0
+
+
+def _defaults(dmp: DMP, x0, goal, duration, dt, v0):
+    x0 = dmp.x0 if x0 is None else check_vector(x0, dmp.n_dims, "start")
+    goal = dmp.goal if goal is None else check_vector(goal, dmp.n_dims, "goal")
+    duration = dmp.tau if duration is None else check_positive(duration, "duration")
+    dt = dmp.dt if dt is None else check_positive(dt, "dt")
+    # The learned initial velocity scales with the duration like every velocity.
+    v0 = dmp.v0 * (dmp.tau / duration) if v0 is None else check_vector(v0, dmp.n_dims, "v0")
+    return x0, goal, duration, dt, v0
+
+
+def rollout(
+    dmp: DMP,
+    *,
+    x0=None,
+    goal=None,
+    duration: float | None = None,
+    dt: float | None = None,
+    v0=None,
+    t_end: float | None = None,
+) -> Trajectory:
+    """Integrate ``dmp`` exactly from ``x0`` to ``goal`` over ``duration``.
+
+    Parameters
+    ----------
+    x0, goal, v0 : array, shape (n_dims,), optional
+        Start, goal and initial velocity (per second). Defaults: the learned
+        ones (v0 scaled by learned duration / duration).
+    duration : float, optional
+        The movement's duration (the time constant tau), seconds.
+    dt : float, optional
+        Output step, seconds (adjusted to land on the duration).
+    t_end : float, optional
+        Roll out until this time (default: the duration).
+
+    Returns
+    -------
+    Trajectory
+    """
+    x0, goal, duration, dt, v0 = _defaults(dmp, x0, goal, duration, dt, v0)
+    t = time_grid(duration, dt, t_end)
+    st = responses(dmp, duration, t).combine(x0, goal, v0)
+    return Trajectory(t, st[0], st[1], st[2], dmp.names)
+
+
+def rollout_batch(
+    dmp: DMP,
+    *,
+    x0=None,
+    goals=None,
+    duration: float | None = None,
+    dt: float | None = None,
+    v0=None,
+    t_end: float | None = None,
+) -> BatchTrajectory:
+    """Many rollouts at one duration: starts and goals of shape (n_runs, n_dims).
+
+    Either may be a single (n_dims,) vector, broadcast to every run.
+    """
+    n_d = dmp.n_dims
+    x0 = dmp.x0[None] if x0 is None else check_batch(x0, n_d, "starts")
+    goals = dmp.goal[None] if goals is None else check_batch(goals, n_d, "goals")
+    duration = dmp.tau if duration is None else check_positive(duration, "duration")
+    v0 = (dmp.v0 * (dmp.tau / duration))[None] if v0 is None else check_batch(v0, n_d, "v0")
+    dt = dmp.dt if dt is None else check_positive(dt, "dt")
+    try:
+        x0, goals, v0 = np.broadcast_arrays(x0, goals, v0)
+    except ValueError:
+        raise UsageError(
+            f"starts, goals and v0 have different numbers of runs: "
+            f"{x0.shape[0]}, {goals.shape[0]}, {v0.shape[0]}"
+        ) from None
+    t = time_grid(duration, dt, t_end)
+    st = responses(dmp, duration, t).combine_batch(x0, goals, v0)
+    return BatchTrajectory(t, st[0], st[1], st[2], dmp.names)

@@ -1,0 +1,163 @@
+"""Exact discretization of the transformation system ``dz/du = A z + B F(u)``.
+
+``z = (x, v)``, ``A = [[0, 1], [-K, -D]]``, ``B = (0, 1)``. The input F is known in
+advance on the grid (value and derivative), so it is represented by its cubic
+Hermite interpolant on each step and the step map
+
+    z_{k+1} = Phi z_k + b_k,  Phi = exp(A h),  b_k = G (F_k, F'_k, F_{k+1}, F'_{k+1})
+
+is exact for that interpolant (error O(h^4) in the input, far below the kernel
+approximation error). The recurrence is solved without a per-step Python loop:
+``z_k = Phi^k (z_0 + sum_{j<k} Phi^{-(j+1)} b_j)``, a cumulative sum, with the
+matrix powers in closed form. Blocks keep ``Phi^{-j}`` far from overflow.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from math import factorial
+
+import numpy as np
+
+
+def system_matrix(K: float, D: float) -> np.ndarray:
+    """``A = [[0, 1], [-K, -D]]``."""
+    return np.array([[0.0, 1.0], [-K, -D]])
+
+
+def expm_2x2(K: float, D: float, u: np.ndarray) -> np.ndarray:
+    """``exp(A u)`` for every ``u (m,)``, shape (m, 2, 2), in closed form.
+
+    With ``mu = -D/2``, ``M = A - mu I`` (traceless, ``M^2 = delta^2 I``) and
+    ``delta^2 = D^2/4 - K``: ``exp(A u) = e^{mu u} (C I + S M)`` where
+    ``C = cosh(delta u)`` and ``S = sinh(delta u) / delta`` (cos/sin when
+    delta^2 < 0, a series near the critically damped case delta = 0).
+    """
+    u = np.asarray(u, dtype=float)
+    mu = -0.5 * D
+    d2 = 0.25 * D * D - K
+    x = d2 * u * u
+    small = np.abs(x) < 1e-3
+    c = np.empty_like(u)
+    s = np.empty_like(u)
+    xs = x[small]
+    c[small] = 1 + xs / 2 * (1 + xs / 12 * (1 + xs / 30))
+    s[small] = u[small] * (1 + xs / 6 * (1 + xs / 20 * (1 + xs / 42)))
+    big = ~small
+    ub = u[big]
+    if d2 > 0:
+        dl = np.sqrt(d2)
+        # e^{mu u} cosh(delta u) as two exponentials, so neither overflows alone.
+        ep = np.exp((mu + dl) * ub)
+        em = np.exp((mu - dl) * ub)
+        c[big] = 0.5 * (ep + em)
+        s[big] = 0.5 * (ep - em) / dl
+        emu = np.ones_like(u)
+        emu[small] = np.exp(mu * u[small])
+    else:
+        w = np.sqrt(-d2)
+        c[big] = np.cos(w * ub)
+        s[big] = np.sin(w * ub) / w
+        emu = np.exp(mu * u)
+    if d2 <= 0:
+        c *= emu
+        s *= emu
+    else:
+        c[small] *= emu[small]
+        s[small] *= emu[small]
+    out = np.empty(u.shape + (2, 2))
+    # M = [[-mu, 1], [-K, -D - mu]] = [[D/2, 1], [-K, -D/2]]
+    out[..., 0, 0] = c + s * (0.5 * D)
+    out[..., 0, 1] = s
+    out[..., 1, 0] = -K * s
+    out[..., 1, 1] = c - s * (0.5 * D)
+    return out
+
+
+def _expm_small(M: np.ndarray) -> np.ndarray:
+    """Matrix exponential by scaling and squaring with a Taylor series (small matrices)."""
+    norm = np.abs(M).sum(axis=0).max()
+    k = max(0, int(np.ceil(np.log2(norm / 0.25))) if norm > 0.25 else 0)
+    Ms = M / (2.0**k)
+    out = np.eye(M.shape[0])
+    term = np.eye(M.shape[0])
+    for i in range(1, 20):
+        term = term @ Ms / i
+        out = out + term
+    for _ in range(k):
+        out = out @ out
+    return out
+
+
+@lru_cache(maxsize=256)
+def hermite_step(K: float, D: float, h: float) -> np.ndarray:
+    """``G (2, 4)``: the exact response over one step of length h to the cubic
+    Hermite interpolant of (F_0, F'_0, F_1, F'_1), from zero state."""
+    # Augmented system: dz = A z + B q0, dq_j = q_{j+1}; q0(sigma) = sum q_j sigma^j / j!.
+    M = np.zeros((6, 6))
+    M[:2, :2] = system_matrix(K, D)
+    M[1, 2] = 1.0
+    M[2, 3] = M[3, 4] = M[4, 5] = 1.0
+    E = _expm_small(M * h)[:2, 2:]  # columns: int e^{A(h-s)} B s^j/j! ds
+    E = E * np.array([factorial(j) for j in range(4)])  # coefficients of s^j
+    # Hermite data -> polynomial coefficients c_j of F(sigma) = sum c_j sigma^j.
+    H = np.array(
+        [
+            [1.0, 0.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0, 0.0],
+            [-3.0 / h**2, -2.0 / h, 3.0 / h**2, -1.0 / h],
+            [2.0 / h**3, 1.0 / h**2, -2.0 / h**3, 1.0 / h**2],
+        ]
+    )
+    G = E @ H
+    G.setflags(write=False)
+    return G
+
+
+def step_inputs(G: np.ndarray, F: np.ndarray, dF: np.ndarray) -> np.ndarray:
+    """``b (n_steps - 1, 2, m)`` from input values and derivatives ``F, dF (n_steps, m)``."""
+    b = np.empty((F.shape[0] - 1, 2, F.shape[1]))
+    for r in range(2):
+        g0, g1, g2, g3 = G[r]
+        b[:, r] = g0 * F[:-1] + g1 * dF[:-1] + g2 * F[1:] + g3 * dF[1:]
+    return b
+
+
+def propagate(K: float, D: float, h: float, z0: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Solve ``z_{k+1} = Phi z_k + b_k`` exactly, vectorized.
+
+    Parameters
+    ----------
+    z0 : array, shape (2, m)
+    b : array, shape (n_steps - 1, 2, m)
+
+    Returns
+    -------
+    z : array, shape (n_steps, 2, m)
+    """
+    n = b.shape[0] + 1
+    m = z0.shape[1]
+    rate = 0.5 * D + np.sqrt(max(0.25 * D * D - K, 0.0))
+    # Keep |Phi^{-j}| <= e^30 inside a block.
+    block = n if rate * h * n <= 30.0 else max(1, int(30.0 / (rate * h)))
+    z = np.empty((n, 2, m))
+    z[0] = z0
+    start = 0
+    while start < n - 1:
+        L = min(block, n - 1 - start)
+        P = expm_2x2(K, D, h * np.arange(-L, L + 1))  # P[L + j] = Phi^j
+        inv = P[L - 1 :: -1]  # Phi^{-(j+1)}, j = 0..L-1
+        b0 = b[start : start + L, 0]
+        b1 = b[start : start + L, 1]
+        # y_j = Phi^{-(j+1)} b_j, then running sums starting from z[start].
+        acc = np.empty((L, 2, m))
+        acc[:, 0] = inv[:, 0, 0, None] * b0 + inv[:, 0, 1, None] * b1
+        acc[:, 1] = inv[:, 1, 0, None] * b0 + inv[:, 1, 1, None] * b1
+        acc[0] += z[start]
+        np.cumsum(acc, axis=0, out=acc)
+        fw = P[L + 1 :]
+        a0, a1 = acc[:, 0], acc[:, 1]
+        z[start + 1 : start + L + 1, 0] = fw[:, 0, 0, None] * a0 + fw[:, 0, 1, None] * a1
+        z[start + 1 : start + L + 1, 1] = fw[:, 1, 0, None] * a0 + fw[:, 1, 1, None] * a1
+        start += L
+    return z
