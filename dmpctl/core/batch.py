@@ -214,9 +214,9 @@ def summarize_batch(
                 progress(done)
     out_dur = durations.copy()
     if fit_limits and limits.active:
-        # 0.01% longer than computed, so that the limits hold on any output
+        # 0.1% longer than computed, so that the limits hold on any output
         # grid, not just on the samples the peaks were taken from.
-        k = limits.scale_needed(pv, pa) * (1 + 1e-4)
+        k = limits.scale_needed(pv, pa) * (1 + 1e-3)
         out_dur = durations * k
         pv = pv / k[:, None]
         pa = pa / (k * k)[:, None]
