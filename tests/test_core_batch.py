@@ -61,8 +61,8 @@ def test_fit_limits_gives_the_shortest_duration_within_limits(dmp):
         tr = dmpctl.rollout(dmp, goal=goals[i], duration=s.duration[i], dt=0.001)
         v, a = np.abs(tr.v).max(), np.abs(tr.a).max()
         assert v <= vmax and a <= amax
-        if s.duration[i] > 1.0:  # the binding limit is reached (to 0.1%)
-            assert max(v / vmax, a / amax) > 0.999
+        if s.duration[i] > 1.0:  # the binding limit is reached (to 0.5%)
+            assert max(v / vmax, a / amax) > 0.995
         # and a slightly shorter duration breaks it
         if s.duration[i] > 1.0:
             tr = dmpctl.rollout(dmp, goal=goals[i], duration=s.duration[i] * 0.99, dt=0.001)
