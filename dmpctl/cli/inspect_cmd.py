@@ -1,0 +1,190 @@
+"""``dmpctl inspect``: what a library, a primitive or a demonstration file holds."""
+
+from __future__ import annotations
+
+import os
+
+import click
+
+from dmpctl.cli.options import echo_json, json_option, library_option, open_library
+from dmpctl.errors import UsageError
+
+LIBRARY_SUFFIXES = (".h5", ".hdf5")
+
+
+def _fmt(v, spec: str = ".3g") -> str:
+    return "-" if v is None else format(v, spec)
+
+
+def _table(rows: list[list[str]], header: list[str]) -> str:
+    widths = [
+        max(len(h), *(len(r[i]) for r in rows)) if rows else len(h) for i, h in enumerate(header)
+    ]
+    lines = ["  ".join(h.ljust(w) for h, w in zip(header, widths, strict=True)).rstrip()]
+    for r in rows:
+        lines.append("  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip())
+    return "\n".join(lines)
+
+
+def list_library(lib, as_json: bool) -> None:
+    prims = lib.summaries(namespace="primitives") if lib.path.exists() else []
+    tasks = lib.summaries(namespace="tasks") if lib.path.exists() else []
+    if as_json:
+        echo_json({"library": str(lib.path), "primitives": prims, "tasks": tasks})
+        return
+    if not prims and not tasks:
+        click.echo(f"{lib.path}: empty library", err=True)
+        return
+    rows = [
+        [
+            s["name"],
+            str(s["kind"]),
+            _fmt(s["n_dims"], "d"),
+            _fmt(s["n_kernels"], "d"),
+            _fmt(s["duration"], ".3f"),
+            _fmt(s["rmse"]),
+            ",".join(s["tags"] or []),
+            s["created"] or "-",
+        ]
+        for s in prims
+    ]
+    click.echo(
+        _table(rows, ["name", "kind", "dims", "kernels", "duration", "rmse", "tags", "created"])
+    )
+    if tasks:
+        click.echo("")
+        rows = [
+            [
+                s["name"],
+                _fmt(s.get("n_steps"), "d"),
+                _fmt(s["duration"], ".3f"),
+                s["created"] or "-",
+            ]
+            for s in tasks
+        ]
+        click.echo(_table(rows, ["task", "steps", "duration", "created"]))
+
+
+def describe_primitive(lib, name: str) -> dict:
+    from dmpctl.catalog import primitive_from_record
+
+    record = lib.get(name)
+    prim = primitive_from_record(record, where=f"{lib.path}: {name}")
+    m = prim.to_mapping()
+    info = {"name": name, "kind": record.kind}
+    for key, value in m.items():
+        if key == "weights":
+            info["weights_shape"] = list(value.shape)
+            continue
+        info[key] = value.tolist() if hasattr(value, "tolist") else value
+    info.update({k: v for k, v in record.meta.items()})
+    return info
+
+
+def show_primitive(info: dict) -> None:
+    skip = {"centers", "widths", "provenance"}
+    for key, value in info.items():
+        if key in skip:
+            continue
+        if isinstance(value, list | tuple) and value and isinstance(value[0], float):
+            value = ", ".join(f"{v:.6g}" for v in value)
+        elif isinstance(value, list | tuple):
+            value = ", ".join(str(v) for v in value)
+        elif isinstance(value, dict):
+            value = ", ".join(
+                f"{k}={_fmt(v) if isinstance(v, float) else v}" for k, v in value.items()
+            )
+        click.echo(f"{key + ':':16s}{value}")
+    prov = info.get("provenance") or {}
+    for src in prov.get("sources", []):
+        extra = " ".join(f"{k}={v}" for k, v in src.items() if k not in ("source", "sha256"))
+        sha = src.get("sha256", "")
+        click.echo(f"{'source:':16s}{src.get('source')} {extra} sha256={sha[:12]}".rstrip())
+    if prov.get("options"):
+        opts = ", ".join(f"{k}={v}" for k, v in prov["options"].items())
+        click.echo(f"{'options:':16s}{opts}")
+
+
+def show_file(path: str, topic, as_json: bool) -> None:
+    from dmpctl.io import inspect_file
+
+    info = inspect_file(path, topic=topic)
+    if as_json:
+        echo_json(info)
+        return
+    for key, value in info.items():
+        if key == "topics":
+            for t in value:
+                click.echo(
+                    f"topic {t.get('topic')}: {t.get('type')}, {t.get('messages')} messages, "
+                    + ", ".join(
+                        f"{k}={_fmt(v) if isinstance(v, float) else v}"
+                        for k, v in t.items()
+                        if k not in ("topic", "type", "messages")
+                    )
+                )
+        elif isinstance(value, list):
+            click.echo(f"{key + ':':16s}{', '.join(map(str, value))}")
+        else:
+            click.echo(f"{key + ':':16s}{_fmt(value) if isinstance(value, float) else value}")
+
+
+@click.command("inspect")
+@click.argument("target", required=False)
+@click.option("--topic", help="MCAP topic to describe in detail.")
+@click.option(
+    "--plot",
+    "plot_path",
+    type=click.Path(dir_okay=False),
+    help="Draw the primitive's rollout per dimension to this image (PNG, SVG, PDF).",
+)
+@click.option("--demo", "demo_path", help="Demonstration to draw under the rollout (--plot).")
+@json_option
+@library_option
+def inspect(target, topic, plot_path, demo_path, as_json, library_path):
+    """Show the library, one primitive, or a demonstration file.
+
+    \b
+    Examples:
+      dmpctl inspect                       # list the library
+      dmpctl inspect arm_reach --json      # one primitive in full
+      dmpctl inspect sample_data/arm_reach_place.mcap
+      dmpctl inspect arm_reach --plot arm.png --demo sample_data/arm_reach_place.csv
+    """
+    is_file = target is not None and (target == "-" or os.path.isfile(target))
+    if target is not None and is_file and target.endswith(LIBRARY_SUFFIXES):
+        if plot_path:
+            raise UsageError("--plot needs a primitive name")
+        list_library(open_library(target), as_json)
+        return
+    if is_file:
+        if plot_path:
+            raise UsageError("--plot needs a primitive name, not a file")
+        show_file(target, topic, as_json)
+        return
+    lib = open_library(library_path)
+    if target is None:
+        if plot_path:
+            raise UsageError("--plot needs a primitive name")
+        list_library(lib, as_json)
+        return
+    info = describe_primitive(lib, target)
+    if plot_path:
+        from dmpctl.catalog import load_primitive
+        from dmpctl.cli.learn_cmd import load_demos
+        from dmpctl.core.integrate import rollout
+        from dmpctl.viz.plot import plot_rollout
+
+        prim = load_primitive(lib, target)
+        demo = None
+        if demo_path:
+            demo = load_demos([demo_path], {})[0][0]
+        plot_rollout(plot_path, rollout(prim), demo=demo, title=target)
+        click.echo(f"wrote {plot_path}", err=True)
+    if as_json:
+        echo_json(info)
+    elif not plot_path:
+        show_primitive(info)
+
+
+COMMANDS = [inspect]

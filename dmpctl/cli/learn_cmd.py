@@ -1,0 +1,275 @@
+"""``dmpctl learn``: demonstrations in, primitives into the library."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from dmpctl.cli.options import (
+    Progress,
+    echo_json,
+    json_option,
+    library_option,
+    open_library,
+)
+from dmpctl.errors import UsageError
+
+
+def reader_options(f):
+    """Options of the demonstration readers (shared with ``inspect`` and ``rollout --demo``)."""
+    opts = [
+        click.option("--topic", help="MCAP topic to read (default: the only readable one)."),
+        click.option("--columns", help="CSV columns to use as dimensions, comma-separated."),
+        click.option("--joints", help="Joint names to keep (JointState), comma-separated."),
+        click.option("--time-column", help="CSV time column [default: t, time or timestamp]."),
+        click.option(
+            "--time-unit",
+            type=click.Choice(["s", "ms", "us", "ns"]),
+            default="s",
+            show_default=True,
+            help="Unit of the CSV time column.",
+        ),
+        click.option(
+            "--time-source",
+            type=click.Choice(["header", "log"]),
+            default="header",
+            show_default=True,
+            help="MCAP time: the header stamp or the log time.",
+        ),
+        click.option(
+            "--split-gap",
+            type=float,
+            help="Split an MCAP recording at time gaps longer than this (s) [default: 1.0].",
+        ),
+        click.option("--dedupe", is_flag=True, help="Drop samples with repeated timestamps."),
+    ]
+    for opt in reversed(opts):
+        f = opt(f)
+    return f
+
+
+def read_options(kw: dict) -> dict:
+    """The keyword arguments of :func:`dmpctl.io.read_demos` from the CLI options."""
+    split = lambda s: [p.strip() for p in s.split(",") if p.strip()] if s else None  # noqa: E731
+    return {
+        "topic": kw.pop("topic"),
+        "columns": split(kw.pop("columns")),
+        "joints": split(kw.pop("joints")),
+        "time_column": kw.pop("time_column"),
+        "time_unit": kw.pop("time_unit"),
+        "time_source": kw.pop("time_source"),
+        "split_gap": kw.pop("split_gap"),
+        "dedupe": kw.pop("dedupe"),
+    }
+
+
+def load_demos(paths, read_kw: dict, *, dt=None, smooth=None, trim=False) -> list:
+    """Read and preprocess every demonstration of ``paths`` (a list per path)."""
+    from dmpctl.io import prepare, read_demos
+
+    out = []
+    for path in paths:
+        demos = read_demos(path, **read_kw)
+        out.append(
+            [
+                prepare(
+                    d,
+                    resample=dt is not None or smooth is not None,
+                    dt=dt,
+                    smooth_window=smooth,
+                    trim=trim,
+                )
+                for d in demos
+            ]
+        )
+    return out
+
+
+@click.command("learn")
+@click.argument("demos", nargs=-1, required=True)
+@click.option("--name", help="Name of the primitive learned from all DEMOS.")
+@click.option("--each", is_flag=True, help="One primitive per file, named after the file.")
+@click.option(
+    "--kernels",
+    "n_kernels",
+    type=int,
+    default=50,
+    show_default=True,
+    help="Number of kernels per dimension.",
+)
+@click.option(
+    "--formulation",
+    type=click.Choice(["pastor", "ijspeert"]),
+    default="pastor",
+    show_default=True,
+    help="Transformation system.",
+)
+@click.option(
+    "--placement",
+    default="time",
+    show_default=True,
+    help="Kernel placement: time (equally spaced in time) or phase.",
+)
+@click.option(
+    "--regression",
+    type=click.Choice(["ridge", "lwr"]),
+    default="ridge",
+    show_default=True,
+    help="Global least squares or locally weighted regression.",
+)
+@click.option(
+    "--stiffness",
+    "K",
+    type=float,
+    default=156.25,
+    show_default=True,
+    help="K; D = 2 sqrt(K) (critically damped).",
+)
+@click.option(
+    "--alpha",
+    type=float,
+    default=15.0,
+    show_default=True,
+    help="Phase constant: s(T) = exp(-alpha).",
+)
+@reader_options
+@click.option("--dt", type=float, help="Resample the demonstrations to this step (s).")
+@click.option(
+    "--smooth",
+    type=int,
+    metavar="WINDOW",
+    help="Savitzky-Golay smoothing over WINDOW samples before differentiating.",
+)
+@click.option("--trim", is_flag=True, help="Trim rest at the start and the end.")
+@click.option("--tag", "tags", multiple=True, help="Tag to store with the primitive (repeatable).")
+@click.option("--replace", is_flag=True, help="Replace primitives that already exist.")
+@json_option
+@library_option
+def learn(
+    demos,
+    name,
+    each,
+    n_kernels,
+    formulation,
+    placement,
+    regression,
+    K,
+    alpha,
+    dt,
+    smooth,
+    trim,
+    tags,
+    replace,
+    as_json,
+    library_path,
+    **kw,
+):
+    """Learn primitives from demonstration files (CSV or MCAP) and store them.
+
+    \b
+    With --name, one primitive is learned from all DEMOS together; with
+    --each, one primitive per file, named after the file's stem.
+
+    \b
+    Examples:
+      dmpctl learn sample_data/arm_reach_place.csv --name arm_reach
+      dmpctl learn --each sample_data/strokes/*.csv --tag strokes
+    """
+    import numpy as np
+
+    from dmpctl.catalog import created_timestamp, provenance, record_from_primitive
+    from dmpctl.core.fit import learn as fit
+    from dmpctl.core.quality import reproduction_error
+    from dmpctl.storage import check_name
+
+    if bool(name) == bool(each):
+        raise UsageError("give either --name NAME or --each")
+    read_kw = read_options(kw)
+    if each:
+        names = [Path(p).stem for p in demos]
+        if "-" in demos:
+            raise UsageError("--each needs files, not standard input")
+        dup = {n for n in names if names.count(n) > 1}
+        if dup:
+            raise UsageError(f"--each: several files would be named {sorted(dup)[0]!r}")
+    else:
+        names = [name]
+    for n in names:
+        check_name(n)
+    progress = Progress(len(demos), "reading")
+    groups = []
+    for i, path in enumerate(demos):
+        groups.extend(load_demos([path], read_kw, dt=dt, smooth=smooth, trim=trim))
+        progress.update(i + 1)
+    progress.close()
+    if not each:
+        groups = [[d for g in groups for d in g]]
+    options = {
+        "n_kernels": n_kernels,
+        "formulation": formulation,
+        "placement": placement,
+        "regression": regression,
+        "K": K,
+        "alpha": alpha,
+        "dt": dt,
+        "smooth": smooth,
+        "trim": trim,
+        **{k: v for k, v in read_kw.items() if v not in (None, False)},
+    }
+    created = created_timestamp()
+    records, stored = {}, []
+    for prim_name, group in zip(names, groups, strict=True):
+        dmp = fit(
+            group,
+            n_kernels,
+            formulation=formulation,
+            placement=placement,
+            regression=regression,
+            K=K,
+            alpha=alpha,
+        )
+        quality = [reproduction_error(dmp, d) for d in group]
+        n_samples = np.array([d.n_steps for d in group])
+        rmse = float(
+            np.sqrt(np.sum(n_samples * np.array([q.rmse for q in quality]) ** 2) / n_samples.sum())
+        )
+        fit_info = {
+            "rmse": rmse,
+            "max_error": max(q.max_error for q in quality),
+            "final_error": max(q.final_error for q in quality),
+            "n_demos": len(group),
+        }
+        meta = {
+            "provenance": provenance(group, options),
+            "fit": fit_info,
+            "tags": list(tags),
+            "created": created,
+        }
+        records[prim_name] = record_from_primitive(dmp, meta=meta)
+        stored.append(
+            {
+                "name": prim_name,
+                "kind": dmp.kind,
+                "dims": list(dmp.names),
+                "kernels": dmp.n_kernels,
+                "duration": dmp.tau,
+                "rmse": rmse,
+                "max_error": fit_info["max_error"],
+                "demos": len(group),
+            }
+        )
+    lib = open_library(library_path)
+    lib.put_many(records, replace=replace)
+    if as_json:
+        echo_json({"library": str(lib.path), "stored": stored})
+    else:
+        for s in stored:
+            click.echo(
+                f"stored {s['name']}: {s['kind']}, {len(s['dims'])} dims, {s['kernels']} kernels, "
+                f"{s['duration']:.3f} s, fit RMSE {s['rmse']:.3g} ({s['demos']} demo"
+                f"{'s' if s['demos'] != 1 else ''})"
+            )
+
+
+COMMANDS = [learn]

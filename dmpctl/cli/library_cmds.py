@@ -1,0 +1,150 @@
+"""Library housekeeping: ``rm``, ``mv``, ``cp``, ``export``, ``import``."""
+
+from __future__ import annotations
+
+import sys
+
+import click
+
+from dmpctl.cli.options import library_option, open_library
+
+
+def tasks_using(tx, names) -> dict[str, list[str]]:
+    """Tasks (in an open transaction) whose steps use any of ``names``."""
+    users: dict[str, list[str]] = {}
+    for task in tx.names(namespace="tasks"):
+        steps = tx.get(task, namespace="tasks").data.get("primitives", ())
+        for n in names:
+            if n in steps:
+                users.setdefault(n, []).append(task)
+    return users
+
+
+@click.command("rm")
+@click.argument("names", nargs=-1, required=True)
+@click.option("--task", "is_task", is_flag=True, help="Remove tasks instead of primitives.")
+@click.option("--force", is_flag=True, help="Remove primitives even if a task uses them.")
+@library_option
+def rm(names, is_task, force, library_path):
+    """Remove primitives (or tasks) from the library, in one write.
+
+    \b
+    Example:
+      dmpctl rm stroke_a stroke_b
+    """
+    from dmpctl.errors import UsageError
+
+    lib = open_library(library_path)
+    namespace = "tasks" if is_task else "primitives"
+    with lib.transaction() as tx:
+        if not is_task and not force:
+            users = tasks_using(tx, names)
+            if users:
+                n, tasks = next(iter(users.items()))
+                raise UsageError(
+                    f"{n!r} is used by task {', '.join(map(repr, tasks))}: "
+                    "remove the task first, or use --force"
+                )
+        tx.remove_many(names, namespace=namespace)
+    click.echo(f"removed {', '.join(names)}", err=True)
+
+
+@click.command("mv")
+@click.argument("old")
+@click.argument("new")
+@click.option("--replace", is_flag=True, help="Overwrite NEW if it exists.")
+@library_option
+def mv(old, new, replace, library_path):
+    """Rename a primitive.
+
+    \b
+    Example:
+      dmpctl mv stroke_a letter_a
+    """
+    from dmpctl.errors import UsageError
+
+    lib = open_library(library_path)
+    with lib.transaction() as tx:
+        users = tasks_using(tx, [old])
+        if users:
+            raise UsageError(
+                f"{old!r} is used by task {', '.join(map(repr, users[old]))}: "
+                "renaming it would break the task"
+            )
+        tx.rename(old, new, replace=replace)
+    click.echo(f"renamed {old} to {new}", err=True)
+
+
+@click.command("cp")
+@click.argument("names", nargs=-1, required=True)
+@click.option(
+    "--to",
+    "target",
+    required=True,
+    type=click.Path(dir_okay=False),
+    help="Library file to copy into (created if missing).",
+)
+@click.option("--replace", is_flag=True, help="Overwrite primitives that exist there.")
+@library_option
+def cp(names, target, replace, library_path):
+    """Copy primitives to another library.
+
+    \b
+    Example:
+      dmpctl cp arm_reach --to ~/robot2/primitives.h5
+    """
+    open_library(library_path).copy_to(target, names, replace=replace)
+    click.echo(f"copied {', '.join(names)} to {target}", err=True)
+
+
+@click.command("export")
+@click.argument("name")
+@click.option("-o", "--output", default="-", show_default=True, help="JSON file (- for stdout).")
+@library_option
+def export(name, output, library_path):
+    """Export one primitive as JSON (bit for bit: floats as exact values).
+
+    \b
+    Example:
+      dmpctl export arm_reach -o arm_reach.json
+    """
+    from dmpctl.io.writers import atomic_output
+
+    text = open_library(library_path).export_json(name)
+    with atomic_output(output) as fh:
+        fh.write(text if text.endswith("\n") else text + "\n")
+
+
+@click.command("import")
+@click.argument("file")
+@click.option("--name", help="Store under this name instead of the one in the file.")
+@click.option("--replace", is_flag=True, help="Overwrite a primitive of that name.")
+@library_option
+def import_(file, name, replace, library_path):
+    """Import a primitive exported with ``dmpctl export``.
+
+    \b
+    Example:
+      dmpctl import arm_reach.json --name arm_reach_copy
+    """
+    from dmpctl.errors import DataError
+
+    if file == "-":
+        text = sys.stdin.read()
+    else:
+        try:
+            with open(file, encoding="utf-8") as fh:
+                text = fh.read()
+        except FileNotFoundError:
+            raise DataError(f"{file}: no such file") from None
+        except (OSError, UnicodeDecodeError) as e:
+            raise DataError(f"{file}: cannot read ({e})") from None
+    try:
+        stored = open_library(library_path).import_json(text, name, replace=replace)
+    except DataError as e:
+        raise DataError(f"{file}: {e}") from None
+    click.echo(f"imported {stored}", err=True)
+
+
+import_.name = "import"
+COMMANDS = [rm, mv, cp, export, import_]

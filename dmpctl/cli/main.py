@@ -1,0 +1,94 @@
+"""The ``dmpctl`` command: a click group and the one error boundary.
+
+Exit codes: 0 success; 1 bad data or a runtime error; 2 bad usage;
+3 (generalize, rollout) the command finished but some runs broke a limit.
+Errors are one ``Error: ...`` line on stderr (``--debug`` adds the traceback).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import warnings
+
+import click
+
+from dmpctl import __version__
+from dmpctl.errors import DmpctlError
+
+EXIT_LIMITS = 3
+
+EPILOG = """\b
+Examples:
+  dmpctl learn sample_data/strokes/*.csv --each
+  dmpctl inspect
+  dmpctl rollout arm_reach --goal panda_joint1=0.4 -o out.csv
+  dmpctl generalize arm_reach --goal-grid panda_joint1=0:0.5:11 --summary -
+"""
+
+
+@click.group(
+    context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 100},
+    epilog=EPILOG,
+)
+@click.version_option(__version__, prog_name="dmpctl")
+@click.option("--debug", is_flag=True, help="Show the traceback of an error.")
+@click.pass_context
+def cli(ctx: click.Context, debug: bool) -> None:
+    """Learn Dynamic Movement Primitives from demonstrations and manage them in an
+    HDF5 movement library.
+
+    The library is library/primitives.h5 (relative to the working directory)
+    unless --library or DMPCTL_LIBRARY says otherwise.
+    """
+    ctx.obj = {"debug": debug}
+
+
+def _register() -> None:
+    # Command modules import only what their options need; the heavy work is
+    # imported inside the commands.
+    from dmpctl.cli import inspect_cmd, learn_cmd, library_cmds, rollout_cmd
+
+    for mod in (learn_cmd, inspect_cmd, rollout_cmd, library_cmds):
+        for command in mod.COMMANDS:
+            cli.add_command(command)
+
+
+_register()
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    click.echo(f"Warning: {message}", err=True)
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Console entry point: run the CLI and translate errors into exit codes."""
+    warnings.showwarning = _show_warning
+    args = sys.argv[1:] if argv is None else argv
+    debug = "--debug" in args
+    try:
+        code = cli.main(args=args, prog_name="dmpctl", standalone_mode=False)
+    except click.exceptions.Exit as e:
+        code = e.exit_code
+    except click.Abort:
+        click.echo("Error: aborted", err=True)
+        code = 1
+    except click.ClickException as e:
+        if debug:
+            raise
+        click.echo(f"Error: {e.format_message()}", err=True)
+        code = e.exit_code
+    except DmpctlError as e:
+        if debug:
+            raise
+        click.echo(f"Error: {e}", err=True)
+        code = e.exit_code
+    except BrokenPipeError:
+        # `dmpctl ... | head`: the reader left; not an error of ours.
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        code = 0
+    except KeyboardInterrupt:
+        click.echo("Error: interrupted", err=True)
+        code = 130
+    sys.exit(code or 0)

@@ -1,0 +1,124 @@
+"""Trajectories and per-run tables as CSV, and goal/start tables in.
+
+Numbers are written with Python's shortest round-trip ``repr``: full float
+precision, and the same input always gives the same bytes.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import IO
+
+import numpy as np
+
+from dmpctl.errors import DataError
+
+
+def trajectory_header(names: Sequence[str]) -> list[str]:
+    """``t`` then ``<dim>, <dim>_vel, <dim>_acc`` for each dimension."""
+    cols = ["t"]
+    for n in names:
+        cols += [n, f"{n}_vel", f"{n}_acc"]
+    return cols
+
+
+def trajectory_columns(t, x, v, a) -> np.ndarray:
+    """(n_steps, 1 + 3 n_dims) in :func:`trajectory_header` order."""
+    n, d = x.shape
+    out = np.empty((n, 1 + 3 * d))
+    out[:, 0] = t
+    out[:, 1::3] = x
+    out[:, 2::3] = v
+    out[:, 3::3] = a
+    return out
+
+
+def write_rows(stream: IO[str], rows: np.ndarray, prefix: Sequence[str] | None = None) -> None:
+    """Write a 2-D float array as CSV lines (``prefix[i]`` is prepended to row i)."""
+    r = repr
+    if prefix is None:
+        stream.write("".join(",".join(map(r, row)) + "\n" for row in rows.tolist()))
+    else:
+        stream.write(
+            "".join(
+                p + "," + ",".join(map(r, row)) + "\n"
+                for p, row in zip(prefix, rows.tolist(), strict=True)
+            )
+        )
+
+
+def write_trajectory_csv(stream: IO[str], traj) -> None:
+    """One trajectory (``t, x, v, a``) as CSV with a header."""
+    stream.write(",".join(trajectory_header(traj.names)) + "\n")
+    write_rows(stream, trajectory_columns(traj.t, traj.x, traj.v, traj.a))
+
+
+def read_points(path: str, names: Sequence[str], base: np.ndarray, what: str) -> np.ndarray:
+    """Rows of per-dimension values (goals, starts) from a CSV file, shape (n_rows, n_dims).
+
+    With a header naming dimensions, the named columns are read and the other
+    dimensions keep ``base``; without a header (first row numeric) every row
+    must hold one value per dimension. Blank lines and ``#`` comments are skipped.
+    Errors name the file and the line.
+    """
+    import csv
+    import io
+    import sys
+
+    if path == "-":
+        text = sys.stdin.read()
+    else:
+        try:
+            with open(path, encoding="utf-8") as fh:
+                text = fh.read()
+        except FileNotFoundError:
+            raise DataError(f"{path}: no such file") from None
+        except (OSError, UnicodeDecodeError) as e:
+            raise DataError(f"{path}: cannot read {what} file ({e})") from None
+    rows = [
+        (i + 1, row)
+        for i, row in enumerate(csv.reader(io.StringIO(text)))
+        if row and any(c.strip() for c in row) and not row[0].lstrip().startswith("#")
+    ]
+    if not rows:
+        raise DataError(f"{path}: no {what} in the file")
+
+    def number(cell: str, line: int, col: str) -> float:
+        try:
+            v = float(cell)
+        except ValueError:
+            raise DataError(
+                f"{path}: line {line}: {col} is not a number: {cell.strip()!r}"
+            ) from None
+        if not np.isfinite(v):
+            raise DataError(f"{path}: line {line}: {col} is not finite: {cell.strip()!r}")
+        return v
+
+    first = [c.strip() for c in rows[0][1]]
+    try:
+        [float(c) for c in first]
+        header = None
+    except ValueError:
+        header = first
+    if header is None:
+        cols = list(range(len(names)))
+        body = rows
+    else:
+        unknown = [h for h in header if h not in names and h not in ("run", "")]
+        if unknown:
+            raise DataError(
+                f"{path}: unknown dimension {unknown[0]!r} in the header "
+                f"(dimensions: {', '.join(names)})"
+            )
+        cols = [header.index(n) if n in header else None for n in names]
+        body = rows[1:]
+        if not body:
+            raise DataError(f"{path}: header only, no {what}")
+    out = np.empty((len(body), len(names)))
+    width = len(header) if header is not None else len(names)
+    for k, (line, row) in enumerate(body):
+        if len(row) != width:
+            raise DataError(f"{path}: line {line}: expected {width} values, got {len(row)}")
+        for j, c in enumerate(cols):
+            out[k, j] = base[j] if c is None else number(row[c], line, names[j])
+    return out
