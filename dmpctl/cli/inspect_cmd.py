@@ -27,8 +27,8 @@ def _table(rows: list[list[str]], header: list[str]) -> str:
 
 
 def list_library(lib, as_json: bool) -> None:
-    prims = lib.summaries(namespace="primitives") if lib.path.exists() else []
-    tasks = lib.summaries(namespace="tasks") if lib.path.exists() else []
+    prims = lib.summaries(namespace="primitives")
+    tasks = lib.summaries(namespace="tasks")
     if as_json:
         echo_json({"library": str(lib.path), "primitives": prims, "tasks": tasks})
         return

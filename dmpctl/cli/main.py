@@ -27,7 +27,57 @@ Examples:
 """
 
 
+class DmpctlGroup(click.Group):
+    """A click group whose ``main`` is the one error boundary of dmpctl.
+
+    Both the console script and click's CliRunner go through it, so tests see
+    exactly what users see.
+    """
+
+    def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):
+        warnings.showwarning = _show_warning
+        args = list(sys.argv[1:] if args is None else args)
+        debug = "--debug" in args
+        try:
+            code = super().main(
+                args=args,
+                prog_name=prog_name or "dmpctl",
+                complete_var=complete_var,
+                standalone_mode=False,
+                **extra,
+            )
+        except click.exceptions.Exit as e:
+            code = e.exit_code
+        except click.Abort:
+            click.echo("Error: aborted", err=True)
+            code = 1
+        except click.ClickException as e:
+            if debug:
+                raise
+            click.echo(f"Error: {e.format_message()}", err=True)
+            code = e.exit_code
+        except DmpctlError as e:
+            if debug:
+                raise
+            click.echo(f"Error: {e}", err=True)
+            code = e.exit_code
+        except BrokenPipeError:
+            # `dmpctl ... | head`: the reader left; not an error of ours.
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, sys.stdout.fileno())
+            code = 0
+        except KeyboardInterrupt:
+            click.echo("Error: interrupted", err=True)
+            code = 130
+        if not isinstance(code, int):
+            code = 0
+        if standalone_mode:
+            sys.exit(code)
+        return code
+
+
 @click.group(
+    cls=DmpctlGroup,
     context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 100},
     epilog=EPILOG,
 )
@@ -62,33 +112,5 @@ def _show_warning(message, category, filename, lineno, file=None, line=None) -> 
 
 
 def main(argv: list[str] | None = None) -> None:
-    """Console entry point: run the CLI and translate errors into exit codes."""
-    warnings.showwarning = _show_warning
-    args = sys.argv[1:] if argv is None else argv
-    debug = "--debug" in args
-    try:
-        code = cli.main(args=args, prog_name="dmpctl", standalone_mode=False)
-    except click.exceptions.Exit as e:
-        code = e.exit_code
-    except click.Abort:
-        click.echo("Error: aborted", err=True)
-        code = 1
-    except click.ClickException as e:
-        if debug:
-            raise
-        click.echo(f"Error: {e.format_message()}", err=True)
-        code = e.exit_code
-    except DmpctlError as e:
-        if debug:
-            raise
-        click.echo(f"Error: {e}", err=True)
-        code = e.exit_code
-    except BrokenPipeError:
-        # `dmpctl ... | head`: the reader left; not an error of ours.
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-        code = 0
-    except KeyboardInterrupt:
-        click.echo("Error: interrupted", err=True)
-        code = 130
-    sys.exit(code or 0)
+    """Console entry point."""
+    cli.main(args=argv, prog_name="dmpctl")

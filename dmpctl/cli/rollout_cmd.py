@@ -200,7 +200,7 @@ def rollout(
         raise SystemExit(EXIT_LIMITS)
 
 
-def goal_grid(specs, prim):
+def grid_of_goals(specs, prim):
     """Cartesian product of ``dim=lo:hi:n`` specs; other dimensions keep the learned goal."""
     import numpy as np
 
@@ -336,7 +336,7 @@ def generalize(
     goals = (
         read_points(goals_path, prim.names, prim.goal, "goals")
         if goals_path
-        else goal_grid(goal_grid, prim)
+        else grid_of_goals(goal_grid, prim)
     )
     starts = prim.x0[None]
     if starts_path:

@@ -1,0 +1,334 @@
+"""Records <-> HDF5 groups, the root format attributes and the index (docs/library-format.md).
+
+Every value maps to one plain HDF5 object whose type says what it is, so the
+file reads the same from h5dump, HDFView or another language:
+
+=================  ==========================================================
+Python value       HDF5 object in the entry group
+=================  ==========================================================
+float              scalar attribute, 64-bit IEEE float
+int                scalar attribute, 64-bit signed integer
+bool               scalar attribute, enum {FALSE=0, TRUE=1} of int8
+str                scalar attribute, fixed-length UTF-8 string
+tuple of str       1-D attribute of fixed-length UTF-8 strings (may be empty)
+float64 array      dataset, 64-bit float, same shape (compact layout if small)
+int64 array        dataset, 64-bit signed integer, same shape
+=================  ==========================================================
+
+Strings are fixed-length, not variable-length: variable-length data lives in
+the HDF5 global heap, which is never reclaimed when entries are replaced.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dmpctl.errors import LibraryError
+from dmpctl.storage.names import KINDS, NAMESPACES, RESERVED_KEYS
+from dmpctl.storage.record import Record, dumps
+
+FORMAT_NAME = "dmpctl-library"
+FORMAT_VERSION = 1
+INDEX_PATH = "index"
+# Arrays up to this size live in the object header (one read, covered by its checksum).
+COMPACT_MAX_BYTES = 16384
+# v110 gives metadata checksums and persistent free-space tracking; HDF5 >= 1.10 reads it.
+LIBVER = ("v110", "v110")
+# Persistent free-space tracking lets replaced entries' space be reused by
+# later writes instead of growing the file forever.
+CREATE_OPTIONS: dict[str, Any] = {"fs_strategy": "fsm", "fs_persist": True, "fs_threshold": 1}
+
+
+def h5py_module():
+    """Import h5py on first use (it costs ~0.15 s; ``dmpctl --help`` must not pay it)."""
+    import h5py
+
+    return h5py
+
+
+def _fixed_str(text: str) -> np.ndarray:
+    h5py = h5py_module()
+    raw = text.encode("utf-8")
+    # HDF5 fixed strings have length >= 1; NUL padding reads back as "".
+    return np.array(raw, dtype=h5py.string_dtype("utf-8", max(1, len(raw))))
+
+
+def _fixed_strs(texts: tuple[str, ...]) -> np.ndarray:
+    h5py = h5py_module()
+    raws = [t.encode("utf-8") for t in texts]
+    length = max([1, *map(len, raws)])
+    return np.array(raws, dtype=h5py.string_dtype("utf-8", length)).reshape(len(raws))
+
+
+def _decode_str(raw: Any) -> str:
+    if isinstance(raw, bytes):
+        return raw.decode("utf-8")
+    return str(raw)
+
+
+# -- files ---------------------------------------------------------------------------
+
+
+def describe_open_error(exc: BaseException) -> str:
+    """The ``(...)`` part of "<path>: not a dmpctl library (...)" for an h5py open error."""
+    text = str(exc)
+    if "file signature not found" in text:
+        return "not an HDF5 file"
+    if "truncated file" in text:
+        return "truncated HDF5 file"
+    return f"corrupt HDF5 file: {text}"
+
+
+def open_file(path: Path, mode: str, shown: object):
+    """Open ``path`` with h5py without HDF5's own file locking.
+
+    HDF5's locks fail at once (``BlockingIOError``) instead of waiting, and are
+    not needed: the live file is only ever read; writers build a new file.
+    """
+    h5py = h5py_module()
+    try:
+        try:
+            return h5py.File(path, mode, locking=False)
+        except OSError as exc:
+            # This process already has the file open with other locking flags
+            # (h5py's default); HDF5 insists that they match.
+            if "file locking flag values don't match" not in str(exc):
+                raise
+        try:
+            return h5py.File(path, mode)
+        except OSError as exc:
+            if "file locking flag values don't match" not in str(exc):
+                raise
+        return h5py.File(path, mode, locking="best-effort")
+    except FileNotFoundError:
+        raise LibraryError(f"{shown}: no such library file") from None
+    except IsADirectoryError:
+        raise LibraryError(f"{shown}: is a folder, not a library file") from None
+    except PermissionError:
+        raise LibraryError(f"{shown}: cannot read the library (permission denied)") from None
+    except (OSError, RuntimeError, ValueError) as exc:
+        raise LibraryError(f"{shown}: not a dmpctl library ({describe_open_error(exc)})") from None
+
+
+def create_file(path: Path):
+    """Create an empty library at ``path`` (which must not be open elsewhere)."""
+    h5py = h5py_module()
+    f = h5py.File(path, "w", libver=LIBVER, locking=False, **CREATE_OPTIONS)
+    try:
+        f.attrs["format"] = _fixed_str(FORMAT_NAME)
+        f.attrs["format_version"] = np.int64(FORMAT_VERSION)
+        for namespace in NAMESPACES:
+            f.create_group(namespace)
+    except BaseException:
+        f.close()
+        raise
+    return f
+
+
+def check_format(f, shown: object) -> None:
+    """Refuse a file that is not a dmpctl library of a version this code reads."""
+    try:
+        attrs = f.attrs
+        if "format" not in attrs:
+            raise LibraryError(
+                f"{shown}: not a dmpctl library (an HDF5 file without the 'format' attribute)"
+            )
+        name = _decode_str(attrs["format"])
+        if name != FORMAT_NAME:
+            raise LibraryError(
+                f"{shown}: not a dmpctl library (its format attribute is {name!r}, "
+                f"not {FORMAT_NAME!r})"
+            )
+        version = attrs.get("format_version")
+        groups = {ns: f.get(ns, getclass=True) for ns in NAMESPACES}
+    except LibraryError:
+        raise
+    except Exception as exc:  # h5py raises many types for damaged metadata
+        raise LibraryError(f"{shown}: not a dmpctl library (corrupt HDF5 file: {exc})") from None
+    is_int = version is not None and np.ndim(version) == 0
+    if is_int:
+        is_int = np.issubdtype(np.asarray(version).dtype, np.integer)
+    if not is_int:
+        raise LibraryError(f"{shown}: not a dmpctl library (no integer 'format_version' attribute)")
+    if int(version) != FORMAT_VERSION:
+        raise LibraryError(
+            f"{shown}: library format version {int(version)} is not supported "
+            f"(this dmpctl reads version {FORMAT_VERSION})"
+        )
+    for namespace, cls in groups.items():
+        if cls is not None and cls is not h5py_module().Group:
+            raise LibraryError(f"{shown}: malformed library ('/{namespace}' is not a group)")
+
+
+# -- entries -------------------------------------------------------------------------
+
+
+def write_entry(group, record: Record, index: dict) -> None:
+    """Store ``record`` (and its summary ``index``) in the empty group ``group``."""
+    h5py = h5py_module()
+    attrs = group.attrs
+    attrs["kind"] = _fixed_str(record.kind)
+    attrs["meta"] = _fixed_str(dumps(dict(record.meta)))
+    attrs["index"] = _fixed_str(dumps(index))
+    for key, value in record.data.items():
+        if isinstance(value, np.ndarray):
+            dcpl = None
+            if value.nbytes <= COMPACT_MAX_BYTES and value.ndim > 0:
+                dcpl = h5py.h5p.create(h5py.h5p.DATASET_CREATE)
+                dcpl.set_layout(h5py.h5d.COMPACT)
+            group.create_dataset(key, data=value, dcpl=dcpl)
+        elif isinstance(value, bool):
+            attrs[key] = np.bool_(value)
+        elif isinstance(value, int):
+            attrs[key] = np.int64(value)
+        elif isinstance(value, float):
+            attrs[key] = np.float64(value)
+        elif isinstance(value, str):
+            attrs[key] = _fixed_str(value)
+        else:  # tuple of str (Record validated it)
+            attrs.create(key, _fixed_strs(value))
+
+
+class Malformed(Exception):
+    """An entry group that does not follow the format; the message says why."""
+
+
+def _read_attr(attrs, key: str) -> Any:
+    h5py = h5py_module()
+    aid = attrs.get_id(key)
+    dtype, shape = aid.dtype, aid.shape
+    if h5py.check_string_dtype(dtype) is not None:
+        raw = attrs[key]
+        if shape == ():
+            return _decode_str(raw)
+        if shape is not None and len(shape) == 1:
+            return tuple(_decode_str(s) for s in raw)
+        raise Malformed(f"string attribute {key!r} has shape {shape}")
+    if shape != ():
+        raise Malformed(f"attribute {key!r} has shape {shape}, not a scalar")
+    value = attrs[key]
+    if dtype == np.bool_:
+        return bool(value)
+    if dtype == np.float64:
+        return float(value)
+    if dtype == np.int64:
+        return int(value)
+    raise Malformed(f"attribute {key!r} has unsupported type {dtype}")
+
+
+def _read_dataset(dset) -> np.ndarray:
+    dtype = dset.dtype
+    if dtype != np.float64 and dtype != np.int64:
+        raise Malformed(f"dataset {dset.name.rsplit('/', 1)[-1]!r} has unsupported type {dtype}")
+    if dset.shape is None:
+        raise Malformed(f"dataset {dset.name.rsplit('/', 1)[-1]!r} has no dataspace")
+    out = np.empty(dset.shape, dtype=dtype.newbyteorder("="))
+    if out.size:
+        dset.read_direct(out)
+    return out
+
+
+def _json_attr(attrs, key: str) -> dict:
+    if key not in attrs:
+        raise Malformed(f"no {key!r} attribute")
+    text = _read_attr(attrs, key)
+    if not isinstance(text, str):
+        raise Malformed(f"attribute {key!r} is not a string")
+    try:
+        value = json.loads(text)
+    except ValueError:
+        raise Malformed(f"attribute {key!r} is not valid JSON") from None
+    if not isinstance(value, dict):
+        raise Malformed(f"attribute {key!r} is not a JSON object")
+    return value
+
+
+def read_entry(group, namespace: str) -> tuple[Record, dict]:
+    """Decode an entry group: ``(record, index)``; raises :class:`Malformed`."""
+    h5py = h5py_module()
+    attrs = group.attrs
+    if "kind" not in attrs:
+        raise Malformed("no 'kind' attribute")
+    kind = _read_attr(attrs, "kind")
+    if not isinstance(kind, str) or kind not in KINDS:
+        raise Malformed(f"unknown kind {kind!r}")
+    if KINDS[kind] != namespace:
+        raise Malformed(f"kind {kind!r} does not belong in /{namespace}")
+    meta = _json_attr(attrs, "meta")
+    index = _json_attr(attrs, "index")
+    data: dict[str, Any] = {}
+    for key in attrs:
+        if key not in RESERVED_KEYS:
+            data[key] = _read_attr(attrs, key)
+    for key in group.keys():
+        obj = group[key]  # raises on damage, where Group.items() would yield None
+        if not isinstance(obj, h5py.Dataset):
+            what = "group" if isinstance(obj, h5py.Group) else "object"
+            raise Malformed(f"unexpected {what} {key!r}; entries hold only attributes and datasets")
+        if key in data:
+            raise Malformed(f"{key!r} is both an attribute and a dataset")
+        data[key] = _read_dataset(obj)
+    try:
+        record = Record(kind, data, meta)
+    except Exception as exc:
+        raise Malformed(str(exc)) from None
+    return record, index
+
+
+# -- the index -----------------------------------------------------------------------
+
+
+def read_index(f) -> dict[str, dict[str, dict]] | None:
+    """The stored index ``{namespace: {name: summary}}``, or None if absent or stale.
+
+    Stale means an entry count differs from the groups (the file was edited
+    by another tool); callers then rebuild it from the groups.
+    """
+    if INDEX_PATH not in f:
+        return None
+    try:
+        raw = f[INDEX_PATH][()]
+        index = json.loads(_decode_str(raw))
+    except (ValueError, TypeError, KeyError):
+        return None
+    if not isinstance(index, dict):
+        return None
+    out = {}
+    for namespace in NAMESPACES:
+        entries = index.get(namespace, {})
+        if not isinstance(entries, dict):
+            return None
+        held = len(f[namespace]) if namespace in f else 0
+        if held != len(entries):
+            return None
+        out[namespace] = entries
+    return out
+
+
+def build_index(f, shown: object) -> dict[str, dict[str, dict]]:
+    """Rebuild the index from the entry groups' ``kind`` and ``index`` attributes (slow)."""
+    out: dict[str, dict[str, dict]] = {}
+    for namespace in NAMESPACES:
+        entries: dict[str, dict] = {}
+        if namespace in f:
+            for name, group in f[namespace].items():
+                try:
+                    summary = _json_attr(group.attrs, "index")
+                    summary["kind"] = _read_attr(group.attrs, "kind")
+                except Malformed as exc:
+                    word = NAMESPACES[namespace]
+                    raise LibraryError(f"{shown}: malformed {word} {name!r} ({exc})") from None
+                entries[name] = summary
+        out[namespace] = entries
+    return out
+
+
+def write_index(f, index: dict[str, dict[str, dict]]) -> None:
+    """Replace ``/index`` with the JSON of ``index`` (keys sorted)."""
+    if INDEX_PATH in f:
+        del f[INDEX_PATH]
+    f.create_dataset(INDEX_PATH, data=_fixed_str(dumps(index)))

@@ -1,0 +1,239 @@
+"""The movement library: one HDF5 file of named primitives and tasks (docs/library-format.md).
+
+Reads open the current file read-only. Every write runs in a :class:`Transaction`:
+it takes the lock ``<library>.lock``, copies the file beside itself, changes
+the copy, fsyncs it and renames it over the library, so a reader, or a writer
+killed at any moment, only ever sees a complete library.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable, Iterator, Mapping
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+from dmpctl.errors import LibraryError, UsageError
+from dmpctl.storage.names import check_name
+from dmpctl.storage.record import Record
+from dmpctl.storage.transaction import EntryExistsError, Transaction
+from dmpctl.storage.view import View
+
+DEFAULT_LIBRARY = Path("library/primitives.h5")
+ENV_VAR = "DMPCTL_LIBRARY"
+
+
+def default_library_path() -> Path:
+    """``$DMPCTL_LIBRARY`` if set and not empty, else ``library/primitives.h5`` (relative)."""
+    return Path(os.environ.get(ENV_VAR) or DEFAULT_LIBRARY)
+
+
+class Library:
+    """A movement library file: named primitives and tasks.
+
+    Parameters
+    ----------
+    path : path-like, optional
+        The HDF5 file; default :func:`default_library_path`. It is created by
+        the first write.
+    create_folder : bool, optional
+        Create a missing parent folder on the first write. Default: only for
+        the default location ``library/primitives.h5``; any other missing
+        folder is an error (a typo should not scatter libraries around).
+    lock_timeout : float
+        Seconds a write waits for another writer before LibraryError.
+
+    Notes
+    -----
+    Names are checked (:data:`~dmpctl.storage.names.NAME_RULE`); unknown names
+    raise NotFoundError with close-name suggestions. Reading a file that does
+    not exist raises ``LibraryError('<path>: no such library file')``.
+    """
+
+    def __init__(
+        self,
+        path: str | os.PathLike[str] | None = None,
+        *,
+        create_folder: bool | None = None,
+        lock_timeout: float = 60.0,
+    ) -> None:
+        self.path = Path(path) if path is not None else default_library_path()
+        self.create_folder = (
+            (self.path == DEFAULT_LIBRARY) if create_folder is None else create_folder
+        )
+        self.lock_timeout = lock_timeout
+
+    def __repr__(self) -> str:
+        return f"Library({str(self.path)!r})"
+
+    def _check_folder(self) -> None:
+        folder = self.path.parent
+        if folder.is_dir():
+            return
+        if self.create_folder and not folder.exists():
+            folder.mkdir(parents=True, exist_ok=True)
+            return
+        raise LibraryError(f"{self.path}: folder {folder} does not exist")
+
+    @contextmanager
+    def _reading(self) -> Iterator[View]:
+        from dmpctl.storage import codec
+
+        with codec.open_file(self.path, "r", self.path) as f:
+            codec.check_format(f, self.path)
+            yield View(f, None, self.path)
+
+    def transaction(self) -> Transaction:
+        """A locked, mutable view, committed atomically when the ``with`` block ends.
+
+        Use it to read, check and write under one lock, e.g. refuse to remove
+        a primitive that a task uses::
+
+            with lib.transaction() as tx:
+                if any(uses(tx.get(t, namespace="tasks"), "reach") for t in
+                       tx.names(namespace="tasks")):
+                    raise UsageError("...")
+                tx.remove("reach")
+        """
+        return Transaction(self)
+
+    # -- reads ----------------------------------------------------------------------
+
+    def names(self, kind: str | None = None, *, namespace: str | None = None) -> list[str]:
+        """Sorted entry names of ``namespace`` (default primitives), or only of ``kind``."""
+        with self._reading() as view:
+            return view.names(kind, namespace=namespace)
+
+    def summaries(
+        self, kind: str | None = None, *, namespace: str | None = None
+    ) -> list[dict[str, Any]]:
+        """Listing rows from the index (no entry is opened); see :meth:`View.summaries`."""
+        with self._reading() as view:
+            return view.summaries(kind, namespace=namespace)
+
+    def summary(self, name: str, *, namespace: str = "primitives") -> dict[str, Any]:
+        """The listing row of one entry."""
+        with self._reading() as view:
+            return view.summary(name, namespace=namespace)
+
+    def exists(self, name: str, *, namespace: str = "primitives") -> bool:
+        """Whether ``name`` is in ``namespace``; False when the library file does not exist."""
+        check_name(name)
+        if not self.path.exists():
+            return False
+        with self._reading() as view:
+            return view.exists(name, namespace=namespace)
+
+    def get(self, name: str, *, namespace: str = "primitives") -> Record:
+        """The record stored as ``name`` (bit for bit what was put)."""
+        with self._reading() as view:
+            return view.get(name, namespace=namespace)
+
+    def export_json(self, name: str, *, namespace: str = "primitives") -> str:
+        """One entry as a JSON document that :meth:`import_json` restores bit for bit."""
+        from dmpctl.storage.jsonfmt import dumps_entry
+
+        with self._reading() as view:
+            record, index = view._read(name, namespace)
+            return dumps_entry(namespace, name, record, index)
+
+    # -- writes ---------------------------------------------------------------------
+
+    def put(
+        self,
+        name: str,
+        record: Record,
+        *,
+        replace: bool = False,
+        index: Mapping[str, Any] | None = None,
+    ) -> None:
+        """Store ``record`` as ``name`` in the namespace of its kind.
+
+        Parameters
+        ----------
+        name : str
+            Entry name.
+        record : Record
+            What to store.
+        replace : bool
+            Overwrite an existing entry; otherwise EntryExistsError.
+        index : mapping, optional
+            Small JSON values listed by :meth:`summaries` (<= 4096 bytes of
+            JSON); default :func:`~dmpctl.storage.record.default_index`.
+        """
+        with self.transaction() as tx:
+            tx.put(name, record, replace=replace, index=index)
+
+    def put_many(
+        self,
+        records: Mapping[str, Record],
+        *,
+        replace: bool = False,
+        index: Mapping[str, Mapping[str, Any]] | None = None,
+    ) -> None:
+        """Store many records in ONE atomic write: all are committed, or none.
+
+        ``index`` maps some or all names to their index (see :meth:`put`). If
+        any name exists and not ``replace``, EntryExistsError names them all
+        and nothing is written.
+        """
+        with self.transaction() as tx:
+            tx.put_many(records, replace=replace, index=index)
+
+    def remove(self, name: str, *, namespace: str = "primitives") -> None:
+        """Delete one entry."""
+        with self.transaction() as tx:
+            tx.remove(name, namespace=namespace)
+
+    def remove_many(self, names: Iterable[str], *, namespace: str = "primitives") -> None:
+        """Delete several entries in one write (all or none)."""
+        with self.transaction() as tx:
+            tx.remove_many(names, namespace=namespace)
+
+    def rename(
+        self, old: str, new: str, *, namespace: str = "primitives", replace: bool = False
+    ) -> None:
+        """Rename an entry (EntryExistsError if ``new`` exists, unless ``replace``)."""
+        with self.transaction() as tx:
+            tx.rename(old, new, namespace=namespace, replace=replace)
+
+    def copy_to(
+        self,
+        other: Library | str | os.PathLike[str],
+        names: Iterable[str],
+        *,
+        namespace: str = "primitives",
+        replace: bool = False,
+    ) -> None:
+        """Copy entries (with their index) into ``other`` in one write there."""
+        other = other if isinstance(other, Library) else Library(other)
+        names = list(dict.fromkeys(names))
+        if other.path.exists() and self.path.exists() and os.path.samefile(self.path, other.path):
+            raise UsageError(f"{other.path}: cannot copy entries into the library they come from")
+        with self._reading() as view:
+            read = {n: view._read(n, namespace) for n in names}
+        records = {n: record for n, (record, _) in read.items()}
+        index = {n: entry_index for n, (_, entry_index) in read.items()}
+        other.put_many(records, replace=replace, index=index)
+
+    def import_json(self, text: str, name: str | None = None, *, replace: bool = False) -> str:
+        """Store the entry of a JSON document of :meth:`export_json`; return its name.
+
+        ``name`` overrides the name in the document. Malformed documents raise
+        DataError ``not a dmpctl entry JSON document (<reason>)``.
+        """
+        from dmpctl.storage.jsonfmt import loads_entry
+
+        stored, record, index = loads_entry(text)
+        name = stored if name is None else check_name(name)
+        self.put(name, record, replace=replace, index=index)
+        return name
+
+    def compact(self) -> None:
+        """Rewrite the file with only live data (commits also do it once half is free)."""
+        with self.transaction() as tx:
+            tx._force_compact = True
+
+
+__all__ = ["EntryExistsError", "Library", "Transaction", "default_library_path"]

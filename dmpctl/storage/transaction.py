@@ -1,0 +1,299 @@
+"""Transactions: every change to a library, made on a copy under a lock, then swapped in."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import stat
+import threading
+from collections.abc import Iterable, Iterator, Mapping
+from contextlib import contextmanager
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from dmpctl.errors import LibraryError, UsageError
+from dmpctl.storage import atomic
+from dmpctl.storage.names import NAMESPACES, check_name, check_namespace, list_names, not_found
+from dmpctl.storage.record import Record, check_index, default_index
+from dmpctl.storage.view import View
+
+if TYPE_CHECKING:
+    from dmpctl.storage.library import Library
+
+#: Compact (rewrite) the file at commit when this much of it is free space.
+COMPACT_FRACTION = 0.5
+COMPACT_MIN_BYTES = 4 << 20
+
+
+class EntryExistsError(LibraryError):
+    """An entry of that name exists and ``replace`` was not given."""
+
+
+# One writer per library per process at a time: threads queue on a lock, and a
+# transaction nested in another on the same file (which would wait on its own
+# flock forever) is refused.
+_GUARD = threading.Lock()
+_THREAD_LOCKS: dict[str, threading.Lock] = {}
+_OWNERS: dict[str, int] = {}
+
+
+class Transaction(View):
+    """A locked, mutable view of a library (use :meth:`Library.transaction`).
+
+    All reads see the transaction's own changes. Leaving the ``with`` block
+    normally commits every change at once; an exception discards them all.
+    """
+
+    def __init__(self, library: Library) -> None:
+        super().__init__(None, {}, library.path)
+        self.library = library
+        self._dirty = False
+        self._broken = False
+        self._force_compact = False
+        self._lock: atomic.FileLock | None = None
+        self._fd: int | None = None
+        self._temp: Path | None = None
+        self._key = os.path.realpath(library.path)
+
+    # -- life cycle -----------------------------------------------------------------
+
+    def __enter__(self) -> Transaction:
+        lib = self.library
+        with _GUARD:
+            if _OWNERS.get(self._key) == threading.get_ident():
+                raise UsageError(f"{lib.path}: a transaction on this library is already open")
+            thread_lock = _THREAD_LOCKS.setdefault(self._key, threading.Lock())
+        if not thread_lock.acquire(timeout=lib.lock_timeout):
+            raise LibraryError(f"{lib.path}: timed out waiting for another thread's write")
+        _OWNERS[self._key] = threading.get_ident()
+        try:
+            self._open()
+        except BaseException:
+            self._finish()
+            raise
+        return self
+
+    def _open(self) -> None:
+        from dmpctl.storage import codec
+
+        lib = self.library
+        lib._check_folder()
+        # Write through a symlink to its target (replacing would turn the link
+        # into a file), and lock beside the target so all its links share a lock.
+        self._real = real = Path(os.path.realpath(lib.path))
+        self._lock = atomic.FileLock(real, lib.lock_timeout, shown=lib.path)
+        self._lock.acquire()
+        atomic.clean_stale_temps(real)
+        self._fd, self._temp = atomic.make_temp(real, shown=lib.path)
+        try:
+            st = os.stat(real)
+        except FileNotFoundError:
+            st = None
+        except OSError as exc:
+            raise LibraryError(f"{lib.path}: cannot read the library ({exc.strerror})") from None
+        if st is None:
+            self._mode, self._owner = atomic.new_file_mode(), None
+            self._f = codec.create_file(self._temp)
+            self._loaded = {ns: {} for ns in NAMESPACES}
+            return
+        if stat.S_ISDIR(st.st_mode):
+            raise LibraryError(f"{lib.path}: is a folder, not a library file")
+        self._mode = stat.S_IMODE(st.st_mode)
+        same = (st.st_uid, st.st_gid) == (os.getuid(), os.getgid())
+        self._owner = None if same else (st.st_uid, st.st_gid)
+        # Check the live file read-only first: HDF5 opens some non-HDF5 files
+        # (an empty one) for writing as if they were new files.
+        with codec.open_file(real, "r", lib.path) as live:
+            codec.check_format(live, lib.path)
+        try:
+            # Copying the bytes and changing the copy is much faster than rewriting.
+            shutil.copyfile(real, self._temp)
+        except OSError as exc:
+            raise LibraryError(f"{lib.path}: cannot read the library ({exc.strerror})") from None
+        self._f = codec.open_file(self._temp, "r+", lib.path)
+        codec.check_format(self._f, lib.path)
+        for namespace in NAMESPACES:
+            if namespace not in self._f:
+                self._f.create_group(namespace)
+        self._loaded = codec.read_index(self._f) or codec.build_index(self._f, lib.path)
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        try:
+            if exc_type is None:
+                if self._broken:
+                    raise LibraryError(
+                        f"{self.library.path}: nothing was written (a change in this "
+                        "transaction failed part-way)"
+                    )
+                self._commit()
+        finally:
+            self._finish()
+
+    def _commit(self) -> None:
+        from dmpctl.storage import codec
+
+        if not (self._dirty or self._force_compact):
+            return
+        codec.write_index(self._f, self._index)
+        free = self._f.id.get_freespace()
+        self._f.close()
+        self._f = None
+        size = os.path.getsize(self._temp)
+        if self._force_compact or free > max(COMPACT_MIN_BYTES, COMPACT_FRACTION * size):
+            self._compact()
+        atomic.replace_into(self._temp, self._fd, self._real, self._mode, self._owner)
+        self._fd = self._temp = None
+
+    def _compact(self) -> None:
+        """Rewrite the temp file with only its live objects (space is otherwise reused)."""
+        from dmpctl.storage import codec
+
+        fd, fresh = atomic.make_temp(self._real, shown=self.library.path)
+        try:
+            src = codec.open_file(self._temp, "r", self.library.path)
+            with src, codec.create_file(fresh) as dst:
+                for key in src.attrs:
+                    if key not in dst.attrs:  # keep other tools' root attributes
+                        dst.attrs.create(key, src.attrs[key], dtype=src.attrs.get_id(key).dtype)
+                for key in src:
+                    if key in NAMESPACES:
+                        for name in src[key]:
+                            src.copy(src[key][name], dst[key], name=name)
+                    else:
+                        src.copy(src[key], dst, name=key)
+        except BaseException:
+            os.close(fd)
+            fresh.unlink(missing_ok=True)
+            raise
+        os.close(self._fd)
+        self._temp.unlink()
+        self._fd, self._temp = fd, fresh
+
+    def _finish(self) -> None:
+        if self._f is not None:
+            try:
+                self._f.close()
+            except Exception:
+                pass
+            self._f = None
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
+        if self._temp is not None:
+            self._temp.unlink(missing_ok=True)
+            self._temp = None
+        if self._lock is not None:
+            self._lock.release()
+            self._lock = None
+        with _GUARD:
+            if _OWNERS.get(self._key) == threading.get_ident():
+                del _OWNERS[self._key]
+                _THREAD_LOCKS[self._key].release()
+
+    def _check_open(self) -> None:
+        if self._f is None:
+            raise UsageError(f"{self.library.path}: the transaction is not open")
+
+    @contextmanager
+    def _changing(self) -> Iterator[None]:
+        self._check_open()
+        try:
+            yield
+        except BaseException:
+            self._broken = True
+            raise
+        self._dirty = True
+
+    # -- changes --------------------------------------------------------------------
+
+    def put(
+        self,
+        name: str,
+        record: Record,
+        *,
+        replace: bool = False,
+        index: Mapping[str, Any] | None = None,
+    ) -> None:
+        """Store ``record`` as ``name`` in its kind's namespace (see :meth:`Library.put`)."""
+        self.put_many(
+            {name: record}, replace=replace, index=None if index is None else {name: index}
+        )
+
+    def put_many(
+        self,
+        records: Mapping[str, Record],
+        *,
+        replace: bool = False,
+        index: Mapping[str, Mapping[str, Any]] | None = None,
+    ) -> None:
+        """Store several records (see :meth:`Library.put_many`)."""
+        from dmpctl.storage import codec
+
+        self._check_open()
+        index = index or {}
+        plan = []
+        for name, record in records.items():
+            check_name(name)
+            if not isinstance(record, Record):
+                raise UsageError(f"{name!r}: expected a Record, got {type(record).__name__}")
+            summary = check_index(index[name]) if name in index else default_index(record)
+            plan.append((name, record, record.namespace, summary))
+        for namespace in NAMESPACES:
+            taken = [n for n, _, ns, _ in plan if ns == namespace and n in self._index[ns]]
+            if taken and not replace:
+                raise _exists(taken, namespace, self.library.path)
+        with self._changing():
+            for name, record, namespace, summary in plan:
+                group = self._f[namespace]
+                if name in group:
+                    del group[name]
+                codec.write_entry(group.create_group(name), record, summary)
+                self._index[namespace][name] = {**summary, "kind": record.kind}
+
+    def remove(self, name: str, *, namespace: str = "primitives") -> None:
+        """Delete one entry; NotFoundError if there is none."""
+        self.remove_many([name], namespace=namespace)
+
+    def remove_many(self, names: Iterable[str], *, namespace: str = "primitives") -> None:
+        """Delete several entries; if any is missing, NotFoundError and nothing is deleted."""
+        self._check_open()
+        entries = self._index[check_namespace(namespace)]
+        names = list(dict.fromkeys(names))
+        for name in names:
+            if check_name(name) not in entries:
+                raise not_found(name, namespace, self.library.path, entries)
+        with self._changing():
+            for name in names:
+                del self._f[namespace][name]
+                del entries[name]
+
+    def rename(
+        self, old: str, new: str, *, namespace: str = "primitives", replace: bool = False
+    ) -> None:
+        """Rename entry ``old`` to ``new`` (EntryExistsError if ``new`` exists, unless replace)."""
+        self._check_open()
+        entries = self._index[check_namespace(namespace)]
+        if check_name(old) not in entries:
+            raise not_found(old, namespace, self.library.path, entries)
+        if check_name(new) == old:
+            return
+        if new in entries and not replace:
+            raise _exists([new], namespace, self.library.path)
+        with self._changing():
+            group = self._f[namespace]
+            if new in group:
+                del group[new]
+            group.move(old, new)
+            entries[new] = entries.pop(old)
+
+
+def _exists(names: list[str], namespace: str, path: Path) -> EntryExistsError:
+    if len(names) == 1:
+        return EntryExistsError(
+            f"{NAMESPACES[namespace]} {names[0]!r} already exists in {path} "
+            "(use --replace to overwrite it)"
+        )
+    return EntryExistsError(
+        f"{namespace} {list_names(sorted(names))} already exist in {path} "
+        "(use --replace to overwrite them)"
+    )

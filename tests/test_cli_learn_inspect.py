@@ -1,0 +1,195 @@
+import json
+import re
+
+import numpy as np
+import pytest
+from cli_helpers import REPO, SAMPLES, run
+
+from dmpctl.cli.main import cli
+
+
+def test_every_command_has_help_with_an_example_and_is_in_the_readme():
+    readme = (REPO / "README.md").read_text()
+    assert cli.commands
+    for name, command in cli.commands.items():
+        r = run(name, "--help")
+        assert r.exit_code == 0
+        assert "Example" in r.stdout, name
+        assert f"dmpctl {name}" in readme, f"{name} is not documented in README.md"
+    assert run("--help").exit_code == 0
+
+
+def test_learn_each_and_inspect_list(tmp_path):
+    lib = tmp_path / "lib.h5"
+    files = sorted((SAMPLES / "strokes").glob("o_*.csv"))
+    r = run("learn", "--library", lib, "--each", *files, "--kernels", "30", "--json")
+    assert r.exit_code == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert [s["name"] for s in out["stored"]] == ["o_1", "o_2", "o_3"]
+    assert all(s["kernels"] == 30 and s["dims"] == ["x", "y"] for s in out["stored"])
+    assert all(s["rmse"] < 1e-4 for s in out["stored"])  # strokes are a few cm: < 0.1 mm
+    r = run("inspect", "--library", lib)
+    assert r.exit_code == 0
+    lines = r.stdout.splitlines()
+    assert lines[0].split() == [
+        "name",
+        "kind",
+        "dims",
+        "kernels",
+        "duration",
+        "rmse",
+        "tags",
+        "created",
+    ]
+    assert [ln.split()[0] for ln in lines[1:]] == ["o_1", "o_2", "o_3"]
+    r = run("inspect", "--library", lib, "--json")
+    assert [p["name"] for p in json.loads(r.stdout)["primitives"]] == ["o_1", "o_2", "o_3"]
+
+
+def test_learn_output_line(tmp_path):
+    r = run("learn", "--library", tmp_path / "l.h5", SAMPLES / "strokes" / "s_1.csv", "--name", "s")
+    assert r.exit_code == 0
+    assert re.fullmatch(
+        r"stored s: discrete, 2 dims, 50 kernels, 1\.520 s, fit RMSE \S+ \(1 demo\)\n", r.stdout
+    )
+
+
+def test_inspect_one_primitive(built_library):
+    r = run("inspect", "--library", built_library, "arm_reach", "--json")
+    assert r.exit_code == 0
+    info = json.loads(r.stdout)
+    assert info["kind"] == "discrete" and info["formulation"] == "pastor"
+    assert info["names"] == [f"panda_joint{i}" for i in range(1, 8)]
+    assert info["weights_shape"] == [50, 7]
+    src = info["provenance"]["sources"][0]
+    assert src["topic"] == "/joint_states" and len(src["sha256"]) == 64
+    assert info["fit"]["rmse"] > 0
+    text = run("inspect", "--library", built_library, "arm_reach").stdout
+    assert "formulation:    pastor" in text and "source:" in text
+
+
+def test_inspect_demo_files():
+    r = run("inspect", SAMPLES / "arm_reach_place.mcap", "--json")
+    assert r.exit_code == 0
+    info = json.loads(r.stdout)
+    assert "/joint_states" in json.dumps(info)
+    r = run("inspect", SAMPLES / "strokes" / "s_1.csv")
+    assert r.exit_code == 0 and "153" in r.stdout
+
+
+def test_relearning_needs_replace_and_leaves_library_unchanged(library):
+    before = library.read_bytes()
+    r = run("learn", "--library", library, SAMPLES / "strokes" / "s_1.csv", "--name", "s_1")
+    assert r.exit_code == 1
+    assert r.stderr.startswith("Error: ") and "s_1" in r.stderr and "--replace" in r.stderr
+    assert library.read_bytes() == before
+    r = run(
+        "learn",
+        "--library",
+        library,
+        SAMPLES / "strokes" / "s_1.csv",
+        "--name",
+        "s_1",
+        "--replace",
+        "--kernels",
+        "20",
+    )
+    assert r.exit_code == 0
+    info = json.loads(run("inspect", "--library", library, "s_1", "--json").stdout)
+    assert info["weights_shape"] == [20, 2]
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        ("", r"empty"),
+        ("t,x\n", r"header only|no data"),
+        ("t,x\n0,1\n1,abc\n2,3\n3,4\n4,5\n", r"bad.csv:3: column 'x': not a number: 'abc'"),
+        ("t,x\n0,1\n1,2\n", r"2 samples; at least 5"),
+    ],
+)
+def test_bad_demo_is_refused_and_nothing_is_written(library, tmp_path, content, message):
+    bad = tmp_path / "bad.csv"
+    bad.write_text(content)
+    before = library.read_bytes()
+    r = run("learn", "--library", library, bad, "--name", "bad")
+    assert r.exit_code == 1
+    assert r.stderr.count("\n") == 1 and r.stderr.startswith("Error: ")
+    assert "bad.csv" in r.stderr
+    assert re.search(message, r.stderr), r.stderr
+    assert library.read_bytes() == before
+
+
+def test_one_bad_file_in_a_batch_writes_nothing(tmp_path):
+    lib = tmp_path / "l.h5"
+    bad = tmp_path / "bad.csv"
+    bad.write_text("t,x\n0,1\n")
+    r = run("learn", "--library", lib, "--each", SAMPLES / "strokes" / "s_1.csv", bad)
+    assert r.exit_code == 1
+    assert not lib.exists()
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--name", "a", "--each"], "give either --name NAME or --each"),
+        ([], "give either --name NAME or --each"),
+        (["--name", "../evil"], "invalid name '../evil'"),
+        (["--name", "a", "--kernels", "0"], "number of kernels must be at least 1, got 0"),
+        (["--name", "a", "--formulation", "x"], "Invalid value for '--formulation'"),
+    ],
+)
+def test_bad_learn_usage(tmp_path, args, message):
+    r = run("learn", "--library", tmp_path / "l.h5", SAMPLES / "strokes" / "s_1.csv", *args)
+    assert r.exit_code == 2
+    assert r.stderr.startswith("Error: ") and message in r.stderr
+    assert not (tmp_path / "l.h5").exists()
+
+
+def test_unknown_primitive_suggests_close_names(built_library):
+    r = run("inspect", "--library", built_library, "arm_raech")
+    assert r.exit_code == 1
+    assert "did you mean 'arm_reach'" in r.stderr
+
+
+def test_missing_library_is_an_error(tmp_path):
+    r = run("inspect", "--library", tmp_path / "none.h5")
+    assert r.exit_code == 1
+    assert r.stderr == f"Error: {tmp_path / 'none.h5'}: no such library file\n"
+
+
+def test_library_from_environment(built_library):
+    r = run("inspect", "--json", env={"DMPCTL_LIBRARY": str(built_library)})
+    assert r.exit_code == 0
+    assert "arm_reach" in r.stdout
+
+
+def test_ijspeert_warning_is_printed(tmp_path):
+    demo = tmp_path / "loop.csv"
+    t = np.linspace(0, 1, 100)
+    rows = "\n".join(
+        f"{a!r},{b!r},{c!r}"
+        for a, b, c in zip(t.tolist(), t.tolist(), (np.sin(np.pi * t) ** 2).tolist(), strict=True)
+    )
+    demo.write_text("t,x,y\n" + rows + "\n")
+    r = run(
+        "learn", "--library", tmp_path / "l.h5", demo, "--name", "loop", "--formulation", "ijspeert"
+    )
+    assert r.exit_code == 0
+    assert "Warning: " in r.stderr and "dimension 'y'" in r.stderr
+
+
+def test_plot(built_library, tmp_path):
+    png = tmp_path / "arm.png"
+    r = run(
+        "inspect",
+        "--library",
+        built_library,
+        "arm_reach",
+        "--plot",
+        png,
+        "--demo",
+        SAMPLES / "arm_reach_place.csv",
+    )
+    assert r.exit_code == 0, r.stderr
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -1,0 +1,119 @@
+"""Many writers at once, and writers killed at random moments (issue 4, "Reliability")."""
+
+from __future__ import annotations
+
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from dmpctl.storage import Library
+from dmpctl.storage.testing import sample_record
+
+# A learner: puts primitives one by one and prints each name once its put returned.
+WRITER = """
+import sys
+from dmpctl.storage import Library
+from dmpctl.storage.testing import sample_record
+path, prefix, count, seed = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
+lib = Library(path)
+import dmpctl.storage.codec  # load h5py and numpy before "ready": kills then hit writes
+sample_record(0)
+print("ready", flush=True)
+i = 0
+while count < 0 or i < count:
+    lib.put(f"{prefix}_{i}", sample_record(seed + i))
+    print(f"{prefix}_{i}", flush=True)
+    i += 1
+"""
+
+# A reader listing the library in a loop until told to stop; prints its read count.
+READER = """
+import os, sys
+from dmpctl.errors import LibraryError
+from dmpctl.storage import Library
+path, stop = sys.argv[1], sys.argv[2]
+lib, reads, last = Library(path), 0, 0
+while not os.path.exists(stop):
+    if not os.path.exists(path):
+        continue
+    rows = lib.summaries()
+    assert len(rows) >= last, (len(rows), last)  # never an older or partial library
+    if rows:
+        lib.get(rows[-1]["name"])
+    last, reads = len(rows), reads + 1
+print(reads, last, flush=True)
+"""
+
+
+def spawn(script: str, *args: object) -> subprocess.Popen:
+    return subprocess.Popen(
+        [sys.executable, "-c", script, *map(str, args)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+def test_eight_writers_at_once(tmp_path: Path) -> None:
+    path = tmp_path / "lib.h5"
+    stop = tmp_path / "stop"
+    reader = spawn(READER, path, stop)
+    writers = [spawn(WRITER, path, f"w{p}", 25, 1000 * p) for p in range(8)]
+    for p, proc in enumerate(writers):
+        out, err = proc.communicate(timeout=120)
+        assert proc.returncode == 0, err
+        assert out.split() == ["ready"] + [f"w{p}_{i}" for i in range(25)]
+    stop.touch()
+    out, err = reader.communicate(timeout=60)
+    assert reader.returncode == 0, err
+    reads, last = map(int, out.split())
+    assert reads > 0 and last == 200
+    lib = Library(path)
+    expected = {f"w{p}_{i}": 1000 * p + i for p in range(8) for i in range(25)}
+    assert lib.names() == sorted(expected)
+    for name, seed in expected.items():
+        assert lib.get(name) == sample_record(seed)
+    assert [p for p in os.listdir(tmp_path) if ".tmp-" in p] == []
+
+
+def test_writer_killed_at_random_moments(tmp_path: Path) -> None:
+    path = tmp_path / "lib.h5"
+    lib = Library(path)
+    lib.put_many({f"base_{i}": sample_record(i) for i in range(200)})
+    present = {f"base_{i}": i for i in range(200)}
+    rng = random.Random(20260501)
+    stale_seen = 0
+    for trial in range(24):
+        seed = 100_000 * (trial + 1)
+        proc = spawn(WRITER, path, f"k{trial}", -1, seed)
+        assert proc.stdout.readline().strip() == "ready"
+        time.sleep(rng.uniform(0.0, 0.25))
+        proc.send_signal(signal.SIGKILL)
+        out, _ = proc.communicate(timeout=30)
+        assert proc.returncode == -signal.SIGKILL
+        committed = out.split()
+        # Lines are complete names: a kill mid-print leaves at most a partial last line.
+        if committed and committed[-1] != f"k{trial}_{len(committed) - 1}":
+            committed.pop()
+        assert committed == [f"k{trial}_{i}" for i in range(len(committed))]
+        stale_seen += any(".tmp-" in p for p in os.listdir(tmp_path))
+
+        names = set(Library(path).names())  # the library always opens
+        for i, name in enumerate(committed):
+            present[name] = seed + i
+        assert set(present) <= names, "a committed primitive was lost"
+        # At most one more: a put that committed just before the kill, unreported.
+        extra = names - set(present)
+        assert extra <= {f"k{trial}_{len(committed)}"}, extra
+        for name in extra:
+            present[name] = seed + len(committed)
+        for name in rng.sample(sorted(present), 10) + committed[-2:]:
+            assert Library(path).get(name) == sample_record(present[name])
+    assert stale_seen >= 1  # some kills did land in the middle of a write
+    lib.put("after", sample_record(1))  # the next write cleans up after the dead ones
+    assert [p for p in os.listdir(tmp_path) if ".tmp-" in p] == []
+    assert set(lib.names()) == set(present) | {"after"}
