@@ -11,7 +11,7 @@ from dmpctl.cli.main import cli
 def test_every_command_has_help_with_an_example_and_is_in_the_readme():
     readme = (REPO / "README.md").read_text()
     assert cli.commands
-    for name, command in cli.commands.items():
+    for name in cli.commands:
         r = run(name, "--help")
         assert r.exit_code == 0
         assert "Example" in r.stdout, name
