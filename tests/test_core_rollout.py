@@ -219,3 +219,28 @@ def test_coupling_term_is_added(demo7):
     pushed = rollout_coupled(dmp, couplings=[push]).x[0]
     # A constant term c shifts the equilibrium by c / K.
     assert np.allclose(pushed[-1] - base[-1], 50.0 / dmp.K, atol=2e-3)
+
+
+def test_long_rollouts_integrated_directly_match_the_shared_responses(demo7, monkeypatch):
+    from dmpctl.core import kernel_responses as kr
+
+    dmp = dmpctl.learn(demo7, 30)
+    goal = dmp.goal + 0.3
+    cached = dmpctl.rollout(dmp, goal=goal)
+    monkeypatch.setattr(kr, "CACHE_BYTES", 1000)  # nothing fits: the direct path
+    assert not kr.fits(dmp.n_kernels, cached.n_steps, 1)
+    direct = dmpctl.rollout(dmp, goal=goal)
+    np.testing.assert_allclose(direct.x, cached.x, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(direct.a, cached.a, rtol=0, atol=1e-9)
+    batch = dmpctl.rollout_batch(dmp, goals=np.stack([goal, dmp.goal]))
+    np.testing.assert_allclose(batch.x[0], cached.x, rtol=0, atol=1e-12)
+
+
+def test_repeated_rollouts_are_bit_identical(demo7):
+    from dmpctl.core import kernel_responses as kr
+
+    dmp = dmpctl.learn(demo7, 30)
+    kr.clear_cache()
+    first = dmpctl.rollout(dmp, goal=dmp.goal + 0.1)  # computes the shared responses
+    second = dmpctl.rollout(dmp, goal=dmp.goal + 0.1)  # reuses them
+    assert np.array_equal(first.x, second.x) and np.array_equal(first.a, second.a)

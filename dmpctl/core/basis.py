@@ -35,46 +35,92 @@ class Kernels:
     def n_kernels(self) -> int:
         return self.centers.shape[0]
 
-    def _exponents(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``diff = s - c`` and ``e = h (s - c)^2``, both (n_steps, n_kernels)."""
-        diff = s[:, None] - self.centers[None, :]
-        e = diff * diff
-        e *= self.widths[None, :]
-        return diff, e
-
     def activations(self, s: np.ndarray) -> np.ndarray:
         """``psi (n_steps, n_kernels)`` at phases ``s (n_steps,)``.
 
-        Activations below ``exp(-575)`` are set to exactly 0: exp() is slow for
-        results that underflow, and products of tiny values would be denormal.
+        Exponents are clipped at -575 (psi >= 1e-250, i.e. 0 for every use
+        here): exp() is slow for results that underflow, and products of tiny
+        values would be denormal.
         """
-        _, e = self._exponents(s)
-        return _cut_exp(e, 575.0)
+        e = s[:, None] - self.centers[None, :]
+        e *= e
+        e *= -self.widths[None, :]
+        np.maximum(e, -575.0, out=e)
+        return np.exp(e, out=e)
 
-    def _relative(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``diff`` and ``psi / max_i psi``, both (n_steps, n_kernels).
+    def _sorted(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        order = np.argsort(self.centers, kind="stable")
+        return order, self.centers[order], self.widths[order]
 
-        The normalized forcing term only needs ratios of activations; dividing
-        by the largest one keeps them from underflowing far from the centers of
-        narrow kernels. Ratios below ``exp(-36)`` (< 3e-16) are set to 0.
+    def _nearest_exponent(self, s: np.ndarray, c: np.ndarray, h: np.ndarray) -> np.ndarray:
+        """``h_j (s - c_j)^2`` of the kernel whose center is nearest each s (n_steps,).
+
+        ``c`` and ``h`` sorted by center.
         """
-        diff, e = self._exponents(s)
-        e -= e.min(axis=1, keepdims=True)
-        return diff, _cut_exp(e, 36.0)
+        hi = np.clip(np.searchsorted(c, s), 0, c.shape[0] - 1)
+        lo = np.maximum(hi - 1, 0)
+        e_hi = h[hi] * (s - c[hi]) ** 2
+        e_lo = h[lo] * (s - c[lo]) ** 2
+        return np.minimum(e_hi, e_lo)
+
+    def _relative(self, s: np.ndarray, derivative: bool = False):
+        """``psi / psi_nearest`` (n_steps, n_kernels), and its s-derivative if asked.
+
+        The normalized forcing term needs only ratios of activations; dividing
+        by the activation of the nearest kernel keeps them from underflowing far
+        from the centers of narrow kernels. Ratios below ``exp(-36)`` (< 3e-16,
+        far below rounding of the sum) are set to 0 (continuously), which also
+        keeps exp() on its fast path. (Evaluating only the band of kernels near
+        each sample was measured slower: numpy's gathers and scatters cost more
+        than the dense passes they save at 50 kernels.)
+        """
+        _, c, h = self._sorted()
+        diff = s[:, None] - self.centers[None, :]
+        e = diff * diff
+        e *= -self.widths[None, :]
+        e += self._nearest_exponent(s, c, h)[:, None]
+        np.maximum(e, -_CUT, out=e)
+        np.exp(e, out=e)
+        # Ratios at the floor become exactly 0, so that a far, narrow kernel
+        # (large h) adds nothing to the derivative -2 h (s - c) psi either.
+        e -= _EXP_CUT
+        psi = np.maximum(e, 0.0, out=e)
+        if not derivative:
+            return psi, None
+        diff *= -2.0 * self.widths[None, :]
+        diff *= psi
+        return psi, diff
 
     def features(self, s: np.ndarray) -> np.ndarray:
         """Regressors ``phi_i(s) = psi_i(s) s / sum_j psi_j(s)``, shape (n_steps, n_kernels).
 
         ``f(s) = features(s) @ w``.
         """
-        _, psi = self._relative(s)
+        psi, _ = self._relative(s)
         psi *= (s / psi.sum(axis=1))[:, None]
         return psi
 
     def forcing(self, s: np.ndarray, weights: np.ndarray) -> np.ndarray:
         """``f(s) (n_steps, n_dims)`` for ``weights (n_kernels, n_dims)`` (review, eq. 2)."""
-        _, psi = self._relative(s)
+        psi, _ = self._relative(s)
         return (psi @ weights) * (s / psi.sum(axis=1))[:, None]
+
+    def features_and_derivative(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Regressors ``phi_i(s)`` and ``d phi_i / ds``, both (n_steps, n_kernels).
+
+        ``d/ds [psi_i s / S] = (psi_i + s psi_i') / S - phi_i S' / S`` with
+        ``S = sum psi`` and ``S' = sum psi'``.
+        """
+        psi, dpsi = self._relative(s, derivative=True)
+        inv = 1.0 / psi.sum(axis=1, keepdims=True)
+        dtotal = dpsi.sum(axis=1, keepdims=True)
+        sc = s[:, None]
+        phi = psi * (sc * inv)
+        dpsi *= sc
+        dpsi += psi
+        dpsi *= inv
+        dpsi -= phi * (dtotal * inv)
+        return phi, dpsi
 
     def forcing_and_derivative(
         self, s: np.ndarray, weights: np.ndarray
@@ -85,30 +131,23 @@ class Kernels:
         ``f = s N / S`` and ``f' = (N + s N') / S - s N S' / S^2`` (invariant to a
         common factor of the activations).
         """
-        diff, psi = self._relative(s)
-        diff *= -2.0 * self.widths[None, :]
-        diff *= psi  # psi'
+        psi, dpsi = self._relative(s, derivative=True)
         n_d = weights.shape[1]
         wa = np.empty((weights.shape[0], n_d + 1))
         wa[:, :n_d] = weights
         wa[:, n_d] = 1.0  # the last column of each product is the plain sum
         a = psi @ wa
-        b = diff @ wa
-        total = a[:, n_d : n_d + 1]
+        b = dpsi @ wa
+        inv_total = 1.0 / a[:, n_d : n_d + 1]
         num, dnum, dtotal = a[:, :n_d], b[:, :n_d], b[:, n_d : n_d + 1]
         sc = s[:, None]
-        f = sc * num / total
-        df = (num + sc * dnum) / total - f * dtotal / total
+        f = sc * num * inv_total
+        df = (num + sc * dnum - f * dtotal) * inv_total
         return f, df
 
 
-def _cut_exp(e: np.ndarray, cut: float) -> np.ndarray:
-    """``max(exp(-e) - exp(-cut), 0)`` in place: exp(-e) with a continuous cut to 0."""
-    np.minimum(e, cut, out=e)
-    np.negative(e, out=e)
-    np.exp(e, out=e)
-    e -= np.exp(-cut)
-    return np.maximum(e, 0.0, out=e)
+_CUT = 36.0
+_EXP_CUT = float(np.exp(-_CUT))
 
 
 def widths_from_overlap(centers: np.ndarray, overlap: float = DEFAULT_OVERLAP) -> np.ndarray:
@@ -167,6 +206,8 @@ def place_kernels(
         raise UsageError(f"number of kernels must be an integer, got {n_kernels!r}")
     if n_kernels < 1:
         raise UsageError(f"number of kernels must be at least 1, got {n_kernels}")
+    if placement == "optimized":
+        import dmpctl.core.placement_opt  # noqa: F401  (registers "optimized")
     fn = PLACEMENTS.get(placement)
     if fn is None:
         known = ", ".join(sorted(PLACEMENTS))

@@ -19,6 +19,9 @@ def velocity_acceleration(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.
         dy/dt and d2y/dt2 (``numpy.gradient`` with the sample times as
         coordinates, second-order at the edges too).
     """
-    v = np.gradient(y, t, axis=0, edge_order=2)
-    a = np.gradient(v, t, axis=0, edge_order=2)
+    dt = np.diff(t)
+    # A uniform grid (to rounding) takes numpy's faster scalar-spacing path.
+    spacing = float(dt.mean()) if np.ptp(dt) <= 1e-9 * abs(dt.mean()) else t
+    v = np.gradient(y, spacing, axis=0, edge_order=2)
+    a = np.gradient(v, spacing, axis=0, edge_order=2)
     return v, a

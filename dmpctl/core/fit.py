@@ -187,17 +187,17 @@ def solve_weights(kernels, s: np.ndarray, f: np.ndarray, regression: str, ridge:
         den = psi.T @ (s * s)
         return num / np.maximum(den, np.finfo(float).tiny)[:, None]
     phi = kernels.features(s)
-    scale = np.sqrt((phi * phi).sum(axis=0))
+    # Ridge on column-normalized regressors, without forming them:
+    # (Phi S)^T (Phi S) = S Phi^T Phi S with S = diag(1 / ||phi_i||).
+    gram = phi.T @ phi
+    scale = np.sqrt(np.diag(gram))
     scale[scale == 0] = 1.0  # a kernel no sample reaches gets weight 0
-    phin = phi / scale
-    gram = phin.T @ phin
+    gram /= scale[:, None]
+    gram /= scale[None, :]
     gram[np.diag_indices_from(gram)] += ridge
-    rhs = phin.T @ f
+    rhs = (phi.T @ f) / scale[:, None]
     try:
-        # Cholesky is fast and the ridge keeps the matrix positive definite.
-        L = np.linalg.cholesky(gram)
-        z = np.linalg.solve(L, rhs)
-        u = np.linalg.solve(L.T, z)
+        u = np.linalg.solve(gram, rhs)
     except np.linalg.LinAlgError:
         u = np.linalg.lstsq(gram, rhs, rcond=None)[0]
     return u / scale[:, None]

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dmpctl.core import kernel_responses as kr
 from dmpctl.core import lti
 from dmpctl.core.primitive import DMP
 from dmpctl.core.trajectory import BatchTrajectory, Trajectory
@@ -62,58 +63,132 @@ class Responses:
         return goal * self.goal + x0 * self.start + v0 * self.vel0 + self.free
 
     def combine_batch(self, x0: np.ndarray, goal: np.ndarray, v0: np.ndarray) -> np.ndarray:
-        """States (3, n_runs, n_steps, n_dims) for (n_runs, n_dims) starts, goals, velocities."""
-        out = goal[None, :, None, :] * self.goal[:, None]
-        out += x0[None, :, None, :] * self.start[:, None]
-        out += v0[None, :, None, :] * self.vel0[:, None]
-        out += self.free[:, None]
+        """States (3, n_runs, n_steps, n_dims) for (n_runs, n_dims) starts, goals, velocities.
+
+        Starts or velocities shared by every run are folded into the constant
+        part first, and every product is written in place into the output.
+        """
+        fixed = self.free.copy()
+        terms = []
+        for value, resp in ((x0, self.start), (v0, self.vel0)):
+            if (value == value[0]).all():
+                fixed += value[0] * resp
+            else:
+                terms.append((value, resp))
+        out = np.empty((3, goal.shape[0]) + self.free.shape[1:])
+        tmp = np.empty(out.shape[1:]) if terms else None
+        for k in range(3):
+            o = out[k]
+            np.multiply(goal[:, None, :], self.goal[k], out=o)
+            o += fixed[k]
+            for value, resp in terms:
+                np.multiply(value[:, None, :], resp[k], out=tmp)
+                o += tmp
         return out
 
 
-def responses(dmp: DMP, duration: float, t: np.ndarray) -> Responses:
-    """Responses of ``dmp`` with time constant ``duration`` on a uniform grid ``t``."""
-    tau = duration
-    K, D, alpha = dmp.K, dmp.D, dmp.alpha
+def _substeps(dmp: DMP, t: np.ndarray, tau: float) -> tuple[int, float, int]:
+    """Sub-steps per output step, the integration step in u, and the fine grid size.
+
+    The cubic Hermite input is accurate to ~1e-9 of the forcing term while a
+    step is at most a quarter of the narrowest kernel's width in time; a
+    coarser output grid is integrated on sub-steps and decimated.
+    """
     n_out = t.shape[0]
-    # The cubic Hermite input is accurate to ~1e-9 of the forcing term while a
-    # step is at most a quarter of the narrowest kernel's width in time; a
-    # coarser output grid is integrated on sub-steps and decimated.
     h_out = (t[1] - t[0]) / tau
     sub = max(1, min(int(np.ceil(h_out / (0.25 * kernel_time_width(dmp)))), 200_000 // n_out))
-    h = h_out / sub
-    n = (n_out - 1) * sub + 1
-    u = np.arange(n) * h
-    s = np.exp(-alpha * u)
+    return sub, h_out / sub, (n_out - 1) * sub + 1
+
+
+def _forcing_on_grid(dmp: DMP, h: float, n: int):
+    """Phase ``s``, ``f`` and ``df/du`` on the grid ``u = h k``, k = 0..n-1."""
+    s = np.exp(-dmp.alpha * h * np.arange(n))
     f, df = dmp.kernels.forcing_and_derivative(s, dmp.weights)
-    df *= (-alpha * s)[:, None]  # df/du = df/ds ds/du
-    d = dmp.n_dims
-    # Input columns: 1, s, f_1..f_d.
-    F = np.empty((n, d + 2))
-    dF = np.empty((n, d + 2))
-    F[:, 0], dF[:, 0] = 1.0, 0.0
-    F[:, 1], dF[:, 1] = s, -alpha * s
-    F[:, 2:], dF[:, 2:] = f, df
-    G = lti.hermite_step(K, D, h)
-    z = lti.propagate(K, D, h, np.zeros((2, d + 2)), lti.step_inputs(G, F, dF))
-    acc = -K * z[:, 0] - D * z[:, 1] + F  # dv/du
-    # Physical units: dx/dt = v / tau, d2x/dt2 = (dv/du) / tau^2.
-    R = np.stack([z[:, 0], z[:, 1] / tau, acc / tau**2])  # (3, n, d + 2)
-    P = lti.expm_2x2(K, D, u)  # homogeneous responses to x(0) = 1 and v(0) = 1
-    hom_x = np.stack([P[:, 0, 0], P[:, 1, 0] / tau, (-K * P[:, 0, 0] - D * P[:, 1, 0]) / tau**2])
-    hom_v = np.stack([P[:, 0, 1], P[:, 1, 1] / tau, (-K * P[:, 0, 1] - D * P[:, 1, 1]) / tau**2])
+    df *= (-dmp.alpha * s)[:, None]  # df/du = df/ds ds/du
+    return s, f, df
+
+
+def integrate_one(dmp: DMP, t: np.ndarray, tau: float, x0, goal, v0) -> np.ndarray:
+    """States (3, n_steps, n_dims) (x, v, a in physical units) of one rollout.
+
+    The whole input ``F`` of each dimension is propagated at once: cheaper than
+    the superposition of :func:`responses` when there is only one start and goal.
+    """
+    K, D, alpha = dmp.K, dmp.D, dmp.alpha
+    sub, h, n = _substeps(dmp, t, tau)
+    s, f, df = _forcing_on_grid(dmp, h, n)
     sysf = dmp.system
+    sc = s[:, None]
+    F = sysf.input(sc, f, x0, goal)
+    # dF/du: the same table applied to (0, ds/du, df/du).
+    ds = -alpha * sc
+    a1, a_s, a_f = sysf.goal
+    b1, b_s, b_f = sysf.start
+    c1, c_s, c_f = sysf.free
+    dF = goal * (a_s * ds + a_f * df) + x0 * (b_s * ds + b_f * df) + (c_s * ds + c_f * df)
+    b = lti.step_inputs(lti.hermite_step(K, D, h), F, dF)
+    x, v = lti.propagate(K, D, h, x0, tau * v0, b)
+    if sub > 1:
+        x, v, F = x[::sub], v[::sub], F[::sub]
+    out = np.empty((3,) + F.shape)
+    out[0] = x
+    np.multiply(v, 1.0 / tau, out=out[1])
+    acc = out[2]
+    np.multiply(x, -K, out=acc)
+    acc -= D * v
+    acc += F
+    acc *= 1.0 / (tau * tau)
+    return out
+
+
+def responses(dmp: DMP, duration: float, t: np.ndarray) -> Responses:
+    """Responses of ``dmp`` with time constant ``duration`` on a uniform grid ``t``.
+
+    From the shared kernel responses (:mod:`dmpctl.core.kernel_responses`),
+    or directly for this primitive's weights when the grid is too long to keep.
+    """
+    tau = duration
+    K, D, alpha = dmp.K, dmp.D, dmp.alpha
+    sub, h, n = _substeps(dmp, t, tau)
+    if kr.fits(dmp.n_kernels, n, sub):
+        basis = kr.get(dmp.kernels, K, D, alpha, h, n, sub)
+        rf = np.matmul(basis.kernels, dmp.weights)  # (3, n, d)
+        R = (basis.one[:, :, None], basis.phase[:, :, None], rf)
+        hom_x, hom_v = basis.hom_x, basis.hom_v
+    else:
+        s, f, df = _forcing_on_grid(dmp, h, n)
+        d = dmp.n_dims
+        # Input columns: 1, s, f_1..f_d.
+        F = np.empty((n, d + 2))
+        dF = np.empty((n, d + 2))
+        F[:, 0], dF[:, 0] = 1.0, 0.0
+        F[:, 1], dF[:, 1] = s, -alpha * s
+        F[:, 2:], dF[:, 2:] = f, df
+        zero = np.zeros(d + 2)
+        G = lti.hermite_step(K, D, h)
+        x, v = lti.propagate(K, D, h, zero, zero, lti.step_inputs(G, F, dF))
+        Z = np.stack([x, v, -K * x - D * v + F])[:, ::sub]  # x, dx/du, d2x/du2
+        R = (Z[:, :, 0:1], Z[:, :, 1:2], Z[:, :, 2:])
+        P = lti.matrix_powers(K, D, h, n - 1)[0][::sub]
+        hom_x = np.stack([P[:, 0, 0], P[:, 1, 0], -K * P[:, 0, 0] - D * P[:, 1, 0]])
+        hom_v = np.stack([P[:, 0, 1], P[:, 1, 1], -K * P[:, 0, 1] - D * P[:, 1, 1]])
+    sysf = dmp.system
+    # Physical units: dx/dt = (dx/du) / tau, d2x/dt2 = (d2x/du2) / tau^2.
+    unit = np.array([1.0, 1.0 / tau, 1.0 / tau**2])[:, None, None]
 
     def mix(coef: tuple[float, float, float]) -> np.ndarray:
         c1, cs, cf = coef
-        return c1 * R[:, :, 0:1] + cs * R[:, :, 1:2] + cf * R[:, :, 2:]
+        out = cf * R[2] if cf else np.zeros(R[2].shape)
+        if c1:
+            out = out + c1 * R[0]
+        if cs:
+            out = out + cs * R[1]
+        return out * unit
 
-    start = mix(sysf.start) + hom_x[:, :, None]
+    start = mix(sysf.start) + hom_x[:, :, None] * unit
     # A physical initial velocity v0 is a scaled velocity tau * v0.
-    vel0 = (tau * hom_v)[:, :, None]
-    out = (mix(sysf.goal), start, vel0, mix(sysf.free))
-    if sub > 1:
-        out = tuple(np.ascontiguousarray(a[:, ::sub]) for a in out)
-    return Responses(t, *out)
+    vel0 = tau * hom_v[:, :, None] * unit
+    return Responses(t, mix(sysf.goal), start, vel0, mix(sysf.free))
 
 
 def kernel_time_width(dmp: DMP) -> float:
@@ -169,7 +244,12 @@ def rollout(
     """
     x0, goal, duration, dt, v0 = _defaults(dmp, x0, goal, duration, dt, v0)
     t = time_grid(duration, dt, t_end)
-    st = responses(dmp, duration, t).combine(x0, goal, v0)
+    sub, h, n = _substeps(dmp, t, duration)
+    if kr.fits(dmp.n_kernels, n, sub):
+        basis = kr.get(dmp.kernels, dmp.K, dmp.D, dmp.alpha, h, n, sub)
+        st = kr.rollout_states(basis, dmp, duration, x0, goal, v0)
+    else:
+        st = integrate_one(dmp, t, duration, x0, goal, v0)
     return Trajectory(t, st[0], st[1], st[2], dmp.names)
 
 

@@ -114,50 +114,87 @@ def hermite_step(K: float, D: float, h: float) -> np.ndarray:
     return G
 
 
-def step_inputs(G: np.ndarray, F: np.ndarray, dF: np.ndarray) -> np.ndarray:
-    """``b (n_steps - 1, 2, m)`` from input values and derivatives ``F, dF (n_steps, m)``."""
-    b = np.empty((F.shape[0] - 1, 2, F.shape[1]))
+def step_inputs(G: np.ndarray, F: np.ndarray, dF: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``b = (b_x, b_v)``, each (n_steps - 1, m), from input values and derivatives (n_steps, m)."""
+    out = []
     for r in range(2):
         g0, g1, g2, g3 = G[r]
-        b[:, r] = g0 * F[:-1] + g1 * dF[:-1] + g2 * F[1:] + g3 * dF[1:]
-    return b
+        b = g0 * F[:-1]
+        b += g1 * dF[:-1]
+        b += g2 * F[1:]
+        b += g3 * dF[1:]
+        out.append(b)
+    return out[0], out[1]
 
 
-def propagate(K: float, D: float, h: float, z0: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Solve ``z_{k+1} = Phi z_k + b_k`` exactly, vectorized.
+def propagate(
+    K: float, D: float, h: float, x0: np.ndarray, v0: np.ndarray, b: tuple[np.ndarray, np.ndarray]
+) -> tuple[np.ndarray, np.ndarray]:
+    """Solve ``z_{k+1} = Phi z_k + b_k`` exactly, vectorized; ``z = (x, v)``.
 
     Parameters
     ----------
-    z0 : array, shape (2, m)
-    b : array, shape (n_steps - 1, 2, m)
+    x0, v0 : array, shape (m,)
+        Initial state of each of m independent systems.
+    b : pair of arrays, shape (n_steps - 1, m)
+        Step inputs of x and v (:func:`step_inputs`).
 
     Returns
     -------
-    z : array, shape (n_steps, 2, m)
+    x, v : arrays, shape (n_steps, m)
     """
-    n = b.shape[0] + 1
-    m = z0.shape[1]
+    bx, bv = b
+    n = bx.shape[0] + 1
+    m = bx.shape[1]
     rate = 0.5 * D + np.sqrt(max(0.25 * D * D - K, 0.0))
     # Keep |Phi^{-j}| <= e^30 inside a block.
-    block = n if rate * h * n <= 30.0 else max(1, int(30.0 / (rate * h)))
-    z = np.empty((n, 2, m))
-    z[0] = z0
+    block = n - 1 if rate * h * (n - 1) <= 30.0 else max(1, int(30.0 / (rate * h)))
+    x = np.empty((n, m))
+    v = np.empty((n, m))
+    x[0], v[0] = x0, v0
     start = 0
     while start < n - 1:
         L = min(block, n - 1 - start)
-        P = expm_2x2(K, D, h * np.arange(-L, L + 1))  # P[L + j] = Phi^j
-        inv = P[L - 1 :: -1]  # Phi^{-(j+1)}, j = 0..L-1
-        b0 = b[start : start + L, 0]
-        b1 = b[start : start + L, 1]
+        P, Pinv = matrix_powers(K, D, h, L)  # Phi^j and Phi^{-j}, j = 0..L
+        inv = Pinv[1:]  # Phi^{-(j+1)}, j = 0..L-1
+        b0 = bx[start : start + L]
+        b1 = bv[start : start + L]
         # y_j = Phi^{-(j+1)} b_j, then running sums starting from z[start].
-        acc = np.empty((L, 2, m))
-        acc[:, 0] = inv[:, 0, 0, None] * b0 + inv[:, 0, 1, None] * b1
-        acc[:, 1] = inv[:, 1, 0, None] * b0 + inv[:, 1, 1, None] * b1
-        acc[0] += z[start]
-        np.cumsum(acc, axis=0, out=acc)
-        fw = P[L + 1 :]
-        a0, a1 = acc[:, 0], acc[:, 1]
-        z[start + 1 : start + L + 1, 0] = fw[:, 0, 0, None] * a0 + fw[:, 0, 1, None] * a1
-        z[start + 1 : start + L + 1, 1] = fw[:, 1, 0, None] * a0 + fw[:, 1, 1, None] * a1
+        a0 = inv[:, 0, 0, None] * b0
+        a0 += inv[:, 0, 1, None] * b1
+        a1 = inv[:, 1, 0, None] * b0
+        a1 += inv[:, 1, 1, None] * b1
+        a0[0] += x[start]
+        a1[0] += v[start]
+        np.cumsum(a0, axis=0, out=a0)
+        np.cumsum(a1, axis=0, out=a1)
+        fw = P[1:]
+        xs = x[start + 1 : start + L + 1]
+        vs = v[start + 1 : start + L + 1]
+        np.multiply(fw[:, 0, 0, None], a0, out=xs)
+        xs += fw[:, 0, 1, None] * a1
+        np.multiply(fw[:, 1, 0, None], a0, out=vs)
+        vs += fw[:, 1, 1, None] * a1
         start += L
-    return z
+    return x, v
+
+
+@lru_cache(maxsize=64)
+def matrix_powers(K: float, D: float, h: float, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """``Phi^j`` and ``Phi^{-j}`` for j = 0..n, each (n + 1, 2, 2), read-only.
+
+    ``det exp(A u) = exp(tr(A) u) = exp(-D u)``, so the inverse is the adjugate
+    times ``exp(D u)``. Cached: a pure function of four numbers, reused by every
+    rollout on the same grid.
+    """
+    u = h * np.arange(n + 1)
+    P = expm_2x2(K, D, u)
+    inv = np.empty_like(P)
+    scale = np.exp(D * u)
+    inv[:, 0, 0] = P[:, 1, 1] * scale
+    inv[:, 0, 1] = -P[:, 0, 1] * scale
+    inv[:, 1, 0] = -P[:, 1, 0] * scale
+    inv[:, 1, 1] = P[:, 0, 0] * scale
+    P.setflags(write=False)
+    inv.setflags(write=False)
+    return P, inv

@@ -170,6 +170,12 @@ def rollout_coupled(
 
     The loop runs over time steps only. Returns a BatchTrajectory
     (x, v, a of shape (n_runs, n_steps, n_dims)).
+
+    The goal of every run is fixed for the whole rollout (its target is the goal
+    itself, so a goal filter has nothing to do), and the phase is the closed form
+    ``exp(-alpha u)``: the integrator advances ``(x, v)`` only, with the input ``F``
+    at the RK4 stage times tabulated in blocks for all runs
+    (:func:`_rk4_fixed_goal`).
     """
     st = DMPStepper(
         dmp,
@@ -182,21 +188,108 @@ def rollout_coupled(
     )
     dt = dmp.dt if dt is None else check_positive(dt, "dt")
     t = time_grid(st.tau, dt, t_end)
-    h = (t[1] - t[0]) / st.tau
-    n = t.shape[0]
-    # The phase is the same for every run: tabulate f at the RK4 stage times once.
-    u = np.arange(n) * h
-    f_grid = dmp.forcing(np.exp(-dmp.alpha * u))
-    f_mid = dmp.forcing(np.exp(-dmp.alpha * (u[:-1] + 0.5 * h)))
-    R, d = st.n_runs, dmp.n_dims
-    X = np.empty((R, n, d))
-    V = np.empty((R, n, d))
-    A = np.empty((R, n, d))
-    X[:, 0], V[:, 0], A[:, 0] = st.x, st.xd, st.acceleration()
-    for k in range(n - 1):
-        st.step(t[1] - t[0], _forcing=(f_grid[k], f_mid[k], f_grid[k + 1]))
-        X[:, k + 1], V[:, k + 1], A[:, k + 1] = st.x, st.xd, st.acceleration()
+    X, V, A = _rk4_fixed_goal(dmp, st.x0, st.g, st.v, st.tau, t, st.couplings)
     return BatchTrajectory(t, X, V, A, dmp.names)
+
+
+_BLOCK = 64  # steps of the input table computed at once
+
+
+def _rk4_fixed_goal(
+    dmp: DMP,
+    x0: np.ndarray,
+    g: np.ndarray,
+    v: np.ndarray,
+    tau: float,
+    t: np.ndarray,
+    couplings: Sequence[CouplingTerm],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Classical RK4 of ``dx/du = v, dv/du = F(u) - K x - D v + sum phi`` on the grid ``t``.
+
+    ``x0, g, v (n_runs, n_dims)`` are the starts (also the initial positions), goals and
+    initial scaled velocities. ``F(u)`` is exact at the stage times: the phase
+    ``s = exp(-alpha u)`` and the forcing term are evaluated there, for blocks of
+    ``_BLOCK`` steps and all runs at once. The first stage of each step is the
+    derivative at the state the previous step produced, so it is also that sample's
+    acceleration: four evaluations of the coupling terms per step.
+
+    Returns x, v (per s), a (per s^2), each (n_runs, n_steps, n_dims).
+    """
+    n = t.shape[0]
+    R, d = x0.shape
+    h = (t[1] - t[0]) / tau
+    hh, h6 = 0.5 * h, h / 6.0
+    K, D = dmp.K, dmp.D
+    (a1, a_s, a_f), (b1, b_s, b_f), (c1, c_s, c_f) = (
+        dmp.system.goal,
+        dmp.system.start,
+        dmp.system.free,
+    )
+
+    def inputs(u: np.ndarray) -> np.ndarray:
+        """``F (len(u), n_runs, n_dims)`` at normalized times u."""
+        s = np.exp(-dmp.alpha * u)
+        f = dmp.forcing(s)
+        s = s[:, None]
+        Fg = a1 + a_s * s + a_f * f
+        Fx = b1 + b_s * s + b_f * f
+        Fc = c1 + c_s * s + c_f * f
+        return g * Fg[:, None] + x0 * Fx[:, None] + Fc[:, None]
+
+    X = np.empty((R, n, d))
+    Vs = np.empty((R, n, d))
+    Acc = np.empty((R, n, d))
+    x = np.array(x0, dtype=float)
+    v = np.array(v, dtype=float)
+    terms = tuple(couplings)
+
+    def deriv(F: np.ndarray, x: np.ndarray, v: np.ndarray, time: float) -> np.ndarray:
+        dv = F - K * x
+        dv -= D * v
+        if terms:
+            dv += total_coupling(terms, x, v, time)
+        return dv
+
+    k_idx = np.arange(n)
+    F_grid = F_mid = None
+    base = -_BLOCK
+    acc = deriv(inputs(np.zeros(1))[0], x, v, 0.0)
+    X[:, 0], Vs[:, 0], Acc[:, 0] = x, v, acc
+    for k in range(n - 1):
+        j = k - base
+        if j >= _BLOCK:
+            base = k
+            j = 0
+            stop = min(k + _BLOCK, n - 1)
+            F_grid = inputs(k_idx[k + 1 : stop + 1] * h)  # F at the ends of the steps
+            F_mid = inputs((k_idx[k:stop] + 0.5) * h)
+        tm = (k + 0.5) * h * tau
+        t1 = (k + 1) * h * tau
+        Fm, F1 = F_mid[j], F_grid[j]
+        x2 = x + hh * v
+        v2 = v + hh * acc
+        a2 = deriv(Fm, x2, v2, tm)
+        x3 = x + hh * v2
+        v3 = v + hh * a2
+        a3 = deriv(Fm, x3, v3, tm)
+        x4 = x + h * v3
+        v4 = v + h * a3
+        a4 = deriv(F1, x4, v4, t1)
+        v2 += v3
+        v2 *= 2.0
+        v2 += v
+        v2 += v4
+        a2 += a3
+        a2 *= 2.0
+        a2 += acc
+        a2 += a4
+        x = x + h6 * v2
+        v = v + h6 * a2
+        acc = deriv(F1, x, v, t1)
+        X[:, k + 1], Vs[:, k + 1], Acc[:, k + 1] = x, v, acc
+    Vs /= tau
+    Acc /= tau * tau
+    return X, Vs, Acc
 
 
 def rollout_online(dmp: DMP, **kwargs) -> Trajectory:

@@ -1,0 +1,155 @@
+"""Responses of the transformation system to each kernel, shared and cached.
+
+A rollout without coupling terms is linear in the weights: with the regressors
+``phi_i(s) = psi_i(s) s / sum_j psi_j(s)`` the forcing term is ``f = sum_i w_i
+phi_i``, so the response to ``f`` is ``sum_i w_i R_i`` where ``R_i`` is the
+response to ``phi_i(s(u))`` alone. The ``R_i`` depend only on the kernels, the
+gains, the phase constant and the normalized grid ``u_k = k h`` — not on the
+weights, the start, the goal or the duration. Every primitive with the same
+kernels (all primitives learned with the same options) rolled out on a grid
+of the same normalized step shares them; a rollout is then one small matrix
+product.
+
+They are kept in a small LRU cache bounded in bytes; entries are read-only.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections import OrderedDict
+from dataclasses import dataclass
+
+import numpy as np
+
+from dmpctl.core import lti
+from dmpctl.core.basis import Kernels
+
+#: Cache budget in bytes (entries larger than a quarter of it are not kept).
+CACHE_BYTES = 64 * 2**20
+
+
+@dataclass(frozen=True)
+class KernelResponses:
+    """Zero-state responses on ``u_k = k h`` in normalized units.
+
+    Each has x, dx/du and d2x/du2 stacked first: ``one`` and ``phase`` (3, n)
+    are the responses to the inputs 1 and s; ``kernels`` (3, n, n_kernels) to
+    each ``phi_i(s)``; ``hom_x`` and ``hom_v`` (3, n) to x(0) = 1 and
+    dx/du(0) = 1 with no input.
+    """
+
+    one: np.ndarray
+    phase: np.ndarray
+    kernels: np.ndarray
+    hom_x: np.ndarray
+    hom_v: np.ndarray
+    #: All of them as columns (3, n, n_kernels + 4): kernels, one, phase, hom_x, hom_v.
+    stacked: np.ndarray
+
+    @property
+    def nbytes(self) -> int:
+        return self.stacked.nbytes
+
+
+_lock = threading.Lock()
+_cache: OrderedDict[tuple, KernelResponses] = OrderedDict()
+_used = 0
+
+
+def cache_key(kernels: Kernels, K: float, D: float, alpha: float, h: float, n: int, sub: int):
+    return (kernels.centers.tobytes(), kernels.widths.tobytes(), K, D, alpha, h, n, sub)
+
+
+def fits(n_kernels: int, n: int, sub: int) -> bool:
+    """Whether the responses for this grid are small enough to compute and keep.
+
+    Larger grids (very long rollouts) are integrated directly for the one
+    primitive instead; the choice depends only on sizes, so the same call
+    always takes the same path and gives the same bits.
+    """
+    n_out = (n - 1) // sub + 1
+    return 3 * n_out * (n_kernels + 4) * 8 <= CACHE_BYTES // 4
+
+
+def get(kernels: Kernels, K: float, D: float, alpha: float, h: float, n: int, sub: int):
+    """The responses on this grid, from the cache or computed now (see :func:`fits`)."""
+    key = cache_key(kernels, K, D, alpha, h, n, sub)
+    with _lock:
+        hit = _cache.get(key)
+        if hit is not None:
+            _cache.move_to_end(key)
+            return hit
+    return compute(kernels, K, D, alpha, h, n, sub)
+
+
+def rollout_states(basis: KernelResponses, dmp, tau: float, x0, goal, v0) -> np.ndarray:
+    """States (3, n, n_dims) (x, v, a in physical units) of one rollout, as one product.
+
+    ``x = [R_kernels | R_1 | R_s | H_x | H_v] @ C`` with the coefficient rows
+    ``w * (f-gain)``, the goal/start gains on 1 and s, ``x0`` and ``tau v0``.
+    """
+    sysf = dmp.system
+    N = dmp.n_kernels
+    C = np.empty((N + 4, dmp.n_dims))
+    a1, a_s, a_f = sysf.goal
+    b1, b_s, b_f = sysf.start
+    c1, c_s, c_f = sysf.free
+    np.multiply(dmp.weights, goal * a_f + x0 * b_f + c_f, out=C[:N])
+    C[N] = goal * a1 + x0 * b1 + c1
+    C[N + 1] = goal * a_s + x0 * b_s + c_s
+    C[N + 2] = x0
+    C[N + 3] = tau * v0
+    out = np.matmul(basis.stacked, C)
+    out[1] *= 1.0 / tau
+    out[2] *= 1.0 / (tau * tau)
+    return out
+
+
+def compute(kernels: Kernels, K: float, D: float, alpha: float, h: float, n: int, sub: int):
+    """Compute (and cache) the responses on a fine grid of n nodes, decimated by ``sub``."""
+    global _used
+    s = np.exp(-alpha * h * np.arange(n))
+    N = kernels.n_kernels
+    phi, dphi = kernels.features_and_derivative(s)
+    dphi *= (-alpha * s)[:, None]
+    F = np.empty((n, N + 2))
+    dF = np.empty((n, N + 2))
+    F[:, 0], dF[:, 0] = 1.0, 0.0
+    F[:, 1], dF[:, 1] = s, -alpha * s
+    F[:, 2:], dF[:, 2:] = phi, dphi
+    zero = np.zeros(N + 2)
+    x, v = lti.propagate(K, D, h, zero, zero, lti.step_inputs(lti.hermite_step(K, D, h), F, dF))
+    acc = -K * x - D * v + F
+    R = np.stack([x, v, acc])[:, ::sub]  # (3, n_out, N + 2)
+    P = lti.matrix_powers(K, D, h, n - 1)[0][::sub]
+    hom_x = np.stack([P[:, 0, 0], P[:, 1, 0], -K * P[:, 0, 0] - D * P[:, 1, 0]])
+    hom_v = np.stack([P[:, 0, 1], P[:, 1, 1], -K * P[:, 0, 1] - D * P[:, 1, 1]])
+    stacked = np.concatenate([R[:, :, 2:], R[:, :, :2], hom_x[:, :, None], hom_v[:, :, None]], 2)
+    stacked.setflags(write=False)
+    out = KernelResponses(
+        one=stacked[:, :, N],
+        phase=stacked[:, :, N + 1],
+        kernels=stacked[:, :, :N],
+        hom_x=stacked[:, :, N + 2],
+        hom_v=stacked[:, :, N + 3],
+        stacked=stacked,
+    )
+    key = cache_key(kernels, K, D, alpha, h, n, sub)
+    size = out.nbytes
+    if size <= CACHE_BYTES // 4:
+        with _lock:
+            if key not in _cache:
+                _cache[key] = out
+                _used += size
+                while _used > CACHE_BYTES:
+                    _, old = _cache.popitem(last=False)
+                    _used -= old.nbytes
+    return out
+
+
+def clear_cache() -> None:
+    """Forget every cached response (tests, memory pressure)."""
+    global _used
+    with _lock:
+        _cache.clear()
+        _used = 0
