@@ -440,7 +440,7 @@ def write_runs(prim, name, kind, output, rrd, s, dt, chunk, bar) -> None:
     if rrd:
         from dmpctl.viz.rerun_log import write_rrd
 
-        write_rrd(rrd, paths, labels=[f"run {i}" for i in range(R)])
+        write_rrd(rrd, paths)
 
 
 COMMANDS = [rollout, generalize]
