@@ -186,7 +186,8 @@ def test_generalize_goals_file_and_long_csv(built_library, tmp_path):
         "rollout", "--library", built_library, "s_1", "--goal", "0.03,-0.01", "--duration", "2"
     )
     _, single = read_csv_text(one.stdout)
-    np.testing.assert_array_equal(data[data[:, 0] == 3][:, 1:], single)
+    # The batch superposes shared responses; the single rollout is one product.
+    np.testing.assert_allclose(data[data[:, 0] == 3][:, 1:], single, rtol=1e-12, atol=1e-12)
     sh, sd = read_csv_text((tmp_path / "summary.csv").read_text().replace("true", "1"))
     assert list(sd[:, sh.index("duration")]) == [1, 1, 2, 2]
 
