@@ -193,3 +193,19 @@ def test_plot(built_library, tmp_path):
     )
     assert r.exit_code == 0, r.stderr
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.parametrize(
+    "path",
+    sorted(
+        p.relative_to(SAMPLES).as_posix()
+        for p in SAMPLES.rglob("*")
+        if p.suffix in (".csv", ".mcap")
+    ),
+)
+def test_inspect_works_on_every_sample_file(path):
+    r = run("inspect", SAMPLES / path, "--json")
+    assert r.exit_code == 0, r.stderr
+    info = json.loads(r.stdout)
+    assert info
+    assert run("inspect", SAMPLES / path).exit_code == 0
