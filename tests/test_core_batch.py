@@ -86,3 +86,19 @@ def test_bad_durations(dmp):
         summarize_batch(dmp, goals=np.zeros((2, 3)), durations=[1.0, -1.0])
     with pytest.raises(UsageError, match="2 starts for 3 goals"):
         summarize_batch(dmp, goals=np.zeros((3, 3)), starts=np.zeros((2, 3)))
+
+
+def test_a_runs_numbers_do_not_depend_on_its_batch(dmp):
+    rng = np.random.default_rng(5)
+    goals = dmp.goal + rng.normal(0, 0.3, (4, 3))
+    starts = dmp.x0 + rng.normal(0, 0.1, (4, 3))
+    alone = dmpctl.rollout_batch(dmp, x0=starts[:1], goals=goals[:1])
+    mixed = dmpctl.rollout_batch(dmp, x0=starts, goals=goals)
+    same_start = dmpctl.rollout_batch(dmp, x0=starts[0], goals=goals)
+    assert np.array_equal(alone.x[0], mixed.x[0]) and np.array_equal(alone.a[0], mixed.a[0])
+    assert np.array_equal(alone.x[0], same_start.x[0])
+    s1 = summarize_batch(dmp, starts=starts, goals=goals, chunk=1)
+    s4 = summarize_batch(dmp, starts=starts, goals=goals, chunk=4)
+    for field in ("final_error", "peak_vel", "peak_acc"):
+        assert np.array_equal(getattr(s1, field), getattr(s4, field))
+    assert np.array_equal(s4.final_error, np.abs(mixed.x[:, -1] - goals).max(axis=1))

@@ -181,33 +181,24 @@ def summarize_batch(
         t = time_grid(T, dt)
         resp = responses(dmp, float(T), t)
         v0 = dmp.v0 * (dmp.tau / T)
-        # Velocity and acceleration over time; position only at the end.
-        fixed = v0 * resp.vel0[1:] + resp.free[1:]  # (2, n, d)
-        if one_start:
-            fixed = fixed + starts[0] * resp.start[1:]
+        # Velocity and acceleration over time; position only at the end. The
+        # arithmetic is that of rollout_batch, so the numbers are the same.
+        shared = [resp.constant(k, starts[0], v0) for k in (1, 2)] if one_start else None
         n = t.shape[0]
         buf = np.empty((min(chunk, idx.size), n, d))
-        tmp = np.empty_like(buf)
         for lo in range(0, idx.size, chunk):
             sel = idx[lo : lo + chunk]
             m = sel.size
             g = goals[sel][:, None, :]
             x0 = starts[sel][:, None, :]
-            b, tb = buf[:m], tmp[:m]
-            for k, out in ((0, pv), (1, pa)):
-                np.multiply(g, resp.goal[k + 1], out=b)
-                if not one_start:
-                    np.multiply(x0, resp.start[k + 1], out=tb)
-                    b += tb
-                b += fixed[k]
+            b = buf[:m]
+            for k, out in ((1, pv), (2, pa)):
+                np.multiply(g, resp.goal[k], out=b)
+                b += shared[k - 1] if one_start else resp.constant(k, x0, v0)
                 np.abs(b, out=b)
                 out[sel] = peak(b, axis=1)
-            x_end = (
-                goals[sel] * resp.goal[0, -1]
-                + starts[sel] * resp.start[0, -1]
-                + v0 * resp.vel0[0, -1]
-                + resp.free[0, -1]
-            )
+            x_end = goals[sel] * resp.goal[0, -1]
+            x_end += starts[sel] * resp.start[0, -1] + resp.free[0, -1] + v0 * resp.vel0[0, -1]
             final[sel] = np.abs(x_end - goals[sel]).max(axis=1)
             done += m
             if progress is not None:

@@ -62,28 +62,33 @@ class Responses:
         """States (3, n_steps, n_dims) for one start, goal and initial velocity (n_dims,)."""
         return goal * self.goal + x0 * self.start + v0 * self.vel0 + self.free
 
+    def constant(self, k: int, x0: np.ndarray, v0: np.ndarray) -> np.ndarray:
+        """``x0 R_x0 + R_c + v0 R_v0`` of output k (0: x, 1: v, 2: a).
+
+        ``x0, v0`` of shape (n_dims,) give (n_steps, n_dims); (m, 1, n_dims) give
+        (m, n_steps, n_dims). Always summed in this order, so that a run's bits
+        do not depend on which other runs share its batch.
+        """
+        c = x0 * self.start[k]
+        c += self.free[k]
+        c += v0 * self.vel0[k]
+        return c
+
     def combine_batch(self, x0: np.ndarray, goal: np.ndarray, v0: np.ndarray) -> np.ndarray:
         """States (3, n_runs, n_steps, n_dims) for (n_runs, n_dims) starts, goals, velocities.
 
-        Starts or velocities shared by every run are folded into the constant
-        part first, and every product is written in place into the output.
+        Each run is ``g R_g + (x0 R_x0 + R_c + v0 R_v0)``; a start and velocity
+        shared by every run are combined once, and products are written in place.
         """
-        fixed = self.free.copy()
-        terms = []
-        for value, resp in ((x0, self.start), (v0, self.vel0)):
-            if (value == value[0]).all():
-                fixed += value[0] * resp
-            else:
-                terms.append((value, resp))
+        shared = bool((x0 == x0[0]).all() and (v0 == v0[0]).all())
         out = np.empty((3, goal.shape[0]) + self.free.shape[1:])
-        tmp = np.empty(out.shape[1:]) if terms else None
         for k in range(3):
             o = out[k]
             np.multiply(goal[:, None, :], self.goal[k], out=o)
-            o += fixed[k]
-            for value, resp in terms:
-                np.multiply(value[:, None, :], resp[k], out=tmp)
-                o += tmp
+            if shared:
+                o += self.constant(k, x0[0], v0[0])
+            else:
+                o += self.constant(k, x0[:, None, :], v0[:, None, :])
         return out
 
 
