@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import shutil
 import statistics
 import subprocess
@@ -34,8 +35,22 @@ def wall(fn, repeat: int) -> float:
     return statistics.median(times)
 
 
-def run(cmd: list[str], env: dict[str, str] | None = None) -> None:
+def run(cmd: list[str], env: dict[str, str] | None = None) -> float:
+    """Run ``cmd``; return the CPU seconds (user + system) it used."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, env=env)
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime
+
+
+def timed_process(cmd: list[str], repeat: int, env: dict[str, str] | None = None):
+    """Median wall and median CPU seconds of a fresh process running ``cmd``."""
+    walls, cpus = [], []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        cpus.append(run(cmd, env))
+        walls.append(time.perf_counter() - start)
+    return statistics.median(walls), statistics.median(cpus)
 
 
 def cli_inspect_available() -> bool:
@@ -82,28 +97,39 @@ def main(argv: list[str] | None = None) -> int:
         n = len(lib.names())
         listing = wall(lib.summaries, args.repeat)
         get = wall(lambda: lib.get("p00042"), args.repeat)
-        bare = wall(lambda: run([sys.executable, "-c", "pass"]), args.repeat)
+        bare = timed_process([sys.executable, "-c", "pass"], args.repeat)
         code = (
             "from dmpctl.storage import Library; import sys; "
             "print(len(Library(sys.argv[1]).summaries()))"
         )
-        fresh = wall(lambda: run([sys.executable, "-c", code, str(path)]), args.repeat)
+        fresh = timed_process([sys.executable, "-c", code, str(path)], args.repeat)
         cli = None
         if cli_inspect_available():
             env = dict(os.environ, DMPCTL_LIBRARY=str(path))
-            cli = wall(lambda: run(["dmpctl", "inspect"], env=env), args.repeat)
+            cli = timed_process(["dmpctl", "inspect"], args.repeat, env=env)
 
+    load = os.getloadavg()[0]
     print(f"## Listing a {n:,}-primitive library (7 dims, 50 kernels each)\n")
-    print("| measurement | wall (median) |")
-    print("|---|---|")
-    print(f"| `Library.summaries()` in a running process | {listing * 1e3:.1f} ms |")
-    print(f"| fresh `python -c` importing dmpctl.storage and listing | {fresh * 1e3:.0f} ms |")
-    print(f"| (fresh `python -c pass`, for reference) | {bare * 1e3:.0f} ms |")
+    print(f"Machine: {os.cpu_count()} CPUs, load average {load:.1f} while measuring.\n")
+    print("| measurement | wall (median) | CPU user+sys (median) |")
+    print("|---|---|---|")
+    print(f"| `Library.summaries()` in a running process | {listing * 1e3:.1f} ms | |")
+    print(
+        f"| fresh `python -c` importing dmpctl.storage and listing "
+        f"| {fresh[0] * 1e3:.0f} ms | {fresh[1] * 1e3:.0f} ms |"
+    )
+    print(
+        f"| (fresh `python -c pass`, for reference) | {bare[0] * 1e3:.0f} ms "
+        f"| {bare[1] * 1e3:.0f} ms |"
+    )
     if cli is not None:
-        print(f"| `dmpctl inspect` (CLI, fresh process) | {cli * 1e3:.0f} ms |")
+        print(
+            f"| `dmpctl inspect` (CLI, fresh process) | {cli[0] * 1e3:.0f} ms "
+            f"| {cli[1] * 1e3:.0f} ms |"
+        )
     else:
-        print("| `dmpctl inspect` (CLI) | not available yet |")
-    print(f"| `Library.get()` of one primitive | {get * 1e3:.1f} ms |")
+        print("| `dmpctl inspect` (CLI) | not available yet | |")
+    print(f"| `Library.get()` of one primitive | {get * 1e3:.1f} ms | |")
     print()
     print("## Adding one primitive (`Library.put`, one atomic write)\n")
     print("| primitives in library | file size | put wall (median) | ms per MB | growth |")

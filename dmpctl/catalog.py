@@ -19,7 +19,15 @@ from dmpctl.errors import LibraryError
 
 
 def _kinds() -> dict[str, type]:
-    kinds: dict[str, type] = {"discrete": DMP}
+    # Imported here: the rhythmic and Cartesian modules pull in the fitting code.
+    from dmpctl.core.cartesian import CartesianDMP
+    from dmpctl.core.rhythmic import RhythmicDMP
+
+    kinds: dict[str, type] = {
+        "discrete": DMP,
+        "rhythmic": RhythmicDMP,
+        "cartesian": CartesianDMP,
+    }
     return kinds
 
 

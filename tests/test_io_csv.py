@@ -131,6 +131,21 @@ def test_pose_csv_kind(tmp_path):
     rows = "".join(f"{k},{k},0,0,1,0,0,0\n" for k in range(5))
     (d,) = read_demos(write(tmp_path, "t,x,y,z,qw,qx,qy,qz\n" + rows))
     assert d.meta["kind"] == "pose"
+    assert d.units == ("m", "m", "m", "", "", "", "")
+
+
+def test_pose_columns_in_ros_order_are_reordered(tmp_path):
+    rows = "".join(f"{k},0.6,0,0,0.8,{k},{2 * k},{3 * k}\n" for k in range(5))
+    (d,) = read_demos(write(tmp_path, "t,qx,qy,qz,qw,x,y,z\n" + rows))
+    assert d.names == ("x", "y", "z", "qw", "qx", "qy", "qz")
+    np.testing.assert_array_equal(d.y[2], [2, 4, 6, 0.8, 0.6, 0, 0])
+
+
+def test_pose_csv_zero_quaternion(tmp_path):
+    rows = "".join(f"{k},{k},0,0,{int(k != 3)},0,0,0\n" for k in range(5))
+    p = write(tmp_path, "t,x,y,z,qw,qx,qy,qz\n" + rows)
+    with pytest.raises(DataError, match=exact(f"{p}:5: the quaternion (qw, qx, qy, qz) is zero")):
+        read_demos(p)
 
 
 # --- bad input: one exact message each ---------------------------------------------------

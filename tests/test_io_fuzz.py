@@ -127,17 +127,40 @@ def test_numeric_csv_with_bad_times(rows, dedupe):
     check(text, dedupe=dedupe)
 
 
+def _small_chunks() -> bytes:
+    """400 JointState messages in 4 kB chunks: truncation lands between complete chunks."""
+    from mcap_ros2.writer import Writer
+
+    from dmpctl.io.writers import JOINT_STATE_MSGDEF
+
+    f = io.BytesIO()
+    w = Writer(f, chunk_size=4096)
+    schema = w.register_msgdef("sensor_msgs/msg/JointState", JOINT_STATE_MSGDEF)
+    for k in range(400):
+        ns = 10**9 + k * 10**7
+        msg = {
+            "header": {"stamp": {"sec": ns // 10**9, "nanosec": ns % 10**9}},
+            "name": ["a", "b", "c"],
+            "position": [k, -k, 0.5 * k],
+        }
+        w.write_message("/joint_states", schema, msg, log_time=ns)
+    w.finish()
+    return f.getvalue()
+
+
+MCAPS = ["arm_reach_place.mcap", "ee_pose_foxglove.mcap", "pour.mcap", "small_chunks"]
+
+
 @pytest.fixture(scope="module")
 def mcap_bytes():
-    return {
-        name: (SAMPLES / name).read_bytes()
-        for name in ("arm_reach_place.mcap", "ee_pose_foxglove.mcap", "pour.mcap")
-    }
+    files = {name: (SAMPLES / name).read_bytes() for name in MCAPS[:3]}
+    files["small_chunks"] = _small_chunks()
+    return files
 
 
 @FUZZ
 @given(
-    st.sampled_from(["arm_reach_place.mcap", "ee_pose_foxglove.mcap", "pour.mcap"]),
+    st.sampled_from(MCAPS),
     st.floats(0, 1),
 )
 def test_truncated_mcap(mcap_bytes, name, frac):
@@ -150,7 +173,7 @@ def test_truncated_mcap(mcap_bytes, name, frac):
 
 @FUZZ
 @given(
-    st.sampled_from(["arm_reach_place.mcap", "ee_pose_foxglove.mcap", "pour.mcap"]),
+    st.sampled_from(MCAPS),
     st.lists(
         st.tuples(st.floats(0, 1, exclude_max=True), st.integers(1, 255)), min_size=1, max_size=4
     ),
@@ -249,3 +272,35 @@ JSONISH = st.recursive(
 )
 def test_garbage_payloads_in_a_valid_file(i, payloads):
     check(_one_channel(*SCHEMAS[i], payloads * 2))
+
+
+def _stock_count(data: bytes) -> int:
+    """Messages mcap's own NonSeekingReader yields (validating CRCs) before it stops."""
+    from mcap.reader import NonSeekingReader
+
+    n = 0
+    try:
+        reader = NonSeekingReader(io.BytesIO(data), validate_crcs=True)
+        for _ in reader.iter_messages(log_time_order=False):
+            n += 1
+    except Exception:  # noqa: BLE001 - any failure ends the stock reader's stream
+        pass
+    return n
+
+
+@FUZZ
+@given(
+    st.sampled_from(MCAPS),
+    st.floats(0, 1),
+)
+def test_scan_recovers_what_the_stock_reader_recovers(mcap_bytes, name, frac):
+    from dmpctl.io.mcap import scan
+
+    data = mcap_bytes[name][: int(len(mcap_bytes[name]) * frac)]
+    assert scan(data).n_messages == _stock_count(data)
+
+
+def test_small_chunks_recover_partially(mcap_bytes):
+    data = mcap_bytes["small_chunks"]
+    counts = {_stock_count(data[: len(data) * k // 10]) for k in range(11)}
+    assert len(counts) > 5  # truncation really keeps a varying number of chunks

@@ -5,6 +5,7 @@ from __future__ import annotations
 import importlib.util
 import json
 import os
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -160,7 +161,8 @@ def _load_generator():
     return mod
 
 
-def test_generator_is_deterministic_and_matches_the_committed_files(tmp_path):
+def test_generator_is_deterministic_and_matches_the_committed_files(tmp_path, monkeypatch):
+    monkeypatch.setattr(sys, "dont_write_bytecode", True)  # no __pycache__ in sample_data/
     gen = _load_generator()
     a, b = tmp_path / "a", tmp_path / "b"
     gen.main(["--out", str(a)])

@@ -294,3 +294,21 @@ def test_errors_are_dmpctl_errors(tmp_path: Path) -> None:
         Library(tmp_path / "lib.h5").put("x", sample_record(0), index={"name": "y"})
     with pytest.raises(DmpctlError):
         Library(tmp_path / "lib.h5").put("x", sample_record(0), index={"tags": "x" * 5000})
+
+
+def test_damaged_weights_are_detected_not_returned(tmp_path: Path) -> None:
+    """Small arrays live in checksummed object headers, also for entries added later."""
+    path = tmp_path / "lib.h5"
+    lib = make_library(path)
+    record = sample_record(77)
+    lib.put("later", record)  # written in a second session of the file
+    data = bytearray(path.read_bytes())
+    at = data.find(record.data["weights"].tobytes())
+    assert at > 0
+    data[at + 1000] ^= 0x01  # one bit of one weight
+    path.write_bytes(bytes(data))
+    with pytest.raises(LibraryError) as info:
+        lib.get("later")
+    assert str(info.value).startswith(f"{path}: corrupt primitive 'later' (")
+    assert "checksum" in str(info.value)
+    assert lib.get("p0") == sample_record(0)

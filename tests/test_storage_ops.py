@@ -360,3 +360,15 @@ def test_record_pickles() -> None:
 
     record = sample_record(2)
     assert pickle.loads(pickle.dumps(record)) == record
+
+
+def test_single_puts_grow_the_file_by_about_one_entry(tmp_path: Path) -> None:
+    """The index is rewritten in place, not leaked at each write (~140 kB here)."""
+    lib = Library(tmp_path / "lib.h5")
+    lib.put_many({f"p{i}": sample_record(i) for i in range(1000)})
+    lib.put("first", sample_record(0))
+    start = os.path.getsize(lib.path)
+    for i in range(10):
+        lib.put(f"a{i}", sample_record(i))
+    per_put = (os.path.getsize(lib.path) - start) / 10
+    assert per_put < 10_000, per_put  # one entry is ~6.6 kB

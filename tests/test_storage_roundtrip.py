@@ -280,3 +280,19 @@ def test_record_refusals_of_kind_and_meta() -> None:
 def test_numpy_float_scalar_becomes_float() -> None:
     record = Record("discrete", {"K": np.float64(2.5), "s": np.str_("x")}, {})
     assert type(record.data["K"]) is float and type(record.data["s"]) is str
+
+
+def test_large_values(tmp_path: Path) -> None:
+    """Attributes too big for an object header (> 64 KiB) and big arrays still round-trip."""
+    record = Record(
+        "discrete",
+        {
+            "text": "ä" * 70_000,
+            "many": tuple(f"n{i}" for i in range(20_000)),
+            "big": np.arange(100_000, dtype=np.float64),
+        },  # fmt: skip
+        {"sources": [{"path": f"f{i}.csv", "sha256": "0" * 64} for i in range(2_000)]},
+    )
+    lib = Library(tmp_path / "lib.h5")
+    lib.put("big", record)
+    assert_identical(lib.get("big"), record)

@@ -57,12 +57,96 @@ def list_library(lib, as_json: bool) -> None:
             [
                 s["name"],
                 _fmt(s.get("n_steps"), "d"),
+                _fmt(s["n_dims"], "d"),
                 _fmt(s["duration"], ".3f"),
+                _fmt(s.get("blend"), "g"),
+                _fmt(s["rmse"]),
+                _primitives_cell(s),
+                ",".join(s["tags"] or []),
                 s["created"] or "-",
             ]
             for s in tasks
         ]
-        click.echo(_table(rows, ["task", "steps", "duration", "created"]))
+        header = ["task", "steps", "dims", "duration", "blend", "rmse", "primitives", "tags"]
+        click.echo(_table(rows, [*header, "created"]))
+
+
+def _primitives_cell(summary: dict, width: int = 40) -> str:
+    """The primitives a task uses, shortened to about ``width`` characters."""
+    names = summary.get("primitives") or []
+    total = summary.get("n_primitives") or len(names)
+    text = ",".join(names)
+    if len(text) > width or total > len(names):
+        shown = []
+        for n in names:
+            if len(",".join([*shown, n])) > width - 8:
+                break
+            shown.append(n)
+        text = ",".join(shown) + f",+{total - len(shown)}"
+    return text or "-"
+
+
+def show_task(info: dict) -> None:
+    """``dmpctl inspect TASK``: the task's settings, then one line per step."""
+    skip = {"steps", "source", "segmentation", "options", "fit", "names", "kind"}
+    click.echo(f"{'name:':16s}{info['name']}")
+    click.echo(f"{'kind:':16s}task")
+    click.echo(f"{'dims:':16s}{', '.join(info['names'])}")
+    for key, value in info.items():
+        if key in skip or key == "name":
+            continue
+        if key == "duration" and isinstance(value, float):
+            value = f"{value:.3f} s"
+        elif key == "dt" and value is None:
+            value = "default (the smallest dt of the primitives)"
+        elif key == "start" and value is None:
+            value = "learned (the first primitive's start)"
+        elif key == "missing":
+            if not value:
+                continue
+            value = ", ".join(value) + " (not in the library: the task cannot run)"
+        elif isinstance(value, list | tuple):
+            value = ", ".join(str(v) for v in value)
+        elif isinstance(value, dict):
+            value = ", ".join(
+                f"{k}={_fmt(v) if isinstance(v, float) else v}" for k, v in value.items()
+            )
+        click.echo(f"{key + ':':16s}{value}")
+    fit = info.get("fit")
+    if isinstance(fit, dict):
+        click.echo(
+            f"{'fit:':16s}reproduces its demonstration with RMSE {_fmt(fit.get('rmse'))}, "
+            f"max error {_fmt(fit.get('max_error'))}"
+        )
+    src = info.get("source") or {}
+    if src:
+        where = src.get("path") or src.get("demo") or src.get("task") or "-"
+        extra = f" topic={src['topic']}" if src.get("topic") else ""
+        sha = src.get("sha256")
+        click.echo(f"{'source:':16s}{where}{extra}{f' sha256={sha[:12]}' if sha else ''}")
+    for i, st in enumerate(info["steps"]):
+        goal = st["goal"]
+        if goal["mode"] == "learned":
+            g = "goal learned"
+        else:
+            vals = goal.get("values")
+            if isinstance(vals, dict):
+                vals = ", ".join(f"{k}={v:.6g}" for k, v in vals.items())
+            g = f"goal {goal['mode']} {vals}"
+        if "duration" in st:
+            dur = f"duration {st['duration']:g} s"
+        elif "tau" in st:
+            dur = f"tau {st['tau']:g}"
+        else:
+            dur = "duration learned"
+        parts = [st["primitive"], g, dur]
+        if st.get("wait"):
+            parts.append(f"wait {st['wait']:.3g} s")
+        if st.get("hold"):
+            parts.append(f"hold {st['hold']:.3g} s")
+        if st.get("obstacles"):
+            parts.append(f"{len(st['obstacles'])} obstacles")
+        click.echo(f"{f'step {i + 1}:':16s}" + "; ".join(parts))
 
 
 def describe_primitive(lib, name: str) -> dict:
@@ -123,6 +207,13 @@ def show_file(path: str, topic, as_json: bool) -> None:
                         if k not in ("topic", "type", "messages")
                     )
                 )
+        elif key == "demos" and isinstance(value, list | dict):
+            for i, d in enumerate(value if isinstance(value, list) else [value], 1):
+                click.echo(
+                    f"{'demo ' + str(i) + ':':16s}{d.get('samples')} samples, "
+                    f"{_fmt(d.get('duration_s'))} s, {_fmt(d.get('rate_hz'))} Hz"
+                    + ("" if d.get("uniform", True) else " (non-uniform)")
+                )
         elif isinstance(value, list):
             click.echo(f"{key + ':':16s}{', '.join(map(str, value))}")
         else:
@@ -131,6 +222,12 @@ def show_file(path: str, topic, as_json: bool) -> None:
 
 @click.command("inspect")
 @click.argument("target", required=False)
+@click.option(
+    "--task",
+    "is_task",
+    is_flag=True,
+    help="TARGET is a task (needed only when a primitive has the same name).",
+)
 @click.option("--topic", help="MCAP topic to describe in detail.")
 @click.option(
     "--plot",
@@ -141,13 +238,14 @@ def show_file(path: str, topic, as_json: bool) -> None:
 @click.option("--demo", "demo_path", help="Demonstration to draw under the rollout (--plot).")
 @json_option
 @library_option
-def inspect(target, topic, plot_path, demo_path, as_json, library_path):
-    """Show the library, one primitive, or a demonstration file.
+def inspect(target, is_task, topic, plot_path, demo_path, as_json, library_path):
+    """Show the library, one primitive or task, or a demonstration file.
 
     \b
     Examples:
       dmpctl inspect                       # list the library
       dmpctl inspect arm_reach --json      # one primitive in full
+      dmpctl inspect pour                  # one task (its steps)
       dmpctl inspect sample_data/arm_reach_place.mcap
       dmpctl inspect arm_reach --plot arm.png --demo sample_data/arm_reach_place.csv
     """
@@ -168,6 +266,9 @@ def inspect(target, topic, plot_path, demo_path, as_json, library_path):
             raise UsageError("--plot needs a primitive name")
         list_library(lib, as_json)
         return
+    if is_task or (not lib.exists(target) and lib.exists(target, namespace="tasks")):
+        inspect_task(lib, target, plot_path, demo_path, as_json)
+        return
     info = describe_primitive(lib, target)
     if plot_path:
         from dmpctl.catalog import load_primitive
@@ -185,6 +286,27 @@ def inspect(target, topic, plot_path, demo_path, as_json, library_path):
         echo_json(info)
     elif not plot_path:
         show_primitive(info)
+
+
+def inspect_task(lib, name: str, plot_path, demo_path, as_json: bool) -> None:
+    """``dmpctl inspect TASK``: describe a stored task (and plot its composed trajectory)."""
+    from dmpctl.tasks.store import describe_task
+
+    info = describe_task(lib, name)
+    if plot_path:
+        from dmpctl.cli.learn_cmd import load_demos
+        from dmpctl.tasks.sequence import compose
+        from dmpctl.tasks.store import load_stored_task
+        from dmpctl.viz.plot import plot_rollout
+
+        task, _, prims = load_stored_task(lib, name)
+        demo = load_demos([demo_path], {})[0][0] if demo_path else None
+        plot_rollout(plot_path, compose(task, prims).trajectory, demo=demo, title=name)
+        click.echo(f"wrote {plot_path}", err=True)
+    if as_json:
+        echo_json(info)
+    elif not plot_path:
+        show_task(info)
 
 
 COMMANDS = [inspect]

@@ -14,6 +14,7 @@ from dmpctl.cli.options import (
     open_library,
 )
 from dmpctl.errors import UsageError
+from dmpctl.tasks.defaults import DEFAULT_REST_SPEED, DEFAULT_REST_TIME
 
 
 def reader_options(f):
@@ -143,6 +144,26 @@ def load_demos(paths, read_kw: dict, *, dt=None, smooth=None, trim=False) -> lis
 )
 @click.option("--trim", is_flag=True, help="Trim rest at the start and the end.")
 @click.option("--tag", "tags", multiple=True, help="Tag to store with the primitive (repeatable).")
+@click.option(
+    "--segment",
+    metavar="auto|at=T1,T2,...",
+    help="Cut one long demonstration into NAME.1, NAME.2, ... at its rests (auto) or at "
+    "times in seconds from its start, and store a task NAME that sequences them.",
+)
+@click.option(
+    "--rest-speed",
+    type=float,
+    default=DEFAULT_REST_SPEED,
+    show_default=True,
+    help="--segment auto: a rest is where the speed stays below this fraction of the peak speed...",
+)
+@click.option(
+    "--rest-time",
+    type=float,
+    default=DEFAULT_REST_TIME,
+    show_default=True,
+    help="...for at least this many seconds (--segment auto).",
+)
 @click.option("--replace", is_flag=True, help="Replace primitives that already exist.")
 @json_option
 @library_option
@@ -160,6 +181,9 @@ def learn(
     smooth,
     trim,
     tags,
+    segment,
+    rest_speed,
+    rest_time,
     replace,
     as_json,
     library_path,
@@ -172,9 +196,18 @@ def learn(
     --each, one primitive per file, named after the file's stem.
 
     \b
+    With --segment (and --name NAME), one long demonstration is cut into
+    movements, at its rests (auto: slower than --rest-speed times the peak
+    speed for at least --rest-time seconds) or at the given times; they are
+    learned as NAME.1, NAME.2, ... and a task NAME sequences them, with the
+    rests as holds (run it with dmpctl compose NAME). One library write.
+
+    \b
     Examples:
       dmpctl learn sample_data/arm_reach_place.csv --name arm_reach
       dmpctl learn --each sample_data/strokes/*.csv --tag strokes
+      dmpctl learn sample_data/pour.csv --segment auto --name pour
+      dmpctl learn sample_data/pour.csv --segment at=2.3,4.7 --name pour3
     """
     import numpy as np
 
@@ -185,6 +218,13 @@ def learn(
 
     if bool(name) == bool(each):
         raise UsageError("give either --name NAME or --each")
+    seg_spec = None
+    if segment is not None:
+        from dmpctl.tasks.segment import parse_segment_option
+
+        if each:
+            raise UsageError("--segment needs --name NAME, not --each")
+        seg_spec = parse_segment_option(segment)
     read_kw = read_options(kw)
     if each:
         names = [Path(p).stem for p in demos]
@@ -205,6 +245,23 @@ def learn(
     progress.close()
     if not each:
         groups = [[d for g in groups for d in g]]
+    segmentation = None
+    if seg_spec is not None:
+        from dmpctl.tasks.segment import segment_at, segment_auto
+
+        if len(groups[0]) != 1:
+            raise UsageError(
+                f"--segment cuts one demonstration, but {', '.join(demos)} hold {len(groups[0])}"
+            )
+        long_demo = groups[0][0]
+        if seg_spec[0] == "auto":
+            segmentation = segment_auto(long_demo, rest_speed, rest_time)
+        else:
+            segmentation = segment_at(long_demo, seg_spec[1])
+        groups = [[d] for d in segmentation.segments(long_demo)]
+        names = [f"{name}.{k + 1}" for k in range(len(groups))]
+        for n in names:
+            check_name(n)
     options = {
         "n_kernels": n_kernels,
         "formulation": formulation,
@@ -217,8 +274,13 @@ def learn(
         "trim": trim,
         **{k: v for k, v in read_kw.items() if v not in (None, False)},
     }
+    if segmentation is not None:
+        options["segment"] = segment
+        if seg_spec[0] == "auto":
+            options["rest_speed"] = rest_speed
+            options["rest_time"] = rest_time
     created = created_timestamp()
-    records, stored = {}, []
+    records, stored, dmps = {}, [], {}
     for prim_name, group in zip(names, groups, strict=True):
         dmp = fit(
             group,
@@ -246,7 +308,10 @@ def learn(
             "tags": list(tags),
             "created": created,
         }
+        if segmentation is not None:
+            meta["segment"] = {"task": name, **group[0].meta["segment"]}
         records[prim_name] = record_from_primitive(dmp, meta=meta)
+        dmps[prim_name] = dmp
         stored.append(
             {
                 "name": prim_name,
@@ -259,10 +324,18 @@ def learn(
                 "demos": len(group),
             }
         )
+    index = {}
+    task_info = None
+    if segmentation is not None:
+        task_info = segment_task(name, dmps, segmentation, long_demo, options, created, tags)
+        records[name], index[name] = task_info.pop("record"), task_info.pop("index")
     lib = open_library(library_path)
-    lib.put_many(records, replace=replace)
+    lib.put_many(records, replace=replace, index=index)
     if as_json:
-        echo_json({"library": str(lib.path), "stored": stored})
+        out = {"library": str(lib.path), "stored": stored}
+        if task_info is not None:
+            out["task"] = task_info
+        echo_json(out)
     else:
         for s in stored:
             click.echo(
@@ -270,6 +343,67 @@ def learn(
                 f"{s['duration']:.3f} s, fit RMSE {s['rmse']:.3g} ({s['demos']} demo"
                 f"{'s' if s['demos'] != 1 else ''})"
             )
+        if task_info is not None:
+            click.echo(
+                f"stored task {name}: {task_info['n_steps']} steps, "
+                f"{task_info['duration']:.3f} s, reproduces the demonstration with RMSE "
+                f"{task_info['rmse']:.3g} (max error {task_info['max_error']:.3g})"
+            )
+
+
+def segment_task(
+    name: str,
+    dmps: dict,
+    segmentation,
+    demo,
+    options: dict,
+    created: str,
+    tags: tuple[str, ...],
+) -> dict:
+    """The task record (and its index) sequencing the segments ``dmps`` (name -> DMP) of ``demo``.
+
+    The task is composed once from the just-learned primitives to measure how
+    well it reproduces the whole demonstration (stored as the task's fit).
+    """
+    import numpy as np
+
+    from dmpctl.tasks.sequence import compose
+    from dmpctl.tasks.store import task_meta, task_records
+
+    names = list(dmps)
+    task = segmentation.task(names)
+    result = compose(task, dmps)
+    traj = result.trajectory
+    t = demo.t - demo.t[0]
+    x = traj.x
+    if traj.n_steps != demo.n_steps or not np.allclose(traj.t, t, rtol=0, atol=1e-9 * t[-1]):
+        x = np.stack([np.interp(t, traj.t, traj.x[:, i]) for i in range(x.shape[1])], axis=1)
+    err = x - demo.y
+    fit = {"rmse": float(np.sqrt(np.mean(err * err))), "max_error": float(np.abs(err).max())}
+    src = {"demo": demo.source}
+    for key in ("path", "sha256", "topic"):
+        if key in demo.meta:
+            src[key] = demo.meta[key]
+    meta = task_meta(
+        created=created,
+        source=src,
+        tags=tags,
+        fit=fit,
+        segmentation=segmentation.to_json(demo),
+        options=dict(options),
+    )
+    record, index = task_records(name, task, demo.names, float(traj.t[-1]), meta)
+    return {
+        "name": name,
+        "n_steps": len(names),
+        "primitives": list(names),
+        "duration": float(traj.t[-1]),
+        **fit,
+        "segmentation": segmentation.to_json(demo),
+        "max_jump": result.max_jumps(),
+        "record": record,
+        "index": index,
+    }
 
 
 COMMANDS = [learn]

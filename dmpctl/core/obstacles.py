@@ -40,6 +40,18 @@ field by ``1 / s`` at fixed ``lambda``, while the DMP's own terms scale by ``s``
 path shape at a scale ``s`` therefore needs ``lambda s^2``: ``lambda`` has units of length
 squared. The defaults are chosen for scenes about one unit across (see ``bench/results.md``,
 "Obstacle avoidance"). The steering angle is scale-free (it is linear in ``v``).
+
+Limitations
+-----------
+* Neither field guarantees that an obstacle is never entered: both are accelerations that
+  the DMP's own terms can overcome (bench/results.md gives the clearances measured).
+* A motion aimed exactly at a point obstacle's center along a straight line is an unstable
+  equilibrium of both: the part of the field that steers sideways vanishes by symmetry. The
+  potential field then only brakes, and the motion stops in front of the obstacle without
+  reaching its goal; the steering angle is zero on that line and passes through it. Any
+  asymmetry (1e-9 of the extent is enough in tests) breaks the tie.
+* A goal within a few percent of the extent of an obstacle's surface is reached slowly:
+  the field brakes every approach, and the motion settles in a slowly decaying oscillation.
 """
 
 from __future__ import annotations
@@ -297,8 +309,8 @@ class DynamicPotentialField:
     * ``v = 0`` (or ``v`` equal to the obstacle's velocity): theta is undefined and
       ``U = 0`` for every x, so ``phi = 0``.
     * ``theta <= pi/2`` exactly (``v.a >= 0``): ``phi = 0``. For ``beta > 1`` the field is
-      continuous there; for ``beta = 1`` it jumps from ``lambda ||v|| / (p r)`` times the
-      unit normal part of ``v^`` to 0.
+      continuous there; for ``beta = 1`` it jumps from ``lambda beta ||v|| v^ / (p r)`` to 0
+      (bounded, but RK4 then sees a step in the acceleration).
     * On or inside the surface (``r - R < eps``) the field is the one at ``p = eps``, with
       the same directions (``1 / r`` in the angular term is ``1 / max(r, eps)``): it keeps
       pushing outwards, bounded by about ``lambda ||v|| (beta + 1) / eps^2``. This is not
@@ -365,7 +377,20 @@ class DynamicPotentialField:
         return (self.lam * w**self.beta * vn / p).sum(axis=0)
 
     def __call__(self, x: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
-        """``phi = -grad_x U``, shape (n_runs, n_dims), for x, v of shape (n_runs, n_dims)."""
+        """The coupling term ``phi = -grad_x U``.
+
+        Parameters
+        ----------
+        x, v : array, shape (n_runs, n_dims)
+            Positions and scaled velocities ``tau dx/dt``.
+        t : float
+            Time in seconds (where moving obstacles are).
+
+        Returns
+        -------
+        phi : array, shape (n_runs, n_dims)
+            Added to ``tau dv/dt``, summed over the obstacles.
+        """
         a, vr, r, vn, w, p = self._terms(x, v, t)
         beta = self.beta
         # q = lambda w^(beta-1) / p (w = 0 off the active region, and beta - 1 >= 0)
@@ -460,37 +485,51 @@ class SteeringAngle:
         object.__setattr__(self, "tau", _check_tau(self.tau))
 
     def __call__(self, x: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
-        """``phi``, shape (n_runs, n_dims), for x, v of shape (n_runs, n_dims)."""
+        """The coupling term ``phi = gamma sum_j R_j v phi_j exp(-beta phi_j)``.
+
+        Parameters
+        ----------
+        x, v : array, shape (n_runs, n_dims)
+            Positions and scaled velocities ``tau dx/dt``.
+        t : float
+            Time in seconds (where moving obstacles are).
+
+        Returns
+        -------
+        phi : array, shape (n_runs, n_dims)
+            Added to ``tau dv/dt``, summed over the obstacles.
+        """
         a, vr = self.obstacles._slabs(x, v, t, self.tau)
-        b = [-ai for ai in a]  # point to obstacle, (k, R)
-        dot = b[0] * vr[0]
-        for i in range(1, len(b)):
-            dot += b[i] * vr[i]
-        if len(b) == 2:
-            z = b[0] * vr[1] - b[1] * vr[0]
+        # With b = o - x = -a: b.v = -(a.v) and b x v = -(a x v), so that
+        # R v = r^ x v = ((b x v) x v) / ||b x v|| = -((a x v) x v) / ||a x v||.
+        av = a[0] * vr[0]
+        for i in range(1, len(a)):
+            av += a[i] * vr[i]
+        if len(a) == 2:
+            z = a[0] * vr[1] - a[1] * vr[0]  # planar a x v; b x v = -z
             cross_n = np.abs(z)
-            sgn = np.sign(z)
-            rot = (-sgn * vr[1], sgn * vr[0])  # sign(z) (-v_2, v_1)
-        else:
-            c0 = b[1] * vr[2] - b[2] * vr[1]
-            c1 = b[2] * vr[0] - b[0] * vr[2]
-            c2 = b[0] * vr[1] - b[1] * vr[0]
-            cross_n = np.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
-            inv = 1.0 / np.where(cross_n > 0.0, cross_n, np.inf)
-            c0, c1, c2 = c0 * inv, c1 * inv, c2 * inv  # r^
-            rot = (
-                c1 * vr[2] - c2 * vr[1],
-                c2 * vr[0] - c0 * vr[2],
-                c0 * vr[1] - c1 * vr[0],
-            )  # r^ x v
-        ang = np.arctan2(cross_n, dot)
-        mag = np.exp(-self.beta * ang)
-        mag *= ang
-        mag *= self.gamma
-        mag[cross_n == 0.0] = 0.0
-        out = np.empty((x.shape[0], len(b)))
-        for i, ri in enumerate(rot):
-            out[:, i] = (mag * ri).sum(axis=0)
+            ang = np.arctan2(cross_n, -av)
+            m = np.exp(-self.beta * ang)
+            m *= ang
+            m *= self.gamma
+            m *= np.sign(z)  # sign(b x v) (-v_2, v_1) = sign(z) (v_2, -v_1)
+            out = np.empty((x.shape[0], 2))
+            out[:, 0] = (m * vr[1]).sum(axis=0)
+            out[:, 1] = -(m * vr[0]).sum(axis=0)
+            return out
+        c0 = a[1] * vr[2] - a[2] * vr[1]
+        c1 = a[2] * vr[0] - a[0] * vr[2]
+        c2 = a[0] * vr[1] - a[1] * vr[0]
+        cross_n = np.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
+        ang = np.arctan2(cross_n, -av)
+        m = np.exp(-self.beta * ang)
+        m *= ang
+        m *= -self.gamma
+        m /= np.where(cross_n > 0.0, cross_n, np.inf)  # 0 where b x v = 0
+        out = np.empty((x.shape[0], 3))
+        out[:, 0] = (m * (c1 * vr[2] - c2 * vr[1])).sum(axis=0)
+        out[:, 1] = (m * (c2 * vr[0] - c0 * vr[2])).sum(axis=0)
+        out[:, 2] = (m * (c0 * vr[1] - c1 * vr[0])).sum(axis=0)
         return out
 
 

@@ -53,6 +53,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -70,8 +71,8 @@ GAP_BOUND = float(np.log(3.0))
 #: Bound on the log-width factors: a kernel's spread in time is 1/2 to 2 times the
 #: spread that gives the requested overlap with its neighbour.
 WIDTH_BOUND = float(np.log(2.0))
-#: Evaluations of the criterion allowed to the optimizer (its run time bound).
-MAX_EVALUATIONS = 30
+#: Jacobians of the criterion the optimizer may evaluate (its run time bound).
+MAX_JACOBIANS = 20
 #: Share of the uniform floor in the initial density.
 DENSITY_FLOOR = 0.3
 #: Ratios of activations below exp(-_CUT) are 0, as in :class:`Kernels`.
@@ -92,6 +93,7 @@ class _Problem:
     D: float
     n_kernels: int
     gamma: np.ndarray  # (d,) the gains the rows of F are weighted with
+    ridge: float
     filtered: bool = True
 
     # -- kernels from the parameters ------------------------------------------------------
@@ -107,32 +109,41 @@ class _Problem:
         h = widths_from_overlap(c, self.overlap) * np.exp(-2.0 * b)
         return c, h
 
-    def kernels_jacobian(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``dc / dtheta`` and ``dh / dtheta``, both (N, 2N - 1)."""
+    def chain(self, theta: np.ndarray, dc: np.ndarray, dh: np.ndarray) -> np.ndarray:
+        """Derivatives with respect to ``theta`` from those with respect to c and h.
+
+        ``dc, dh (..., N)``: derivatives of some quantities with respect to each center and
+        width. Returns ``(..., 2N - 1)``: ``sum_j dc_j dc_j/dtheta_p + dh_j dh_j/dtheta_p``,
+        in O(N) per quantity (the centers depend on every gap only through a cumulative
+        sum and a normalization).
+        """
         n = self.n_kernels
         a = theta[: n - 1]
         c, h = self.kernels(theta)
         g = np.exp(a)
         total = g.sum()
         u = -np.log(c) / self.alpha
-        # du_k / da_m = g_m (1[m < k] - u_k) / total
-        below = (np.arange(n - 1)[None, :] < np.arange(n)[:, None]).astype(float)
-        du_da = g[None, :] * (below - u[:, None]) / total
-        dc_da = (-self.alpha * c)[:, None] * du_da  # (N, N-1)
-        # h_j = H / dc_j^2 exp(-2 b_j), dc_j = c_j - c_{j+1} (the last uses the previous gap)
-        dgap = np.empty((n, n - 1))
-        dgap[:-1] = dc_da[:-1] - dc_da[1:]
-        dgap[-1] = dgap[-2]
-        gap = np.abs(np.diff(c))
+        gap = c[:-1] - c[1:]  # c decreases
         gap = np.append(gap, gap[-1])
-        # c decreases, so |c_j - c_{j+1}| = c_j - c_{j+1}
-        dh_da = (-2.0 * h / gap)[:, None] * dgap
-        C = np.zeros((n, 2 * n - 1))
-        H = np.zeros((n, 2 * n - 1))
-        C[:, : n - 1] = dc_da
-        H[:, : n - 1] = dh_da
-        H[np.arange(n), n - 1 + np.arange(n)] = -2.0 * h
-        return C, H
+        out = np.empty(dc.shape[:-1] + (2 * n - 1,))
+        # h_j = H exp(-2 b_j) / gap_j^2: dh_j/db_j = -2 h_j.
+        out[..., n - 1 :] = dh * (-2.0 * h)
+        # dh_j = -2 h_j / gap_j d(gap_j), gap_j = c_j - c_{j+1} (the last kernel uses the
+        # previous gap): the coefficient of each d(c_k).
+        beta = dh * (-2.0 * h / gap)
+        coef = dc.copy()
+        coef[..., :-1] += beta[..., :-1]
+        coef[..., 1:] -= beta[..., :-1]
+        coef[..., -2] += beta[..., -1]
+        coef[..., -1] -= beta[..., -1]
+        # dc_k/da_m = -alpha c_k g_m (1[m < k] - u_k) / total
+        coef *= -self.alpha * c
+        # sum over k > m of coef_k, minus sum over k of coef_k u_k
+        upto = np.cumsum(coef, axis=-1)
+        rest = upto[..., -1:] - upto[..., :-1]
+        rest -= (coef * u).sum(axis=-1, keepdims=True)
+        out[..., : n - 1] = rest * (g / total)
+        return out
 
     # -- the criterion --------------------------------------------------------------------
 
@@ -149,81 +160,141 @@ class _Problem:
         phi = psi * (s / psi.sum(axis=1))[:, None]
         return diff, phi
 
-    def _solve(self, phi: np.ndarray):
-        scale = np.sqrt((phi * phi).sum(axis=0))
-        scale[scale == 0] = 1.0
-        q, rmat = np.linalg.qr(phi / scale)
-        coef = q.T @ self.F
-        w = np.linalg.solve(rmat, coef) / scale[:, None]
-        resid = self.F - q @ coef
-        return q, rmat, scale, w, resid
+    def _solve(self, phi: np.ndarray) -> tuple[_Gram, np.ndarray, np.ndarray]:
+        """Least-squares weights ``(N, d)`` as :func:`~dmpctl.core.fit.solve_weights` has them
+        (ridge on the column-normalized regressors) and the residual ``F - phi w``."""
+        gram = _Gram(phi, self.ridge)
+        w = gram.solve(phi.T @ self.F)
+        return gram, w, self.F - phi @ w
 
     def filter(self, x: np.ndarray) -> np.ndarray:
         """``L x`` along the rows, per demonstration (x is (n, ...)); identity if unfiltered."""
         if not self.filtered:
             return x
-        from scipy.signal import lfilter
-
         out = np.empty_like(x)
         for seg, step in zip(self.segments, self.steps, strict=True):
-            bz, az = _filter_coefficients(self.K, self.D, step)
-            out[seg] = lfilter(bz, az, x[seg], axis=0)
+            out[seg] = _system_response(x[seg], self.K, self.D, step)
         return out
 
     def residual(self, theta: np.ndarray) -> np.ndarray:
         c, h = self.kernels(theta)
         _, phi = self._design(c, h)
-        *_, resid = self._solve(phi)
+        _, _, resid = self._solve(phi)
         return self.filter(resid).ravel()
 
     def residual_and_jacobian(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Residual ``(n d,)`` and its Kaufman variable-projection Jacobian ``(n d, 2N - 1)``."""
         c, h = self.kernels(theta)
         diff, phi = self._design(c, h)
-        q, rmat, scale, w, resid = self._solve(phi)
+        gram, w, resid = self._solve(phi)
         n, d = self.F.shape
         # f = s sum_j psi_j w_j / sum_j psi_j; d f / d psi_j = s / S (w_j - fbar), fbar = f / s.
         fbar = (phi @ w) / self.s[:, None]
         dpsi_c = 2.0 * h[None, :] * diff * phi  # (d psi_j / d c_j) s / (S psi_j) psi_j
         dpsi_h = -(diff * diff) * phi
-        C, H = self.kernels_jacobian(theta)
-        # d f_i / d theta_p = sum_j (dpsi_c_ij C_jp + dpsi_h_ij H_jp) (w_j - fbar_i)
-        #                   = sum_j M_ijp w_j - fbar_i sum_j M_ijp,  M_ijp = dpsi_c C + dpsi_h H
-        P = C.shape[1]
+        # d f_id / d c_j = dpsi_c_ij (w_jd - fbar_id), likewise for h; laid out (i, d, j):
+        # T = chain(E) is d f / d theta with the weights held.
         n_k = c.shape[0]
-        # sum_j M_ijp (w_jd - fbar_id), M_ijp = dpsi_c_ij C_jp + dpsi_h_ij H_jp,
-        # as matrix products laid out (i, d, p) like the residual's (i, d).
-        CW = (w[:, :, None] * C[:, None, :]).reshape(n_k, d * P)
-        HW = (w[:, :, None] * H[:, None, :]).reshape(n_k, d * P)
-        flat = dpsi_c @ CW
-        flat += dpsi_h @ HW
-        msum = dpsi_c @ C + dpsi_h @ H  # (n, P)
-        flat = flat.reshape(n, d, P)
-        flat -= fbar[:, :, None] * msum[:, None, :]
-        # Golub-Pereyra: dr/dtheta_p = -(I - Q Q^T) dPhi_p w - pinv(Phi)^T dPhi_p^T r
-        flat = flat.reshape(n, d * P)
-        flat -= q @ (q.T @ flat)
-        # dPhi_p^T r, (N, d, P): dPhi_imp = M_imp - (Phi_im / s_i) msum_ip
+        spread = w.T[None, :, :] - fbar[:, :, None]
+        ec = dpsi_c[:, None, :] * spread
+        eh = dpsi_h[:, None, :] * spread
+        # Golub-Pereyra: dr/dtheta_p = -(I - Pr) T_p - pinv(Phi)^T dPhi_p^T r, with
+        # Pr = Phi pinv(Phi) the projection onto the regressors (the ridge is neglected) and
+        # pinv(Phi)^T = Phi (Phi^T Phi)^-1, so that
+        #     -dr/dtheta = T - Phi (Phi^T Phi)^-1 (Phi^T T - G),  G_p = dPhi_p^T r.
+        # dPhi_imp = M_imp - (Phi_im / s_i) sum_j M_ijp, M_imp = dpsi_c_im dc_m/dtheta_p +
+        # dpsi_h_im dh_m/dtheta_p; every product with the chain rule is taken in kernel
+        # space first (N columns, not 2N - 1), and the filter too (it acts on rows).
+        both = np.concatenate([ec, eh], axis=2).reshape(n, d * 2 * n_k)
+        pte = (phi.T @ both).reshape(n_k, d, 2 * n_k)
+        rc = np.concatenate(
+            [resid[:, :, None] * dpsi_c[:, None, :], resid[:, :, None] * dpsi_h[:, None, :]],
+            axis=2,
+        ).reshape(n, d * 2 * n_k)
+        x = ((phi / self.s[:, None]).T @ rc).reshape(n_k, d, 2 * n_k)
+        eye = np.eye(n_k)
         ar = dpsi_c.T @ resid  # (N, d)
         br = dpsi_h.T @ resid
-        g = ar[:, :, None] * C[:, None, :] + br[:, :, None] * H[:, None, :]
-        rm = (resid[:, :, None] * msum[:, None, :]).reshape(n, d * P)
-        g -= ((phi / self.s[:, None]).T @ rm).reshape(n_k, d, P)
-        # pinv(Phi)^T = Q R^-T diag(1 / scale)
-        g /= scale[:, None, None]
-        g = np.linalg.solve(rmat.T, g.reshape(n_k, d * P))
-        flat += q @ g
-        jac = self.filter(flat.reshape(n, d, P)).reshape(n * d, P)
+        x[:, :, :n_k] -= ar[:, :, None] * eye[:, None, :]
+        x[:, :, n_k:] -= br[:, :, None] * eye[:, None, :]
+        # Phi^T T - G = chain(Phi^T E) + chain(x)
+        pte += x
+        z = self.chain(theta, pte[:, :, :n_k], pte[:, :, n_k:])
+        P = z.shape[-1]
+        z = gram.solve(z.reshape(n_k, d * P))
+        jac = self.chain(theta, self.filter(ec), self.filter(eh)).reshape(n, d * P)
+        jac -= self.filter(phi) @ z
+        jac = jac.reshape(n * d, P)
         np.negative(jac, out=jac)
         return self.filter(resid).ravel(), jac
 
 
-def _filter_coefficients(K: float, D: float, h: float) -> tuple[np.ndarray, np.ndarray]:
-    """Discrete ``x / r`` of ``x'' = -K x - D x' + K r`` with step h (zero-order hold)."""
-    from scipy.signal import cont2discrete
+class _Gram:
+    """Solves with ``Phi^T Phi`` regularized as :func:`~dmpctl.core.fit.solve_weights` does:
+    ``diag(1/scale) (Phin^T Phin + ridge I)^-1 diag(1/scale)``, ``Phin = Phi / scale``."""
 
-    num, den, _ = cont2discrete(([K], [1.0, D, K]), h, method="zoh")
-    return np.ravel(num), np.ravel(den)
+    def __init__(self, phi: np.ndarray, ridge: float) -> None:
+        gram = phi.T @ phi
+        scale = np.sqrt(np.diag(gram))
+        scale[scale == 0] = 1.0
+        gram /= scale[:, None]
+        gram /= scale[None, :]
+        gram[np.diag_indices_from(gram)] += ridge
+        self.scale = scale
+        self.gram = gram
+
+    def solve(self, rhs: np.ndarray) -> np.ndarray:
+        """``(Phi^T Phi)^-1 rhs`` for ``rhs (N, m)``."""
+        z = rhs / self.scale[:, None]
+        try:
+            z = np.linalg.solve(self.gram, z)
+        except np.linalg.LinAlgError:
+            z = np.linalg.lstsq(self.gram, z, rcond=None)[0]
+        return z / self.scale[:, None]
+
+
+def _system_response(x: np.ndarray, K: float, D: float, h: float) -> np.ndarray:
+    """Response from rest of ``y'' + D y' + K y = K x`` to ``x`` sampled with step h (rows).
+
+    The system is the cascade ``K / ((s - p1)(s - p2))`` of two first-order lags at the
+    roots of ``s^2 + D s + K`` (complex for an underdamped system), each integrated by
+    the rectangle rule ``y_k = sum_{j <= k} exp(p (k - j) h) h x_j``: a cumulative sum,
+    restarted in blocks that keep ``exp(-p j h)`` below ``e^30``. First order in h; this
+    is a criterion, not a rollout.
+    """
+    disc = np.sqrt(complex(0.25 * D * D - K))
+    poles = (-0.5 * D + disc, -0.5 * D - disc)
+    real = all(abs(p.imag) == 0.0 for p in poles)
+    y = x.astype(float if real else complex)
+    for p in poles:
+        p = p.real if real else p
+        y = _first_order(y, p, h)
+    if not real:
+        y = y.real
+    y *= K
+    return y
+
+
+def _first_order(x: np.ndarray, p: complex, h: float) -> np.ndarray:
+    """``y_k = sum_{j <= k} exp(p (k - j) h) h x_j`` along the rows."""
+    n = x.shape[0]
+    rate = max(-float(np.real(p)), 1e-12) * h
+    block = max(1, min(n, int(30.0 / rate)))
+    out = np.empty_like(x)
+    shape = (-1,) + (1,) * (x.ndim - 1)
+    carry = None
+    for k0 in range(0, n, block):
+        k1 = min(n, k0 + block)
+        j = np.arange(k1 - k0) * h
+        grow = np.exp(-p * j).reshape(shape)
+        decay = np.exp(p * j).reshape(shape)
+        acc = np.cumsum(x[k0:k1] * (h * grow), axis=0)
+        if carry is not None:
+            acc += np.exp(p * h) * carry
+        acc *= decay
+        out[k0:k1] = acc
+        carry = acc[-1]
+    return out
 
 
 def _problem(
@@ -234,6 +305,7 @@ def _problem(
     formulation: str,
     K: float,
     D: float,
+    ridge: float,
     filtered: bool = True,
 ) -> _Problem:
     """Pool the demonstrations' ``f_target``, each dimension weighted by its gain."""
@@ -255,7 +327,7 @@ def _problem(
         segments.append(slice(start, start + n))
         steps.append(float(np.median(np.diff(-np.log(x.s) / alpha))))
         start += n
-    return _Problem(s, F, segments, steps, alpha, overlap, K, D, n_kernels, gamma, filtered)
+    return _Problem(s, F, segments, steps, alpha, overlap, K, D, n_kernels, gamma, ridge, filtered)
 
 
 def _density_start(problem: _Problem, power: float, order: int) -> np.ndarray:
@@ -290,47 +362,74 @@ def _density_start(problem: _Problem, power: float, order: int) -> np.ndarray:
     return np.concatenate([a, np.zeros(n_k)])
 
 
-def _optimize(problem: _Problem, theta0: np.ndarray, max_evaluations: int) -> np.ndarray:
-    """Refine ``theta0`` within the bounds by trust-region least squares."""
-    from scipy.optimize import least_squares
+def _bounds(n_kernels: int) -> tuple[np.ndarray, np.ndarray]:
+    lo = np.concatenate([np.full(n_kernels - 1, -GAP_BOUND), np.full(n_kernels, -WIDTH_BOUND)])
+    return lo, -lo
 
+
+def _project(theta: np.ndarray, n_kernels: int) -> np.ndarray:
+    """Into the bounds, the log-gaps centered first (which does not change the kernels)."""
+    lo, hi = _bounds(n_kernels)
+    theta = theta.copy()
+    theta[: n_kernels - 1] -= theta[: n_kernels - 1].mean()
+    return np.clip(theta, lo, hi)
+
+
+def _optimize(problem: _Problem, theta0: np.ndarray, max_jacobians: int) -> np.ndarray:
+    """Refine ``theta0`` within the bounds: projected Levenberg-Marquardt.
+
+    Each iteration solves the damped normal equations ``(J^T J + lambda diag(J^T J)) step =
+    -J^T r`` for the parameters not held at a bound by the gradient, and keeps the step only
+    if the criterion decreases (else the damping grows). At most ``max_jacobians``
+    Jacobians and ``4 max_jacobians`` residuals are evaluated; no wall-clock limit, so the
+    result is deterministic.
+    """
     n_k = problem.n_kernels
-    P = theta0.shape[0]
-    lo = np.concatenate([np.full(n_k - 1, -GAP_BOUND), np.full(n_k, -WIDTH_BOUND)])
-    hi = -lo
-    theta0 = np.clip(theta0, lo, hi)
-    r0 = problem.residual(theta0)
-    # The criterion does not change when every log-gap moves by the same amount; one extra
-    # residual pins their mean to 0 so that the problem is well posed.
-    pin = max(float(np.linalg.norm(r0)), 1e-300) / np.sqrt(n_k - 1)
-    cache: dict = {}
-
-    def evaluate(theta):
-        key = theta.tobytes()
-        if key not in cache:
-            cache.clear()
-            r, J = problem.residual_and_jacobian(theta)
-            rows = np.zeros(P)
-            rows[: n_k - 1] = pin / (n_k - 1)
-            cache[key] = (
-                np.append(r, pin * theta[: n_k - 1].mean()),
-                np.vstack([J, rows[None, :]]),
-            )
-        return cache[key]
-
-    result = least_squares(
-        lambda th: evaluate(th)[0],
-        theta0,
-        jac=lambda th: evaluate(th)[1],
-        bounds=(lo, hi),
-        method="trf",
-        x_scale=1.0,
-        ftol=1e-6,
-        xtol=1e-6,
-        gtol=1e-8,
-        max_nfev=max_evaluations,
-    )
-    return result.x
+    lo, hi = _bounds(n_k)
+    theta = _project(theta0, n_k)
+    r, J = problem.residual_and_jacobian(theta)
+    cost = float(r @ r)
+    lam = 1e-3
+    n_jac, n_res = 1, 0
+    while n_jac < max_jacobians and n_res < 4 * max_jacobians:
+        g = J.T @ r
+        A = J.T @ J
+        held = ((theta <= lo) & (g > 0)) | ((theta >= hi) & (g < 0))
+        free = ~held
+        Af, gf = A[np.ix_(free, free)], g[free]
+        diag = np.diag(Af).copy()
+        diag += 1e-12 * max(float(diag.max()), 1e-300)
+        improved = False
+        while n_res < 4 * max_jacobians:
+            M = Af + lam * np.diag(diag)
+            try:
+                step = np.linalg.solve(M, -gf)
+            except np.linalg.LinAlgError:
+                lam *= 4.0
+                continue
+            trial = theta.copy()
+            trial[free] += step
+            trial = _project(trial, n_k)
+            r_t = problem.residual(trial)
+            n_res += 1
+            cost_t = float(r_t @ r_t)
+            if cost_t < cost:
+                improved = True
+                break
+            lam *= 4.0
+            if lam > 1e12:
+                break
+        if not improved:
+            break
+        decrease = (cost - cost_t) / cost
+        theta = trial
+        cost = cost_t
+        lam = max(lam / 3.0, 1e-9)
+        if decrease < 1e-5:
+            break
+        r, J = problem.residual_and_jacobian(theta)
+        n_jac += 1
+    return theta
 
 
 def _criterion(problem: _Problem, kernels: Kernels, samples: Sequence, regression: str, ridge):
@@ -384,7 +483,7 @@ def place_optimized(
     D: float | None = None,
     regression: str = "ridge",
     ridge: float | None = None,
-    max_evaluations: int = MAX_EVALUATIONS,
+    max_jacobians: int = MAX_JACOBIANS,
     **_: object,
 ) -> Kernels:
     """Centers and widths that fit the demonstrations' forcing terms best (module docstring).
@@ -407,8 +506,8 @@ def place_optimized(
     regression : {"ridge", "lwr"}
     ridge : float
         How the final weights are solved (for the comparison with equal spacing).
-    max_evaluations : int
-        Criterion evaluations allowed to the optimizer.
+    max_jacobians : int
+        Jacobians of the criterion the optimizer may evaluate.
 
     Returns
     -------
@@ -428,11 +527,11 @@ def place_optimized(
     equal = Kernels(equal.centers, equal.widths, "optimized")
     if n_kernels < 3:
         return equal
-    problem = _problem(samples, n_kernels, alpha, overlap, formulation, K, D)
+    problem = _problem(samples, n_kernels, alpha, overlap, formulation, K, D, ridge)
     starts = [np.zeros(2 * n_kernels - 1)]
     starts += [_density_start(problem, p, o) for p, o in ((1.0, 1), (0.5, 1), (1.0 / 3.0, 2))]
     costs = [float(np.sum(problem.residual(th) ** 2)) for th in starts]
-    theta = _optimize(problem, starts[int(np.argmin(costs))], max_evaluations)
+    theta = _optimize(problem, starts[int(np.argmin(costs))], max_jacobians)
     c, h = problem.kernels(theta)
     best = Kernels(c, h, "optimized")
     err_best, w_best = _criterion(problem, best, samples, regression, ridge)

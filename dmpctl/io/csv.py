@@ -15,7 +15,14 @@ import numpy as np
 
 from dmpctl.core.demo import Demo
 from dmpctl.errors import DataError, UsageError
-from dmpctl.io.common import PathOrStream, kind_of_names, load_source, sha256_of
+from dmpctl.io.common import (
+    POSE_NAMES,
+    POSE_UNITS,
+    PathOrStream,
+    kind_of_names,
+    load_source,
+    sha256_of,
+)
 
 #: Time column names looked for (case-insensitive) when ``time_column`` is not given.
 TIME_COLUMNS = ("t", "time", "timestamp")
@@ -262,6 +269,8 @@ def read_csv(
     columns : sequence of str, optional
         Dimension columns, in this order. Default: every numeric column except the time and
         ``demo`` columns (columns holding no number at all, e.g. labels, are skipped).
+        Columns ``x y z qw qx qy qz`` in any order make a pose demo, stored in that order
+        (``meta['kind'] == 'pose'``).
     time_column : str, optional
         Name of the time column. Default: the first of ``t``, ``time``, ``timestamp``
         (case-insensitive).
@@ -286,6 +295,9 @@ def read_csv(
     name = _name or "<stream>"
     table = parse_table(decode_text(_data, name), name, delimiter)
     ti, di, dims, skipped = resolve_columns(table, columns, time_column)
+    if {table.header[j] for j in dims} == set(POSE_NAMES):
+        # a pose in any column order (e.g. ROS's qx qy qz qw) is stored x y z qw qx qy qz
+        dims = [next(j for j in dims if table.header[j] == n) for n in POSE_NAMES]
     t_all = numeric_column(table, ti) / TIME_UNITS[time_unit]
     y_all = np.column_stack([numeric_column(table, j) for j in dims])
     names = tuple(table.header[j] for j in dims)
@@ -295,6 +307,14 @@ def read_csv(
     else:
         for i, r in enumerate(table.rows):
             groups.setdefault(r[di], []).append(i)
+    kind = kind_of_names(names)
+    units: tuple[str, ...] = ()
+    if kind == "pose":
+        units = POSE_UNITS
+        zero = np.linalg.norm(y_all[:, 3:], axis=1) < 1e-9
+        if zero.any():
+            line = table.lines[int(np.argmax(zero))]
+            raise DataError(f"{name}:{line}: the quaternion (qw, qx, qy, qz) is zero")
     sha = sha256_of(_data)
     demos = []
     for label, idx in groups.items():
@@ -306,7 +326,7 @@ def read_csv(
             "path": name,
             "sha256": sha,
             "format": "csv",
-            "kind": kind_of_names(names),
+            "kind": kind,
             "columns": list(names),
             "time_column": table.header[ti],
             "time_unit": time_unit,
@@ -319,5 +339,5 @@ def read_csv(
             meta["skipped_columns"] = skipped
         if dropped:
             meta["dropped_repeats"] = int(dropped)
-        demos.append(Demo(t_all[rows], y_all[rows], names, (), source, meta))
+        demos.append(Demo(t_all[rows], y_all[rows], names, units, source, meta))
     return demos

@@ -70,7 +70,7 @@ def inspect_file(path: PathOrStream, *, fmt: str | None = None, topic: str | Non
 
 
 def _inspect_csv(data, name: str) -> dict:
-    from dmpctl.io.csv import TIME_COLUMNS, decode_text, parse_table, read_csv
+    from dmpctl.io.csv import decode_text, parse_table, read_csv
 
     table = parse_table(decode_text(data, name), name)
     demos = read_csv(name, _data=data, _name=name)
@@ -88,7 +88,6 @@ def _inspect_csv(data, name: str) -> dict:
         "columns": table.header,
         "delimiter": "tab" if table.delimiter == "\t" else "comma",
         "time_column": meta["time_column"],
-        "time_columns_looked_for": list(TIME_COLUMNS),
         "dimensions": list(demos[0].names),
         "skipped_columns": meta.get("skipped_columns", []),
         "kind": meta["kind"],

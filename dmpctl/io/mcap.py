@@ -214,13 +214,14 @@ def scan(data: bytes, keep=None) -> Scan:
                     raise _Damage("message record too short")
                 cid, _, log_time = msg_head(buf, body)
                 msgs.append((cid, log_time, buf[body + 22 : end]))
+                if top:  # an unchunked message is complete on its own: keep it now
+                    add_messages(msgs)
+                    msgs = []
             elif op in classes:
                 r = parse(buf, body, end, classes[op])
                 if not top and op not in (Opcode.SCHEMA, Opcode.CHANNEL):
                     raise _Damage(f"{Opcode(op).name} record inside a chunk")
                 if isinstance(r, Chunk):
-                    add_messages(msgs)
-                    msgs = []
                     add_messages(records(_chunk_bytes(r), 0, False))
                 elif isinstance(r, DataEnd):
                     if r.data_section_crc and zlib.crc32(buf[:off]) != r.data_section_crc:
@@ -234,9 +235,6 @@ def scan(data: bytes, keep=None) -> Scan:
                 else:
                     add_meta(r)
             off = end  # skip indexes, attachments, metadata, statistics
-        if top:
-            add_messages(msgs)
-            return []
         return msgs
 
     if not data.startswith(MAGIC):

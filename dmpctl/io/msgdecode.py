@@ -515,13 +515,20 @@ def _json_number(v):
     return v
 
 
+def _json_list(v) -> list:
+    if not isinstance(v, list):
+        raise TypeError(f"expected a list, got {type(v).__name__}")
+    return v
+
+
 def _json_joints(m: dict):
     if "joints" in m:  # foxglove.JointStates shape
-        js = m["joints"]
+        js = _json_list(m["joints"])
         names = [j["name"] for j in js]
         pos = [_json_number(j["position"]) for j in js]
     else:  # sensor_msgs/JointState shape
-        names, pos = m["name"], [_json_number(p) for p in m["position"]]
+        names = _json_list(m["name"])
+        pos = [_json_number(p) for p in _json_list(m["position"])]
     if not all(isinstance(n, str) for n in names):
         raise TypeError("joint names must be strings")
     return names, pos, _json_stamp(m)

@@ -143,6 +143,8 @@ def _times_ns(t, t0_ns: int) -> np.ndarray:
     if t.ndim != 1 or t.shape[0] < 1:
         raise DataError(f"t must have shape (n_steps,), got {t.shape}")
     check_finite(t, "t")
+    if np.abs(t).max() > 1e9 or not 0 <= int(t0_ns) < 2**62:
+        raise DataError("t (or t0_ns) is out of the range of MCAP nanosecond times")
     ns = np.round(t * 1e9).astype(np.int64) + int(t0_ns)
     if (np.diff(ns) <= 0).any():
         raise DataError("t must be strictly increasing (at nanosecond resolution)")

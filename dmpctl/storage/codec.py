@@ -90,20 +90,24 @@ def open_file(path: Path, mode: str, shown: object):
     not needed: the live file is only ever read; writers build a new file.
     """
     h5py = h5py_module()
+    # Objects created in a reopened file follow the libver of the open, not of
+    # the file: without this, new entries get old headers (no checksums) and the
+    # name index of /primitives grows ~40x larger.
+    options: dict[str, Any] = {} if mode == "r" else {"libver": LIBVER}
     try:
         try:
-            return h5py.File(path, mode, locking=False)
+            return h5py.File(path, mode, locking=False, **options)
         except OSError as exc:
             # This process already has the file open with other locking flags
             # (h5py's default); HDF5 insists that they match.
             if "file locking flag values don't match" not in str(exc):
                 raise
         try:
-            return h5py.File(path, mode)
+            return h5py.File(path, mode, **options)
         except OSError as exc:
             if "file locking flag values don't match" not in str(exc):
                 raise
-        return h5py.File(path, mode, locking="best-effort")
+        return h5py.File(path, mode, locking="best-effort", **options)
     except FileNotFoundError:
         raise LibraryError(f"{shown}: no such library file") from None
     except IsADirectoryError:
@@ -165,6 +169,17 @@ def check_format(f, shown: object) -> None:
 
 
 # -- entries -------------------------------------------------------------------------
+
+
+def create_entry_group(parent, name: str):
+    """Create the (empty) group of one entry under ``parent``."""
+    h5py = h5py_module()
+    gcpl = h5py.h5p.create(h5py.h5p.GROUP_CREATE)
+    # Keep up to 64 attributes in the object header: HDF5's default (8) moves an
+    # entry's ~15 attributes to "dense" storage, which costs ~2 KB per entry.
+    # Attributes too large for the header still go dense automatically.
+    gcpl.set_attr_phase_change(64, 48)
+    return h5py.Group(h5py.h5g.create(parent.id, name.encode(), gcpl=gcpl))
 
 
 def write_entry(group, record: Record, index: dict) -> None:
@@ -327,8 +342,41 @@ def build_index(f, shown: object) -> dict[str, dict[str, dict]]:
     return out
 
 
+def _index_type(capacity: int):
+    h5py = h5py_module()
+    tid = h5py.h5t.C_S1.copy()
+    tid.set_size(capacity)
+    tid.set_strpad(h5py.h5t.STR_NULLTERM)  # h5dump then stops at the end of the JSON
+    tid.set_cset(h5py.h5t.CSET_UTF8)
+    return tid
+
+
 def write_index(f, index: dict[str, dict[str, dict]]) -> None:
-    """Replace ``/index`` with the JSON of ``index`` (keys sorted)."""
+    """Store the JSON of ``index`` (keys sorted) in ``/index``.
+
+    The dataset is a NUL-terminated string with spare room, overwritten in
+    place while the JSON fits and otherwise recreated at the next power of two
+    bytes: recreating it at its exact size every write would leave a hole a
+    little too small for the next, slightly longer index, and grow the file by
+    the whole index at each write.
+    """
+    h5py = h5py_module()
+    raw = dumps(index).encode("utf-8")
     if INDEX_PATH in f:
+        dset = f[INDEX_PATH]
+        tid = dset.id.get_type()
+        fits = (
+            dset.shape == ()
+            and isinstance(tid, h5py.h5t.TypeStringID)
+            and not tid.is_variable_str()
+            and tid.get_strpad() == h5py.h5t.STR_NULLTERM
+            and len(raw) < tid.get_size()
+        )
+        if fits:
+            dset.id.write(h5py.h5s.ALL, h5py.h5s.ALL, np.array(raw, f"S{tid.get_size()}"), tid)
+            return
         del f[INDEX_PATH]
-    f.create_dataset(INDEX_PATH, data=_fixed_str(dumps(index)))
+    capacity = max(4096, 1 << len(raw).bit_length())  # > len(raw): room for the NUL
+    tid = _index_type(capacity)
+    dset = h5py.h5d.create(f.id, INDEX_PATH.encode(), tid, h5py.h5s.create(h5py.h5s.SCALAR))
+    dset.write(h5py.h5s.ALL, h5py.h5s.ALL, np.array(raw, f"S{capacity}"), tid)

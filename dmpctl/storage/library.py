@@ -15,13 +15,20 @@ from pathlib import Path
 from typing import Any
 
 from dmpctl.errors import LibraryError, UsageError
-from dmpctl.storage.names import check_name
+from dmpctl.storage.names import check_name, check_namespace
 from dmpctl.storage.record import Record
 from dmpctl.storage.transaction import EntryExistsError, Transaction
 from dmpctl.storage.view import View
 
 DEFAULT_LIBRARY = Path("library/primitives.h5")
 ENV_VAR = "DMPCTL_LIBRARY"
+
+
+def _check_args(names: Iterable[str], namespace: str) -> None:
+    # Refuse bad arguments before opening (and, for writes, copying) the file.
+    for name in names:
+        check_name(name)
+    check_namespace(namespace)
 
 
 def default_library_path() -> Path:
@@ -114,12 +121,13 @@ class Library:
 
     def summary(self, name: str, *, namespace: str = "primitives") -> dict[str, Any]:
         """The listing row of one entry."""
+        _check_args([name], namespace)
         with self._reading() as view:
             return view.summary(name, namespace=namespace)
 
     def exists(self, name: str, *, namespace: str = "primitives") -> bool:
         """Whether ``name`` is in ``namespace``; False when the library file does not exist."""
-        check_name(name)
+        _check_args([name], namespace)
         if not self.path.exists():
             return False
         with self._reading() as view:
@@ -127,6 +135,7 @@ class Library:
 
     def get(self, name: str, *, namespace: str = "primitives") -> Record:
         """The record stored as ``name`` (bit for bit what was put)."""
+        _check_args([name], namespace)
         with self._reading() as view:
             return view.get(name, namespace=namespace)
 
@@ -134,6 +143,7 @@ class Library:
         """One entry as a JSON document that :meth:`import_json` restores bit for bit."""
         from dmpctl.storage.jsonfmt import dumps_entry
 
+        _check_args([name], namespace)
         with self._reading() as view:
             record, index = view._read(name, namespace)
             return dumps_entry(namespace, name, record, index)
@@ -162,6 +172,7 @@ class Library:
             Small JSON values listed by :meth:`summaries` (<= 4096 bytes of
             JSON); default :func:`~dmpctl.storage.record.default_index`.
         """
+        _check_args([name], "primitives")
         with self.transaction() as tx:
             tx.put(name, record, replace=replace, index=index)
 
@@ -178,16 +189,20 @@ class Library:
         any name exists and not ``replace``, EntryExistsError names them all
         and nothing is written.
         """
+        _check_args(records, "primitives")
         with self.transaction() as tx:
             tx.put_many(records, replace=replace, index=index)
 
     def remove(self, name: str, *, namespace: str = "primitives") -> None:
         """Delete one entry."""
+        _check_args([name], namespace)
         with self.transaction() as tx:
             tx.remove(name, namespace=namespace)
 
     def remove_many(self, names: Iterable[str], *, namespace: str = "primitives") -> None:
         """Delete several entries in one write (all or none)."""
+        names = list(names)
+        _check_args(names, namespace)
         with self.transaction() as tx:
             tx.remove_many(names, namespace=namespace)
 
@@ -195,6 +210,7 @@ class Library:
         self, old: str, new: str, *, namespace: str = "primitives", replace: bool = False
     ) -> None:
         """Rename an entry (EntryExistsError if ``new`` exists, unless ``replace``)."""
+        _check_args([old, new], namespace)
         with self.transaction() as tx:
             tx.rename(old, new, namespace=namespace, replace=replace)
 
@@ -209,6 +225,7 @@ class Library:
         """Copy entries (with their index) into ``other`` in one write there."""
         other = other if isinstance(other, Library) else Library(other)
         names = list(dict.fromkeys(names))
+        _check_args(names, namespace)
         if other.path.exists() and self.path.exists() and os.path.samefile(self.path, other.path):
             raise UsageError(f"{other.path}: cannot copy entries into the library they come from")
         with self._reading() as view:

@@ -247,7 +247,7 @@ class Transaction(View):
                 group = self._f[namespace]
                 if name in group:
                     del group[name]
-                codec.write_entry(group.create_group(name), record, summary)
+                codec.write_entry(codec.create_entry_group(group, name), record, summary)
                 self._index[namespace][name] = {**summary, "kind": record.kind}
 
     def remove(self, name: str, *, namespace: str = "primitives") -> None:

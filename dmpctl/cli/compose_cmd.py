@@ -1,0 +1,152 @@
+"""``dmpctl compose``: a task (a TOML file or a stored task) rolled out as one trajectory."""
+
+from __future__ import annotations
+
+import os
+
+import click
+
+from dmpctl.cli.options import echo_json, json_option, library_option, open_library
+
+TASKS = {"namespace": "tasks"}
+
+
+def is_task_file(target: str) -> bool:
+    """A task file (``-``, an existing file, a path, ``*.toml``) rather than a stored task."""
+    return (
+        target == "-"
+        or target.lower().endswith(".toml")
+        or "/" in target
+        or os.sep in target
+        or os.path.isfile(target)
+    )
+
+
+def load_target(lib, target: str):
+    """``(task, names, primitives, label, source meta)`` of a task file or a stored task."""
+    from dmpctl.tasks.sequence import check_dimensions
+    from dmpctl.tasks.store import load_primitives, load_stored_task
+    from dmpctl.tasks.taskfile import read_task_file
+
+    if is_task_file(target):
+        task = read_task_file(target)
+        prims = load_primitives(lib, task)
+        names = check_dimensions(task, prims)
+        label = task.name or (
+            "task" if target == "-" else os.path.splitext(os.path.basename(target))[0]
+        )
+        return task, names, prims, label, _file_source(target)
+    from dmpctl.storage import check_name
+
+    check_name(target)
+    task, names, prims = load_stored_task(lib, target)
+    return task, names, prims, target, {"task": target}
+
+
+def _file_source(path: str) -> dict:
+    if path == "-":
+        return {"path": "-"}
+    import hashlib
+
+    with open(path, "rb") as fh:
+        digest = hashlib.sha256(fh.read()).hexdigest()
+    return {"path": path, "sha256": digest}
+
+
+@click.command("compose")
+@click.argument("task")
+@click.option("-o", "--output", help="Write the trajectory: .csv (- for stdout) or .mcap.")
+@click.option("--rrd", type=click.Path(dir_okay=False), help="Log the trajectory to a Rerun file.")
+@click.option("--demo", "demo_path", help="Demonstration to log beside it (--rrd).")
+@click.option("--save", "save_name", metavar="NAME", help="Store the task in the library as NAME.")
+@click.option("--replace", is_flag=True, help="With --save: overwrite a stored task of that name.")
+@click.option("--tag", "tags", multiple=True, help="With --save: tag to store (repeatable).")
+@json_option
+@library_option
+def compose(task, output, rrd, demo_path, save_name, replace, tags, as_json, library_path):
+    """Roll a task out into one continuous trajectory.
+
+    TASK is a task file (TOML, - for stdin) or the name of a task stored in the
+    library (with --save, or by learn --segment). Each step starts from the
+    state (position and velocity) where the previous one handed over; with
+    [task] blend = B the steps are cross-faded over B seconds, so velocity and
+    acceleration are continuous too. Without -o, --rrd, --json or --save the
+    trajectory goes to stdout as CSV (t, then <dim>, <dim>_vel, <dim>_acc).
+    --json prints a summary with the largest jumps at each hand-over.
+
+    \b
+    Examples:
+      dmpctl compose examples/pour_new_cup.toml -o pour.csv --json
+      dmpctl compose examples/pour_new_cup.toml --save pour_new_cup
+      dmpctl compose pour --rrd pour.rrd --demo sample_data/pour.csv
+    """
+    from dmpctl.catalog import created_timestamp
+    from dmpctl.cli.rollout_cmd import check_output_folder, output_kind
+    from dmpctl.storage import check_name
+    from dmpctl.tasks.sequence import compose as run_task
+    from dmpctl.tasks.store import save_task, task_meta
+
+    kind = output_kind(output, ("csv", "mcap"))
+    if output == "-" and as_json:
+        from dmpctl.errors import UsageError
+
+        raise UsageError("-o - and --json cannot both write to stdout")
+    check_output_folder(output, rrd)
+    lib = open_library(library_path)
+    if save_name is not None and not replace and lib.exists(check_name(save_name), **TASKS):
+        from dmpctl.storage import EntryExistsError
+
+        raise EntryExistsError(
+            f"task {save_name!r} already exists in {lib.path} (use --replace to overwrite it)"
+        )
+    spec, names, prims, label, source = load_target(lib, task)
+    result = run_task(spec, prims)
+    traj = result.trajectory
+    summary = result.summary(save_name or label)
+    if kind is None and not rrd and not as_json and save_name is None:
+        kind, output = "csv", "-"
+    if kind == "csv":
+        from dmpctl.io.trajcsv import write_trajectory_csv
+        from dmpctl.io.writers import atomic_output
+
+        with atomic_output(output) as fh:
+            write_trajectory_csv(fh, traj)
+    elif kind == "mcap":
+        from dmpctl.io.writers import write_joint_state_mcap
+
+        write_joint_state_mcap(output, traj.t, traj.x, traj.v, names)
+    if rrd:
+        from dmpctl.viz.rerun_log import write_rrd
+
+        demo = None
+        if demo_path:
+            from dmpctl.cli.learn_cmd import load_demos
+
+            demo = load_demos([demo_path], {})[0][0]
+        obstacles = [o for s in spec.steps for o in s.obstacles]
+        kw = {}
+        if obstacles and len(names) in (2, 3):
+            import numpy as np
+
+            o = np.array(obstacles)
+            kw = {"obstacles": o[:, :-1], "obstacle_radii": o[:, -1]}
+        write_rrd(rrd, [traj], demo=demo, labels=[save_name or label], **kw)
+    if save_name is not None:
+        meta = task_meta(created=created_timestamp(), source=source, tags=tags)
+        save_task(lib, save_name, spec, names, float(traj.t[-1]), meta, replace=replace)
+        click.echo(
+            f"stored task {save_name}: {len(spec.steps)} steps, {traj.t[-1]:.3f} s", err=True
+        )
+    if as_json:
+        echo_json(summary)
+    elif output != "-":
+        jumps = result.max_jumps()
+        click.echo(
+            f"composed {label}: {len(spec.steps)} steps, {traj.t[-1]:.3f} s; largest jump at a "
+            f"hand-over: position {jumps['position']:.3g}, velocity {jumps['velocity']:.3g}, "
+            f"acceleration {jumps['acceleration']:.3g}",
+            err=True,
+        )
+
+
+COMMANDS = [compose]

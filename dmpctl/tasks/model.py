@@ -1,0 +1,346 @@
+"""Tasks: an ordered list of steps, each one primitive rolled out to a goal.
+
+A :class:`Task` is what a task file (:mod:`dmpctl.tasks.taskfile`) says, with
+primitives referred to by name; :func:`dmpctl.tasks.sequence.compose` rolls it
+out against the primitives of a library. The same task is stored in the library
+as a :class:`~dmpctl.storage.Record` of kind ``"task"`` (:func:`task_to_record`,
+:func:`task_from_record`; the layout is in ``docs/compose.md``).
+
+This module needs numpy only for the record conversion.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+from dmpctl.errors import DataError
+
+#: How a step's goal is given.
+GOAL_MODES = ("learned", "absolute", "relative")
+#: Version of the task record layout (``data["version"]``).
+TASK_RECORD_VERSION = 1
+
+
+@dataclass(frozen=True)
+class GoalSpec:
+    """A goal (or a start) as the task gives it.
+
+    Parameters
+    ----------
+    mode : {"learned", "absolute", "relative"}
+        ``learned``: the primitive's learned goal; ``absolute``: the values given;
+        ``relative``: offsets added to the position where the step starts.
+    values : tuple of float
+        One value per dimension, in dimension order. NaN means "not given": the
+        learned value (absolute) or no offset (relative).
+    named : tuple of (str, float)
+        Values for some dimensions by name (instead of ``values``).
+    """
+
+    mode: str = "learned"
+    values: tuple[float, ...] = ()
+    named: tuple[tuple[str, float], ...] = ()
+
+    def vector(self, names: Sequence[str], what: str = "goal"):
+        """Per-dimension values ``(n_dims,)``, NaN where not given.
+
+        Raises
+        ------
+        DataError
+            A list of the wrong length, or an unknown dimension name.
+        """
+        import numpy as np
+
+        n = len(names)
+        out = np.full(n, np.nan)
+        if self.mode == "learned":
+            return out
+        if self.values:
+            if len(self.values) != n:
+                raise DataError(
+                    f"{what} has {len(self.values)} values, but the dimensions are "
+                    f"{n} ({', '.join(names)})"
+                )
+            out[:] = self.values
+        for key, value in self.named:
+            if key not in names:
+                raise DataError(
+                    f"{what}: unknown dimension {key!r} (dimensions: {', '.join(names)})"
+                )
+            out[list(names).index(key)] = value
+        return out
+
+    def resolved(self, names: Sequence[str], what: str = "goal") -> GoalSpec:
+        """The same goal as one value (or NaN) per dimension of ``names``."""
+        if self.mode == "learned":
+            return GoalSpec("learned")
+        return GoalSpec(self.mode, tuple(float(v) for v in self.vector(names, what)))
+
+    def to_json(self, names: Sequence[str] | None = None) -> dict[str, Any]:
+        """``{"mode": ..., "values": {dim: value}}`` (given values only) for summaries."""
+        out: dict[str, Any] = {"mode": self.mode}
+        if self.mode == "learned":
+            return out
+        if self.values and names is not None and len(names) == len(self.values):
+            out["values"] = {
+                n: v for n, v in zip(names, self.values, strict=True) if not math.isnan(v)
+            }
+        elif self.values:
+            out["values"] = [None if math.isnan(v) else v for v in self.values]
+        else:
+            out["values"] = dict(self.named)
+        return out
+
+
+@dataclass(frozen=True)
+class Step:
+    """One step of a task: a primitive, its goal, its duration and what follows.
+
+    Parameters
+    ----------
+    primitive : str
+        Name of the primitive in the library.
+    goal : GoalSpec
+        Where the step goes (default: the learned goal).
+    duration : float, optional
+        Duration of the movement in seconds.
+    tau : float, optional
+        Temporal scaling of the learned duration (2 = twice as slow); at most one
+        of ``duration`` and ``tau``; neither means the learned duration.
+    hold : float
+        Seconds after the movement during which the step's DMP keeps running
+        (it rests at its goal) before the next step takes over.
+    wait : float
+        Seconds before the movement: for the first step, a rest at the start
+        position; for a later step, added to the previous step's hold.
+    obstacles : tuple of tuple of float
+        Spherical obstacles to avoid during this step: the center (one value per
+        dimension) then the radius, ``(x, y, z, r)`` in 3-D.
+    avoidance : {"park", "steering"}
+        The obstacle-avoidance coupling (:func:`dmpctl.core.obstacles.avoidance`):
+        Park et al.'s dynamic potential field or Hoffmann et al.'s steering angle.
+    """
+
+    primitive: str
+    goal: GoalSpec = field(default_factory=GoalSpec)
+    duration: float | None = None
+    tau: float | None = None
+    hold: float = 0.0
+    wait: float = 0.0
+    obstacles: tuple[tuple[float, ...], ...] = ()
+    avoidance: str = "park"
+
+    @property
+    def goal_key(self) -> str:
+        """The task file's key for this step's goal (for messages)."""
+        return "relative" if self.goal.mode == "relative" else "goal"
+
+
+@dataclass(frozen=True)
+class Task:
+    """An ordered sequence of steps.
+
+    Parameters
+    ----------
+    steps : tuple of Step
+        At least one.
+    name : str, optional
+        A label (the task file's ``[task] name``; a stored task is named by its entry).
+    blend : float
+        Seconds during which consecutive steps are cross-faded (0: hand over at once).
+    dt : float, optional
+        Output time step; default the smallest learned dt of the steps' primitives.
+    start : GoalSpec, optional
+        Where the task starts (mode ``absolute``); default the first primitive's
+        learned start. A task starts at rest.
+    source : str
+        Where the task came from (a file path, ``task 'NAME'``); errors name it.
+    """
+
+    steps: tuple[Step, ...]
+    name: str | None = None
+    blend: float = 0.0
+    dt: float | None = None
+    start: GoalSpec | None = None
+    source: str = ""
+
+    @property
+    def primitives(self) -> tuple[str, ...]:
+        """The primitive of every step, in order (names repeat if steps reuse one)."""
+        return tuple(s.primitive for s in self.steps)
+
+    def where(self, step: int | None = None) -> str:
+        """``"<source>: step 2: "`` (1-based) for messages."""
+        out = f"{self.source}: " if self.source else ""
+        if step is not None:
+            out += f"step {step + 1}: "
+        return out
+
+    def resolved(self, names: Sequence[str]) -> Task:
+        """The task with every goal and the start given per dimension of ``names``."""
+        steps = tuple(
+            replace(s, goal=s.goal.resolved(names, self.where(i) + s.goal_key))
+            for i, s in enumerate(self.steps)
+        )
+        start = None
+        if self.start is not None:
+            start = self.start.resolved(names, self.where() + "[task] start")
+        return replace(self, steps=steps, start=start)
+
+
+# -- the library record ------------------------------------------------------------
+
+
+def task_to_record(task: Task, names: Sequence[str], *, meta: Mapping[str, Any]):
+    """The library record of ``task`` whose steps all have dimensions ``names``.
+
+    ``data`` holds only plain values (any HDF5 tool reads them): ``version``;
+    ``primitives`` (tuple of str, the primitive of each step, which ``dmpctl rm``
+    and ``mv`` check); ``names``; per step ``goal_mode`` (tuple of str), ``goal``
+    (n_steps, n_dims; NaN = not given), ``duration``, ``tau``, ``hold``, ``wait``
+    (n_steps,; NaN = not given); ``start`` (n_dims,; NaN = learned); ``blend``,
+    ``dt`` (NaN = default); ``obstacles`` (n_obstacles, n_dims + 1: center, radius)
+    with ``obstacle_step`` (int64, the 0-based step of each) and ``avoidance`` (tuple
+    of str, per step).
+    """
+    import numpy as np
+
+    from dmpctl.storage import Record
+
+    task = task.resolved(names)
+    n, d = len(task.steps), len(names)
+    nan = float("nan")
+    goal = np.full((n, d), np.nan)
+    for i, s in enumerate(task.steps):
+        if s.goal.mode != "learned":
+            goal[i] = s.goal.values
+    start = np.full(d, np.nan) if task.start is None else np.array(task.start.values, dtype=float)
+    obstacles = [(i, o) for i, s in enumerate(task.steps) for o in s.obstacles]
+    data = {
+        "version": TASK_RECORD_VERSION,
+        "primitives": task.primitives,
+        "names": tuple(names),
+        "goal_mode": tuple(s.goal.mode for s in task.steps),
+        "goal": goal,
+        "duration": np.array([nan if s.duration is None else s.duration for s in task.steps]),
+        "tau": np.array([nan if s.tau is None else s.tau for s in task.steps]),
+        "hold": np.array([s.hold for s in task.steps], dtype=float),
+        "wait": np.array([s.wait for s in task.steps], dtype=float),
+        "start": start,
+        "blend": float(task.blend),
+        "dt": nan if task.dt is None else float(task.dt),
+        "obstacles": np.array([o for _, o in obstacles], dtype=float).reshape(-1, d + 1),
+        "obstacle_step": np.array([i for i, _ in obstacles], dtype=np.int64),
+        "avoidance": tuple(s.avoidance for s in task.steps),
+    }
+    return Record(kind="task", data=data, meta=dict(meta))
+
+
+def task_from_record(record, name: str, where: str = "") -> tuple[Task, tuple[str, ...]]:
+    """``(task, dimension names)`` from a task record; DataError if it is malformed."""
+    import numpy as np
+
+    pre = where or f"task {name!r}"
+
+    def bad(why: str) -> DataError:
+        return DataError(f"{pre}: malformed task record ({why})")
+
+    if record.kind != "task":
+        raise bad(f"kind {record.kind!r}")
+    data = record.data
+    version = data.get("version")
+    if not isinstance(version, int) or isinstance(version, bool) or version > TASK_RECORD_VERSION:
+        raise bad(f"record version {version!r} is not supported (this dmpctl reads 1)")
+    prims, names, modes = data.get("primitives"), data.get("names"), data.get("goal_mode")
+    if not isinstance(prims, tuple) or not prims:
+        raise bad("no steps")
+    if not isinstance(names, tuple) or not isinstance(modes, tuple):
+        raise bad("names or goal_mode missing")
+    n, d = len(prims), len(names)
+    if len(modes) != n or any(m not in GOAL_MODES for m in modes):
+        raise bad("goal_mode")
+
+    def array(key: str, shape: tuple[int, ...], dtype=np.float64):
+        a = data.get(key)
+        if not isinstance(a, np.ndarray) or a.dtype != dtype or a.shape != shape:
+            raise bad(f"{key} must be a {np.dtype(dtype).name} array of shape {shape}")
+        return a
+
+    goal = array("goal", (n, d))
+    per_step = {k: array(k, (n,)) for k in ("duration", "tau", "hold", "wait")}
+    start = array("start", (d,))
+    obst = data.get("obstacles")
+    if not isinstance(obst, np.ndarray) or obst.ndim != 2 or obst.shape[1:] != (d + 1,):
+        raise bad(f"obstacles must be an (n, {d + 1}) array")
+    obst_step = array("obstacle_step", (obst.shape[0],), np.int64)
+    if obst_step.size and (obst_step.min() < 0 or obst_step.max() >= n):
+        raise bad("obstacle_step out of range")
+    avoid = data.get("avoidance", ("park",) * n)
+    if not isinstance(avoid, tuple) or len(avoid) != n:
+        raise bad("avoidance")
+    blend, dt = data.get("blend"), data.get("dt")
+    if not isinstance(blend, float) or not isinstance(dt, float):
+        raise bad("blend and dt must be floats")
+
+    def opt(x: float) -> float | None:
+        return None if math.isnan(x) else float(x)
+
+    steps = []
+    for i in range(n):
+        mode = modes[i]
+        g = GoalSpec("learned") if mode == "learned" else GoalSpec(mode, tuple(goal[i].tolist()))
+        steps.append(
+            Step(
+                primitive=prims[i],
+                goal=g,
+                duration=opt(per_step["duration"][i]),
+                tau=opt(per_step["tau"][i]),
+                hold=float(per_step["hold"][i]),
+                wait=float(per_step["wait"][i]),
+                obstacles=tuple(
+                    tuple(float(v) for v in obst[j]) for j in np.flatnonzero(obst_step == i)
+                ),
+                avoidance=avoid[i],
+            )
+        )
+    start_spec = None
+    if not np.isnan(start).all():
+        start_spec = GoalSpec("absolute", tuple(start.tolist()))
+    task = Task(
+        steps=tuple(steps),
+        name=name,
+        blend=float(blend),
+        dt=opt(dt),
+        start=start_spec,
+        source=f"task {name!r}",
+    )
+    return task, names
+
+
+def task_index(task: Task, names: Sequence[str], duration: float, meta: Mapping) -> dict:
+    """The listing fields of a stored task (kept well under the 4096-byte index limit)."""
+    unique = list(dict.fromkeys(task.primitives))
+    shown, size = [], 0
+    for p in unique:
+        size += len(p) + 4
+        if size > 2000:
+            break
+        shown.append(p)
+    out: dict[str, Any] = {
+        "n_steps": len(task.steps),
+        "n_dims": len(names),
+        "duration": float(duration),
+        "blend": float(task.blend),
+        "primitives": shown,
+        "n_primitives": len(unique),
+        "tags": [t for t in meta.get("tags", []) if isinstance(t, str)],
+    }
+    if isinstance(meta.get("created"), str):
+        out["created"] = meta["created"]
+    fit = meta.get("fit")
+    if isinstance(fit, Mapping) and isinstance(fit.get("rmse"), float):
+        out["rmse"] = fit["rmse"]
+    return out

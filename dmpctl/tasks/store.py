@@ -1,0 +1,168 @@
+"""Tasks in the library: loading their primitives, storing and reading task records.
+
+A stored task refers to its primitives by name. Referential integrity: a task
+whose primitive was removed (``dmpctl rm --force``) or replaced by one with
+other dimensions is refused when it is run; ``dmpctl rm`` and ``dmpctl mv``
+refuse to remove or rename a primitive that a task uses (they read the record's
+``primitives`` field).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+from dmpctl.errors import DataError, LibraryError, NotFoundError
+from dmpctl.tasks.model import Task, task_from_record, task_index, task_to_record
+
+
+def load_primitives(lib, task: Task) -> dict[str, Any]:
+    """name -> DMP for every primitive of a task read from a file.
+
+    Raises
+    ------
+    NotFoundError
+        ``<task file>: step 2: no primitive named 'x' in <library> (did you mean ...?)``.
+    """
+    from dmpctl.catalog import primitive_from_record
+
+    out: dict[str, Any] = {}
+    if not lib.path.exists():
+        raise LibraryError(f"{task.where()}{lib.path}: no such library file")
+    for i, step in enumerate(task.steps):
+        name = step.primitive
+        if name in out:
+            continue
+        try:
+            record = lib.get(name)
+        except NotFoundError as e:
+            raise NotFoundError(f"{task.where(i)}{e}") from None
+        out[name] = primitive_from_record(record, where=f"{lib.path}: {name}")
+    return out
+
+
+def load_stored_task(lib, name: str) -> tuple[Task, tuple[str, ...], dict[str, Any]]:
+    """``(task, its dimension names, its primitives)`` of the stored task ``name``.
+
+    Raises
+    ------
+    NotFoundError
+        No such task.
+    LibraryError
+        ``task 'pour' cannot run: step 3 uses primitive 'pour.3', which is no longer
+        in <library> (removed or renamed since the task was saved)``, or a primitive
+        whose dimensions changed.
+    """
+    from dmpctl.catalog import primitive_from_record
+
+    record = lib.get(name, namespace="tasks")
+    try:
+        task, names = task_from_record(record, name, where=f"{lib.path}: task {name!r}")
+    except DataError as e:
+        raise LibraryError(str(e)) from None
+    prims: dict[str, Any] = {}
+    for i, step in enumerate(task.steps):
+        p = step.primitive
+        if p in prims:
+            continue
+        try:
+            rec = lib.get(p)
+        except NotFoundError:
+            raise LibraryError(
+                f"task {name!r} cannot run: step {i + 1} uses primitive {p!r}, which is no "
+                f"longer in {lib.path} (removed or renamed since the task was saved)"
+            ) from None
+        dmp = primitive_from_record(rec, where=f"{lib.path}: {p}")
+        if tuple(dmp.names) != tuple(names):
+            raise LibraryError(
+                f"task {name!r} cannot run: primitive {p!r} (step {i + 1}) now has dimensions "
+                f"{', '.join(dmp.names)}, but the task was saved for {', '.join(names)}"
+            )
+        prims[p] = dmp
+    return task, tuple(names), prims
+
+
+def task_meta(
+    *, created: str, source: Mapping[str, Any] | None = None, tags: Sequence[str] = (), **extra
+) -> dict[str, Any]:
+    """The ``meta`` of a task record: creation time, where it came from, tags."""
+    meta: dict[str, Any] = {"created": created, "tags": list(tags)}
+    if source:
+        meta["source"] = dict(source)
+    meta.update(extra)
+    return meta
+
+
+def task_records(
+    name: str, task: Task, names: Sequence[str], duration: float, meta: Mapping[str, Any]
+) -> tuple[Any, dict[str, Any]]:
+    """``(record, index)`` to store ``task`` as ``name``."""
+    from dmpctl.storage import check_name
+
+    check_name(name)
+    record = task_to_record(task, names, meta=meta)
+    return record, task_index(task, names, duration, meta)
+
+
+def save_task(
+    lib,
+    name: str,
+    task: Task,
+    names: Sequence[str],
+    duration: float,
+    meta: Mapping[str, Any],
+    *,
+    replace: bool = False,
+) -> None:
+    """Store ``task`` as ``name`` in one write, checking under the lock that its
+    primitives are (still) there."""
+    record, index = task_records(name, task, names, duration, meta)
+    with lib.transaction() as tx:
+        for i, step in enumerate(task.steps):
+            if not tx.exists(step.primitive):
+                raise NotFoundError(
+                    f"{task.where(i)}no primitive named {step.primitive!r} in {lib.path} "
+                    "(it was removed while the task was composed)"
+                )
+        tx.put(name, record, replace=replace, index=index)
+
+
+def describe_task(lib, name: str) -> dict[str, Any]:
+    """Everything about a stored task, for ``dmpctl inspect NAME`` (JSON-ready).
+
+    A task whose primitives are missing is still described; ``missing`` lists them.
+    """
+    record = lib.get(name, namespace="tasks")
+    try:
+        task, names = task_from_record(record, name, where=f"{lib.path}: task {name!r}")
+    except DataError as e:
+        raise LibraryError(str(e)) from None
+    summary = lib.summary(name, namespace="tasks")
+    missing = sorted({p for p in task.primitives if not lib.exists(p)})
+    steps = []
+    for s in task.steps:
+        entry: dict[str, Any] = {"primitive": s.primitive, "goal": s.goal.to_json(names)}
+        if s.duration is not None:
+            entry["duration"] = s.duration
+        if s.tau is not None:
+            entry["tau"] = s.tau
+        entry["hold"] = s.hold
+        entry["wait"] = s.wait
+        if s.obstacles:
+            entry["obstacles"] = [list(o) for o in s.obstacles]
+        steps.append(entry)
+    info: dict[str, Any] = {
+        "name": name,
+        "kind": "task",
+        "n_steps": len(task.steps),
+        "names": list(names),
+        "duration": summary.get("duration"),
+        "blend": task.blend,
+        "dt": task.dt,
+        "start": None if task.start is None else task.start.to_json(names).get("values"),
+        "primitives": list(dict.fromkeys(task.primitives)),
+        "missing": missing,
+        "steps": steps,
+    }
+    info.update({k: v for k, v in record.meta.items()})
+    return info
