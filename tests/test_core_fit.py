@@ -150,3 +150,18 @@ def test_mismatched_demos_are_refused():
 def test_bad_learn_options(kwargs, message):
     with pytest.raises(UsageError, match=message):
         dmpctl.learn(smooth_demo(1), **kwargs)
+
+
+def test_kernels_narrower_than_the_sample_spacing_do_not_oscillate():
+    # 40 samples, 50 kernels: without densified regression points the kernels
+    # between samples are unconstrained and the forcing term rings between them.
+    t = np.linspace(0, 0.8, 40)
+    y = np.stack([min_jerk(t / 0.8), 0.3 * np.sin(np.pi * t / 0.8) ** 2], 1)
+    demo = Demo(t, y)
+    for placement in ("time", "phase"):
+        dmp = dmpctl.learn(demo, 50, placement=placement)
+        fine = dmpctl.rollout(dmp, dt=1e-4, v0=np.zeros(2))
+        # The demo's own peak acceleration is about 5.8 (x) and 9.3 (y) per s^2.
+        assert np.abs(fine.a).max() < 30, placement
+        q = reproduction_error(dmp, demo)
+        assert q.rmse < 2e-2, placement

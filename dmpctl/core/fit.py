@@ -158,8 +158,10 @@ def learn(
         K=K,
         D=D,
     )
-    s = np.concatenate([x.s for x in samples])
-    f = np.concatenate([x.f_target for x in samples])
+    width = kernel_width_in_time(kernels, alpha)
+    dense = [densify(x, alpha, width) for x in samples]
+    s = np.concatenate([x[0] for x in dense])
+    f = np.concatenate([x[1] for x in dense])
     weights = solve_weights(kernels, s, f, regression, ridge)
     return DMP(
         weights=weights,
@@ -177,6 +179,39 @@ def learn(
         units=demos[0].units,
         regression=regression,
     )
+
+
+def kernel_width_in_time(kernels, alpha: float) -> float:
+    """Narrowest kernel's standard deviation in normalized time u = t / tau.
+
+    A width ``1 / sqrt(2 h)`` in phase at center c spans ``1 / (alpha c sqrt(2 h))``
+    in u, since ``ds/du = -alpha s``.
+    """
+    c, h = kernels.centers, kernels.widths
+    with np.errstate(divide="ignore"):
+        w = 1.0 / (alpha * np.abs(c) * np.sqrt(2.0 * h))
+    w = w[np.isfinite(w) & (w > 0)]
+    return float(w.min()) if w.size else 1.0
+
+
+def densify(sample: FitSample, alpha: float, width: float) -> tuple[np.ndarray, np.ndarray]:
+    """Regression points ``(s, f_target)`` that constrain every kernel.
+
+    Where kernels are narrower than the demonstration's sample spacing (many
+    kernels on a short or coarsely sampled demo, or phase placement), samples
+    alone leave kernels between them unconstrained and the fit oscillates
+    between samples. The target is then interpolated (linearly, in normalized
+    time) onto a grid four points per kernel width, so the least-squares
+    criterion approximates the integral of the error, not just its samples.
+    """
+    u = -np.log(sample.s) / alpha
+    spacing = float(np.diff(u).max())
+    if spacing <= width:
+        return sample.s, sample.f_target
+    m = min(int(np.ceil(4.0 / width)) + 1, 200_000)
+    ud = np.linspace(0.0, float(u[-1]), max(m, u.shape[0]))
+    fd = np.stack([np.interp(ud, u, col) for col in sample.f_target.T], axis=1)
+    return np.exp(-alpha * ud), fd
 
 
 def solve_weights(kernels, s: np.ndarray, f: np.ndarray, regression: str, ridge: float):

@@ -197,16 +197,10 @@ def responses(dmp: DMP, duration: float, t: np.ndarray) -> Responses:
 
 
 def kernel_time_width(dmp: DMP) -> float:
-    """Narrowest kernel's standard deviation in normalized time ``u = t / tau``.
+    """Narrowest kernel's standard deviation in normalized time ``u = t / tau``."""
+    from dmpctl.core.fit import kernel_width_in_time
 
-    ``ds/du = -alpha s``, so a width ``1 / sqrt(2 h)`` in phase at center c
-    spans ``1 / (alpha c sqrt(2 h))`` in u.
-    """
-    c, h = dmp.kernels.centers, dmp.kernels.widths
-    with np.errstate(divide="ignore"):
-        w = 1.0 / (dmp.alpha * np.abs(c) * np.sqrt(2.0 * h))
-    w = w[np.isfinite(w) & (w > 0)]
-    return float(w.min()) if w.size else 1.0
+    return kernel_width_in_time(dmp.kernels, dmp.alpha)
 
 
 def _defaults(dmp: DMP, x0, goal, duration, dt, v0):
