@@ -13,7 +13,9 @@ library: $(LIB)
 # Every primitive goes into a new file that replaces the old one only when all succeeded.
 $(LIB): $(SAMPLES) Makefile
 	rm -f $@.new
-	$(DMPCTL) learn --library $@.new sample_data/arm_reach_place.mcap --name arm_reach --tag arm
+	$(DMPCTL) learn --library $@.new sample_data/arm_reach_place.mcap --take 1 --name arm_reach --tag arm
+	$(DMPCTL) learn --library $@.new sample_data/arm_reach_place.mcap --name arm_reach_avg --tag arm
+	$(DMPCTL) learn --library $@.new sample_data/pour.csv --segment auto --name pour --tag pour
 	$(DMPCTL) learn --library $@.new --each sample_data/strokes/*.csv --tag strokes
 	$(DMPCTL) learn --library $@.new sample_data/noisy_reach.csv --name noisy_reach --dt 0.01 --smooth 15 --tag tracker
 	mv $@.new $@ && rm -f $@.new.lock

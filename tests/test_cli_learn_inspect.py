@@ -209,3 +209,19 @@ def test_inspect_works_on_every_sample_file(path):
     info = json.loads(r.stdout)
     assert info
     assert run("inspect", SAMPLES / path).exit_code == 0
+
+
+def test_take_selects_demonstrations(tmp_path):
+    lib = tmp_path / "l.h5"
+    src = SAMPLES / "arm_reach_place.csv"
+    r = run("learn", "--library", lib, src, "--take", "2", "--name", "second", "--json")
+    assert r.exit_code == 0, r.stderr
+    assert json.loads(r.stdout)["stored"][0]["demos"] == 1
+    info = json.loads(run("inspect", "--library", lib, "second", "--json").stdout)
+    assert info["provenance"]["sources"][0]["source"].endswith("(demo 2)")
+    assert info["provenance"]["options"]["take"] == [2]
+    r = run("learn", "--library", lib, src, "--take", "4", "--name", "x")
+    assert r.exit_code == 2
+    assert r.stderr == f"Error: {src}: --take 4: the file holds 3 demonstrations\n"
+    r = run("learn", "--library", lib, src, "--take", "a", "--name", "x")
+    assert r.exit_code == 2 and "--take: 'a' is not a demonstration number" in r.stderr

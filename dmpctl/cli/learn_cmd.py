@@ -13,6 +13,7 @@ from dmpctl.cli.options import (
     library_option,
     open_library,
 )
+from dmpctl.core.basis import DEFAULT_OVERLAP
 from dmpctl.errors import UsageError
 from dmpctl.tasks.defaults import DEFAULT_REST_SPEED, DEFAULT_REST_TIME
 
@@ -67,24 +68,26 @@ def read_options(kw: dict) -> dict:
 
 def load_demos(paths, read_kw: dict, *, dt=None, smooth=None, trim=False) -> list:
     """Read and preprocess every demonstration of ``paths`` (a list per path)."""
-    from dmpctl.io import prepare, read_demos
+    from dmpctl.learning import LearnOptions, read_file
 
+    opts = LearnOptions(read=read_kw, dt=dt, smooth=smooth, trim=trim)
+    return [read_file(p, opts) for p in paths]
+
+
+def parse_take(text: str | None) -> tuple[int, ...] | None:
+    """``--take 1,3`` -> (1, 3)."""
+    if text is None:
+        return None
     out = []
-    for path in paths:
-        demos = read_demos(path, **read_kw)
-        out.append(
-            [
-                prepare(
-                    d,
-                    resample=dt is not None or smooth is not None,
-                    dt=dt,
-                    smooth_window=smooth,
-                    trim=trim,
-                )
-                for d in demos
-            ]
-        )
-    return out
+    for part in text.split(","):
+        try:
+            k = int(part)
+        except ValueError:
+            raise UsageError(f"--take: {part.strip()!r} is not a demonstration number") from None
+        if k < 1:
+            raise UsageError(f"--take: demonstrations are numbered from 1, got {k}")
+        out.append(k)
+    return tuple(out)
 
 
 @click.command("learn")
@@ -134,7 +137,19 @@ def load_demos(paths, read_kw: dict, *, dt=None, smooth=None, trim=False) -> lis
     show_default=True,
     help="Phase constant: s(T) = exp(-alpha).",
 )
+@click.option(
+    "--overlap",
+    type=float,
+    default=DEFAULT_OVERLAP,
+    show_default=True,
+    help="Height at which neighbouring kernels cross.",
+)
 @reader_options
+@click.option(
+    "--take",
+    metavar="N[,N...]",
+    help="Use only these demonstrations of each file (numbered from 1, as inspect lists them).",
+)
 @click.option("--dt", type=float, help="Resample the demonstrations to this step (s).")
 @click.option(
     "--smooth",
@@ -177,6 +192,8 @@ def learn(
     regression,
     K,
     alpha,
+    overlap,
+    take,
     dt,
     smooth,
     trim,
@@ -209,11 +226,8 @@ def learn(
       dmpctl learn sample_data/pour.csv --segment auto --name pour
       dmpctl learn sample_data/pour.csv --segment at=2.3,4.7 --name pour3
     """
-    import numpy as np
-
-    from dmpctl.catalog import created_timestamp, provenance, record_from_primitive
-    from dmpctl.core.fit import learn as fit
-    from dmpctl.core.quality import reproduction_error
+    from dmpctl.catalog import created_timestamp
+    from dmpctl.learning import LearnOptions, learned, read_file
     from dmpctl.storage import check_name
 
     if bool(name) == bool(each):
@@ -225,7 +239,20 @@ def learn(
         if each:
             raise UsageError("--segment needs --name NAME, not --each")
         seg_spec = parse_segment_option(segment)
-    read_kw = read_options(kw)
+    opts = LearnOptions(
+        n_kernels=n_kernels,
+        formulation=formulation,
+        placement=placement,
+        regression=regression,
+        K=K,
+        alpha=alpha,
+        overlap=overlap,
+        dt=dt,
+        smooth=smooth,
+        trim=trim,
+        take=parse_take(take),
+        read=read_options(kw),
+    )
     if each:
         names = [Path(p).stem for p in demos]
         if "-" in demos:
@@ -240,12 +267,13 @@ def learn(
     progress = Progress(len(demos), "reading")
     groups = []
     for i, path in enumerate(demos):
-        groups.extend(load_demos([path], read_kw, dt=dt, smooth=smooth, trim=trim))
+        groups.append(read_file(path, opts))
         progress.update(i + 1)
     progress.close()
     if not each:
         groups = [[d for g in groups for d in g]]
     segmentation = None
+    options = opts.record_options()
     if seg_spec is not None:
         from dmpctl.tasks.segment import segment_at, segment_auto
 
@@ -262,71 +290,30 @@ def learn(
         names = [f"{name}.{k + 1}" for k in range(len(groups))]
         for n in names:
             check_name(n)
-    options = {
-        "n_kernels": n_kernels,
-        "formulation": formulation,
-        "placement": placement,
-        "regression": regression,
-        "K": K,
-        "alpha": alpha,
-        "dt": dt,
-        "smooth": smooth,
-        "trim": trim,
-        **{k: v for k, v in read_kw.items() if v not in (None, False)},
-    }
-    if segmentation is not None:
         options["segment"] = segment
         if seg_spec[0] == "auto":
             options["rest_speed"] = rest_speed
             options["rest_time"] = rest_time
     created = created_timestamp()
     records, stored, dmps = {}, [], {}
-    for prim_name, group in zip(names, groups, strict=True):
-        dmp = fit(
-            group,
-            n_kernels,
-            formulation=formulation,
-            placement=placement,
-            regression=regression,
-            K=K,
-            alpha=alpha,
-        )
-        quality = [reproduction_error(dmp, d) for d in group]
-        n_samples = np.array([d.n_steps for d in group])
-        rmse = float(
-            np.sqrt(np.sum(n_samples * np.array([q.rmse for q in quality]) ** 2) / n_samples.sum())
-        )
-        fit_info = {
-            "rmse": rmse,
-            "max_error": max(q.max_error for q in quality),
-            "final_error": max(q.final_error for q in quality),
-            "n_demos": len(group),
-        }
-        meta = {
-            "provenance": provenance(group, options),
-            "fit": fit_info,
-            "tags": list(tags),
-            "created": created,
-        }
+    progress = Progress(len(names), "learning")
+    for i, (prim_name, group) in enumerate(zip(names, groups, strict=True)):
+        extra = None
         if segmentation is not None:
-            meta["segment"] = {"task": name, **group[0].meta["segment"]}
-        records[prim_name] = record_from_primitive(dmp, meta=meta)
-        dmps[prim_name] = dmp
-        stored.append(
-            {
-                "name": prim_name,
-                "kind": dmp.kind,
-                "dims": list(dmp.names),
-                "kernels": dmp.n_kernels,
-                "duration": dmp.tau,
-                "rmse": rmse,
-                "max_error": fit_info["max_error"],
-                "demos": len(group),
-            }
+            extra = {"segment": {"task": name, **group[0].meta["segment"]}}
+        item = learned(
+            prim_name, group, opts, tags=tags, created=created, extra_meta=extra, options=options
         )
+        records[prim_name] = item.record
+        dmps[prim_name] = item.primitive
+        stored.append(item.report)
+        progress.update(i + 1)
+    progress.close()
     index = {}
     task_info = None
     if segmentation is not None:
+        from dmpctl.tasks.store import segment_task
+
         task_info = segment_task(name, dmps, segmentation, long_demo, options, created, tags)
         records[name], index[name] = task_info.pop("record"), task_info.pop("index")
     lib = open_library(library_path)
@@ -349,61 +336,6 @@ def learn(
                 f"{task_info['duration']:.3f} s, reproduces the demonstration with RMSE "
                 f"{task_info['rmse']:.3g} (max error {task_info['max_error']:.3g})"
             )
-
-
-def segment_task(
-    name: str,
-    dmps: dict,
-    segmentation,
-    demo,
-    options: dict,
-    created: str,
-    tags: tuple[str, ...],
-) -> dict:
-    """The task record (and its index) sequencing the segments ``dmps`` (name -> DMP) of ``demo``.
-
-    The task is composed once from the just-learned primitives to measure how
-    well it reproduces the whole demonstration (stored as the task's fit).
-    """
-    import numpy as np
-
-    from dmpctl.tasks.sequence import compose
-    from dmpctl.tasks.store import task_meta, task_records
-
-    names = list(dmps)
-    task = segmentation.task(names)
-    result = compose(task, dmps)
-    traj = result.trajectory
-    t = demo.t - demo.t[0]
-    x = traj.x
-    if traj.n_steps != demo.n_steps or not np.allclose(traj.t, t, rtol=0, atol=1e-9 * t[-1]):
-        x = np.stack([np.interp(t, traj.t, traj.x[:, i]) for i in range(x.shape[1])], axis=1)
-    err = x - demo.y
-    fit = {"rmse": float(np.sqrt(np.mean(err * err))), "max_error": float(np.abs(err).max())}
-    src = {"demo": demo.source}
-    for key in ("path", "sha256", "topic"):
-        if key in demo.meta:
-            src[key] = demo.meta[key]
-    meta = task_meta(
-        created=created,
-        source=src,
-        tags=tags,
-        fit=fit,
-        segmentation=segmentation.to_json(demo),
-        options=dict(options),
-    )
-    record, index = task_records(name, task, demo.names, float(traj.t[-1]), meta)
-    return {
-        "name": name,
-        "n_steps": len(names),
-        "primitives": list(names),
-        "duration": float(traj.t[-1]),
-        **fit,
-        "segmentation": segmentation.to_json(demo),
-        "max_jump": result.max_jumps(),
-        "record": record,
-        "index": index,
-    }
 
 
 COMMANDS = [learn]

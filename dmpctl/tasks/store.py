@@ -166,3 +166,57 @@ def describe_task(lib, name: str) -> dict[str, Any]:
     }
     info.update({k: v for k, v in record.meta.items()})
     return info
+
+
+def segment_task(
+    name: str,
+    dmps: dict,
+    segmentation,
+    demo,
+    options: dict,
+    created: str,
+    tags: tuple[str, ...],
+) -> dict:
+    """The task record (and its index) sequencing the segments ``dmps`` (name -> DMP) of ``demo``.
+
+    The task is composed once from the just-learned primitives to measure how
+    well it reproduces the whole demonstration (stored as the task's fit).
+    """
+    import numpy as np
+
+    from dmpctl.tasks.sequence import compose
+
+    names = list(dmps)
+    task = segmentation.task(names)
+    result = compose(task, dmps)
+    traj = result.trajectory
+    t = demo.t - demo.t[0]
+    x = traj.x
+    if traj.n_steps != demo.n_steps or not np.allclose(traj.t, t, rtol=0, atol=1e-9 * t[-1]):
+        x = np.stack([np.interp(t, traj.t, traj.x[:, i]) for i in range(x.shape[1])], axis=1)
+    err = x - demo.y
+    fit = {"rmse": float(np.sqrt(np.mean(err * err))), "max_error": float(np.abs(err).max())}
+    src = {"demo": demo.source}
+    for key in ("path", "sha256", "topic"):
+        if key in demo.meta:
+            src[key] = demo.meta[key]
+    meta = task_meta(
+        created=created,
+        source=src,
+        tags=tags,
+        fit=fit,
+        segmentation=segmentation.to_json(demo),
+        options=dict(options),
+    )
+    record, index = task_records(name, task, demo.names, float(traj.t[-1]), meta)
+    return {
+        "name": name,
+        "n_steps": len(names),
+        "primitives": list(names),
+        "duration": float(traj.t[-1]),
+        **fit,
+        "segmentation": segmentation.to_json(demo),
+        "max_jump": result.max_jumps(),
+        "record": record,
+        "index": index,
+    }
