@@ -41,10 +41,13 @@ def assert_same(a, b, message):
         x, y = a.data[key], b.data[key]
         if isinstance(x, np.ndarray):
             assert x.shape == y.shape and x.dtype == y.dtype, message
-            scale = max(1.0, float(np.abs(x).max(initial=0)))
-            np.testing.assert_allclose(x, y, rtol=1e-9, atol=1e-12 * scale, err_msg=message)
+            scale = max(1.0, float(np.nanmax(np.abs(x), initial=0)))
+            np.testing.assert_allclose(
+                x, y, rtol=1e-9, atol=1e-12 * scale, equal_nan=True, err_msg=message
+            )
         elif isinstance(x, float):
-            assert math.isclose(x, y, rel_tol=1e-9, abs_tol=1e-15), message
+            same_nan = math.isnan(x) and math.isnan(y)
+            assert same_nan or math.isclose(x, y, rel_tol=1e-9, abs_tol=1e-15), message
         else:
             assert x == y, message
     assert a.meta.get("provenance") == b.meta.get("provenance"), message
