@@ -17,6 +17,8 @@ $(LIB): $(SAMPLES) Makefile
 	$(DMPCTL) learn --library $@.new sample_data/arm_reach_place.mcap --name arm_reach_avg --tag arm
 	$(DMPCTL) learn --library $@.new sample_data/pour.csv --segment auto --name pour --tag pour
 	$(DMPCTL) learn --library $@.new --each sample_data/strokes/*.csv --tag strokes
+	$(DMPCTL) learn --library $@.new sample_data/wiping.csv --kind rhythmic --name wiping --tag rhythmic
+	$(DMPCTL) learn --library $@.new sample_data/ee_pose_ros2.mcap --name ee_pose --tag pose
 	$(DMPCTL) learn --library $@.new sample_data/noisy_reach.csv --name noisy_reach --dt 0.01 --smooth 15 --tag tracker
 	mv $@.new $@ && rm -f $@.new.lock
 

@@ -24,18 +24,23 @@ from dmpctl.errors import UsageError
 class LearnOptions:
     """Everything that decides what ``learn`` stores, besides the demonstrations.
 
-    ``read`` holds the keyword arguments of :func:`dmpctl.io.read_demos`;
+    ``kind`` is ``discrete``, ``rhythmic``, ``cartesian`` or ``auto`` (cartesian
+    for pose demonstrations, else discrete); ``K`` and ``overlap`` default to
+    each kind's own (None). ``read`` holds the keyword arguments of
+    :func:`dmpctl.io.read_demos`;
     ``take`` the 1-based indices of the demonstrations to keep from each file
     (None: all); ``dt``, ``smooth``, ``trim`` the preprocessing.
     """
 
     n_kernels: int = 50
+    kind: str = "auto"
     formulation: str = "pastor"
     placement: str = "time"
     regression: str = "ridge"
-    K: float = DEFAULT_K
+    K: float | None = None
     alpha: float = DEFAULT_ALPHA
-    overlap: float = DEFAULT_OVERLAP
+    overlap: float | None = None
+    period: float | None = None
     dt: float | None = None
     smooth: int | None = None
     trim: bool = False
@@ -71,35 +76,91 @@ def read_file(path, opts: LearnOptions) -> list[Demo]:
     ]
 
 
+KINDS = ("auto", "discrete", "rhythmic", "cartesian")
+
+
+def resolve_kind(demos: Sequence[Demo], opts: LearnOptions) -> str:
+    """The kind to learn: as asked, or for ``auto`` cartesian when every demo is a pose."""
+    from dmpctl.core.cartesian import POSE_NAMES
+
+    if opts.kind not in KINDS:
+        raise UsageError(f"unknown kind {opts.kind!r} (known: {', '.join(KINDS)})")
+    if opts.kind != "auto":
+        return opts.kind
+    if all(sorted(d.names) == sorted(POSE_NAMES) for d in demos):
+        return "cartesian"
+    return "discrete"
+
+
 def fit(demos: Sequence[Demo], opts: LearnOptions):
     """The primitive learned from ``demos`` with ``opts``."""
+    kind = resolve_kind(demos, opts)
+    common = {"regression": opts.regression}
+    if opts.K is not None:
+        common["K"] = opts.K
+    if opts.overlap is not None:
+        common["overlap"] = opts.overlap
+    if kind == "rhythmic":
+        from dmpctl.core.rhythmic import learn_rhythmic
+
+        return learn_rhythmic(demos, opts.n_kernels, period=opts.period, **common)
+    if opts.period is not None:
+        raise UsageError("--period is for rhythmic primitives (--kind rhythmic)")
+    discrete = dict(formulation=opts.formulation, placement=opts.placement, alpha=opts.alpha)
+    if kind == "cartesian":
+        from dmpctl.core.cartesian import learn_cartesian
+
+        return learn_cartesian(demos, opts.n_kernels, **discrete, **common)
     from dmpctl.core.fit import learn
 
-    return learn(
-        demos,
-        opts.n_kernels,
-        formulation=opts.formulation,
-        placement=opts.placement,
-        regression=opts.regression,
-        K=opts.K,
-        alpha=opts.alpha,
-        overlap=opts.overlap,
-    )
+    common.setdefault("K", DEFAULT_K)
+    common.setdefault("overlap", DEFAULT_OVERLAP)
+    return learn(demos, opts.n_kernels, **discrete, **common)
+
+
+def _quality(prim, demo: Demo):
+    if prim.kind == "rhythmic":
+        from dmpctl.core.rhythmic import rhythmic_reproduction_error
+
+        return rhythmic_reproduction_error(prim, demo)
+    if prim.kind == "cartesian":
+        from dmpctl.core.cartesian import cartesian_reproduction_error
+
+        return cartesian_reproduction_error(prim, demo)
+    from dmpctl.core.quality import reproduction_error
+
+    return reproduction_error(prim, demo)
 
 
 def fit_quality(prim, demos: Sequence[Demo]) -> dict:
-    """Reproduction errors over all demos: RMSE pooled over samples, worst max and final."""
-    from dmpctl.core.quality import reproduction_error
+    """Reproduction errors over all demos: RMSE pooled over samples, worst max and final.
 
-    quality = [reproduction_error(prim, d) for d in demos]
+    For Cartesian primitives the errors are the position's, and the angle
+    errors (radians) are added as ``angle_rmse`` and ``angle_max_error``.
+    """
+    quality = [_quality(prim, d) for d in demos]
     n = np.array([d.n_steps for d in demos])
-    rmse = float(np.sqrt(np.sum(n * np.array([q.rmse for q in quality]) ** 2) / n.sum()))
-    return {
-        "rmse": rmse,
+
+    def pooled(values) -> float:
+        return float(np.sqrt(np.sum(n * np.array(values) ** 2) / n.sum()))
+
+    out = {
+        "rmse": pooled([q.rmse for q in quality]),
         "max_error": max(q.max_error for q in quality),
         "final_error": max(q.final_error for q in quality),
         "n_demos": len(demos),
     }
+    if prim.kind == "cartesian":
+        out["angle_rmse"] = pooled([q.angle_rmse for q in quality])
+        out["angle_max_error"] = max(q.angle_max_error for q in quality)
+    return out
+
+
+def index_of(prim) -> dict | None:
+    """Listing fields the library cannot derive from the record itself."""
+    if prim.kind == "rhythmic":
+        return {"duration": float(prim.period), "period": float(prim.period)}
+    return None
 
 
 @dataclass(frozen=True)
@@ -110,6 +171,7 @@ class Learned:
     primitive: Any
     record: Any
     report: dict
+    index: dict | None = None
 
 
 def learned(
@@ -143,12 +205,23 @@ def learned(
         "kind": prim.kind,
         "dims": list(prim.names),
         "kernels": prim.n_kernels,
-        "duration": prim.tau,
+        "duration": float(prim.period) if prim.kind == "rhythmic" else prim.tau,
         "rmse": quality["rmse"],
         "max_error": quality["max_error"],
         "demos": len(demos),
     }
-    return Learned(name, prim, record_from_primitive(prim, meta=meta), report)
+    if prim.kind == "rhythmic":
+        report["period"] = float(prim.period)
+    if prim.kind == "cartesian":
+        report["angle_rmse"] = quality["angle_rmse"]
+    record = record_from_primitive(prim, meta=meta)
+    extra = index_of(prim)
+    index = None
+    if extra is not None:
+        from dmpctl.storage import default_index
+
+        index = {**default_index(record), **extra}
+    return Learned(name, prim, record, report, index)
 
 
 def learn_file(path: str, name: str, opts: LearnOptions, tags=(), created="") -> Learned:

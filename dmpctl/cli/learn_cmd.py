@@ -103,6 +103,19 @@ def parse_take(text: str | None) -> tuple[int, ...] | None:
     help="Number of kernels per dimension.",
 )
 @click.option(
+    "--kind",
+    type=click.Choice(["auto", "discrete", "rhythmic", "cartesian"]),
+    default="auto",
+    show_default=True,
+    help="Primitive kind; auto: cartesian for pose demonstrations (x y z qw qx qy qz), "
+    "else discrete.",
+)
+@click.option(
+    "--period",
+    type=float,
+    help="Rhythmic: the period in seconds [default: estimated from the demonstration].",
+)
+@click.option(
     "--formulation",
     type=click.Choice(["pastor", "ijspeert"]),
     default="pastor",
@@ -126,9 +139,7 @@ def parse_take(text: str | None) -> tuple[int, ...] | None:
     "--stiffness",
     "K",
     type=float,
-    default=156.25,
-    show_default=True,
-    help="K; D = 2 sqrt(K) (critically damped).",
+    help="K; D = 2 sqrt(K) (critically damped) [default: 156.25; cartesian 400].",
 )
 @click.option(
     "--alpha",
@@ -140,9 +151,7 @@ def parse_take(text: str | None) -> tuple[int, ...] | None:
 @click.option(
     "--overlap",
     type=float,
-    default=DEFAULT_OVERLAP,
-    show_default=True,
-    help="Height at which neighbouring kernels cross.",
+    help=f"Height at which neighbouring kernels cross [default: {DEFAULT_OVERLAP}].",
 )
 @reader_options
 @click.option(
@@ -187,6 +196,8 @@ def learn(
     name,
     each,
     n_kernels,
+    kind,
+    period,
     formulation,
     placement,
     regression,
@@ -241,6 +252,8 @@ def learn(
         seg_spec = parse_segment_option(segment)
     opts = LearnOptions(
         n_kernels=n_kernels,
+        kind=kind,
+        period=period,
         formulation=formulation,
         placement=placement,
         regression=regression,
@@ -295,7 +308,7 @@ def learn(
             options["rest_speed"] = rest_speed
             options["rest_time"] = rest_time
     created = created_timestamp()
-    records, stored, dmps = {}, [], {}
+    records, stored, dmps, index = {}, [], {}, {}
     progress = Progress(len(names), "learning")
     for i, (prim_name, group) in enumerate(zip(names, groups, strict=True)):
         extra = None
@@ -306,10 +319,11 @@ def learn(
         )
         records[prim_name] = item.record
         dmps[prim_name] = item.primitive
+        if item.index is not None:
+            index[prim_name] = item.index
         stored.append(item.report)
         progress.update(i + 1)
     progress.close()
-    index = {}
     task_info = None
     if segmentation is not None:
         from dmpctl.tasks.store import segment_task

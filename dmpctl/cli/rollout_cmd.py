@@ -15,7 +15,6 @@ from dmpctl.cli.options import (
     open_library,
     parse_floats,
     parse_limit,
-    parse_vector,
 )
 from dmpctl.errors import UsageError
 
@@ -61,49 +60,6 @@ def load(library_path, name):
     return load_primitive(open_library(library_path), name)
 
 
-def resolve_duration(prim, duration, tau):
-    if duration is not None and tau is not None:
-        raise UsageError("give --duration or --tau, not both")
-    if tau is not None:
-        if tau <= 0:
-            raise UsageError(f"--tau must be positive, got {tau!r}")
-        return prim.tau * tau
-    if duration is not None and duration <= 0:
-        raise UsageError(f"--duration must be positive, got {duration!r}")
-    return prim.tau if duration is None else duration
-
-
-def check_dt(dt, duration):
-    if dt is None:
-        return None
-    if dt <= 0:
-        raise UsageError(f"--dt must be positive, got {dt!r}")
-    if dt > duration:
-        raise UsageError(f"--dt ({dt:g} s) is longer than the duration ({duration:g} s)")
-    return dt
-
-
-def run_summary(prim, traj, goal, limits) -> dict:
-    import numpy as np
-
-    from dmpctl.core.batch import peak
-
-    pv, pa = peak(np.abs(traj.v)), peak(np.abs(traj.a))
-    err = np.abs(traj.x[-1] - goal)
-    return {
-        "duration": float(traj.t[-1]),
-        "dt": float(traj.t[1] - traj.t[0]),
-        "n_steps": int(traj.n_steps),
-        "start": dict(zip(prim.names, traj.x[0].tolist(), strict=True)),
-        "goal": dict(zip(prim.names, np.asarray(goal).tolist(), strict=True)),
-        "final_error": float(err.max()),
-        "final_error_per_dim": dict(zip(prim.names, err.tolist(), strict=True)),
-        "peak_vel": dict(zip(prim.names, pv.tolist(), strict=True)),
-        "peak_acc": dict(zip(prim.names, pa.tolist(), strict=True)),
-        "within_limits": bool(limits.held(pv[None], pa[None])[0]),
-    }
-
-
 @click.command("rollout")
 @click.argument("name")
 @click.option("--start", multiple=True, help="Start: values in dimension order, or dim=value.")
@@ -112,6 +68,12 @@ def run_summary(prim, traj, goal, limits) -> dict:
 @click.option("--duration", type=float, help="Duration in seconds [default: learned].")
 @click.option("--tau", type=float, help="Temporal scaling factor: 2 is twice as slow.")
 @click.option("--dt", type=float, help="Time step in seconds [default: learned].")
+@click.option("--cycles", type=float, help="Rhythmic: number of cycles to roll out.")
+@click.option("--amplitude", help="Rhythmic: amplitude factor, one value or one per dimension.")
+@click.option("--anchor", multiple=True, help="Rhythmic: centre of the oscillation, like --goal.")
+@click.option("--period", type=float, help="Rhythmic: period in seconds [default: learned].")
+@click.option("--start-quat", metavar="W,X,Y,Z", help="Cartesian: start orientation.")
+@click.option("--goal-quat", metavar="W,X,Y,Z", help="Cartesian: goal orientation.")
 @click.option("-o", "--output", help="Write the trajectory: .csv (- for stdout) or .mcap.")
 @click.option("--rrd", type=click.Path(dir_okay=False), help="Log the rollout to a Rerun file.")
 @click.option("--demo", "demo_path", help="Demonstration to log beside it (--rrd).")
@@ -126,6 +88,12 @@ def rollout(
     duration,
     tau,
     dt,
+    cycles,
+    amplitude,
+    anchor,
+    period,
+    start_quat,
+    goal_quat,
     output,
     rrd,
     demo_path,
@@ -142,36 +110,46 @@ def rollout(
     rollout broke a --max-vel/--max-acc limit.
 
     \b
+    Rhythmic primitives take --cycles or --duration, --amplitude, --anchor,
+    --period (or --tau); Cartesian ones a position --goal x,y,z and
+    --goal-quat w,x,y,z, and write PoseStamped to .mcap. Limits apply to the
+    position of a pose.
+
+    \b
     Examples:
       dmpctl rollout arm_reach --goal panda_joint1=0.4 -o reach.csv
-      dmpctl rollout stroke_a --goal 0.3,0.2 --duration 2 --json
+      dmpctl rollout s_1 --goal 0.03,0.02 --duration 2 --json
       dmpctl rollout arm_reach --tau 2 -o slow.mcap --rrd slow.rrd
+      dmpctl rollout wiping --cycles 10 --amplitude 1.5 -o wipe.csv
+      dmpctl rollout ee_pose --goal z=0.3 --goal-quat 0,1,0,0 -o pose.mcap
     """
-    from dmpctl.core.batch import Limits, summarize_batch
-    from dmpctl.core.integrate import rollout as integrate
+    from dmpctl.cli.kinds import RolloutRequest, limit_dims, roll
+    from dmpctl.core.batch import Limits
 
     kind = output_kind(output, ("csv", "mcap"))
     check_output_folder(output, rrd)
     prim = load(library_path, name)
-    names = prim.names
-    x0 = parse_vector(start, names, prim.x0, "--start")
-    g = parse_vector(goal, names, prim.goal, "--goal")
-    v = parse_vector(v0, names, prim.v0 * 0.0, "--v0")
-    T = resolve_duration(prim, duration, tau)
-    dt = check_dt(dt, T)
     limits = Limits.from_values(
-        prim.n_dims, parse_limit(max_vel, "--max-vel"), parse_limit(max_acc, "--max-acc")
+        limit_dims(prim), parse_limit(max_vel, "--max-vel"), parse_limit(max_acc, "--max-acc")
     )
-    goal_vec = prim.goal if g is None else g
-    if fit_limits and limits.active:
-        if v is not None:
-            raise UsageError("--fit-limits cannot stretch a given --v0")
-        s = summarize_batch(
-            prim, starts=x0, goals=goal_vec, durations=T, dt=dt, limits=limits, fit_limits=True
-        )
-        T = float(s.duration[0])
-    traj = integrate(prim, x0=x0, goal=g, duration=T, dt=dt, v0=v)
-    summary = run_summary(prim, traj, goal_vec, limits)
+    req = RolloutRequest(
+        start=start,
+        goal=goal,
+        v0=v0,
+        duration=duration,
+        tau=tau,
+        dt=dt,
+        cycles=cycles,
+        amplitude=amplitude,
+        anchor=anchor,
+        period=period,
+        start_quat=start_quat,
+        goal_quat=goal_quat,
+        limits=limits,
+        fit_limits=fit_limits,
+    )
+    done = roll(prim, req)
+    traj, summary = done.traj, done.summary
     if kind is None and not rrd and not as_json:
         kind, output = "csv", "-"
     if kind == "csv":
@@ -180,10 +158,14 @@ def rollout(
 
         with atomic_output(output) as fh:
             write_trajectory_csv(fh, traj)
+    elif kind == "mcap" and done.pose is not None:
+        from dmpctl.io.writers import write_pose_mcap
+
+        write_pose_mcap(output, *done.pose)
     elif kind == "mcap":
         from dmpctl.io.writers import write_joint_state_mcap
 
-        write_joint_state_mcap(output, traj.t, traj.x, traj.v, names)
+        write_joint_state_mcap(output, traj.t, traj.x, traj.v, traj.names)
     if rrd:
         from dmpctl.viz.rerun_log import write_rrd
 
@@ -192,9 +174,10 @@ def rollout(
             from dmpctl.cli.learn_cmd import load_demos
 
             demo = load_demos([demo_path], {})[0][0]
-        write_rrd(rrd, [traj], demo=demo, labels=[name])
+        poses = None if done.pose is None else [done.pose[1:]]
+        write_rrd(rrd, [done.path], demo=demo, labels=[name], poses=poses)
     if as_json:
-        echo_json({"name": name, **summary})
+        echo_json({"name": name, "kind": prim.kind, **summary})
     if limits.active and not summary["within_limits"]:
         click.echo(f"Warning: {name}: the rollout breaks a limit", err=True)
         raise SystemExit(EXIT_LIMITS)
@@ -351,6 +334,8 @@ def generalize(
     if any(d <= 0 for d in durs):
         raise UsageError("--durations must be positive")
     if dt is not None:
+        from dmpctl.cli.kinds import check_dt
+
         check_dt(dt, min(durs))
     n_g = goals.shape[0]
     all_goals = np.tile(goals, (len(durs), 1))

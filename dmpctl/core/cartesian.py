@@ -47,7 +47,7 @@ from dmpctl.core import quaternion as Q
 from dmpctl.core.basis import DEFAULT_OVERLAP, Kernels
 from dmpctl.core.canonical import DEFAULT_ALPHA
 from dmpctl.core.demo import Demo
-from dmpctl.core.fit import DEFAULT_K, DEFAULT_RIDGE, learn
+from dmpctl.core.fit import DEFAULT_RIDGE, learn
 from dmpctl.core.integrate import rollout, rollout_batch
 from dmpctl.core.primitive import DMP
 from dmpctl.core.trajectory import Trajectory
@@ -63,6 +63,12 @@ WINDINGS = ("learned", "shortest")
 #: A demonstration may turn by at most this angle (rad) away from its goal orientation: the
 #: rotation vector is singular at a full turn (2 pi).
 MAX_TURN = 2.0 * np.pi - 0.1
+#: Default stiffness (D = 2 sqrt(K) = 40), stiffer than the discrete default 156.25. It does
+#: not change reproduction (the forcing term compensates), but the transformation system
+#: settles e^-20 instead of e^-12.5 by the end of the movement, so after a new goal the
+#: remaining error at t = tau is ~6e-6 instead of ~2e-4 per radian of goal change: a goal
+#: orientation 180 degrees from the learned one is reached within 4e-5 rad, not 1.3e-3.
+DEFAULT_CARTESIAN_K = 400.0
 
 
 @dataclass(frozen=True)
@@ -328,9 +334,30 @@ class CartesianDMP:
         return cls(dmp, arrays["q0"], arrays["q_goal"], arrays["omega0"], units)
 
 
-def _internal_dmp(*, weights, kernels, formulation, x0, goal, v0, q0, q_goal, omega0, units,
-                  regression, K, D, alpha, tau, dt) -> DMP:  # fmt: skip
-    """The 6-D DMP with e0 and its rate derived from q0, q_goal and omega0."""
+def _internal_dmp(
+    *,
+    weights: np.ndarray,
+    kernels: Kernels,
+    formulation: str,
+    x0: np.ndarray,
+    goal: np.ndarray,
+    v0: np.ndarray,
+    q0: np.ndarray,
+    q_goal: np.ndarray,
+    omega0: np.ndarray,
+    units: tuple[str, ...],
+    regression: str,
+    K: float,
+    D: float,
+    alpha: float,
+    tau: float,
+    dt: float,
+) -> DMP:
+    """The 6-D DMP with e0 and its rate derived from q0, q_goal and omega0.
+
+    ``x0, goal, v0`` (3,) are the position's; the rotation-vector start is
+    ``e0 = 2 log(q0 q_goal*)`` (3,), its goal 0 and its initial rate ``J_l(e0)^-1 omega0``.
+    """
     from dmpctl.core.formulation import formulation as get_formulation
 
     get_formulation(formulation, K)  # UsageError for an unknown name
@@ -419,7 +446,7 @@ def learn_cartesian(
     formulation: str = "pastor",
     placement: str = "time",
     regression: str = "ridge",
-    K: float = DEFAULT_K,
+    K: float = DEFAULT_CARTESIAN_K,
     D: float | None = None,
     alpha: float = DEFAULT_ALPHA,
     overlap: float = DEFAULT_OVERLAP,
@@ -440,8 +467,10 @@ def learn_cartesian(
         :func:`dmpctl.io.read_demos` from CSV or from PoseStamped / PoseInFrame MCAP topics).
     n_kernels : int
         Kernels per dimension (shared by position and orientation).
-    formulation, placement, regression, K, D, alpha, overlap, ridge
+    formulation, placement, regression, D, alpha, overlap, ridge
         As in :func:`dmpctl.core.fit.learn`.
+    K : float
+        Stiffness, default :data:`DEFAULT_CARTESIAN_K` (400; see there why not 156.25).
 
     Returns
     -------
@@ -513,25 +542,108 @@ def _check_quaternions(q, what: str) -> np.ndarray:
 def orient_goal(dmp: CartesianDMP, q0: np.ndarray, q_goal: np.ndarray, winding: str) -> np.ndarray:
     """The sign of each goal ``q_goal (R, 4)`` to use from starts ``q0 (R, 4)``.
 
-    ``winding="learned"``: the start-to-goal rotation ``q_goal q0*`` is taken in the
-    hemisphere of the learned one (a learned turn of 200 degrees generalizes to nearby goals
-    turning the same way); ``"shortest"``: the rotation of at most 180 degrees.
+    The start-to-goal rotation ``p = q_goal q0*`` can be taken the short way (at most 180
+    degrees) or the long way round (the other sign of p, 360 degrees minus that, about the
+    opposite axis).
+
+    * ``"shortest"``: always the short way.
+    * ``"learned"`` (default): the long way only when it is within 90 degrees of the
+      learned start-to-goal rotation (quaternion dot product >= cos 45 degrees) and turns by
+      at most :data:`MAX_TURN`; otherwise the short way. A demonstrated turn of 200 degrees
+      thus generalizes to a goal 10 degrees further as a turn of 210 degrees, not -150, while
+      a goal at the start stays where it is (not a full turn).
     """
     if winding not in WINDINGS:
         raise UsageError(f"unknown winding {winding!r} (known: {', '.join(WINDINGS)})")
     p = Q.qmul(q_goal, Q.qconj(q0))
+    sign = np.where(p[:, 0] < 0, -1.0, 1.0)  # makes p the short way (w >= 0)
     if winding == "learned":
+        long_way = -sign[:, None] * p
         ref = Q.qmul(dmp.q_goal, Q.qconj(dmp.q0))
-        flip = p @ ref < 0
-    else:
-        flip = p[:, 0] < 0
-    return np.where(flip[:, None], -q_goal, q_goal)
+        turn = 2.0 * np.arctan2(np.linalg.norm(long_way[:, 1:], axis=1), long_way[:, 0])
+        use_long = (long_way @ ref >= np.cos(np.pi / 4)) & (turn <= MAX_TURN)
+        sign = np.where(use_long, -sign, sign)
+    return sign[:, None] * q_goal
 
 
-def _pose_states(e, de, dde, g):
-    """Orientation, angular velocity and acceleration from rotation-vector states."""
-    q = Q.qmul(Q.from_rotation_vector(e), g)
-    omega, alpha = Q.angular_velocity_acceleration(e, de, dde)
+def _pose_states(e: np.ndarray, de: np.ndarray, dde: np.ndarray, g: np.ndarray):
+    """Orientation, angular velocity and acceleration from rotation-vector states.
+
+    ``q = exp(e / 2) g`` and ``omega, alpha`` of
+    :func:`dmpctl.core.quaternion.angular_velocity_acceleration`, fused for speed: one
+    cos and one sin of the half angle give both the exponential and the Jacobian
+    coefficients (``a = (1 - cos t) / t^2 = 2 (sin(t/2) / t)^2`` has no cancellation; b and
+    the derivatives use their series below 1e-2 rad).
+
+    Parameters
+    ----------
+    e, de, dde : array, shape (..., 3)
+        Rotation vectors relative to the goal and their first and second time derivatives.
+    g : array, shape (4,) or broadcastable to (..., 4)
+        Goal orientations.
+
+    Returns
+    -------
+    q : array, shape (..., 4)
+    omega, alpha : arrays, shape (..., 3)
+    """
+
+    def comp(v):
+        c = v.T.copy() if v.ndim == 2 else np.ascontiguousarray(np.moveaxis(v, -1, 0))
+        return c[0], c[1], c[2]
+
+    e0, e1, e2 = comp(e)
+    d0, d1, d2 = comp(de)
+    f0, f1, f2 = comp(dde)
+    t2 = e0 * e0 + e1 * e1 + e2 * e2
+    theta = np.sqrt(t2)
+    half = 0.5 * theta
+    ch, sh = np.cos(half), np.sin(half)
+    small = theta < 1e-2
+    any_small = bool(small.any())
+    ts = np.where(small, 1.0, theta) if any_small else theta
+    so = sh / ts  # sin(theta / 2) / theta
+    sin_t = 2.0 * sh * ch
+    a = 2.0 * so * so
+    b = (ts - sin_t) / (ts * ts * ts)
+    a1 = (sin_t / ts - 2.0 * a) / (ts * ts)
+    b1 = (a - 3.0 * b) / (ts * ts)
+    if any_small:
+        z2 = t2[small]
+        z4 = z2 * z2
+        so[small] = 0.5 - z2 / 48 + z4 / 3840
+        a[small] = 0.5 - z2 / 24 + z4 / 720
+        b[small] = 1 / 6 - z2 / 120 + z4 / 5040
+        a1[small] = -1 / 12 + z2 / 180 - z4 / 6720
+        b1[small] = -1 / 60 + z2 / 1260 - z4 / 60480
+    # q = p g with p = exp(e / 2) = (ch, so e)
+    px, py, pz = so * e0, so * e1, so * e2
+    g = np.asarray(g, dtype=float)
+    gw, gx, gy, gz = (g[..., i] for i in range(4))
+    shape = theta.shape
+    q = np.empty(shape + (4,))
+    q[..., 0] = ch * gw - px * gx - py * gy - pz * gz
+    q[..., 1] = ch * gx + px * gw + py * gz - pz * gy
+    q[..., 2] = ch * gy - px * gz + py * gw + pz * gx
+    q[..., 3] = ch * gz + px * gy - py * gx + pz * gw
+    # omega = de + a (e x de) + b (e x (e x de))
+    c0, c1, c2 = e1 * d2 - e2 * d1, e2 * d0 - e0 * d2, e0 * d1 - e1 * d0
+    k0, k1, k2 = e1 * c2 - e2 * c1, e2 * c0 - e0 * c2, e0 * c1 - e1 * c0
+    omega = np.empty(shape + (3,))
+    omega[..., 0] = d0 + a * c0 + b * k0
+    omega[..., 1] = d1 + a * c1 + b * k1
+    omega[..., 2] = d2 + a * c2 + b * k2
+    # alpha = dde + a' c + a (e x dde) + b' k + b (de x c + e x (e x dde))
+    edot = e0 * d0 + e1 * d1 + e2 * d2
+    da, db = a1 * edot, b1 * edot
+    m0, m1, m2 = e1 * f2 - e2 * f1, e2 * f0 - e0 * f2, e0 * f1 - e1 * f0
+    n0 = d1 * c2 - d2 * c1 + e1 * m2 - e2 * m1
+    n1 = d2 * c0 - d0 * c2 + e2 * m0 - e0 * m2
+    n2 = d0 * c1 - d1 * c0 + e0 * m1 - e1 * m0
+    alpha = np.empty(shape + (3,))
+    alpha[..., 0] = f0 + da * c0 + a * m0 + db * k0 + b * n0
+    alpha[..., 1] = f1 + da * c1 + a * m1 + db * k1 + b * n1
+    alpha[..., 2] = f2 + da * c2 + a * m2 + db * k2 + b * n2
     return q, omega, alpha
 
 
@@ -646,13 +758,15 @@ def rollout_cartesian_batch(
     w0 = (dmp.omega0 * scale)[None] if omega0 is None else check_batch(omega0, 3, "omega0")
     qs = dmp.q0[None] if q0 is None else _check_quaternions(q0, "start orientations")
     qg = dmp.q_goal[None] if q_goals is None else _check_quaternions(q_goals, "goal orientations")
-    try:
-        x0, goals, v0, w0, qs, qg = np.broadcast_arrays(
-            x0, goals, v0, w0, qs[:, None, :], qg[:, None, :]
+    arrays = (x0, goals, v0, w0, qs, qg)
+    runs = {a.shape[0] for a in arrays if a.shape[0] != 1}
+    if len(runs) > 1:
+        raise UsageError(
+            "starts, goals, orientations and velocities have different numbers of runs: "
+            + ", ".join(str(a.shape[0]) for a in arrays)
         )
-    except ValueError:
-        raise UsageError("starts, goals, orientations and velocities differ in runs") from None
-    qs, qg = qs[:, 0], qg[:, 0]
+    R = runs.pop() if runs else 1
+    x0, goals, v0, w0, qs, qg = (np.broadcast_to(a, (R, a.shape[1])) for a in arrays)
     g = orient_goal(dmp, qs, qg, winding)
     e0 = Q.to_rotation_vector(Q.qmul(qs, Q.qconj(g)))
     de0 = Q.rotation_vector_rate(e0, w0)

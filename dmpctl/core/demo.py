@@ -42,11 +42,12 @@ class Demo:
     meta: dict = field(default_factory=dict, compare=False)
 
     def __post_init__(self) -> None:
-        t = check_times(self.t, self.source)
+        # Copies: the demo's arrays are made read-only, the caller's must not be.
+        t = check_times(np.array(self.t, dtype=float), self.source)
         names = tuple(str(n) for n in self.names)
         n_cols = np.shape(self.y)[1] if np.ndim(self.y) == 2 else 1
         names = names or tuple(f"y{i}" for i in range(n_cols))
-        y = check_positions(self.y, t.shape[0], self.source, names)
+        y = check_positions(np.array(self.y, dtype=float), t.shape[0], self.source, names)
         if len(names) != y.shape[1]:
             raise DataError(
                 f"{self.source + ': ' if self.source else ''}"

@@ -151,7 +151,11 @@ def qdist(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     array, shape (...)
     """
     d = qmul(a, qconj(b))
-    nv = np.sqrt(np.einsum("...i,...i->...", d[..., 1:], d[..., 1:]))
+    v = d[..., 1:]
+    # |v| scaled by its largest component, so that it does not underflow below 1e-154
+    big = np.abs(v).max(axis=-1)
+    safe = np.where(big > 0, big, 1.0)
+    nv = big * np.sqrt(np.einsum("...i,...i->...", v / safe[..., None], v / safe[..., None]))
     return 2.0 * np.arctan2(nv, np.abs(d[..., 0]))
 
 

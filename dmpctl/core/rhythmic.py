@@ -27,31 +27,39 @@ follows exactly that
 * a new period stretches it in time: ``x*(t)`` depends on t only through ``t / tau``;
 * a new anchor shifts it.
 
-Learning: the amplitude learned is ``r0 = sqrt(2) rms(y - g)`` per dimension (the amplitude
-of a sinusoid; 1 for a dimension that does not move), and with ``tau = T / (2 pi)``
+Learning (:func:`learn_rhythmic`): the period T comes from :func:`estimate_period` unless
+given; the anchor g is the mean over whole cycles, the learned amplitude
+``r0 = sqrt(2) rms(y - g)`` per dimension (the amplitude of a sinusoid; 1 for a dimension
+that does not move). The limit cycle is linear in the weights, ``L = sum_i w_i R_i`` with
+``R_i`` the periodic response to the i-th normalized basis function, so the weights are the
+least-squares fit of ``R w`` to ``(y - g) / r0`` at the phases ``2 pi (t - t_0) / T`` of
+every sample of every cycle of every demonstration: a fit in position space, with no
+numerical derivatives (the classical fit of ``f_target = (tau^2 y'' + D tau y' + K (y - g))
+/ r0`` by locally weighted regression is available as ``regression="lwr"``). Rollouts take
+the amplitude as a factor of r0, so 1 is the demonstrated size.
 
-    f_target(phi) = (tau^2 y'' + D tau y' + K (y - g)) / r0,
+Rollout (:func:`rollout_rhythmic`), exact up to interpolation at ~1e-13: the limit cycle L
+and its derivatives are computed once per primitive in the Fourier domain,
+``L_k = F_k / (K - k^2 + i D k)`` from f on 2048 or more phases per period (f is smooth, so
+its spectrum vanishes far below that), and read at the rollout's phases by quintic Hermite
+interpolation; a start off the limit cycle adds the exact homogeneous response
+``exp(A u) (z_0 - z*(phi_0))`` (:func:`dmpctl.core.lti.expm_2x2`). Without a start state the
+rollout starts on the limit cycle. The cost is a few operations per output sample, whatever
+the kernels.
 
-regressed on every sample of every cycle of every demonstration (phase ``phi mod 2 pi``)
-by least squares. Rollouts take the amplitude as a factor of r0, so 1 is the demonstrated
-size.
-
-Rollout: exact (no step error beyond the cubic Hermite interpolation of the input, as in
-:mod:`dmpctl.core.lti`): the forced response from rest and the limit-cycle state, from
-``(I - Phi(2 pi)) z* = z_forced(2 pi)``, superpose with the homogeneous response of the
-deviation of the start from the limit cycle. Without a start state the rollout starts on the
-limit cycle.
+Conventions: times in seconds, phases in radians, amplitudes as factors of the learned r0.
+The primitive's arrays must not be modified in place (the limit-cycle table is cached on it).
 """
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from dmpctl.core import lti
-from dmpctl.core.basis import DEFAULT_OVERLAP
 from dmpctl.core.demo import Demo
 from dmpctl.core.derivatives import velocity_acceleration
 from dmpctl.core.fit import DEFAULT_K, DEFAULT_RIDGE
@@ -64,17 +72,24 @@ from dmpctl.core.validation import (
     check_times,
     check_vector,
 )
-from dmpctl.errors import DataError, UsageError
+from dmpctl.errors import DataError, DmpctlWarning, UsageError
 
 MAPPING_VERSION = 1
 TWO_PI = 2.0 * np.pi
 #: Default number of kernels per period.
 DEFAULT_KERNELS = 50
+#: Default height at which neighbouring kernels cross. Wider than the discrete default:
+#: the limit cycle is fitted in position space, where smooth overlapping kernels
+#: reproduce smooth cycles far better (wiping demo, 50 kernels: RMSE 2.6e-5 m at 0.5,
+#: 5e-7 m at 0.8) while the weights stay close to the forcing term's values.
+DEFAULT_RHYTHMIC_OVERLAP = 0.8
 #: The period estimate needs a repetition at least this similar (normalized autocorrelation).
 MIN_CORRELATION = 0.5
 #: And at least this many cycles in the demonstration.
 MIN_CYCLES = 2.0
 REGRESSIONS = ("ridge", "lwr")
+#: Samples left out of the regression at each end of a demonstration (see learn_rhythmic).
+EDGE = 2
 
 
 # -- kernels ----------------------------------------------------------------------------------
@@ -105,58 +120,108 @@ class VonMisesKernels:
         phi = np.asarray(phi, dtype=float)
         return np.exp(self.widths * (np.cos(phi[:, None] - self.centers) - 1.0))
 
-    def _relative(self, phi: np.ndarray, derivative: bool = False):
-        """``psi / max_i psi`` (n_steps, n_kernels), and ``d/dphi`` of it if asked.
+    def _window(self) -> int | None:
+        """Half-width W (in kernels) of the neighbourhood that matters, or None (dense).
+
+        For equally spaced centers with equal widths h, the nearest kernel is at most
+        ``pi / N`` away, and a kernel further than ``d*`` with
+        ``1 - cos d* = (1 - cos(pi / N)) + 36 / h`` has less than ``exp(-36)`` of its
+        activation: the 2 W + 1 nearest kernels give the same forcing term as all of them.
+        """
+        n = self.n_kernels
+        if n < 8 or not np.all(self.widths == self.widths[0]) or self.widths[0] <= 0:
+            return None
+        spacing = TWO_PI / n
+        c = self.centers
+        if np.abs(np.diff(c) - spacing).max() > 1e-12 or abs(c[0]) > 1e-12:
+            return None
+        h = float(self.widths[0])
+        arg = np.cos(np.pi / n) - 36.0 / h
+        if arg <= -1.0:
+            return None
+        w = int(np.ceil(np.arccos(arg) / spacing))
+        return w if 2 * w + 1 < n else None
+
+    def _relative(self, phi: np.ndarray, derivative: bool = False, window: int | None = None):
+        """``psi / max_i psi`` (n_steps, m), ``d/dphi`` of it if asked, and the nearest kernel.
 
         Only ratios of activations matter to the normalized forcing term; dividing by the
-        largest keeps narrow kernels from underflowing. Ratios below ``exp(-36)`` are 0.
+        largest keeps narrow kernels from underflowing. Ratios below ``exp(-36)`` are set
+        to 0 (continuously). With ``window`` W only the 2 W + 1 kernels nearest each phase
+        are evaluated (m = 2 W + 1, columns for the kernels ``near - W .. near + W`` modulo
+        N, ``near`` (n_steps,) returned); otherwise all (m = n_kernels, ``near`` None).
         """
         phi = np.asarray(phi, dtype=float)
+        if window is None:
+            near = None
+            ref = phi
+            cc, sc = np.cos(self.centers), np.sin(self.centers)
+            h = self.widths
+        else:
+            # Kernel near + o (o = -W..W) of equally spaced centers j 2 pi / N:
+            # phi - c = r - o 2 pi / N with r = phi - near 2 pi / N.
+            n = self.n_kernels
+            k = np.rint(phi * (n / TWO_PI))
+            ref = phi - k * (TWO_PI / n)
+            near = np.mod(k.astype(np.int64), n)
+            offsets = (TWO_PI / n) * np.arange(-window, window + 1)
+            cc, sc = np.cos(offsets), np.sin(offsets)
+            h = self.widths[0]
+        phi = ref
         cp, sp = np.cos(phi)[:, None], np.sin(phi)[:, None]
-        cc, sc = np.cos(self.centers), np.sin(self.centers)
         # cos(phi - c) = cos phi cos c + sin phi sin c
         e = cp * cc + sp * sc
         e -= 1.0
-        e *= self.widths  # h (cos(phi - c) - 1) <= 0
+        e *= h  # h (cos(phi - c) - 1) <= 0
         e -= e.max(axis=1, keepdims=True)
         np.maximum(e, -36.0, out=e)
         psi = np.exp(e)
         psi -= np.exp(-36.0)
         np.maximum(psi, 0.0, out=psi)
         if not derivative:
-            return psi, None
+            return psi, None, near
         # d/dphi exp(h (cos(phi - c) - 1)) = -h sin(phi - c) psi
         sin_diff = sp * cc - cp * sc
-        return psi, -self.widths * sin_diff * psi
+        return psi, -h * sin_diff * psi, near
 
     def features(self, phi: np.ndarray) -> np.ndarray:
         """Regressors ``psi_i / sum_j psi_j``, shape (n_steps, n_kernels): ``f = features @ w``."""
-        psi, _ = self._relative(phi)
+        psi, _, _ = self._relative(phi)
         psi /= psi.sum(axis=1, keepdims=True)
         return psi
 
     def forcing(self, phi: np.ndarray, weights: np.ndarray) -> np.ndarray:
         """``f(phi) (n_steps, n_dims)`` for ``weights (n_kernels, n_dims)``."""
-        psi, _ = self._relative(phi)
-        return (psi @ weights) / psi.sum(axis=1, keepdims=True)
+        return self.forcing_and_derivative(phi, weights, derivative=False)[0]
 
     def forcing_and_derivative(
-        self, phi: np.ndarray, weights: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
+        self, phi: np.ndarray, weights: np.ndarray, derivative: bool = True
+    ) -> tuple[np.ndarray, np.ndarray | None]:
         """``f(phi)`` and ``df/dphi``, each (n_steps, n_dims).
 
         With ``N = sum w_i psi_i`` and ``S = sum psi_i``: ``f = N / S`` and
-        ``f' = (N' - f S') / S``.
+        ``f' = (N' - f S') / S``. Only the kernels near each phase are evaluated when the
+        others are negligible (see :meth:`_window`).
         """
-        psi, dpsi = self._relative(phi, derivative=True)
+        window = self._window()
+        psi, dpsi, near = self._relative(phi, derivative, window)
         n_d = weights.shape[1]
         wa = np.empty((weights.shape[0], n_d + 1))
         wa[:, :n_d] = weights
-        wa[:, n_d] = 1.0
-        a = psi @ wa
-        b = dpsi @ wa
+        wa[:, n_d] = 1.0  # the last column of each product is the plain sum
+        if near is None:
+            a = psi @ wa
+            b = None if dpsi is None else dpsi @ wa
+        else:
+            # Rows near - W .. near + W of the weights (wrapped), gathered as one window view.
+            ext = np.concatenate([wa[-window:], wa, wa[:window]])
+            wg = np.lib.stride_tricks.sliding_window_view(ext, 2 * window + 1, axis=0)[near]
+            a = np.einsum("nk,ndk->nd", psi, wg)
+            b = None if dpsi is None else np.einsum("nk,ndk->nd", dpsi, wg)
         total = a[:, n_d : n_d + 1]
         f = a[:, :n_d] / total
+        if b is None:
+            return f, None
         df = (b[:, :n_d] - f * b[:, n_d : n_d + 1]) / total
         return f, df
 
@@ -166,7 +231,7 @@ class VonMisesKernels:
         return 1.0 / np.sqrt(h) if h > 0 else TWO_PI
 
 
-def place_von_mises(n_kernels: int, overlap: float = DEFAULT_OVERLAP) -> VonMisesKernels:
+def place_von_mises(n_kernels: int, overlap: float = DEFAULT_RHYTHMIC_OVERLAP) -> VonMisesKernels:
     """``n_kernels`` centers ``2 pi i / N`` with neighbours crossing at ``overlap``.
 
     Kernels a spacing ``2 pi / N`` apart cross half-way, where
@@ -402,10 +467,12 @@ def estimate_period(
        negative; the first key maximum within ``1 / min_cycles`` of the duration that
        reaches 90% of the highest one is the period candidate (McLeod's rule: it is not a
        multiple of the period).
-    4. Refinement: the peak is located to a fraction of a sample by parabolic
-       interpolation, and so are the peaks at every multiple ``m T`` that overlaps the
-       signal by at least one period; the period is the least-squares slope of their lags
-       against m (weighted by the overlap), so it gets more precise with more cycles.
+    4. The peak is located to a fraction of a sample by parabolic interpolation, and so
+       are the peaks at every multiple ``m T`` that overlaps the signal by at least one
+       period; the period is the least-squares slope of their lags against m (weighted by
+       the overlap), so it gets more precise with more cycles.
+    5. Local optimization: the period whose least-squares Fourier series fits the whole
+       signal best, by parabolic steps around the estimate (see :func:`_refine_period`).
 
     Parameters
     ----------
@@ -483,8 +550,76 @@ def estimate_period(
             wts.append(n - lag)
         m += 1
     lags_a, ms_a, w_a = np.array(lags), np.array(ms, dtype=float), np.array(wts)
-    period_samples = float((w_a * ms_a * lags_a).sum() / (w_a * ms_a * ms_a).sum())
-    return period_samples * dt
+    period = float((w_a * ms_a * lags_a).sum() / (w_a * ms_a * ms_a).sum()) * dt
+    return _refine_period(t - t[0], y - y.mean(axis=0), period, dt)
+
+
+def _lstsq(A: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Least squares by the normal equations (well-conditioned Fourier designs only).
+
+    Far cheaper than SVD-based ``numpy.linalg.lstsq`` for these tall, thin matrices.
+    """
+    gram = A.T @ A
+    gram[np.diag_indices_from(gram)] *= 1.0 + 1e-12
+    try:
+        L = np.linalg.cholesky(gram)
+        return np.linalg.solve(L.T, np.linalg.solve(L, A.T @ y))
+    except np.linalg.LinAlgError:
+        return np.linalg.lstsq(A, y, rcond=None)[0]
+
+
+def _fourier_design(phi: np.ndarray, n_harm: int) -> np.ndarray:
+    """Columns ``1, cos(k phi), sin(k phi)`` for k = 1..n_harm, shape (n, 2 n_harm + 1).
+
+    The harmonics are powers of ``exp(i phi)`` (a cumulative product: one complex
+    multiplication per entry instead of a cos and a sin).
+    """
+    n = phi.shape[0]
+    z = np.cumprod(np.broadcast_to(np.exp(1j * phi)[:, None], (n, n_harm)), axis=1)
+    A = np.empty((n, 2 * n_harm + 1))
+    A[:, 0] = 1.0
+    A[:, 1 : n_harm + 1] = z.real
+    A[:, n_harm + 1 :] = z.imag
+    return A
+
+
+def _harmonic_residual(t: np.ndarray, x: np.ndarray, period: float, n_harm: int) -> float:
+    """Residual sum of squares of the best Fourier series of period ``period`` (n_harm terms)."""
+    A = _fourier_design((TWO_PI / period) * t, n_harm)
+    r = x - A @ _lstsq(A, x)
+    return float((r * r).sum())
+
+
+def _refine_period(t: np.ndarray, x: np.ndarray, period: float, dt: float) -> float:
+    """Refine a period estimate by fitting Fourier series of the whole signal.
+
+    ``J(T)``, the residual of the least-squares Fourier series of period T, is smallest at
+    the period that makes the signal most periodic. It is minimized by parabolic steps
+    through three values of T, first with 2 harmonics (a wide basin around the estimate),
+    then with up to 25 (as many as a quarter of the samples per period allow), each step
+    kept within its bracket. The estimate is returned unchanged if refinement moves it by
+    more than 1% or cannot lower J.
+    """
+    cycles = t[-1] / period
+    n_max = int(max(1, min(25, period / dt / 4, (t.shape[0] - 1) // 4)))
+    best, best_j = period, _harmonic_residual(t, x, period, n_max)
+    T = period
+    for n_harm in sorted({min(2, n_max), n_max}):
+        # Within this step the fundamental's phase at the end moves by < ~0.1 rad.
+        step = T / (TWO_PI * n_harm * cycles) * 0.1
+        for _ in range(2):
+            jm, j0, jp = (_harmonic_residual(t, x, T + o * step, n_harm) for o in (-1, 0, 1))
+            curv = jm - 2.0 * j0 + jp
+            if curv <= 0:
+                T = T - step if jm < jp else T + step
+                continue
+            T += float(np.clip(0.5 * step * (jm - jp) / curv, -step, step))
+            step *= 0.25
+    if abs(T - period) <= 0.01 * period:
+        j = _harmonic_residual(t, x, T, n_max)
+        if j <= best_j:
+            best = T
+    return best
 
 
 # -- learning ---------------------------------------------------------------------------------
@@ -532,9 +667,7 @@ def _cycle(demo: Demo, period: float | None) -> _Cycle:
 def _fourier(phi: np.ndarray, y: np.ndarray, n_harm: int) -> np.ndarray:
     """Least-squares Fourier coefficients ``c_k`` (n_harm + 1, n_dims), complex, of
     ``y(phi) ~ Re sum_k c_k exp(i k phi)``."""
-    k = np.arange(n_harm + 1)
-    A = np.hstack([np.cos(phi[:, None] * k), np.sin(phi[:, None] * k[1:])])
-    coef = np.linalg.lstsq(A, y, rcond=None)[0]
+    coef = _lstsq(_fourier_design(phi, n_harm), y)
     c = coef[: n_harm + 1].astype(complex)
     c[1:] -= 1j * coef[n_harm + 1 :]
     return c
@@ -572,7 +705,7 @@ def learn_rhythmic(
     period: float | None = None,
     K: float = DEFAULT_K,
     D: float | None = None,
-    overlap: float = DEFAULT_OVERLAP,
+    overlap: float = DEFAULT_RHYTHMIC_OVERLAP,
     regression: str = "ridge",
     ridge: float = DEFAULT_RIDGE,
 ) -> RhythmicDMP:
@@ -630,20 +763,31 @@ def learn_rhythmic(
     ref = None
     for d, cyc in zip(demos, cycles, strict=True):
         phi = _demo_phases(d, cyc)
+        shape = (d.y - cyc.anchor) / cyc.amplitude
         if ref is None:
-            n_harm = _harmonics(d, cyc)
-            ref = _fourier(phi, (d.y - cyc.anchor) / cyc.amplitude, n_harm)
+            ref = _fourier(phi, shape, _harmonics(d, cyc))
         else:
-            own = _fourier(phi, (d.y - cyc.anchor) / cyc.amplitude, ref.shape[0] - 1)
-            phi = phi + _phase_shift(ref, own)
-        tau = cyc.period / TWO_PI
-        xd, xdd = velocity_acceleration(d.t, d.y)
-        f = (tau * tau * xdd + D * tau * xd + K * (d.y - cyc.anchor)) / cyc.amplitude
+            phi = phi + _phase_shift(ref, _fourier(phi, shape, ref.shape[0] - 1))
+        if regression == "lwr":
+            tau = cyc.period / TWO_PI
+            xd, xdd = velocity_acceleration(d.t, d.y)
+            target = (tau * tau * xdd + D * tau * xd + K * (d.y - cyc.anchor)) / cyc.amplitude
+            # One-sided differences at the ends are far less accurate than the central
+            # ones (and cycles repeat anyway): the EDGE samples at each end are left out.
+            keep = slice(EDGE, d.n_steps - EDGE) if d.n_steps > 4 * EDGE + 8 else slice(None)
+            phi, target = phi[keep], target[keep]
+        else:
+            target = shape
         phis.append(np.mod(phi, TWO_PI))
-        targets.append(f)
+        targets.append(target)
     phi = np.concatenate(phis)
-    f = np.concatenate(targets)
-    weights = _solve(kernels, phi, f, regression, ridge)
+    target = np.concatenate(targets)
+    _warn_phase_gaps(phi, kernels, demos)
+    if regression == "lwr":
+        psi = kernels.activations(phi)
+        weights = (psi.T @ target) / np.maximum(psi.sum(axis=0), np.finfo(float).tiny)[:, None]
+    else:
+        weights = _ridge(_limit_cycle_regressors(kernels, K, D, phi), target, ridge)
     return RhythmicDMP(
         weights=weights,
         kernels=kernels,
@@ -660,18 +804,128 @@ def learn_rhythmic(
     )
 
 
-def _solve(kernels: VonMisesKernels, phi, f, regression: str, ridge: float) -> np.ndarray:
-    """Weights (n_kernels, n_dims) for targets ``f (n, d)`` at phases ``phi (n,)``."""
-    phi_f = kernels.features(phi)
-    if regression == "lwr":
-        psi = kernels.activations(phi)
-        return (psi.T @ f) / np.maximum(psi.sum(axis=0), np.finfo(float).tiny)[:, None]
-    scale = np.sqrt((phi_f * phi_f).sum(axis=0))
+def _table_size(sigma: float) -> int:
+    """Phases per period of the periodic tables: a power of two, at least 1024 and 20 per
+    kernel standard deviation ``sigma`` (quintic interpolation error ~1e-15 relative)."""
+    return 1 << int(np.ceil(np.log2(max(1024.0, 40.0 * np.pi / sigma))))
+
+
+def _periodic_response(b: np.ndarray, K: float, D: float, n_deriv: int) -> np.ndarray:
+    """Limit cycle of ``x'' + D x' + K x = b(phi)`` and its derivatives, on the same grid.
+
+    Parameters
+    ----------
+    b : array, shape (M, m)
+        A 2 pi-periodic input on ``phi_j = 2 pi j / M``.
+    n_deriv : int
+        Highest derivative (in phi) wanted.
+
+    Returns
+    -------
+    array, shape (n_deriv + 1, M, m)
+        ``d^k x / dphi^k``: in the Fourier domain ``X_k = B_k / (K - k^2 + i D k)``
+        and each derivative multiplies by ``i k`` (the Nyquist term is dropped).
+    """
+    M = b.shape[0]
+    k = np.arange(M // 2 + 1)
+    spec = np.fft.rfft(b, axis=0) / (K - k * k + 1j * D * k)[:, None]
+    spec[-1] = 0.0
+    out = np.empty((n_deriv + 1,) + b.shape)
+    ik = (1j * k)[:, None]
+    for j in range(n_deriv + 1):
+        out[j] = np.fft.irfft(spec, M, axis=0)
+        spec = spec * ik
+    return out
+
+
+def _periodic_hermite(table: np.ndarray, phi: np.ndarray) -> np.ndarray:
+    """Quintic Hermite interpolation of a periodic function from value, first and second
+    derivative tables ``table (3, M, ...)`` on ``2 pi j / M``, at phases ``phi (n, ...)``.
+
+    Returns an array of shape ``phi.shape + table.shape[2:]`` when phi has one axis more
+    than needed, or broadcasts ``phi (n, m)`` against ``table (3, M, m)`` element-wise.
+    """
+    M = table.shape[1]
+    h = TWO_PI / M
+    x = np.mod(phi, TWO_PI) * (M / TWO_PI)
+    j = np.floor(x).astype(np.int64)
+    s = x - j
+    j %= M
+    j1 = (j + 1) % M
+    s2 = s * s
+    s3 = s2 * s
+    s4 = s3 * s
+    s5 = s4 * s
+    h0 = 1 - 10 * s3 + 15 * s4 - 6 * s5
+    h1 = (s - 6 * s3 + 8 * s4 - 3 * s5) * h
+    h2 = (0.5 * s2 - 1.5 * s3 + 1.5 * s4 - 0.5 * s5) * h * h
+    h3 = 10 * s3 - 15 * s4 + 6 * s5
+    h4 = (-4 * s3 + 7 * s4 - 3 * s5) * h
+    h5 = (0.5 * s3 - s4 + 0.5 * s5) * h * h
+    if phi.ndim == table.ndim - 1:  # one phase per column: gather element-wise
+        cols = np.arange(table.shape[2])
+        t0, t1, t2 = table[0], table[1], table[2]
+        return (
+            h0 * t0[j, cols] + h1 * t1[j, cols] + h2 * t2[j, cols]
+            + h3 * t0[j1, cols] + h4 * t1[j1, cols] + h5 * t2[j1, cols]
+        )  # fmt: skip
+    ex = (slice(None),) + (None,) * (table.ndim - 2)
+    t0, t1, t2 = table[0], table[1], table[2]
+    return (
+        h0[ex] * t0[j] + h1[ex] * t1[j] + h2[ex] * t2[j]
+        + h3[ex] * t0[j1] + h4[ex] * t1[j1] + h5[ex] * t2[j1]
+    )  # fmt: skip
+
+
+def _warn_phase_gaps(phi: np.ndarray, kernels: VonMisesKernels, demos: Sequence[Demo]) -> None:
+    """Warn if the samples leave a gap in the phase wider than the kernel spacing.
+
+    There the cycle is not determined by the data (e.g. 100 samples at 10 Hz of a 0.85 s
+    period fall on only 17 distinct phases); fewer kernels or more samples fix it.
+    """
+    n = kernels.n_kernels
+    if n < 2:
+        return
+    p = np.sort(phi)
+    gaps = np.diff(np.append(p, p[0] + TWO_PI))
+    k = int(np.argmax(gaps))
+    spacing = TWO_PI / n
+    if gaps[k] > spacing:
+        where = demos[0].source or "demonstration"
+        warnings.warn(
+            f"{where}: the samples leave a gap of {gaps[k]:.3g} rad in the phase (at "
+            f"{p[k]:.3g} rad), wider than the spacing of the {n} kernels ({spacing:.3g} rad): "
+            "the cycle is not determined there; use fewer kernels or more samples",
+            DmpctlWarning,
+            stacklevel=3,
+        )
+
+
+def _limit_cycle_regressors(kernels: VonMisesKernels, K: float, D: float, phi) -> np.ndarray:
+    """``R_i(phi)`` (n, n_kernels): the limit cycle of ``x'' + D x' + K x = b_i(phi)``.
+
+    ``b_i = psi_i / sum_j psi_j`` is the i-th normalized basis function; the limit cycle of
+    the rhythmic DMP with weights w is ``L(phi) = sum_i w_i R_i(phi)``, so least squares on
+    R fits the demonstrated positions directly (no numerical derivatives). With equally
+    spaced centers of equal width ``b_i(phi) = b_0(phi - c_i)``, so one response ``R_0`` is
+    computed (:func:`_periodic_response`) and read at ``phi - c_i`` by quintic Hermite
+    interpolation.
+    """
+    M = _table_size(kernels.phase_width())
+    grid = TWO_PI * np.arange(M) / M
+    b0 = kernels.features(grid)[:, :1]
+    R0 = _periodic_response(b0, K, D, 2)
+    return _periodic_hermite(R0[:, :, 0], phi[:, None] - kernels.centers[None, :])
+
+
+def _ridge(A: np.ndarray, target: np.ndarray, ridge: float) -> np.ndarray:
+    """``argmin ||A w - target||^2 + ridge ||S w||^2`` on column-normalized regressors."""
+    scale = np.sqrt((A * A).sum(axis=0))
     scale[scale == 0] = 1.0  # a kernel no sample reaches gets weight 0
-    phin = phi_f / scale
-    gram = phin.T @ phin
+    An = A / scale
+    gram = An.T @ An
     gram[np.diag_indices_from(gram)] += ridge
-    rhs = phin.T @ f
+    rhs = An.T @ target
     try:
         L = np.linalg.cholesky(gram)
         u = np.linalg.solve(L.T, np.linalg.solve(L, rhs))
@@ -698,100 +952,36 @@ class _UnitCycle:
     hom: np.ndarray
 
 
-def _substeps(dmp: RhythmicDMP, h_out: float, n_out: int) -> int:
-    """Sub-steps per output step: a step is at most a quarter of the narrowest kernel."""
-    sub = int(np.ceil(h_out / (0.25 * dmp.kernels.phase_width())))
-    return max(1, min(sub, max(1, 200_000 // n_out)))
+def cycle_table(dmp: RhythmicDMP) -> np.ndarray:
+    """The unit limit cycle ``L`` and its first four phase derivatives, (5, M, n_dims).
 
-
-def _propagate(K: float, D: float, h: float, z0: np.ndarray, bx: np.ndarray, bv: np.ndarray):
-    """Solve ``z_{k+1} = Phi z_k + b_k`` exactly, vectorized over steps.
-
-    ``z_k = Phi^k (z_0 + sum_{j<k} Phi^{-(j+1)} b_j)``: a cumulative sum, with the matrix
-    powers in closed form (:func:`dmpctl.core.lti.expm_2x2`) and blocks that keep
-    ``|Phi^-j|`` below ``e^30``.
-
-    Parameters
-    ----------
-    z0 : array, shape (2, m)
-        Initial (x, v) of m independent systems.
-    bx, bv : array, shape (n_steps - 1, m)
-        Step inputs of x and v.
-
-    Returns
-    -------
-    x, v : arrays, shape (n_steps, m)
+    ``L`` is the periodic solution of ``L'' + D L' + K L = f(phi)`` (anchor 0, amplitude
+    1), computed exactly in the Fourier domain from f on M phases (:func:`_periodic_response`).
+    It depends on the weights, kernels, K and D only, so it is computed once per primitive
+    (cached on it) and read by every rollout by quintic Hermite interpolation.
     """
-    n, m = bx.shape[0] + 1, bx.shape[1]
-    rate = 0.5 * D + np.sqrt(max(0.25 * D * D - K, 0.0))
-    block = n - 1 if rate * h * (n - 1) <= 30.0 else max(1, int(30.0 / (rate * h)))
-    x = np.empty((n, m))
-    v = np.empty((n, m))
-    x[0], v[0] = z0
-    start = 0
-    while start < n - 1:
-        L = min(block, n - 1 - start)
-        P = lti.expm_2x2(K, D, h * np.arange(-L, L + 1))  # P[L + j] = Phi^j
-        inv = P[L - 1 :: -1]  # Phi^{-(j+1)}, j = 0..L-1
-        fw = P[L + 1 :]
-        b0, b1 = bx[start : start + L], bv[start : start + L]
-        a0 = inv[:, 0, 0, None] * b0 + inv[:, 0, 1, None] * b1
-        a1 = inv[:, 1, 0, None] * b0 + inv[:, 1, 1, None] * b1
-        a0[0] += x[start]
-        a1[0] += v[start]
-        np.cumsum(a0, axis=0, out=a0)
-        np.cumsum(a1, axis=0, out=a1)
-        x[start + 1 : start + L + 1] = fw[:, 0, 0, None] * a0 + fw[:, 0, 1, None] * a1
-        v[start + 1 : start + L + 1] = fw[:, 1, 0, None] * a0 + fw[:, 1, 1, None] * a1
-        start += L
-    return x, v
-
-
-def _forced(dmp: RhythmicDMP, phase: float, h: float, n: int):
-    """Forced response from rest ``x, v`` (n, d) and the forcing f (n, d) on ``u = h k``.
-
-    The input ``f(phase + u)`` is represented by its cubic Hermite interpolant on each step
-    (values and derivatives), whose response over a step is exact
-    (:func:`dmpctl.core.lti.hermite_step`).
-    """
-    phi = phase + h * np.arange(n)
-    f, df = dmp.kernels.forcing_and_derivative(phi, dmp.weights)
-    K, D = dmp.K, dmp.D
-    G = lti.hermite_step(K, D, h)
-    bx = G[0, 0] * f[:-1] + G[0, 1] * df[:-1] + G[0, 2] * f[1:] + G[0, 3] * df[1:]
-    bv = G[1, 0] * f[:-1] + G[1, 1] * df[:-1] + G[1, 2] * f[1:] + G[1, 3] * df[1:]
-    x, v = _propagate(K, D, h, np.zeros((2, dmp.n_dims)), bx, bv)
-    return x, v, f
-
-
-def _limit_cycle_state(dmp: RhythmicDMP, phase: float) -> np.ndarray:
-    """``z* = (x*, v*) (2, n_dims)`` of the unit limit cycle at ``phase`` (v in phase units).
-
-    Over one period from rest the state reaches ``z(2 pi)``; the periodic solution has
-    ``z* = Phi(2 pi) z* + z(2 pi)``.
-    """
-    m = max(64, int(np.ceil(TWO_PI / (0.25 * dmp.kernels.phase_width()))))
-    x, v, _ = _forced(dmp, phase, TWO_PI / m, m + 1)
-    Phi = lti.expm_2x2(dmp.K, dmp.D, np.array([TWO_PI]))[0]
-    return np.linalg.solve(np.eye(2) - Phi, np.stack([x[-1], v[-1]]))
+    table = dmp.__dict__.get("_cycle_table")
+    if table is None:
+        M = _table_size(dmp.kernels.phase_width())
+        grid = TWO_PI * np.arange(M) / M
+        table = _periodic_response(dmp.forcing(grid), dmp.K, dmp.D, 4)
+        table.setflags(write=False)
+        dmp.__dict__["_cycle_table"] = table  # a cache: not a field, frozen or not
+    return table
 
 
 def _unit_cycle(dmp: RhythmicDMP, tau: float, t: np.ndarray, phase: float) -> _UnitCycle:
-    n_out = t.shape[0]
-    h_out = (t[1] - t[0]) / tau
-    sub = _substeps(dmp, h_out, n_out)
-    h = h_out / sub
-    xf, vf, f = _forced(dmp, phase, h, (n_out - 1) * sub + 1)
-    if sub > 1:
-        xf, vf, f = xf[::sub], vf[::sub], f[::sub]
-    u = h_out * np.arange(n_out)
-    P = lti.expm_2x2(dmp.K, dmp.D, u)  # (n, 2, 2): columns respond to x(0) = 1, v(0) = 1
-    zs = _limit_cycle_state(dmp, phase)
+    """The limit cycle from ``phase`` at times t for time constant tau, and the homogeneous
+    responses ``exp(A u)`` (:func:`dmpctl.core.lti.expm_2x2`), ``u = t / tau``."""
+    table = cycle_table(dmp)
+    u = t / tau
+    phi = phase + u
+    x = _periodic_hermite(table[0:3], phi)
+    v = _periodic_hermite(table[1:4], phi)
+    a = _periodic_hermite(table[2:5], phi)
     K, D = dmp.K, dmp.D
-    x = xf + P[:, 0, 0, None] * zs[0] + P[:, 0, 1, None] * zs[1]
-    v = vf + P[:, 1, 0, None] * zs[0] + P[:, 1, 1, None] * zs[1]
-    a = -K * x - D * v + f
-    hom = np.empty((3, n_out, 2))
+    P = lti.expm_2x2(K, D, u)  # (n, 2, 2): columns respond to x(0) = 1, v(0) = 1
+    hom = np.empty((3, t.shape[0], 2))
     hom[0] = P[:, 0, :]
     hom[1] = P[:, 1, :] / tau
     hom[2] = (-K * P[:, 0, :] - D * P[:, 1, :]) / tau**2
@@ -962,15 +1152,14 @@ def demo_phase(dmp: RhythmicDMP, demo: Demo, period: float, anchor, amplitude) -
     The demo, centred on ``anchor`` and divided by ``amplitude`` (n_dims,), is compared
     with the unit limit cycle by circular cross-correlation of Fourier series.
     """
-    cyc = _Cycle(
-        period, anchor, amplitude, demo.duration / period, float(np.median(np.diff(demo.t)))
-    )
+    dt = float(np.median(np.diff(demo.t)))
+    cyc = _Cycle(period, anchor, amplitude, demo.duration / period, dt)
     n_harm = _harmonics(demo, cyc)
-    m = 8 * n_harm + 64
-    grid = TWO_PI * np.arange(m) / m
-    tau = 1.0 / 1.0  # phase units: one radian per second on this grid
-    lc = _unit_cycle(dmp, tau, grid, 0.0).x
-    ref = _fourier(grid, lc, n_harm)
+    table = cycle_table(dmp)[0]
+    M = table.shape[0]
+    spec = np.fft.rfft(table, axis=0)[: n_harm + 1] * (2.0 / M)
+    spec[0] *= 0.5
+    ref = spec  # c_k of L(phi) = Re sum c_k exp(i k phi)
     own = _fourier(_demo_phases(demo, cyc), (demo.y - anchor) / amplitude, n_harm)
     return _phase_shift(ref, own)
 
