@@ -273,14 +273,16 @@ def inspect(target, is_task, topic, plot_path, demo_path, as_json, library_path)
     if plot_path:
         from dmpctl.catalog import load_primitive
         from dmpctl.cli.learn_cmd import load_demos
-        from dmpctl.core.integrate import rollout
+        from dmpctl.cli.kinds import RolloutRequest, limit_dims, roll
+        from dmpctl.core.batch import Limits
         from dmpctl.viz.plot import plot_rollout
 
         prim = load_primitive(lib, target)
         demo = None
         if demo_path:
             demo = load_demos([demo_path], {})[0][0]
-        plot_rollout(plot_path, rollout(prim), demo=demo, title=target)
+        req = RolloutRequest(limits=Limits.from_values(limit_dims(prim)))
+        plot_rollout(plot_path, roll(prim, req).traj, demo=demo, title=target)
         click.echo(f"wrote {plot_path}", err=True)
     if as_json:
         echo_json(info)
