@@ -102,3 +102,9 @@ def test_a_runs_numbers_do_not_depend_on_its_batch(dmp):
     for field in ("final_error", "peak_vel", "peak_acc"):
         assert np.array_equal(getattr(s1, field), getattr(s4, field))
     assert np.array_equal(s4.final_error, np.abs(mixed.x[:, -1] - goals).max(axis=1))
+
+
+def test_fit_limits_leaves_runs_within_limits_alone(dmp):
+    lim = Limits.from_values(3, max_vel=1e6, max_acc=1e6)
+    s = summarize_batch(dmp, goals=dmp.goal, durations=1.25, limits=lim, fit_limits=True)
+    assert s.duration[0] == 1.25

@@ -207,7 +207,8 @@ def summarize_batch(
     if fit_limits and limits.active:
         # 0.1% longer than computed, so that the limits hold on any output
         # grid, not just on the samples the peaks were taken from.
-        k = limits.scale_needed(pv, pa) * (1 + 1e-3)
+        k = limits.scale_needed(pv, pa)
+        k = np.where(k > 1.0, k * (1 + 1e-3), 1.0)
         out_dur = durations * k
         pv = pv / k[:, None]
         pa = pa / (k * k)[:, None]
