@@ -98,9 +98,16 @@ class Kernels:
     def features(self, s: np.ndarray) -> np.ndarray:
         """Regressors ``phi_i(s) = psi_i(s) s / sum_j psi_j(s)``, shape (n_steps, n_kernels).
 
-        ``f(s) = features(s) @ w``.
+        ``f(s) = features(s) @ w``. (Without derivatives the continuous cut to 0
+        is not needed: ratios stay at their floor of exp(-36).)
         """
-        psi, _ = self._relative(s)
+        _, c, h = self._sorted()
+        psi = s[:, None] - self.centers[None, :]
+        psi *= psi
+        psi *= -self.widths[None, :]
+        psi += self._nearest_exponent(s, c, h)[:, None]
+        np.maximum(psi, -_CUT, out=psi)
+        np.exp(psi, out=psi)
         psi *= (s / psi.sum(axis=1))[:, None]
         return psi
 

@@ -16,12 +16,24 @@ def velocity_acceleration(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.
     Returns
     -------
     v, a : arrays, shape (n_steps, n_dims)
-        dy/dt and d2y/dt2 (``numpy.gradient`` with the sample times as
-        coordinates, second-order at the edges too).
+        dy/dt and d2y/dt2, second order everywhere (``numpy.gradient`` with the
+        sample times as coordinates on a non-uniform grid).
     """
     dt = np.diff(t)
-    # A uniform grid (to rounding) takes numpy's faster scalar-spacing path.
-    spacing = float(dt.mean()) if np.ptp(dt) <= 1e-9 * abs(dt.mean()) else t
-    v = np.gradient(y, spacing, axis=0, edge_order=2)
-    a = np.gradient(v, spacing, axis=0, edge_order=2)
+    h = float(dt.mean())
+    if t.shape[0] < 4 or np.ptp(dt) > 1e-9 * abs(h):
+        v = np.gradient(y, t, axis=0, edge_order=2)
+        a = np.gradient(v, t, axis=0, edge_order=2)
+        return v, a
+    # Uniform grid (to rounding): central differences, second-order one-sided at
+    # the ends; the 3-point second difference is 4x more accurate than
+    # differentiating the velocity again (stencil h instead of 2h).
+    v = np.empty_like(y)
+    a = np.empty_like(y)
+    v[1:-1] = (y[2:] - y[:-2]) * (0.5 / h)
+    v[0] = (-3.0 * y[0] + 4.0 * y[1] - y[2]) * (0.5 / h)
+    v[-1] = (3.0 * y[-1] - 4.0 * y[-2] + y[-3]) * (0.5 / h)
+    a[1:-1] = (y[2:] - 2.0 * y[1:-1] + y[:-2]) * (1.0 / (h * h))
+    a[0] = (2.0 * y[0] - 5.0 * y[1] + 4.0 * y[2] - y[3]) * (1.0 / (h * h))
+    a[-1] = (2.0 * y[-1] - 5.0 * y[-2] + 4.0 * y[-3] - y[-4]) * (1.0 / (h * h))
     return v, a

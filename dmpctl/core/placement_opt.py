@@ -1,7 +1,9 @@
 """Optimized kernel placement (``placement="optimized"``, after Lauretti et al. 2017).
 
-For a given number of kernels N, the centers and widths are chosen to minimize how badly
-the demonstrations' forcing terms are fitted, instead of being spread evenly in time.
+For a given number of kernels N, the centers and widths are chosen to fit the
+demonstrations' forcing terms as well as possible, instead of being spread evenly in time.
+The chosen centers and widths are stored with the primitive like any others, so rollout,
+saving and reloading do not depend on how they were found.
 
 Parametrization
 ---------------
@@ -9,44 +11,49 @@ In normalized time ``u = t / tau`` the first and last centers stay at ``u = 0`` 
 ``u = 1`` (as with ``time`` placement) and the ``N - 1`` gaps between them are
 ``exp(a_k) / sum_m exp(a_m)``: the centers stay ordered and span the movement whatever
 ``a`` is. The widths are those of :func:`~dmpctl.core.basis.widths_from_overlap` for the
-current centers, times ``exp(-2 b_j)`` (a kernel's spread in time scales by ``exp(b_j)``).
-``a = b = 0`` is exactly the equally spaced ``time`` placement. Both are bounded:
-``|a_k| <= GAP_BOUND`` (any two gaps within a factor ``exp(2 GAP_BOUND)``) and
-``|b_j| <= WIDTH_BOUND`` (with the default overlap 0.5, neighbours cross between
-``0.5**4 = 0.06`` and ``0.5**0.25 = 0.84`` of their peak). The bounds are what keeps the
-kernels from shrinking onto single samples and fitting noise.
+current centers (the requested overlap with the next kernel) times ``exp(-2 b_j)``: a
+kernel's spread in time scales by ``exp(b_j)``. ``a = b = 0`` is exactly the equally
+spaced ``time`` placement. The parameters are bounded, which is what keeps the kernels
+from collapsing onto a few samples and fitting noise:
+
+* ``|a_k| <= GAP_BOUND``: any two gaps stay within a factor ``exp(2 GAP_BOUND)`` = 9;
+* ``-NARROW_BOUND <= b_j <= WIDE_BOUND``: a kernel is at most 2 times narrower than the
+  requested overlap makes it (neighbours still cross at ``overlap**4`` of their peak or
+  more: 0.41 for the default 0.8, 0.06 for 0.5) and at most 4 times wider;
+* every kernel's standard deviation in time is at least ``MIN_SPREAD_SAMPLES`` times the
+  longest sample interval of the demonstrations (raised if needed after every step), so
+  that samples constrain every kernel (``learn`` need not densify them).
 
 Criterion
 ---------
-For given kernels the weights are a linear least-squares fit (as in
-:func:`dmpctl.core.fit.solve_weights`), so only the nonlinear parameters are optimized
-(variable projection): the criterion is the fit residual of the pooled ``f_target`` of
-every demonstration, ``J(a, b) = min_w sum (gain_d (f_target - Phi(a, b) w))^2``, each
-dimension weighted by the factor ``gain_d`` with which its forcing term drives the
-position (1 for ``pastor``, ``|g - x0|`` for ``ijspeert``), so that dimensions count as
-they do in the reproduction error.
-
-The residual is passed through the transformation system itself: a forcing-term error
-``r(u)`` moves the position by ``x_err = L r``, where ``L`` is the critically damped
-second-order low-pass ``dv/du = -K x - D v + K r`` (zero initial state, per
-demonstration). Minimizing ``|L r|^2`` rather than ``|r|^2`` targets what the
-reproduction error measures, and does not waste kernels on wiggles of ``f_target`` that
-the system filters out anyway.
+For given kernels the weights are a linear least-squares problem (as in
+:func:`dmpctl.core.fit.solve_weights`, ridge included), so only the nonlinear parameters
+are optimized (variable projection): the weights are eliminated and the criterion is a
+function of ``(a, b)`` alone. It is the forcing-term residual ``r = f_target - Phi w`` of
+every demonstration, each dimension weighted by the gain with which its forcing term
+drives the position (1 for ``pastor``, the demonstrations' RMS ``|g - x0|`` for
+``ijspeert``), *passed through the transformation system*: a forcing-term error ``r(u)``
+moves the position by ``L r``, the response from rest of ``y'' + D y' + K y = K r`` (in
+normalized time, per demonstration). ``J(a, b) = sum |L r|^2`` is what the reproduction
+error measures, and ignores wiggles of ``f_target`` that the system filters out anyway
+(minimizing ``|r|^2`` instead was measured worse, see bench/results.md).
 
 Method
 ------
-1. Candidates for the start: the equally spaced placement and placements whose density
-   (via the inverse cumulative distribution) follows ``|d f_target / du|`` and its
-   curvature, mixed with a uniform floor; the start is the one with the lowest criterion.
-2. :func:`scipy.optimize.least_squares` (trust region reflective, within the bounds) with
-   the Kaufman variable-projection Jacobian (the weights held at their least-squares
-   value; exact up to a term that vanishes with the residual), a bounded number of
-   evaluations: the run time is bounded and the result deterministic (no wall-clock cut).
-3. The result is kept only if it is no worse than the equally spaced placement on both the
-   regression criterion with the weights :func:`~dmpctl.core.fit.solve_weights` computes
-   and the reproduction RMSE over the demonstrations (the definition of
-   :func:`dmpctl.core.kernel_search.pooled_rmse`); otherwise the equally spaced kernels
-   are returned (still labelled ``optimized``, the strategy that chose them).
+1. Start: the best, on the criterion, of the equally spaced placement and three placements
+   whose center density (through the inverse cumulative distribution) follows
+   ``|d f/du|``, ``|d f/du|^(1/2)`` and ``|d^2 f/du^2|^(1/3)`` of the forcing targets,
+   smoothed and mixed with a uniform floor.
+2. Projected Levenberg-Marquardt on the criterion with its exact variable-projection
+   Jacobian (Golub and Pereyra 1973), at most ``MAX_JACOBIANS`` Jacobians: the run time is
+   bounded by the work, not a clock, so the result is deterministic. A long demonstration
+   is decimated for this step to about ``ROWS_PER_KERNEL`` samples per kernel.
+3. The result is kept only if, on all the samples, it is no worse than the equally spaced
+   placement both on the criterion (with the weights ``solve_weights`` computes) and on
+   the reproduction RMSE over the demonstrations
+   (:func:`dmpctl.core.kernel_search.pooled_rmse`, the RMSE ``learn`` reports); otherwise
+   the equally spaced kernels are returned (still labelled ``optimized``, the strategy
+   that chose them).
 """
 
 from __future__ import annotations
@@ -68,12 +75,19 @@ from dmpctl.errors import UsageError
 
 #: Bound on the log-gaps: any two center gaps stay within a factor exp(2 GAP_BOUND) = 9.
 GAP_BOUND = float(np.log(3.0))
-#: Bound on the log-width factors: a kernel's spread in time is 1/2 to 2 times the
-#: spread that gives the requested overlap with its neighbour.
-WIDTH_BOUND = float(np.log(2.0))
-#: Jacobians of the criterion the optimizer may evaluate (its run time bound).
+#: A kernel's spread in time is at least exp(-NARROW_BOUND) = 1/2 of the spread the
+#: requested overlap gives it ...
+NARROW_BOUND = float(np.log(2.0))
+#: ... and at most exp(WIDE_BOUND) = 4 times that spread.
+WIDE_BOUND = float(np.log(4.0))
+#: Smallest standard deviation of a kernel in time, in (the longest) sample intervals of
+#: the demonstrations: learn then never needs to densify the regression points.
+MIN_SPREAD_SAMPLES = 1.5
+#: Jacobians of the criterion the optimizer may evaluate (its run-time bound).
 MAX_JACOBIANS = 20
-#: Share of the uniform floor in the initial density.
+#: Samples per kernel kept when a long demonstration is decimated for the optimizer.
+ROWS_PER_KERNEL = 10
+#: Share of the uniform floor in the initial densities.
 DENSITY_FLOOR = 0.3
 #: Ratios of activations below exp(-_CUT) are 0, as in :class:`Kernels`.
 _CUT = 36.0
@@ -81,20 +95,24 @@ _CUT = 36.0
 
 @dataclass
 class _Problem:
-    """The pooled regression data of the demonstrations, weighted per dimension."""
+    """The pooled regression data of the demonstrations and the parametrization."""
 
     s: np.ndarray  # (n,) phases
-    F: np.ndarray  # (n, d) gain-weighted f_target
+    F: np.ndarray  # (n, d) f_target
+    gain: np.ndarray  # (n, d) how much a forcing error moves the position, per row
     segments: list[slice]  # one per demonstration, into the rows
-    steps: list[float]  # per demonstration: its sample interval in u
+    rows: list[np.ndarray]  # per demonstration: its samples kept as rows
+    row_weights: list[float]  # per demonstration: sqrt(samples per row)
+    steps: list[float]  # per demonstration: its (median) row interval in u
     alpha: float
     overlap: float
     K: float
     D: float
     n_kernels: int
-    gamma: np.ndarray  # (d,) the gains the rows of F are weighted with
     ridge: float
+    min_spread: float  # smallest kernel standard deviation in u
     filtered: bool = True
+    offset: np.ndarray | None = None  # (n, d) the anchor (see anchor())
 
     # -- kernels from the parameters ------------------------------------------------------
 
@@ -108,6 +126,12 @@ class _Problem:
         c = np.exp(-self.alpha * u)
         h = widths_from_overlap(c, self.overlap) * np.exp(-2.0 * b)
         return c, h
+
+    def chain_matrix(self, theta: np.ndarray) -> np.ndarray:
+        """``[dc/dtheta; dh/dtheta]``, shape (2N, 2N - 1): :meth:`chain` as a matrix."""
+        n = self.n_kernels
+        eye = np.eye(n)
+        return np.concatenate([self.chain(theta, eye, 0 * eye), self.chain(theta, 0 * eye, eye)])
 
     def chain(self, theta: np.ndarray, dc: np.ndarray, dh: np.ndarray) -> np.ndarray:
         """Derivatives with respect to ``theta`` from those with respect to c and h.
@@ -176,11 +200,36 @@ class _Problem:
             out[seg] = _system_response(x[seg], self.K, self.D, step)
         return out
 
+    def position_error(self, resid: np.ndarray) -> np.ndarray:
+        """The criterion's residual ``(n d,)`` for a forcing-term residual ``(n, d)``."""
+        out = self.filter(self.gain * resid)
+        if self.offset is not None:
+            out += self.offset
+        return out.ravel()
+
+    def anchor(self, kernels: Kernels, weights: np.ndarray, errors: Sequence[np.ndarray]):
+        """Make the criterion the reproduction error, exactly so at ``kernels``.
+
+        ``errors``: per demonstration, ``y - x`` of the primitive with these kernels and
+        weights, on its samples. The rollout's error is ``L (gain r) + e``, where ``e``
+        (the part no forcing term changes: finite differences, sampling) is found here as
+        ``errors - L (gain r)``; the criterion is then ``|e + L (gain r(theta))|^2``.
+        """
+        self.offset = None
+        base = self.position_error(self.F - kernels.forcing(self.s, weights))
+        base = base.reshape(self.F.shape)
+        offset = np.empty_like(self.F)
+        for seg, rows, wr, err in zip(
+            self.segments, self.rows, self.row_weights, errors, strict=True
+        ):
+            offset[seg] = wr * err[rows] - base[seg]
+        self.offset = offset
+
     def residual(self, theta: np.ndarray) -> np.ndarray:
         c, h = self.kernels(theta)
         _, phi = self._design(c, h)
         _, _, resid = self._solve(phi)
-        return self.filter(resid).ravel()
+        return self.position_error(resid)
 
     def residual_and_jacobian(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Residual ``(n d,)`` and its Kaufman variable-projection Jacobian ``(n d, 2N - 1)``."""
@@ -219,14 +268,38 @@ class _Problem:
         x[:, :, n_k:] -= br[:, :, None] * eye[:, None, :]
         # Phi^T T - G = chain(Phi^T E) + chain(x)
         pte += x
-        z = self.chain(theta, pte[:, :, :n_k], pte[:, :, n_k:])
-        P = z.shape[-1]
-        z = gram.solve(z.reshape(n_k, d * P))
-        jac = self.chain(theta, self.filter(ec), self.filter(eh)).reshape(n, d * P)
-        jac -= self.filter(phi) @ z
-        jac = jac.reshape(n * d, P)
-        np.negative(jac, out=jac)
-        return self.filter(resid).ravel(), jac
+        chain = self.chain_matrix(theta)  # (2N, P)
+        P = chain.shape[1]
+        z = (pte.reshape(n_k * d, 2 * n_k) @ chain).reshape(n_k, d * P)
+        z = gram.solve(z)
+        jac = (both.reshape(n * d, 2 * n_k) @ chain).reshape(n, d, P)
+        jac -= (phi @ z).reshape(n, d, P)
+        jac *= -self.gain[:, :, None]
+        jac = self.filter(jac).reshape(n * d, P)
+        return self.position_error(resid), jac
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper bounds of theta."""
+        n = self.n_kernels
+        lo = np.concatenate([np.full(n - 1, -GAP_BOUND), np.full(n, -NARROW_BOUND)])
+        hi = np.concatenate([np.full(n - 1, GAP_BOUND), np.full(n, WIDE_BOUND)])
+        return lo, hi
+
+    def project(self, theta: np.ndarray) -> np.ndarray:
+        """Into the feasible set: log-gaps centered (which does not change the kernels) and
+        clipped, log-width factors clipped and raised to the minimum spread."""
+        n = self.n_kernels
+        lo, hi = self.bounds()
+        theta = theta.copy()
+        theta[: n - 1] -= theta[: n - 1].mean()
+        theta = np.clip(theta, lo, hi)
+        zero = theta.copy()
+        zero[n - 1 :] = 0.0
+        c, h0 = self.kernels(zero)
+        spread0 = 1.0 / (self.alpha * c * np.sqrt(2.0 * h0))  # std in u at b = 0
+        floor = np.minimum(np.log(self.min_spread / spread0), WIDE_BOUND)
+        theta[n - 1 :] = np.maximum(theta[n - 1 :], floor)
+        return theta
 
 
 class _Gram:
@@ -256,44 +329,88 @@ class _Gram:
 def _system_response(x: np.ndarray, K: float, D: float, h: float) -> np.ndarray:
     """Response from rest of ``y'' + D y' + K y = K x`` to ``x`` sampled with step h (rows).
 
-    The system is the cascade ``K / ((s - p1)(s - p2))`` of two first-order lags at the
-    roots of ``s^2 + D s + K`` (complex for an underdamped system), each integrated by
-    the rectangle rule ``y_k = sum_{j <= k} exp(p (k - j) h) h x_j``: a cumulative sum,
-    restarted in blocks that keep ``exp(-p j h)`` below ``e^30``. First order in h; this
-    is a criterion, not a rollout.
+    Exact for the input interpolated linearly between samples (first-order hold; error
+    O(h^2), no delay). Evaluated in blocks of rows: within a block a lower triangular
+    matrix product, between blocks the 2-element state is carried over; no per-row loop.
     """
-    disc = np.sqrt(complex(0.25 * D * D - K))
-    poles = (-0.5 * D + disc, -0.5 * D - disc)
-    real = all(abs(p.imag) == 0.0 for p in poles)
-    y = x.astype(float if real else complex)
-    for p in poles:
-        p = p.real if real else p
-        y = _first_order(y, p, h)
-    if not real:
-        y = y.real
-    y *= K
-    return y
-
-
-def _first_order(x: np.ndarray, p: complex, h: float) -> np.ndarray:
-    """``y_k = sum_{j <= k} exp(p (k - j) h) h x_j`` along the rows."""
+    T, O, first, A_B, ctrl, first_ctrl = _block_filter(float(K), float(D), float(h))
+    B = T.shape[0]
     n = x.shape[0]
-    rate = max(-float(np.real(p)), 1e-12) * h
-    block = max(1, min(n, int(30.0 / rate)))
-    out = np.empty_like(x)
-    shape = (-1,) + (1,) * (x.ndim - 1)
-    carry = None
-    for k0 in range(0, n, block):
-        k1 = min(n, k0 + block)
-        j = np.arange(k1 - k0) * h
-        grow = np.exp(-p * j).reshape(shape)
-        decay = np.exp(p * j).reshape(shape)
-        acc = np.cumsum(x[k0:k1] * (h * grow), axis=0)
-        if carry is not None:
-            acc += np.exp(p * h) * carry
-        acc *= decay
-        out[k0:k1] = acc
-        carry = acc[-1]
+    flat = x.reshape(n, -1)
+    out = np.empty_like(flat)
+    # State z_k minus the contribution of the input x_k (added within the block).
+    state = -np.outer(first_ctrl, flat[0])  # at rest: no input before the first sample
+    for k0 in range(0, n, B):
+        k1 = min(n, k0 + B)
+        m = k1 - k0
+        blk = flat[k0:k1]
+        y = T[:m, :m] @ blk
+        if k0:
+            y += O[:m] @ state
+        else:
+            y -= np.outer(first[:m], blk[0])
+        out[k0:k1] = y
+        if k1 < n:
+            state = A_B @ state + ctrl @ blk
+    return out.reshape(x.shape)
+
+
+#: Rows per block of :func:`_system_response`.
+_BLOCK = 32
+
+
+@lru_cache(maxsize=64)
+def _block_filter(K: float, D: float, h: float):
+    """Block matrices of the first-order-hold discretization of ``y'' + D y' + K y = K x``.
+
+    ``z = (y, y')``; over a step with the input linear from ``x_k`` to ``x_{k+1}``,
+    ``z_{k+1} = A z_k + G0 x_k + G1 x_{k+1}`` (from the exponential of the system
+    augmented with the input and its slope). Returns, for blocks of B rows:
+    ``T (B, B)`` (``y`` from the block's inputs), ``O (B, 2)`` (``y`` from the carried
+    state), ``first (B,)`` (the ``G1`` term of the very first input, which has no step
+    before it), ``A^B``, ``ctrl (2, B)`` (the carried state from the block's inputs) and
+    ``G1``.
+    """
+    M = np.zeros((4, 4))
+    M[:2, :2] = [[0.0, 1.0], [-K, -D]]
+    M[1, 2] = K
+    M[2, 3] = 1.0
+    E = _expm2(M * h)
+    A = E[:2, :2]
+    e1, e2 = E[:2, 2], E[:2, 3] / h  # input x_k and slope (x_{k+1} - x_k) / h
+    G0, G1 = e1 - e2, e2
+    B = _BLOCK
+    powers = [np.eye(2)]
+    for _ in range(B):
+        powers.append(A @ powers[-1])
+    T = np.zeros((B, B))
+    for m in range(B):
+        for j in range(m + 1):
+            v = powers[m - j] @ G1
+            if j < m:
+                v = v + powers[m - 1 - j] @ G0
+            T[m, j] = v[0]
+    O = np.array([powers[m][0] for m in range(B)])
+    first = np.array([(powers[m] @ G1)[0] for m in range(B)])
+    ctrl = np.stack([powers[B - 1 - j] @ G0 + powers[B - j] @ G1 for j in range(B)], axis=1)
+    out = (T, O, first, powers[B], ctrl, G1)
+    for a in out:
+        a.setflags(write=False)
+    return out
+
+
+def _expm2(M: np.ndarray) -> np.ndarray:
+    """``exp(M)`` of a small matrix: scaling and squaring with a Taylor series."""
+    norm = float(np.abs(M).sum(axis=0).max())
+    k = int(np.ceil(np.log2(norm / 0.25))) if norm > 0.25 else 0
+    Ms = M / 2.0**k
+    out = np.eye(M.shape[0])
+    term = np.eye(M.shape[0])
+    for i in range(1, 20):
+        term = term @ Ms / i
+        out = out + term
+    for _ in range(k):
+        out = out @ out
     return out
 
 
@@ -306,153 +423,164 @@ def _problem(
     K: float,
     D: float,
     ridge: float,
+    *,
+    decimate: bool,
     filtered: bool = True,
 ) -> _Problem:
-    """Pool the demonstrations' ``f_target``, each dimension weighted by its gain."""
+    """Pool the demonstrations' ``f_target`` with the gain of each row.
+
+    The gain is ``(g.goal[2] + x0.start[2] + free[2]) / K`` of the formulation (1 for
+    ``pastor``, ``(g - x0) / K`` for ``ijspeert``): a forcing-term error r moves the
+    position by ``L (gain r)``. With ``decimate``, every q-th sample of a demonstration is
+    kept (q the largest that leaves :data:`ROWS_PER_KERNEL` samples per kernel) and its
+    rows weigh ``sqrt(q)``, so that each sample counts as much as before.
+    """
     from dmpctl.core.formulation import formulation as get_formulation
 
     system = get_formulation(formulation, K)
-    gains = []
+    s_parts, f_parts, g_parts, segments, rows, row_weights, steps = [], [], [], [], [], [], []
+    start, sample_step = 0, 0.0
     for x in samples:
-        gain = x.goal * system.goal[2] + x.x0 * system.start[2] + system.free[2]
-        gains.append(np.abs(np.broadcast_to(gain, x.goal.shape)))
-    gamma = np.sqrt(np.mean(np.square(gains), axis=0))
-    top = gamma.max()
-    gamma = gamma / top if top > 0 else np.ones_like(gamma)
-    s = np.concatenate([x.s for x in samples])
-    F = np.concatenate([x.f_target for x in samples]) * gamma[None, :]
-    segments, steps, start = [], [], 0
-    for x in samples:
-        n = x.s.shape[0]
-        segments.append(slice(start, start + n))
-        steps.append(float(np.median(np.diff(-np.log(x.s) / alpha))))
-        start += n
-    return _Problem(s, F, segments, steps, alpha, overlap, K, D, n_kernels, gamma, ridge, filtered)
+        u = -np.log(x.s) / alpha
+        sample_step = max(sample_step, float(np.diff(u).max()))
+        q = max(1, x.s.shape[0] // (ROWS_PER_KERNEL * n_kernels)) if decimate else 1
+        idx = np.arange(0, x.s.shape[0], q)
+        gain = (x.goal * system.goal[2] + x.x0 * system.start[2] + system.free[2]) / K
+        s_parts.append(x.s[idx])
+        f_parts.append(x.f_target[idx])
+        g_parts.append(np.broadcast_to(np.sqrt(q) * gain, (idx.shape[0], x.goal.shape[0])))
+        segments.append(slice(start, start + idx.shape[0]))
+        rows.append(idx)
+        row_weights.append(float(np.sqrt(q)))
+        steps.append(float(np.median(np.diff(u[idx]))))
+        start += idx.shape[0]
+    return _Problem(
+        s=np.concatenate(s_parts),
+        F=np.ascontiguousarray(np.concatenate(f_parts)),
+        gain=np.ascontiguousarray(np.concatenate(g_parts)),
+        segments=segments,
+        rows=rows,
+        row_weights=row_weights,
+        steps=steps,
+        alpha=alpha,
+        overlap=overlap,
+        K=K,
+        D=D,
+        n_kernels=n_kernels,
+        ridge=ridge,
+        min_spread=MIN_SPREAD_SAMPLES * sample_step,
+        filtered=filtered,
+    )
 
 
 def _density_start(problem: _Problem, power: float, order: int) -> np.ndarray:
     """Log-gaps placing the centers with density ``|d^order f / du^order|^power`` (+ floor).
 
     The density is evaluated per demonstration on a common grid of normalized time,
-    smoothed over about one equal kernel spacing, pooled, mixed with a uniform floor
+    smoothed over half an equal kernel spacing, pooled, mixed with a uniform floor
     (share :data:`DENSITY_FLOOR`) and inverted through its cumulative distribution.
     """
     n_k = problem.n_kernels
-    grid = np.linspace(0.0, 1.0, 513)
+    grid = np.linspace(0.0, 1.0, 257)
     dens = np.zeros_like(grid)
     for seg in problem.segments:
         u = -np.log(problem.s[seg]) / problem.alpha
-        f = problem.F[seg]
+        f = problem.F[seg] * problem.gain[seg]
         for _ in range(order):
-            f = np.gradient(f, u, axis=0, edge_order=1)
+            f = np.gradient(f, u, axis=0)
         mag = np.sqrt((f * f).sum(axis=1)) ** power
         dens += np.interp(grid, u, mag)
     width = 0.5 / (n_k - 1)
     kern = np.exp(-0.5 * ((grid[:, None] - grid[None, :]) / width) ** 2)
     dens = kern @ dens / kern.sum(axis=1)
-    mean = np.trapezoid(dens, grid)
+    mean = float(np.mean(dens))
     if not np.isfinite(mean) or mean <= 0:
         return np.zeros(2 * n_k - 1)
     dens = (1.0 - DENSITY_FLOOR) * dens / mean + DENSITY_FLOOR
-    cdf = np.concatenate([[0.0], np.cumsum(0.5 * (dens[1:] + dens[:-1]) * np.diff(grid))])
+    cdf = np.concatenate([[0.0], np.cumsum(0.5 * (dens[1:] + dens[:-1]))])
     cdf /= cdf[-1]
     u = np.interp(np.linspace(0.0, 1.0, n_k), cdf, grid)
     a = np.log(np.maximum(np.diff(u), 1e-12))
-    a = np.clip(a - a.mean(), -GAP_BOUND, GAP_BOUND)
-    return np.concatenate([a, np.zeros(n_k)])
-
-
-def _bounds(n_kernels: int) -> tuple[np.ndarray, np.ndarray]:
-    lo = np.concatenate([np.full(n_kernels - 1, -GAP_BOUND), np.full(n_kernels, -WIDTH_BOUND)])
-    return lo, -lo
-
-
-def _project(theta: np.ndarray, n_kernels: int) -> np.ndarray:
-    """Into the bounds, the log-gaps centered first (which does not change the kernels)."""
-    lo, hi = _bounds(n_kernels)
-    theta = theta.copy()
-    theta[: n_kernels - 1] -= theta[: n_kernels - 1].mean()
-    return np.clip(theta, lo, hi)
+    return problem.project(np.concatenate([a, np.zeros(n_k)]))
 
 
 def _optimize(problem: _Problem, theta0: np.ndarray, max_jacobians: int) -> np.ndarray:
-    """Refine ``theta0`` within the bounds: projected Levenberg-Marquardt.
+    """Refine ``theta0`` in the feasible set: projected Levenberg-Marquardt.
 
-    Each iteration solves the damped normal equations ``(J^T J + lambda diag(J^T J)) step =
-    -J^T r`` for the parameters not held at a bound by the gradient, and keeps the step only
-    if the criterion decreases (else the damping grows). At most ``max_jacobians``
-    Jacobians and ``4 max_jacobians`` residuals are evaluated; no wall-clock limit, so the
-    result is deterministic.
+    Each iteration solves ``(J^T J + lambda diag(J^T J)) step = -J^T r`` for the
+    parameters that the gradient does not push against a bound, projects the result
+    (:meth:`_Problem.project`) and keeps it only if the criterion decreases (else lambda
+    grows by 4 and the step is retried). At most ``max_jacobians`` Jacobians and
+    ``4 max_jacobians`` extra residuals; it stops early when an accepted step gains less
+    than 1e-5 of the criterion.
     """
-    n_k = problem.n_kernels
-    lo, hi = _bounds(n_k)
-    theta = _project(theta0, n_k)
+    lo, hi = problem.bounds()
+    theta = problem.project(theta0)
     r, J = problem.residual_and_jacobian(theta)
     cost = float(r @ r)
     lam = 1e-3
     n_jac, n_res = 1, 0
-    while n_jac < max_jacobians and n_res < 4 * max_jacobians:
+    while n_jac < max_jacobians and n_res < 4 * max_jacobians and cost > 0:
         g = J.T @ r
         A = J.T @ J
-        held = ((theta <= lo) & (g > 0)) | ((theta >= hi) & (g < 0))
-        free = ~held
+        free = ~(((theta <= lo) & (g > 0)) | ((theta >= hi) & (g < 0)))
         Af, gf = A[np.ix_(free, free)], g[free]
-        diag = np.diag(Af).copy()
-        diag += 1e-12 * max(float(diag.max()), 1e-300)
-        improved = False
-        while n_res < 4 * max_jacobians:
-            M = Af + lam * np.diag(diag)
+        diag = np.diag(Af) + 1e-12 * max(float(np.diag(Af).max(initial=0.0)), 1e-300)
+        accepted = None
+        while n_res < 4 * max_jacobians and lam < 1e12:
             try:
-                step = np.linalg.solve(M, -gf)
+                step = np.linalg.solve(Af + lam * np.diag(diag), -gf)
             except np.linalg.LinAlgError:
                 lam *= 4.0
                 continue
             trial = theta.copy()
             trial[free] += step
-            trial = _project(trial, n_k)
+            trial = problem.project(trial)
             r_t = problem.residual(trial)
             n_res += 1
             cost_t = float(r_t @ r_t)
             if cost_t < cost:
-                improved = True
+                accepted = trial
                 break
             lam *= 4.0
-            if lam > 1e12:
-                break
-        if not improved:
+        if accepted is None:
             break
-        decrease = (cost - cost_t) / cost
-        theta = trial
-        cost = cost_t
+        gain = (cost - cost_t) / cost
+        theta, cost = accepted, cost_t
         lam = max(lam / 3.0, 1e-9)
-        if decrease < 1e-5:
+        if gain < 1e-5:
             break
         r, J = problem.residual_and_jacobian(theta)
         n_jac += 1
     return theta
 
 
-def _criterion(problem: _Problem, kernels: Kernels, samples: Sequence, regression: str, ridge):
-    """The criterion with the weights :func:`~dmpctl.core.fit.solve_weights` computes.
+def _learned_weights(kernels: Kernels, samples: Sequence, alpha: float, regression, ridge):
+    """The weights :func:`dmpctl.core.fit.learn` computes for these kernels.
 
-    Returns the criterion and the weights (unweighted by the gains, as ``learn`` has them).
+    Including its densification of the regression points where kernels are narrower than
+    the sample spacing.
     """
-    from dmpctl.core.fit import solve_weights
+    from dmpctl.core.fit import densify, kernel_width_in_time, solve_weights
 
-    s = np.concatenate([x.s for x in samples])
-    f = np.concatenate([x.f_target for x in samples])
-    w = solve_weights(kernels, s, f, regression, ridge)
-    r = problem.filter((f - kernels.forcing(s, w)) * problem.gamma[None, :])
-    return float(np.sum(r * r)), w
+    width = kernel_width_in_time(kernels, alpha)
+    dense = [densify(x, alpha, width) for x in samples]
+    s = np.concatenate([x[0] for x in dense])
+    f = np.concatenate([x[1] for x in dense])
+    return solve_weights(kernels, s, f, regression, ridge)
 
 
-def _reproduction_rmse(kernels, weights, demos, samples, formulation, alpha, K, D) -> float:
-    """The pooled reproduction RMSE of the primitive these kernels and weights make."""
-    from dmpctl.core.kernel_search import pooled_rmse
+def _criterion(problem: _Problem, kernels: Kernels, weights: np.ndarray) -> float:
+    """The criterion (``problem`` not decimated, not anchored) for given weights."""
+    r = problem.position_error(problem.F - kernels.forcing(problem.s, weights))
+    return float(r @ r)
+
+
+def _primitive(kernels, weights, samples, demos, formulation, alpha, K, D):
+    """The primitive ``learn`` makes with these kernels and weights."""
     from dmpctl.core.primitive import DMP
 
-    d = weights.shape[1]
-    dmp = DMP(
+    return DMP(
         weights=weights,
         kernels=kernels,
         formulation=formulation,
@@ -464,10 +592,24 @@ def _reproduction_rmse(kernels, weights, demos, samples, formulation, alpha, K, 
         v0=np.mean([x.v0 for x in samples], axis=0),
         tau=float(np.mean([x.tau for x in samples])),
         dt=float(np.median([x.dt for x in samples])),
-        names=tuple(demos[0].names) if demos else tuple(f"y{i}" for i in range(d)),
-        units=tuple(demos[0].units) if demos else ("",) * d,
+        names=tuple(demos[0].names),
+        units=tuple(demos[0].units),
     )
-    return pooled_rmse(dmp, demos)
+
+
+def _reproduction_residual(dmp, demo) -> np.ndarray:
+    """``y - x`` on the demo's samples, ``x`` the rollout of
+    :func:`dmpctl.core.quality.reproduction_error`."""
+    from dmpctl.core.integrate import rollout
+
+    t = demo.t - demo.t[0]
+    T = float(t[-1])
+    v0 = np.gradient(demo.y, t, axis=0, edge_order=2)[0]
+    traj = rollout(dmp, x0=demo.y[0], goal=demo.y[-1], duration=T, dt=T / (demo.n_steps - 1), v0=v0)
+    x = traj.x
+    if traj.n_steps != demo.n_steps or not np.allclose(traj.t, t, rtol=0, atol=1e-9 * T):
+        x = np.stack([np.interp(t, traj.t, traj.x[:, i]) for i in range(dmp.n_dims)], axis=1)
+    return demo.y - x
 
 
 @register_placement("optimized")
@@ -486,7 +628,7 @@ def place_optimized(
     max_jacobians: int = MAX_JACOBIANS,
     **_: object,
 ) -> Kernels:
-    """Centers and widths that fit the demonstrations' forcing terms best (module docstring).
+    """Centers and widths fitted to the demonstrations (see the module docstring).
 
     Parameters
     ----------
@@ -494,32 +636,34 @@ def place_optimized(
     alpha : float
         Phase constant.
     overlap : float
-        Height at which neighbouring kernels cross at the start (and, bounded, after).
+        Height at which neighbouring kernels cross in the starting placement; the widths
+        then stay within the bounds around it.
     samples : sequence of :class:`~dmpctl.core.fit.FitSample`
         The demonstrations' regression data (:func:`dmpctl.core.fit.learn` passes them).
-    demos : sequence of Demo, optional
-        The demonstrations, for the reproduction-RMSE check; without them only the
-        regression criterion is checked.
-    formulation : str
-    K, D : float
+    demos : sequence of :class:`~dmpctl.core.demo.Demo`, optional
+        The demonstrations, for the reproduction-RMSE check (``learn`` passes them);
+        without them only the criterion is checked.
+    formulation : {"pastor", "ijspeert"}
+    K, D : float, optional
         Stiffness and damping (defaults as in :func:`~dmpctl.core.fit.learn`).
     regression : {"ridge", "lwr"}
-    ridge : float
-        How the final weights are solved (for the comparison with equal spacing).
+    ridge : float, optional
+        How the final weights are solved, for the comparison with equal spacing
+        (default :data:`~dmpctl.core.fit.DEFAULT_RIDGE`). The optimizer itself always
+        assumes ridge regression.
     max_jacobians : int
         Jacobians of the criterion the optimizer may evaluate.
 
     Returns
     -------
     Kernels
-        With ``placement="optimized"``.
+        With ``placement="optimized"``: the optimized kernels, or the equally spaced ones
+        where those are at least as good.
     """
     from dmpctl.core.fit import DEFAULT_K, DEFAULT_RIDGE
 
     if not samples:
-        raise UsageError(
-            "optimized kernel placement needs the demonstrations (use it through learn)"
-        )
+        raise UsageError("optimized kernel placement needs the demonstrations (use learn)")
     K = DEFAULT_K if K is None else float(K)
     D = 2.0 * np.sqrt(K) if D is None else float(D)
     ridge = DEFAULT_RIDGE if ridge is None else float(ridge)
@@ -527,21 +671,27 @@ def place_optimized(
     equal = Kernels(equal.centers, equal.widths, "optimized")
     if n_kernels < 3:
         return equal
-    problem = _problem(samples, n_kernels, alpha, overlap, formulation, K, D, ridge)
-    starts = [np.zeros(2 * n_kernels - 1)]
+    args = (samples, n_kernels, alpha, overlap, formulation, K, D, ridge)
+    problem = _problem(*args, decimate=True)
+    w_equal = _learned_weights(equal, samples, alpha, regression, ridge)
+    anchored = bool(demos) and len(demos) == len(samples)
+    if anchored:
+        prim = (samples, demos, formulation, alpha, K, D)
+        dmp_equal = _primitive(equal, w_equal, *prim)
+        problem.anchor(equal, w_equal, [_reproduction_residual(dmp_equal, d) for d in demos])
+    starts = [problem.project(np.zeros(2 * n_kernels - 1))]
     starts += [_density_start(problem, p, o) for p, o in ((1.0, 1), (0.5, 1), (1.0 / 3.0, 2))]
     costs = [float(np.sum(problem.residual(th) ** 2)) for th in starts]
     theta = _optimize(problem, starts[int(np.argmin(costs))], max_jacobians)
     c, h = problem.kernels(theta)
     best = Kernels(c, h, "optimized")
-    err_best, w_best = _criterion(problem, best, samples, regression, ridge)
-    err_equal, w_equal = _criterion(problem, equal, samples, regression, ridge)
-    if not err_best <= err_equal:
-        return equal
-    if demos:
-        context = (demos, samples, formulation, alpha, K, D)
-        if not _reproduction_rmse(best, w_best, *context) <= _reproduction_rmse(
-            equal, w_equal, *context
-        ):
-            return equal
-    return best
+    w_best = _learned_weights(best, samples, alpha, regression, ridge)
+    if anchored:
+        from dmpctl.core.kernel_search import pooled_rmse
+
+        rmse_best = pooled_rmse(_primitive(best, w_best, *prim), demos)
+        better = rmse_best <= pooled_rmse(dmp_equal, demos)
+    else:
+        full = _problem(*args, decimate=False)
+        better = _criterion(full, best, w_best) <= _criterion(full, equal, w_equal)
+    return best if better else equal
