@@ -8,7 +8,7 @@ gives bit-identical demos on every machine.
 Two demos have a dimension whose start and goal coincide, the case where the classic
 ``(g - x0)`` scaling of the forcing term breaks down:
 
-* ``loop-l`` (2-D): a looped "l" whose x ends 1e-4 of the extent from where it started;
+* ``loop-l`` (2-D): a looped "l" whose x ends about 1e-4 of the extent from its start;
 * ``reach-return-j3`` (7-D): joint 3 swings out and returns exactly to its start.
 
 Usage::
@@ -157,10 +157,9 @@ def _handwriting(name: str, rng: np.random.Generator) -> BenchDemo:
     rot = np.array([[np.cos(ang), -np.sin(ang)], [np.sin(ang), np.cos(ang)]])
     offset = rng.uniform(-0.1, 0.1, size=2)
     if name == "loop-l":
-        ang = 0.0  # keep the coinciding x axis aligned with the page
-        rot = np.eye(2)
+        rot = np.eye(2)  # no slant: keep the coinciding x axis aligned with the page
     y = size * p @ rot.T + offset
-    note = "x start and goal 1e-4 of the extent apart" if name == "loop-l" else ""
+    note = "x start and goal about 1e-4 of the extent apart" if name == "loop-l" else ""
     return BenchDemo(name=name, group="2-D", t=t, y=y, note=note)
 
 
