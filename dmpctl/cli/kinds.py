@@ -35,6 +35,11 @@ class RolloutRequest:
     goal_quat: str | None = None
     limits: object = None
     fit_limits: bool = False
+    obstacles: object = None  # dmpctl.core.obstacles.Obstacles
+    avoidance: str = "park"
+    lam: float | None = None
+    beta: float | None = None
+    gamma: float | None = None
 
 
 @dataclass
@@ -99,6 +104,8 @@ def peaks_summary(names, traj, goal, limits) -> dict:
 
 def roll(prim, req: RolloutRequest) -> Rolled:
     """Roll ``prim`` out as ``req`` asks (see the ``rollout`` command's help)."""
+    if req.obstacles is not None and prim.kind != "discrete":
+        raise UsageError(f"obstacle avoidance is for discrete primitives, not {prim.kind} ones")
     if prim.kind == "rhythmic":
         return _rhythmic(prim, req)
     if prim.kind == "cartesian":
@@ -132,15 +139,54 @@ def _discrete(prim, req: RolloutRequest) -> Rolled:
     T = resolve_duration(prim.tau, req.duration, req.tau)
     dt = check_dt(req.dt, T)
     goal = prim.goal if g is None else g
-    traj = rollout(prim, x0=x0, goal=g, duration=T, dt=dt, v0=v)
+
+    def run(duration):
+        if req.obstacles is None:
+            return rollout(prim, x0=x0, goal=g, duration=duration, dt=dt, v0=v)
+        from dmpctl.core.obstacles import rollout_avoiding
+
+        return rollout_avoiding(
+            prim,
+            req.obstacles,
+            req.avoidance,
+            lam=req.lam,
+            beta=req.beta,
+            gamma=req.gamma,
+            x0=x0,
+            goals=g,
+            v0=v,
+            duration=duration,
+            dt=dt,
+        ).run(0)
+
+    traj = run(T)
     summary, pv, pa = peaks_summary(names, traj, goal, req.limits)
     if req.fit_limits and req.limits.active and not summary["within_limits"]:
         if v is not None:
             raise UsageError("--fit-limits cannot stretch a given --v0")
-        T = T * _scale_for_limits(req.limits, pv, pa)
-        traj = rollout(prim, x0=x0, goal=g, duration=T, dt=dt, v0=v)
+        # With obstacles the stretched rollout is not an exact rescaling: check it again.
+        traj = run(T * _scale_for_limits(req.limits, pv, pa))
         summary, _, _ = peaks_summary(names, traj, goal, req.limits)
+    if req.obstacles is not None:
+        from dmpctl.core.obstacles import min_clearance
+
+        summary["min_clearance"] = float(min_clearance(traj.x, req.obstacles, traj.t))
+        summary["avoidance"] = req.avoidance
     return Rolled(traj, summary, path=traj)
+
+
+def load_obstacles(specs, path):
+    """The obstacles of ``--obstacle``/``--obstacles``, or None."""
+    if not specs and not path:
+        return None
+    from dmpctl.core.obstacles import Obstacles, parse_obstacles, read_obstacles_csv
+
+    parts = []
+    if specs:
+        parts.append(parse_obstacles(specs))
+    if path:
+        parts.append(read_obstacles_csv(path))
+    return parts[0] if len(parts) == 1 else Obstacles.stack(parts)
 
 
 def _rhythmic(prim, req: RolloutRequest) -> Rolled:

@@ -123,3 +123,41 @@ class Progress:
         if self.enabled:
             sys.stderr.write("\n")
             sys.stderr.flush()
+
+
+def obstacle_options(f):
+    """``--obstacle``, ``--obstacles``, ``--avoidance`` and the field's parameters."""
+    opts = [
+        click.option(
+            "--obstacle",
+            "obstacle_specs",
+            multiple=True,
+            metavar="X,Y[,Z][,r=R]",
+            help="An obstacle (repeatable): its center, and a radius (distance is to the surface).",
+        ),
+        click.option(
+            "--obstacles",
+            "obstacles_path",
+            metavar="FILE.csv",
+            help="Obstacles from a CSV file (columns x,y[,z][,r][,vx,vy[,vz]]).",
+        ),
+        click.option(
+            "--avoidance",
+            type=click.Choice(["park", "steering"]),
+            default="park",
+            show_default=True,
+            help="Dynamic potential field (Park 2008) or steering angle (Hoffmann 2009).",
+        ),
+        click.option(
+            "--lambda", "lam", type=float, help="Park: field strength lambda [default: 1.0]."
+        ),
+        click.option(
+            "--beta",
+            type=float,
+            help="Park: exponent beta [default: 1.5]; steering: beta [default: 20/pi].",
+        ),
+        click.option("--gamma", type=float, help="Steering: gain gamma [default: 1000]."),
+    ]
+    for opt in reversed(opts):
+        f = opt(f)
+    return f

@@ -17,14 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dmpctl.core.defaults import DEFAULT_OVERLAP  # noqa: F401  (re-exported)
 from dmpctl.errors import UsageError
-
-#: Neighbouring kernels cross at this fraction of their peak by default. With global
-#: least squares wide overlap fits far better than the usual 0.5: on the 12 benchmark demos
-#: (bench/demos.py, 50 kernels) the median reproduction RMSE was 1.9e-4 of the extent at
-#: 0.5, 1.8e-5 at 0.7, 3.9e-6 at 0.8 and 4.1e-6 at 0.9, with the same error after a goal
-#: change; past 0.8 the weights grow (ill-conditioning) for no gain.
-DEFAULT_OVERLAP = 0.8
 
 
 @dataclass(frozen=True)
