@@ -50,7 +50,6 @@ PLACES = (0.4, 0.6)  # fraction of the duration where the obstacle sits on the p
 # Selection rule for the defaults.
 MIN_CLEARANCE = 0.02  # of the extent, on every scene
 MAX_GOAL_ERROR = 1e-3  # of the extent, at 2 T, on every scene
-DEV_SLACK = 0.10  # median deviations within 10% of the least count as equally disruptive
 
 T_SINGLE_MS = 5.0
 T_BATCH_S = 2.0
@@ -112,14 +111,28 @@ def _normal(vel: np.ndarray, d: int) -> np.ndarray:
     return nvec / np.linalg.norm(nvec)
 
 
-def make_scenes(quick: bool = False) -> list[Scene]:
+def holdout_paths() -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """The six 2-D handwriting demos of bench/demos.py, moved to start at 0 and scaled to a
+    unit extent (the sweep's scale, so that lambda means the same)."""
+    sys.path.insert(0, str(HERE))
+    from demos import make_demos
+
+    out = {}
+    for demo in make_demos():
+        if demo.group == "2-D":
+            y = (demo.y - demo.y[0]) / demo.extent
+            out[demo.name] = (demo.t - demo.t[0], y)
+    return out
+
+
+def make_scenes(quick: bool = False, holdout: bool = False) -> list[Scene]:
     import dmpctl
     from dmpctl.core.obstacles import Obstacles
 
     scenes = []
-    demos = demo_paths()
+    demos = holdout_paths() if holdout else demo_paths()
     if quick:
-        demos = {k: demos[k] for k in ("reach-2d", "reach-3d")}
+        demos = dict(list(demos.items())[:2])
     for name, (t, y) in demos.items():
         dmp = dmpctl.learn(dmpctl.Demo(t, y), 50)
         extent = float(np.linalg.norm(np.ptp(y, axis=0)))
@@ -179,6 +192,15 @@ def evaluate(scene: Scene, method: str, **params) -> Outcome:
     )
 
 
+def goal_error_at(scene: Scene, multiple: float, lam: float, beta: float) -> float:
+    """Goal error (of the extent) at ``multiple`` T."""
+    from dmpctl.core.obstacles import rollout_avoiding
+
+    dmp = scene.dmp
+    tr = rollout_avoiding(dmp, scene.obstacles, t_end=multiple * dmp.tau, lam=lam, beta=beta)
+    return float(np.linalg.norm(tr.x[0, -1] - dmp.goal)) / scene.extent
+
+
 @dataclass
 class GridRow:
     lam: float
@@ -214,18 +236,15 @@ def summarize(lam: float, beta: float, outs: list[Outcome]) -> GridRow:
 
 
 def choose(rows: list[GridRow]) -> GridRow | None:
-    """The default: least disruption first, then the widest safety margin.
+    """The admissible row with the most clearance per unit of path change.
 
-    Among the admissible rows, those whose median deviation is within ``DEV_SLACK`` of the
-    smallest admissible median deviation; of those, the one with the largest worst
-    clearance.
+    The largest ratio of the worst clearance to the median deviation: the knee of the
+    admissible clearance-deviation front.
     """
     ok = [r for r in rows if r.ok]
     if not ok:
         return None
-    best_dev = min(r.median_dev for r in ok)
-    near = [r for r in ok if r.median_dev <= (1.0 + DEV_SLACK) * best_dev]
-    return max(near, key=lambda r: (r.worst_clear, -r.median_dev))
+    return max(ok, key=lambda r: r.worst_clear / r.median_dev)
 
 
 # --- timing ------------------------------------------------------------------------------------
@@ -377,7 +396,9 @@ def versions() -> str:
     return ", ".join(parts)
 
 
-def report(rows, chosen, per_scene, steer_rows, timing, args, machine, elapsed) -> str:
+def report(
+    rows, chosen, holdout, slow, n_held, per_scene, steer_rows, timing, machine, elapsed
+) -> str:
     from dmpctl.core import obstacles as ob
 
     L = [BEGIN, "## Obstacle avoidance", ""]
@@ -404,13 +425,17 @@ def report(rows, chosen, per_scene, steer_rows, timing, args, machine, elapsed) 
         "avoiding path from the unperturbed path as a set of points; goal error at T and at 2 T.",
         "",
         f"Rule: a grid point is admissible if its clearance is >= {MIN_CLEARANCE:g} and its "
-        f"goal error at 2 T <= {MAX_GOAL_ERROR:g} on every scene. Of the admissible points, "
-        f"those whose median deviation is within {DEV_SLACK:.0%} of the smallest are taken "
-        "as equally disruptive, and the default is the one of them with the largest worst "
-        "clearance (least disruption first, then the widest margin). The rule was fixed "
-        "after a first sweep on these scenes, which without the 10% band picked "
-        "lambda = 1, beta = 2 (median deviation 0.152 against 0.155 for beta = 1.5, worst "
-        "clearance 0.026 against 0.048).",
+        f"goal error at 2 T <= {MAX_GOAL_ERROR:g} on every scene; the default is the "
+        "admissible point with the largest ratio of worst clearance to median deviation (the "
+        "most safety margin per unit of path change: the knee of the admissible "
+        "clearance-deviation front).",
+        "",
+        "This is the third rule tried on these scenes, and it was fixed after seeing them: "
+        "the smallest median deviation (on a first, coarser grid: lambda = 1, beta = 2) and "
+        "the largest worst clearance within 10% of the smallest median deviation (lambda = "
+        "0.5, beta = 1) were dropped because both select the weakest field that just clears "
+        "the margin, and beta = 1 makes the field jump at theta = pi/2. The holdout table "
+        "below checks the admissible points on demos the rule never saw.",
         "",
     ]
     if chosen is None:
@@ -444,6 +469,48 @@ def report(rows, chosen, per_scene, steer_rows, timing, args, machine, elapsed) 
             f"{'yes' if r.ok else 'no'} |"
         )
     L += [""]
+    if holdout:
+        L += [
+            "#### Holdout: the admissible points on other demos",
+            "",
+            "The six 2-D handwriting demos of `bench/demos.py` (an S, a looped l, a wave, a "
+            "spiral, a 2 and an a), moved to start at the origin and scaled to a unit extent, "
+            "with the same obstacle placements "
+            f"({len(PLACES) * len(RADII) * len(OFFSETS)} "
+            "per demo). Not used to choose.",
+            "",
+            "| lambda | beta | worst clearance | median clearance | median deviation | "
+            "worst deviation | worst goal error at 2 T | collisions | admissible here |",
+            "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        ]
+        for r in holdout:
+            mark = (
+                "**" if chosen is not None and (r.lam, r.beta) == (chosen.lam, chosen.beta) else ""
+            )
+            L.append(
+                f"| {mark}{r.lam:g}{mark} | {mark}{r.beta:g}{mark} | {fmt(r.worst_clear)} | "
+                f"{fmt(r.median_clear)} | {fmt(r.median_dev)} | {fmt(r.worst_dev)} | "
+                f"{fmt(r.worst_goal_2T)} | {r.collisions} | {'yes' if r.ok else 'no'} |"
+            )
+        L += [""]
+    if chosen is not None and holdout and not slow:
+        L += [f"At the chosen default, all {n_held} holdout scenes meet the goal bound at 2 T.", ""]
+    if chosen is not None and holdout and slow:
+        L += [
+            f"At the chosen default, {len(slow)} of {n_held} holdout scenes exceed the goal "
+            f"error bound at 2 T; they settle later (goal error at 4 T below, with the "
+            "distance from the goal to the obstacle's surface):",
+            "",
+            "| holdout scene | goal error at 2 T | at 4 T | goal to surface | clearance |",
+            "| --- | --- | --- | --- | --- |",
+        ]
+        for sc, o, e4 in slow:
+            gap = np.linalg.norm(sc.dmp.goal - sc.obstacles.centers[0]) - sc.obstacles.radii[0]
+            L.append(
+                f"| {sc.name} | {fmt(o.goal_2T)} | {fmt(e4)} | {fmt(gap / sc.extent)} | "
+                f"{fmt(o.clearance)} |"
+            )
+        L += [""]
     if chosen is not None:
         L += [
             f"#### Per scene at the chosen default, beside the steering angle "
@@ -569,6 +636,9 @@ def main(argv: list[str] | None = None) -> int:
     chosen = None
     per_scene: list = []
     steer_rows: list = []
+    holdout: list[GridRow] = []
+    slow: list = []
+    n_held = 0
     if not args.skip_sweep:
         scenes = make_scenes(args.quick)
         print(f"{len(scenes)} scenes x {len(lams) * len(betas)} grid points", file=sys.stderr)
@@ -583,7 +653,19 @@ def main(argv: list[str] | None = None) -> int:
                     file=sys.stderr,
                 )
         chosen = choose(rows)
+        held = make_scenes(args.quick, holdout=True)
+        n_held = len(held)
+        print(f"holdout: {len(held)} scenes", file=sys.stderr)
+        holdout = [
+            summarize(r.lam, r.beta, [evaluate(sc, "park", lam=r.lam, beta=r.beta) for sc in held])
+            for r in rows
+            if r.ok
+        ]
         if chosen is not None:
+            for sc in held:
+                o = evaluate(sc, "park", lam=chosen.lam, beta=chosen.beta)
+                if o.goal_2T > MAX_GOAL_ERROR:
+                    slow.append((sc, o, goal_error_at(sc, 4.0, chosen.lam, chosen.beta)))
             per_scene = [
                 (sc.name, evaluate(sc, "park", lam=ob.DEFAULT_LAM, beta=ob.DEFAULT_BETA))
                 for sc in scenes
@@ -594,7 +676,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.skip_sweep:
         print("\n".join(timing_report(timing)))
         return 0
-    section = report(rows, chosen, per_scene, steer_rows, timing, args, machine, elapsed)
+    section = report(
+        rows, chosen, holdout, slow, n_held, per_scene, steer_rows, timing, machine, elapsed
+    )
     print(section)
     if not args.no_write and not args.quick:
         write_section(args.out, section)

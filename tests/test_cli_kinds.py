@@ -15,8 +15,9 @@ from dmpctl.viz.rerun_log import read_rrd_summary
 @pytest.fixture(scope="module")
 def kinds_library(tmp_path_factory):
     lib = tmp_path_factory.mktemp("kinds") / "k.h5"
-    r = run("learn", "--library", lib, SAMPLES / "wiping.csv", "--kind", "rhythmic",
-            "--name", "wipe")
+    r = run(
+        "learn", "--library", lib, SAMPLES / "wiping.csv", "--kind", "rhythmic", "--name", "wipe"
+    )
     assert r.exit_code == 0, r.stderr
     r = run("learn", "--library", lib, SAMPLES / "ee_pose_ros2.mcap", "--name", "pose")
     assert r.exit_code == 0, r.stderr
@@ -34,15 +35,38 @@ def test_learn_picks_kinds(kinds_library):
 
 
 def test_rhythmic_rollout_cycles_and_amplitude(kinds_library):
-    base = json.loads(run("rollout", "--library", kinds_library, "wipe", "--cycles", "4",
-                          "--json").stdout)
+    base = json.loads(
+        run("rollout", "--library", kinds_library, "wipe", "--cycles", "4", "--json").stdout
+    )
     assert base["duration"] == pytest.approx(4 * 1.25, rel=1e-3)
-    big = json.loads(run("rollout", "--library", kinds_library, "wipe", "--cycles", "4",
-                         "--amplitude", "2", "--json").stdout)
+    big = json.loads(
+        run(
+            "rollout",
+            "--library",
+            kinds_library,
+            "wipe",
+            "--cycles",
+            "4",
+            "--amplitude",
+            "2",
+            "--json",
+        ).stdout
+    )
     for d in ("x", "y"):
         assert big["peak_vel"][d] == pytest.approx(2 * base["peak_vel"][d], rel=1e-3)
-    slow = json.loads(run("rollout", "--library", kinds_library, "wipe", "--cycles", "4",
-                          "--period", "2.5", "--json").stdout)
+    slow = json.loads(
+        run(
+            "rollout",
+            "--library",
+            kinds_library,
+            "wipe",
+            "--cycles",
+            "4",
+            "--period",
+            "2.5",
+            "--json",
+        ).stdout
+    )
     assert slow["duration"] == pytest.approx(10.0, rel=1e-3)
     assert slow["peak_vel"]["x"] == pytest.approx(base["peak_vel"]["x"] / 2, rel=1e-3)
 
@@ -73,15 +97,28 @@ def test_rhythmic_bad_options(kinds_library, args, message):
 
 
 def test_cartesian_rollout_to_a_new_pose(kinds_library, tmp_path):
-    r = run("rollout", "--library", kinds_library, "pose", "--goal", "z=0.3", "--goal-quat",
-            "0,1,0,0", "--json")
+    r = run(
+        "rollout",
+        "--library",
+        kinds_library,
+        "pose",
+        "--goal",
+        "z=0.3",
+        "--goal-quat",
+        "0,1,0,0",
+        "--json",
+    )
     assert r.exit_code == 0, r.stderr
     s = json.loads(r.stdout)
     assert s["goal"]["z"] == 0.3 and s["final_error"] < 1e-4
     assert s["final_angle_error"] < 1e-3
     mc = tmp_path / "pose.mcap"
-    assert run("rollout", "--library", kinds_library, "pose", "--goal-quat", "0,1,0,0",
-               "-o", mc).exit_code == 0
+    assert (
+        run(
+            "rollout", "--library", kinds_library, "pose", "--goal-quat", "0,1,0,0", "-o", mc
+        ).exit_code
+        == 0
+    )
     demo = read_demos(mc)[0]
     assert demo.names == ("x", "y", "z", "qw", "qx", "qy", "qz")
     q = demo.y[:, 3:]
@@ -108,8 +145,16 @@ def test_cartesian_bad_quaternion(kinds_library):
 
 
 def test_not_periodic_is_reported(tmp_path):
-    r = run("learn", "--library", tmp_path / "l.h5", SAMPLES / "strokes" / "s_1.csv",
-            "--kind", "rhythmic", "--name", "s")
+    r = run(
+        "learn",
+        "--library",
+        tmp_path / "l.h5",
+        SAMPLES / "strokes" / "s_1.csv",
+        "--kind",
+        "rhythmic",
+        "--name",
+        "s",
+    )
     assert r.exit_code == 1
     assert "no periodic motion found" in r.stderr
     assert not (tmp_path / "l.h5").exists()

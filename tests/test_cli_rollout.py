@@ -311,3 +311,50 @@ def test_installed_command_runs_as_a_subprocess(built_library, tmp_path):
     )
     assert p.returncode == 1 and p.stderr.startswith("Error: ") and "Traceback" not in p.stderr
     assert SAMPLES.exists()
+
+
+def test_rollout_around_an_obstacle_on_the_path(built_library, tmp_path):
+    base = run("rollout", "--library", built_library, "s_1")
+    _, path = read_csv_text(base.stdout)
+    mid = path[len(path) // 2, [1, 4]].tolist()  # a point the stroke passes through
+    spec = f"{mid[0]!r},{mid[1]!r},r=0.002"
+    for method in ("park", "steering"):
+        r = run(
+            "rollout",
+            "--library",
+            built_library,
+            "s_1",
+            f"--obstacle={spec}",
+            "--avoidance",
+            method,
+            "--json",
+        )
+        assert r.exit_code == 0, r.stderr
+        s = json.loads(r.stdout)
+        assert s["min_clearance"] > 0, method  # it does not go through the obstacle
+        assert s["avoidance"] == method
+    csv_file = tmp_path / "obstacles.csv"
+    csv_file.write_text(f"x,y,r\n{mid[0]!r},{mid[1]!r},0.002\n")
+    r = run(
+        "rollout",
+        "--library",
+        built_library,
+        "s_1",
+        "--obstacles",
+        csv_file,
+        "--json",
+        "--duration",
+        "3",
+        "--dt",
+        "0.01",
+    )
+    assert r.exit_code == 0, r.stderr
+    assert json.loads(r.stdout)["min_clearance"] > 0
+
+
+def test_bad_obstacles(built_library, tmp_path):
+    r = run("rollout", "--library", built_library, "s_1", "--obstacle", "1,2,3")
+    assert r.exit_code == 1 or r.exit_code == 2
+    assert r.stderr.startswith("Error: ") and "obstacle" in r.stderr
+    r = run("rollout", "--library", built_library, "wiping", "--obstacle", "0,0")
+    assert r.stderr.startswith("Error: ")

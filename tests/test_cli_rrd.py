@@ -7,8 +7,18 @@ from dmpctl.viz.rerun_log import read_rrd_summary
 
 def test_rollout_rrd_has_series_path_and_demo(built_library, tmp_path):
     rrd = tmp_path / "s.rrd"
-    r = run("rollout", "--library", built_library, "s_1", "--goal", "0.02,0.03", "--rrd", rrd,
-            "--demo", SAMPLES / "strokes" / "s_1.csv")
+    r = run(
+        "rollout",
+        "--library",
+        built_library,
+        "s_1",
+        "--goal",
+        "0.02,0.03",
+        "--rrd",
+        rrd,
+        "--demo",
+        SAMPLES / "strokes" / "s_1.csv",
+    )
     assert r.exit_code == 0, r.stderr
     assert r.stdout == ""  # --rrd alone writes no CSV to stdout
     summary = read_rrd_summary(rrd)
@@ -24,8 +34,18 @@ def test_rollout_rrd_has_series_path_and_demo(built_library, tmp_path):
 
 def test_generalize_rrd_has_every_path(built_library, tmp_path):
     rrd = tmp_path / "g.rrd"
-    r = run("generalize", "--library", built_library, "s_1", "--goal-grid", "x=0:0.04:5",
-            "--rrd", rrd, "--summary", tmp_path / "s.csv")
+    r = run(
+        "generalize",
+        "--library",
+        built_library,
+        "s_1",
+        "--goal-grid",
+        "x=0:0.04:5",
+        "--rrd",
+        rrd,
+        "--summary",
+        tmp_path / "s.csv",
+    )
     assert r.exit_code == 0, r.stderr
     summary = read_rrd_summary(rrd)
     series = [k for k in summary if k.startswith("/rollout/") and k.endswith("/position/x")]

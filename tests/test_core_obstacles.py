@@ -261,7 +261,7 @@ def test_demo_through_an_obstacle_avoids_it_and_reaches_the_goal(fixture, radius
     # The unperturbed rollout goes through the obstacle.
     assert min_clearance(ref.x, obs, ref.t) <= 1e-12
     tr = rollout_avoiding(dmp, obs, t_end=2 * dmp.tau)
-    assert DEFAULT_LAM == 1.0 and DEFAULT_BETA == 2.0  # the values these bounds are for
+    assert DEFAULT_LAM == 1.0 and DEFAULT_BETA == 1.5  # the values these bounds are for
     # Stated: the clearance stays above 3% of the extent, and the goal is reached within
     # 1e-3 of the extent at t_end = 2 T.
     assert min_clearance(tr.x, obs, tr.t)[0] > 0.03 * ext
@@ -393,21 +393,26 @@ def test_several_obstacles_along_the_path(dmp3):
 
 
 @pytest.mark.parametrize("method", ["park", "steering"])
-def test_batch_across_runs_equals_single_runs(dmp3, method):
+@pytest.mark.parametrize("moving", [False, True])
+def test_batch_across_runs_equals_single_runs(dmp3, method, moving):
     ext = _extent(dmp3)
     _, center, _ = _passing_point(dmp3)
-    obs = Obstacles([center, center + 0.1], [0.05, 0.0])
+    vel = [[0.1, 0.0, 0.0], [0.0, 0.0, 0.0]] if moving else None
+    obs = Obstacles([center, center + 0.1], [0.05, 0.0], vel)
     rng = np.random.default_rng(1)
     goals = dmp3.goal + rng.uniform(-0.2, 0.2, (6, 3)) * ext
     starts = dmp3.x0 + rng.uniform(-0.05, 0.05, (6, 3))
     batch = rollout_avoiding(dmp3, obs, method, x0=starts, goals=goals)
     term = avoidance(obs, method, tau=dmp3.tau)
     for i in range(6):
-        single = rollout_avoiding(dmp3, obs, method, x0=starts[i], goals=goals[i])
+        # The vectorized path: a run's bits do not depend on the other runs of the batch.
         generic = rollout_coupled(dmp3, x0=starts[i], goals=goals[i], couplings=[term])
-        for one in (single, generic):
-            assert np.abs(batch.x[i] - one.x[0]).max() <= 1e-12 * ext
-            assert np.abs(batch.a[i] - one.a[0]).max() <= 1e-9 * np.abs(one.a).max()
+        for a, b in ((batch.x, generic.x), (batch.v, generic.v), (batch.a, generic.a)):
+            assert np.array_equal(a[i], b[0])
+        # rollout_avoiding's plain-float path for one run (static obstacles) agrees to rounding.
+        single = rollout_avoiding(dmp3, obs, method, x0=starts[i], goals=goals[i])
+        assert np.abs(batch.x[i] - single.x[0]).max() <= 1e-12 * ext
+        assert np.abs(batch.a[i] - single.a[0]).max() <= 1e-9 * np.abs(single.a).max()
 
 
 def test_plain_float_path_matches_the_vectorized_one(dmp2, dmp3):
@@ -434,8 +439,12 @@ def test_rollout_coupled_matches_the_stepper(dmp3):
         st.step(tr.t[1] - tr.t[0])
         xs.append(st.x[0].copy())
     # The stepper's stage phases are RK4 predictions of exp(-alpha u), the loop's are exact:
-    # both are fourth order, and they agree far below the integration error.
-    assert np.abs(np.array(xs) - tr.x[0]).max() < 1e-8
+    # both are fourth order, and they agree far below the integration error (measured
+    # against an 8 times finer step).
+    fine = rollout_coupled(dmp3, couplings=[field], dt=dmp3.dt / 8).x[0, ::8]
+    err = np.abs(tr.x[0] - fine).max()
+    assert err < 1e-4
+    assert np.abs(np.array(xs) - tr.x[0]).max() < 0.01 * err
 
 
 # --- steering angle ----------------------------------------------------------------------------

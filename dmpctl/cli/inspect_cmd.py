@@ -272,8 +272,8 @@ def inspect(target, is_task, topic, plot_path, demo_path, as_json, library_path)
     info = describe_primitive(lib, target)
     if plot_path:
         from dmpctl.catalog import load_primitive
-        from dmpctl.cli.learn_cmd import load_demos
         from dmpctl.cli.kinds import RolloutRequest, limit_dims, roll
+        from dmpctl.cli.learn_cmd import load_demos
         from dmpctl.core.batch import Limits
         from dmpctl.viz.plot import plot_rollout
 

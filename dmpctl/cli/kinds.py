@@ -139,6 +139,15 @@ def _discrete(prim, req: RolloutRequest) -> Rolled:
     T = resolve_duration(prim.tau, req.duration, req.tau)
     dt = check_dt(req.dt, T)
     goal = prim.goal if g is None else g
+    lam = req.lam
+    if req.obstacles is not None and req.avoidance == "park":
+        # lambda has units of length^2: it is given relative to the movement's size,
+        # the bounding-box diagonal of the path without obstacles.
+        from dmpctl.core.obstacles import DEFAULT_LAM
+
+        free = rollout(prim, x0=x0, goal=g, duration=T, dt=dt, v0=v)
+        size = float(np.linalg.norm(np.ptp(free.x, axis=0))) or 1.0
+        lam = (DEFAULT_LAM if req.lam is None else req.lam) * size * size
 
     def run(duration):
         if req.obstacles is None:
@@ -149,7 +158,7 @@ def _discrete(prim, req: RolloutRequest) -> Rolled:
             prim,
             req.obstacles,
             req.avoidance,
-            lam=req.lam,
+            lam=lam,
             beta=req.beta,
             gamma=req.gamma,
             x0=x0,
@@ -172,6 +181,8 @@ def _discrete(prim, req: RolloutRequest) -> Rolled:
 
         summary["min_clearance"] = float(min_clearance(traj.x, req.obstacles, traj.t))
         summary["avoidance"] = req.avoidance
+        if req.avoidance == "park":
+            summary["lambda"] = lam
     return Rolled(traj, summary, path=traj)
 
 

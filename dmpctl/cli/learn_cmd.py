@@ -13,7 +13,7 @@ from dmpctl.cli.options import (
     library_option,
     open_library,
 )
-from dmpctl.core.basis import DEFAULT_OVERLAP
+from dmpctl.core.defaults import DEFAULT_OVERLAP
 from dmpctl.errors import UsageError
 from dmpctl.tasks.defaults import DEFAULT_REST_SPEED, DEFAULT_REST_TIME
 
@@ -88,6 +88,107 @@ def parse_take(text: str | None) -> tuple[int, ...] | None:
             raise UsageError(f"--take: demonstrations are numbered from 1, got {k}")
         out.append(k)
     return tuple(out)
+
+
+def cluster_options(chunk_help: str):
+    """``--workers``, ``--scheduler`` and ``--chunk-size`` (shared with ``generalize``)."""
+
+    def decorate(f):
+        opts = [
+            click.option(
+                "--workers",
+                type=int,
+                metavar="N",
+                default=1,
+                show_default=True,
+                help="Run on a local Dask cluster of N worker processes (1: in this process).",
+            ),
+            click.option(
+                "--scheduler",
+                metavar="ADDRESS",
+                envvar="DASK_SCHEDULER_ADDRESS",
+                help="Run on the existing Dask cluster at ADDRESS (tcp://host:port) "
+                "[env: DASK_SCHEDULER_ADDRESS].",
+            ),
+            click.option("--chunk-size", type=int, metavar="N", help=chunk_help),
+        ]
+        for opt in reversed(opts):
+            f = opt(f)
+        return f
+
+    return decorate
+
+
+def _on_command_line(param: str) -> bool:
+    from click.core import ParameterSource
+
+    source = click.get_current_context().get_parameter_source(param)
+    return source == ParameterSource.COMMANDLINE
+
+
+def cluster_spec(workers: int, scheduler: str | None, chunk_size: int | None = None):
+    """Where to run, from ``--workers`` and ``--scheduler`` (or ``$DASK_SCHEDULER_ADDRESS``).
+
+    ``--workers N`` on the command line wins over the environment variable.
+    """
+    from dmpctl.parallel import ClusterSpec
+
+    if chunk_size is not None and chunk_size < 1:
+        raise UsageError(f"--chunk-size must be at least 1, got {chunk_size}")
+    scheduler = scheduler or None
+    if scheduler is not None and workers > 1:
+        if _on_command_line("scheduler"):
+            raise UsageError("give --workers N or --scheduler ADDRESS, not both")
+        scheduler = None
+    return ClusterSpec(workers=workers, scheduler=scheduler)
+
+
+def stored_line(s: dict) -> str:
+    """The line ``learn`` prints for a stored primitive (``s``: its report)."""
+    return (
+        f"stored {s['name']}: {s['kind']}, {len(s['dims'])} dims, {s['kernels']} kernels, "
+        f"{s['duration']:.3f} s, fit RMSE {s['rmse']:.3g} ({s['demos']} demo"
+        f"{'s' if s['demos'] != 1 else ''})"
+    )
+
+
+def learn_each_files(
+    paths, names, opts, tags, cluster, chunk_size, keep_going, replace, as_json, library_path
+) -> None:
+    """``learn --each``: one primitive per file, here or on Dask; one library write."""
+    from dmpctl.catalog import created_timestamp
+    from dmpctl.parallel import failure_line, learn_each, open_runner
+
+    created = created_timestamp()
+    progress = Progress(len(paths), "learning")
+    with open_runner(cluster) as runner:
+        result = learn_each(
+            paths,
+            names,
+            opts,
+            tags=tags,
+            created=created,
+            runner=runner,
+            chunk_size=chunk_size,
+            keep_going=keep_going,
+            progress=progress.update,
+        )
+    progress.close()
+    lib = open_library(library_path)
+    if result.records:
+        lib.put_many(result.records, replace=replace, index=result.index)
+    if as_json:
+        out = {"library": str(lib.path), "stored": result.reports}
+        if keep_going:
+            out["failed"] = [{"path": f.path, "error": str(f.error)} for f in result.failures]
+        echo_json(out)
+    else:
+        for s in result.reports:
+            click.echo(stored_line(s))
+    for f in result.failures:
+        click.echo(f"Error: {failure_line(f)}", err=True)
+    if result.failures:
+        raise SystemExit(1)
 
 
 @click.command("learn")
@@ -189,6 +290,12 @@ def parse_take(text: str | None) -> tuple[int, ...] | None:
     help="...for at least this many seconds (--segment auto).",
 )
 @click.option("--replace", is_flag=True, help="Replace primitives that already exist.")
+@cluster_options("--each on Dask: files per task [default: auto, at most 16].")
+@click.option(
+    "--keep-going",
+    is_flag=True,
+    help="--each: learn and store the files that can be, list the others (exit code 1).",
+)
 @json_option
 @library_option
 def learn(
@@ -213,6 +320,10 @@ def learn(
     rest_speed,
     rest_time,
     replace,
+    workers,
+    scheduler,
+    chunk_size,
+    keep_going,
     as_json,
     library_path,
     **kw,
@@ -236,6 +347,13 @@ def learn(
       dmpctl learn --each sample_data/strokes/*.csv --tag strokes
       dmpctl learn sample_data/pour.csv --segment auto --name pour
       dmpctl learn sample_data/pour.csv --segment at=2.3,4.7 --name pour3
+      dmpctl learn --each demos/*.mcap --workers 8 --keep-going
+
+    \b
+    --each with --workers N (a local Dask cluster) or --scheduler ADDRESS
+    learns the files in parallel; the library is still written once, by
+    this process. --keep-going stores what could be learned, lists the
+    files that could not (one line each on stderr) and exits with 1.
     """
     from dmpctl.catalog import created_timestamp
     from dmpctl.learning import LearnOptions, learned, read_file
@@ -243,6 +361,9 @@ def learn(
 
     if bool(name) == bool(each):
         raise UsageError("give either --name NAME or --each")
+    cluster = cluster_spec(workers, scheduler, chunk_size)
+    if not each and (keep_going or workers > 1 or _on_command_line("scheduler")):
+        raise UsageError("--workers, --scheduler and --keep-going work with --each")
     seg_spec = None
     if segment is not None:
         from dmpctl.tasks.segment import parse_segment_option
@@ -277,6 +398,9 @@ def learn(
         names = [name]
     for n in names:
         check_name(n)
+    if each:
+        each_args = (chunk_size, keep_going, replace, as_json, library_path)
+        return learn_each_files(demos, names, opts, tags, cluster, *each_args)
     progress = Progress(len(demos), "reading")
     groups = []
     for i, path in enumerate(demos):
@@ -339,11 +463,7 @@ def learn(
         echo_json(out)
     else:
         for s in stored:
-            click.echo(
-                f"stored {s['name']}: {s['kind']}, {len(s['dims'])} dims, {s['kernels']} kernels, "
-                f"{s['duration']:.3f} s, fit RMSE {s['rmse']:.3g} ({s['demos']} demo"
-                f"{'s' if s['demos'] != 1 else ''})"
-            )
+            click.echo(stored_line(s))
         if task_info is not None:
             click.echo(
                 f"stored task {name}: {task_info['n_steps']} steps, "

@@ -149,7 +149,11 @@ def obstacle_options(f):
             help="Dynamic potential field (Park 2008) or steering angle (Hoffmann 2009).",
         ),
         click.option(
-            "--lambda", "lam", type=float, help="Park: field strength lambda [default: 1.0]."
+            "--lambda",
+            "lam",
+            type=float,
+            help="Park: field strength lambda, relative to the movement's size L (the field "
+            "uses lambda L^2) [default: 1.0].",
         ),
         click.option(
             "--beta",

@@ -6,12 +6,14 @@ import os
 
 import click
 
+from dmpctl.cli.learn_cmd import cluster_options, cluster_spec
 from dmpctl.cli.main import EXIT_LIMITS
 from dmpctl.cli.options import (
     Progress,
     echo_json,
     json_option,
     library_option,
+    obstacle_options,
     open_library,
     parse_floats,
     parse_limit,
@@ -77,6 +79,7 @@ def load(library_path, name):
 @click.option("-o", "--output", help="Write the trajectory: .csv (- for stdout) or .mcap.")
 @click.option("--rrd", type=click.Path(dir_okay=False), help="Log the rollout to a Rerun file.")
 @click.option("--demo", "demo_path", help="Demonstration to log beside it (--rrd).")
+@obstacle_options
 @limit_options
 @json_option
 @library_option
@@ -97,6 +100,12 @@ def rollout(
     output,
     rrd,
     demo_path,
+    obstacle_specs,
+    obstacles_path,
+    avoidance,
+    lam,
+    beta,
+    gamma,
     max_vel,
     max_acc,
     fit_limits,
@@ -122,8 +131,9 @@ def rollout(
       dmpctl rollout arm_reach --tau 2 -o slow.mcap --rrd slow.rrd
       dmpctl rollout wiping --cycles 10 --amplitude 1.5 -o wipe.csv
       dmpctl rollout ee_pose --goal z=0.3 --goal-quat 0,1,0,0 -o pose.mcap
+      dmpctl rollout s_1 --obstacle 0.01,0.01,r=0.004 --json
     """
-    from dmpctl.cli.kinds import RolloutRequest, limit_dims, roll
+    from dmpctl.cli.kinds import RolloutRequest, limit_dims, load_obstacles, roll
     from dmpctl.core.batch import Limits
 
     kind = output_kind(output, ("csv", "mcap"))
@@ -132,7 +142,13 @@ def rollout(
     limits = Limits.from_values(
         limit_dims(prim), parse_limit(max_vel, "--max-vel"), parse_limit(max_acc, "--max-acc")
     )
+    obstacles = load_obstacles(obstacle_specs, obstacles_path)
     req = RolloutRequest(
+        obstacles=obstacles,
+        avoidance=avoidance,
+        lam=lam,
+        beta=beta,
+        gamma=gamma,
         start=start,
         goal=goal,
         v0=v0,
@@ -175,7 +191,15 @@ def rollout(
 
             demo = load_demos([demo_path], {})[0][0]
         poses = None if done.pose is None else [done.pose[1:]]
-        write_rrd(rrd, [done.path], demo=demo, labels=[name], poses=poses)
+        write_rrd(
+            rrd,
+            [done.path],
+            demo=demo,
+            labels=[name],
+            poses=poses,
+            obstacles=None if obstacles is None else obstacles.centers,
+            obstacle_radii=None if obstacles is None else obstacles.radii,
+        )
     if as_json:
         echo_json({"name": name, "kind": prim.kind, **summary})
     if limits.active and not summary["within_limits"]:
@@ -273,6 +297,10 @@ def write_summary(fh, s, names) -> None:
 )
 @click.option("--rrd", type=click.Path(dir_okay=False), help="Log every run's path to Rerun.")
 @click.option("--chunk", type=int, default=64, show_default=True, help="Runs computed at once.")
+@cluster_options(
+    "Runs per Dask task with --workers/--scheduler [default: auto, at most 16384; fewer "
+    "with -o/--rrd]; each task still computes --chunk runs at once."
+)
 @limit_options
 @library_option
 def generalize(
@@ -286,6 +314,9 @@ def generalize(
     summary_path,
     rrd,
     chunk,
+    workers,
+    scheduler,
+    chunk_size,
     max_vel,
     max_acc,
     fit_limits,
@@ -301,6 +332,12 @@ def generalize(
       dmpctl generalize arm_reach --goal-grid panda_joint1=-0.5:0.5:101 --summary -
       dmpctl generalize stroke_a --goals goals.csv -o runs.csv --max-acc 20
       dmpctl generalize arm_reach --goals goals.csv --max-vel 1 --fit-limits -o runs.h5
+      dmpctl generalize arm_reach --goal-grid panda_joint1=-1:1:1000000 --workers 8 --summary s.csv
+
+    \b
+    With --workers N (a local Dask cluster) or --scheduler ADDRESS the runs
+    are computed in chunks of --chunk-size on the workers; the outputs are
+    the same bytes as without.
     """
     import numpy as np
 
@@ -315,6 +352,7 @@ def generalize(
         raise UsageError("give --goals FILE or --goal-grid DIM=LO:HI:N")
     if chunk < 1:
         raise UsageError(f"--chunk must be at least 1, got {chunk}")
+    cluster = cluster_spec(workers, scheduler, chunk_size)
     prim = load(library_path, name)
     goals = (
         read_points(goals_path, prim.names, prim.goal, "goals")
@@ -346,6 +384,34 @@ def generalize(
     )
     R = all_goals.shape[0]
     bar = Progress(R, "rollouts", min_total=1000)
+    if cluster.distributed:
+        from dmpctl.parallel import generalize_job, open_runner
+
+        with open_runner(cluster) as runner:
+            broken = generalize_job(
+                runner,
+                prim,
+                name,
+                starts=all_starts,
+                goals=all_goals,
+                durations=all_durs,
+                dt=dt,
+                limits=limits,
+                fit_limits=fit_limits,
+                chunk=chunk,
+                chunk_size=chunk_size,
+                summary_path=summary_path or (None if output else "-"),
+                summary_header=",".join(summary_header(prim.names)),
+                output=output,
+                kind=kind,
+                rrd=rrd,
+                progress=bar.update,
+            )
+        bar.close()
+        if broken:
+            click.echo(f"Warning: {broken} of {R} runs break a limit", err=True)
+            raise SystemExit(EXIT_LIMITS)
+        return
     s = summarize_batch(
         prim,
         starts=all_starts,

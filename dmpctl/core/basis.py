@@ -211,7 +211,7 @@ def place_kernels(
         raise UsageError(f"number of kernels must be an integer, got {n_kernels!r}")
     if n_kernels < 1:
         raise UsageError(f"number of kernels must be at least 1, got {n_kernels}")
-    if placement == "optimized":
+    if placement not in PLACEMENTS:
         import dmpctl.core.placement_opt  # noqa: F401  (registers "optimized")
     fn = PLACEMENTS.get(placement)
     if fn is None:

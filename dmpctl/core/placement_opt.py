@@ -29,14 +29,22 @@ Criterion
 For given kernels the weights are a linear least-squares problem (as in
 :func:`dmpctl.core.fit.solve_weights`, ridge included), so only the nonlinear parameters
 are optimized (variable projection): the weights are eliminated and the criterion is a
-function of ``(a, b)`` alone. It is the forcing-term residual ``r = f_target - Phi w`` of
-every demonstration, each dimension weighted by the gain with which its forcing term
-drives the position (1 for ``pastor``, the demonstrations' RMS ``|g - x0|`` for
-``ijspeert``), *passed through the transformation system*: a forcing-term error ``r(u)``
-moves the position by ``L r``, the response from rest of ``y'' + D y' + K y = K r`` (in
-normalized time, per demonstration). ``J(a, b) = sum |L r|^2`` is what the reproduction
-error measures, and ignores wiggles of ``f_target`` that the system filters out anyway
-(minimizing ``|r|^2`` instead was measured worse, see bench/results.md).
+function of ``(a, b)`` alone, the demonstrations' reproduction error:
+
+* a forcing-term residual ``r = f_target - Phi w`` moves the position by ``L (gain r)``:
+  ``L`` is the response from rest of ``y'' + D y' + K y = K x`` in normalized time (per
+  demonstration, exact for inputs linear between samples) and ``gain`` the factor of the
+  forcing term in the formulation over K (1 for ``pastor``, ``(g - x0) / K`` for
+  ``ijspeert``). Unlike ``|r|^2``, ``|L (gain r)|^2`` does not spend kernels on wiggles of
+  ``f_target`` that the system filters out anyway;
+* the rest of the reproduction error (finite differences, sampling: what no forcing term
+  changes) is ``e = (y - x) - L (gain r)`` for the equally spaced primitive, rolled out
+  exactly; the criterion ``J = sum |e + L (gain r(a, b))|^2`` is then the squared
+  reproduction error, exactly at the start and to the accuracy of ``L`` elsewhere.
+  Without the demonstrations (``demos`` not given) ``e`` is unknown and left out.
+
+bench/bench_placement.py compares the three criteria (``|r|^2``, ``|L (gain r)|^2`` and
+the anchored one; :data:`_CRITERION` selects one for that comparison).
 
 Method
 ------
@@ -48,12 +56,16 @@ Method
    Jacobian (Golub and Pereyra 1973), at most ``MAX_JACOBIANS`` Jacobians: the run time is
    bounded by the work, not a clock, so the result is deterministic. A long demonstration
    is decimated for this step to about ``ROWS_PER_KERNEL`` samples per kernel.
-3. The result is kept only if, on all the samples, it is no worse than the equally spaced
-   placement both on the criterion (with the weights ``solve_weights`` computes) and on
-   the reproduction RMSE over the demonstrations
-   (:func:`dmpctl.core.kernel_search.pooled_rmse`, the RMSE ``learn`` reports); otherwise
-   the equally spaced kernels are returned (still labelled ``optimized``, the strategy
-   that chose them).
+   (:func:`scipy.optimize.least_squares` was tried first: its trust-region step costs an
+   SVD or an iterative solve of the full Jacobian, 0.1 to 2 s per iteration for a 7-D
+   1000-sample demo on the 2-core development machine; here a step is the normal
+   equations of ``2N - 1`` unknowns.)
+3. The result is kept only if it is no worse than the equally spaced placement, with the
+   weights :func:`~dmpctl.core.fit.learn` computes for each: on the reproduction RMSE over
+   the demonstrations (:func:`dmpctl.core.kernel_search.pooled_rmse`, the RMSE ``learn``
+   reports), or without the demonstrations on the criterion over every sample; otherwise
+   the equally spaced kernels are returned (labelled ``optimized``, the strategy that
+   chose them).
 """
 
 from __future__ import annotations
@@ -89,6 +101,10 @@ MAX_JACOBIANS = 20
 ROWS_PER_KERNEL = 10
 #: Share of the uniform floor in the initial densities.
 DENSITY_FLOOR = 0.3
+#: The criterion: "reproduction" (the anchored filtered residual, see the module
+#: docstring), "filtered" (``|L (gain r)|^2``) or "forcing" (``|gain r|^2``). Only
+#: benchmarks change it.
+_CRITERION = "reproduction"
 #: Ratios of activations below exp(-_CUT) are 0, as in :class:`Kernels`.
 _CUT = 36.0
 
@@ -232,7 +248,7 @@ class _Problem:
         return self.position_error(resid)
 
     def residual_and_jacobian(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Residual ``(n d,)`` and its Kaufman variable-projection Jacobian ``(n d, 2N - 1)``."""
+        """Residual ``(n d,)`` and its exact variable-projection Jacobian ``(n d, 2N - 1)``."""
         c, h = self.kernels(theta)
         diff, phi = self._design(c, h)
         gram, w, resid = self._solve(phi)
@@ -252,8 +268,8 @@ class _Problem:
         # pinv(Phi)^T = Phi (Phi^T Phi)^-1, so that
         #     -dr/dtheta = T - Phi (Phi^T Phi)^-1 (Phi^T T - G),  G_p = dPhi_p^T r.
         # dPhi_imp = M_imp - (Phi_im / s_i) sum_j M_ijp, M_imp = dpsi_c_im dc_m/dtheta_p +
-        # dpsi_h_im dh_m/dtheta_p; every product with the chain rule is taken in kernel
-        # space first (N columns, not 2N - 1), and the filter too (it acts on rows).
+        # dpsi_h_im dh_m/dtheta_p. The products over the samples are taken in kernel space
+        # (c and h, 2N columns) and mapped to theta by the chain-rule matrix afterwards.
         both = np.concatenate([ec, eh], axis=2).reshape(n, d * 2 * n_k)
         pte = (phi.T @ both).reshape(n_k, d, 2 * n_k)
         rc = np.concatenate(
@@ -672,12 +688,13 @@ def place_optimized(
     if n_kernels < 3:
         return equal
     args = (samples, n_kernels, alpha, overlap, formulation, K, D, ridge)
-    problem = _problem(*args, decimate=True)
+    problem = _problem(*args, decimate=True, filtered=_CRITERION != "forcing")
     w_equal = _learned_weights(equal, samples, alpha, regression, ridge)
-    anchored = bool(demos) and len(demos) == len(samples)
-    if anchored:
+    checked = bool(demos) and len(demos) == len(samples)
+    if checked:
         prim = (samples, demos, formulation, alpha, K, D)
         dmp_equal = _primitive(equal, w_equal, *prim)
+    if checked and _CRITERION == "reproduction":
         problem.anchor(equal, w_equal, [_reproduction_residual(dmp_equal, d) for d in demos])
     starts = [problem.project(np.zeros(2 * n_kernels - 1))]
     starts += [_density_start(problem, p, o) for p, o in ((1.0, 1), (0.5, 1), (1.0 / 3.0, 2))]
@@ -686,12 +703,12 @@ def place_optimized(
     c, h = problem.kernels(theta)
     best = Kernels(c, h, "optimized")
     w_best = _learned_weights(best, samples, alpha, regression, ridge)
-    if anchored:
+    if checked:
         from dmpctl.core.kernel_search import pooled_rmse
 
         rmse_best = pooled_rmse(_primitive(best, w_best, *prim), demos)
         better = rmse_best <= pooled_rmse(dmp_equal, demos)
     else:
-        full = _problem(*args, decimate=False)
+        full = _problem(*args, decimate=False, filtered=_CRITERION != "forcing")
         better = _criterion(full, best, w_best) <= _criterion(full, equal, w_equal)
     return best if better else equal

@@ -1,0 +1,385 @@
+"""Scale-out benchmark (issue 10): ``learn --each`` and ``generalize``, serial and on Dask.
+
+Run with a Python that has dmpctl and Dask (``pip install -e ".[cluster]"``)::
+
+    python bench/bench_parallel.py
+
+Measures, as a user runs them (wall time of the ``dmpctl`` command, start-up
+and, for ``--workers 2``, the start of the local cluster included):
+
+* ``dmpctl learn --each`` over 5,000 demonstration files (7-D joint-space
+  reaches, 4 s at 500 Hz: 2,000 samples each), serially and with ``--workers 2``;
+* ``dmpctl generalize arm_reach`` (the shipped 7-D reach, 401 steps) over a
+  1000 x 1000 grid of goals, summary only, serially and with ``--workers 2``;
+* the same two jobs through ``--scheduler`` on a cluster of 1 and of 2 workers
+  started here (so without the cluster's start-up), which fits the model
+  ``T(N) = B + W / N`` (B: what the client does alone, W: the work that
+  spreads, per-task overheads included), and the per-task overhead itself
+  (no-op tasks), the cluster's start-up and shut-down;
+* a sweep of ``--chunk-size`` for both jobs, to check the default.
+
+Outputs are checked against the serial run (the library record by record, the
+summary byte for byte). This machine is shared: before each timing the
+benchmark waits until the other processes use less than ``--max-busy`` of the
+CPUs (sampled over a second), records the load average, and retries a timing
+during which other processes took more than ``--max-foreign`` of the run's CPU
+time. Writes the ``parallel`` section of bench/results.md (``--no-write``: print only).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+REPO = HERE.parent
+BEGIN, END = "<!-- parallel:begin -->", "<!-- parallel:end -->"
+EPOCH = "1700000000"
+GRID = 1000  # goals per axis: 1000 x 1000 = 1,000,000
+
+
+def dmpctl_exe() -> str:
+    exe = Path(sys.executable).with_name("dmpctl")
+    return str(exe) if exe.exists() else (shutil.which("dmpctl") or "dmpctl")
+
+
+# -- load control -----------------------------------------------------------------------------
+
+
+def cpu_busy() -> float:
+    """CPU seconds the whole machine has spent busy so far (all CPUs together)."""
+    with open("/proc/stat") as f:
+        fields = [int(v) for v in f.readline().split()[1:]]
+    idle = fields[3] + fields[4]
+    return (sum(fields[:8]) - idle) / os.sysconf("SC_CLK_TCK")
+
+
+def children_cpu() -> float:
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
+def wait_quiet(max_busy: float, timeout: float) -> dict:
+    """Wait until other processes use < max_busy of the CPUs; the load when it started."""
+    n = os.cpu_count() or 1
+    deadline = time.monotonic() + timeout
+    while True:
+        b0 = cpu_busy()
+        time.sleep(1.0)
+        busy = (cpu_busy() - b0) / n
+        if busy < max_busy or time.monotonic() > deadline:
+            return {"load": os.getloadavg()[0], "busy": busy}
+        print(f"  waiting: the machine is {busy:.0%} busy", file=sys.stderr)
+
+
+def timed(cmd: list[str], args, env: dict | None = None, check_codes=(0,)) -> dict:
+    """Wall time of ``cmd`` on a quiet machine, retried when others took CPU meanwhile."""
+    for attempt in range(args.retries + 1):
+        quiet = wait_quiet(args.max_busy, args.wait)
+        c0, b0 = children_cpu(), cpu_busy()
+        t0 = time.perf_counter()
+        p = subprocess.run(cmd, capture_output=True, text=True, env=env, check=False)
+        wall = time.perf_counter() - t0
+        ours, total = children_cpu() - c0, cpu_busy() - b0
+        if p.returncode not in check_codes:
+            raise RuntimeError(f"{' '.join(cmd[:4])} ... failed ({p.returncode}): {p.stderr}")
+        foreign = max(0.0, total - ours)
+        out = {"wall": wall, "cpu": ours, "foreign": foreign, **quiet, "attempts": attempt + 1}
+        if foreign <= args.max_foreign * max(total, 1e-9):
+            return out
+        print(f"  retry: other processes took {foreign:.1f} CPU-s", file=sys.stderr)
+    return out
+
+
+# -- data -------------------------------------------------------------------------------------
+
+
+def write_reaches(folder: Path, n: int, n_samples: int, seed: int = 0) -> list[str]:
+    """``n`` 7-D joint-space reaches (minimum jerk plus a smooth detour per joint), CSV."""
+    stamp = folder / f".complete-{n}-{n_samples}-{seed}"
+    paths = [str(folder / f"reach_{i:05d}.csv") for i in range(n)]
+    if stamp.exists():
+        return paths
+    folder.mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(seed)
+    header = "t," + ",".join(f"j{k}" for k in range(1, 8)) + "\n"
+    t = np.linspace(0.0, 4.0, n_samples)
+    u = t / 4.0
+    mj = 10 * u**3 - 15 * u**4 + 6 * u**5
+    for p in paths:
+        x0, g = rng.uniform(-1, 1, 7), rng.uniform(-1, 1, 7)
+        amp, k = rng.uniform(0.02, 0.2, 7), rng.integers(1, 4, 7)
+        y = (
+            x0
+            + (g - x0) * mj[:, None]
+            + amp * np.sin(k * np.pi * mj[:, None]) * np.sin(np.pi * mj[:, None])
+        )
+        rows = np.column_stack([t, y]).tolist()
+        with open(p, "w") as f:
+            f.write(header)
+            f.write("".join(",".join(map(repr, r)) + "\n" for r in rows))
+    stamp.touch()
+    return paths
+
+
+def same_library(a: Path, b: Path) -> bool:
+    from dmpctl.storage import Library
+
+    la, lb = Library(a), Library(b)
+    return la.names() == lb.names() and all(la.get(n) == lb.get(n) for n in la.names())
+
+
+# -- the cluster's own costs ------------------------------------------------------------------
+
+
+def _noop(i: int) -> int:
+    return i
+
+
+def cluster_costs(n_tasks: int) -> dict:
+    """Start-up, per-task overhead (no-op tasks, 2 workers) and shut-down of a LocalCluster."""
+    from dmpctl.parallel import ClusterSpec, open_runner
+
+    t0 = time.perf_counter()
+    with open_runner(ClusterSpec(workers=2)) as runner:
+        t1 = time.perf_counter()
+        list(runner.map(_noop, [(i,) for i in range(200)]))  # warm up
+        t2 = time.perf_counter()
+        list(runner.map(_noop, [(i,) for i in range(n_tasks)]))
+        t3 = time.perf_counter()
+    t4 = time.perf_counter()
+    return {"start": t1 - t0, "per_task": (t3 - t2) / n_tasks, "close": t4 - t3}
+
+
+class Cluster:
+    """A LocalCluster of ``n`` one-thread workers for ``--scheduler`` runs."""
+
+    def __init__(self, n: int) -> None:
+        import logging
+
+        import distributed
+
+        self.cluster = distributed.LocalCluster(
+            n_workers=n,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            silence_logs=logging.CRITICAL,
+        )
+        self.address = self.cluster.scheduler_address
+
+    def __enter__(self) -> Cluster:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.cluster.close()
+
+
+# -- the benchmark ----------------------------------------------------------------------------
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--files", type=int, default=5000)
+    ap.add_argument("--samples", type=int, default=2000, help="samples per demonstration")
+    ap.add_argument("--grid", type=int, default=GRID, help="goals per axis (grid x grid goals)")
+    ap.add_argument("--max-busy", type=float, default=0.10)
+    ap.add_argument("--max-foreign", type=float, default=0.05)
+    ap.add_argument("--wait", type=float, default=900.0, help="longest wait for a quiet machine")
+    ap.add_argument("--retries", type=int, default=3)
+    ap.add_argument("--no-sweep", action="store_true", help="skip the --chunk-size sweeps")
+    ap.add_argument("--data", type=Path, default=Path(tempfile.gettempdir()) / "dmpctl-bench")
+    ap.add_argument("--out", type=Path, default=HERE / "results.md")
+    ap.add_argument("--no-write", action="store_true")
+    args = ap.parse_args(argv)
+
+    import dmpctl.parallel as P
+
+    exe = dmpctl_exe()
+    env = {**os.environ, "SOURCE_DATE_EPOCH": EPOCH}
+    env.pop("DASK_SCHEDULER_ADDRESS", None)
+    shipped = REPO / "library" / "primitives.h5"
+    print(f"writing {args.files} demonstrations ...", file=sys.stderr)
+    files = write_reaches(args.data / f"reaches-{args.samples}", args.files, args.samples)
+    res: dict = {"load_start": os.getloadavg()[0]}
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        lib = str(shipped)
+        learn = [exe, "learn", "--each", *files, "--library"]
+        grid = [
+            f"panda_joint1=-0.5:0.5:{args.grid}",
+            f"panda_joint2=-0.5:0.5:{args.grid}",
+        ]
+        gen = [exe, "generalize", "--library", lib, "arm_reach"]
+        gen += ["--goal-grid", grid[0], "--goal-grid", grid[1], "--summary"]
+
+        def run_learn(tag, *extra):
+            out = tmp / f"{tag}.h5"
+            out.unlink(missing_ok=True)
+            print(f"learn {tag} ...", file=sys.stderr)
+            return out, timed([*learn, str(out), *extra], args, env)
+
+        def run_gen(tag, *extra):
+            out = tmp / f"{tag}.csv"
+            print(f"generalize {tag} ...", file=sys.stderr)
+            return out, timed([*gen, str(out), *extra], args, env)
+
+        costs = cluster_costs(2000)
+        res["costs"] = costs
+        ls, res["learn_serial"] = run_learn("serial")
+        lw, res["learn_w2"] = run_learn("w2", "--workers", "2")
+        res["learn_same"] = same_library(ls, lw)
+        gs, res["gen_serial"] = run_gen("serial")
+        gw, res["gen_w2"] = run_gen("w2", "--workers", "2")
+        res["gen_same"] = gs.read_bytes() == gw.read_bytes()
+        n_goals = args.grid**2
+        res["learn_chunk"] = P._per_task(args.files, 2, P.FILES_PER_TASK)
+        res["gen_chunk"] = P.runs_per_task(n_goals, 2)
+        for n in (1, 2):
+            with Cluster(n) as c:
+                # untimed: the workers import dmpctl's learning and rollout code once
+                warm = tmp / "warm.h5"
+                subprocess.run(
+                    [exe, "learn", "--each", *files[:4], "--library", str(warm)]
+                    + ["--scheduler", c.address],
+                    check=True,
+                    capture_output=True,
+                    env=env,
+                )
+                subprocess.run(
+                    [exe, "generalize", "--library", lib, "arm_reach", "--goal-grid"]
+                    + ["panda_joint1=0:1:8", "--scheduler", c.address],
+                    check=True,
+                    capture_output=True,
+                    env=env,
+                )
+                _, res[f"learn_d{n}"] = run_learn(f"d{n}", "--scheduler", c.address)
+                _, res[f"gen_d{n}"] = run_gen(f"d{n}", "--scheduler", c.address)
+        if not args.no_sweep:
+            res["sweep_learn"], res["sweep_gen"] = {}, {}
+            for k in (4, 64):
+                _, res["sweep_learn"][k] = run_learn(
+                    f"c{k}", "--workers", "2", "--chunk-size", str(k)
+                )
+            for k in (2048, 65536):
+                _, res["sweep_gen"][k] = run_gen(f"c{k}", "--workers", "2", "--chunk-size", str(k))
+    res["load_end"] = os.getloadavg()[0]
+    res["args"] = {"files": args.files, "samples": args.samples, "goals": args.grid**2}
+    section = render(res)
+    print(section)
+    print(json.dumps(res, indent=1, default=str), file=sys.stderr)
+    if not args.no_write:
+        write_section(args.out, section)
+    return 0
+
+
+def model(t1: float, t2: float, n_tasks: int, per_task: float) -> dict:
+    """Fit ``T(N) = B + W / N`` to 1 and 2 workers; W includes n_tasks x per_task."""
+    W = 2 * (t1 - t2)
+    B = t1 - W
+    return {"B": B, "W": W, "overhead": n_tasks * per_task}
+
+
+def render(r: dict) -> str:
+    a = r["args"]
+    c = r["costs"]
+    lines = [BEGIN, "## Scale-out (issue 10)", ""]
+    lines += [
+        f"Produced by `python bench/bench_parallel.py` on "
+        f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}: wall times of the installed "
+        "`dmpctl` command (start-up included; `--workers 2` includes starting and stopping "
+        f"the local cluster), 2 cores. Load average {r['load_start']:.2f} at the start, "
+        f"{r['load_end']:.2f} at the end; each timing waited for the other processes to use "
+        "< 10% of the CPUs, and the table gives the CPU time others took during it.",
+        "",
+        "| job | serial | `--workers 2` | speed-up | target | outputs | others' CPU |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for key, label, same in (
+        (
+            "learn",
+            f"`learn --each`, {a['files']:,} files (7-D, {a['samples']:,} samples)",
+            "learn_same",
+        ),
+        ("gen", f"`generalize arm_reach`, {a['goals']:,} goals, summary only", "gen_same"),
+    ):
+        s, w = r[f"{key}_serial"], r[f"{key}_w2"]
+        sp = s["wall"] / w["wall"]
+        lines.append(
+            f"| {label} | {s['wall']:.1f} s | {w['wall']:.1f} s | {sp:.2f}x | >= 1.7x "
+            f"{'met' if sp >= 1.7 else '**missed**'} | "
+            f"{'identical' if r[same] else '**differ**'} | "
+            f"{s['foreign']:.1f} / {w['foreign']:.1f} CPU-s |"
+        )
+    lines += [
+        "",
+        f"Local cluster: start {c['start']:.2f} s, stop {c['close']:.2f} s; per-task overhead "
+        f"{c['per_task'] * 1e3:.2f} ms (2,000 no-op tasks through the runner, 2 workers). "
+        f"Default chunk sizes for these jobs: {r['learn_chunk']} files per learn task "
+        f"(`FILES_PER_TASK`), {r['gen_chunk']:,} runs per generalize task (`RUNS_PER_TASK`).",
+        "",
+    ]
+    if "sweep_learn" in r:
+        sl = ", ".join(f"{k}: {v['wall']:.1f} s" for k, v in sorted({**r["sweep_learn"]}.items()))
+        sg = ", ".join(f"{k:,}: {v['wall']:.1f} s" for k, v in sorted(r["sweep_gen"].items()))
+        lines += [
+            f"`--chunk-size` sweep with `--workers 2`: learn {sl} (default "
+            f"{r['learn_chunk']}: {r['learn_w2']['wall']:.1f} s); generalize {sg} (default "
+            f"{r['gen_chunk']:,}: {r['gen_w2']['wall']:.1f} s).",
+            "",
+        ]
+    lines += [
+        "### A larger cluster",
+        "",
+        "Through `--scheduler` on a running cluster of 1 and of 2 workers (no start-up), the "
+        "model `T(N) = B + W / N` gives B, what the client does alone (command start-up, "
+        "reading the inputs, the library write or the output file, gathering), and W, the "
+        "work that spreads over the workers (per-task overheads included). A cluster of N "
+        "workers then takes about `B + W / N` (+ its start-up with `--workers N`), and the "
+        "speed-up over the serial run is bounded by `T(serial) / B`.",
+        "",
+        "| job | T(1 worker) | T(2 workers) | B | W | tasks x overhead | T(8) | T(32) | limit |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for key, label, n_tasks in (
+        ("learn", "learn", -(-a["files"] // r["learn_chunk"])),
+        ("gen", "generalize", -(-a["goals"] // r["gen_chunk"])),
+    ):
+        t1, t2 = r[f"{key}_d1"]["wall"], r[f"{key}_d2"]["wall"]
+        m = model(t1, t2, n_tasks, c["per_task"])
+        serial = r[f"{key}_serial"]["wall"]
+        t8, t32 = m["B"] + m["W"] / 8, m["B"] + m["W"] / 32
+        lines.append(
+            f"| {label} | {t1:.1f} s | {t2:.1f} s | {m['B']:.1f} s | {m['W']:.1f} s | "
+            f"{n_tasks} x {c['per_task'] * 1e3:.1f} ms = {m['overhead']:.1f} s | "
+            f"{t8:.1f} s ({serial / t8:.1f}x) | {t32:.1f} s ({serial / t32:.1f}x) | "
+            f"{serial / max(m['B'], 1e-9):.1f}x |"
+        )
+    lines += ["", END]
+    return "\n".join(lines) + "\n"
+
+
+def write_section(path: Path, section: str) -> None:
+    """Replace the ``parallel`` section of ``path`` (or append it), leaving the rest alone."""
+    text = path.read_text() if path.exists() else ""
+    if BEGIN in text and END in text and text.index(BEGIN) < text.index(END):
+        head, rest = text.split(BEGIN, 1)
+        _, tail = rest.split(END, 1)
+        text = head + section.rstrip("\n") + tail
+    else:
+        text = text.rstrip("\n") + ("\n\n" if text else "") + section
+    path.write_text(text)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,263 @@
+"""learn --each and generalize on a local Dask cluster of 2 workers, against the serial run.
+
+One LocalCluster serves the module (the commands reach it with --scheduler);
+one test starts its own with --workers 2. Its scheduler lets a task survive
+one worker death (allowed-failures 1), so a task that always kills its worker
+fails fast.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import sys
+
+import numpy as np
+import pytest
+
+distributed = pytest.importorskip("distributed")
+
+import cloudpickle  # noqa: E402
+import h5py  # noqa: E402
+from cli_helpers import run  # noqa: E402
+
+import dmpctl.parallel  # noqa: E402
+from dmpctl.storage import Library  # noqa: E402
+
+# The worker-killing tasks below are sent to the workers by value.
+cloudpickle.register_pickle_by_value(sys.modules[__name__])
+
+EPOCH = {"SOURCE_DATE_EPOCH": "1700000000"}
+
+
+def write_demos(folder, n: int, n_samples: int = 50, seed: int = 0) -> list[str]:
+    """``n`` small 2-D demonstrations (minimum-jerk reaches with a bump), one CSV each."""
+    folder.mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(seed)
+    paths = []
+    for i in range(n):
+        T = rng.uniform(0.5, 2.0)
+        t = np.linspace(0.0, T, n_samples)
+        u = t / T
+        s = 10 * u**3 - 15 * u**4 + 6 * u**5
+        bump = np.sin(np.pi * s) ** 2
+        x = rng.uniform(-1, 1) * s + rng.uniform(-0.2, 0.2) * bump
+        y = rng.uniform(-1, 1) * s + rng.uniform(-0.2, 0.2) * bump * bump
+        p = folder / f"demo_{i:04d}.csv"
+        rows = np.column_stack([t, x, y]).tolist()
+        p.write_text("t,x,y\n" + "".join(",".join(map(repr, r)) + "\n" for r in rows))
+        paths.append(str(p))
+    return paths
+
+
+def assert_same_library(a, b) -> None:
+    la, lb = Library(a), Library(b)
+    assert la.names() == lb.names()
+    for n in la.names():
+        assert la.get(n) == lb.get(n), n  # Record ==: bit for bit
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    import dask
+
+    with dask.config.set({"distributed.scheduler.allowed-failures": 1}):
+        c = distributed.LocalCluster(
+            n_workers=2,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            silence_logs=logging.ERROR,
+        )
+    try:
+        yield c.scheduler_address
+    finally:
+        c.close()
+
+
+@pytest.fixture(scope="module")
+def demos(tmp_path_factory):
+    return write_demos(tmp_path_factory.mktemp("demos"), 200)
+
+
+@pytest.fixture(scope="module")
+def serial_lib(demos, tmp_path_factory):
+    lib = tmp_path_factory.mktemp("serial") / "lib.h5"
+    r = run("learn", "--library", lib, "--each", *demos, env=EPOCH)
+    assert r.exit_code == 0, r.stderr
+    return lib, r.stdout
+
+
+def test_learn_200_files_same_as_serial(cluster, demos, serial_lib, tmp_path):
+    lib = tmp_path / "lib.h5"
+    r = run("learn", "--library", lib, "--each", *demos, "--scheduler", cluster, env=EPOCH)
+    assert r.exit_code == 0, r.stderr
+    assert r.stderr == ""
+    assert r.stdout == serial_lib[1]
+    assert_same_library(serial_lib[0], lib)
+
+
+def generalize(library, *args, env=None):
+    return run("generalize", "--library", library, *args, env=env)
+
+
+def test_generalize_20000_goals_same_as_serial(cluster, library, tmp_path):
+    # 200 x 100 goals of a 2-D stroke, with a limit that some break (exit 3)
+    grid = ["--goal-grid", "x=-0.1:0.3:200", "--goal-grid", "y=-0.2:0.2:100", "--max-acc", "2"]
+    r1 = generalize(library, "s_1", *grid, "--summary", tmp_path / "serial.csv")
+    r2 = generalize(
+        library, "s_1", *grid, "--summary", tmp_path / "dask.csv", "--scheduler", cluster
+    )
+    assert r1.exit_code == r2.exit_code == 3
+    assert r1.stderr == r2.stderr
+    assert (tmp_path / "serial.csv").read_bytes() == (tmp_path / "dask.csv").read_bytes()
+    assert len((tmp_path / "dask.csv").read_text().splitlines()) == 20001
+
+
+def test_generalize_workers_2_starts_a_local_cluster(library, tmp_path):
+    grid = ["--goal-grid", "x=-0.1:0.3:100", "--goal-grid", "y=-0.2:0.2:200"]
+    r1 = generalize(library, "s_1", *grid)
+    r2 = generalize(library, "s_1", *grid, "--workers", "2", "--chunk-size", "3001")
+    assert r1.exit_code == r2.exit_code == 0, r2.stderr
+    assert r1.stdout == r2.stdout  # the summary on stdout, byte for byte
+
+
+def test_generalize_outputs_same_as_serial(cluster, library, tmp_path):
+    # two durations and --fit-limits (every run its own duration); chunks cut across both
+    args = ["s_1", "--goal-grid", "x=-0.3:0.3:23", "--durations", "1,2", "--max-acc", "3"]
+    args += ["--fit-limits"]
+    for tag, extra in (("serial", []), ("dask", ["--scheduler", cluster, "--chunk-size", "7"])):
+        out = [tmp_path / f"{tag}.csv", tmp_path / f"{tag}.h5"]
+        r = generalize(library, *args, "-o", out[0], "--summary", tmp_path / f"{tag}_s.csv", *extra)
+        assert r.exit_code == 0, r.stderr
+        r = generalize(library, *args, "-o", out[1], *extra)
+        assert r.exit_code == 0, r.stderr
+    for name in ("{}.csv", "{}_s.csv"):
+        serial, dask = (tmp_path / name.format(tag) for tag in ("serial", "dask"))
+        assert serial.read_bytes() == dask.read_bytes()
+    with h5py.File(tmp_path / "serial.h5") as a, h5py.File(tmp_path / "dask.h5") as b:
+        assert sorted(a) == sorted(b)
+        assert dict(a.attrs) == dict(b.attrs)
+        for key in a:
+            assert a[key].dtype == b[key].dtype
+            np.testing.assert_array_equal(a[key][()], b[key][()], strict=True)
+
+
+def test_long_csv_to_stdout_same_as_serial(cluster, library, tmp_path):
+    starts = tmp_path / "starts.csv"  # one start per goal
+    starts.write_text("x,y\n" + "".join(f"{0.01 * i},{-0.02 * i}\n" for i in range(9)))
+    args = ["s_1", "--goal-grid", "x=-0.3:0.3:9", "--starts", starts, "-o", "-"]
+    r1 = generalize(library, *args)
+    r2 = generalize(library, *args, "--scheduler", cluster, "--chunk-size", "2")
+    assert r1.exit_code == r2.exit_code == 0
+    assert r1.stdout == r2.stdout
+
+
+# -- failures ---------------------------------------------------------------------------------
+
+
+@pytest.fixture
+def with_bad_file(demos, tmp_path):
+    bad = tmp_path / "bad.csv"
+    bad.write_text("t,x\n0,1\n0.1,abc\n0.2,3\n")
+    files = demos[:30] + [str(bad)] + demos[30:40]
+    return files, f"Error: {bad}:3: column 'x': not a number: 'abc'\n"
+
+
+@pytest.mark.parametrize("where", ["serial", "dask"])
+def test_bad_file_fails_and_writes_nothing(cluster, with_bad_file, tmp_path, where):
+    files, message = with_bad_file
+    lib = tmp_path / "lib.h5"
+    extra = ["--scheduler", cluster] if where == "dask" else []
+    r = run("learn", "--library", lib, "--each", *files, *extra)
+    assert r.exit_code == 1
+    assert r.stderr == message
+    assert r.stdout == ""
+    assert not lib.exists()
+
+
+@pytest.mark.parametrize("where", ["serial", "dask"])
+def test_keep_going_stores_the_rest(cluster, with_bad_file, serial_lib, tmp_path, where):
+    files, message = with_bad_file
+    lib = tmp_path / "lib.h5"
+    extra = ["--scheduler", cluster, "--chunk-size", "4"] if where == "dask" else []
+    r = run("learn", "--library", lib, "--each", *files, "--keep-going", *extra, env=EPOCH)
+    assert r.exit_code == 1
+    assert r.stderr == message  # one line per failed file
+    assert r.stdout.count("stored ") == 40
+    stored = Library(lib)
+    assert len(stored.names()) == 40 and "bad" not in stored.names()
+    serial = Library(serial_lib[0])
+    for n in stored.names():
+        assert stored.get(n) == serial.get(n)
+    r = run("learn", "--library", lib, "--each", *files, "--keep-going", "--json", *extra)
+    assert r.exit_code == 1  # every name exists now: nothing is written
+    assert "already exist" in r.stderr
+
+
+def _killing(marker: str, always: bool):
+    """A learn task that kills its worker process (once, or every time)."""
+
+    def task(*args):
+        import importlib
+        import os
+
+        if always or not os.path.exists(marker):
+            with open(marker, "a") as fh:
+                fh.write("x")
+            os._exit(1)
+        return importlib.import_module("dmpctl.parallel")._learn_files(*args)
+
+    return task
+
+
+def test_worker_killed_during_a_job_is_retried(cluster, demos, serial_lib, tmp_path, monkeypatch):
+    marker = tmp_path / "killed"
+    monkeypatch.setattr(dmpctl.parallel, "_learn_files", _killing(str(marker), always=False))
+    lib = tmp_path / "lib.h5"
+    r = run("learn", "--library", lib, "--each", *demos[:24], "--scheduler", cluster, env=EPOCH)
+    assert r.exit_code == 0, r.stderr
+    assert marker.read_text() == "x"  # one worker died
+    assert len(Library(lib).names()) == 24
+    serial = Library(serial_lib[0])
+    for n in Library(lib).names():
+        assert Library(lib).get(n) == serial.get(n)
+
+
+def test_job_that_cannot_finish_leaves_the_library_untouched(cluster, demos, tmp_path, monkeypatch):
+    lib = tmp_path / "lib.h5"
+    r = run("learn", "--library", lib, "--each", demos[0])
+    assert r.exit_code == 0
+    before = lib.read_bytes()
+    marker = tmp_path / "killed"
+    monkeypatch.setattr(dmpctl.parallel, "_learn_files", _killing(str(marker), always=True))
+    args = ["--each", *demos[1:5], "--scheduler", cluster, "--chunk-size", "4"]  # one task
+    r = run("learn", "--library", lib, *args)
+    assert r.exit_code == 1
+    assert r.stderr.startswith("Error: ") and r.stderr.count("\n") == 1
+    assert "every Dask worker that ran it died" in r.stderr
+    assert "nothing was written" in r.stderr
+    assert lib.read_bytes() == before
+    assert marker.read_text() == "xx"  # allowed-failures 1: two deaths, then Dask gave up
+
+
+# -- the API ----------------------------------------------------------------------------------
+
+
+def test_learn_each_progress_per_file(cluster, demos):
+    from dmpctl.learning import LearnOptions
+    from dmpctl.parallel import DaskRunner, SerialRunner, learn_each
+
+    names = [os.path.basename(p)[:-4] for p in demos[:20]]
+    client = distributed.Client(cluster, set_as_default=False)
+    try:
+        for runner in (SerialRunner(), DaskRunner(client)):
+            seen = []
+            out = learn_each(
+                demos[:20], names, LearnOptions(), runner=runner, chunk_size=3, progress=seen.append
+            )
+            assert list(out.records) == names
+            assert sorted(seen) == seen and seen[-1] == 20
+            assert len(seen) == (20 if isinstance(runner, SerialRunner) else 7)
+    finally:
+        client.close()
