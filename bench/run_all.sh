@@ -1,0 +1,15 @@
+#!/usr/bin/env bash
+# Every benchmark, one after the other, each writing its section of bench/results.md.
+# Run on a quiet machine: bash bench/run_all.sh
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bash bench/setup_env.sh
+PY=.bench-venv/bin/python
+$PY bench/bench_core.py
+$PY bench/bench_cli.py
+$PY bench/bench_io.py | $PY bench/section.py io "Demonstration reading (issue 3)" "$PY bench/bench_io.py"
+$PY bench/bench_library.py | $PY bench/section.py library "Library (issue 4)" "$PY bench/bench_library.py"
+$PY bench/bench_kinds.py
+$PY bench/bench_obstacles.py
+$PY bench/bench_placement.py
+$PY bench/bench_parallel.py
