@@ -32,7 +32,8 @@ class LearnOptions:
     (None: all); ``dt``, ``smooth``, ``trim`` the preprocessing.
     """
 
-    n_kernels: int = 50
+    n_kernels: int | str = 50
+    tolerance: str | None = None
     kind: str = "auto"
     formulation: str = "pastor"
     placement: str = "time"
@@ -100,6 +101,8 @@ def fit(demos: Sequence[Demo], opts: LearnOptions):
         common["K"] = opts.K
     if opts.overlap is not None:
         common["overlap"] = opts.overlap
+    if opts.n_kernels == "auto" and kind != "discrete":
+        raise UsageError(f"--kernels auto is for discrete primitives, not {kind} ones")
     if kind == "rhythmic":
         from dmpctl.core.rhythmic import learn_rhythmic
 
@@ -111,10 +114,16 @@ def fit(demos: Sequence[Demo], opts: LearnOptions):
         from dmpctl.core.cartesian import learn_cartesian
 
         return learn_cartesian(demos, opts.n_kernels, **discrete, **common)
-    from dmpctl.core.fit import learn
-
     common.setdefault("K", DEFAULT_K)
     common.setdefault("overlap", DEFAULT_OVERLAP)
+    if opts.n_kernels == "auto":
+        from dmpctl.core.kernel_search import learn_auto, parse_tolerance
+
+        tol, relative = parse_tolerance(opts.tolerance)
+        placement = discrete.pop("placement")
+        return learn_auto(demos, tol, relative=relative, placement=placement, **discrete, **common)
+    from dmpctl.core.fit import learn
+
     return learn(demos, opts.n_kernels, **discrete, **common)
 
 

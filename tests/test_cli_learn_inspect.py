@@ -225,3 +225,53 @@ def test_take_selects_demonstrations(tmp_path):
     assert r.stderr == f"Error: {src}: --take 4: the file holds 3 demonstrations\n"
     r = run("learn", "--library", lib, src, "--take", "a", "--name", "x")
     assert r.exit_code == 2 and "--take: 'a' is not a demonstration number" in r.stderr
+
+
+def test_kernels_auto_and_optimized_placement(tmp_path):
+    lib = tmp_path / "l.h5"
+    src = SAMPLES / "strokes" / "s_1.csv"
+    r = run(
+        "learn",
+        "--library",
+        lib,
+        src,
+        "--name",
+        "a",
+        "--kernels",
+        "auto",
+        "--tolerance",
+        "1%",
+        "--json",
+    )
+    assert r.exit_code == 0, r.stderr
+    auto = json.loads(r.stdout)["stored"][0]
+    assert auto["kernels"] < 50
+    extent = 0.05  # the stroke is about 5 cm across: 1% is 0.5 mm
+    assert auto["rmse"] <= 0.01 * extent * 1.5
+    r = run(
+        "learn",
+        "--library",
+        lib,
+        src,
+        "--name",
+        "o",
+        "--kernels",
+        "20",
+        "--placement",
+        "optimized",
+        "--json",
+    )
+    assert r.exit_code == 0, r.stderr
+    opt = json.loads(r.stdout)["stored"][0]
+    r = run("learn", "--library", lib, src, "--name", "t", "--kernels", "20", "--json")
+    equal = json.loads(r.stdout)["stored"][0]
+    assert opt["rmse"] <= equal["rmse"]
+    info = json.loads(run("inspect", "--library", lib, "o", "--json").stdout)
+    assert info["placement"] == "optimized"
+    for args, message in (
+        (["--kernels", "auto"], "--kernels auto needs --tolerance"),
+        (["--kernels", "x"], "--kernels: expected a number or auto, got 'x'"),
+        (["--tolerance", "1%"], "--tolerance goes with --kernels auto"),
+    ):
+        r = run("learn", "--library", lib, src, "--name", "b", *args)
+        assert r.exit_code == 2 and message in r.stderr

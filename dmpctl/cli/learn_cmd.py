@@ -74,6 +74,20 @@ def load_demos(paths, read_kw: dict, *, dt=None, smooth=None, trim=False) -> lis
     return [read_file(p, opts) for p in paths]
 
 
+def parse_kernels(text: str, tolerance: str | None) -> int | str:
+    """``--kernels``: a positive integer, or ``auto`` (which needs ``--tolerance``)."""
+    if text == "auto":
+        if tolerance is None:
+            raise UsageError("--kernels auto needs --tolerance E (absolute, or E% of the extent)")
+        return "auto"
+    if tolerance is not None:
+        raise UsageError("--tolerance goes with --kernels auto")
+    try:
+        return int(text)
+    except ValueError:
+        raise UsageError(f"--kernels: expected a number or auto, got {text!r}") from None
+
+
 def parse_take(text: str | None) -> tuple[int, ...] | None:
     """``--take 1,3`` -> (1, 3)."""
     if text is None:
@@ -198,10 +212,15 @@ def learn_each_files(
 @click.option(
     "--kernels",
     "n_kernels",
-    type=int,
-    default=50,
+    default="50",
     show_default=True,
-    help="Number of kernels per dimension.",
+    help="Number of kernels per dimension, or auto: the fewest within --tolerance.",
+)
+@click.option(
+    "--tolerance",
+    metavar="E[%]",
+    help="With --kernels auto: the largest reproduction RMSE, absolute or in %% of the "
+    "movement's extent.",
 )
 @click.option(
     "--kind",
@@ -303,6 +322,7 @@ def learn(
     name,
     each,
     n_kernels,
+    tolerance,
     kind,
     period,
     formulation,
@@ -372,7 +392,8 @@ def learn(
             raise UsageError("--segment needs --name NAME, not --each")
         seg_spec = parse_segment_option(segment)
     opts = LearnOptions(
-        n_kernels=n_kernels,
+        n_kernels=parse_kernels(n_kernels, tolerance),
+        tolerance=tolerance,
         kind=kind,
         period=period,
         formulation=formulation,
