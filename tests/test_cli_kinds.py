@@ -158,3 +158,9 @@ def test_not_periodic_is_reported(tmp_path):
     assert r.exit_code == 1
     assert "no periodic motion found" in r.stderr
     assert not (tmp_path / "l.h5").exists()
+
+
+def test_generalize_is_for_discrete_primitives(kinds_library):
+    r = run("generalize", "--library", kinds_library, "wipe", "--goal-grid", "x=0:1:2")
+    assert r.exit_code == 2
+    assert "generalize rolls out discrete primitives; 'wipe' is rhythmic: use rollout" in r.stderr

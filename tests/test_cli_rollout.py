@@ -358,3 +358,34 @@ def test_bad_obstacles(built_library, tmp_path):
     assert r.stderr.startswith("Error: ") and "obstacle" in r.stderr
     r = run("rollout", "--library", built_library, "wiping", "--obstacle", "0,0")
     assert r.stderr.startswith("Error: ")
+
+
+def test_generalize_around_obstacles(built_library, tmp_path):
+    base = run("rollout", "--library", built_library, "s_1")
+    _, path = read_csv_text(base.stdout)
+    mid = path[len(path) // 2, [1, 4]].tolist()
+    r = run(
+        "generalize",
+        "--library",
+        built_library,
+        "s_1",
+        "--goal-grid",
+        "x=-0.03:-0.02:3",
+        f"--obstacle={mid[0]!r},{mid[1]!r},r=0.002",
+        "-o",
+        tmp_path / "runs.csv",
+        "--summary",
+        tmp_path / "s.csv",
+    )
+    assert r.exit_code == 0, r.stderr
+    header, data = read_csv_text(
+        (tmp_path / "s.csv").read_text().replace("true", "1").replace("false", "0")
+    )
+    assert header[-2] == "min_clearance"
+    assert (data[:, -2] > 0).all()
+    # the long CSV holds the same runs the summary describes
+    h2, runs = read_csv_text((tmp_path / "runs.csv").read_text())
+    end = runs[runs[:, 0] == 2][-1]
+    goal = data[2, [header.index("goal_x"), header.index("goal_y")]]
+    err = np.abs(end[[h2.index("x"), h2.index("y")]] - goal).max()
+    assert err == pytest.approx(data[2, header.index("final_error")], rel=1e-12)

@@ -141,13 +141,11 @@ def _discrete(prim, req: RolloutRequest) -> Rolled:
     goal = prim.goal if g is None else g
     lam = req.lam
     if req.obstacles is not None and req.avoidance == "park":
-        # lambda has units of length^2: it is given relative to the movement's size,
-        # the bounding-box diagonal of the path without obstacles.
+        # lambda has units of length^2: it is given relative to the learned
+        # movement's size (see movement_size).
         from dmpctl.core.obstacles import DEFAULT_LAM
 
-        free = rollout(prim, x0=x0, goal=g, duration=T, dt=dt, v0=v)
-        size = float(np.linalg.norm(np.ptp(free.x, axis=0))) or 1.0
-        lam = (DEFAULT_LAM if req.lam is None else req.lam) * size * size
+        lam = (DEFAULT_LAM if req.lam is None else req.lam) * movement_size(prim) ** 2
 
     def run(duration):
         if req.obstacles is None:
@@ -184,6 +182,77 @@ def _discrete(prim, req: RolloutRequest) -> Rolled:
         if req.avoidance == "park":
             summary["lambda"] = lam
     return Rolled(traj, summary, path=traj)
+
+
+def movement_size(prim) -> float:
+    """Bounding-box diagonal of the learned movement (its default rollout), for lambda."""
+    from dmpctl.core.integrate import rollout
+
+    x = rollout(prim).x
+    return float(np.linalg.norm(np.ptp(x, axis=0))) or 1.0
+
+
+def avoid_batch(prim, obstacles, method, lam, beta, gamma, starts, goals, duration, dt):
+    """Rollouts of many runs around obstacles (vectorized across runs), a BatchTrajectory."""
+    from dmpctl.core.obstacles import DEFAULT_LAM, rollout_avoiding
+
+    if method == "park":
+        lam = (DEFAULT_LAM if lam is None else lam) * movement_size(prim) ** 2
+    return rollout_avoiding(
+        prim,
+        obstacles,
+        method,
+        lam=lam,
+        beta=beta,
+        gamma=gamma,
+        x0=starts,
+        goals=goals,
+        duration=duration,
+        dt=dt,
+    )
+
+
+def summarize_avoiding(prim, avoid: dict, starts, goals, durations, dt, limits, chunk=64):
+    """Per-run summary of rollouts around obstacles, and each run's minimum clearance.
+
+    ``avoid`` holds ``obstacles, method, lam, beta, gamma``. Runs are grouped by
+    duration and integrated ``chunk`` at a time (vectorized across runs).
+    """
+    from dmpctl.core.batch import BatchSummary, peak
+    from dmpctl.core.obstacles import min_clearance
+
+    R, d = goals.shape
+    final, pv, pa, clear = np.empty(R), np.empty((R, d)), np.empty((R, d)), np.empty(R)
+    for T in np.unique(durations):
+        idx = np.flatnonzero(durations == T)
+        for lo in range(0, idx.size, chunk):
+            sel = idx[lo : lo + chunk]
+            b = avoid_batch(
+                prim,
+                avoid["obstacles"],
+                avoid["method"],
+                avoid["lam"],
+                avoid["beta"],
+                avoid["gamma"],
+                starts[sel],
+                goals[sel],
+                float(T),
+                dt,
+            )
+            pv[sel] = peak(np.abs(b.v), axis=1)
+            pa[sel] = peak(np.abs(b.a), axis=1)
+            final[sel] = np.abs(b.x[:, -1] - goals[sel]).max(axis=1)
+            clear[sel] = min_clearance(b.x, avoid["obstacles"], b.t)
+    s = BatchSummary(
+        start=np.array(starts),
+        goal=np.array(goals),
+        duration=durations.copy(),
+        final_error=final,
+        peak_vel=pv,
+        peak_acc=pa,
+        within_limits=limits.held(pv, pa),
+    )
+    return s, clear
 
 
 def load_obstacles(specs, path):

@@ -238,7 +238,7 @@ def grid_of_goals(specs, prim):
     return goals
 
 
-def summary_header(names) -> list[str]:
+def summary_header(names, clearance: bool = False) -> list[str]:
     return (
         ["run"]
         + [f"start_{n}" for n in names]
@@ -246,15 +246,19 @@ def summary_header(names) -> list[str]:
         + ["duration", "final_error"]
         + [f"peak_vel_{n}" for n in names]
         + [f"peak_acc_{n}" for n in names]
+        + (["min_clearance"] if clearance else [])
         + ["within_limits"]
     )
 
 
-def write_summary(fh, s, names) -> None:
+def write_summary(fh, s, names, clearance=None) -> None:
     import numpy as np
 
-    fh.write(",".join(summary_header(names)) + "\n")
-    cols = np.column_stack([s.start, s.goal, s.duration, s.final_error, s.peak_vel, s.peak_acc])
+    fh.write(",".join(summary_header(names, clearance is not None)) + "\n")
+    parts = [s.start, s.goal, s.duration, s.final_error, s.peak_vel, s.peak_acc]
+    if clearance is not None:
+        parts.append(clearance)
+    cols = np.column_stack(parts)
     r = repr
     held = s.within_limits.tolist()
     fh.write(
@@ -301,6 +305,7 @@ def write_summary(fh, s, names) -> None:
     "Runs per Dask task with --workers/--scheduler [default: auto, at most 16384; fewer "
     "with -o/--rrd]; each task still computes --chunk runs at once."
 )
+@obstacle_options
 @limit_options
 @library_option
 def generalize(
@@ -317,6 +322,12 @@ def generalize(
     workers,
     scheduler,
     chunk_size,
+    obstacle_specs,
+    obstacles_path,
+    avoidance,
+    lam,
+    beta,
+    gamma,
     max_vel,
     max_acc,
     fit_limits,
@@ -353,7 +364,28 @@ def generalize(
     if chunk < 1:
         raise UsageError(f"--chunk must be at least 1, got {chunk}")
     cluster = cluster_spec(workers, scheduler, chunk_size)
+    from dmpctl.cli.kinds import load_obstacles
+
+    obstacles = load_obstacles(obstacle_specs, obstacles_path)
     prim = load(library_path, name)
+    if prim.kind != "discrete":
+        raise UsageError(
+            f"generalize rolls out discrete primitives; {name!r} is {prim.kind}: use rollout"
+        )
+    avoid = None
+    if obstacles is not None:
+        if fit_limits:
+            raise UsageError("--fit-limits is not available with obstacles")
+        if cluster.distributed:
+            raise UsageError("obstacles run in-process: drop --workers/--scheduler")
+        obstacles.check_dims(prim.n_dims)
+        avoid = {
+            "obstacles": obstacles,
+            "method": avoidance,
+            "lam": lam,
+            "beta": beta,
+            "gamma": gamma,
+        }
     goals = (
         read_points(goals_path, prim.names, prim.goal, "goals")
         if goals_path
@@ -412,32 +444,40 @@ def generalize(
             click.echo(f"Warning: {broken} of {R} runs break a limit", err=True)
             raise SystemExit(EXIT_LIMITS)
         return
-    s = summarize_batch(
-        prim,
-        starts=all_starts,
-        goals=all_goals,
-        durations=all_durs,
-        dt=dt,
-        limits=limits,
-        fit_limits=fit_limits,
-        chunk=chunk,
-        progress=None if output or rrd else bar.update,
-    )
+    clearance = None
+    if avoid is not None:
+        from dmpctl.cli.kinds import summarize_avoiding
+
+        s, clearance = summarize_avoiding(
+            prim, avoid, all_starts, all_goals, all_durs, dt, limits, chunk
+        )
+    else:
+        s = summarize_batch(
+            prim,
+            starts=all_starts,
+            goals=all_goals,
+            durations=all_durs,
+            dt=dt,
+            limits=limits,
+            fit_limits=fit_limits,
+            chunk=chunk,
+            progress=None if output or rrd else bar.update,
+        )
     if output or rrd:
-        write_runs(prim, name, kind, output, rrd, s, dt, chunk, bar)
+        write_runs(prim, name, kind, output, rrd, s, dt, chunk, bar, avoid)
     bar.close()
     if summary_path or not output:
         from dmpctl.io.writers import atomic_output
 
         with atomic_output(summary_path or "-") as fh:
-            write_summary(fh, s, prim.names)
+            write_summary(fh, s, prim.names, clearance)
     broken = int((~s.within_limits).sum())
     if broken:
         click.echo(f"Warning: {broken} of {R} runs break a limit", err=True)
         raise SystemExit(EXIT_LIMITS)
 
 
-def write_runs(prim, name, kind, output, rrd, s, dt, chunk, bar) -> None:
+def write_runs(prim, name, kind, output, rrd, s, dt, chunk, bar, avoid=None) -> None:
     """Roll out every run of summary ``s`` and stream it to the outputs, in run order."""
     import contextlib
 
@@ -463,9 +503,29 @@ def write_runs(prim, name, kind, output, rrd, s, dt, chunk, bar) -> None:
             hi = lo + 1
             while hi < R and hi - lo < chunk and s.duration[hi] == s.duration[lo]:
                 hi += 1
-            b = rollout_batch(
-                prim, x0=s.start[lo:hi], goals=s.goal[lo:hi], duration=float(s.duration[lo]), dt=dt
-            )
+            if avoid is None:
+                b = rollout_batch(
+                    prim,
+                    x0=s.start[lo:hi],
+                    goals=s.goal[lo:hi],
+                    duration=float(s.duration[lo]),
+                    dt=dt,
+                )
+            else:
+                from dmpctl.cli.kinds import avoid_batch
+
+                b = avoid_batch(
+                    prim,
+                    avoid["obstacles"],
+                    avoid["method"],
+                    avoid["lam"],
+                    avoid["beta"],
+                    avoid["gamma"],
+                    s.start[lo:hi],
+                    s.goal[lo:hi],
+                    float(s.duration[lo]),
+                    dt,
+                )
             for k in range(hi - lo):
                 run = lo + k
                 if fh is not None:
@@ -491,7 +551,13 @@ def write_runs(prim, name, kind, output, rrd, s, dt, chunk, bar) -> None:
     if rrd:
         from dmpctl.viz.rerun_log import write_rrd
 
-        write_rrd(rrd, paths)
+        obs = None if avoid is None else avoid["obstacles"]
+        write_rrd(
+            rrd,
+            paths,
+            obstacles=None if obs is None else obs.centers,
+            obstacle_radii=None if obs is None else obs.radii,
+        )
 
 
 COMMANDS = [rollout, generalize]
