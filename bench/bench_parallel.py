@@ -64,9 +64,29 @@ def cpu_busy() -> float:
     return (sum(fields[:8]) - idle) / os.sysconf("SC_CLK_TCK")
 
 
-def children_cpu() -> float:
-    r = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return r.ru_utime + r.ru_stime
+def our_cpu() -> tuple[float, dict[int, float]]:
+    """CPU seconds of this process, its reaped children, and each live descendant."""
+    import psutil
+
+    total = 0.0
+    for who in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN):
+        r = resource.getrusage(who)
+        total += r.ru_utime + r.ru_stime
+    live = {}
+    for p in psutil.Process().children(recursive=True):
+        try:
+            t = p.cpu_times()
+            live[p.pid] = t.user + t.system
+        except psutil.Error:
+            pass
+    return total, live
+
+
+def cpu_since(before: tuple[float, dict[int, float]]) -> float:
+    """Our CPU seconds since ``before`` (:func:`our_cpu`), a local cluster's workers included."""
+    total, live = our_cpu()
+    t0, live0 = before
+    return total - t0 + sum(v - live0.get(pid, 0.0) for pid, v in live.items())
 
 
 def wait_quiet(max_busy: float, timeout: float) -> dict:
@@ -82,20 +102,25 @@ def wait_quiet(max_busy: float, timeout: float) -> dict:
         print(f"  waiting: the machine is {busy:.0%} busy", file=sys.stderr)
 
 
-def timed(cmd: list[str], args, env: dict | None = None, check_codes=(0,)) -> dict:
-    """Wall time of ``cmd`` on a quiet machine, retried when others took CPU meanwhile."""
+def timed(cmd: list[str], args, env: dict | None = None, fresh: Path | None = None) -> dict:
+    """Wall time of ``cmd`` on a quiet machine, retried when others took CPU meanwhile.
+
+    ``fresh``: a file removed before each attempt (the library ``learn`` writes).
+    """
     for attempt in range(args.retries + 1):
+        if fresh is not None:
+            fresh.unlink(missing_ok=True)
         quiet = wait_quiet(args.max_busy, args.wait)
-        c0, b0 = children_cpu(), cpu_busy()
+        c0, b0 = our_cpu(), cpu_busy()
         t0 = time.perf_counter()
         p = subprocess.run(cmd, capture_output=True, text=True, env=env, check=False)
         wall = time.perf_counter() - t0
-        ours, total = children_cpu() - c0, cpu_busy() - b0
-        if p.returncode not in check_codes:
+        ours, total = cpu_since(c0), cpu_busy() - b0
+        if p.returncode != 0:
             raise RuntimeError(f"{' '.join(cmd[:4])} ... failed ({p.returncode}): {p.stderr}")
         foreign = max(0.0, total - ours)
         out = {"wall": wall, "cpu": ours, "foreign": foreign, **quiet, "attempts": attempt + 1}
-        if foreign <= args.max_foreign * max(total, 1e-9):
+        if foreign <= args.max_foreign * max(total, 1e-9) or attempt == args.retries:
             return out
         print(f"  retry: other processes took {foreign:.1f} CPU-s", file=sys.stderr)
     return out
@@ -201,6 +226,7 @@ def main(argv=None) -> int:
     ap.add_argument("--data", type=Path, default=Path(tempfile.gettempdir()) / "dmpctl-bench")
     ap.add_argument("--out", type=Path, default=HERE / "results.md")
     ap.add_argument("--no-write", action="store_true")
+    ap.add_argument("--resume", action="store_true", help="keep the timings saved in --data")
     args = ap.parse_args(argv)
 
     import dmpctl.parallel as P
@@ -211,7 +237,13 @@ def main(argv=None) -> int:
     shipped = REPO / "library" / "primitives.h5"
     print(f"writing {args.files} demonstrations ...", file=sys.stderr)
     files = write_reaches(args.data / f"reaches-{args.samples}", args.files, args.samples)
-    res: dict = {"load_start": os.getloadavg()[0]}
+    saved = args.data / "bench_parallel.json"
+    res: dict = json.loads(saved.read_text()) if args.resume and saved.exists() else {}
+    res.setdefault("load_start", os.getloadavg()[0])
+
+    def save() -> None:
+        saved.write_text(json.dumps(res, indent=1, default=str))
+
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         lib = str(shipped)
@@ -225,27 +257,33 @@ def main(argv=None) -> int:
 
         def run_learn(tag, *extra):
             out = tmp / f"{tag}.h5"
-            out.unlink(missing_ok=True)
             print(f"learn {tag} ...", file=sys.stderr)
-            return out, timed([*learn, str(out), *extra], args, env)
+            return out, timed([*learn, str(out), *extra], args, env, fresh=out)
 
         def run_gen(tag, *extra):
             out = tmp / f"{tag}.csv"
             print(f"generalize {tag} ...", file=sys.stderr)
             return out, timed([*gen, str(out), *extra], args, env)
 
-        costs = cluster_costs(2000)
-        res["costs"] = costs
-        ls, res["learn_serial"] = run_learn("serial")
-        lw, res["learn_w2"] = run_learn("w2", "--workers", "2")
-        res["learn_same"] = same_library(ls, lw)
-        gs, res["gen_serial"] = run_gen("serial")
-        gw, res["gen_w2"] = run_gen("w2", "--workers", "2")
-        res["gen_same"] = gs.read_bytes() == gw.read_bytes()
+        if "costs" not in res:
+            res["costs"] = cluster_costs(2000)
+            save()
+        if "learn_same" not in res:
+            ls, res["learn_serial"] = run_learn("serial")
+            lw, res["learn_w2"] = run_learn("w2", "--workers", "2")
+            res["learn_same"] = same_library(ls, lw)
+            save()
+        if "gen_same" not in res:
+            gs, res["gen_serial"] = run_gen("serial")
+            gw, res["gen_w2"] = run_gen("w2", "--workers", "2")
+            res["gen_same"] = gs.read_bytes() == gw.read_bytes()
+            save()
         n_goals = args.grid**2
         res["learn_chunk"] = P._per_task(args.files, 2, P.FILES_PER_TASK)
         res["gen_chunk"] = P.runs_per_task(n_goals, 2)
         for n in (1, 2):
+            if f"learn_d{n}" in res and f"gen_d{n}" in res:
+                continue
             with Cluster(n) as c:
                 # untimed: the workers import dmpctl's learning and rollout code once
                 warm = tmp / "warm.h5"
@@ -263,16 +301,19 @@ def main(argv=None) -> int:
                     capture_output=True,
                     env=env,
                 )
-                _, res[f"learn_d{n}"] = run_learn(f"d{n}", "--scheduler", c.address)
-                _, res[f"gen_d{n}"] = run_gen(f"d{n}", "--scheduler", c.address)
+                for job, run_job in (("learn", run_learn), ("gen", run_gen)):
+                    key = f"{job}_d{n}"
+                    if key not in res:
+                        res[key] = run_job(f"d{n}", "--scheduler", c.address)[1]
+                        save()
         if not args.no_sweep:
-            res["sweep_learn"], res["sweep_gen"] = {}, {}
-            for k in (4, 64):
-                _, res["sweep_learn"][k] = run_learn(
-                    f"c{k}", "--workers", "2", "--chunk-size", str(k)
-                )
-            for k in (2048, 65536):
-                _, res["sweep_gen"][k] = run_gen(f"c{k}", "--workers", "2", "--chunk-size", str(k))
+            sweeps = (("learn", run_learn, (4, 64)), ("gen", run_gen, (2048, 65536)))
+            for job, run_job, sizes in sweeps:
+                for k in sizes:
+                    key = f"sweep_{job}_{k}"
+                    if key not in res:
+                        res[key] = run_job(f"c{k}", "--workers", "2", "--chunk-size", str(k))[1]
+                        save()
     res["load_end"] = os.getloadavg()[0]
     res["args"] = {"files": args.files, "samples": args.samples, "goals": args.grid**2}
     section = render(res)
@@ -329,9 +370,11 @@ def render(r: dict) -> str:
         f"(`FILES_PER_TASK`), {r['gen_chunk']:,} runs per generalize task (`RUNS_PER_TASK`).",
         "",
     ]
-    if "sweep_learn" in r:
-        sl = ", ".join(f"{k}: {v['wall']:.1f} s" for k, v in sorted({**r["sweep_learn"]}.items()))
-        sg = ", ".join(f"{k:,}: {v['wall']:.1f} s" for k, v in sorted(r["sweep_gen"].items()))
+    sweep_l = {int(k.rsplit("_", 1)[1]): v for k, v in r.items() if k.startswith("sweep_learn_")}
+    sweep_g = {int(k.rsplit("_", 1)[1]): v for k, v in r.items() if k.startswith("sweep_gen_")}
+    if sweep_l and sweep_g:
+        sl = ", ".join(f"{k}: {v['wall']:.1f} s" for k, v in sorted(sweep_l.items()))
+        sg = ", ".join(f"{k:,}: {v['wall']:.1f} s" for k, v in sorted(sweep_g.items()))
         lines += [
             f"`--chunk-size` sweep with `--workers 2`: learn {sl} (default "
             f"{r['learn_chunk']}: {r['learn_w2']['wall']:.1f} s); generalize {sg} (default "

@@ -142,15 +142,16 @@ CRITERIA = {
 }
 
 
-def ablation(cases: list[Case]) -> dict[str, dict[int, float]]:
-    """Median optimized / equally spaced RMSE at ABLATION_N for each criterion."""
+def ablation(results: list[Result]) -> dict[str, dict]:
+    """Per criterion: median optimized / equally spaced RMSE at ABLATION_N, and the median
+    number of kernels needed to reach the equally spaced 50-kernel error."""
     import dmpctl
     from dmpctl.core import placement_opt
-    from dmpctl.core.kernel_search import pooled_rmse
+    from dmpctl.core.kernel_search import learn_auto, pooled_rmse
 
     equal = {
-        (c.name, n): pooled_rmse(dmpctl.learn(c.demos, n), c.demos)
-        for c in cases
+        (r.case.name, n): pooled_rmse(dmpctl.learn(r.case.demos, n), r.case.demos)
+        for r in results
         for n in ABLATION_N
     }
     out = {}
@@ -158,14 +159,23 @@ def ablation(cases: list[Case]) -> dict[str, dict[int, float]]:
     try:
         for criterion in CRITERIA:
             placement_opt._CRITERION = criterion
-            out[criterion] = {
-                n: median(
-                    pooled_rmse(dmpctl.learn(c.demos, n, placement="optimized"), c.demos)
-                    / equal[c.name, n]
-                    for c in cases
+            row = {}
+            for n in ABLATION_N:
+                row[n] = median(
+                    pooled_rmse(dmpctl.learn(r.case.demos, n, placement="optimized"), r.case.demos)
+                    / equal[r.case.name, n]
+                    for r in results
                 )
-                for n in ABLATION_N
-            }
+            row["need"] = median(
+                learn_auto(
+                    r.case.demos,
+                    r.equal[REFERENCE_N] * r.extent * (1 + 1e-12),
+                    placement="optimized",
+                    max_kernels=REFERENCE_N,
+                ).n_kernels
+                for r in results
+            )
+            out[criterion] = row
     finally:
         placement_opt._CRITERION = default
     return out
@@ -364,13 +374,18 @@ def markdown(results, results_05, abl, timing, timing_1, cold, meta, notes) -> s
         "",
         "### Criterion",
         "",
-        "Median over all demos of optimized RMSE / equally spaced RMSE with each criterion "
-        "of dmpctl/core/placement_opt.py (overlap " + str(meta["overlap"]) + ").",
+        "Median over all demos of optimized RMSE / equally spaced RMSE, and of the kernels "
+        "needed to reach the equally spaced 50-kernel error, with each criterion of "
+        "dmpctl/core/placement_opt.py (overlap " + str(meta["overlap"]) + ").",
         "",
-        "| criterion | " + " | ".join(f"N={n}" for n in ABLATION_N) + " |",
-        "| --- | " + " | ".join("---" for _ in ABLATION_N) + " |",
+        "| criterion | "
+        + " | ".join(f"RMSE ratio, N={n}" for n in ABLATION_N)
+        + " | kernels needed |",
+        "| --- | " + " | ".join("---" for _ in ABLATION_N) + " | --- |",
         *[
-            f"| {CRITERIA[k]} | " + " | ".join(f"{v[n]:.3g}" for n in ABLATION_N) + " |"
+            f"| {CRITERIA[k]} | "
+            + " | ".join(f"{v[n]:.3g}" for n in ABLATION_N)
+            + f" | {v['need']:g} |"
             for k, v in abl.items()
         ],
         "",
@@ -398,7 +413,9 @@ def markdown(results, results_05, abl, timing, timing_1, cold, meta, notes) -> s
         f'`learn(demo, 50, placement="optimized")`; min and median of {meta["repeats"]} '
         "calls after a warm-up, the better of two such passes (seconds). `learn` with "
         "equally spaced kernels takes about "
-        f"{meta['learn_time_ms']:.1f} ms on the same demos.",
+        f"{meta['learn_time_ms']:.1f} ms on the same demos. One-minute load average "
+        f"{meta['timing_load']} the timing: with other jobs on both cores, OpenBLAS's own "
+        "threads (the library default, 2 here) lose far more to waiting than they gain.",
         "",
     ]
     heads = ["library-default BLAS threads"]
@@ -511,13 +528,15 @@ def main(argv: list[str] | None = None) -> int:
             if r.optimized[n] > r.equal[n]:
                 notes.append(f"{r.case.name}, N = {n}: optimized worse than equally spaced")
 
-    abl = ablation(cases)
+    abl = ablation(results)
     seven = [c for c in generated_cases() if c.demos[0].n_dims == 7]
     seven += [c for c in cases if c.name == "pour"]
     if args.quick:
         seven = seven[:2]
+    load_before = os.getloadavg()[0]
     timing = time_placement(seven, args.repeats, 0)
     timing_1 = time_placement(seven, args.repeats, 1) if have_threadpoolctl() else None
+    load_after = os.getloadavg()[0]
     cold = {"name": seven[0].name, "times": time_cold(seven[0].name, args.cold_runs)}
     import dmpctl
 
@@ -539,6 +558,7 @@ def main(argv: list[str] | None = None) -> int:
         "overlap": DEFAULT_OVERLAP,
         "repeats": args.repeats,
         "learn_time_ms": 1e3 * statistics.median(learn_ts),
+        "timing_load": f"{load_before:.2f} before, {load_after:.2f} after",
     }
     meta["elapsed"] = time.perf_counter() - t_start
     text = markdown(results, results_05, abl, timing, timing_1, cold, meta, notes)

@@ -114,9 +114,6 @@ def test_never_worse_with_locally_weighted_regression():
         assert rmse(kernels) <= rmse(place_equal_time(n, ALPHA, overlap=0.8))
 
 
-@pytest.mark.xfail(
-    strict=False, reason="learn does not pass regression= and ridge= to the placement yet"
-)
 def test_learn_with_lwr_never_worse():
     demo = smooth_demo(2, seed=23)
     equal = pooled_rmse(dmpctl.learn(demo, 20, regression="lwr"), demo)

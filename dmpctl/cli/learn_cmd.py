@@ -246,7 +246,7 @@ def learn_each_files(
     "--placement",
     default="time",
     show_default=True,
-    help="Kernel placement: time (equally spaced in time) or phase.",
+    help="Kernel placement: time (equally spaced in time), phase, or optimized (Lauretti 2017).",
 )
 @click.option(
     "--regression",

@@ -157,6 +157,8 @@ def learn(
         formulation=formulation,
         K=K,
         D=D,
+        regression=regression,
+        ridge=ridge,
     )
     width = kernel_width_in_time(kernels, alpha)
     dense = [densify(x, alpha, width) for x in samples]

@@ -54,7 +54,9 @@ Method
    smoothed and mixed with a uniform floor.
 2. Projected Levenberg-Marquardt on the criterion with its exact variable-projection
    Jacobian (Golub and Pereyra 1973), at most ``MAX_JACOBIANS`` Jacobians: the run time is
-   bounded by the work, not a clock, so the result is deterministic. A long demonstration
+   bounded by the work, not a clock, so the result is deterministic (bit for bit for the
+   same inputs and BLAS thread count; OpenBLAS orders some sums by its thread count, which
+   moves the kernels by rounding, about 1e-13). A long demonstration
    is decimated for this step to about ``ROWS_PER_KERNEL`` samples per kernel.
    (:func:`scipy.optimize.least_squares` was tried first: its trust-region step costs an
    SVD or an iterative solve of the full Jacobian, 0.1 to 2 s per iteration for a 7-D
@@ -187,7 +189,8 @@ class _Problem:
 
     # -- the criterion --------------------------------------------------------------------
 
-    def _design(self, c: np.ndarray, h: np.ndarray):
+    def _design(self, c: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``s - c`` and the regressors ``phi``, both (n, N), as :meth:`Kernels.features`."""
         s = self.s
         diff = s[:, None] - c[None, :]
         e = diff * diff
@@ -223,7 +226,7 @@ class _Problem:
             out += self.offset
         return out.ravel()
 
-    def anchor(self, kernels: Kernels, weights: np.ndarray, errors: Sequence[np.ndarray]):
+    def anchor(self, kernels: Kernels, weights: np.ndarray, errors: Sequence[np.ndarray]) -> None:
         """Make the criterion the reproduction error, exactly so at ``kernels``.
 
         ``errors``: per demonstration, ``y - x`` of the primitive with these kernels and
@@ -376,7 +379,7 @@ _BLOCK = 32
 
 
 @lru_cache(maxsize=64)
-def _block_filter(K: float, D: float, h: float):
+def _block_filter(K: float, D: float, h: float) -> tuple[np.ndarray, ...]:
     """Block matrices of the first-order-hold discretization of ``y'' + D y' + K y = K x``.
 
     ``z = (y, y')``; over a step with the input linear from ``x_k`` to ``x_{k+1}``,
@@ -571,7 +574,9 @@ def _optimize(problem: _Problem, theta0: np.ndarray, max_jacobians: int) -> np.n
     return theta
 
 
-def _learned_weights(kernels: Kernels, samples: Sequence, alpha: float, regression, ridge):
+def _learned_weights(
+    kernels: Kernels, samples: Sequence, alpha: float, regression: str, ridge: float
+) -> np.ndarray:
     """The weights :func:`dmpctl.core.fit.learn` computes for these kernels.
 
     Including its densification of the regression points where kernels are narrower than
@@ -592,7 +597,16 @@ def _criterion(problem: _Problem, kernels: Kernels, weights: np.ndarray) -> floa
     return float(r @ r)
 
 
-def _primitive(kernels, weights, samples, demos, formulation, alpha, K, D):
+def _primitive(
+    kernels: Kernels,
+    weights: np.ndarray,
+    samples: Sequence,
+    demos: Sequence,
+    formulation: str,
+    alpha: float,
+    K: float,
+    D: float,
+):
     """The primitive ``learn`` makes with these kernels and weights."""
     from dmpctl.core.primitive import DMP
 
