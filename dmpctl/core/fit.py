@@ -19,6 +19,7 @@ every demonstration (each with its own start, goal and duration):
 
 from __future__ import annotations
 
+import statistics
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -62,7 +63,10 @@ def fit_samples(demo: Demo, formulation: str, K: float, D: float, alpha: float) 
     g = demo.y[-1].copy()
     system = get_formulation(formulation, K)
     f = system.forcing_target(demo.y, T * xd, T * T * xdd, s, x0, g, K, D)
-    return FitSample(s, f, x0, g, xd[0].copy(), T, float(np.median(np.diff(t))))
+    d = np.diff(t)
+    # The median interval; a uniform grid (the usual case) needs no sort.
+    dt = float(d.mean()) if np.ptp(d) <= 1e-9 * d.mean() else float(np.median(d))
+    return FitSample(s, f, x0, g, xd[0].copy(), T, dt)
 
 
 def _warn_ijspeert(demo: Demo) -> None:
@@ -162,8 +166,8 @@ def learn(
     )
     width = kernel_width_in_time(kernels, alpha)
     dense = [densify(x, alpha, width) for x in samples]
-    s = np.concatenate([x[0] for x in dense])
-    f = np.concatenate([x[1] for x in dense])
+    s = dense[0][0] if len(dense) == 1 else np.concatenate([x[0] for x in dense])
+    f = dense[0][1] if len(dense) == 1 else np.concatenate([x[1] for x in dense])
     weights = solve_weights(kernels, s, f, regression, ridge)
     return DMP(
         weights=weights,
@@ -172,15 +176,20 @@ def learn(
         K=float(K),
         D=D,
         alpha=float(alpha),
-        x0=np.mean([x.x0 for x in samples], axis=0),
-        goal=np.mean([x.goal for x in samples], axis=0),
-        v0=np.mean([x.v0 for x in samples], axis=0),
-        tau=float(np.mean([x.tau for x in samples])),
-        dt=float(np.median([x.dt for x in samples])),
+        x0=_mean([x.x0 for x in samples]),
+        goal=_mean([x.goal for x in samples]),
+        v0=_mean([x.v0 for x in samples]),
+        tau=float(_mean([x.tau for x in samples])),
+        dt=float(statistics.median(x.dt for x in samples)),
         names=names,
         units=demos[0].units,
         regression=regression,
     )
+
+
+def _mean(values: list):
+    """Mean of a list of arrays or numbers (the one value itself for a single demo)."""
+    return values[0] if len(values) == 1 else np.mean(values, axis=0)
 
 
 def kernel_width_in_time(kernels, alpha: float) -> float:

@@ -59,18 +59,25 @@ class Formulation:
         f_target : array, shape (n_steps, n_dims)
             0 in dimensions where the forcing term has no effect (ijspeert with g == x0).
         """
-        needed = dv + K * x + D * v
-        s = s[:, None]
-        zero_f = self.input(s, 0.0, x0, g)
-        gain = g * self.goal[2] + x0 * self.start[2] + self.free[2]
-        gain = np.broadcast_to(gain, needed.shape[1:])
+        # needed - F(f = 0): the part of the input the forcing term must supply.
+        a1, a_s, a_f = self.goal
+        b1, b_s, b_f = self.start
+        c1, c_s, _ = self.free
+        out = K * x
+        out += dv
+        out += D * v
+        out -= g * a1 + x0 * b1 + c1
+        out -= s[:, None] * (g * a_s + x0 * b_s + c_s)
+        gain = np.broadcast_to(g * a_f + x0 * b_f + self.free[2], out.shape[1:])
         # A gain that cancels to rounding level (ijspeert with g == x0) drives nothing.
         size = np.abs(x).max(axis=0)
-        a_f, b_f = abs(self.goal[2]), abs(self.start[2])
-        scale = a_f * (np.abs(g) + size) + b_f * (np.abs(x0) + size) + abs(self.free[2])
-        out = np.zeros_like(needed)
+        scale = abs(a_f) * (np.abs(g) + size) + abs(b_f) * (np.abs(x0) + size) + abs(self.free[2])
         ok = np.abs(gain) > 1e-9 * scale
-        out[:, ok] = (needed - zero_f)[:, ok] / gain[ok]
+        if ok.all():
+            out /= gain
+        else:
+            out[:, ok] /= gain[ok]
+            out[:, ~ok] = 0.0
         return out
 
 
