@@ -192,15 +192,19 @@ class Cluster:
     def __init__(self, n: int) -> None:
         import logging
 
+        import dask
         import distributed
 
-        self.cluster = distributed.LocalCluster(
-            n_workers=n,
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=None,
-            silence_logs=logging.CRITICAL,
-        )
+        from dmpctl.parallel import LOCAL_CLUSTER_CONFIG
+
+        with dask.config.set(LOCAL_CLUSTER_CONFIG):  # as the clusters dmpctl starts
+            self.cluster = distributed.LocalCluster(
+                n_workers=n,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=None,
+                silence_logs=logging.CRITICAL,
+            )
         self.address = self.cluster.scheduler_address
 
     def __enter__(self) -> Cluster:
@@ -287,6 +291,7 @@ def main(argv=None) -> int:
             with Cluster(n) as c:
                 # untimed: the workers import dmpctl's learning and rollout code once
                 warm = tmp / "warm.h5"
+                warm.unlink(missing_ok=True)
                 subprocess.run(
                     [exe, "learn", "--each", *files[:4], "--library", str(warm)]
                     + ["--scheduler", c.address],
@@ -343,8 +348,8 @@ def render(r: dict) -> str:
         f"{r['load_end']:.2f} at the end; each timing waited for the other processes to use "
         "< 10% of the CPUs, and the table gives the CPU time others took during it.",
         "",
-        "| job | serial | `--workers 2` | speed-up | target | outputs | others' CPU |",
-        "| --- | --- | --- | --- | --- | --- | --- |",
+        "| job | serial | `--workers 2` | speed-up | target | outputs | our CPU | others' CPU |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for key, label, same in (
         (
@@ -360,7 +365,7 @@ def render(r: dict) -> str:
             f"| {label} | {s['wall']:.1f} s | {w['wall']:.1f} s | {sp:.2f}x | >= 1.7x "
             f"{'met' if sp >= 1.7 else '**missed**'} | "
             f"{'identical' if r[same] else '**differ**'} | "
-            f"{s['foreign']:.1f} / {w['foreign']:.1f} CPU-s |"
+            f"{s['cpu']:.1f} / {w['cpu']:.1f} s | {s['foreign']:.1f} / {w['foreign']:.1f} s |"
         )
     lines += [
         "",
@@ -378,7 +383,11 @@ def render(r: dict) -> str:
         lines += [
             f"`--chunk-size` sweep with `--workers 2`: learn {sl} (default "
             f"{r['learn_chunk']}: {r['learn_w2']['wall']:.1f} s); generalize {sg} (default "
-            f"{r['gen_chunk']:,}: {r['gen_w2']['wall']:.1f} s).",
+            f"{r['gen_chunk']:,}: {r['gen_w2']['wall']:.1f} s). Hence the defaults: at "
+            "most 16 files or 16,384 runs per task, so that the per-task overhead is under 1% "
+            "of a task while a job still has at least 4 tasks per worker to balance; much "
+            "smaller chunks pay the overhead (and the client's share of each task) many "
+            "times, larger ones gain little and balance worse on more workers.",
             "",
         ]
     lines += [

@@ -27,6 +27,11 @@ Dask gives up on fails the job with one line, before anything is written.
 
 Dask (``dask[distributed]``, the ``cluster`` extra) is imported only when a job
 runs on it: :class:`SerialRunner` runs the same tasks in this process.
+
+On a cluster of your own, start the workers with one thread each
+(``dask worker ADDRESS --nthreads 1 --nworkers N``) and, for full speed, without
+the workers' profiler (``DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False``),
+as :data:`LOCAL_CLUSTER_CONFIG` does for the clusters started here.
 """
 
 from __future__ import annotations
@@ -270,10 +275,25 @@ def _dmpctl_version() -> str:
     return __version__
 
 
+#: Dask settings of the clusters dmpctl starts. Without the worker's statistical
+#: profiler and glibc's aggressive memory trimming (``MALLOC_TRIM_THRESHOLD_``),
+#: a worker learns as fast as the serial command (they cost ~15% here); BLAS
+#: and OpenMP keep one thread per worker.
+LOCAL_CLUSTER_CONFIG = {
+    "distributed.scheduler.allowed-failures": ALLOWED_FAILURES,
+    "distributed.worker.profile.enabled": False,
+    "distributed.nanny.pre-spawn-environ": {
+        "OMP_NUM_THREADS": 1,
+        "MKL_NUM_THREADS": 1,
+        "OPENBLAS_NUM_THREADS": 1,
+    },
+}
+
+
 def _start_local(distributed, n_workers: int):
     import dask
 
-    with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES}):
+    with dask.config.set(LOCAL_CLUSTER_CONFIG):
         cluster = distributed.LocalCluster(
             n_workers=n_workers,
             threads_per_worker=1,
