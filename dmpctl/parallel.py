@@ -584,23 +584,6 @@ class ChunkResult:
     duration: Any = None
 
 
-def summary_rows(s, first_run: int = 0) -> str:
-    """The rows of the ``generalize --summary`` CSV for summary ``s``, numbered from ``first_run``.
-
-    The same bytes as ``dmpctl.cli.rollout_cmd.write_summary`` (shortest
-    round-trip ``repr`` of every number).
-    """
-    import numpy as np
-
-    cols = np.column_stack([s.start, s.goal, s.duration, s.final_error, s.peak_vel, s.peak_acc])
-    r = repr
-    held = s.within_limits.tolist()
-    return "".join(
-        f"{i}," + ",".join(map(r, row)) + ("," + ("true" if h else "false")) + "\n"
-        for i, (row, h) in enumerate(zip(cols.tolist(), held, strict=True), start=first_run)
-    )
-
-
 def _primitive(kind: str, mapping):
     from dmpctl.catalog import primitive_from_record
     from dmpctl.storage import Record
@@ -637,6 +620,8 @@ def _generalize_chunk(
     )
     out = ChunkResult(s.n_runs, int((~s.within_limits).sum()))
     if wanted.summary:
+        from dmpctl.io.trajcsv import summary_rows
+
         out.summary = summary_rows(s, first_run)
     if wanted.csv or wanted.arrays:
         _trajectories(prim, s, dt, chunk, first_run, wanted, out)

@@ -252,21 +252,10 @@ def summary_header(names, clearance: bool = False) -> list[str]:
 
 
 def write_summary(fh, s, names, clearance=None) -> None:
-    import numpy as np
+    from dmpctl.io.trajcsv import summary_rows
 
     fh.write(",".join(summary_header(names, clearance is not None)) + "\n")
-    parts = [s.start, s.goal, s.duration, s.final_error, s.peak_vel, s.peak_acc]
-    if clearance is not None:
-        parts.append(clearance)
-    cols = np.column_stack(parts)
-    r = repr
-    held = s.within_limits.tolist()
-    fh.write(
-        "".join(
-            f"{i}," + ",".join(map(r, row)) + ("," + ("true" if h else "false")) + "\n"
-            for i, (row, h) in enumerate(zip(cols.tolist(), held, strict=True))
-        )
-    )
+    fh.write(summary_rows(s, 0, clearance))
 
 
 @click.command("generalize")

@@ -53,6 +53,25 @@ def write_trajectory_csv(stream: IO[str], traj) -> None:
     write_rows(stream, trajectory_columns(traj.t, traj.x, traj.v, traj.a))
 
 
+def summary_rows(s, first_run: int = 0, clearance=None) -> str:
+    """The rows of the ``generalize --summary`` CSV for a BatchSummary ``s``.
+
+    Runs are numbered from ``first_run``; ``clearance (n_runs,)`` adds the
+    ``min_clearance`` column before ``within_limits``. Serial and parallel
+    generalize both write these rows, so their files are the same bytes.
+    """
+    parts = [s.start, s.goal, s.duration, s.final_error, s.peak_vel, s.peak_acc]
+    if clearance is not None:
+        parts.append(clearance)
+    cols = np.column_stack(parts)
+    r = repr
+    held = s.within_limits.tolist()
+    return "".join(
+        f"{i}," + ",".join(map(r, row)) + ("," + ("true" if h else "false")) + "\n"
+        for i, (row, h) in enumerate(zip(cols.tolist(), held, strict=True), start=first_run)
+    )
+
+
 def read_points(path: str, names: Sequence[str], base: np.ndarray, what: str) -> np.ndarray:
     """Rows of per-dimension values (goals, starts) from a CSV file, shape (n_rows, n_dims).
 
