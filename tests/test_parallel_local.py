@@ -202,11 +202,18 @@ def _killing(marker: str, always: bool):
         import importlib
         import os
 
-        if always or not os.path.exists(marker):
+        if always:
             with open(marker, "a") as fh:
                 fh.write("x")
             os._exit(1)
-        return importlib.import_module("dmpctl.parallel")._learn_files(*args)
+        try:
+            # O_EXCL: of two tasks racing on two workers, only the first kills its worker.
+            fd = os.open(marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+        except FileExistsError:
+            return importlib.import_module("dmpctl.parallel")._learn_files(*args)
+        os.write(fd, b"x")
+        os.close(fd)
+        os._exit(1)
 
     return task
 
