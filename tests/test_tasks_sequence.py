@@ -8,9 +8,9 @@ import pytest
 from dmpctl.core.demo import Demo
 from dmpctl.core.fit import learn
 from dmpctl.core.integrate import rollout
-from dmpctl.errors import DataError, UsageError
+from dmpctl.errors import DataError
 from dmpctl.tasks.model import GoalSpec, Step, Task
-from dmpctl.tasks.sequence import compose, obstacles_available, smoothstep
+from dmpctl.tasks.sequence import compose, smoothstep
 
 
 def minjerk_demo(a, b, T, names=("x", "y"), rate=100, curve=0.0):
@@ -204,7 +204,6 @@ def test_obstacles_have_a_center_of_the_primitives_dimensions(prims):
     )
 
 
-@pytest.mark.skipif(not obstacles_available(), reason="dmpctl.core.obstacles is missing")
 @pytest.mark.parametrize("method", ["park", "steering"])
 def test_a_step_avoids_its_obstacles_and_still_hands_over(prims, method):
     """The straight xyz move passes through (0.5, 0.5, 0.5): with the obstacle it goes round."""
@@ -222,19 +221,6 @@ def test_a_step_avoids_its_obstacles_and_still_hands_over(prims, method):
     assert b.jump_pos == 0 and b.jump_vel < 1e-12
     s = c.summary()
     assert s["steps"][0]["min_clearance"] == first.min_clearance
-
-
-def test_obstacles_without_obstacle_avoidance_are_a_usage_error(prims, monkeypatch):
-    import dmpctl.tasks.sequence as seq
-
-    monkeypatch.setattr(seq, "obstacles_available", lambda: False)
-    task = Task(steps=(Step("xyz", obstacles=((0.5, 0.5, 0.5, 0.1),)),), source="t.toml")
-    with pytest.raises(UsageError) as info:
-        compose(task, prims)
-    assert str(info.value) == (
-        "t.toml: step 1: obstacle avoidance is not available in this version of dmpctl "
-        "(dmpctl.core.obstacles is missing): remove the step's obstacles"
-    )
 
 
 def test_summary_is_json_ready(prims):

@@ -383,26 +383,8 @@ def _roll(dmp: DMP, x0, goal, v0, duration: float, t: np.ndarray, terms: Sequenc
     return X, V, A
 
 
-def obstacles_available() -> bool:
-    """Whether :mod:`dmpctl.core.obstacles` (obstacle avoidance) is installed."""
-    import importlib.util
-
-    return importlib.util.find_spec("dmpctl.core.obstacles") is not None
-
-
 def obstacle_couplings(step: Step, names: Sequence[str], where: str) -> Sequence[Any]:
-    """The coupling terms that steer a step around its obstacles.
-
-    Raises
-    ------
-    UsageError
-        Obstacle avoidance (:mod:`dmpctl.core.obstacles`) is not available.
-    """
-    if not obstacles_available():
-        raise UsageError(
-            f"{where}obstacle avoidance is not available in this version of dmpctl "
-            "(dmpctl.core.obstacles is missing): remove the step's obstacles"
-        )
+    """The coupling terms that steer a step around its obstacles."""
     from dmpctl.core.obstacles import Obstacles, avoidance
 
     o = np.array(step.obstacles, dtype=float)
