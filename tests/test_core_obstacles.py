@@ -683,3 +683,16 @@ def test_min_clearance_brute_force_and_moving():
         min_clearance(x, obs, t[:-1])
     with pytest.raises(UsageError, match="obstacles have 3 dimensions, the motion has 2"):
         min_clearance(x[..., :2], obs, t)
+
+
+def test_relative_lambda_scales_with_the_movement_size_squared():
+    from core_demos import smooth_demo
+
+    from dmpctl.core.demo import Demo
+    from dmpctl.core.obstacles import DEFAULT_LAM, relative_lambda
+
+    demo = smooth_demo(2, seed=3)
+    small = dmpctl.learn(Demo(demo.t, demo.y * 0.01), 20)
+    big = dmpctl.learn(Demo(demo.t, demo.y), 20)
+    assert relative_lambda(big) == pytest.approx(1e4 * relative_lambda(small), rel=1e-6)
+    assert relative_lambda(big, 2.0) == pytest.approx(2 * relative_lambda(big) / DEFAULT_LAM)

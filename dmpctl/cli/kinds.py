@@ -142,10 +142,10 @@ def _discrete(prim, req: RolloutRequest) -> Rolled:
     lam = req.lam
     if req.obstacles is not None and req.avoidance == "park":
         # lambda has units of length^2: it is given relative to the learned
-        # movement's size (see movement_size).
-        from dmpctl.core.obstacles import DEFAULT_LAM
+        # movement's size.
+        from dmpctl.core.obstacles import relative_lambda
 
-        lam = (DEFAULT_LAM if req.lam is None else req.lam) * movement_size(prim) ** 2
+        lam = relative_lambda(prim, req.lam)
 
     def run(duration):
         if req.obstacles is None:
@@ -184,20 +184,12 @@ def _discrete(prim, req: RolloutRequest) -> Rolled:
     return Rolled(traj, summary, path=traj)
 
 
-def movement_size(prim) -> float:
-    """Bounding-box diagonal of the learned movement (its default rollout), for lambda."""
-    from dmpctl.core.integrate import rollout
-
-    x = rollout(prim).x
-    return float(np.linalg.norm(np.ptp(x, axis=0))) or 1.0
-
-
 def avoid_batch(prim, obstacles, method, lam, beta, gamma, starts, goals, duration, dt):
     """Rollouts of many runs around obstacles (vectorized across runs), a BatchTrajectory."""
-    from dmpctl.core.obstacles import DEFAULT_LAM, rollout_avoiding
+    from dmpctl.core.obstacles import relative_lambda, rollout_avoiding
 
     if method == "park":
-        lam = (DEFAULT_LAM if lam is None else lam) * movement_size(prim) ** 2
+        lam = relative_lambda(prim, lam)
     return rollout_avoiding(
         prim,
         obstacles,

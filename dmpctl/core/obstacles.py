@@ -539,6 +539,24 @@ class SteeringAngle:
         return out
 
 
+def movement_size(dmp) -> float:
+    """Bounding-box diagonal of a primitive's learned movement (its default rollout).
+
+    lambda of the potential field has units of length^2; the command line and
+    task files give it relative to this size, so that one default suits
+    centimetre strokes and metre reaches alike (see :func:`relative_lambda`).
+    """
+    from dmpctl.core.integrate import rollout
+
+    x = rollout(dmp).x
+    return float(np.linalg.norm(np.ptp(x, axis=0))) or 1.0
+
+
+def relative_lambda(dmp, lam: float | None = None) -> float:
+    """``lam * L^2`` with L = :func:`movement_size` (``lam`` defaults to DEFAULT_LAM)."""
+    return (DEFAULT_LAM if lam is None else lam) * movement_size(dmp) ** 2
+
+
 def avoidance(
     obstacles,
     method: str = "park",

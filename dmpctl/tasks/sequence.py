@@ -239,7 +239,11 @@ def compose(
                         f"{s.primitive!r} has {d} dimensions ({', '.join(names)}): give "
                         f"[{', '.join(names)}, r]"
                     )
-            terms.append((couplings or obstacle_couplings)(s, names, task.where(i)))
+            where = task.where(i)
+            if couplings is None:
+                terms.append(obstacle_couplings(s, names, where, prims[s.primitive]))
+            else:
+                terms.append(couplings(s, names, where))
         else:
             terms.append(())
 
@@ -383,13 +387,18 @@ def _roll(dmp: DMP, x0, goal, v0, duration: float, t: np.ndarray, terms: Sequenc
     return X, V, A
 
 
-def obstacle_couplings(step: Step, names: Sequence[str], where: str) -> Sequence[Any]:
-    """The coupling terms that steer a step around its obstacles."""
-    from dmpctl.core.obstacles import Obstacles, avoidance
+def obstacle_couplings(step: Step, names: Sequence[str], where: str, dmp) -> Sequence[Any]:
+    """The coupling terms that steer a step around its obstacles.
+
+    The Park field's lambda is relative to the primitive's movement size, as on
+    the command line (:func:`dmpctl.core.obstacles.relative_lambda`).
+    """
+    from dmpctl.core.obstacles import Obstacles, avoidance, relative_lambda
 
     o = np.array(step.obstacles, dtype=float)
+    lam = relative_lambda(dmp) if step.avoidance == "park" else None
     try:
-        return [avoidance(Obstacles(o[:, :-1], o[:, -1]), step.avoidance)]
+        return [avoidance(Obstacles(o[:, :-1], o[:, -1]), step.avoidance, lam=lam)]
     except (DataError, UsageError) as e:
         raise type(e)(f"{where}{e}") from None
 
