@@ -127,7 +127,7 @@ def holdout_paths() -> dict[str, tuple[np.ndarray, np.ndarray]]:
 
 def make_scenes(quick: bool = False, holdout: bool = False) -> list[Scene]:
     import dmpctl
-    from dmpctl.core.obstacles import Obstacles
+    from dmpctl.core.coupling.obstacles import Obstacles
 
     scenes = []
     demos = holdout_paths() if holdout else demo_paths()
@@ -177,7 +177,7 @@ class Outcome:
 
 
 def evaluate(scene: Scene, method: str, **params) -> Outcome:
-    from dmpctl.core.obstacles import min_clearance, rollout_avoiding
+    from dmpctl.core.coupling.obstacles import min_clearance, rollout_avoiding
 
     dmp = scene.dmp
     tr = rollout_avoiding(dmp, scene.obstacles, method, t_end=2 * dmp.tau, **params)
@@ -194,7 +194,7 @@ def evaluate(scene: Scene, method: str, **params) -> Outcome:
 
 def goal_error_at(scene: Scene, multiple: float, lam: float, beta: float) -> float:
     """Goal error (of the extent) at ``multiple`` T."""
-    from dmpctl.core.obstacles import rollout_avoiding
+    from dmpctl.core.coupling.obstacles import rollout_avoiding
 
     dmp = scene.dmp
     tr = rollout_avoiding(dmp, scene.obstacles, t_end=multiple * dmp.tau, lam=lam, beta=beta)
@@ -273,7 +273,7 @@ def timed(fn, budget_s: float, min_reps: int = 5, max_reps: int = 200) -> tuple[
 def timing_scene():
     """The 3-D scene of the timing targets: a 1000-sample demo and 5 obstacles on its path."""
     import dmpctl
-    from dmpctl.core.obstacles import Obstacles
+    from dmpctl.core.coupling.obstacles import Obstacles
 
     t, y = demo_paths(N_STEPS)["reach-3d"]
     dmp = dmpctl.learn(dmpctl.Demo(t, y), 50)
@@ -302,8 +302,8 @@ class _MPObstacles:
 
 
 def bench_timing(budget: float, quick: bool) -> dict:
-    from dmpctl.core.obstacles import avoidance, min_clearance, rollout_avoiding
-    from dmpctl.core.stepper import rollout_coupled
+    from dmpctl.core.coupling.obstacles import avoidance, min_clearance, rollout_avoiding
+    from dmpctl.core.coupling.stepper import rollout_coupled
 
     t, y, dmp, obs, goals, extent = timing_scene()
     out: dict = {"extent": extent, "n_steps": len(t)}
@@ -343,7 +343,7 @@ def bench_timing(budget: float, quick: bool) -> dict:
         mdmp.configure(goal_y=g)
         mdmp.open_loop(coupling_term=coupling)
     loop_s = (time.perf_counter() - t0) * (n_batch / n_loop)
-    from dmpctl.core.obstacles import Obstacles
+    from dmpctl.core.coupling.obstacles import Obstacles
 
     n = min(len(tm), len(t))
     out["mp"] = {
@@ -399,7 +399,7 @@ def versions() -> str:
 def report(
     rows, chosen, holdout, slow, n_held, per_scene, steer_rows, timing, machine, elapsed
 ) -> str:
-    from dmpctl.core import obstacles as ob
+    from dmpctl.core.coupling import obstacles as ob
 
     L = [BEGIN, "## Obstacle avoidance", ""]
     cmd = " ".join(["python", "bench/bench_obstacles.py", *sys.argv[1:]])
@@ -627,7 +627,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-write", action="store_true", help="print only")
     ap.add_argument("--skip-sweep", action="store_true", help="timings only (no results.md)")
     args = ap.parse_args(argv)
-    from dmpctl.core import obstacles as ob
+    from dmpctl.core.coupling import obstacles as ob
 
     machine = machine_line()
     start = time.perf_counter()

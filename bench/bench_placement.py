@@ -8,12 +8,12 @@ threadpoolctl for ``--blas-threads``)::
 For every demo (the sample data: the 12 handwriting strokes, the 3 arm reach-and-place
 demos one by one, the pouring demo, the noisy reach raw and resampled + smoothed, the
 end-effector pose as 7 plain dimensions; and the 12 generated shapes of bench/demos.py)
-it measures the reproduction RMSE (:func:`dmpctl.core.kernel_search.pooled_rmse`, the
+it measures the reproduction RMSE (:func:`dmpctl.core.discrete.kernel_search.pooled_rmse`, the
 RMSE ``dmpctl learn`` reports) with equally spaced (``time``) and ``optimized`` placement
 for N = 10, 20, 30 and 50 kernels, and the number of kernels each placement needs to reach
-the equally spaced 50-kernel error (found with :func:`~dmpctl.core.kernel_search.learn_auto`:
+the equally spaced 50-kernel error (found with :func:`~dmpctl.core.discrete.kernel_search.learn_auto`:
 doubling then bisection). The same summary is repeated with kernel overlap 0.5, and the
-three criteria of dmpctl/core/placement_opt.py are compared at 10 and 25 kernels. Then it
+three criteria of dmpctl/core/discrete/placement_opt.py are compared at 10 and 25 kernels. Then it
 times optimized placement on the 1000-sample 7-D demos with 50 kernels (warm, and the first
 call in a fresh interpreter, imports included).
 
@@ -112,7 +112,7 @@ def generated_cases() -> list[Case]:
 
 def evaluate(case: Case, overlap: float) -> Result:
     import dmpctl
-    from dmpctl.core.kernel_search import learn_auto, movement_extent, pooled_rmse
+    from dmpctl.core.discrete.kernel_search import learn_auto, movement_extent, pooled_rmse
 
     demos = case.demos
     res = Result(case, movement_extent(demos))
@@ -146,8 +146,8 @@ def ablation(results: list[Result]) -> dict[str, dict]:
     """Per criterion: median optimized / equally spaced RMSE at ABLATION_N, and the median
     number of kernels needed to reach the equally spaced 50-kernel error."""
     import dmpctl
-    from dmpctl.core import placement_opt
-    from dmpctl.core.kernel_search import learn_auto, pooled_rmse
+    from dmpctl.core.discrete import placement_opt
+    from dmpctl.core.discrete.kernel_search import learn_auto, pooled_rmse
 
     equal = {
         (r.case.name, n): pooled_rmse(dmpctl.learn(r.case.demos, n), r.case.demos)
@@ -212,7 +212,7 @@ def time_placement(
     import dmpctl
     from dmpctl.core.basis import DEFAULT_OVERLAP, place_kernels
     from dmpctl.core.canonical import DEFAULT_ALPHA
-    from dmpctl.core.fit import DEFAULT_K, fit_samples
+    from dmpctl.core.discrete.fit import DEFAULT_K, fit_samples
 
     D = 2.0 * np.sqrt(DEFAULT_K)
     out = {}
@@ -376,7 +376,7 @@ def markdown(results, results_05, abl, timing, timing_1, cold, meta, notes) -> s
         "",
         "Median over all demos of optimized RMSE / equally spaced RMSE, and of the kernels "
         "needed to reach the equally spaced 50-kernel error, with each criterion of "
-        "dmpctl/core/placement_opt.py (overlap " + str(meta["overlap"]) + ").",
+        "dmpctl/core/discrete/placement_opt.py (overlap " + str(meta["overlap"]) + ").",
         "",
         "| criterion | "
         + " | ".join(f"RMSE ratio, N={n}" for n in ABLATION_N)

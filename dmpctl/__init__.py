@@ -16,13 +16,13 @@ __version__ = "0.1.0"
 
 _LAZY = {
     "Demo": "dmpctl.core.demo",
-    "DMP": "dmpctl.core.primitive",
+    "DMP": "dmpctl.core.discrete.model",
     "Trajectory": "dmpctl.core.trajectory",
     "BatchTrajectory": "dmpctl.core.trajectory",
-    "learn": "dmpctl.core.fit",
-    "rollout": "dmpctl.core.integrate",
-    "rollout_batch": "dmpctl.core.integrate",
-    "DMPStepper": "dmpctl.core.stepper",
+    "learn": "dmpctl.core.discrete.fit",
+    "rollout": "dmpctl.core.discrete.rollout",
+    "rollout_batch": "dmpctl.core.discrete.rollout",
+    "DMPStepper": "dmpctl.core.coupling.stepper",
     "DmpctlError": "dmpctl.errors",
     "DataError": "dmpctl.errors",
     "LibraryError": "dmpctl.errors",

@@ -14,7 +14,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from dmpctl import __version__
-from dmpctl.core.primitive import DMP
+from dmpctl.core.discrete.model import DMP
 from dmpctl.errors import LibraryError
 
 

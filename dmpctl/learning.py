@@ -16,7 +16,7 @@ import numpy as np
 from dmpctl.core.basis import DEFAULT_OVERLAP
 from dmpctl.core.canonical import DEFAULT_ALPHA
 from dmpctl.core.demo import Demo
-from dmpctl.core.fit import DEFAULT_K
+from dmpctl.core.discrete.fit import DEFAULT_K
 from dmpctl.errors import UsageError
 
 
@@ -117,12 +117,12 @@ def fit(demos: Sequence[Demo], opts: LearnOptions):
     common.setdefault("K", DEFAULT_K)
     common.setdefault("overlap", DEFAULT_OVERLAP)
     if opts.n_kernels == "auto":
-        from dmpctl.core.kernel_search import learn_auto, parse_tolerance
+        from dmpctl.core.discrete.kernel_search import learn_auto, parse_tolerance
 
         tol, relative = parse_tolerance(opts.tolerance)
         placement = discrete.pop("placement")
         return learn_auto(demos, tol, relative=relative, placement=placement, **discrete, **common)
-    from dmpctl.core.fit import learn
+    from dmpctl.core.discrete.fit import learn
 
     return learn(demos, opts.n_kernels, **discrete, **common)
 

@@ -12,7 +12,7 @@ Workers never write the library or an output.
 
 Results are bit for bit those of the serial run: a file is learned by the same
 :func:`dmpctl.learning.learn_file` in either case, and a run's numbers do not
-depend on which other runs share its batch (:mod:`dmpctl.core.integrate`), so
+depend on which other runs share its batch (:mod:`dmpctl.core.discrete.rollout`), so
 cutting the runs into chunks changes nothing. This holds on workers with the
 same dmpctl, numpy and BLAS as the client; the runner refuses workers whose
 dmpctl version differs.
@@ -632,7 +632,7 @@ def _trajectories(prim, s, dt, chunk, first_run, wanted: Wanted, out: ChunkResul
     """The runs of ``s`` as long CSV text and/or arrays, batched as ``write_runs`` does."""
     import io
 
-    from dmpctl.core.integrate import rollout_batch
+    from dmpctl.core.discrete.rollout import rollout_batch
     from dmpctl.io.trajcsv import trajectory_columns, write_rows
 
     text = io.StringIO() if wanted.csv else None

@@ -480,7 +480,7 @@ def test_malformed_mappings_are_refused(cdmp, change, message):
 
 
 def test_position_view(cdmp):
-    from dmpctl.core.integrate import rollout
+    from dmpctl.core.discrete.rollout import rollout
 
     pos = cdmp.position
     assert pos.names == ("x", "y", "z") and pos.n_dims == 3

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import dmpctl
-from dmpctl.core.obstacles import (
+from dmpctl.core.coupling.obstacles import (
     DEFAULT_BETA,
     DEFAULT_LAM,
     DynamicPotentialField,
@@ -23,7 +23,7 @@ from dmpctl.core.obstacles import (
     read_obstacles_csv,
     rollout_avoiding,
 )
-from dmpctl.core.stepper import DMPStepper, rollout_coupled
+from dmpctl.core.coupling.stepper import DMPStepper, rollout_coupled
 from dmpctl.errors import DataError, UsageError
 
 # --- fixtures ----------------------------------------------------------------------------------
@@ -689,7 +689,7 @@ def test_relative_lambda_scales_with_the_movement_size_squared():
     from core_demos import smooth_demo
 
     from dmpctl.core.demo import Demo
-    from dmpctl.core.obstacles import DEFAULT_LAM, relative_lambda
+    from dmpctl.core.coupling.obstacles import DEFAULT_LAM, relative_lambda
 
     demo = smooth_demo(2, seed=3)
     small = dmpctl.learn(Demo(demo.t, demo.y * 0.01), 20)

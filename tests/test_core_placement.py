@@ -8,18 +8,18 @@ from cli_helpers import SAMPLES
 from core_demos import smooth_demo
 
 import dmpctl
-from dmpctl.core import placement_opt
+from dmpctl.core.discrete import placement_opt
 from dmpctl.core.basis import PLACEMENTS, place_equal_time, place_kernels, widths_from_overlap
 from dmpctl.core.demo import Demo
-from dmpctl.core.fit import DEFAULT_K, DEFAULT_RIDGE, fit_samples, solve_weights
-from dmpctl.core.integrate import rollout
-from dmpctl.core.kernel_search import (
+from dmpctl.core.discrete.fit import DEFAULT_K, DEFAULT_RIDGE, fit_samples, solve_weights
+from dmpctl.core.discrete.rollout import rollout
+from dmpctl.core.discrete.kernel_search import (
     learn_auto,
     movement_extent,
     parse_tolerance,
     pooled_rmse,
 )
-from dmpctl.core.primitive import DMP
+from dmpctl.core.discrete.model import DMP
 from dmpctl.errors import DataError, UsageError
 from dmpctl.io import read_demos
 

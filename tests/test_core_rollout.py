@@ -8,8 +8,8 @@ from scipy.integrate import solve_ivp
 import dmpctl
 from dmpctl.core.basis import place_kernels
 from dmpctl.core.demo import Demo
-from dmpctl.core.primitive import DMP
-from dmpctl.core.stepper import DMPStepper, rollout_coupled
+from dmpctl.core.discrete.model import DMP
+from dmpctl.core.coupling.stepper import DMPStepper, rollout_coupled
 from dmpctl.errors import DataError, UsageError
 
 
@@ -222,7 +222,7 @@ def test_coupling_term_is_added(demo7):
 
 
 def test_long_rollouts_integrated_directly_match_the_shared_responses(demo7, monkeypatch):
-    from dmpctl.core import kernel_responses as kr
+    from dmpctl.core.discrete import responses as kr
 
     dmp = dmpctl.learn(demo7, 30)
     goal = dmp.goal + 0.3
@@ -237,7 +237,7 @@ def test_long_rollouts_integrated_directly_match_the_shared_responses(demo7, mon
 
 
 def test_repeated_rollouts_are_bit_identical(demo7):
-    from dmpctl.core import kernel_responses as kr
+    from dmpctl.core.discrete import responses as kr
 
     dmp = dmpctl.learn(demo7, 30)
     kr.clear_cache()

@@ -5,7 +5,7 @@ import pytest
 from cli_helpers import SAMPLES
 
 from dmpctl.core.demo import Demo
-from dmpctl.core.fit import learn
+from dmpctl.core.discrete.fit import learn
 from dmpctl.errors import DataError, UsageError
 from dmpctl.tasks.segment import parse_segment_option, segment_at, segment_auto
 from dmpctl.tasks.sequence import compose

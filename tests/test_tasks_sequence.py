@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from dmpctl.core.demo import Demo
-from dmpctl.core.fit import learn
-from dmpctl.core.integrate import rollout
+from dmpctl.core.discrete.fit import learn
+from dmpctl.core.discrete.rollout import rollout
 from dmpctl.errors import DataError
 from dmpctl.tasks.model import GoalSpec, Step, Task
 from dmpctl.tasks.sequence import compose, smoothstep

@@ -35,7 +35,7 @@ class RolloutRequest:
     goal_quat: str | None = None
     limits: object = None
     fit_limits: bool = False
-    obstacles: object = None  # dmpctl.core.obstacles.Obstacles
+    obstacles: object = None  # dmpctl.core.coupling.obstacles.Obstacles
     avoidance: str = "park"
     lam: float | None = None
     beta: float | None = None
@@ -118,7 +118,7 @@ def _scale_for_limits(limits, pv, pa) -> float:
 
 
 def _discrete(prim, req: RolloutRequest) -> Rolled:
-    from dmpctl.core.integrate import rollout
+    from dmpctl.core.discrete.rollout import rollout
 
     _refuse(
         req,
@@ -143,14 +143,14 @@ def _discrete(prim, req: RolloutRequest) -> Rolled:
     if req.obstacles is not None and req.avoidance == "park":
         # lambda has units of length^2: it is given relative to the learned
         # movement's size.
-        from dmpctl.core.obstacles import relative_lambda
+        from dmpctl.core.coupling.obstacles import relative_lambda
 
         lam = relative_lambda(prim, req.lam)
 
     def run(duration):
         if req.obstacles is None:
             return rollout(prim, x0=x0, goal=g, duration=duration, dt=dt, v0=v)
-        from dmpctl.core.obstacles import rollout_avoiding
+        from dmpctl.core.coupling.obstacles import rollout_avoiding
 
         return rollout_avoiding(
             prim,
@@ -175,7 +175,7 @@ def _discrete(prim, req: RolloutRequest) -> Rolled:
         traj = run(T * _scale_for_limits(req.limits, pv, pa))
         summary, _, _ = peaks_summary(names, traj, goal, req.limits)
     if req.obstacles is not None:
-        from dmpctl.core.obstacles import min_clearance
+        from dmpctl.core.coupling.obstacles import min_clearance
 
         summary["min_clearance"] = float(min_clearance(traj.x, req.obstacles, traj.t))
         summary["avoidance"] = req.avoidance
@@ -186,7 +186,7 @@ def _discrete(prim, req: RolloutRequest) -> Rolled:
 
 def avoid_batch(prim, obstacles, method, lam, beta, gamma, starts, goals, duration, dt):
     """Rollouts of many runs around obstacles (vectorized across runs), a BatchTrajectory."""
-    from dmpctl.core.obstacles import relative_lambda, rollout_avoiding
+    from dmpctl.core.coupling.obstacles import relative_lambda, rollout_avoiding
 
     if method == "park":
         lam = relative_lambda(prim, lam)
@@ -211,7 +211,7 @@ def summarize_avoiding(prim, avoid: dict, starts, goals, durations, dt, limits, 
     duration and integrated ``chunk`` at a time (vectorized across runs).
     """
     from dmpctl.core.batch import BatchSummary, peak
-    from dmpctl.core.obstacles import min_clearance
+    from dmpctl.core.coupling.obstacles import min_clearance
 
     R, d = goals.shape
     final, pv, pa, clear = np.empty(R), np.empty((R, d)), np.empty((R, d)), np.empty(R)
@@ -251,7 +251,7 @@ def load_obstacles(specs, path):
     """The obstacles of ``--obstacle``/``--obstacles``, or None."""
     if not specs and not path:
         return None
-    from dmpctl.core.obstacles import Obstacles, parse_obstacles, read_obstacles_csv
+    from dmpctl.core.coupling.obstacles import Obstacles, parse_obstacles, read_obstacles_csv
 
     parts = []
     if specs:

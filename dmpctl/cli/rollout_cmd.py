@@ -470,7 +470,7 @@ def write_runs(prim, name, kind, output, rrd, s, dt, chunk, bar, avoid=None) -> 
     """Roll out every run of summary ``s`` and stream it to the outputs, in run order."""
     import contextlib
 
-    from dmpctl.core.integrate import rollout_batch
+    from dmpctl.core.discrete.rollout import rollout_batch
     from dmpctl.io.trajcsv import trajectory_columns, trajectory_header, write_rows
 
     R = s.n_runs

@@ -212,7 +212,7 @@ def place_kernels(
     if n_kernels < 1:
         raise UsageError(f"number of kernels must be at least 1, got {n_kernels}")
     if placement not in PLACEMENTS:
-        import dmpctl.core.placement_opt  # noqa: F401  (registers "optimized")
+        import dmpctl.core.discrete.placement_opt  # noqa: F401  (registers "optimized")
     fn = PLACEMENTS.get(placement)
     if fn is None:
         known = ", ".join(sorted(PLACEMENTS))

@@ -3,7 +3,7 @@
 For a parameter study only a few numbers per run matter: the final error, the
 peak speed and acceleration per dimension, and whether they stay within the
 actuator limits. Runs are grouped by duration; each group shares one set of
-responses (:func:`dmpctl.core.integrate.responses`) and is processed in chunks,
+responses (:func:`dmpctl.core.discrete.rollout.responses`) and is processed in chunks,
 so memory stays bounded for any number of runs.
 
 Temporal scaling: rolling out with duration ``k T`` instead of ``T`` (and the
@@ -20,8 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dmpctl.core.integrate import responses, time_grid
-from dmpctl.core.primitive import DMP
+from dmpctl.core.discrete.rollout import responses, time_grid
+from dmpctl.core.discrete.model import DMP
 from dmpctl.core.validation import check_batch
 from dmpctl.errors import DataError, UsageError
 

@@ -7,8 +7,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from dmpctl.core.demo import Demo
-from dmpctl.core.integrate import rollout
-from dmpctl.core.primitive import DMP
+from dmpctl.core.discrete.rollout import rollout
+from dmpctl.core.discrete.model import DMP
 
 
 @dataclass(frozen=True)

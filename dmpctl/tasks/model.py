@@ -120,7 +120,7 @@ class Step:
         Spherical obstacles to avoid during this step: the center (one value per
         dimension) then the radius, ``(x, y, z, r)`` in 3-D.
     avoidance : {"park", "steering"}
-        The obstacle-avoidance coupling (:func:`dmpctl.core.obstacles.avoidance`):
+        The obstacle-avoidance coupling (:func:`dmpctl.core.coupling.obstacles.avoidance`):
         Park et al.'s dynamic potential field or Hoffmann et al.'s steering angle.
     """
 

@@ -40,7 +40,7 @@ from typing import Any
 
 import numpy as np
 
-from dmpctl.core.primitive import DMP
+from dmpctl.core.discrete.model import DMP
 from dmpctl.core.trajectory import Trajectory
 from dmpctl.errors import DataError, UsageError
 from dmpctl.tasks.model import Step, Task
@@ -370,11 +370,11 @@ def _goal(step: Step, dmp: DMP, x0: np.ndarray) -> np.ndarray:
 def _roll(dmp: DMP, x0, goal, v0, duration: float, t: np.ndarray, terms: Sequence[Any]):
     """x, v, a (n, d) of ``dmp`` on the uniform grid ``t`` (from 0), time constant ``duration``."""
     if not terms:
-        from dmpctl.core.integrate import responses
+        from dmpctl.core.discrete.rollout import responses
 
         st = responses(dmp, duration, t).combine(x0, goal, v0)
         return st[0], st[1], st[2]
-    from dmpctl.core.stepper import DMPStepper
+    from dmpctl.core.coupling.stepper import DMPStepper
 
     st = DMPStepper(dmp, x0=x0, goal=goal, v0=v0, duration=duration, couplings=terms)
     n = t.shape[0]
@@ -391,9 +391,9 @@ def obstacle_couplings(step: Step, names: Sequence[str], where: str, dmp) -> Seq
     """The coupling terms that steer a step around its obstacles.
 
     The Park field's lambda is relative to the primitive's movement size, as on
-    the command line (:func:`dmpctl.core.obstacles.relative_lambda`).
+    the command line (:func:`dmpctl.core.coupling.obstacles.relative_lambda`).
     """
-    from dmpctl.core.obstacles import Obstacles, avoidance, relative_lambda
+    from dmpctl.core.coupling.obstacles import Obstacles, avoidance, relative_lambda
 
     o = np.array(step.obstacles, dtype=float)
     lam = relative_lambda(dmp) if step.avoidance == "park" else None

@@ -30,7 +30,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from dmpctl.core.demo import Demo
-from dmpctl.core.primitive import DMP
+from dmpctl.core.discrete.model import DMP
 from dmpctl.errors import DataError, UsageError
 
 #: First number of kernels tried by the doubling search.
@@ -141,7 +141,7 @@ def learn_auto(
     Parameters
     ----------
     demos : Demo or sequence of Demo
-        As for :func:`dmpctl.core.fit.learn`.
+        As for :func:`dmpctl.core.discrete.fit.learn`.
     tolerance : float
         Largest acceptable :func:`pooled_rmse`: in the demonstrations' units, or with
         ``relative`` a fraction of :func:`movement_extent` (0.02 for 2%; see
@@ -152,7 +152,7 @@ def learn_auto(
     max_kernels : int
         Largest number of kernels tried.
     **learn_kwargs
-        Passed to :func:`~dmpctl.core.fit.learn` (formulation, regression, K, ...).
+        Passed to :func:`~dmpctl.core.discrete.fit.learn` (formulation, regression, K, ...).
 
     Returns
     -------
@@ -168,7 +168,7 @@ def learn_auto(
     UsageError
         For a tolerance that is not positive and finite, or a bad ``max_kernels``.
     """
-    from dmpctl.core.fit import learn
+    from dmpctl.core.discrete.fit import learn
 
     demos = [demos] if isinstance(demos, Demo) else list(demos)
     if not demos:

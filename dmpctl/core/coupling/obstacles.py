@@ -546,7 +546,7 @@ def movement_size(dmp) -> float:
     task files give it relative to this size, so that one default suits
     centimetre strokes and metre reaches alike (see :func:`relative_lambda`).
     """
-    from dmpctl.core.integrate import rollout
+    from dmpctl.core.discrete.rollout import rollout
 
     x = rollout(dmp).x
     return float(np.linalg.norm(np.ptp(x, axis=0))) or 1.0
@@ -610,7 +610,7 @@ def rollout_avoiding(
     couplings: Sequence = (),
     **kwargs,
 ):
-    """:func:`dmpctl.core.stepper.rollout_coupled` with obstacle avoidance.
+    """:func:`dmpctl.core.coupling.stepper.rollout_coupled` with obstacle avoidance.
 
     The term's ``tau`` is the rollout's duration (``kwargs["duration"]``, default the
     primitive's), so moving obstacles work without further arguments. A single run
@@ -635,7 +635,7 @@ def rollout_avoiding(
     BatchTrajectory
         x, v, a of shape (n_runs, n_steps, n_dims).
     """
-    from dmpctl.core.stepper import DMPStepper, rollout_coupled
+    from dmpctl.core.coupling.stepper import DMPStepper, rollout_coupled
 
     obstacles = _as_obstacles(obstacles)
     obstacles.check_dims(dmp.n_dims)
@@ -711,13 +711,13 @@ def _steer3(x0, x1, x2, v0, v1, v2, obs, gamma, beta, eps):
 
 
 def _rk4_single(dmp, st, term, dt, t_end):
-    """One run of :func:`dmpctl.core.stepper._rk4_fixed_goal` in plain Python floats.
+    """One run of :func:`dmpctl.core.coupling.stepper._rk4_fixed_goal` in plain Python floats.
 
     The same scheme, stage for stage (F exact at the stage times, the first stage reused
     as the sample's acceleration), for static obstacles in 2-D (embedded in 3-D with
     z = 0, which leaves every z component exactly 0) or 3-D.
     """
-    from dmpctl.core.integrate import time_grid
+    from dmpctl.core.discrete.rollout import time_grid
     from dmpctl.core.trajectory import BatchTrajectory
     from dmpctl.core.validation import check_positive
 

@@ -27,7 +27,7 @@ from collapsing onto a few samples and fitting noise:
 Criterion
 ---------
 For given kernels the weights are a linear least-squares problem (as in
-:func:`dmpctl.core.fit.solve_weights`, ridge included), so only the nonlinear parameters
+:func:`dmpctl.core.discrete.fit.solve_weights`, ridge included), so only the nonlinear parameters
 are optimized (variable projection): the weights are eliminated and the criterion is a
 function of ``(a, b)`` alone, the demonstrations' reproduction error:
 
@@ -63,8 +63,8 @@ Method
    1000-sample demo on the 2-core development machine; here a step is the normal
    equations of ``2N - 1`` unknowns.)
 3. The result is kept only if it is no worse than the equally spaced placement, with the
-   weights :func:`~dmpctl.core.fit.learn` computes for each: on the reproduction RMSE over
-   the demonstrations (:func:`dmpctl.core.kernel_search.pooled_rmse`, the RMSE ``learn``
+   weights :func:`~dmpctl.core.discrete.fit.learn` computes for each: on the reproduction RMSE over
+   the demonstrations (:func:`dmpctl.core.discrete.kernel_search.pooled_rmse`, the RMSE ``learn``
    reports), or without the demonstrations on the criterion over every sample; otherwise
    the equally spaced kernels are returned (labelled ``optimized``, the strategy that
    chose them).
@@ -204,7 +204,7 @@ class _Problem:
         return diff, phi
 
     def _solve(self, phi: np.ndarray) -> tuple[_Gram, np.ndarray, np.ndarray]:
-        """Least-squares weights ``(N, d)`` as :func:`~dmpctl.core.fit.solve_weights` has them
+        """Least-squares weights ``(N, d)`` as :func:`~dmpctl.core.discrete.fit.solve_weights` has them
         (ridge on the column-normalized regressors) and the residual ``F - phi w``."""
         gram = _Gram(phi, self.ridge)
         w = gram.solve(phi.T @ self.F)
@@ -322,7 +322,7 @@ class _Problem:
 
 
 class _Gram:
-    """Solves with ``Phi^T Phi`` regularized as :func:`~dmpctl.core.fit.solve_weights` does:
+    """Solves with ``Phi^T Phi`` regularized as :func:`~dmpctl.core.discrete.fit.solve_weights` does:
     ``diag(1/scale) (Phin^T Phin + ridge I)^-1 diag(1/scale)``, ``Phin = Phi / scale``."""
 
     def __init__(self, phi: np.ndarray, ridge: float) -> None:
@@ -577,12 +577,12 @@ def _optimize(problem: _Problem, theta0: np.ndarray, max_jacobians: int) -> np.n
 def _learned_weights(
     kernels: Kernels, samples: Sequence, alpha: float, regression: str, ridge: float
 ) -> np.ndarray:
-    """The weights :func:`dmpctl.core.fit.learn` computes for these kernels.
+    """The weights :func:`dmpctl.core.discrete.fit.learn` computes for these kernels.
 
     Including its densification of the regression points where kernels are narrower than
     the sample spacing.
     """
-    from dmpctl.core.fit import densify, kernel_width_in_time, solve_weights
+    from dmpctl.core.discrete.fit import densify, kernel_width_in_time, solve_weights
 
     width = kernel_width_in_time(kernels, alpha)
     dense = [densify(x, alpha, width) for x in samples]
@@ -608,7 +608,7 @@ def _primitive(
     D: float,
 ):
     """The primitive ``learn`` makes with these kernels and weights."""
-    from dmpctl.core.primitive import DMP
+    from dmpctl.core.discrete.model import DMP
 
     return DMP(
         weights=weights,
@@ -630,7 +630,7 @@ def _primitive(
 def _reproduction_residual(dmp, demo) -> np.ndarray:
     """``y - x`` on the demo's samples, ``x`` the rollout of
     :func:`dmpctl.core.quality.reproduction_error`."""
-    from dmpctl.core.integrate import rollout
+    from dmpctl.core.discrete.rollout import rollout
 
     t = demo.t - demo.t[0]
     T = float(t[-1])
@@ -668,18 +668,18 @@ def place_optimized(
     overlap : float
         Height at which neighbouring kernels cross in the starting placement; the widths
         then stay within the bounds around it.
-    samples : sequence of :class:`~dmpctl.core.fit.FitSample`
-        The demonstrations' regression data (:func:`dmpctl.core.fit.learn` passes them).
+    samples : sequence of :class:`~dmpctl.core.discrete.fit.FitSample`
+        The demonstrations' regression data (:func:`dmpctl.core.discrete.fit.learn` passes them).
     demos : sequence of :class:`~dmpctl.core.demo.Demo`, optional
         The demonstrations, for the reproduction-RMSE check (``learn`` passes them);
         without them only the criterion is checked.
     formulation : {"pastor", "ijspeert"}
     K, D : float, optional
-        Stiffness and damping (defaults as in :func:`~dmpctl.core.fit.learn`).
+        Stiffness and damping (defaults as in :func:`~dmpctl.core.discrete.fit.learn`).
     regression : {"ridge", "lwr"}
     ridge : float, optional
         How the final weights are solved, for the comparison with equal spacing
-        (default :data:`~dmpctl.core.fit.DEFAULT_RIDGE`). The optimizer itself always
+        (default :data:`~dmpctl.core.discrete.fit.DEFAULT_RIDGE`). The optimizer itself always
         assumes ridge regression.
     max_jacobians : int
         Jacobians of the criterion the optimizer may evaluate.
@@ -690,7 +690,7 @@ def place_optimized(
         With ``placement="optimized"``: the optimized kernels, or the equally spaced ones
         where those are at least as good.
     """
-    from dmpctl.core.fit import DEFAULT_K, DEFAULT_RIDGE
+    from dmpctl.core.discrete.fit import DEFAULT_K, DEFAULT_RIDGE
 
     if not samples:
         raise UsageError("optimized kernel placement needs the demonstrations (use learn)")
@@ -718,7 +718,7 @@ def place_optimized(
     best = Kernels(c, h, "optimized")
     w_best = _learned_weights(best, samples, alpha, regression, ridge)
     if checked:
-        from dmpctl.core.kernel_search import pooled_rmse
+        from dmpctl.core.discrete.kernel_search import pooled_rmse
 
         rmse_best = pooled_rmse(_primitive(best, w_best, *prim), demos)
         better = rmse_best <= pooled_rmse(dmp_equal, demos)

@@ -20,8 +20,8 @@ from collections.abc import Sequence
 import numpy as np
 
 from dmpctl.core.coupling import CouplingTerm, total_coupling
-from dmpctl.core.integrate import time_grid
-from dmpctl.core.primitive import DMP
+from dmpctl.core.discrete.rollout import time_grid
+from dmpctl.core.discrete.model import DMP
 from dmpctl.core.trajectory import BatchTrajectory, Trajectory
 from dmpctl.core.validation import check_batch, check_positive
 from dmpctl.errors import UsageError

@@ -18,9 +18,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dmpctl.core import kernel_responses as kr
+from dmpctl.core.discrete import responses as kr
 from dmpctl.core import lti
-from dmpctl.core.primitive import DMP
+from dmpctl.core.discrete.model import DMP
 from dmpctl.core.trajectory import BatchTrajectory, Trajectory
 from dmpctl.core.validation import check_batch, check_positive, check_vector
 from dmpctl.errors import UsageError
@@ -149,7 +149,7 @@ def integrate_one(dmp: DMP, t: np.ndarray, tau: float, x0, goal, v0) -> np.ndarr
 def responses(dmp: DMP, duration: float, t: np.ndarray) -> Responses:
     """Responses of ``dmp`` with time constant ``duration`` on a uniform grid ``t``.
 
-    From the shared kernel responses (:mod:`dmpctl.core.kernel_responses`),
+    From the shared kernel responses (:mod:`dmpctl.core.discrete.responses`),
     or directly for this primitive's weights when the grid is too long to keep.
     """
     tau = duration
@@ -198,7 +198,7 @@ def responses(dmp: DMP, duration: float, t: np.ndarray) -> Responses:
 
 def kernel_time_width(dmp: DMP) -> float:
     """Narrowest kernel's standard deviation in normalized time ``u = t / tau``."""
-    from dmpctl.core.fit import kernel_width_in_time
+    from dmpctl.core.discrete.fit import kernel_width_in_time
 
     return kernel_width_in_time(dmp.kernels, dmp.alpha)
 

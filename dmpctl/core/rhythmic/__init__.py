@@ -62,7 +62,7 @@ import numpy as np
 from dmpctl.core import lti
 from dmpctl.core.demo import Demo
 from dmpctl.core.derivatives import velocity_acceleration
-from dmpctl.core.fit import DEFAULT_K, DEFAULT_RIDGE
+from dmpctl.core.discrete.fit import DEFAULT_K, DEFAULT_RIDGE
 from dmpctl.core.quality import FitQuality
 from dmpctl.core.trajectory import BatchTrajectory, Trajectory
 from dmpctl.core.validation import (
@@ -998,7 +998,7 @@ def _timing(dmp: RhythmicDMP, duration, n_cycles, period, dt):
         duration = n_cycles * period
     duration = check_positive(duration, "duration")
     dt = dmp.dt if dt is None else check_positive(dt, "dt")
-    from dmpctl.core.integrate import time_grid
+    from dmpctl.core.discrete.rollout import time_grid
 
     return period, time_grid(duration, dt)
 

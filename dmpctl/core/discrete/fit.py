@@ -31,7 +31,7 @@ from dmpctl.core.canonical import DEFAULT_ALPHA
 from dmpctl.core.demo import Demo
 from dmpctl.core.derivatives import velocity_acceleration
 from dmpctl.core.formulation import formulation as get_formulation
-from dmpctl.core.primitive import DMP
+from dmpctl.core.discrete.model import DMP
 from dmpctl.errors import DataError, DmpctlWarning, UsageError
 
 DEFAULT_K = 156.25

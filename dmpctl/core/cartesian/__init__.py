@@ -1,6 +1,6 @@
 """Cartesian DMPs: a 3-D position DMP and a unit-quaternion orientation DMP in step.
 
-Position (Ude et al. 2014, sec. II) is the discrete DMP of :mod:`dmpctl.core.fit`, three
+Position (Ude et al. 2014, sec. II) is the discrete DMP of :mod:`dmpctl.core.discrete.fit`, three
 transformation systems on the canonical system ``tau ds/dt = -alpha s``.
 
 Orientation is a unit quaternion ``q`` (w, x, y, z, see :mod:`dmpctl.core.quaternion`)
@@ -22,7 +22,7 @@ that is, the discrete DMP with goal 0 and start ``e0 = 2 log(q0 g*)``, sharing t
 the kernels and the time constant tau with the position. Consequences:
 
 * the orientation system is linear, so it is integrated exactly (no step error) by the same
-  machinery as the position (:func:`dmpctl.core.integrate.rollout`), vectorized in time, and a
+  machinery as the position (:func:`dmpctl.core.discrete.rollout.rollout`), vectorized in time, and a
   change of tau stretches position and orientation identically;
 * ``q = exp(e / 2) g`` is unit-norm to rounding at every sample, and continuous in time, so it
   never flips sign; e -> 0 as s -> 0 from any start, so q reaches g;
@@ -47,9 +47,9 @@ from dmpctl.core import quaternion as Q
 from dmpctl.core.basis import DEFAULT_OVERLAP, Kernels
 from dmpctl.core.canonical import DEFAULT_ALPHA
 from dmpctl.core.demo import Demo
-from dmpctl.core.fit import DEFAULT_RIDGE, learn
-from dmpctl.core.integrate import rollout, rollout_batch
-from dmpctl.core.primitive import DMP
+from dmpctl.core.discrete.fit import DEFAULT_RIDGE, learn
+from dmpctl.core.discrete.rollout import rollout, rollout_batch
+from dmpctl.core.discrete.model import DMP
 from dmpctl.core.trajectory import Trajectory
 from dmpctl.core.validation import check_batch, check_positive, check_vector
 from dmpctl.errors import DataError, UsageError
@@ -457,7 +457,7 @@ def learn_cartesian(
     Each demonstration's quaternions are normalized and made continuous in sign (the first
     demo's first quaternion keeps its sign; later demos start in its hemisphere), the goal
     is its last orientation ``g``, and ``e(t) = 2 log(q(t) g*)`` is learned together with the
-    position as one 6-D discrete DMP (:func:`dmpctl.core.fit.learn`: shared kernels, phase
+    position as one 6-D discrete DMP (:func:`dmpctl.core.discrete.fit.learn`: shared kernels, phase
     and duration; see the module docstring for the equations).
 
     Parameters
@@ -468,7 +468,7 @@ def learn_cartesian(
     n_kernels : int
         Kernels per dimension (shared by position and orientation).
     formulation, placement, regression, D, alpha, overlap, ridge
-        As in :func:`dmpctl.core.fit.learn`.
+        As in :func:`dmpctl.core.discrete.fit.learn`.
     K : float
         Stiffness, default :data:`DEFAULT_CARTESIAN_K` (400; see there why not 156.25).
 
