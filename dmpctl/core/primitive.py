@@ -1,0 +1,287 @@
+"""The interface every primitive kind implements, and the requests it answers.
+
+A kind (discrete, rhythmic, Cartesian, ...) is a package under ``dmpctl.core``
+whose primitive class satisfies :class:`Primitive`; the registry
+(:mod:`dmpctl.kinds`) maps a stored kind name to it. Pipelines (learn, rollout,
+generalize, compose, inspect) talk to a primitive only through this interface
+and never ask which kind they hold.
+
+Names. ``names`` are the columns of the primitive's trajectories (a pose:
+``x y z qw qx qy qz``, so ``n_dims == len(names)`` always). ``point_names`` are
+the coordinates that a start, a goal, a start velocity, a velocity limit and an
+obstacle are given in (a pose: ``x y z``; the other kinds: ``names``).
+``duration`` is the learned duration of the movement in seconds (a rhythmic
+primitive: its demonstration, ``cycles * period``).
+
+Requests are typed and parsed once, at the edge (numbers, not strings).
+Kind-specific parameters travel in ``options`` and each kind validates its own
+(:attr:`Primitive.rollout_options` lists them), refusing the others.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
+from typing import Any, ClassVar, Protocol, runtime_checkable
+
+import numpy as np
+
+from dmpctl.core.trajectory import BatchTrajectory, Trajectory
+
+
+@dataclass(frozen=True)
+class State:
+    """Where a movement is at one instant, in the primitive's columns (``names``).
+
+    x, v : array, shape (n_dims,)
+        Position and velocity (per second). For a pose, the quaternion's columns
+        hold q (w, x, y, z) and dq/dt.
+    """
+
+    x: np.ndarray
+    v: np.ndarray
+
+
+@dataclass(frozen=True)
+class RolloutRequest:
+    """One rollout.
+
+    Parameters
+    ----------
+    start, goal, v0 : array, shape (n_points,), optional
+        In ``point_names`` (None: the learned start and goal; no v0: the learned
+        start velocity rescaled to the timing, or rest).
+    state : State, optional
+        Start from this full state instead (a task's hand-over); excludes
+        ``start`` and ``v0``.
+    duration : float, optional
+        Seconds of the movement (None: learned duration times ``time_scale``).
+    time_scale : float
+        Factor on the learned timing: 2 is twice as slow (a rhythmic period too).
+    dt : float, optional
+        Output step in seconds (None: the learned one).
+    t_end : float, optional
+        Roll out until this time; past the movement the system keeps running
+        (a discrete one rests at its goal).
+    options : mapping
+        Kind-specific parameters, see :attr:`Primitive.rollout_options`.
+    """
+
+    start: np.ndarray | None = None
+    goal: np.ndarray | None = None
+    v0: np.ndarray | None = None
+    state: State | None = None
+    duration: float | None = None
+    time_scale: float = 1.0
+    dt: float | None = None
+    t_end: float | None = None
+    options: Mapping[str, Any] = field(default_factory=dict)
+
+    def stretched(self, factor: float) -> RolloutRequest:
+        """The same request ``factor`` times slower (what fitting to limits needs)."""
+        if self.duration is not None:
+            return replace(self, duration=self.duration * factor)
+        return replace(self, time_scale=self.time_scale * factor)
+
+
+@dataclass(frozen=True)
+class BatchRequest:
+    """Many rollouts on one time grid: per-run starts and goals, shared timing.
+
+    starts, goals : array, shape (n_runs, n_points) or (n_points,), optional
+        In ``point_names`` (a rhythmic primitive's goal is its anchor).
+    duration, time_scale, dt, t_end, options
+        As in :class:`RolloutRequest`, shared by every run.
+    """
+
+    starts: np.ndarray | None = None
+    goals: np.ndarray | None = None
+    duration: float | None = None
+    time_scale: float = 1.0
+    dt: float | None = None
+    t_end: float | None = None
+    options: Mapping[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Rollout:
+    """A rollout and what a summary says about it.
+
+    traj : Trajectory
+        Every column (``names``): what CSV output holds.
+    path : Trajectory
+        The point coordinates (``point_names``): what limits, clearances and
+        Rerun paths use (the same object as ``traj`` when they coincide).
+    goal : array (n_points,) or None
+        The goal it was aimed at (None: a rhythmic movement has none).
+    orientation : array (n_steps, 4) or None
+        Unit quaternions (w, x, y, z) of a pose, for pose outputs.
+    info : mapping
+        Kind-specific summary entries (e.g. ``final_angle_error``, ``period``).
+    """
+
+    traj: Trajectory
+    path: Trajectory
+    goal: np.ndarray | None = None
+    orientation: np.ndarray | None = None
+    info: Mapping[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class BatchRollout:
+    """Many rollouts: as :class:`Rollout` with a leading run axis.
+
+    traj, path : BatchTrajectory
+    goals : array (n_runs, n_points) or None
+    orientation : array (n_runs, n_steps, 4) or None
+    info : mapping of str to array (n_runs,)
+        Kind-specific per-run summary columns (e.g. ``final_angle_error``).
+    """
+
+    traj: BatchTrajectory
+    path: BatchTrajectory
+    goals: np.ndarray | None = None
+    orientation: np.ndarray | None = None
+    info: Mapping[str, np.ndarray] = field(default_factory=dict)
+
+    @property
+    def n_runs(self) -> int:
+        return self.traj.n_runs
+
+
+@dataclass(frozen=True)
+class RolloutOption:
+    """A kind-specific rollout parameter, as the command line and task files offer it.
+
+    ``type`` is one of ``float`` (a number), ``floats`` (one value or one per
+    point dimension), ``vector`` (a point, like a goal) or ``quaternion``
+    (w, x, y, z). ``help`` says what it does, without option syntax.
+    """
+
+    name: str
+    type: str
+    help: str
+
+
+@runtime_checkable
+class Primitive(Protocol):
+    """What every primitive kind implements (frozen dataclasses, pure methods).
+
+    ``quality(demo)`` reproduces a demonstration at its own start, goal and
+    timing and returns its errors: at least ``rmse``, ``max_error`` and
+    ``final_error`` (keys ending in ``rmse`` pool over demos as root mean
+    squares, the others as maxima). ``listing()`` gives the fields a library
+    listing shows besides the record's own (at least ``duration``).
+    ``handover(traj, k)`` is the state a task's next step starts from when
+    this primitive's rollout ``traj`` hands over at sample ``k``.
+    """
+
+    kind: ClassVar[str]
+    #: The kind-specific rollout parameters (``RolloutRequest.options`` keys).
+    rollout_options: ClassVar[tuple[RolloutOption, ...]]
+
+    @property
+    def names(self) -> tuple[str, ...]: ...
+    @property
+    def point_names(self) -> tuple[str, ...]: ...
+    @property
+    def units(self) -> tuple[str, ...]: ...
+    @property
+    def n_dims(self) -> int: ...
+    @property
+    def n_kernels(self) -> int: ...
+    @property
+    def x0(self) -> np.ndarray: ...
+    @property
+    def goal(self) -> np.ndarray: ...
+    @property
+    def duration(self) -> float: ...
+    @property
+    def dt(self) -> float: ...
+
+    def rollout(self, request: RolloutRequest) -> Rollout: ...
+    def rollout_batch(self, request: BatchRequest) -> BatchRollout: ...
+    def handover(self, traj: Trajectory, k: int) -> State: ...
+    def quality(self, demo) -> dict[str, float]: ...
+    def listing(self) -> dict[str, Any]: ...
+    def to_mapping(self) -> dict: ...
+    @classmethod
+    def from_mapping(cls, m: Mapping[str, Any], where: str = "") -> Primitive: ...
+
+
+def state_at(traj: Trajectory, k: int) -> State:
+    """The state of ``traj`` at sample ``k`` (copies): the hand-over of most kinds."""
+    return State(np.array(traj.x[k], dtype=float), np.array(traj.v[k], dtype=float))
+
+
+def check_options(prim: Primitive, options: Mapping[str, Any]) -> None:
+    """Refuse options that ``prim``'s kind does not take (UsageError names them)."""
+    from dmpctl.errors import UsageError
+
+    known = {o.name for o in prim.rollout_options}
+    unknown = [k for k, v in options.items() if v is not None and k not in known]
+    if unknown:
+        raise UsageError(f"{unknown[0]} does not apply to {prim.kind} primitives")
+
+
+@dataclass(frozen=True)
+class LearnSettings:
+    """What a kind's ``learn`` needs besides the demonstrations (None: the kind's default).
+
+    n_kernels : int or "auto"
+        ``auto``: the fewest kernels whose reproduction RMSE is within
+        ``tolerance`` (absolute, or relative to the movement's extent).
+    formulation, placement, regression, K, alpha, overlap, period
+        As each kind documents; a kind refuses the settings it does not take
+        (:attr:`Kind.settings`).
+    """
+
+    n_kernels: int | str = 50
+    tolerance: float | None = None
+    tolerance_relative: bool = False
+    formulation: str = "pastor"
+    placement: str = "time"
+    regression: str = "ridge"
+    K: float | None = None
+    alpha: float | None = None
+    overlap: float | None = None
+    period: float | None = None
+
+    #: Values that mean "not asked for", per field (what a kind that ignores the field accepts).
+    DEFAULTS: ClassVar[dict[str, Any]] = {
+        "tolerance": None,
+        "formulation": "pastor",
+        "placement": "time",
+        "regression": "ridge",
+        "K": None,
+        "alpha": None,
+        "overlap": None,
+        "period": None,
+    }
+
+    def asked(self) -> list[str]:
+        """The settings (besides ``n_kernels``) given a value other than their default."""
+        return [k for k, d in self.DEFAULTS.items() if getattr(self, k) != d]
+
+
+@dataclass(frozen=True)
+class Kind:
+    """A primitive kind as the registry (:mod:`dmpctl.kinds`) knows it.
+
+    name : str
+        The stored kind name.
+    primitive : type
+        The class implementing :class:`Primitive` (``from_mapping`` rebuilds one).
+    learn : callable(demos, LearnSettings) -> Primitive
+    settings : frozenset of str
+        The :class:`LearnSettings` fields this kind takes besides ``n_kernels``.
+    matches : callable(demos) -> bool, optional
+        For ``kind = auto``: whether these demonstrations are this kind's
+        (None: learned only when asked for).
+    """
+
+    name: str
+    primitive: type
+    learn: Any
+    settings: frozenset[str]
+    matches: Any = None
