@@ -65,6 +65,10 @@ class RolloutRequest:
         (a discrete one rests at its goal).
     options : mapping
         Kind-specific parameters, see :attr:`Primitive.rollout_options`.
+    couplings : tuple of CouplingTerm
+        Terms added to the transformation system (:mod:`dmpctl.core.coupling`:
+        obstacle fields, ...), acting on the point coordinates. A kind that
+        cannot take them raises UsageError.
     """
 
     start: np.ndarray | None = None
@@ -76,6 +80,7 @@ class RolloutRequest:
     dt: float | None = None
     t_end: float | None = None
     options: Mapping[str, Any] = field(default_factory=dict)
+    couplings: tuple[Any, ...] = ()
 
     def stretched(self, factor: float) -> RolloutRequest:
         """The same request ``factor`` times slower (what fitting to limits needs)."""
@@ -90,8 +95,9 @@ class BatchRequest:
 
     starts, goals : array, shape (n_runs, n_points) or (n_points,), optional
         In ``point_names`` (a rhythmic primitive's goal is its anchor).
-    duration, time_scale, dt, t_end, options
-        As in :class:`RolloutRequest`, shared by every run.
+    duration, time_scale, dt, t_end, options, couplings
+        As in :class:`RolloutRequest`, shared by every run (coupling terms see
+        every run's state at once, arrays of shape (n_runs, n_points)).
     """
 
     starts: np.ndarray | None = None
@@ -101,6 +107,13 @@ class BatchRequest:
     dt: float | None = None
     t_end: float | None = None
     options: Mapping[str, Any] = field(default_factory=dict)
+    couplings: tuple[Any, ...] = ()
+
+    def stretched(self, factor: float) -> BatchRequest:
+        """The same request ``factor`` times slower."""
+        if self.duration is not None:
+            return replace(self, duration=self.duration * factor)
+        return replace(self, time_scale=self.time_scale * factor)
 
 
 @dataclass(frozen=True)
