@@ -63,6 +63,9 @@ class RolloutRequest:
     t_end : float, optional
         Roll out until this time; past the movement the system keeps running
         (a discrete one rests at its goal).
+    grid : array, shape (n_steps,), optional
+        Sample exactly at these times (uniform, from 0): a task's shared grid.
+        Overrides ``dt`` and ``t_end``.
     options : mapping
         Kind-specific parameters, see :attr:`Primitive.rollout_options`.
     couplings : tuple of CouplingTerm
@@ -79,6 +82,7 @@ class RolloutRequest:
     time_scale: float = 1.0
     dt: float | None = None
     t_end: float | None = None
+    grid: np.ndarray | None = None
     options: Mapping[str, Any] = field(default_factory=dict)
     couplings: tuple[Any, ...] = ()
 
