@@ -20,8 +20,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dmpctl.core.discrete.rollout import responses, time_grid
 from dmpctl.core.discrete.model import DMP
+from dmpctl.core.discrete.rollout import responses
+from dmpctl.core.timegrid import time_grid
 from dmpctl.core.validation import check_batch
 from dmpctl.errors import DataError, UsageError
 
