@@ -2,8 +2,8 @@
 
 A learned primitive becomes a :class:`dmpctl.storage.Record` whose ``data`` is
 exactly the primitive's ``to_mapping()`` and whose ``meta`` holds provenance,
-fit quality and tags. Loading dispatches on the record's kind through
-:data:`PRIMITIVE_KINDS`; nothing named in a file is ever imported.
+fit quality and tags. Loading dispatches on the record's kind through the registry
+(:mod:`dmpctl.kinds`); nothing named in a file is ever imported.
 """
 
 from __future__ import annotations
@@ -14,21 +14,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from dmpctl import __version__
-from dmpctl.core.discrete.model import DMP
 from dmpctl.errors import LibraryError
-
-
-def _kinds() -> dict[str, type]:
-    # Imported here: the rhythmic and Cartesian modules pull in the fitting code.
-    from dmpctl.core.cartesian import CartesianDMP
-    from dmpctl.core.rhythmic import RhythmicDMP
-
-    kinds: dict[str, type] = {
-        "discrete": DMP,
-        "rhythmic": RhythmicDMP,
-        "cartesian": CartesianDMP,
-    }
-    return kinds
 
 
 def created_timestamp() -> str:
@@ -63,13 +49,13 @@ def record_from_primitive(prim, *, meta: Mapping[str, Any]):
 
 def primitive_from_record(record, where: str = ""):
     """Rebuild a primitive from its record; LibraryError for anything malformed."""
+    from dmpctl import kinds
     from dmpctl.errors import DataError
 
-    cls = _kinds().get(record.kind)
-    if cls is None:
+    if not kinds.known(record.kind):
         raise LibraryError(f"{where}: primitive kind {record.kind!r} is not supported")
     try:
-        return cls.from_mapping(record.data, where=where)
+        return kinds.get(record.kind).primitive.from_mapping(record.data, where=where)
     except DataError as e:
         raise LibraryError(str(e)) from None
 

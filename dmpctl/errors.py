@@ -11,7 +11,7 @@ class DmpctlError(Exception):
     """Base class of every error dmpctl raises on purpose.
 
     ``exit_code`` is what the CLI exits with: 1 for bad data or a runtime
-    failure, 2 for bad usage.
+    failure, 2 for bad usage, 3 for broken limits (:class:`LimitsExceeded`).
     """
 
     exit_code = 1
@@ -33,6 +33,13 @@ class UsageError(DmpctlError):
     """The caller asked for something that cannot be done as asked (exit 2)."""
 
     exit_code = 2
+
+
+class LimitsExceeded(DmpctlError):
+    """The job finished and wrote its outputs, but some runs broke a velocity or
+    acceleration limit (exit 3)."""
+
+    exit_code = 3
 
 
 class DmpctlWarning(UserWarning):

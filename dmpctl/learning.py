@@ -13,10 +13,9 @@ from typing import Any
 
 import numpy as np
 
-from dmpctl.core.basis import DEFAULT_OVERLAP
 from dmpctl.core.canonical import DEFAULT_ALPHA
 from dmpctl.core.demo import Demo
-from dmpctl.core.discrete.fit import DEFAULT_K
+from dmpctl.core.primitive import LearnSettings
 from dmpctl.errors import UsageError
 
 
@@ -77,99 +76,70 @@ def read_file(path, opts: LearnOptions) -> list[Demo]:
     ]
 
 
-KINDS = ("auto", "discrete", "rhythmic", "cartesian")
-
-
 def resolve_kind(demos: Sequence[Demo], opts: LearnOptions) -> str:
-    """The kind to learn: as asked, or for ``auto`` cartesian when every demo is a pose."""
-    from dmpctl.core.cartesian import POSE_NAMES
+    """The kind to learn: as asked, or for ``auto`` the registry's choice for ``demos``."""
+    from dmpctl import kinds
 
-    if opts.kind not in KINDS:
-        raise UsageError(f"unknown kind {opts.kind!r} (known: {', '.join(KINDS)})")
-    if opts.kind != "auto":
-        return opts.kind
-    if all(sorted(d.names) == sorted(POSE_NAMES) for d in demos):
-        return "cartesian"
-    return "discrete"
+    if opts.kind == "auto":
+        return kinds.for_demos(demos)
+    if not kinds.known(opts.kind):
+        known = ", ".join(("auto", *kinds.NAMES))
+        raise UsageError(f"unknown kind {opts.kind!r} (known: {known})")
+    return opts.kind
+
+
+def settings(opts: LearnOptions) -> LearnSettings:
+    """The kind-neutral fit settings of ``opts`` (the tolerance parsed)."""
+    tol, relative = None, False
+    if opts.tolerance is not None:
+        from dmpctl.core.discrete.kernel_search import parse_tolerance
+
+        tol, relative = parse_tolerance(opts.tolerance)
+    return LearnSettings(
+        n_kernels=opts.n_kernels,
+        tolerance=tol,
+        tolerance_relative=relative,
+        formulation=opts.formulation,
+        placement=opts.placement,
+        regression=opts.regression,
+        K=opts.K,
+        alpha=None if opts.alpha == DEFAULT_ALPHA else opts.alpha,
+        overlap=opts.overlap,
+        period=opts.period,
+    )
 
 
 def fit(demos: Sequence[Demo], opts: LearnOptions):
-    """The primitive learned from ``demos`` with ``opts``."""
-    kind = resolve_kind(demos, opts)
-    common = {"regression": opts.regression}
-    if opts.K is not None:
-        common["K"] = opts.K
-    if opts.overlap is not None:
-        common["overlap"] = opts.overlap
-    if opts.n_kernels == "auto" and kind != "discrete":
-        raise UsageError(f"--kernels auto is for discrete primitives, not {kind} ones")
-    if kind == "rhythmic":
-        from dmpctl.core.rhythmic import learn_rhythmic
+    """The primitive learned from ``demos`` with ``opts``, by the kind's own ``learn``."""
+    from dmpctl import kinds
 
-        return learn_rhythmic(demos, opts.n_kernels, period=opts.period, **common)
-    if opts.period is not None:
-        raise UsageError("--period is for rhythmic primitives (--kind rhythmic)")
-    discrete = dict(formulation=opts.formulation, placement=opts.placement, alpha=opts.alpha)
-    if kind == "cartesian":
-        from dmpctl.core.cartesian import learn_cartesian
-
-        return learn_cartesian(demos, opts.n_kernels, **discrete, **common)
-    common.setdefault("K", DEFAULT_K)
-    common.setdefault("overlap", DEFAULT_OVERLAP)
-    if opts.n_kernels == "auto":
-        from dmpctl.core.discrete.kernel_search import learn_auto, parse_tolerance
-
-        tol, relative = parse_tolerance(opts.tolerance)
-        placement = discrete.pop("placement")
-        return learn_auto(demos, tol, relative=relative, placement=placement, **discrete, **common)
-    from dmpctl.core.discrete.fit import learn
-
-    return learn(demos, opts.n_kernels, **discrete, **common)
-
-
-def _quality(prim, demo: Demo):
-    if prim.kind == "rhythmic":
-        from dmpctl.core.rhythmic import rhythmic_reproduction_error
-
-        return rhythmic_reproduction_error(prim, demo)
-    if prim.kind == "cartesian":
-        from dmpctl.core.cartesian import cartesian_reproduction_error
-
-        return cartesian_reproduction_error(prim, demo)
-    from dmpctl.core.quality import reproduction_error
-
-    return reproduction_error(prim, demo)
+    kind = kinds.get(resolve_kind(demos, opts))
+    s = settings(opts)
+    foreign = [k for k in s.asked() if k not in kind.settings]
+    if foreign:
+        raise UsageError(f"{foreign[0]} does not apply to {kind.name} primitives")
+    return kind.learn(demos, s)
 
 
 def fit_quality(prim, demos: Sequence[Demo]) -> dict:
     """Reproduction errors over all demos: RMSE pooled over samples, worst max and final.
 
-    For Cartesian primitives the errors are the position's, and the angle
-    errors (radians) are added as ``angle_rmse`` and ``angle_max_error``.
+    The keys are the kind's (:meth:`~dmpctl.core.primitive.Primitive.quality`):
+    keys ending in ``rmse`` pool as root mean squares weighted by the samples,
+    the others as maxima; ``n_demos`` follows the first three.
     """
-    quality = [_quality(prim, d) for d in demos]
+    quality = [prim.quality(d) for d in demos]
     n = np.array([d.n_steps for d in demos])
-
-    def pooled(values) -> float:
-        return float(np.sqrt(np.sum(n * np.array(values) ** 2) / n.sum()))
-
-    out = {
-        "rmse": pooled([q.rmse for q in quality]),
-        "max_error": max(q.max_error for q in quality),
-        "final_error": max(q.final_error for q in quality),
-        "n_demos": len(demos),
-    }
-    if prim.kind == "cartesian":
-        out["angle_rmse"] = pooled([q.angle_rmse for q in quality])
-        out["angle_max_error"] = max(q.angle_max_error for q in quality)
+    out: dict = {}
+    for key in quality[0]:
+        values = [q[key] for q in quality]
+        if key.endswith("rmse"):
+            out[key] = float(np.sqrt(np.sum(n * np.array(values) ** 2) / n.sum()))
+        else:
+            out[key] = max(values)
+        if key == "final_error":
+            out["n_demos"] = len(demos)
     return out
-
-
-def index_of(prim) -> dict | None:
-    """Listing fields the library cannot derive from the record itself."""
-    if prim.kind == "rhythmic":
-        return {"duration": float(prim.period), "period": float(prim.period)}
-    return None
 
 
 @dataclass(frozen=True)
@@ -209,27 +179,23 @@ def learned(
         "created": created,
         **(extra_meta or {}),
     }
+    listing = prim.listing()
     report = {
         "name": name,
         "kind": prim.kind,
         "dims": list(prim.names),
         "kernels": prim.n_kernels,
-        "duration": float(prim.period) if prim.kind == "rhythmic" else prim.tau,
+        "duration": float(listing["duration"]),
         "rmse": quality["rmse"],
         "max_error": quality["max_error"],
         "demos": len(demos),
+        **{k: v for k, v in listing.items() if k != "duration"},
+        **{k: v for k, v in quality.items() if k.endswith("rmse") and k != "rmse"},
     }
-    if prim.kind == "rhythmic":
-        report["period"] = float(prim.period)
-    if prim.kind == "cartesian":
-        report["angle_rmse"] = quality["angle_rmse"]
     record = record_from_primitive(prim, meta=meta)
-    extra = index_of(prim)
-    index = None
-    if extra is not None:
-        from dmpctl.storage import default_index
+    from dmpctl.storage import default_index
 
-        index = {**default_index(record), **extra}
+    index = {**default_index(record), **listing}
     return Learned(name, prim, record, report, index)
 
 

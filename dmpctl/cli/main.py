@@ -14,9 +14,7 @@ import warnings
 import click
 
 from dmpctl import __version__
-from dmpctl.errors import DmpctlError
-
-EXIT_LIMITS = 3
+from dmpctl.errors import DmpctlError, LimitsExceeded
 
 EPILOG = """\b
 Examples:
@@ -55,6 +53,10 @@ class DmpctlGroup(click.Group):
             if debug:
                 raise
             click.echo(f"Error: {e.format_message()}", err=True)
+            code = e.exit_code
+        except LimitsExceeded as e:
+            # The outputs are written: a warning, not an error.
+            click.echo(f"Warning: {e}", err=True)
             code = e.exit_code
         except DmpctlError as e:
             if debug:

@@ -53,23 +53,29 @@ def write_trajectory_csv(stream: IO[str], traj) -> None:
     write_rows(stream, trajectory_columns(traj.t, traj.x, traj.v, traj.a))
 
 
-def summary_rows(s, first_run: int = 0, clearance=None) -> str:
-    """The rows of the ``generalize --summary`` CSV for a BatchSummary ``s``.
+def summary_rows(runs, first_run: int = 0) -> str:
+    """The rows of the ``generalize --summary`` CSV for :class:`dmpctl.jobs.summary.Runs`.
 
-    Runs are numbered from ``first_run``; ``clearance (n_runs,)`` adds the
-    ``min_clearance`` column before ``within_limits``. Serial and parallel
-    generalize both write these rows, so their files are the same bytes.
+    Runs are numbered from ``first_run``; the extra columns (``runs.extra``,
+    e.g. ``min_clearance``) come before ``within_limits``. Every generalize,
+    serial or parallel, writes these rows, so their files are the same bytes.
     """
-    parts = [s.start, s.goal, s.duration, s.final_error, s.peak_vel, s.peak_acc]
-    if clearance is not None:
-        parts.append(clearance)
+    parts = [runs.start, runs.goal, runs.duration, runs.final_error, runs.peak_vel]
+    parts += [runs.peak_acc, *runs.extra.values()]
     cols = np.column_stack(parts)
     r = repr
-    held = s.within_limits.tolist()
+    held = runs.within_limits.tolist()
     return "".join(
         f"{i}," + ",".join(map(r, row)) + ("," + ("true" if h else "false")) + "\n"
         for i, (row, h) in enumerate(zip(cols.tolist(), held, strict=True), start=first_run)
     )
+
+
+def write_runs_csv(stream: IO[str], batch, first_run: int) -> None:
+    """Every run of ``batch`` (a BatchTrajectory) as long-format rows, from run ``first_run``."""
+    for k in range(batch.n_runs):
+        rows = trajectory_columns(batch.t, batch.x[k], batch.v[k], batch.a[k])
+        write_rows(stream, rows, prefix=[str(first_run + k)] * rows.shape[0])
 
 
 def read_points(path: str, names: Sequence[str], base: np.ndarray, what: str) -> np.ndarray:

@@ -1,0 +1,63 @@
+"""Obstacle avoidance asked of a job: the obstacles, the method, and its parameters."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from dmpctl.core.primitive import Primitive, RolloutRequest
+
+
+@dataclass(frozen=True)
+class Avoidance:
+    """Steer around ``obstacles`` (:class:`dmpctl.core.coupling.obstacles.Obstacles`).
+
+    ``method`` is ``park`` (dynamic potential field) or ``steering``; ``lam``
+    (park) is relative to the movement's size L, the field using ``lam L^2``
+    (lambda has units of length squared), so that one default suits
+    centimetre strokes and metre reaches; ``beta``, ``gamma``: None takes the
+    method's default.
+    """
+
+    obstacles: object
+    method: str = "park"
+    lam: float | None = None
+    beta: float | None = None
+    gamma: float | None = None
+
+    def field_lambda(self, prim: Primitive) -> float | None:
+        """The potential field's absolute lambda for ``prim`` (None for steering)."""
+        if self.method != "park":
+            return None
+        from dmpctl.core.coupling.obstacles import DEFAULT_LAM
+
+        return (DEFAULT_LAM if self.lam is None else self.lam) * movement_size(prim) ** 2
+
+    def terms(self, prim: Primitive) -> tuple:
+        """The coupling terms that steer ``prim`` around the obstacles."""
+        from dmpctl.core.coupling.obstacles import avoidance
+
+        self.obstacles.check_dims(len(prim.point_names))
+        lam = self.field_lambda(prim)
+        term = avoidance(self.obstacles, self.method, lam=lam, beta=self.beta, gamma=self.gamma)
+        return (term,)
+
+    def min_clearance(self, x: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """Smallest distance to an obstacle's surface per run, x (n_runs, n_steps, n_points)."""
+        from dmpctl.core.coupling.obstacles import min_clearance
+
+        return min_clearance(x, self.obstacles, t)
+
+    def info(self, prim: Primitive) -> dict:
+        """What a summary reports about the avoidance."""
+        out: dict = {"avoidance": self.method}
+        if self.method == "park":
+            out["lambda"] = self.field_lambda(prim)
+        return out
+
+
+def movement_size(prim: Primitive) -> float:
+    """Bounding-box diagonal of the learned movement's path (its default rollout), or 1."""
+    x = prim.rollout(RolloutRequest()).path.x
+    return float(np.linalg.norm(np.ptp(x, axis=0))) or 1.0

@@ -1,0 +1,351 @@
+"""``generalize``: one primitive rolled out to many starts, goals and durations.
+
+One pipeline, whatever runs it: the runs are cut into parts of consecutive
+runs; each part is summarized (and, when asked, rolled out in full) by
+:func:`run_part`, in this process (:class:`~dmpctl.parallel.runners.SerialRunner`)
+or on Dask workers (:class:`~dmpctl.parallel.runners.DaskRunner`), which get the
+primitive as its stored mapping, never a class read from a file. This process
+writes every output, in run order, through temporary files that replace the
+targets only when the whole job succeeded. A run's numbers do not depend on
+which other runs share its batch, so the outputs are the same bytes however
+the job is cut and wherever it runs.
+
+Runs are numbered duration by duration, goal by goal. Within a part, runs of
+one duration are integrated ``chunk`` at a time (vectorized across runs).
+"""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Callable, Iterator, Mapping
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from dmpctl.core.batch import Limits
+from dmpctl.core.primitive import BatchRequest, BatchRollout, Primitive
+from dmpctl.errors import UsageError
+from dmpctl.jobs.avoid import Avoidance
+from dmpctl.jobs.summary import Runs, empty_runs, fill_runs, fit_to_limits, summary_header
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """The runs of a job: run i goes from ``starts[i]`` to ``goals[i]`` in ``durations[i]`` s.
+
+    starts : (n_runs, n_points), or (1, n_points) for one start shared by every run
+    goals : (n_runs, n_points) (a rhythmic primitive's goal is its anchor)
+    durations : (n_runs,) seconds
+    dt, options : as in :class:`~dmpctl.core.primitive.BatchRequest`, shared
+    limits, fit_limits : judge every run against the limits; stretch those that break one
+    avoid : obstacle avoidance (no fitting to limits with it: not an exact rescaling)
+    chunk : runs integrated at once
+    """
+
+    starts: np.ndarray
+    goals: np.ndarray
+    durations: np.ndarray
+    limits: Limits
+    dt: float | None = None
+    options: Mapping = field(default_factory=dict)
+    fit_limits: bool = False
+    avoid: Avoidance | None = None
+    chunk: int = 64
+
+    def __post_init__(self) -> None:
+        if self.chunk < 1:
+            raise UsageError(f"chunk must be at least 1, got {self.chunk}")
+        if self.avoid is not None and self.fit_limits:
+            raise UsageError("fitting to the limits is not available with obstacles")
+        if self.starts.shape[0] not in (1, self.goals.shape[0]):
+            raise UsageError(
+                f"{self.starts.shape[0]} starts for {self.goals.shape[0]} goals: "
+                "give one start or one per goal"
+            )
+
+    @property
+    def n_runs(self) -> int:
+        return int(self.goals.shape[0])
+
+    def part(self, lo: int, hi: int) -> Sweep:
+        """Runs ``lo ... hi - 1``."""
+        starts = self.starts if self.starts.shape[0] == 1 else self.starts[lo:hi]
+        return replace(
+            self, starts=starts, goals=self.goals[lo:hi], durations=self.durations[lo:hi]
+        )
+
+    def request(self, sel, couplings: tuple, runs: Runs | None = None) -> BatchRequest:
+        """The batch of runs ``sel`` (indices or a slice; one timing). ``runs``: after fitting."""
+        rows = self.runs_or_sweep(runs)
+        starts, goals, duration, scale = rows
+        if starts.shape[0] != 1:
+            starts = starts[sel]
+        first = sel.start if isinstance(sel, slice) else int(sel[0])
+        return BatchRequest(
+            starts=starts,
+            goals=goals[sel],
+            duration=float(duration[first]),
+            time_scale=float(scale[first]),
+            dt=self.dt,
+            options=self.options,
+            couplings=couplings,
+        )
+
+    def runs_or_sweep(self, runs: Runs | None):
+        if runs is None:
+            return self.starts, self.goals, self.durations, np.ones(self.n_runs)
+        return runs.start, runs.goal, runs.duration, runs.time_scale
+
+
+def _couplings(prim: Primitive, sweep: Sweep) -> tuple:
+    return () if sweep.avoid is None else sweep.avoid.terms(prim)
+
+
+def summarize(prim: Primitive, sweep: Sweep, progress: Callable[[int], None] | None = None) -> Runs:
+    """One row per run of ``sweep`` (see :class:`~dmpctl.jobs.summary.Runs`)."""
+    R = sweep.n_runs
+    runs = empty_runs(R, len(prim.point_names))
+    runs.start[:] = sweep.starts
+    runs.goal[:] = sweep.goals
+    runs.duration[:] = sweep.durations
+    couplings = _couplings(prim, sweep)
+    done = 0
+    for T in np.unique(sweep.durations):
+        idx = np.flatnonzero(sweep.durations == T)
+        for lo in range(0, idx.size, sweep.chunk):
+            sel = idx[lo : lo + sweep.chunk]
+            b = prim.rollout_batch(sweep.request(sel, couplings))
+            clearance = None
+            if sweep.avoid is not None:
+                clearance = sweep.avoid.min_clearance(b.path.x, b.path.t)
+            fill_runs(runs, sel, b, clearance)
+            done += sel.size
+            if progress is not None:
+                progress(done)
+    fit_to_limits(runs, sweep.limits, sweep.fit_limits)
+    return runs
+
+
+def batches(prim: Primitive, sweep: Sweep, runs: Runs) -> Iterator[tuple[int, BatchRollout]]:
+    """Every run of ``runs`` rolled out in full, as ``(first run, batch)`` in run order.
+
+    Consecutive runs of one timing share a batch of at most ``sweep.chunk`` runs.
+    """
+    couplings = _couplings(prim, sweep)
+    R = runs.n_runs
+    lo = 0
+    while lo < R:
+        hi = lo + 1
+        while (
+            hi < R
+            and hi - lo < sweep.chunk
+            and runs.duration[hi] == runs.duration[lo]
+            and runs.time_scale[hi] == runs.time_scale[lo]
+        ):
+            hi += 1
+        yield lo, prim.rollout_batch(sweep.request(slice(lo, hi), couplings, runs))
+        lo = hi
+
+
+# -- parts: what a runner computes -----------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Wanted:
+    """What a part returns besides its counts."""
+
+    summary: bool = False
+    csv: bool = False
+    arrays: bool = False
+
+
+@dataclass
+class Part:
+    """What :func:`run_part` returns for runs ``first_run ... first_run + n_runs - 1``."""
+
+    first_run: int
+    n_runs: int
+    broken: int
+    columns: tuple[str, ...] = ()  # the summary's extra columns
+    summary: str | None = None
+    csv: str | None = None
+    runs: Runs | None = None
+    batches: list[tuple[int, BatchRollout]] | None = None
+
+
+def run_part(kind: str, mapping, sweep: Sweep, first_run: int, wanted: Wanted) -> Part:
+    """A task of a generalize job: the rows (and trajectories) of one part of the runs.
+
+    ``kind`` and ``mapping`` are the primitive as stored (rebuilt through the
+    registry), so a task is plain values.
+    """
+    from dmpctl import kinds
+
+    prim = kinds.get(kind).primitive.from_mapping(mapping, where="primitive")
+    runs = summarize(prim, sweep)
+    out = Part(first_run, runs.n_runs, runs.broken, columns=tuple(runs.extra))
+    if wanted.summary:
+        from dmpctl.io.trajcsv import summary_rows
+
+        out.summary = summary_rows(runs, first_run)
+    if wanted.csv or wanted.arrays:
+        import io
+
+        from dmpctl.io.trajcsv import write_runs_csv
+
+        text = io.StringIO() if wanted.csv else None
+        kept = [] if wanted.arrays else None
+        for lo, b in batches(prim, sweep, runs):
+            if text is not None:
+                write_runs_csv(text, b.traj, first_run + lo)
+            if kept is not None:
+                kept.append((first_run + lo, b))
+        out.csv = None if text is None else text.getvalue()
+        out.batches = kept
+        out.runs = runs if wanted.arrays else None
+    return out
+
+
+# -- the job ----------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Outputs:
+    """Where a job writes: ``summary`` (a CSV path or ``-``), ``trajectories`` (``.csv``
+    long format or ``.h5`` arrays, ``format`` says which), ``rrd`` (every run's path)."""
+
+    summary: str | None = None
+    trajectories: str | None = None
+    format: str | None = None
+    rrd: str | None = None
+
+    @property
+    def writing_runs(self) -> bool:
+        return bool(self.trajectories or self.rrd)
+
+
+def generalize(
+    prim: Primitive,
+    name: str,
+    sweep: Sweep,
+    outputs: Outputs,
+    *,
+    runner=None,
+    part_size: int | None = None,
+    progress: Callable[[int], None] | None = None,
+) -> int:
+    """Run ``sweep`` and write ``outputs``; the number of runs that broke a limit.
+
+    ``runner`` (default: in this process) runs parts of ``part_size`` runs
+    (default: :func:`dmpctl.parallel.runners.runs_per_task`).
+    """
+    from dmpctl.parallel.runners import SerialRunner, chunks, runs_per_task
+
+    runner = runner or SerialRunner()
+    R = sweep.n_runs
+    if part_size is None:
+        step = prim.dt if sweep.dt is None else sweep.dt
+        samples = int(round(float(np.max(sweep.durations)) / step)) + 1
+        part_size = runs_per_task(
+            R, runner.nthreads, samples_per_run=samples, writing=outputs.writing_runs
+        )
+    elif part_size < 1:
+        raise UsageError(f"part size must be at least 1, got {part_size}")
+    bounds = chunks(R, part_size)
+    wanted = Wanted(
+        summary=outputs.summary is not None,
+        csv=outputs.format == "csv",
+        arrays=outputs.format == "h5" or bool(outputs.rrd),
+    )
+    mapping = prim.to_mapping()
+    tasks = ((prim.kind, mapping, sweep.part(lo, hi), lo, wanted) for lo, hi in bounds)
+    done = 0
+
+    def on_done(k: int) -> None:
+        nonlocal done
+        done += bounds[k][1] - bounds[k][0]
+        if progress is not None:
+            progress(done)
+
+    def describe(k: int) -> str:
+        return f"runs {bounds[k][0]}-{bounds[k][1] - 1}"
+
+    parts = (
+        p for _, p in runner.map(run_part, tasks, ordered=True, on_done=on_done, describe=describe)
+    )
+    return _write(prim, name, sweep, outputs, parts)
+
+
+def _write(prim: Primitive, name: str, sweep: Sweep, outputs: Outputs, parts) -> int:
+    """Write the parts, in run order, to ``outputs``; the number of runs that broke a limit."""
+    from dmpctl.io.writers import atomic_output
+
+    broken = 0
+    paths: list | None = [] if outputs.rrd else None
+    with contextlib.ExitStack() as stack:
+        summary_fh = csv_fh = h5 = None
+        if outputs.summary is not None:
+            summary_fh = stack.enter_context(atomic_output(outputs.summary))
+        if outputs.format == "csv":
+            from dmpctl.io.trajcsv import trajectory_header
+
+            csv_fh = stack.enter_context(atomic_output(outputs.trajectories))
+            csv_fh.write(",".join(["run"] + trajectory_header(prim.names)) + "\n")
+        elif outputs.format == "h5":
+            from dmpctl.io.batch_h5 import BatchH5Writer
+
+            h5 = BatchH5Writer(
+                outputs.trajectories, sweep.n_runs, prim.names, name, prim.point_names
+            )
+        for part in parts:
+            if summary_fh is not None:
+                if part.first_run == 0:
+                    summary_fh.write(",".join(summary_header(prim, part.columns)) + "\n")
+                summary_fh.write(part.summary)
+            if csv_fh is not None:
+                csv_fh.write(part.csv)
+            if part.batches is not None:
+                _keep(part, h5, paths)
+            broken += part.broken
+        if h5 is not None:
+            h5.close()
+        if outputs.rrd:
+            _write_rrd(outputs.rrd, paths, sweep.avoid)
+    return broken
+
+
+def _keep(part: Part, h5, paths: list | None) -> None:
+    runs = part.runs
+    for run0, b in part.batches:
+        for k in range(b.n_runs):
+            run = run0 + k
+            j = run - part.first_run
+            if h5 is not None:
+                tr = b.traj
+                h5.add(
+                    run,
+                    tr.t,
+                    tr.x[k],
+                    tr.v[k],
+                    tr.a[k],
+                    runs.start[j],
+                    runs.goal[j],
+                    float(runs.duration[j]),
+                )
+            if paths is not None:
+                pose = None if b.orientation is None else (b.path.x[k], b.orientation[k])
+                paths.append((b.path.run(k), pose))
+
+
+def _write_rrd(path: str, paths: list, avoid: Avoidance | None) -> None:
+    from dmpctl.viz.rerun_log import write_rrd
+
+    poses = [p for _, p in paths] if paths and paths[0][1] is not None else None
+    obstacles = None if avoid is None else avoid.obstacles
+    write_rrd(
+        path,
+        [tr for tr, _ in paths],
+        poses=poses,
+        obstacles=None if obstacles is None else obstacles.centers,
+        obstacle_radii=None if obstacles is None else obstacles.radii,
+    )

@@ -1,0 +1,60 @@
+"""One rollout as ``dmpctl rollout`` runs it: avoidance, limits, the summary."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+from dmpctl.core.batch import Limits
+from dmpctl.core.primitive import Primitive, Rollout, RolloutRequest
+from dmpctl.errors import UsageError
+from dmpctl.jobs.avoid import Avoidance
+from dmpctl.jobs.summary import rollout_summary, scale_for_limits
+
+
+@dataclass(frozen=True)
+class Rolled:
+    """A rollout and its summary (what ``rollout --json`` prints, without name and kind)."""
+
+    rollout: Rollout
+    summary: dict
+
+
+def limits_for(prim: Primitive, max_vel=None, max_acc=None) -> Limits:
+    """Velocity and acceleration limits over ``prim``'s point coordinates (one value or each)."""
+    return Limits.from_values(len(prim.point_names), max_vel, max_acc)
+
+
+def roll(
+    prim: Primitive,
+    request: RolloutRequest,
+    *,
+    limits: Limits | None = None,
+    fit_limits: bool = False,
+    avoid: Avoidance | None = None,
+) -> Rolled:
+    """Roll ``prim`` out as ``request`` asks, around obstacles and within limits.
+
+    With ``fit_limits`` a rollout that breaks a limit is stretched in time to
+    the shortest timing within them (a given start velocity cannot be
+    stretched); with obstacles the stretched rollout is not an exact rescaling,
+    so its summary is measured again.
+    """
+    limits = limits or limits_for(prim)
+    if avoid is not None:
+        request = replace(request, couplings=request.couplings + avoid.terms(prim))
+    rolled = _measured(prim, request, limits, avoid)
+    if fit_limits and limits.active and not rolled.summary["within_limits"]:
+        if request.v0 is not None:
+            raise UsageError("fitting to the limits cannot stretch a given start velocity")
+        factor = scale_for_limits(limits, rolled.summary)
+        rolled = _measured(prim, request.stretched(factor), limits, avoid)
+    return rolled
+
+
+def _measured(prim, request: RolloutRequest, limits: Limits, avoid: Avoidance | None) -> Rolled:
+    r = prim.rollout(request)
+    summary = rollout_summary(prim, r, limits)
+    if avoid is not None:
+        summary["min_clearance"] = float(avoid.min_clearance(r.path.x[None], r.path.t)[0])
+        summary.update(avoid.info(prim))
+    return Rolled(r, summary)

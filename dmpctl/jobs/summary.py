@@ -1,0 +1,147 @@
+"""The one summarizer: what a rollout, or each of many, did against its goal and limits.
+
+Peaks are taken between samples (:func:`dmpctl.core.batch.peak`), over the
+point coordinates (``point_names``: a pose's position), so that a limit checked
+here also holds on another time grid.
+
+Temporal scaling: rolling out ``k`` times slower gives the same path with
+velocities scaled by ``1/k`` and accelerations by ``1/k^2`` (for every kind
+without coupling terms), so the shortest timing within limits is computed, not
+searched::
+
+    k = max(1, max_d |v_d| / v_max_d, sqrt(max_d |a_d| / a_max_d))
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from dmpctl.core.batch import Limits, peak
+from dmpctl.core.primitive import BatchRollout, Primitive, Rollout
+
+#: Fitting to limits stretches 0.1% more than computed, so that the limits hold on
+#: any output grid, not just on the samples the peaks were taken from.
+FIT_MARGIN = 1e-3
+
+
+def _per_point(prim: Primitive, values) -> dict[str, float]:
+    return dict(zip(prim.point_names, np.asarray(values, dtype=float).tolist(), strict=True))
+
+
+def rollout_summary(prim: Primitive, r: Rollout, limits: Limits) -> dict:
+    """The summary of one rollout (``rollout --json``): timing, start, goal, errors, peaks."""
+    path = r.path
+    pv, pa = peak(np.abs(path.v)), peak(np.abs(path.a))
+    out: dict = {
+        "duration": float(path.t[-1]),
+        "dt": float(path.t[1] - path.t[0]),
+        "n_steps": int(path.n_steps),
+        "start": _per_point(prim, path.x[0]),
+    }
+    if r.goal is not None:
+        err = np.abs(path.x[-1] - r.goal)
+        out["goal"] = _per_point(prim, r.goal)
+        out["final_error"] = float(err.max())
+        out["final_error_per_dim"] = _per_point(prim, err)
+    out["peak_vel"] = _per_point(prim, pv)
+    out["peak_acc"] = _per_point(prim, pa)
+    out["within_limits"] = bool(limits.held(pv[None], pa[None])[0])
+    out.update(r.info)
+    return out
+
+
+def scale_for_limits(limits: Limits, summary: Mapping) -> float:
+    """How much slower a rollout of ``summary`` must run to stay within ``limits``."""
+    pv = np.array(list(summary["peak_vel"].values()))
+    pa = np.array(list(summary["peak_acc"].values()))
+    return float(limits.scale_needed(pv[None], pa[None])[0]) * (1 + FIT_MARGIN)
+
+
+@dataclass
+class Runs:
+    """One row per run (what ``generalize --summary`` writes).
+
+    start, goal : (n_runs, n_points); duration, time_scale : (n_runs,) (after
+    fitting to limits: run i is ``time_scale[i]`` times slower than asked);
+    final_error : (n_runs,) (NaN for a movement without a goal);
+    peak_vel, peak_acc : (n_runs, n_points); within_limits : (n_runs,) bool;
+    extra : name -> (n_runs,), the kind's own columns and ``min_clearance``.
+    """
+
+    start: np.ndarray
+    goal: np.ndarray
+    duration: np.ndarray
+    time_scale: np.ndarray
+    final_error: np.ndarray
+    peak_vel: np.ndarray
+    peak_acc: np.ndarray
+    within_limits: np.ndarray
+    extra: dict[str, np.ndarray] = field(default_factory=dict)
+
+    @property
+    def n_runs(self) -> int:
+        return int(self.goal.shape[0])
+
+    @property
+    def broken(self) -> int:
+        return int((~self.within_limits).sum())
+
+
+def empty_runs(n_runs: int, n_points: int) -> Runs:
+    """Rows to fill in (:func:`fill_runs`)."""
+    return Runs(
+        start=np.empty((n_runs, n_points)),
+        goal=np.empty((n_runs, n_points)),
+        duration=np.empty(n_runs),
+        time_scale=np.ones(n_runs),
+        final_error=np.empty(n_runs),
+        peak_vel=np.empty((n_runs, n_points)),
+        peak_acc=np.empty((n_runs, n_points)),
+        within_limits=np.ones(n_runs, dtype=bool),
+    )
+
+
+def fill_runs(runs: Runs, sel: np.ndarray, b: BatchRollout, clearance=None) -> None:
+    """Rows ``sel`` of ``runs`` from the batch ``b`` (one run per row of ``sel``)."""
+    path = b.path
+    runs.peak_vel[sel] = peak(np.abs(path.v), axis=1)
+    runs.peak_acc[sel] = peak(np.abs(path.a), axis=1)
+    if b.goals is None:
+        runs.final_error[sel] = np.nan
+    else:
+        runs.final_error[sel] = np.abs(path.x[:, -1] - b.goals).max(axis=1)
+    columns = dict(b.info)
+    if clearance is not None:
+        columns["min_clearance"] = clearance
+    for key, values in columns.items():
+        runs.extra.setdefault(key, np.full(runs.n_runs, np.nan))[sel] = values
+
+
+def fit_to_limits(runs: Runs, limits: Limits, fit: bool) -> None:
+    """Judge every run against ``limits``; with ``fit``, stretch those that break one."""
+    if fit and limits.active:
+        k = limits.scale_needed(runs.peak_vel, runs.peak_acc)
+        k = np.where(k > 1.0, k * (1 + FIT_MARGIN), 1.0)
+        runs.duration = runs.duration * k
+        runs.time_scale = runs.time_scale * k
+        runs.peak_vel = runs.peak_vel / k[:, None]
+        runs.peak_acc = runs.peak_acc / (k * k)[:, None]
+    runs.within_limits = limits.held(runs.peak_vel, runs.peak_acc)
+
+
+def summary_header(prim: Primitive, extra: tuple[str, ...] = ()) -> list[str]:
+    """The columns of the per-run summary CSV."""
+    p = prim.point_names
+    return (
+        ["run"]
+        + [f"start_{n}" for n in p]
+        + [f"goal_{n}" for n in p]
+        + ["duration", "final_error"]
+        + [f"peak_vel_{n}" for n in p]
+        + [f"peak_acc_{n}" for n in p]
+        + list(extra)
+        + ["within_limits"]
+    )
