@@ -49,6 +49,15 @@ def for_demos(demos) -> str:
     return DEFAULT
 
 
+def rollout_options() -> list[tuple[str, object]]:
+    """``(kind name, RolloutOption)`` of every kind, from the kinds' light ``options`` modules."""
+    return [
+        (name, opt)
+        for name in NAMES
+        for opt in importlib.import_module(PACKAGES[name] + ".options").ROLLOUT_OPTIONS
+    ]
+
+
 def kind_of(prim):
     """The registered kind of the primitive ``prim``."""
     return get(prim.kind)

@@ -202,3 +202,75 @@ def learned(
 def learn_file(path: str, name: str, opts: LearnOptions, tags=(), created="") -> Learned:
     """Read one file and learn one primitive from all its (selected) demonstrations."""
     return learned(name, read_file(path, opts), opts, tags=tags, created=created)
+
+
+def read_files(paths: Sequence[str], opts: LearnOptions, progress=None) -> list[Demo]:
+    """Every (selected, preprocessed) demonstration of ``paths``, in order."""
+    demos: list[Demo] = []
+    for i, path in enumerate(paths):
+        demos += read_file(path, opts)
+        if progress is not None:
+            progress(i + 1)
+    return demos
+
+
+@dataclass(frozen=True)
+class Segmented:
+    """``learn --segment``: the learned segments and the task record that sequences them."""
+
+    items: list[Learned]
+    task_record: Any
+    task_index: dict
+    task_info: dict
+
+
+def learn_segmented(
+    demo: Demo,
+    name: str,
+    opts: LearnOptions,
+    segment: str,
+    *,
+    rest_speed: float,
+    rest_time: float,
+    tags=(),
+    created: str = "",
+) -> Segmented:
+    """Cut ``demo`` into movements, learn ``NAME.1 ... NAME.n`` and the task ``name``.
+
+    ``segment`` is ``auto`` (cut at the rests: slower than ``rest_speed`` times
+    the peak speed for at least ``rest_time`` seconds) or ``at=T1,T2,...``
+    (seconds from the demonstration's start).
+    """
+    from dmpctl.storage import check_name
+    from dmpctl.tasks.segment import parse_segment, segment_at, segment_auto
+    from dmpctl.tasks.store import segment_task
+
+    how, times = parse_segment(segment)
+    if how == "auto":
+        segmentation = segment_auto(demo, rest_speed, rest_time)
+    else:
+        segmentation = segment_at(demo, times)
+    options = opts.record_options()
+    options["segment"] = segment
+    if how == "auto":
+        options["rest_speed"] = rest_speed
+        options["rest_time"] = rest_time
+    items = []
+    for k, piece in enumerate(segmentation.segments(demo)):
+        seg_name = check_name(f"{name}.{k + 1}")
+        extra = {"segment": {"task": name, **piece.meta["segment"]}}
+        items.append(
+            learned(
+                seg_name,
+                [piece],
+                opts,
+                tags=tags,
+                created=created,
+                extra_meta=extra,
+                options=options,
+            )
+        )
+    prims = {it.name: it.primitive for it in items}
+    info = segment_task(name, prims, segmentation, demo, options, created, tuple(tags))
+    record, index = info.pop("record"), info.pop("index")
+    return Segmented(items, record, index, info)

@@ -7,7 +7,7 @@ from cli_helpers import SAMPLES
 from dmpctl.core.demo import Demo
 from dmpctl.core.discrete.fit import learn
 from dmpctl.errors import DataError, UsageError
-from dmpctl.tasks.segment import parse_segment_option, segment_at, segment_auto
+from dmpctl.tasks.segment import parse_segment, segment_at, segment_auto
 from dmpctl.tasks.sequence import compose
 
 # sample_data/README.md, "The pouring demonstration": movements between rests
@@ -116,9 +116,9 @@ def test_cuts_at_given_times(pour):
 
 
 def test_segment_option():
-    assert parse_segment_option("auto") == ("auto", [])
-    assert parse_segment_option("at=1.5, 3") == ("at", [1.5, 3.0])
+    assert parse_segment("auto") == ("auto", [])
+    assert parse_segment("at=1.5, 3") == ("at", [1.5, 3.0])
     with pytest.raises(UsageError, match=r"^--segment must be 'auto' or 'at=T1,T2,...', got 'x'$"):
-        parse_segment_option("x")
+        parse_segment("x")
     with pytest.raises(UsageError, match=r"'y' is not a number"):
-        parse_segment_option("at=1,y")
+        parse_segment("at=1,y")

@@ -81,7 +81,7 @@ def compose(task, output, rrd, demo_path, save_name, replace, tags, as_json, lib
       dmpctl compose pour --rrd pour.rrd --demo sample_data/pour.csv
     """
     from dmpctl.catalog import created_timestamp
-    from dmpctl.cli.rollout_cmd import check_output_folder, output_kind
+    from dmpctl.cli.outputs import check_output_folder, load_demo, output_kind
     from dmpctl.storage import check_name
     from dmpctl.tasks.sequence import compose as run_task
     from dmpctl.tasks.store import save_task, task_meta
@@ -118,11 +118,7 @@ def compose(task, output, rrd, demo_path, save_name, replace, tags, as_json, lib
     if rrd:
         from dmpctl.viz.rerun_log import write_rrd
 
-        demo = None
-        if demo_path:
-            from dmpctl.cli.learn_cmd import load_demos
-
-            demo = load_demos([demo_path], {})[0][0]
+        demo = load_demo(demo_path) if demo_path else None
         obstacles = [o for s in spec.steps for o in s.obstacles]
         kw = {}
         if obstacles and len(names) in (2, 3):

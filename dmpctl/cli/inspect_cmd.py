@@ -272,17 +272,13 @@ def inspect(target, is_task, topic, plot_path, demo_path, as_json, library_path)
     info = describe_primitive(lib, target)
     if plot_path:
         from dmpctl.catalog import load_primitive
-        from dmpctl.cli.kinds import RolloutRequest, limit_dims, roll
-        from dmpctl.cli.learn_cmd import load_demos
-        from dmpctl.core.batch import Limits
+        from dmpctl.cli.outputs import load_demo
+        from dmpctl.core.primitive import RolloutRequest
         from dmpctl.viz.plot import plot_rollout
 
         prim = load_primitive(lib, target)
-        demo = None
-        if demo_path:
-            demo = load_demos([demo_path], {})[0][0]
-        req = RolloutRequest(limits=Limits.from_values(limit_dims(prim)))
-        plot_rollout(plot_path, roll(prim, req).traj, demo=demo, title=target)
+        demo = load_demo(demo_path) if demo_path else None
+        plot_rollout(plot_path, prim.rollout(RolloutRequest()).traj, demo=demo, title=target)
         click.echo(f"wrote {plot_path}", err=True)
     if as_json:
         echo_json(info)
@@ -296,13 +292,13 @@ def inspect_task(lib, name: str, plot_path, demo_path, as_json: bool) -> None:
 
     info = describe_task(lib, name)
     if plot_path:
-        from dmpctl.cli.learn_cmd import load_demos
+        from dmpctl.cli.outputs import load_demo
         from dmpctl.tasks.sequence import compose
         from dmpctl.tasks.store import load_stored_task
         from dmpctl.viz.plot import plot_rollout
 
         task, _, prims = load_stored_task(lib, name)
-        demo = load_demos([demo_path], {})[0][0] if demo_path else None
+        demo = load_demo(demo_path) if demo_path else None
         plot_rollout(plot_path, compose(task, prims).trajectory, demo=demo, title=name)
         click.echo(f"wrote {plot_path}", err=True)
     if as_json:

@@ -8,70 +8,19 @@ import click
 
 from dmpctl.cli.options import (
     Progress,
+    cluster_options,
+    cluster_spec,
     echo_json,
     json_option,
     library_option,
+    on_command_line,
     open_library,
+    read_options,
+    reader_options,
 )
 from dmpctl.core.defaults import DEFAULT_OVERLAP
 from dmpctl.errors import UsageError
 from dmpctl.tasks.defaults import DEFAULT_REST_SPEED, DEFAULT_REST_TIME
-
-
-def reader_options(f):
-    """Options of the demonstration readers (shared with ``inspect`` and ``rollout --demo``)."""
-    opts = [
-        click.option("--topic", help="MCAP topic to read (default: the only readable one)."),
-        click.option("--columns", help="CSV columns to use as dimensions, comma-separated."),
-        click.option("--joints", help="Joint names to keep (JointState), comma-separated."),
-        click.option("--time-column", help="CSV time column [default: t, time or timestamp]."),
-        click.option(
-            "--time-unit",
-            type=click.Choice(["s", "ms", "us", "ns"]),
-            default="s",
-            show_default=True,
-            help="Unit of the CSV time column.",
-        ),
-        click.option(
-            "--time-source",
-            type=click.Choice(["header", "log"]),
-            default="header",
-            show_default=True,
-            help="MCAP time: the header stamp or the log time.",
-        ),
-        click.option(
-            "--split-gap",
-            type=float,
-            help="Split an MCAP recording at time gaps longer than this (s) [default: 1.0].",
-        ),
-        click.option("--dedupe", is_flag=True, help="Drop samples with repeated timestamps."),
-    ]
-    for opt in reversed(opts):
-        f = opt(f)
-    return f
-
-
-def read_options(kw: dict) -> dict:
-    """The keyword arguments of :func:`dmpctl.io.read_demos` from the CLI options."""
-    split = lambda s: [p.strip() for p in s.split(",") if p.strip()] if s else None  # noqa: E731
-    return {
-        "topic": kw.pop("topic"),
-        "columns": split(kw.pop("columns")),
-        "joints": split(kw.pop("joints")),
-        "time_column": kw.pop("time_column"),
-        "time_unit": kw.pop("time_unit"),
-        "time_source": kw.pop("time_source"),
-        "split_gap": kw.pop("split_gap"),
-        "dedupe": kw.pop("dedupe"),
-    }
-
-
-def load_demos(paths, read_kw: dict, *, dt=None, smooth=None, trim=False) -> list:
-    """Read and preprocess every demonstration of ``paths`` (a list per path)."""
-    from dmpctl.learning import LearnOptions, read_file
-
-    opts = LearnOptions(read=read_kw, dt=dt, smooth=smooth, trim=trim)
-    return [read_file(p, opts) for p in paths]
 
 
 def parse_kernels(text: str, tolerance: str | None) -> int | str:
@@ -102,59 +51,6 @@ def parse_take(text: str | None) -> tuple[int, ...] | None:
             raise UsageError(f"--take: demonstrations are numbered from 1, got {k}")
         out.append(k)
     return tuple(out)
-
-
-def cluster_options(chunk_help: str):
-    """``--workers``, ``--scheduler`` and ``--chunk-size`` (shared with ``generalize``)."""
-
-    def decorate(f):
-        opts = [
-            click.option(
-                "--workers",
-                type=int,
-                metavar="N",
-                default=1,
-                show_default=True,
-                help="Run on a local Dask cluster of N worker processes (1: in this process).",
-            ),
-            click.option(
-                "--scheduler",
-                metavar="ADDRESS",
-                envvar="DASK_SCHEDULER_ADDRESS",
-                help="Run on the existing Dask cluster at ADDRESS (tcp://host:port) "
-                "[env: DASK_SCHEDULER_ADDRESS].",
-            ),
-            click.option("--chunk-size", type=int, metavar="N", help=chunk_help),
-        ]
-        for opt in reversed(opts):
-            f = opt(f)
-        return f
-
-    return decorate
-
-
-def _on_command_line(param: str) -> bool:
-    from click.core import ParameterSource
-
-    source = click.get_current_context().get_parameter_source(param)
-    return source == ParameterSource.COMMANDLINE
-
-
-def cluster_spec(workers: int, scheduler: str | None, chunk_size: int | None = None):
-    """Where to run, from ``--workers`` and ``--scheduler`` (or ``$DASK_SCHEDULER_ADDRESS``).
-
-    ``--workers N`` on the command line wins over the environment variable.
-    """
-    from dmpctl.parallel import ClusterSpec
-
-    if chunk_size is not None and chunk_size < 1:
-        raise UsageError(f"--chunk-size must be at least 1, got {chunk_size}")
-    scheduler = scheduler or None
-    if scheduler is not None and workers > 1:
-        if _on_command_line("scheduler"):
-            raise UsageError("give --workers N or --scheduler ADDRESS, not both")
-        scheduler = None
-    return ClusterSpec(workers=workers, scheduler=scheduler)
 
 
 def stored_line(s: dict) -> str:
@@ -198,7 +94,7 @@ def learn_each_files(
         echo_json(out)
     else:
         for s in result.reports:
-            click.echo(stored_line(s))
+            click.echo(stored_line(s), err=True)
     for f in result.failures:
         click.echo(f"Error: {failure_line(f)}", err=True)
     if result.failures:
@@ -376,21 +272,21 @@ def learn(
     files that could not (one line each on stderr) and exits with 1.
     """
     from dmpctl.catalog import created_timestamp
-    from dmpctl.learning import LearnOptions, learned, read_file
+    from dmpctl.learning import LearnOptions, learn_segmented, learned, read_files
     from dmpctl.storage import check_name
 
     if bool(name) == bool(each):
         raise UsageError("give either --name NAME or --each")
     cluster = cluster_spec(workers, scheduler, chunk_size)
-    if not each and (keep_going or workers > 1 or _on_command_line("scheduler")):
+    if not each and (keep_going or workers > 1 or on_command_line("scheduler")):
         raise UsageError("--workers, --scheduler and --keep-going work with --each")
     seg_spec = None
     if segment is not None:
-        from dmpctl.tasks.segment import parse_segment_option
-
         if each:
             raise UsageError("--segment needs --name NAME, not --each")
-        seg_spec = parse_segment_option(segment)
+        from dmpctl.tasks.segment import parse_segment
+
+        seg_spec = parse_segment(segment)  # refuse a bad spec before reading any file
     opts = LearnOptions(
         n_kernels=parse_kernels(n_kernels, tolerance),
         tolerance=tolerance,
@@ -423,74 +319,56 @@ def learn(
         each_args = (chunk_size, keep_going, replace, as_json, library_path)
         return learn_each_files(demos, names, opts, tags, cluster, *each_args)
     progress = Progress(len(demos), "reading")
-    groups = []
-    for i, path in enumerate(demos):
-        groups.append(read_file(path, opts))
-        progress.update(i + 1)
+    pooled = read_files(demos, opts, progress.update)
     progress.close()
-    if not each:
-        groups = [[d for g in groups for d in g]]
-    segmentation = None
-    options = opts.record_options()
-    if seg_spec is not None:
-        from dmpctl.tasks.segment import segment_at, segment_auto
-
-        if len(groups[0]) != 1:
-            raise UsageError(
-                f"--segment cuts one demonstration, but {', '.join(demos)} hold {len(groups[0])}"
-            )
-        long_demo = groups[0][0]
-        if seg_spec[0] == "auto":
-            segmentation = segment_auto(long_demo, rest_speed, rest_time)
-        else:
-            segmentation = segment_at(long_demo, seg_spec[1])
-        groups = [[d] for d in segmentation.segments(long_demo)]
-        names = [f"{name}.{k + 1}" for k in range(len(groups))]
-        for n in names:
-            check_name(n)
-        options["segment"] = segment
-        if seg_spec[0] == "auto":
-            options["rest_speed"] = rest_speed
-            options["rest_time"] = rest_time
     created = created_timestamp()
-    records, stored, dmps, index = {}, [], {}, {}
-    progress = Progress(len(names), "learning")
-    for i, (prim_name, group) in enumerate(zip(names, groups, strict=True)):
-        extra = None
-        if segmentation is not None:
-            extra = {"segment": {"task": name, **group[0].meta["segment"]}}
-        item = learned(
-            prim_name, group, opts, tags=tags, created=created, extra_meta=extra, options=options
+    if seg_spec is None:
+        items = [learned(name, pooled, opts, tags=tags, created=created)]
+        segmented = None
+    else:
+        if len(pooled) != 1:
+            raise UsageError(
+                f"--segment cuts one demonstration, but {', '.join(demos)} hold {len(pooled)}"
+            )
+        segmented = learn_segmented(
+            pooled[0],
+            name,
+            opts,
+            segment,
+            rest_speed=rest_speed,
+            rest_time=rest_time,
+            tags=tags,
+            created=created,
         )
-        records[prim_name] = item.record
-        dmps[prim_name] = item.primitive
-        if item.index is not None:
-            index[prim_name] = item.index
-        stored.append(item.report)
-        progress.update(i + 1)
-    progress.close()
-    task_info = None
-    if segmentation is not None:
-        from dmpctl.tasks.store import segment_task
+        items = segmented.items
+    _store(items, segmented, name, replace, as_json, library_path)
 
-        task_info = segment_task(name, dmps, segmentation, long_demo, options, created, tags)
-        records[name], index[name] = task_info.pop("record"), task_info.pop("index")
+
+def _store(items, segmented, name, replace, as_json, library_path) -> None:
+    """One library write of everything learned; report it."""
+    records = {it.name: it.record for it in items}
+    index = {it.name: it.index for it in items if it.index is not None}
+    if segmented is not None:
+        records[name], index[name] = segmented.task_record, segmented.task_index
     lib = open_library(library_path)
     lib.put_many(records, replace=replace, index=index)
+    stored = [it.report for it in items]
     if as_json:
         out = {"library": str(lib.path), "stored": stored}
-        if task_info is not None:
-            out["task"] = task_info
+        if segmented is not None:
+            out["task"] = segmented.task_info
         echo_json(out)
-    else:
-        for s in stored:
-            click.echo(stored_line(s))
-        if task_info is not None:
-            click.echo(
-                f"stored task {name}: {task_info['n_steps']} steps, "
-                f"{task_info['duration']:.3f} s, reproduces the demonstration with RMSE "
-                f"{task_info['rmse']:.3g} (max error {task_info['max_error']:.3g})"
-            )
+        return
+    for s in stored:
+        click.echo(stored_line(s), err=True)
+    if segmented is not None:
+        info = segmented.task_info
+        click.echo(
+            f"stored task {name}: {info['n_steps']} steps, "
+            f"{info['duration']:.3f} s, reproduces the demonstration with RMSE "
+            f"{info['rmse']:.3g} (max error {info['max_error']:.3g})",
+            err=True,
+        )
 
 
 COMMANDS = [learn]

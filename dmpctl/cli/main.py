@@ -99,9 +99,16 @@ def cli(ctx: click.Context, debug: bool) -> None:
 def _register() -> None:
     # Command modules import only what their options need; the heavy work is
     # imported inside the commands.
-    from dmpctl.cli import compose_cmd, inspect_cmd, learn_cmd, library_cmds, rollout_cmd
+    from dmpctl.cli import (
+        compose_cmd,
+        generalize_cmd,
+        inspect_cmd,
+        learn_cmd,
+        library_cmds,
+        rollout_cmd,
+    )
 
-    for mod in (learn_cmd, inspect_cmd, rollout_cmd, library_cmds, compose_cmd):
+    for mod in (learn_cmd, inspect_cmd, rollout_cmd, generalize_cmd, library_cmds, compose_cmd):
         for command in mod.COMMANDS:
             cli.add_command(command)
 

@@ -33,6 +33,13 @@ def open_library(path: str | None):
     return Library(path)
 
 
+def load_primitive(library_path: str | None, name: str):
+    """Primitive ``name`` of the library at ``library_path`` (the default library: None)."""
+    from dmpctl.catalog import load_primitive as load
+
+    return load(open_library(library_path), name)
+
+
 def echo_json(obj) -> None:
     click.echo(json.dumps(obj, indent=2, sort_keys=False, default=_json_default))
 
@@ -125,6 +132,149 @@ class Progress:
             sys.stderr.flush()
 
 
+def _apply(f, opts):
+    for opt in reversed(opts):
+        f = opt(f)
+    return f
+
+
+def output_option(what: str):
+    return click.option("-o", "--output", help=what)
+
+
+def limit_options(f):
+    """``--max-vel``, ``--max-acc``, ``--fit-limits``."""
+    return _apply(
+        f,
+        [
+            click.option("--max-vel", help="Velocity limit: one value or one per dimension."),
+            click.option("--max-acc", help="Acceleration limit: one value or one per dimension."),
+            click.option(
+                "--fit-limits",
+                is_flag=True,
+                help="Stretch each run to the shortest duration within the limits.",
+            ),
+        ],
+    )
+
+
+def limits_from(prim, max_vel: str | None, max_acc: str | None):
+    """The Limits of ``--max-vel``/``--max-acc`` over ``prim``'s point coordinates."""
+    from dmpctl.jobs.rollout import limits_for
+
+    vel, acc = parse_limit(max_vel, "--max-vel"), parse_limit(max_acc, "--max-acc")
+    try:
+        return limits_for(prim, vel, acc)
+    except UsageError as e:
+        # the library names the parameter; the user typed the option
+        msg = str(e).replace("max_vel", "--max-vel").replace("max_acc", "--max-acc")
+        raise UsageError(msg) from None
+
+
+def reader_options(f):
+    """Options of the demonstration readers (``learn``, ``inspect``, ``--demo``)."""
+    return _apply(
+        f,
+        [
+            click.option("--topic", help="MCAP topic to read (default: the only readable one)."),
+            click.option("--columns", help="CSV columns to use as dimensions, comma-separated."),
+            click.option("--joints", help="Joint names to keep (JointState), comma-separated."),
+            click.option("--time-column", help="CSV time column [default: t, time or timestamp]."),
+            click.option(
+                "--time-unit",
+                type=click.Choice(["s", "ms", "us", "ns"]),
+                default="s",
+                show_default=True,
+                help="Unit of the CSV time column.",
+            ),
+            click.option(
+                "--time-source",
+                type=click.Choice(["header", "log"]),
+                default="header",
+                show_default=True,
+                help="MCAP time: the header stamp or the log time.",
+            ),
+            click.option(
+                "--split-gap",
+                type=float,
+                help="Split an MCAP recording at time gaps longer than this (s) [default: 1.0].",
+            ),
+            click.option("--dedupe", is_flag=True, help="Drop samples with repeated timestamps."),
+        ],
+    )
+
+
+def read_options(kw: dict) -> dict:
+    """The keyword arguments of :func:`dmpctl.io.read_demos` from the reader options."""
+    split = lambda s: [p.strip() for p in s.split(",") if p.strip()] if s else None  # noqa: E731
+    return {
+        "topic": kw.pop("topic"),
+        "columns": split(kw.pop("columns")),
+        "joints": split(kw.pop("joints")),
+        "time_column": kw.pop("time_column"),
+        "time_unit": kw.pop("time_unit"),
+        "time_source": kw.pop("time_source"),
+        "split_gap": kw.pop("split_gap"),
+        "dedupe": kw.pop("dedupe"),
+    }
+
+
+def cluster_options(chunk_help: str):
+    """``--workers``, ``--scheduler`` and ``--chunk-size`` (``learn --each``, ``generalize``)."""
+
+    def decorate(f):
+        return _apply(
+            f,
+            [
+                click.option(
+                    "--workers",
+                    type=int,
+                    metavar="N",
+                    default=1,
+                    show_default=True,
+                    help="Run on a local Dask cluster of N worker processes (1: in this process).",
+                ),
+                click.option(
+                    "--scheduler",
+                    metavar="ADDRESS",
+                    envvar="DASK_SCHEDULER_ADDRESS",
+                    help="Run on the existing Dask cluster at ADDRESS (tcp://host:port) "
+                    "[env: DASK_SCHEDULER_ADDRESS].",
+                ),
+                click.option("--chunk-size", type=int, metavar="N", help=chunk_help),
+            ],
+        )
+
+    return decorate
+
+
+def on_command_line(param: str) -> bool:
+    """Whether the option ``param`` was typed (not taken from a default or the environment)."""
+    from click.core import ParameterSource
+
+    source = click.get_current_context().get_parameter_source(param)
+    return source == ParameterSource.COMMANDLINE
+
+
+def cluster_spec(workers: int, scheduler: str | None, chunk_size: int | None = None):
+    """Where to run, from ``--workers`` and ``--scheduler`` (or ``$DASK_SCHEDULER_ADDRESS``).
+
+    ``--workers N`` on the command line wins over the environment variable.
+    """
+    from dmpctl.parallel.runners import ClusterSpec
+
+    if chunk_size is not None and chunk_size < 1:
+        raise UsageError(f"--chunk-size must be at least 1, got {chunk_size}")
+    if workers < 1:
+        raise UsageError(f"--workers must be at least 1, got {workers}")
+    scheduler = scheduler or None
+    if scheduler is not None and workers > 1:
+        if on_command_line("scheduler"):
+            raise UsageError("give --workers N or --scheduler ADDRESS, not both")
+        scheduler = None
+    return ClusterSpec(workers=workers, scheduler=scheduler)
+
+
 def obstacle_options(f):
     """``--obstacle``, ``--obstacles``, ``--avoidance`` and the field's parameters."""
     opts = [
@@ -162,6 +312,20 @@ def obstacle_options(f):
         ),
         click.option("--gamma", type=float, help="Steering: gain gamma [default: 1000]."),
     ]
-    for opt in reversed(opts):
-        f = opt(f)
-    return f
+    return _apply(f, opts)
+
+
+def avoidance_from(specs, path, method: str, lam, beta, gamma):
+    """The :class:`~dmpctl.jobs.avoid.Avoidance` of the obstacle options, or None."""
+    if not specs and not path:
+        return None
+    from dmpctl.io.obstacles import parse_obstacles, read_obstacles_csv
+    from dmpctl.jobs.avoid import Avoidance
+
+    parts = []
+    if specs:
+        parts.append(parse_obstacles(specs))
+    if path:
+        parts.append(read_obstacles_csv(path))
+    obstacles = parts[0] if len(parts) == 1 else type(parts[0]).stack(parts)
+    return Avoidance(obstacles, method, lam=lam, beta=beta, gamma=gamma)

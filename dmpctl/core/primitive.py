@@ -26,7 +26,22 @@ from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
+from dmpctl.core.options import RolloutOption
 from dmpctl.core.trajectory import BatchTrajectory, Trajectory
+
+__all__ = [
+    "BatchRequest",
+    "BatchRollout",
+    "Kind",
+    "LearnSettings",
+    "Primitive",
+    "Rollout",
+    "RolloutOption",
+    "RolloutRequest",
+    "State",
+    "check_options",
+    "state_at",
+]
 
 
 @dataclass(frozen=True)
@@ -164,20 +179,6 @@ class BatchRollout:
     @property
     def n_runs(self) -> int:
         return self.traj.n_runs
-
-
-@dataclass(frozen=True)
-class RolloutOption:
-    """A kind-specific rollout parameter, as the command line and task files offer it.
-
-    ``type`` is one of ``float`` (a number), ``floats`` (one value or one per
-    point dimension), ``vector`` (a point, like a goal) or ``quaternion``
-    (w, x, y, z). ``help`` says what it does, without option syntax.
-    """
-
-    name: str
-    type: str
-    help: str
 
 
 @runtime_checkable

@@ -128,10 +128,10 @@ def segment_auto(
     """
     if not np.isfinite(rest_speed) or not 0 < rest_speed < 1:
         raise UsageError(
-            f"--rest-speed must be a fraction of the peak speed in (0, 1), got {rest_speed!r}"
+            f"rest_speed must be a fraction of the peak speed in (0, 1), got {rest_speed!r}"
         )
     if not np.isfinite(rest_time) or rest_time <= 0:
-        raise UsageError(f"--rest-time must be positive, got {rest_time!r}")
+        raise UsageError(f"rest_time must be positive, got {rest_time!r}")
     where = f"{demo.source}: " if demo.source else ""
     sp = speed(demo)
     peak = float(sp.max())
@@ -165,7 +165,7 @@ def segment_auto(
         raise DataError(
             f"{where}found no rest to cut at: no run of at least {rest_time:g} s slower than "
             f"{rest_speed:g} of the peak speed ({thr:.3g}/s) inside the demonstration "
-            "(see --rest-speed and --rest-time)"
+            "(see rest_speed and rest_time)"
         )
     first = lead[1] if lead else 0
     last = trail[0] if trail else n - 1
@@ -201,15 +201,13 @@ def segment_at(demo: Demo, times: Sequence[float]) -> Segmentation:
     T = float(t[-1])
     times = [float(x) for x in times]
     if not times:
-        raise UsageError("--segment at=: give at least one time")
+        raise UsageError("segment at=: give at least one time")
     for a, b in zip(times, times[1:], strict=False):
         if b <= a:
-            raise UsageError(f"--segment at=: times must increase, got {a:g} then {b:g}")
+            raise UsageError(f"segment at=: times must increase, got {a:g} then {b:g}")
     for x in times:
         if not 0 < x < T:
-            raise UsageError(
-                f"--segment at=: {x:g} s is not inside the demonstration (0 to {T:g} s)"
-            )
+            raise UsageError(f"segment at=: {x:g} s is not inside the demonstration (0 to {T:g} s)")
     cuts = [int(np.argmin(np.abs(t - x))) for x in times]
     edges = [0, *cuts, demo.n_steps - 1]
     bounds = list(zip(edges[:-1], edges[1:], strict=True))
@@ -229,7 +227,7 @@ def segment_at(demo: Demo, times: Sequence[float]) -> Segmentation:
     )
 
 
-def parse_segment_option(text: str) -> tuple[str, list[float]]:
+def parse_segment(text: str) -> tuple[str, list[float]]:
     """``auto`` -> ("auto", []); ``at=1.2,3.4`` -> ("at", [1.2, 3.4]); else UsageError."""
     text = text.strip()
     if text == "auto":
@@ -241,9 +239,9 @@ def parse_segment_option(text: str) -> tuple[str, list[float]]:
             try:
                 value = float(part)
             except ValueError:
-                raise UsageError(f"--segment at=: {part.strip()!r} is not a number") from None
+                raise UsageError(f"segment at=: {part.strip()!r} is not a number") from None
             if not np.isfinite(value):
-                raise UsageError(f"--segment at=: {part.strip()!r} is not a finite number")
+                raise UsageError(f"segment at=: {part.strip()!r} is not a finite number")
             out.append(value)
         return "at", out
-    raise UsageError(f"--segment must be 'auto' or 'at=T1,T2,...', got {text!r}")
+    raise UsageError(f"segment must be 'auto' or 'at=T1,T2,...', got {text!r}")

@@ -1,0 +1,228 @@
+"""``dmpctl generalize``: one primitive rolled out to many goals, starts and durations."""
+
+from __future__ import annotations
+
+import click
+
+from dmpctl.cli.options import (
+    Progress,
+    avoidance_from,
+    cluster_options,
+    cluster_spec,
+    library_option,
+    limit_options,
+    limits_from,
+    load_primitive,
+    obstacle_options,
+    parse_floats,
+)
+from dmpctl.cli.rollout_options import kind_options, kind_values
+from dmpctl.errors import LimitsExceeded, UsageError
+
+#: Runs computed at once by default (``--chunk``).
+DEFAULT_CHUNK = 64
+
+
+def grid_of_goals(specs, prim):
+    """Cartesian product of ``dim=lo:hi:n`` specs; other dimensions keep the learned goal."""
+    import numpy as np
+
+    names = prim.point_names
+    axes = []
+    for spec in specs:
+        key, sep, rng = spec.partition("=")
+        parts = rng.split(":")
+        if not sep or len(parts) != 3:
+            raise UsageError(f"--goal-grid {spec!r}: expected dim=lo:hi:n")
+        if key not in names:
+            raise UsageError(
+                f"--goal-grid: unknown dimension {key!r} (dimensions: {', '.join(names)})"
+            )
+        lo, hi = parse_floats(f"{parts[0]},{parts[1]}", f"--goal-grid {key}")
+        try:
+            n = int(parts[2])
+        except ValueError:
+            raise UsageError(f"--goal-grid {key}: n must be an integer, got {parts[2]!r}") from None
+        if n < 1:
+            raise UsageError(f"--goal-grid {key}: n must be at least 1, got {n}")
+        axes.append((names.index(key), np.linspace(lo, hi, n)))
+    if len({i for i, _ in axes}) != len(axes):
+        raise UsageError("--goal-grid: a dimension is given twice")
+    mesh = np.meshgrid(*[a for _, a in axes], indexing="ij")
+    goals = np.tile(prim.goal, (mesh[0].size, 1))
+    for (i, _), m in zip(axes, mesh, strict=True):
+        goals[:, i] = m.ravel()
+    return goals
+
+
+def sweep_points(prim, goals_path, goal_grid, starts_path, durations):
+    """``(starts, goals, durations)`` of every run: each goal with each duration."""
+    import numpy as np
+
+    from dmpctl.io.trajcsv import read_points
+
+    if bool(goals_path) == bool(goal_grid):
+        raise UsageError("give --goals FILE or --goal-grid DIM=LO:HI:N")
+    names = prim.point_names
+    goals = (
+        read_points(goals_path, names, prim.goal, "goals")
+        if goals_path
+        else grid_of_goals(goal_grid, prim)
+    )
+    starts = prim.x0[None]
+    if starts_path:
+        starts = read_points(starts_path, names, prim.x0, "starts")
+        if starts.shape[0] not in (1, goals.shape[0]):
+            raise UsageError(
+                f"{starts_path}: {starts.shape[0]} starts for {goals.shape[0]} "
+                "goals: give one start or one per goal"
+            )
+    durs = [prim.duration] if durations is None else parse_floats(durations, "--durations")
+    if any(d <= 0 for d in durs):
+        raise UsageError("--durations must be positive")
+    n = len(durs)
+    if starts.shape[0] > 1:
+        starts = np.tile(starts, (n, 1))
+    return starts, np.tile(goals, (n, 1)), np.repeat(np.asarray(durs, dtype=float), goals.shape[0])
+
+
+@click.command("generalize")
+@click.argument("name")
+@click.option(
+    "--goals",
+    "goals_path",
+    help="CSV of goals: a header of dimension names "
+    "(missing ones keep the learned goal), or one value per dimension per row.",
+)
+@click.option(
+    "--goal-grid",
+    multiple=True,
+    metavar="DIM=LO:HI:N",
+    help="A grid of goals over DIM (repeatable: the product of the grids).",
+)
+@click.option("--starts", "starts_path", help="CSV of starts: one row, or one per goal.")
+@click.option(
+    "--durations",
+    help="Durations in seconds, comma-separated; every goal is run with each [default: learned].",
+)
+@click.option("--dt", type=float, help="Time step in seconds [default: learned].")
+# a point-valued kind option (a rhythmic anchor) is what --goals gives per run
+@kind_options(skip_types=("vector",))
+@click.option(
+    "-o",
+    "--output",
+    help="All trajectories: long-format .csv (- for stdout) with a run column, or .h5 arrays.",
+)
+@click.option(
+    "--summary",
+    "summary_path",
+    help="Per-run summary CSV (- for stdout); the default output when -o is not given.",
+)
+@click.option("--rrd", type=click.Path(dir_okay=False), help="Log every run's path to Rerun.")
+@click.option(
+    "--chunk", type=int, default=DEFAULT_CHUNK, show_default=True, help="Runs computed at once."
+)
+@cluster_options(
+    "Runs per Dask task with --workers/--scheduler [default: auto, at most 16384; fewer "
+    "with -o/--rrd]; each task still computes --chunk runs at once."
+)
+@obstacle_options
+@limit_options
+@library_option
+def generalize(
+    name,
+    goals_path,
+    goal_grid,
+    starts_path,
+    durations,
+    dt,
+    output,
+    summary_path,
+    rrd,
+    chunk,
+    workers,
+    scheduler,
+    chunk_size,
+    obstacle_specs,
+    obstacles_path,
+    avoidance,
+    lam,
+    beta,
+    gamma,
+    max_vel,
+    max_acc,
+    fit_limits,
+    library_path,
+    **kind_options,
+):
+    """Roll a primitive out to many goals (and starts, durations) in one batch.
+
+    Runs are numbered duration by duration, goal by goal. Every kind: a
+    rhythmic primitive's goals are the centres of its oscillation (its
+    anchors), a pose's goals its positions. Exit code 3: some runs broke a
+    --max-vel/--max-acc limit (their within_limits is false).
+
+    \b
+    Examples:
+      dmpctl generalize arm_reach --goal-grid panda_joint1=-0.5:0.5:101 --summary -
+      dmpctl generalize stroke_a --goals goals.csv -o runs.csv --max-acc 20
+      dmpctl generalize arm_reach --goals goals.csv --max-vel 1 --fit-limits -o runs.h5
+      dmpctl generalize wiping --goal-grid x=0.3:0.5:5 --cycles 4 --summary -
+      dmpctl generalize arm_reach --goal-grid panda_joint1=-1:1:1000000 --workers 8 --summary s.csv
+
+    \b
+    With --workers N (a local Dask cluster) or --scheduler ADDRESS the runs
+    are computed in chunks of --chunk-size on the workers; the outputs are
+    the same bytes as without.
+    """
+    from dmpctl.cli.outputs import check_output_folder, output_kind
+    from dmpctl.jobs.generalize import Outputs, Sweep
+    from dmpctl.jobs.generalize import generalize as run
+
+    kind = output_kind(output, ("csv", "h5"))
+    check_output_folder(output, summary_path, rrd)
+    if output == "-" and summary_path == "-":
+        raise UsageError("-o and --summary cannot both be stdout")
+    if chunk < 1:
+        raise UsageError(f"--chunk must be at least 1, got {chunk}")
+    cluster = cluster_spec(workers, scheduler, chunk_size)
+    avoid = avoidance_from(obstacle_specs, obstacles_path, avoidance, lam, beta, gamma)
+    if avoid is not None and fit_limits:
+        raise UsageError("--fit-limits is not available with obstacles")
+    prim = load_primitive(library_path, name)
+    starts, goals, durs = sweep_points(prim, goals_path, goal_grid, starts_path, durations)
+    sweep = Sweep(
+        starts=starts,
+        goals=goals,
+        durations=durs,
+        limits=limits_from(prim, max_vel, max_acc),
+        dt=dt,
+        options=kind_values(prim, kind_options),
+        fit_limits=fit_limits,
+        avoid=avoid,
+        chunk=chunk,
+    )
+    outputs = Outputs(
+        summary=summary_path or (None if output else "-"),
+        trajectories=output,
+        format=kind,
+        rrd=rrd,
+    )
+    broken = _run(run, prim, name, sweep, outputs, cluster, chunk_size)
+    if broken:
+        raise LimitsExceeded(f"{broken} of {sweep.n_runs} runs break a limit")
+
+
+def _run(run, prim, name, sweep, outputs, cluster, chunk_size) -> int:
+    from dmpctl.parallel.runners import open_runner
+
+    bar = Progress(sweep.n_runs, "rollouts", min_total=1000)
+    with open_runner(cluster) as runner:
+        broken = run(
+            prim, name, sweep, outputs, runner=runner, part_size=chunk_size, progress=bar.update
+        )
+    bar.close()
+    return broken
+
+
+COMMANDS = [generalize]
