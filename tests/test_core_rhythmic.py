@@ -389,14 +389,14 @@ def test_mapping_round_trip_gives_bit_identical_rollouts(dmp, tmp_path):
     [
         ({"weights": None}, "p: rhythmic primitive is missing weights"),
         ({"version": 2}, "p: unsupported rhythmic primitive version 2"),
-        ({"weights": np.zeros(5)}, "p: weights must have shape (n_kernels, n_dims), got (5,)"),
+        ({"weights": np.zeros(5)}, "p: weights must have shape (n, n), got (5,)"),
         ({"centers": np.zeros(3)}, "p: centers must have shape (50,), got (3,)"),
         ({"anchor": np.zeros(3)}, "p: anchor must have shape (2,), got (3,)"),
-        ({"amplitude": np.array([1.0, np.nan])}, "p: primitive contains NaN or inf"),
+        ({"amplitude": np.array([1.0, np.nan])}, "p: amplitude contains NaN or inf"),
         ({"widths": -np.ones(50)}, "p: widths must be >= 0"),
-        ({"names": ("x",)}, "p: names and units must have 2 entries"),
+        ({"names": ("x",)}, "p: names must have 2 entries, got 1"),
         ({"period": -1.0}, "p: period must be positive and finite, got -1.0"),
-        ({"K": "stiff"}, "p: K, D, period, cycles and dt must be numbers"),
+        ({"K": "stiff"}, "p: K must be a number, got 'stiff'"),
     ],
 )
 def test_malformed_mappings_are_refused(dmp, change, message):
