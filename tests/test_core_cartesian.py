@@ -458,7 +458,7 @@ def test_mapping_round_trip_gives_bit_identical_rollouts(cdmp, tmp_path):
     [
         ({"q0": None}, "p: cartesian primitive is missing q0"),
         ({"version": 7}, "p: unsupported cartesian primitive version 7"),
-        ({"weights": np.zeros((50, 3))}, "p: weights must have shape (n_kernels, 6), got (50, 3)"),
+        ({"weights": np.zeros((50, 3))}, "p: weights must have shape (n, 6), got (50, 3)"),
         ({"q_goal": np.zeros(3)}, "p: q_goal must have shape (4,), got (3,)"),
         ({"q0": np.array([2.0, 0, 0, 0])}, "p: q0 must be a unit quaternion"),
         ({"omega0": np.array([0, np.inf, 0])}, "p: omega0 contains NaN or inf"),
@@ -494,13 +494,13 @@ def test_ijspeert_formulation(pose_demo):
 
 
 def test_fused_pose_states_match_the_quaternion_functions():
-    from dmpctl.core.cartesian import _pose_states
+    from dmpctl.core.cartesian.coordinates import pose_states
 
     rng = np.random.default_rng(4)
     e = rng.normal(size=(400, 3)) * np.geomspace(1e-12, 5.0, 400)[:, None]
     de, dde = rng.normal(size=(2, 400, 3))
     g = Q.qnormalize(rng.normal(size=4))
-    q, omega, alpha = _pose_states(e, de, dde, g)
+    q, omega, alpha = pose_states(e, de, dde, g)
     np.testing.assert_allclose(q, Q.qmul(Q.from_rotation_vector(e), g), atol=1e-15)
     o2, a2 = Q.angular_velocity_acceleration(e, de, dde)
     np.testing.assert_allclose(omega, o2, atol=1e-14)

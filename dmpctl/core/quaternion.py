@@ -359,3 +359,20 @@ def quaternion_derivatives(
     dq = 0.5 * qmul(w, q)
     ddq = 0.5 * (qmul(a, q) + qmul(w, dq))
     return dq, ddq
+
+
+def angular_velocity_from_rate(q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+    """World-frame angular velocity ``omega = 2 vec(dq/dt q*)`` of unit quaternions ``q``.
+
+    The inverse of ``dq/dt = 1/2 omega q`` (:func:`quaternion_derivatives`).
+
+    Parameters
+    ----------
+    q, dq : array, shape (..., 4)
+        Unit quaternions and their time derivatives.
+
+    Returns
+    -------
+    omega : array, shape (..., 3)
+    """
+    return 2.0 * qmul(dq, qconj(q))[..., 1:]
