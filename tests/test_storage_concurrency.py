@@ -10,14 +10,17 @@ import sys
 import time
 from pathlib import Path
 
+from storage_helpers import sample_record
+
 from dmpctl.storage import Library
-from dmpctl.storage.testing import sample_record
+
+TESTS = Path(__file__).parent
 
 # A learner: puts primitives one by one and prints each name once its put returned.
 WRITER = """
 import sys
 from dmpctl.storage import Library
-from dmpctl.storage.testing import sample_record
+from storage_helpers import sample_record
 path, prefix, count, seed = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
 lib = Library(path)
 import dmpctl.storage.codec  # load h5py and numpy before "ready": kills then hit writes
@@ -50,11 +53,14 @@ print(reads, last, flush=True)
 
 
 def spawn(script: str, *args: object) -> subprocess.Popen:
+    # The scripts import storage_helpers from this folder.
+    pythonpath = os.pathsep.join(filter(None, [str(TESTS), os.environ.get("PYTHONPATH")]))
     return subprocess.Popen(
         [sys.executable, "-c", script, *map(str, args)],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        env={**os.environ, "PYTHONPATH": pythonpath},
     )
 
 

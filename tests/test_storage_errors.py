@@ -9,10 +9,10 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
+from storage_helpers import sample_record
 
 from dmpctl.errors import DmpctlError, LibraryError, NotFoundError, UsageError
 from dmpctl.storage import EntryExistsError, Library, Record
-from dmpctl.storage.testing import sample_record
 
 
 def make_library(path: Path, n: int = 3) -> Library:

@@ -9,11 +9,11 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
+from storage_helpers import sample_record
 
 from dmpctl.errors import DataError, LibraryError, UsageError
 from dmpctl.storage import Library, Record, default_library_path
 from dmpctl.storage import codec as codec_module
-from dmpctl.storage.testing import sample_record
 
 TASK = Record("task", {"primitives": ("reach", "place"), "goal_x": 0.5}, {"tags": ["pick"]})
 

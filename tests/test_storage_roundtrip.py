@@ -13,12 +13,12 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
+from storage_helpers import sample_record
 
 from dmpctl.errors import DataError, UsageError
 from dmpctl.storage import NAME_RULE, Library, Record, check_name
 from dmpctl.storage.names import RESERVED_KEYS
 from dmpctl.storage.record import INT64_MAX, INT64_MIN
-from dmpctl.storage.testing import sample_record
 
 # -- strategies ------------------------------------------------------------------------
 

@@ -14,15 +14,18 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 
 import numpy as np
 
 from dmpctl.errors import DataError
+from dmpctl.io.atomic import atomic_path
 
 
 class BatchH5Writer:
-    """Collect runs (in run order) and write them atomically on :meth:`close`."""
+    """Collect runs (in run order) and write them atomically on :meth:`close`.
+
+    The folder is checked here, so that a bad path fails before any rollout runs.
+    """
 
     def __init__(self, path: str, n_runs: int, names, primitive: str) -> None:
         folder = os.path.dirname(os.path.abspath(path))
@@ -50,37 +53,19 @@ class BatchH5Writer:
             n = t.shape[0]
             T[i, :n], X[i, :n], V[i, :n], A[i, :n] = t, x, v, a
             n_steps[i], S[i], G[i], Dur[i] = n, s, g, dur
-        folder = os.path.dirname(os.path.abspath(self.path))
-        fd, tmp = tempfile.mkstemp(
-            dir=folder, prefix=f".{os.path.basename(self.path)}.", suffix=".tmp"
-        )
-        os.close(fd)
-        try:
-            with h5py.File(tmp, "w") as f:
-                f.attrs["format"] = "dmpctl-rollouts"
-                f.attrs["version"] = 1
-                f.attrs["primitive"] = self.primitive
-                f.attrs["names"] = json.dumps(self.names)
-                for key, arr in (
-                    ("t", T),
-                    ("x", X),
-                    ("v", V),
-                    ("a", A),
-                    ("n_steps", n_steps),
-                    ("start", S),
-                    ("goal", G),
-                    ("duration", Dur),
-                ):
-                    f.create_dataset(key, data=arr)
-            os.chmod(tmp, 0o666 & ~_umask())
-            os.replace(tmp, self.path)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
+        with atomic_path(self.path) as tmp, h5py.File(tmp, "w") as f:
+            f.attrs["format"] = "dmpctl-rollouts"
+            f.attrs["version"] = 1
+            f.attrs["primitive"] = self.primitive
+            f.attrs["names"] = json.dumps(self.names)
+            for key, arr in (
+                ("t", T),
+                ("x", X),
+                ("v", V),
+                ("a", A),
+                ("n_steps", n_steps),
+                ("start", S),
+                ("goal", G),
+                ("duration", Dur),
+            ):
+                f.create_dataset(key, data=arr)

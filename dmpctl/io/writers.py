@@ -1,23 +1,19 @@
-"""Write outputs without ever leaving a truncated file, and write trajectories as MCAP.
+"""Write trajectories as MCAP, never leaving a truncated file.
 
-:func:`atomic_output` writes to a temporary file in the destination folder, fsyncs it and
-``os.replace``-s it over the destination only when the ``with`` block succeeds; on any
-exception the temporary file is removed and the destination is untouched.
+Every writer goes through :func:`dmpctl.io.atomic.atomic_output` (re-exported here as
+``atomic_output``): the destination is replaced only when the write succeeds.
 """
 
 from __future__ import annotations
 
 import os
-import sys
-import tempfile
-from collections.abc import Iterator, Sequence
-from contextlib import contextmanager
-from typing import IO
+from collections.abc import Sequence
 
 import numpy as np
 
 from dmpctl.core.validation import check_finite
-from dmpctl.errors import DataError, UsageError
+from dmpctl.errors import DataError
+from dmpctl.io.atomic import atomic_output
 
 # Full ros2msg definitions: mcap-ros2 needs every dependency block (80 '=' then MSG: name).
 _SEP = "=" * 80
@@ -61,81 +57,6 @@ float64 z 0
 float64 w 1
 """
 )
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-@contextmanager
-def atomic_output(path: str | os.PathLike, mode: str = "w") -> Iterator[IO]:
-    """Open ``path`` for writing so that it is replaced only if the block succeeds.
-
-    Parameters
-    ----------
-    path : str or path-like
-        Destination; ``-`` yields standard output (``sys.stdout``, or ``sys.stdout.buffer``
-        for ``mode='wb'``), which is flushed, not closed.
-    mode : {'w', 'wb'}
-        Text (UTF-8) or binary.
-
-    Raises
-    ------
-    DataError
-        The destination folder does not exist or cannot be written; nothing is created.
-    """
-    if mode not in ("w", "wb"):
-        raise UsageError(f"atomic_output mode must be 'w' or 'wb', got {mode!r}")
-    p = os.fspath(path)
-    if p == "-":
-        stream = sys.stdout if mode == "w" else sys.stdout.buffer
-        yield stream
-        stream.flush()
-        return
-    folder = os.path.dirname(os.path.abspath(p))
-    if not os.path.isdir(folder):
-        raise DataError(f"{p}: folder does not exist")
-    if os.path.isdir(p):
-        raise DataError(f"{p}: is a folder")
-    try:
-        fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{os.path.basename(p)}.", suffix=".tmp")
-    except OSError as e:
-        raise DataError(f"{p}: cannot write ({e.strerror or e})") from None
-    try:
-        # mkstemp creates 0600: give the file the mode a plain open() would (or the old one's)
-        try:
-            perm = os.stat(p).st_mode & 0o7777
-        except FileNotFoundError:
-            perm = 0o666 & ~_umask()
-        with os.fdopen(fd, mode, **({"encoding": "utf-8"} if mode == "w" else {})) as f:
-            yield f
-            f.flush()
-            os.fsync(f.fileno())
-        os.chmod(tmp, perm)
-        os.replace(tmp, p)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
-    _fsync_folder(folder)
-
-
-def _fsync_folder(folder: str) -> None:
-    # the rename is durable only once the folder entry is on disk
-    try:
-        dfd = os.open(folder, os.O_RDONLY)
-    except OSError:  # pragma: no cover - e.g. platforms without folder fds
-        return
-    try:
-        os.fsync(dfd)
-    except OSError:  # pragma: no cover
-        pass
-    finally:
-        os.close(dfd)
 
 
 def _times_ns(t, t0_ns: int) -> np.ndarray:

@@ -1,9 +1,10 @@
-"""Serialized, atomic replacement of a file: a flock'd sidecar lock, a temp file, os.replace.
+"""Serialized library writes: a flock'd sidecar lock, and temp files beside the library.
 
 In-place HDF5 writes killed mid-way were measured to destroy the file, and two
 unlocked replace-writers to silently lose updates (docs/library-format.md,
 "Writing"). So every write holds ``<file>.lock`` and builds a complete new
-file beside the old one before it is renamed over it.
+file beside the old one before it is renamed over it; the temp file, fsync
+and rename are :mod:`dmpctl.io.atomic`'s, shared with every other writer.
 """
 
 from __future__ import annotations
@@ -11,16 +12,14 @@ from __future__ import annotations
 import errno
 import fcntl
 import os
-import re
-import tempfile
 import time
 from pathlib import Path
 
 from dmpctl.errors import LibraryError
+from dmpctl.io.atomic import PendingFile, temp_pattern
 
-_TEMP_INFIX = ".tmp-"
-# mkstemp names: prefix + 8 characters of [a-z0-9_].
-_TEMP_RANDOM = r"[a-z0-9_]{8}"
+# A new library is 0644 minus the umask (docs/library-format.md), not open()'s 0666.
+NEW_LIBRARY_MODE = 0o644
 
 
 class FileLock:
@@ -79,21 +78,20 @@ class FileLock:
             os.close(fd)  # closing the descriptor releases the flock
 
 
-def temp_pattern(path: Path) -> re.Pattern[str]:
-    """The names of temp files that writers of ``path`` create beside it."""
-    return re.compile(re.escape("." + path.name + _TEMP_INFIX) + _TEMP_RANDOM)
+def new_temp(path: Path, shown: object = None) -> PendingFile:
+    """An empty temp file beside the library ``path`` that ``commit()`` renames over it."""
+    return PendingFile(path, new_mode=NEW_LIBRARY_MODE, error=LibraryError, shown=shown)
 
 
-def make_temp(path: Path, shown: object = None) -> tuple[int, Path]:
-    """Create an empty temp file (mode 0600) beside ``path``: ``(fd, temp_path)``."""
-    try:
-        fd, name = tempfile.mkstemp(prefix="." + path.name + _TEMP_INFIX, dir=path.parent)
-    except OSError as exc:
-        raise LibraryError(
-            f"{path if shown is None else shown}: cannot write in folder {path.parent} "
-            f"({exc.strerror})"
-        ) from None
-    return fd, Path(name)
+def check_folder(path: Path, create: bool) -> None:
+    """Refuse a missing folder for ``path``, or create it if ``create``."""
+    folder = path.parent
+    if folder.is_dir():
+        return
+    if create and not folder.exists():
+        folder.mkdir(parents=True, exist_ok=True)
+        return
+    raise LibraryError(f"{path}: folder {folder} does not exist")
 
 
 def clean_stale_temps(path: Path) -> list[Path]:
@@ -118,51 +116,3 @@ def clean_stale_temps(path: Path) -> list[Path]:
             except OSError:
                 pass  # someone else removed it, or no permission: harmless
     return removed
-
-
-def current_umask() -> int:
-    """The process umask, read without changing it where Linux allows."""
-    try:
-        with open("/proc/self/status", encoding="ascii") as f:
-            for line in f:
-                if line.startswith("Umask:"):
-                    return int(line.split()[1], 8)
-    except (OSError, ValueError, IndexError):
-        pass
-    mask = os.umask(0o022)  # not thread-safe, hence the /proc route first
-    os.umask(mask)
-    return mask
-
-
-def new_file_mode() -> int:
-    """Mode bits of a new library: 0644 minus the umask."""
-    return 0o644 & ~current_umask()
-
-
-def fsync_folder(folder: Path) -> None:
-    """Make a rename in ``folder`` durable."""
-    fd = os.open(folder, os.O_RDONLY | os.O_DIRECTORY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
-def replace_into(temp: Path, fd: int, path: Path, mode: int, owner: tuple[int, int] | None) -> None:
-    """fsync ``temp`` (open as ``fd``), give it ``mode``/``owner``, rename it to ``path``.
-
-    ``fd`` is closed. A crash before the rename leaves ``path`` as it was; after
-    it, the new file is complete on disk.
-    """
-    try:
-        os.fsync(fd)
-        os.fchmod(fd, mode)  # mkstemp made it 0600
-        if owner is not None:
-            try:
-                os.fchown(fd, *owner)
-            except OSError:
-                pass  # only root may give files away; keep ours
-    finally:
-        os.close(fd)
-    os.replace(temp, path)
-    fsync_folder(path.parent)

@@ -14,7 +14,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from dmpctl.errors import LibraryError, UsageError
+from dmpctl.errors import UsageError
 from dmpctl.storage.names import check_name, check_namespace
 from dmpctl.storage.record import Record
 from dmpctl.storage.transaction import EntryExistsError, Transaction
@@ -74,15 +74,6 @@ class Library:
     def __repr__(self) -> str:
         return f"Library({str(self.path)!r})"
 
-    def _check_folder(self) -> None:
-        folder = self.path.parent
-        if folder.is_dir():
-            return
-        if self.create_folder and not folder.exists():
-            folder.mkdir(parents=True, exist_ok=True)
-            return
-        raise LibraryError(f"{self.path}: folder {folder} does not exist")
-
     @contextmanager
     def _reading(self) -> Iterator[View]:
         from dmpctl.storage import codec
@@ -103,7 +94,9 @@ class Library:
                     raise UsageError("...")
                 tx.remove("reach")
         """
-        return Transaction(self)
+        return Transaction(
+            self.path, lock_timeout=self.lock_timeout, create_folder=self.create_folder
+        )
 
     # -- reads ----------------------------------------------------------------------
 
@@ -145,7 +138,7 @@ class Library:
 
         _check_args([name], namespace)
         with self._reading() as view:
-            record, index = view._read(name, namespace)
+            record, index = view.read_entry(name, namespace)
             return dumps_entry(namespace, name, record, index)
 
     # -- writes ---------------------------------------------------------------------
@@ -229,7 +222,7 @@ class Library:
         if other.path.exists() and self.path.exists() and os.path.samefile(self.path, other.path):
             raise UsageError(f"{other.path}: cannot copy entries into the library they come from")
         with self._reading() as view:
-            read = {n: view._read(n, namespace) for n in names}
+            read = {n: view.read_entry(n, namespace) for n in names}
         records = {n: record for n, (record, _) in read.items()}
         index = {n: entry_index for n, (_, entry_index) in read.items()}
         other.put_many(records, replace=replace, index=index)
@@ -250,7 +243,7 @@ class Library:
     def compact(self) -> None:
         """Rewrite the file with only live data (commits also do it once half is free)."""
         with self.transaction() as tx:
-            tx._force_compact = True
+            tx.compact()
 
 
 __all__ = ["EntryExistsError", "Library", "Transaction", "default_library_path"]

@@ -9,16 +9,14 @@ import threading
 from collections.abc import Iterable, Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from dmpctl.errors import LibraryError, UsageError
+from dmpctl.io.atomic import PendingFile
 from dmpctl.storage import atomic
 from dmpctl.storage.names import NAMESPACES, check_name, check_namespace, list_names, not_found
 from dmpctl.storage.record import Record, check_index, default_index
 from dmpctl.storage.view import View
-
-if TYPE_CHECKING:
-    from dmpctl.storage.library import Library
 
 #: Compact (rewrite) the file at commit when this much of it is free space.
 COMPACT_FRACTION = 0.5
@@ -42,29 +40,38 @@ class Transaction(View):
 
     All reads see the transaction's own changes. Leaving the ``with`` block
     normally commits every change at once; an exception discards them all.
+
+    Parameters
+    ----------
+    path : Path
+        The library file (as the user named it: messages show it).
+    lock_timeout : float
+        Seconds to wait for another writer.
+    create_folder : bool
+        Create a missing parent folder instead of failing.
     """
 
-    def __init__(self, library: Library) -> None:
-        super().__init__(None, {}, library.path)
-        self.library = library
+    def __init__(self, path: Path, *, lock_timeout: float, create_folder: bool) -> None:
+        super().__init__(None, {}, path)
+        self.path = path
+        self.lock_timeout = lock_timeout
+        self.create_folder = create_folder
         self._dirty = False
         self._broken = False
         self._force_compact = False
         self._lock: atomic.FileLock | None = None
-        self._fd: int | None = None
-        self._temp: Path | None = None
-        self._key = os.path.realpath(library.path)
+        self._temp: PendingFile | None = None
+        self._key = os.path.realpath(path)
 
     # -- life cycle -----------------------------------------------------------------
 
     def __enter__(self) -> Transaction:
-        lib = self.library
         with _GUARD:
             if _OWNERS.get(self._key) == threading.get_ident():
-                raise UsageError(f"{lib.path}: a transaction on this library is already open")
+                raise UsageError(f"{self.path}: a transaction on this library is already open")
             thread_lock = _THREAD_LOCKS.setdefault(self._key, threading.Lock())
-        if not thread_lock.acquire(timeout=lib.lock_timeout):
-            raise LibraryError(f"{lib.path}: timed out waiting for another thread's write")
+        if not thread_lock.acquire(timeout=self.lock_timeout):
+            raise LibraryError(f"{self.path}: timed out waiting for another thread's write")
         _OWNERS[self._key] = threading.get_ident()
         try:
             self._open()
@@ -76,53 +83,49 @@ class Transaction(View):
     def _open(self) -> None:
         from dmpctl.storage import codec
 
-        lib = self.library
-        lib._check_folder()
+        shown = self.path
+        atomic.check_folder(shown, self.create_folder)
         # Write through a symlink to its target (replacing would turn the link
         # into a file), and lock beside the target so all its links share a lock.
-        self._real = real = Path(os.path.realpath(lib.path))
-        self._lock = atomic.FileLock(real, lib.lock_timeout, shown=lib.path)
+        self._real = real = Path(os.path.realpath(shown))
+        self._lock = atomic.FileLock(real, self.lock_timeout, shown=shown)
         self._lock.acquire()
         atomic.clean_stale_temps(real)
-        self._fd, self._temp = atomic.make_temp(real, shown=lib.path)
         try:
             st = os.stat(real)
         except FileNotFoundError:
             st = None
         except OSError as exc:
-            raise LibraryError(f"{lib.path}: cannot read the library ({exc.strerror})") from None
+            raise LibraryError(f"{shown}: cannot read the library ({exc.strerror})") from None
+        if st is not None and stat.S_ISDIR(st.st_mode):
+            raise LibraryError(f"{shown}: is a folder, not a library file")
+        self._temp = atomic.new_temp(real, shown=shown)
         if st is None:
-            self._mode, self._owner = atomic.new_file_mode(), None
-            self._f = codec.create_file(self._temp)
+            self._f = codec.create_file(self._temp.path)
             self._loaded = {ns: {} for ns in NAMESPACES}
             return
-        if stat.S_ISDIR(st.st_mode):
-            raise LibraryError(f"{lib.path}: is a folder, not a library file")
-        self._mode = stat.S_IMODE(st.st_mode)
-        same = (st.st_uid, st.st_gid) == (os.getuid(), os.getgid())
-        self._owner = None if same else (st.st_uid, st.st_gid)
         # Check the live file read-only first: HDF5 opens some non-HDF5 files
         # (an empty one) for writing as if they were new files.
-        with codec.open_file(real, "r", lib.path) as live:
-            codec.check_format(live, lib.path)
+        with codec.open_file(real, "r", shown) as live:
+            codec.check_format(live, shown)
         try:
             # Copying the bytes and changing the copy is much faster than rewriting.
-            shutil.copyfile(real, self._temp)
+            shutil.copyfile(real, self._temp.path)
         except OSError as exc:
-            raise LibraryError(f"{lib.path}: cannot read the library ({exc.strerror})") from None
-        self._f = codec.open_file(self._temp, "r+", lib.path)
-        codec.check_format(self._f, lib.path)
+            raise LibraryError(f"{shown}: cannot read the library ({exc.strerror})") from None
+        self._f = codec.open_file(self._temp.path, "r+", shown)
+        codec.check_format(self._f, shown)
         for namespace in NAMESPACES:
             if namespace not in self._f:
                 self._f.create_group(namespace)
-        self._loaded = codec.read_index(self._f) or codec.build_index(self._f, lib.path)
+        self._loaded = codec.read_index(self._f) or codec.build_index(self._f, shown)
 
     def __exit__(self, exc_type, exc, tb) -> None:
         try:
             if exc_type is None:
                 if self._broken:
                     raise LibraryError(
-                        f"{self.library.path}: nothing was written (a change in this "
+                        f"{self.path}: nothing was written (a change in this "
                         "transaction failed part-way)"
                     )
                 self._commit()
@@ -138,20 +141,20 @@ class Transaction(View):
         free = self._f.id.get_freespace()
         self._f.close()
         self._f = None
-        size = os.path.getsize(self._temp)
+        size = os.path.getsize(self._temp.path)
         if self._force_compact or free > max(COMPACT_MIN_BYTES, COMPACT_FRACTION * size):
             self._compact()
-        atomic.replace_into(self._temp, self._fd, self._real, self._mode, self._owner)
-        self._fd = self._temp = None
+        temp, self._temp = self._temp, None
+        temp.commit()  # deletes the temp file itself if it fails
 
     def _compact(self) -> None:
         """Rewrite the temp file with only its live objects (space is otherwise reused)."""
         from dmpctl.storage import codec
 
-        fd, fresh = atomic.make_temp(self._real, shown=self.library.path)
+        fresh = atomic.new_temp(self._real, shown=self.path)
         try:
-            src = codec.open_file(self._temp, "r", self.library.path)
-            with src, codec.create_file(fresh) as dst:
+            src = codec.open_file(self._temp.path, "r", self.path)
+            with src, codec.create_file(fresh.path) as dst:
                 for key in src.attrs:
                     if key not in dst.attrs:  # keep other tools' root attributes
                         dst.attrs.create(key, src.attrs[key], dtype=src.attrs.get_id(key).dtype)
@@ -162,12 +165,10 @@ class Transaction(View):
                     else:
                         src.copy(src[key], dst, name=key)
         except BaseException:
-            os.close(fd)
-            fresh.unlink(missing_ok=True)
+            fresh.discard()
             raise
-        os.close(self._fd)
-        self._temp.unlink()
-        self._fd, self._temp = fd, fresh
+        self._temp.discard()
+        self._temp = fresh
 
     def _finish(self) -> None:
         if self._f is not None:
@@ -176,11 +177,8 @@ class Transaction(View):
             except Exception:
                 pass
             self._f = None
-        if self._fd is not None:
-            os.close(self._fd)
-            self._fd = None
         if self._temp is not None:
-            self._temp.unlink(missing_ok=True)
+            self._temp.discard()
             self._temp = None
         if self._lock is not None:
             self._lock.release()
@@ -192,7 +190,7 @@ class Transaction(View):
 
     def _check_open(self) -> None:
         if self._f is None:
-            raise UsageError(f"{self.library.path}: the transaction is not open")
+            raise UsageError(f"{self.path}: the transaction is not open")
 
     @contextmanager
     def _changing(self) -> Iterator[None]:
@@ -205,6 +203,11 @@ class Transaction(View):
         self._dirty = True
 
     # -- changes --------------------------------------------------------------------
+
+    def compact(self) -> None:
+        """Rewrite the file with only live data at commit, even if nothing else changed."""
+        self._check_open()
+        self._force_compact = True
 
     def put(
         self,
@@ -241,7 +244,7 @@ class Transaction(View):
         for namespace in NAMESPACES:
             taken = [n for n, _, ns, _ in plan if ns == namespace and n in self._index[ns]]
             if taken and not replace:
-                raise _exists(taken, namespace, self.library.path)
+                raise _exists(taken, namespace, self.path)
         with self._changing():
             for name, record, namespace, summary in plan:
                 group = self._f[namespace]
@@ -261,7 +264,7 @@ class Transaction(View):
         names = list(dict.fromkeys(names))
         for name in names:
             if check_name(name) not in entries:
-                raise not_found(name, namespace, self.library.path, entries)
+                raise not_found(name, namespace, self.path, entries)
         with self._changing():
             for name in names:
                 del self._f[namespace][name]
@@ -274,11 +277,11 @@ class Transaction(View):
         self._check_open()
         entries = self._index[check_namespace(namespace)]
         if check_name(old) not in entries:
-            raise not_found(old, namespace, self.library.path, entries)
+            raise not_found(old, namespace, self.path, entries)
         if check_name(new) == old:
             return
         if new in entries and not replace:
-            raise _exists([new], namespace, self.library.path)
+            raise _exists([new], namespace, self.path)
         with self._changing():
             group = self._f[namespace]
             if new in group:

@@ -101,9 +101,9 @@ class View:
 
     def get(self, name: str, *, namespace: str = "primitives") -> Record:
         """The record stored as ``name``; NotFoundError with suggestions if there is none."""
-        return self._read(name, namespace)[0]
+        return self.read_entry(name, namespace)[0]
 
-    def _read(self, name: str, namespace: str) -> tuple[Record, dict]:
+    def read_entry(self, name: str, namespace: str) -> tuple[Record, dict]:
         """``(record, its index)``, raising NotFoundError, or LibraryError for damage."""
         from dmpctl.storage import codec
 

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import contextlib
 import os
-import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -48,30 +47,13 @@ def __getattr__(name: str) -> Any:
     return getattr(importlib.import_module(module), name)
 
 
-def _umask() -> int:
-    """The process umask, read without changing it where Linux allows."""
-    try:
-        with open("/proc/self/status", encoding="ascii") as f:
-            for line in f:
-                if line.startswith("Umask:"):
-                    return int(line.split()[1], 8)
-    except (OSError, ValueError, IndexError):
-        pass
-    mask = os.umask(0o022)  # not thread-safe, hence the /proc route first
-    os.umask(mask)
-    return mask
-
-
 @contextlib.contextmanager
 def atomic_output(path: str | os.PathLike[str]) -> Iterator[Path]:
     """Yield a temp file beside ``path``; on success rename it over ``path``.
 
-    The caller writes the complete file to the yielded path (it exists, empty).
-    When the block ends without an exception the temp file is checked to be
-    non-empty, fsync'ed, given the mode a newly created file would get
-    (``0666`` minus the umask; ``mkstemp`` makes it ``0600``), renamed over
-    ``path`` with :func:`os.replace` and the folder is fsync'ed. On an
-    exception the temp file is deleted and ``path`` is left untouched.
+    :func:`dmpctl.io.atomic.atomic_path` (fsync, the old file's mode or ``0666``
+    minus the umask, ``os.replace``, folder fsync; on an exception the temp file
+    is deleted and ``path`` is untouched), plus a check that something was written.
 
     Parameters
     ----------
@@ -81,41 +63,19 @@ def atomic_output(path: str | os.PathLike[str]) -> Iterator[Path]:
     Yields
     ------
     pathlib.Path
-        The temp file (``.<name>.tmp-XXXXXXXX`` in the same folder).
+        The temp file (``.<name>.tmp-XXXXXXXX`` in the same folder, empty).
 
     Raises
     ------
     DataError
         ``"<path>: folder does not exist"`` when the output folder is missing;
-        also when ``path`` is a folder or the folder is not writable.
+        also when ``path`` is a folder, the folder is not writable, or the
+        block left the temp file empty (``"<path>: nothing was written"``).
     """
-    target = Path(path)
-    folder = target.parent
-    if not folder.is_dir():
-        raise DataError(f"{path}: folder does not exist")
-    if target.is_dir():
-        raise DataError(f"{path}: is a folder")
-    try:
-        fd, name = tempfile.mkstemp(prefix=f".{target.name}.tmp-", dir=folder)
-    except OSError as exc:
-        raise DataError(f"{path}: cannot write in folder {folder} ({exc.strerror})") from None
-    os.close(fd)
-    temp = Path(name)
-    try:
+    from dmpctl.io.atomic import atomic_path
+
+    with atomic_path(path) as temp:
         yield temp
-        with open(temp, "rb+") as f:
-            if os.fstat(f.fileno()).st_size == 0:
-                raise DataError(f"{path}: nothing was written")
-            os.fsync(f.fileno())
-            os.fchmod(f.fileno(), 0o666 & ~_umask())
-        os.replace(temp, target)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            temp.unlink()
-        raise
-    with contextlib.suppress(OSError):  # durability of the rename; not all filesystems allow it
-        dir_fd = os.open(folder, os.O_RDONLY | os.O_DIRECTORY)
-        try:
-            os.fsync(dir_fd)
-        finally:
-            os.close(dir_fd)
+        # An empty plot or recording means the writer failed without saying so.
+        if os.path.getsize(temp) == 0:
+            raise DataError(f"{path}: nothing was written")

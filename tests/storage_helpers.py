@@ -1,4 +1,4 @@
-"""Sample records for tests and benchmarks (not used by the library itself)."""
+"""Sample records for the storage tests (test support: not part of the package)."""
 
 from __future__ import annotations
 
