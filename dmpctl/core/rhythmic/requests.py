@@ -60,10 +60,8 @@ def _timing(
     opts = request.options
     if request.duration is not None and opts.get("cycles") is not None:
         raise UsageError("give duration or cycles, not both")
-    period = _positive(opts.get("period"), "period")
-    period = (dmp.period if period is None else period) * _positive(
-        request.time_scale, "time_scale"
-    )
+    given = _positive(opts.get("period"), "period")
+    period = (dmp.period if given is None else given) * _positive(request.time_scale, "time_scale")
     return timing(
         dmp,
         _positive(request.duration, "duration"),
