@@ -102,10 +102,13 @@ class RolloutRequest:
     couplings: tuple[Any, ...] = ()
 
     def stretched(self, factor: float) -> RolloutRequest:
-        """The same request ``factor`` times slower (what fitting to limits needs)."""
-        if self.duration is not None:
-            return replace(self, duration=self.duration * factor)
-        return replace(self, time_scale=self.time_scale * factor)
+        """The same request ``factor`` times slower (what fitting to limits needs).
+
+        Both the timing (``time_scale``: a rhythmic period too) and a given
+        ``duration`` stretch.
+        """
+        duration = None if self.duration is None else self.duration * factor
+        return replace(self, duration=duration, time_scale=self.time_scale * factor)
 
 
 @dataclass(frozen=True)
@@ -129,10 +132,9 @@ class BatchRequest:
     couplings: tuple[Any, ...] = ()
 
     def stretched(self, factor: float) -> BatchRequest:
-        """The same request ``factor`` times slower."""
-        if self.duration is not None:
-            return replace(self, duration=self.duration * factor)
-        return replace(self, time_scale=self.time_scale * factor)
+        """The same request ``factor`` times slower (see :meth:`RolloutRequest.stretched`)."""
+        duration = None if self.duration is None else self.duration * factor
+        return replace(self, duration=duration, time_scale=self.time_scale * factor)
 
 
 @dataclass(frozen=True)
