@@ -6,7 +6,7 @@ Run from the repository root::
     python bench/bench_library.py --sizes 100 1000 --repeat 3
 
 Prints Markdown tables on stdout. Each primitive has 7 dimensions and 50
-kernels (:func:`dmpctl.storage.testing.sample_record`). Wall times are medians.
+kernels (:func:`tests/storage_helpers.sample_record`). Wall times are medians.
 The targets (issue 4): listing (``dmpctl inspect``) a 10,000-primitive
 library in <= 0.5 s wall, from a fresh process.
 """
@@ -53,6 +53,11 @@ def timed_process(cmd: list[str], repeat: int, env: dict[str, str] | None = None
     return statistics.median(walls), statistics.median(cpus)
 
 
+# the sample records live with the tests (test support, not part of the package)
+TESTS = Path(__file__).resolve().parents[1] / "tests"
+sys.path.insert(0, str(TESTS))
+
+
 def cli_inspect_available() -> bool:
     """True if a ``dmpctl`` with an ``inspect`` command is installed."""
     if shutil.which("dmpctl") is None:
@@ -62,7 +67,7 @@ def cli_inspect_available() -> bool:
 
 
 def grow(lib, start: int, stop: int) -> None:
-    from dmpctl.storage.testing import sample_record
+    from storage_helpers import sample_record
 
     lib.put_many({f"p{i:05d}": sample_record(i) for i in range(start, stop)})
 
@@ -75,7 +80,7 @@ def main(argv: list[str] | None = None) -> int:
     sizes = sorted(args.sizes)
 
     from dmpctl.storage import Library
-    from dmpctl.storage.testing import sample_record
+    from storage_helpers import sample_record
 
     with tempfile.TemporaryDirectory(prefix="bench_library_") as tmp:
         path = Path(tmp) / "primitives.h5"
