@@ -79,8 +79,9 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     sizes = sorted(args.sizes)
 
-    from dmpctl.storage import Library
     from storage_helpers import sample_record
+
+    from dmpctl.storage import Library
 
     with tempfile.TemporaryDirectory(prefix="bench_library_") as tmp:
         path = Path(tmp) / "primitives.h5"
