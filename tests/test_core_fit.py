@@ -6,7 +6,7 @@ from core_demos import min_jerk, smooth_demo
 
 import dmpctl
 from dmpctl.core.demo import Demo
-from dmpctl.core.quality import reproduction_error
+from dmpctl.core.discrete.quality import reproduction_error
 from dmpctl.errors import DataError, DmpctlWarning, UsageError
 
 

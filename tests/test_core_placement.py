@@ -8,18 +8,16 @@ from cli_helpers import SAMPLES
 from core_demos import smooth_demo
 
 import dmpctl
-from dmpctl.core.discrete import placement_opt
 from dmpctl.core.basis import PLACEMENTS, place_equal_time, place_kernels, widths_from_overlap
+from dmpctl.core.defaults import DEFAULT_RIDGE
 from dmpctl.core.demo import Demo
-from dmpctl.core.discrete.fit import DEFAULT_K, DEFAULT_RIDGE, fit_samples, solve_weights
-from dmpctl.core.discrete.rollout import rollout
-from dmpctl.core.discrete.kernel_search import (
-    learn_auto,
-    movement_extent,
-    parse_tolerance,
-    pooled_rmse,
-)
+from dmpctl.core.discrete import placement_problem
+from dmpctl.core.discrete.fit import DEFAULT_K, fit_samples
+from dmpctl.core.discrete.kernel_search import learn_auto, movement_extent, parse_tolerance
 from dmpctl.core.discrete.model import DMP
+from dmpctl.core.discrete.quality import pooled_rmse
+from dmpctl.core.discrete.rollout import rollout
+from dmpctl.core.regression import solve_weights
 from dmpctl.errors import DataError, UsageError
 from dmpctl.io import read_demos
 
@@ -70,19 +68,21 @@ def test_optimized_is_much_better_on_smooth_demos():
 
 @pytest.mark.parametrize("formulation", ["pastor", "ijspeert"])
 def test_never_worse_on_the_criterion_without_demos(formulation):
-    """Called without the demos, the result is checked against the regression criterion."""
+    """Called without the demos, the result is no worse on the regression criterion."""
     demo = smooth_demo(3, seed=13)
     samples = [fit_samples(demo, formulation, DEFAULT_K, D_DEFAULT, ALPHA)]
-    args = (samples, 20, ALPHA, 0.8, formulation, DEFAULT_K, D_DEFAULT, DEFAULT_RIDGE)
-    full = placement_opt._problem(*args, decimate=False)
+    reference = dmpctl.learn(demo, 20, formulation=formulation, overlap=0.8)
+    args = (samples, reference, 20, ALPHA, 0.8, DEFAULT_RIDGE)
+    full = placement_problem.build_problem(*args, decimate=False)
     kernels = place_kernels(
-        "optimized", 20, ALPHA, overlap=0.8, samples=samples, formulation=formulation
+        "optimized", 20, ALPHA, overlap=0.8, samples=samples, reference=reference
     )
     equal = place_equal_time(20, ALPHA, overlap=0.8)
 
     def criterion(k):
         w = solve_weights(k, samples[0].s, samples[0].f_target, "ridge", DEFAULT_RIDGE)
-        return placement_opt._criterion(full, k, w)
+        r = full.position_error(full.F - k.forcing(full.s, w))
+        return float(r @ r)
 
     assert criterion(kernels) <= criterion(equal)
     assert not np.array_equal(kernels.centers, equal.centers)
@@ -97,21 +97,14 @@ def test_ijspeert_never_worse():
 
 
 def test_never_worse_with_locally_weighted_regression():
-    """The result is checked with the weights of the regression the placement is told of."""
+    """learn checks the result with the weights of the regression it was asked for."""
     demo = smooth_demo(2, seed=22)
-    samples = [fit_samples(demo, "pastor", DEFAULT_K, D_DEFAULT, ALPHA)]
-    context = (samples, [demo], "pastor", ALPHA, DEFAULT_K, D_DEFAULT)
 
-    def rmse(kernels):
-        w = placement_opt._learned_weights(kernels, samples, ALPHA, "lwr", DEFAULT_RIDGE)
-        return pooled_rmse(placement_opt._primitive(kernels, w, *context), demo)
+    def rmse(placement, n):
+        return pooled_rmse(dmpctl.learn(demo, n, placement=placement, regression="lwr"), demo)
 
     for n in (10, 20):
-        kernels = place_kernels(
-            "optimized", n, ALPHA, overlap=0.8, samples=samples, demos=[demo],
-            K=DEFAULT_K, D=D_DEFAULT, regression="lwr", ridge=DEFAULT_RIDGE,
-        )  # fmt: skip
-        assert rmse(kernels) <= rmse(place_equal_time(n, ALPHA, overlap=0.8))
+        assert rmse("optimized", n) <= rmse("time", n)
 
 
 def test_learn_with_lwr_never_worse():
@@ -151,15 +144,15 @@ def test_kernels_respect_the_bounds(name):
     assert u[0] == 0.0 and u[-1] == pytest.approx(1.0, abs=1e-12)
     gaps = np.diff(u)
     assert (gaps > 0).all()
-    assert gaps.max() / gaps.min() <= np.exp(2 * placement_opt.GAP_BOUND) * (1 + 1e-9)
+    assert gaps.max() / gaps.min() <= np.exp(2 * placement_problem.GAP_BOUND) * (1 + 1e-9)
     # width factor relative to the overlap-derived width of the same centers
     b = -0.5 * np.log(k.widths / widths_from_overlap(k.centers, 0.8))
-    assert b.min() >= -placement_opt.NARROW_BOUND - 1e-9
-    assert b.max() <= placement_opt.WIDE_BOUND + 1e-9
+    assert b.min() >= -placement_problem.NARROW_BOUND - 1e-9
+    assert b.max() <= placement_problem.WIDE_BOUND + 1e-9
     # no kernel narrower (in time) than 1.5 of the longest sample interval
     spread = 1.0 / (ALPHA * k.centers * np.sqrt(2.0 * k.widths))
     step = max(np.diff(d.t).max() / d.duration for d in demos)
-    assert spread.min() >= placement_opt.MIN_SPREAD_SAMPLES * step * (1 - 1e-9)
+    assert spread.min() >= placement_problem.MIN_SPREAD_SAMPLES * step * (1 - 1e-9)
 
 
 def test_optimized_needs_the_demonstrations():
@@ -321,7 +314,7 @@ def test_learn_auto_usage_errors(kwargs, message):
 
 
 def test_pooled_rmse_is_the_reported_rmse():
-    from dmpctl.core.quality import reproduction_error
+    from dmpctl.core.discrete.quality import reproduction_error
 
     demos = read_demos(SAMPLES / "arm_reach_place.csv")
     dmp = dmpctl.learn(demos, 15)

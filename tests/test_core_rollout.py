@@ -7,9 +7,9 @@ from scipy.integrate import solve_ivp
 
 import dmpctl
 from dmpctl.core.basis import place_kernels
+from dmpctl.core.coupling.stepper import DMPStepper, rollout_coupled
 from dmpctl.core.demo import Demo
 from dmpctl.core.discrete.model import DMP
-from dmpctl.core.coupling.stepper import DMPStepper, rollout_coupled
 from dmpctl.errors import DataError, UsageError
 
 
@@ -110,7 +110,7 @@ def test_mapping_round_trip_gives_bit_identical_rollout(dmp7):
 def test_mapping_refuses_malformed_primitives(dmp7):
     m = dmp7.to_mapping()
     del m["weights"]
-    with pytest.raises(DataError, match="lib.h5:reach: primitive is missing weights"):
+    with pytest.raises(DataError, match="lib.h5:reach: discrete primitive is missing weights"):
         DMP.from_mapping(m, where="lib.h5:reach")
     m = dmp7.to_mapping()
     m["goal"] = np.zeros(3)

@@ -7,7 +7,9 @@
 Kernel placement is a registry of strategies (``PLACEMENTS``): each maps a
 number of kernels and the phase constant to centers and widths. The chosen
 centers and widths are part of the learned primitive, so a strategy may depend
-on the data (see ``optimized`` placement) without affecting rollout.
+on the data without affecting rollout: ``optimized`` placement
+(:mod:`dmpctl.core.discrete.placement_opt`) registers itself when imported, which
+the discrete fit does.
 """
 
 from __future__ import annotations
@@ -170,15 +172,46 @@ def widths_from_overlap(centers: np.ndarray, overlap: float = DEFAULT_OVERLAP) -
     return -4.0 * np.log(overlap) / (dc * dc)
 
 
+def kernel_width_in_time(kernels: Kernels, alpha: float) -> float:
+    """Narrowest kernel's standard deviation in normalized time u = t / tau.
+
+    A width ``1 / sqrt(2 h)`` in phase at center c spans ``1 / (alpha c sqrt(2 h))``
+    in u, since ``ds/du = -alpha s``.
+    """
+    c, h = kernels.centers, kernels.widths
+    with np.errstate(divide="ignore"):
+        w = 1.0 / (alpha * np.abs(c) * np.sqrt(2.0 * h))
+    w = w[np.isfinite(w) & (w > 0)]
+    return float(w.min()) if w.size else 1.0
+
+
 PlacementFn = Callable[..., Kernels]
-PLACEMENTS: dict[str, PlacementFn] = {}
 
 
-def register_placement(name: str) -> Callable[[PlacementFn], PlacementFn]:
+@dataclass(frozen=True)
+class Placement:
+    """A registered strategy ``place(n_kernels, alpha, *, overlap, **context) -> Kernels``.
+
+    ``baseline`` names, for a strategy that fits the kernels to the data, the
+    strategy it must not be worse than: the discrete fit keeps the fitted kernels
+    only where they reproduce the demonstrations at least as well as the
+    baseline's (else the baseline's, labelled with this strategy's name).
+    """
+
+    place: PlacementFn
+    baseline: str | None = None
+
+
+PLACEMENTS: dict[str, Placement] = {}
+
+
+def register_placement(
+    name: str, *, baseline: str | None = None
+) -> Callable[[PlacementFn], PlacementFn]:
     """Register a placement strategy ``fn(n_kernels, alpha, *, overlap, **context)``."""
 
     def deco(fn: PlacementFn) -> PlacementFn:
-        PLACEMENTS[name] = fn
+        PLACEMENTS[name] = Placement(fn, baseline)
         return fn
 
     return deco
@@ -211,10 +244,8 @@ def place_kernels(
         raise UsageError(f"number of kernels must be an integer, got {n_kernels!r}")
     if n_kernels < 1:
         raise UsageError(f"number of kernels must be at least 1, got {n_kernels}")
-    if placement not in PLACEMENTS:
-        import dmpctl.core.discrete.placement_opt  # noqa: F401  (registers "optimized")
-    fn = PLACEMENTS.get(placement)
-    if fn is None:
+    entry = PLACEMENTS.get(placement)
+    if entry is None:
         known = ", ".join(sorted(PLACEMENTS))
         raise UsageError(f"unknown kernel placement {placement!r} (known: {known})")
-    return fn(int(n_kernels), alpha, overlap=overlap, **context)
+    return entry.place(int(n_kernels), alpha, overlap=overlap, **context)

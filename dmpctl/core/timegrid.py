@@ -24,3 +24,19 @@ def time_grid(duration: float, dt: float, t_end: float | None = None) -> np.ndar
         t_end = check_positive(t_end, "t_end")
         n = max(n, int(round(t_end / step)) + 1)
     return np.arange(n) * step
+
+
+def check_grid(t) -> np.ndarray:
+    """``t`` as a uniform grid from 0 of at least two samples, shape (n_steps,).
+
+    Uniform to 1e-9 of a step (a grid computed as ``arange(n) * step`` is); the
+    exact rollouts step through it with ``t[1] - t[0]``.
+    """
+    t = np.asarray(t, dtype=float)
+    ok = t.ndim == 1 and t.shape[0] >= 2 and bool(np.isfinite(t).all()) and t[0] == 0.0
+    if ok:
+        step = t[1]
+        ok = step > 0 and float(np.abs(t - np.arange(t.shape[0]) * step).max()) <= 1e-9 * step
+    if not ok:
+        raise UsageError("grid must be uniformly spaced times from 0, at least two of them")
+    return t

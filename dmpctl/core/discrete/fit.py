@@ -8,13 +8,14 @@ analogue, see :mod:`dmpctl.core.formulation`)
     pastor:   f_target = (T^2 x'' + D T x') / K - (g - x) + (g - x0) s
 
 and the weights minimize ``J = sum (f_target(s) - f(s))^2`` over every sample of
-every demonstration (each with its own start, goal and duration):
+every demonstration (each with its own start, goal and duration), by ridge or
+locally weighted regression (:mod:`dmpctl.core.regression`).
 
-* ``ridge`` (default): global least squares with a tiny ridge term on
-  column-normalized regressors (the late kernels' regressors are scaled by
-  ``s``, which is small, so normalizing keeps the ridge from biasing them);
-* ``lwr``: locally weighted regression per kernel (Schaal 2006),
-  ``w_i = sum psi_i s f_target / sum psi_i s^2``.
+Kernels come from a placement strategy (:data:`dmpctl.core.basis.PLACEMENTS`;
+importing this module registers ``optimized``, :mod:`dmpctl.core.discrete.placement_opt`).
+A strategy that fits the kernels to the data names a baseline: its kernels are
+kept only if the primitive reproduces the demonstrations no worse than with the
+baseline's kernels (:func:`~dmpctl.core.discrete.quality.pooled_rmse`).
 """
 
 from __future__ import annotations
@@ -26,17 +27,23 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dmpctl.core.basis import DEFAULT_OVERLAP, place_kernels
+import dmpctl.core.discrete.placement_opt  # noqa: F401  (registers "optimized")
+from dmpctl.core.basis import (
+    DEFAULT_OVERLAP,
+    PLACEMENTS,
+    Kernels,
+    kernel_width_in_time,
+    place_kernels,
+)
 from dmpctl.core.canonical import DEFAULT_ALPHA
+from dmpctl.core.defaults import DEFAULT_K, DEFAULT_RIDGE
 from dmpctl.core.demo import Demo
 from dmpctl.core.derivatives import velocity_acceleration
-from dmpctl.core.formulation import formulation as get_formulation
 from dmpctl.core.discrete.model import DMP
+from dmpctl.core.discrete.quality import pooled_rmse
+from dmpctl.core.formulation import formulation as get_formulation
+from dmpctl.core.regression import REGRESSIONS, densify, solve_weights
 from dmpctl.errors import DataError, DmpctlWarning, UsageError
-
-DEFAULT_K = 156.25
-DEFAULT_RIDGE = 1e-9
-REGRESSIONS = ("ridge", "lwr")
 
 
 @dataclass(frozen=True)
@@ -112,7 +119,8 @@ def learn(
     formulation : {"pastor", "ijspeert"}
     placement : str
         A strategy registered in :data:`dmpctl.core.basis.PLACEMENTS`
-        (``time``: equally spaced in time, ``phase``: equally spaced in phase).
+        (``time``: equally spaced in time, ``phase``: equally spaced in phase,
+        ``optimized``: fitted to the demonstrations, never worse than ``time``).
     regression : {"ridge", "lwr"}
     K, D : float
         Stiffness and damping; D defaults to ``2 sqrt(K)`` (critically damped).
@@ -150,100 +158,69 @@ def learn(
         for d in demos:
             _warn_ijspeert(d)
 
-    samples = [fit_samples(d, formulation, K, D, alpha) for d in demos]
-    kernels = place_kernels(
-        placement,
-        n_kernels,
-        alpha,
-        overlap=overlap,
-        demos=demos,
-        samples=samples,
-        formulation=formulation,
-        K=K,
-        D=D,
-        regression=regression,
-        ridge=ridge,
+    fit = _Fit(
+        [fit_samples(d, formulation, K, D, alpha) for d in demos],
+        names,
+        demos[0].units,
+        formulation,
+        float(K),
+        D,
+        float(alpha),
+        regression,
+        ridge,
     )
-    width = kernel_width_in_time(kernels, alpha)
-    dense = [densify(x, alpha, width) for x in samples]
-    s = dense[0][0] if len(dense) == 1 else np.concatenate([x[0] for x in dense])
-    f = dense[0][1] if len(dense) == 1 else np.concatenate([x[1] for x in dense])
-    weights = solve_weights(kernels, s, f, regression, ridge)
-    return DMP(
-        weights=weights,
-        kernels=kernels,
-        formulation=formulation,
-        K=float(K),
-        D=D,
-        alpha=float(alpha),
-        x0=_mean([x.x0 for x in samples]),
-        goal=_mean([x.goal for x in samples]),
-        v0=_mean([x.v0 for x in samples]),
-        tau=float(_mean([x.tau for x in samples])),
-        dt=float(statistics.median(x.dt for x in samples)),
-        names=names,
-        units=demos[0].units,
-        regression=regression,
-    )
+    context = {"samples": fit.samples, "demos": demos, "ridge": ridge}
+    entry = PLACEMENTS.get(placement)
+    reference = None
+    if entry is not None and entry.baseline is not None:
+        base = place_kernels(entry.baseline, n_kernels, alpha, overlap=overlap, **context)
+        reference = fit.primitive(Kernels(base.centers, base.widths, placement))
+        context["reference"] = reference
+    dmp = fit.primitive(place_kernels(placement, n_kernels, alpha, overlap=overlap, **context))
+    if reference is None or pooled_rmse(dmp, demos) <= pooled_rmse(reference, demos):
+        return dmp
+    return reference
+
+
+@dataclass(frozen=True)
+class _Fit:
+    """What learning fixes before the kernels: the regression data and the parameters."""
+
+    samples: list[FitSample]
+    names: tuple[str, ...]
+    units: tuple[str, ...]
+    formulation: str
+    K: float
+    D: float
+    alpha: float
+    regression: str
+    ridge: float
+
+    def primitive(self, kernels: Kernels) -> DMP:
+        """The DMP with these kernels and the weights that fit the samples."""
+        alpha, samples = self.alpha, self.samples
+        width = kernel_width_in_time(kernels, alpha)
+        dense = [densify(x.s, x.f_target, alpha, width) for x in samples]
+        s = dense[0][0] if len(dense) == 1 else np.concatenate([x[0] for x in dense])
+        f = dense[0][1] if len(dense) == 1 else np.concatenate([x[1] for x in dense])
+        return DMP(
+            weights=solve_weights(kernels, s, f, self.regression, self.ridge),
+            kernels=kernels,
+            formulation=self.formulation,
+            K=self.K,
+            D=self.D,
+            alpha=alpha,
+            x0=_mean([x.x0 for x in samples]),
+            goal=_mean([x.goal for x in samples]),
+            v0=_mean([x.v0 for x in samples]),
+            tau=float(_mean([x.tau for x in samples])),
+            dt=float(statistics.median(x.dt for x in samples)),
+            names=self.names,
+            units=self.units,
+            regression=self.regression,
+        )
 
 
 def _mean(values: list):
     """Mean of a list of arrays or numbers (the one value itself for a single demo)."""
     return values[0] if len(values) == 1 else np.mean(values, axis=0)
-
-
-def kernel_width_in_time(kernels, alpha: float) -> float:
-    """Narrowest kernel's standard deviation in normalized time u = t / tau.
-
-    A width ``1 / sqrt(2 h)`` in phase at center c spans ``1 / (alpha c sqrt(2 h))``
-    in u, since ``ds/du = -alpha s``.
-    """
-    c, h = kernels.centers, kernels.widths
-    with np.errstate(divide="ignore"):
-        w = 1.0 / (alpha * np.abs(c) * np.sqrt(2.0 * h))
-    w = w[np.isfinite(w) & (w > 0)]
-    return float(w.min()) if w.size else 1.0
-
-
-def densify(sample: FitSample, alpha: float, width: float) -> tuple[np.ndarray, np.ndarray]:
-    """Regression points ``(s, f_target)`` that constrain every kernel.
-
-    Where kernels are narrower than the demonstration's sample spacing (many
-    kernels on a short or coarsely sampled demo, or phase placement), samples
-    alone leave kernels between them unconstrained and the fit oscillates
-    between samples. The target is then interpolated (linearly, in normalized
-    time) onto a grid four points per kernel width, so the least-squares
-    criterion approximates the integral of the error, not just its samples.
-    """
-    u = -np.log(sample.s) / alpha
-    spacing = float(np.diff(u).max())
-    if spacing <= width:
-        return sample.s, sample.f_target
-    m = min(int(np.ceil(4.0 / width)) + 1, 200_000)
-    ud = np.linspace(0.0, float(u[-1]), max(m, u.shape[0]))
-    fd = np.stack([np.interp(ud, u, col) for col in sample.f_target.T], axis=1)
-    return np.exp(-alpha * ud), fd
-
-
-def solve_weights(kernels, s: np.ndarray, f: np.ndarray, regression: str, ridge: float):
-    """Weights ``(n_kernels, n_dims)`` for targets ``f (n, d)`` at phases ``s (n,)``."""
-    if regression == "lwr":
-        psi = kernels.activations(s)
-        num = psi.T @ (s[:, None] * f)
-        den = psi.T @ (s * s)
-        return num / np.maximum(den, np.finfo(float).tiny)[:, None]
-    phi = kernels.features(s)
-    # Ridge on column-normalized regressors, without forming them:
-    # (Phi S)^T (Phi S) = S Phi^T Phi S with S = diag(1 / ||phi_i||).
-    gram = phi.T @ phi
-    scale = np.sqrt(np.diag(gram))
-    scale[scale == 0] = 1.0  # a kernel no sample reaches gets weight 0
-    gram /= scale[:, None]
-    gram /= scale[None, :]
-    gram[np.diag_indices_from(gram)] += ridge
-    rhs = (phi.T @ f) / scale[:, None]
-    try:
-        u = np.linalg.solve(gram, rhs)
-    except np.linalg.LinAlgError:
-        u = np.linalg.lstsq(gram, rhs, rcond=None)[0]
-    return u / scale[:, None]

@@ -1,9 +1,10 @@
 """Choosing the number of kernels: the fewest that reproduce the demonstrations well enough.
 
 :func:`learn_auto` learns with the smallest number of kernels whose reproduction RMSE
-(:func:`pooled_rmse`, the RMSE ``dmpctl learn`` reports) is within a tolerance, absolute
-or relative to the movement's extent (:func:`movement_extent`); :func:`parse_tolerance`
-reads a tolerance as given on the command line (``0.001`` or ``2%``).
+(:func:`~dmpctl.core.discrete.quality.pooled_rmse`, the RMSE ``dmpctl learn`` reports)
+is within a tolerance, absolute or relative to the movement's extent
+(:func:`movement_extent`); :func:`parse_tolerance` reads a tolerance as given on the
+command line (``0.001`` or ``2%``).
 
 The search
 ----------
@@ -30,37 +31,13 @@ from collections.abc import Sequence
 import numpy as np
 
 from dmpctl.core.demo import Demo
+from dmpctl.core.discrete.fit import learn
 from dmpctl.core.discrete.model import DMP
+from dmpctl.core.discrete.quality import pooled_rmse
 from dmpctl.errors import DataError, UsageError
 
 #: First number of kernels tried by the doubling search.
 FIRST_KERNELS = 8
-
-
-def pooled_rmse(dmp: DMP, demos: Demo | Sequence[Demo]) -> float:
-    """Reproduction RMSE over every sample and dimension of every demonstration.
-
-    ``sqrt(sum_k n_k rmse_k^2 / sum_k n_k)``, with ``rmse_k`` the RMSE of
-    :func:`dmpctl.core.quality.reproduction_error` on demonstration k (``n_k`` samples):
-    the RMSE ``dmpctl learn`` reports for a primitive learned from several
-    demonstrations, and the one :func:`learn_auto` compares with the tolerance.
-
-    Parameters
-    ----------
-    dmp : DMP
-    demos : Demo or sequence of Demo
-
-    Returns
-    -------
-    float
-        In the demonstrations' units.
-    """
-    from dmpctl.core.quality import reproduction_error
-
-    demos = [demos] if isinstance(demos, Demo) else list(demos)
-    n = np.array([d.n_steps for d in demos], dtype=float)
-    rmse = np.array([reproduction_error(dmp, d).rmse for d in demos])
-    return float(np.sqrt(np.sum(n * rmse * rmse) / n.sum()))
 
 
 def movement_extent(demos: Demo | Sequence[Demo]) -> float:
@@ -143,9 +120,9 @@ def learn_auto(
     demos : Demo or sequence of Demo
         As for :func:`dmpctl.core.discrete.fit.learn`.
     tolerance : float
-        Largest acceptable :func:`pooled_rmse`: in the demonstrations' units, or with
-        ``relative`` a fraction of :func:`movement_extent` (0.02 for 2%; see
-        :func:`parse_tolerance`).
+        Largest acceptable :func:`~dmpctl.core.discrete.quality.pooled_rmse`: in the
+        demonstrations' units, or with ``relative`` a fraction of :func:`movement_extent`
+        (0.02 for 2%; see :func:`parse_tolerance`).
     relative : bool
     placement : str
         Kernel placement (``time``, ``phase``, ``optimized``, ...).
@@ -168,8 +145,6 @@ def learn_auto(
     UsageError
         For a tolerance that is not positive and finite, or a bad ``max_kernels``.
     """
-    from dmpctl.core.discrete.fit import learn
-
     demos = [demos] if isinstance(demos, Demo) else list(demos)
     if not demos:
         raise UsageError("no demonstrations to learn from")

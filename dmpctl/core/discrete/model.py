@@ -1,16 +1,46 @@
-"""The learned discrete DMP: weights and parameters, nothing else."""
+"""The learned discrete DMP: weights and parameters, and the primitive interface on them.
+
+:class:`DMP` implements :class:`dmpctl.core.primitive.Primitive`: its rollouts are the
+exact ones of :mod:`dmpctl.core.discrete.rollout`, or with coupling terms the RK4 of
+:mod:`dmpctl.core.coupling.stepper`; its quality is that of
+:mod:`dmpctl.core.discrete.quality`.
+"""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any, ClassVar
 
 import numpy as np
 
+import dmpctl.core.discrete.quality as discrete_quality
+import dmpctl.core.discrete.rollout as exact
 from dmpctl.core.basis import Kernels
+from dmpctl.core.demo import Demo
+from dmpctl.core.discrete.options import ROLLOUT_OPTIONS
 from dmpctl.core.formulation import FORMULATIONS, Formulation, formulation
-from dmpctl.errors import DataError
+from dmpctl.core.mapping import MappingReader
+from dmpctl.core.primitive import (
+    BatchRequest,
+    BatchRollout,
+    Rollout,
+    RolloutOption,
+    RolloutRequest,
+    State,
+    check_options,
+    state_at,
+)
+from dmpctl.core.regression import REGRESSIONS
+from dmpctl.core.trajectory import Trajectory
+from dmpctl.core.validation import check_batch, check_positive, check_vector
+from dmpctl.errors import UsageError
 
 MAPPING_VERSION = 1
+
+#: The keys every stored discrete primitive has (``version``, ``placement`` and
+#: ``regression`` may be absent in early records).
+REQUIRED = "formulation weights centers widths K D alpha x0 goal v0 tau dt names units".split()
 
 
 @dataclass(frozen=True)
@@ -30,13 +60,17 @@ class DMP:
     x0, goal, v0 : array, shape (n_dims,)
         Start, goal and initial velocity (per second) of the demonstration.
     tau : float
-        Duration of the demonstration in seconds (the time constant).
+        Duration of the demonstration in seconds (the time constant; ``duration``).
     dt : float
         Sample interval of the demonstration in seconds (the default rollout step).
     names, units : tuple of str, length n_dims
+        The dimensions, which are also the point coordinates (``point_names``).
     regression : str
         How the weights were fitted (``ridge`` or ``lwr``), for the record.
     """
+
+    kind: ClassVar[str] = "discrete"
+    rollout_options: ClassVar[tuple[RolloutOption, ...]] = ROLLOUT_OPTIONS
 
     weights: np.ndarray
     kernels: Kernels
@@ -62,8 +96,12 @@ class DMP:
         return self.weights.shape[0]
 
     @property
-    def kind(self) -> str:
-        return "discrete"
+    def point_names(self) -> tuple[str, ...]:
+        return self.names
+
+    @property
+    def duration(self) -> float:
+        return self.tau
 
     @property
     def system(self) -> Formulation:
@@ -72,6 +110,85 @@ class DMP:
     def forcing(self, s: np.ndarray) -> np.ndarray:
         """``f(s) (n_steps, n_dims)`` at phases ``s (n_steps,)`` (review, eq. 2)."""
         return self.kernels.forcing(np.asarray(s, dtype=float), self.weights)
+
+    # -- the primitive interface ---------------------------------------------------------
+
+    def rollout(self, request: RolloutRequest) -> Rollout:
+        """One rollout (exact, or RK4 with the request's coupling terms)."""
+        check_options(self, request.options)
+        x0, v0 = request.start, request.v0
+        if request.state is not None:
+            if x0 is not None or v0 is not None:
+                raise UsageError("a rollout from a state takes no start or v0")
+            x0, v0 = request.state.x, request.state.v
+        goal = self.goal
+        if request.goal is not None:
+            goal = check_vector(request.goal, self.n_dims, "goal")
+        duration = self._duration(request.duration, request.time_scale)
+        if not request.couplings:
+            traj = exact.rollout(
+                self,
+                x0=x0,
+                goal=goal,
+                duration=duration,
+                dt=request.dt,
+                v0=v0,
+                t_end=request.t_end,
+                grid=request.grid,
+            )
+            return Rollout(traj, path=traj, goal=goal)
+        if request.grid is not None:
+            raise UsageError("a rollout with coupling terms cannot be sampled on a given grid")
+        from dmpctl.core.coupling.stepper import rollout_coupled
+
+        traj = rollout_coupled(
+            self,
+            x0=x0,
+            goals=goal,
+            v0=v0,
+            duration=duration,
+            dt=request.dt,
+            t_end=request.t_end,
+            couplings=request.couplings,
+        ).run(0)
+        return Rollout(traj, path=traj, goal=goal)
+
+    def rollout_batch(self, request: BatchRequest) -> BatchRollout:
+        """Many rollouts on one grid (exact, or RK4 vectorized across runs with couplings)."""
+        check_options(self, request.options)
+        goals = self.goal[None] if request.goals is None else request.goals
+        goals = check_batch(goals, self.n_dims, "goals")
+        shared = {
+            "x0": request.starts,
+            "duration": self._duration(request.duration, request.time_scale),
+            "dt": request.dt,
+            "t_end": request.t_end,
+        }
+        if request.couplings:
+            from dmpctl.core.coupling.stepper import rollout_coupled
+
+            traj = rollout_coupled(self, goals=goals, couplings=request.couplings, **shared)
+        else:
+            traj = exact.rollout_batch(self, goals=goals, **shared)
+        goals = np.array(np.broadcast_to(goals, (traj.n_runs, self.n_dims)))
+        return BatchRollout(traj, path=traj, goals=goals)
+
+    def _duration(self, duration: float | None, time_scale: float) -> float:
+        """The requested duration, or the learned one times ``time_scale``."""
+        if duration is not None:
+            return duration
+        return self.tau * check_positive(time_scale, "time_scale")
+
+    def handover(self, traj: Trajectory, k: int) -> State:
+        return state_at(traj, k)
+
+    def quality(self, demo: Demo) -> dict[str, float]:
+        return discrete_quality.reproduction_error(self, demo).to_dict()
+
+    def listing(self) -> dict[str, Any]:
+        return {"duration": float(self.tau)}
+
+    # -- storage -----------------------------------------------------------------------
 
     def to_mapping(self) -> dict:
         """Plain arrays, numbers and strings: what the HDF5 library stores."""
@@ -96,52 +213,30 @@ class DMP:
         }
 
     @classmethod
-    def from_mapping(cls, m, where: str = "") -> DMP:
+    def from_mapping(cls, m: Mapping[str, Any], where: str = "") -> DMP:
         """Rebuild from :meth:`to_mapping`'s output; DataError names what is wrong."""
-        pre = f"{where}: " if where else ""
-        required = (
-            "formulation weights centers widths K D alpha x0 goal v0 tau dt names units".split()
-        )
-        missing = [k for k in required if k not in m]
-        if missing:
-            raise DataError(f"{pre}primitive is missing {', '.join(missing)}")
-        if m["formulation"] not in FORMULATIONS:
-            raise DataError(f"{pre}unknown formulation {m['formulation']!r}")
-        w = np.asarray(m["weights"], dtype=float)
-        if w.ndim != 2:
-            raise DataError(f"{pre}weights must be 2-D, got shape {w.shape}")
+        r = MappingReader(m, cls.kind, where)
+        r.require(REQUIRED)
+        r.version(MAPPING_VERSION)
+        w = r.array("weights", (None, None))
         n_k, n_d = w.shape
-        arrays = {}
-        for key, shape in (
-            ("centers", (n_k,)),
-            ("widths", (n_k,)),
-            ("x0", (n_d,)),
-            ("goal", (n_d,)),
-            ("v0", (n_d,)),
-        ):
-            a = np.asarray(m[key], dtype=float)
-            if a.shape != shape:
-                raise DataError(f"{pre}{key} must have shape {shape}, got {a.shape}")
-            arrays[key] = a
-        names = tuple(str(x) for x in m["names"])
-        units = tuple(str(x) for x in m["units"])
-        if len(names) != n_d or len(units) != n_d:
-            raise DataError(f"{pre}names and units must have {n_d} entries")
-        scalars = {k: float(m[k]) for k in ("K", "D", "alpha", "tau", "dt")}
-        for k, v in scalars.items():
-            if not np.isfinite(v) or (k != "alpha" and v <= 0) or v < 0:
-                raise DataError(f"{pre}{k} must be positive and finite, got {v!r}")
-        if not all(np.isfinite(a).all() for a in (w, *arrays.values())):
-            raise DataError(f"{pre}primitive contains NaN or inf")
         return cls(
             weights=w,
-            kernels=Kernels(arrays["centers"], arrays["widths"], str(m.get("placement", "time"))),
-            formulation=str(m["formulation"]),
-            x0=arrays["x0"],
-            goal=arrays["goal"],
-            v0=arrays["v0"],
-            names=names,
-            units=units,
-            regression=str(m.get("regression", "ridge")),
-            **scalars,
+            kernels=Kernels(
+                r.array("centers", (n_k,)),
+                r.array("widths", (n_k,)),
+                r.text("placement", default="time"),
+            ),
+            formulation=r.text("formulation", FORMULATIONS),
+            K=r.number("K"),
+            D=r.number("D"),
+            alpha=r.number("alpha"),
+            x0=r.array("x0", (n_d,)),
+            goal=r.array("goal", (n_d,)),
+            v0=r.array("v0", (n_d,)),
+            tau=r.number("tau"),
+            dt=r.number("dt"),
+            names=r.names("names", n_d),
+            units=r.names("units", n_d),
+            regression=r.text("regression", REGRESSIONS, default="ridge"),
         )

@@ -10,6 +10,9 @@ of responses that depend only on the primitive and the time grid. They are
 computed once with the exact discretization of :mod:`dmpctl.core.lti`; any
 number of starts and goals at one duration then costs a few multiply-adds per
 sample.
+
+``dmp`` is a :class:`~dmpctl.core.discrete.model.DMP` throughout; it is not
+imported here, since the DMP's own ``rollout`` methods call into this module.
 """
 
 from __future__ import annotations
@@ -18,10 +21,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+import dmpctl.core.discrete.responses as kr
 from dmpctl.core import lti
-from dmpctl.core.discrete import responses as kr
-from dmpctl.core.discrete.model import DMP
-from dmpctl.core.timegrid import time_grid
+from dmpctl.core.basis import kernel_width_in_time
+from dmpctl.core.timegrid import check_grid, time_grid
 from dmpctl.core.trajectory import BatchTrajectory, Trajectory
 from dmpctl.core.validation import check_batch, check_positive, check_vector
 from dmpctl.errors import UsageError
@@ -75,7 +78,7 @@ class Responses:
         return out
 
 
-def _substeps(dmp: DMP, t: np.ndarray, tau: float) -> tuple[int, float, int]:
+def _substeps(dmp, t: np.ndarray, tau: float) -> tuple[int, float, int]:
     """Sub-steps per output step, the integration step in u, and the fine grid size.
 
     The cubic Hermite input is accurate to ~1e-9 of the forcing term while a
@@ -84,11 +87,12 @@ def _substeps(dmp: DMP, t: np.ndarray, tau: float) -> tuple[int, float, int]:
     """
     n_out = t.shape[0]
     h_out = (t[1] - t[0]) / tau
-    sub = max(1, min(int(np.ceil(h_out / (0.25 * kernel_time_width(dmp)))), 200_000 // n_out))
+    width = kernel_width_in_time(dmp.kernels, dmp.alpha)
+    sub = max(1, min(int(np.ceil(h_out / (0.25 * width))), 200_000 // n_out))
     return sub, h_out / sub, (n_out - 1) * sub + 1
 
 
-def _forcing_on_grid(dmp: DMP, h: float, n: int):
+def _forcing_on_grid(dmp, h: float, n: int):
     """Phase ``s``, ``f`` and ``df/du`` on the grid ``u = h k``, k = 0..n-1."""
     s = np.exp(-dmp.alpha * h * np.arange(n))
     f, df = dmp.kernels.forcing_and_derivative(s, dmp.weights)
@@ -96,7 +100,7 @@ def _forcing_on_grid(dmp: DMP, h: float, n: int):
     return s, f, df
 
 
-def integrate_one(dmp: DMP, t: np.ndarray, tau: float, x0, goal, v0) -> np.ndarray:
+def integrate_one(dmp, t: np.ndarray, tau: float, x0, goal, v0) -> np.ndarray:
     """States (3, n_steps, n_dims) (x, v, a in physical units) of one rollout.
 
     The whole input ``F`` of each dimension is propagated at once: cheaper than
@@ -129,7 +133,7 @@ def integrate_one(dmp: DMP, t: np.ndarray, tau: float, x0, goal, v0) -> np.ndarr
     return out
 
 
-def responses(dmp: DMP, duration: float, t: np.ndarray) -> Responses:
+def responses(dmp, duration: float, t: np.ndarray) -> Responses:
     """Responses of ``dmp`` with time constant ``duration`` on a uniform grid ``t``.
 
     From the shared kernel responses (:mod:`dmpctl.core.discrete.responses`),
@@ -179,14 +183,7 @@ def responses(dmp: DMP, duration: float, t: np.ndarray) -> Responses:
     return Responses(t, mix(sysf.goal), start, vel0, mix(sysf.free))
 
 
-def kernel_time_width(dmp: DMP) -> float:
-    """Narrowest kernel's standard deviation in normalized time ``u = t / tau``."""
-    from dmpctl.core.discrete.fit import kernel_width_in_time
-
-    return kernel_width_in_time(dmp.kernels, dmp.alpha)
-
-
-def _defaults(dmp: DMP, x0, goal, duration, dt, v0):
+def _defaults(dmp, x0, goal, duration, dt, v0):
     x0 = dmp.x0 if x0 is None else check_vector(x0, dmp.n_dims, "start")
     goal = dmp.goal if goal is None else check_vector(goal, dmp.n_dims, "goal")
     duration = dmp.tau if duration is None else check_positive(duration, "duration")
@@ -197,7 +194,7 @@ def _defaults(dmp: DMP, x0, goal, duration, dt, v0):
 
 
 def rollout(
-    dmp: DMP,
+    dmp,
     *,
     x0=None,
     goal=None,
@@ -205,6 +202,7 @@ def rollout(
     dt: float | None = None,
     v0=None,
     t_end: float | None = None,
+    grid: np.ndarray | None = None,
 ) -> Trajectory:
     """Integrate ``dmp`` exactly from ``x0`` to ``goal`` over ``duration``.
 
@@ -219,13 +217,16 @@ def rollout(
         Output step, seconds (adjusted to land on the duration).
     t_end : float, optional
         Roll out until this time (default: the duration).
+    grid : array, shape (n_steps,), optional
+        Sample exactly at these uniformly spaced times from 0 instead (a task's
+        shared grid); ``dt`` and ``t_end`` are then not used.
 
     Returns
     -------
     Trajectory
     """
     x0, goal, duration, dt, v0 = _defaults(dmp, x0, goal, duration, dt, v0)
-    t = time_grid(duration, dt, t_end)
+    t = time_grid(duration, dt, t_end) if grid is None else check_grid(grid)
     sub, h, n = _substeps(dmp, t, duration)
     if kr.fits(dmp.n_kernels, n, sub):
         basis = kr.get(dmp.kernels, dmp.K, dmp.D, dmp.alpha, h, n, sub)
@@ -236,7 +237,7 @@ def rollout(
 
 
 def rollout_batch(
-    dmp: DMP,
+    dmp,
     *,
     x0=None,
     goals=None,

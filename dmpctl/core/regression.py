@@ -1,0 +1,88 @@
+"""The weights of the normalized forcing term, by linear regression on the kernels.
+
+For regression targets ``f (n, d)`` at phases ``s (n,)`` the weights minimize
+``J = sum_k |f_k - f(s_k)|^2`` with ``f(s) = Phi(s) w`` (:meth:`Kernels.features`):
+
+* ``ridge``: global least squares with a tiny ridge term (default
+  :data:`dmpctl.core.defaults.DEFAULT_RIDGE`) on column-normalized
+  regressors, ``w = S^-1 (Phin^T Phin + lambda I)^-1 Phin^T f`` with
+  ``Phin = Phi S^-1`` and ``S = diag(||phi_i||)`` (the late kernels' regressors
+  are scaled by ``s``, which is small; normalizing keeps the ridge from biasing
+  them);
+* ``lwr``: locally weighted regression per kernel (Schaal 2006),
+  ``w_i = sum_k psi_i(s_k) s_k f_k / sum_k psi_i(s_k) s_k^2``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from dmpctl.core.basis import Kernels
+
+REGRESSIONS = ("ridge", "lwr")
+
+
+def densify(
+    s: np.ndarray, f_target: np.ndarray, alpha: float, width: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Regression points ``(s, f_target)`` that constrain every kernel.
+
+    ``s (n,)`` are the phases ``exp(-alpha u)`` of one demonstration's samples,
+    ``f_target (n, d)`` their targets and ``width`` the narrowest kernel's standard
+    deviation in normalized time u (:func:`~dmpctl.core.basis.kernel_width_in_time`).
+    Where kernels are narrower than the demonstration's sample spacing (many
+    kernels on a short or coarsely sampled demo, or phase placement), samples
+    alone leave kernels between them unconstrained and the fit oscillates
+    between samples. The target is then interpolated (linearly, in normalized
+    time) onto a grid four points per kernel width, so the least-squares
+    criterion approximates the integral of the error, not just its samples.
+    """
+    u = -np.log(s) / alpha
+    spacing = float(np.diff(u).max())
+    if spacing <= width:
+        return s, f_target
+    m = min(int(np.ceil(4.0 / width)) + 1, 200_000)
+    ud = np.linspace(0.0, float(u[-1]), max(m, u.shape[0]))
+    fd = np.stack([np.interp(ud, u, col) for col in f_target.T], axis=1)
+    return np.exp(-alpha * ud), fd
+
+
+class NormalizedGram:
+    """``(Phi^T Phi)^-1`` as ridge regression has it, for regressors ``Phi (n, N)``.
+
+    ``S^-1 (Phin^T Phin + ridge I)^-1 S^-1`` with ``Phin = Phi S^-1``; a kernel no
+    sample reaches (``||phi_i|| = 0``) gets weight 0.
+    """
+
+    def __init__(self, phi: np.ndarray, ridge: float) -> None:
+        gram = phi.T @ phi
+        scale = np.sqrt(np.diag(gram))
+        scale[scale == 0] = 1.0
+        # The normalized Gram matrix without forming Phin: S^-1 Phi^T Phi S^-1.
+        gram /= scale[:, None]
+        gram /= scale[None, :]
+        gram[np.diag_indices_from(gram)] += ridge
+        self.scale = scale
+        self.gram = gram
+
+    def solve(self, rhs: np.ndarray) -> np.ndarray:
+        """``(Phi^T Phi)^-1 rhs`` for ``rhs (N, m)``."""
+        z = rhs / self.scale[:, None]
+        try:
+            z = np.linalg.solve(self.gram, z)
+        except np.linalg.LinAlgError:
+            z = np.linalg.lstsq(self.gram, z, rcond=None)[0]
+        return z / self.scale[:, None]
+
+
+def solve_weights(
+    kernels: Kernels, s: np.ndarray, f: np.ndarray, regression: str, ridge: float
+) -> np.ndarray:
+    """Weights ``(n_kernels, n_dims)`` for targets ``f (n, d)`` at phases ``s (n,)``."""
+    if regression == "lwr":
+        psi = kernels.activations(s)
+        num = psi.T @ (s[:, None] * f)
+        den = psi.T @ (s * s)
+        return num / np.maximum(den, np.finfo(float).tiny)[:, None]
+    phi = kernels.features(s)
+    return NormalizedGram(phi, ridge).solve(phi.T @ f)
