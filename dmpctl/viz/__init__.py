@@ -11,25 +11,22 @@ Public functions (imported lazily on first access):
   recording file, read with Rerun's own reader;
 - :func:`dmpctl.viz.plot.plot_rollout` -- one subplot per dimension as PNG, SVG or PDF.
 
-Both writers replace their output atomically (:func:`atomic_output`): a reader
-never sees a half-written file, and a failed write leaves the old file in place.
+Modules: :mod:`~dmpctl.viz.files` (atomic replacement of an output file, shared by
+both writers), :mod:`~dmpctl.viz.rerun_scene` (the recording's inputs, checked),
+:mod:`~dmpctl.viz.rerun_entities` (the entity layout and its logging),
+:mod:`~dmpctl.viz.rerun_log` (the ``.rrd`` file: write, verify, read back) and
+:mod:`~dmpctl.viz.plot`.
+
+Both writers replace their output atomically (:func:`dmpctl.viz.files.atomic_output`):
+a reader never sees a half-written file, and a failed write leaves the old file in place.
 """
 
 from __future__ import annotations
 
-import contextlib
-import os
-from collections.abc import Iterator
-from pathlib import Path
-from typing import TYPE_CHECKING, Any
+import importlib
+from typing import Any
 
-from dmpctl.errors import DataError
-
-if TYPE_CHECKING:
-    from dmpctl.viz.plot import plot_rollout
-    from dmpctl.viz.rerun_log import read_rrd_summary, write_rrd
-
-__all__ = ["atomic_output", "plot_rollout", "read_rrd_summary", "write_rrd"]
+__all__ = ["plot_rollout", "read_rrd_summary", "write_rrd"]
 
 _LAZY = {
     "write_rrd": "dmpctl.viz.rerun_log",
@@ -42,40 +39,4 @@ def __getattr__(name: str) -> Any:
     module = _LAZY.get(name)
     if module is None:
         raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    import importlib
-
     return getattr(importlib.import_module(module), name)
-
-
-@contextlib.contextmanager
-def atomic_output(path: str | os.PathLike[str]) -> Iterator[Path]:
-    """Yield a temp file beside ``path``; on success rename it over ``path``.
-
-    :func:`dmpctl.io.atomic.atomic_path` (fsync, the old file's mode or ``0666``
-    minus the umask, ``os.replace``, folder fsync; on an exception the temp file
-    is deleted and ``path`` is untouched), plus a check that something was written.
-
-    Parameters
-    ----------
-    path : str or path-like
-        The final output file.
-
-    Yields
-    ------
-    pathlib.Path
-        The temp file (``.<name>.tmp-XXXXXXXX`` in the same folder, empty).
-
-    Raises
-    ------
-    DataError
-        ``"<path>: folder does not exist"`` when the output folder is missing;
-        also when ``path`` is a folder, the folder is not writable, or the
-        block left the temp file empty (``"<path>: nothing was written"``).
-    """
-    from dmpctl.io.atomic import atomic_path
-
-    with atomic_path(path) as temp:
-        yield temp
-        # An empty plot or recording means the writer failed without saying so.
-        if os.path.getsize(temp) == 0:
-            raise DataError(f"{path}: nothing was written")

@@ -12,13 +12,17 @@ from __future__ import annotations
 import math
 import os
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from dmpctl.core.demo import Demo
 from dmpctl.core.trajectory import Trajectory
 from dmpctl.errors import DataError, UsageError
-from dmpctl.viz import atomic_output
+from dmpctl.viz.files import atomic_output
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 __all__ = ["FORMATS", "figure_size", "grid_shape", "plot_rollout"]
 
@@ -121,8 +125,23 @@ def plot_rollout(
         raise DataError(f"rollout: {len(names)} names for {n_dims} dimensions")
     demo_cols = _demo_columns(tuple(traj.names), demo, n_dims) if demo is not None else None
 
+    fig = _figure(t, x, names, demo, demo_cols, title)
+    with atomic_output(path) as temp, open(temp, "wb") as f:
+        fig.savefig(f, format=fmt, dpi=DPI)
+
+
+def _figure(
+    t: np.ndarray,
+    x: np.ndarray,
+    names: tuple[str, ...],
+    demo: Demo | None,
+    demo_cols: list[int] | None,
+    title: str,
+) -> Figure:
+    """The grid of subplots: rollout ``x`` (n, d) against ``t`` (n,), the demo underneath."""
     from matplotlib.figure import Figure
 
+    n_dims = x.shape[1]
     rows, cols = grid_shape(n_dims)
     fig = Figure(figsize=figure_size(n_dims), dpi=DPI, layout="constrained")
     axes = fig.subplots(rows, cols, sharex=True, squeeze=False).ravel()
@@ -155,6 +174,4 @@ def plot_rollout(
         axes[0].legend(loc="best", fontsize="small")
     if title:
         fig.suptitle(title)
-
-    with atomic_output(path) as temp, open(temp, "wb") as f:
-        fig.savefig(f, format=fmt, dpi=DPI)
+    return fig
