@@ -123,3 +123,7 @@ def _show_warning(message, category, filename, lineno, file=None, line=None) -> 
 def main(argv: list[str] | None = None) -> None:
     """Console entry point."""
     cli.main(args=argv, prog_name="dmpctl")
+
+
+if __name__ == "__main__":
+    main()
