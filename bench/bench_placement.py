@@ -8,13 +8,15 @@ threadpoolctl for ``--blas-threads``)::
 For every demo (the sample data: the 12 handwriting strokes, the 3 arm reach-and-place
 demos one by one, the pouring demo, the noisy reach raw and resampled + smoothed, the
 end-effector pose as 7 plain dimensions; and the 12 generated shapes of bench/demos.py)
-it measures the reproduction RMSE (:func:`dmpctl.core.discrete.kernel_search.pooled_rmse`, the
+it measures the reproduction RMSE (:func:`dmpctl.core.discrete.quality.pooled_rmse`, the
 RMSE ``dmpctl learn`` reports) with equally spaced (``time``) and ``optimized`` placement
 for N = 10, 20, 30 and 50 kernels, and the number of kernels each placement needs to reach
-the equally spaced 50-kernel error (found with :func:`~dmpctl.core.discrete.kernel_search.learn_auto`:
-doubling then bisection). The same summary is repeated with kernel overlap 0.5, and the
-three criteria of dmpctl/core/discrete/placement_opt.py are compared at 10 and 25 kernels. Then it
-times optimized placement on the 1000-sample 7-D demos with 50 kernels (warm, and the first
+the equally spaced 50-kernel error (found with
+:func:`~dmpctl.core.discrete.kernel_search.learn_auto`: doubling then bisection). The same
+summary is repeated with kernel overlap 0.5, and the three criteria of
+dmpctl/core/discrete/placement_problem.py are compared at 10 and 25 kernels (each
+registered as a placement of its own, ``optimized-<criterion>``). Then it times optimized
+placement on the 1000-sample 7-D demos with 50 kernels (warm, and the first
 call in a fresh interpreter, imports included).
 
 It writes the "Kernel placement" section of bench/results.md (between
@@ -142,11 +144,24 @@ CRITERIA = {
 }
 
 
+def criterion_placement(criterion: str) -> str:
+    """The name of optimized placement with ``criterion``, registered for the comparison."""
+    import functools
+
+    from dmpctl.core.basis import register_placement
+    from dmpctl.core.discrete.placement_opt import place_optimized
+
+    name = f"optimized-{criterion}"
+    register_placement(name, baseline="time")(
+        functools.partial(place_optimized, criterion=criterion)
+    )
+    return name
+
+
 def ablation(results: list[Result]) -> dict[str, dict]:
     """Per criterion: median optimized / equally spaced RMSE at ABLATION_N, and the median
     number of kernels needed to reach the equally spaced 50-kernel error."""
     import dmpctl
-    from dmpctl.core.discrete import placement_opt
     from dmpctl.core.discrete.kernel_search import learn_auto, pooled_rmse
 
     equal = {
@@ -155,29 +170,25 @@ def ablation(results: list[Result]) -> dict[str, dict]:
         for n in ABLATION_N
     }
     out = {}
-    default = placement_opt._CRITERION
-    try:
-        for criterion in CRITERIA:
-            placement_opt._CRITERION = criterion
-            row = {}
-            for n in ABLATION_N:
-                row[n] = median(
-                    pooled_rmse(dmpctl.learn(r.case.demos, n, placement="optimized"), r.case.demos)
-                    / equal[r.case.name, n]
-                    for r in results
-                )
-            row["need"] = median(
-                learn_auto(
-                    r.case.demos,
-                    r.equal[REFERENCE_N] * r.extent * (1 + 1e-12),
-                    placement="optimized",
-                    max_kernels=REFERENCE_N,
-                ).n_kernels
+    for criterion in CRITERIA:
+        placement = criterion_placement(criterion)
+        row = {}
+        for n in ABLATION_N:
+            row[n] = median(
+                pooled_rmse(dmpctl.learn(r.case.demos, n, placement=placement), r.case.demos)
+                / equal[r.case.name, n]
                 for r in results
             )
-            out[criterion] = row
-    finally:
-        placement_opt._CRITERION = default
+        row["need"] = median(
+            learn_auto(
+                r.case.demos,
+                r.equal[REFERENCE_N] * r.extent * (1 + 1e-12),
+                placement=placement,
+                max_kernels=REFERENCE_N,
+            ).n_kernels
+            for r in results
+        )
+        out[criterion] = row
     return out
 
 
@@ -210,9 +221,10 @@ def time_placement(
     shared machine a transient slowdown can multiply one pass's times).
     """
     import dmpctl
-    from dmpctl.core.basis import DEFAULT_OVERLAP, place_kernels
+    from dmpctl.core.basis import place_kernels
     from dmpctl.core.canonical import DEFAULT_ALPHA
-    from dmpctl.core.discrete.fit import DEFAULT_K, fit_samples
+    from dmpctl.core.defaults import DEFAULT_K, DEFAULT_OVERLAP
+    from dmpctl.core.discrete.fit import fit_samples
 
     D = 2.0 * np.sqrt(DEFAULT_K)
     out = {}
@@ -220,18 +232,18 @@ def time_placement(
         for case in cases:
             demos = case.demos
             samples = [fit_samples(d, "pastor", DEFAULT_K, D, DEFAULT_ALPHA) for d in demos]
+            # What learn passes: the equally spaced primitive the result must not be worse than.
+            reference = dmpctl.learn(demos, REFERENCE_N)
 
-            def place(demos=demos, samples=samples):
+            def place(demos=demos, samples=samples, reference=reference):
                 return place_kernels(
                     "optimized",
                     REFERENCE_N,
                     DEFAULT_ALPHA,
                     overlap=DEFAULT_OVERLAP,
-                    demos=demos,
                     samples=samples,
-                    formulation="pastor",
-                    K=DEFAULT_K,
-                    D=D,
+                    demos=demos,
+                    reference=reference,
                 )
 
             def learn(demos=demos):
@@ -376,7 +388,7 @@ def markdown(results, results_05, abl, timing, timing_1, cold, meta, notes) -> s
         "",
         "Median over all demos of optimized RMSE / equally spaced RMSE, and of the kernels "
         "needed to reach the equally spaced 50-kernel error, with each criterion of "
-        "dmpctl/core/discrete/placement_opt.py (overlap " + str(meta["overlap"]) + ").",
+        "dmpctl/core/discrete/placement_problem.py (overlap " + str(meta["overlap"]) + ").",
         "",
         "| criterion | "
         + " | ".join(f"RMSE ratio, N={n}" for n in ABLATION_N)

@@ -1,4 +1,8 @@
-"""The discrete kind as the registry (:mod:`dmpctl.kinds`) knows it."""
+"""The discrete kind as the registry (:mod:`dmpctl.kinds`) knows it.
+
+The fitting code is imported when a primitive is learned, not when the kind is
+looked up to read a stored one.
+"""
 
 from __future__ import annotations
 
@@ -7,8 +11,6 @@ from collections.abc import Sequence
 from dmpctl.core.canonical import DEFAULT_ALPHA
 from dmpctl.core.defaults import DEFAULT_K, DEFAULT_OVERLAP
 from dmpctl.core.demo import Demo
-from dmpctl.core.discrete.fit import learn
-from dmpctl.core.discrete.kernel_search import learn_auto
 from dmpctl.core.discrete.model import DMP
 from dmpctl.core.primitive import Kind, LearnSettings
 from dmpctl.errors import UsageError
@@ -21,6 +23,8 @@ def learn_kind(demos: Sequence[Demo], settings: LearnSettings) -> DMP:
     within ``settings.tolerance`` (:func:`~dmpctl.core.discrete.kernel_search.learn_auto`),
     else with that many (:func:`~dmpctl.core.discrete.fit.learn`).
     """
+    from dmpctl.core.discrete.fit import learn
+
     options = {
         "formulation": settings.formulation,
         "placement": settings.placement,
@@ -33,6 +37,8 @@ def learn_kind(demos: Sequence[Demo], settings: LearnSettings) -> DMP:
         return learn(demos, settings.n_kernels, **options)
     if settings.tolerance is None:
         raise UsageError("n_kernels = auto needs a tolerance")
+    from dmpctl.core.discrete.kernel_search import learn_auto
+
     return learn_auto(demos, settings.tolerance, relative=settings.tolerance_relative, **options)
 
 
