@@ -155,6 +155,13 @@ def test_the_state_excludes_start_v0_and_start_quat(prim):
             prim.rollout(RolloutRequest(state=state, **extra))
 
 
+def test_the_grid_of_a_task(prim):
+    r = prim.rollout(RolloutRequest(dt=0.01))
+    on_grid = prim.rollout(RolloutRequest(dt=0.5, t_end=99.0, grid=r.traj.t))
+    np.testing.assert_array_equal(on_grid.traj.t, r.traj.t)
+    np.testing.assert_allclose(on_grid.traj.x, r.traj.x, rtol=0, atol=1e-12)
+
+
 @pytest.mark.parametrize(
     "options, message",
     [

@@ -72,6 +72,7 @@ class CartesianDMP(CartesianModel):
             v0=v0,
             omega0=omega0,
             t_end=request.t_end,
+            grid=request.grid,
         )
         target = self.q_goal if goal_q is None else goal_q
         info = {

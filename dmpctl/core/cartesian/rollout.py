@@ -76,6 +76,7 @@ def rollout_cartesian(
     omega0=None,
     t_end: float | None = None,
     winding: str = "learned",
+    grid=None,
 ) -> PoseTrajectory:
     """Roll out a Cartesian DMP exactly, to a new goal pose if given.
 
@@ -99,6 +100,9 @@ def rollout_cartesian(
         Roll out until this time (default: the duration).
     winding : {"learned", "shortest"}
         How a new goal orientation is reached (see :func:`orient_goal`).
+    grid : array, shape (n_steps,), optional
+        Sample exactly at these uniformly spaced times from 0 (a task's grid) instead;
+        ``dt`` and ``t_end`` are then not used.
 
     Returns
     -------
@@ -130,6 +134,7 @@ def rollout_cartesian(
         dt=dt,
         v0=np.concatenate([v0, de0]),
         t_end=t_end,
+        grid=grid,
     )
     q, omega, alpha = pose_states(tr.x[:, 3:], tr.v[:, 3:], tr.a[:, 3:], g)
     return PoseTrajectory(tr.t, tr.x[:, :3], q, tr.v[:, :3], omega, tr.a[:, :3], alpha)
