@@ -28,7 +28,9 @@ def test_learn_picks_kinds(kinds_library):
     info = json.loads(run("inspect", "--library", kinds_library, "--json").stdout)
     kinds = {p["name"]: p for p in info["primitives"]}
     assert kinds["wipe"]["kind"] == "rhythmic"
-    assert kinds["wipe"]["duration"] == pytest.approx(1.25, rel=1e-3)  # the period
+    # the listing's duration is the demonstration's (6 cycles), not the period
+    assert kinds["wipe"]["duration"] == pytest.approx(6 * 1.25, rel=1e-3)
+    assert kinds["wipe"]["period"] == pytest.approx(1.25, rel=1e-3)
     assert kinds["pose"]["kind"] == "cartesian" and kinds["pose"]["n_dims"] == 7
     one = json.loads(run("inspect", "--library", kinds_library, "pose", "--json").stdout)
     assert one["fit"]["angle_rmse"] < 1e-3 and one["fit"]["rmse"] < 1e-4
@@ -84,10 +86,12 @@ def test_rhythmic_csv(kinds_library):
 @pytest.mark.parametrize(
     ("args", "message"),
     [
-        (["--goal", "0.5,0"], "--goal (use --anchor) does not apply to rhythmic primitives"),
-        (["--cycles", "2", "--duration", "1"], "give --duration or --cycles, not both"),
-        (["--amplitude", "1,2,3"], "--amplitude: 1 or 2 values, got 3"),
-        (["--period", "-1"], "--period must be positive, got -1.0"),
+        (["--goal", "0.5,0", "--anchor", "0.5,0"], "give goal or anchor, not both"),
+        (["--cycles", "2", "--duration", "1"], "give duration or cycles, not both"),
+        (["--amplitude", "1,2,3"], "amplitude: 1 or 2 values, got 3"),
+        (["--period", "-1"], "period must be positive, got -1.0"),
+        (["--goal-quat", "1,0,0,0"], "--goal-quat does not apply to rhythmic primitives"),
+        (["--obstacle", "0,0,r=0.1"], "do not apply to rhythmic primitives"),
     ],
 )
 def test_rhythmic_bad_options(kinds_library, args, message):
@@ -160,7 +164,47 @@ def test_not_periodic_is_reported(tmp_path):
     assert not (tmp_path / "l.h5").exists()
 
 
-def test_generalize_is_for_discrete_primitives(kinds_library):
-    r = run("generalize", "--library", kinds_library, "wipe", "--goal-grid", "x=0:1:2")
-    assert r.exit_code == 2
-    assert "generalize rolls out discrete primitives; 'wipe' is rhythmic: use rollout" in r.stderr
+def test_rhythmic_goal_is_its_anchor(kinds_library):
+    by_goal = run("rollout", "--library", kinds_library, "wipe", "--goal", "0.5,0.25", "--json")
+    by_anchor = run("rollout", "--library", kinds_library, "wipe", "--anchor", "0.5,0.25", "--json")
+    assert by_goal.exit_code == 0, by_goal.stderr
+    assert json.loads(by_goal.stdout) == json.loads(by_anchor.stdout)
+    assert json.loads(by_goal.stdout)["anchor"] == {"x": 0.5, "y": 0.25}
+
+
+def test_generalize_rhythmic_over_anchors(kinds_library):
+    r = run(
+        "generalize", "--library", kinds_library, "wipe", "--goal-grid", "x=0:1:3", "--cycles", "2"
+    )
+    assert r.exit_code == 0, r.stderr
+    rows = list(csv.DictReader(io.StringIO(r.stdout)))
+    assert [float(row["goal_x"]) for row in rows] == [0.0, 0.5, 1.0]
+    assert all(float(row["duration"]) == pytest.approx(2 * 1.25, rel=1e-3) for row in rows)
+    # the same path about another centre: the same peaks
+    assert len({round(float(row["peak_vel_x"]), 9) for row in rows}) == 1
+    assert all(row["final_error"] == "nan" for row in rows)  # no goal to reach
+
+
+def test_generalize_poses(kinds_library, tmp_path):
+    out = tmp_path / "runs.csv"
+    r = run(
+        "generalize",
+        "--library",
+        kinds_library,
+        "pose",
+        "--goal-grid",
+        "z=0.2:0.3:2",
+        "--goal-quat",
+        "0,1,0,0",
+        "--summary",
+        "-",
+        "-o",
+        out,
+    )
+    assert r.exit_code == 0, r.stderr
+    rows = list(csv.DictReader(io.StringIO(r.stdout)))
+    assert [float(row["goal_z"]) for row in rows] == [0.2, 0.3]
+    assert all(float(row["final_error"]) < 1e-4 for row in rows)
+    assert all(float(row["final_angle_error"]) < 1e-3 for row in rows)
+    header = out.read_text().splitlines()[0].split(",")
+    assert header[:5] == ["run", "t", "x", "x_vel", "x_acc"] and "qw" in header

@@ -49,9 +49,11 @@ def test_learn_each_and_inspect_list(tmp_path):
 def test_learn_output_line(tmp_path):
     r = run("learn", "--library", tmp_path / "l.h5", SAMPLES / "strokes" / "s_1.csv", "--name", "s")
     assert r.exit_code == 0
+    # a message, so on stderr; stdout stays empty for data
     assert re.fullmatch(
-        r"stored s: discrete, 2 dims, 50 kernels, 1\.520 s, fit RMSE \S+ \(1 demo\)\n", r.stdout
+        r"stored s: discrete, 2 dims, 50 kernels, 1\.520 s, fit RMSE \S+ \(1 demo\)\n", r.stderr
     )
+    assert r.stdout == ""
 
 
 def test_inspect_one_primitive(built_library):

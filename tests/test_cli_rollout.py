@@ -94,7 +94,7 @@ def test_rollout_to_files(built_library, tmp_path):
         (
             ["arm_reach", "--duration", "1", "--dt", "2"],
             2,
-            "--dt (2 s) is longer than the duration (1 s)",
+            "dt (2 s) is longer than the duration (1 s)",
         ),
         (["arm_reach", "--dt", "0"], 2, "--dt must be positive"),
         (["arm_reach", "--duration", "1", "--tau", "2"], 2, "give --duration or --tau, not both"),

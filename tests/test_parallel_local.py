@@ -85,15 +85,15 @@ def serial_lib(demos, tmp_path_factory):
     lib = tmp_path_factory.mktemp("serial") / "lib.h5"
     r = run("learn", "--library", lib, "--each", *demos, env=EPOCH)
     assert r.exit_code == 0, r.stderr
-    return lib, r.stdout
+    return lib, r.stderr  # the "stored ..." messages
 
 
 def test_learn_200_files_same_as_serial(cluster, demos, serial_lib, tmp_path):
     lib = tmp_path / "lib.h5"
     r = run("learn", "--library", lib, "--each", *demos, "--scheduler", cluster, env=EPOCH)
     assert r.exit_code == 0, r.stderr
-    assert r.stderr == ""
-    assert r.stdout == serial_lib[1]
+    assert r.stdout == ""
+    assert r.stderr == serial_lib[1]
     assert_same_library(serial_lib[0], lib)
 
 
@@ -183,8 +183,9 @@ def test_keep_going_stores_the_rest(cluster, with_bad_file, serial_lib, tmp_path
     extra = ["--scheduler", cluster, "--chunk-size", "4"] if where == "dask" else []
     r = run("learn", "--library", lib, "--each", *files, "--keep-going", *extra, env=EPOCH)
     assert r.exit_code == 1
-    assert r.stderr == message  # one line per failed file
-    assert r.stdout.count("stored ") == 40
+    # one line per failed file after the messages of the stored ones
+    assert r.stderr.endswith(message) and r.stderr.count("Error: ") == 1
+    assert r.stderr.count("stored ") == 40 and r.stdout == ""
     stored = Library(lib)
     assert len(stored.names()) == 40 and "bad" not in stored.names()
     serial = Library(serial_lib[0])
@@ -210,7 +211,7 @@ def _killing(marker: str, always: bool):
             # O_EXCL: of two tasks racing on two workers, only the first kills its worker.
             fd = os.open(marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
         except FileExistsError:
-            return importlib.import_module("dmpctl.parallel")._learn_files(*args)
+            return importlib.import_module("dmpctl.parallel.each")._learn_files(*args)
         os.write(fd, b"x")
         os.close(fd)
         os._exit(1)
@@ -220,7 +221,9 @@ def _killing(marker: str, always: bool):
 
 def test_worker_killed_during_a_job_is_retried(cluster, demos, serial_lib, tmp_path, monkeypatch):
     marker = tmp_path / "killed"
-    monkeypatch.setattr(dmpctl.parallel, "_learn_files", _killing(str(marker), always=False))
+    monkeypatch.setattr(
+        dmpctl.parallel.each, "_learn_files", _killing(str(marker), always=False)
+    )
     lib = tmp_path / "lib.h5"
     r = run("learn", "--library", lib, "--each", *demos[:24], "--scheduler", cluster, env=EPOCH)
     assert r.exit_code == 0, r.stderr
@@ -237,7 +240,9 @@ def test_job_that_cannot_finish_leaves_the_library_untouched(cluster, demos, tmp
     assert r.exit_code == 0
     before = lib.read_bytes()
     marker = tmp_path / "killed"
-    monkeypatch.setattr(dmpctl.parallel, "_learn_files", _killing(str(marker), always=True))
+    monkeypatch.setattr(
+        dmpctl.parallel.each, "_learn_files", _killing(str(marker), always=True)
+    )
     args = ["--each", *demos[1:5], "--scheduler", cluster, "--chunk-size", "4"]  # one task
     r = run("learn", "--library", lib, *args)
     assert r.exit_code == 1

@@ -100,7 +100,7 @@ def test_unreachable_scheduler(library, monkeypatch):
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
-    monkeypatch.setattr(dmpctl.parallel, "CONNECT_TIMEOUT", 1.0)
+    monkeypatch.setattr(dmpctl.parallel.runners, "CONNECT_TIMEOUT", 1.0)
     address = f"tcp://127.0.0.1:{port}"
     args = ["generalize", "--library", library, "s_1", "--goal-grid", "x=0:1:3"]
     r = run(*args, "--scheduler", address)

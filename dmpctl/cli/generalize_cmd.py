@@ -69,7 +69,7 @@ def sweep_points(prim, goals_path, goal_grid, starts_path, durations):
         if goals_path
         else grid_of_goals(goal_grid, prim)
     )
-    starts = prim.x0[None]
+    starts = None  # the kind's own start
     if starts_path:
         starts = read_points(starts_path, names, prim.x0, "starts")
         if starts.shape[0] not in (1, goals.shape[0]):
@@ -77,11 +77,13 @@ def sweep_points(prim, goals_path, goal_grid, starts_path, durations):
                 f"{starts_path}: {starts.shape[0]} starts for {goals.shape[0]} "
                 "goals: give one start or one per goal"
             )
-    durs = [prim.duration] if durations is None else parse_floats(durations, "--durations")
+    if durations is None:  # every run at the kind's own timing
+        return starts, goals, None
+    durs = parse_floats(durations, "--durations")
     if any(d <= 0 for d in durs):
         raise UsageError("--durations must be positive")
     n = len(durs)
-    if starts.shape[0] > 1:
+    if starts is not None and starts.shape[0] > 1:
         starts = np.tile(starts, (n, 1))
     return starts, np.tile(goals, (n, 1)), np.repeat(np.asarray(durs, dtype=float), goals.shape[0])
 

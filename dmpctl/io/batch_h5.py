@@ -5,9 +5,11 @@ Layout (every dataset plain float64 unless noted)::
     /t        (n_runs, n_max)          time of each sample, NaN past a run's end
     /x /v /a  (n_runs, n_max, n_dims)  position, velocity, acceleration (NaN padded)
     /n_steps  (n_runs,) int64          samples of each run
-    /start /goal (n_runs, n_dims)
+    /start /goal (n_runs, n_points)    start and goal of each run
     /duration (n_runs,)
-    attrs: format = "dmpctl-rollouts", version = 1, primitive, names (JSON list)
+    attrs: format = "dmpctl-rollouts", version = 1, primitive, names (JSON list:
+    the columns of x, v, a), point_names (JSON list: the columns of start and goal;
+    a pose's x, y, z where x holds x y z qw qx qy qz)
 """
 
 from __future__ import annotations
@@ -27,12 +29,13 @@ class BatchH5Writer:
     The folder is checked here, so that a bad path fails before any rollout runs.
     """
 
-    def __init__(self, path: str, n_runs: int, names, primitive: str) -> None:
+    def __init__(self, path: str, n_runs: int, names, primitive: str, point_names=None) -> None:
         folder = os.path.dirname(os.path.abspath(path))
         if not os.path.isdir(folder):
             raise DataError(f"{path}: folder does not exist")
         self.path = path
         self.names = list(names)
+        self.point_names = list(names if point_names is None else point_names)
         self.primitive = primitive
         self.n_runs = n_runs
         self._runs: dict[int, tuple] = {}
@@ -48,7 +51,8 @@ class BatchH5Writer:
         T = np.full((R, n_max), np.nan)
         X, V, A = (np.full((R, n_max, d), np.nan) for _ in range(3))
         n_steps = np.zeros(R, dtype=np.int64)
-        S, G, Dur = np.empty((R, d)), np.empty((R, d)), np.empty(R)
+        p = len(self.point_names)
+        S, G, Dur = np.empty((R, p)), np.empty((R, p)), np.empty(R)
         for i, (t, x, v, a, s, g, dur) in self._runs.items():
             n = t.shape[0]
             T[i, :n], X[i, :n], V[i, :n], A[i, :n] = t, x, v, a
@@ -58,6 +62,7 @@ class BatchH5Writer:
             f.attrs["version"] = 1
             f.attrs["primitive"] = self.primitive
             f.attrs["names"] = json.dumps(self.names)
+            f.attrs["point_names"] = json.dumps(self.point_names)
             for key, arr in (
                 ("t", T),
                 ("x", X),

@@ -33,18 +33,20 @@ from dmpctl.jobs.summary import Runs, empty_runs, fill_runs, fit_to_limits, summ
 class Sweep:
     """The runs of a job: run i goes from ``starts[i]`` to ``goals[i]`` in ``durations[i]`` s.
 
-    starts : (n_runs, n_points), or (1, n_points) for one start shared by every run
+    starts : (n_runs, n_points), or (1, n_points) for one start shared by every run, or
+        None: the kind's own start (the learned one; a rhythmic primitive's on its cycle)
     goals : (n_runs, n_points) (a rhythmic primitive's goal is its anchor)
-    durations : (n_runs,) seconds
+    durations : (n_runs,) seconds, or None: every run at the kind's own timing (the
+        learned duration; a rhythmic primitive's cycles of its period)
     dt, options : as in :class:`~dmpctl.core.primitive.BatchRequest`, shared
     limits, fit_limits : judge every run against the limits; stretch those that break one
     avoid : obstacle avoidance (no fitting to limits with it: not an exact rescaling)
     chunk : runs integrated at once
     """
 
-    starts: np.ndarray
+    starts: np.ndarray | None
     goals: np.ndarray
-    durations: np.ndarray
+    durations: np.ndarray | None
     limits: Limits
     dt: float | None = None
     options: Mapping = field(default_factory=dict)
@@ -57,7 +59,7 @@ class Sweep:
             raise UsageError(f"chunk must be at least 1, got {self.chunk}")
         if self.avoid is not None and self.fit_limits:
             raise UsageError("fitting to the limits is not available with obstacles")
-        if self.starts.shape[0] not in (1, self.goals.shape[0]):
+        if self.starts is not None and self.starts.shape[0] not in (1, self.goals.shape[0]):
             raise UsageError(
                 f"{self.starts.shape[0]} starts for {self.goals.shape[0]} goals: "
                 "give one start or one per goal"
@@ -69,32 +71,31 @@ class Sweep:
 
     def part(self, lo: int, hi: int) -> Sweep:
         """Runs ``lo ... hi - 1``."""
-        starts = self.starts if self.starts.shape[0] == 1 else self.starts[lo:hi]
-        return replace(
-            self, starts=starts, goals=self.goals[lo:hi], durations=self.durations[lo:hi]
-        )
+        starts = self.starts
+        if starts is not None and starts.shape[0] > 1:
+            starts = starts[lo:hi]
+        durations = None if self.durations is None else self.durations[lo:hi]
+        return replace(self, starts=starts, goals=self.goals[lo:hi], durations=durations)
 
     def request(self, sel, couplings: tuple, runs: Runs | None = None) -> BatchRequest:
         """The batch of runs ``sel`` (indices or a slice; one timing). ``runs``: after fitting."""
-        rows = self.runs_or_sweep(runs)
-        starts, goals, duration, scale = rows
-        if starts.shape[0] != 1:
-            starts = starts[sel]
         first = sel.start if isinstance(sel, slice) else int(sel[0])
+        # fitting to limits changes the timing only
+        starts, goals = self.starts, self.goals
+        duration = None
+        if self.durations is not None:
+            duration = float((self.durations if runs is None else runs.duration)[first])
+        if starts is not None and starts.shape[0] > 1:
+            starts = starts[sel]
         return BatchRequest(
             starts=starts,
             goals=goals[sel],
-            duration=float(duration[first]),
-            time_scale=float(scale[first]),
+            duration=duration,
+            time_scale=1.0 if runs is None else float(runs.time_scale[first]),
             dt=self.dt,
             options=self.options,
             couplings=couplings,
         )
-
-    def runs_or_sweep(self, runs: Runs | None):
-        if runs is None:
-            return self.starts, self.goals, self.durations, np.ones(self.n_runs)
-        return runs.start, runs.goal, runs.duration, runs.time_scale
 
 
 def _couplings(prim: Primitive, sweep: Sweep) -> tuple:
@@ -105,16 +106,22 @@ def summarize(prim: Primitive, sweep: Sweep, progress: Callable[[int], None] | N
     """One row per run of ``sweep`` (see :class:`~dmpctl.jobs.summary.Runs`)."""
     R = sweep.n_runs
     runs = empty_runs(R, len(prim.point_names))
-    runs.start[:] = sweep.starts
     runs.goal[:] = sweep.goals
-    runs.duration[:] = sweep.durations
     couplings = _couplings(prim, sweep)
     done = 0
-    for T in np.unique(sweep.durations):
-        idx = np.flatnonzero(sweep.durations == T)
+    durations = np.zeros(R) if sweep.durations is None else sweep.durations
+    for T in np.unique(durations):
+        idx = np.flatnonzero(durations == T)
         for lo in range(0, idx.size, sweep.chunk):
             sel = idx[lo : lo + sweep.chunk]
             b = prim.rollout_batch(sweep.request(sel, couplings))
+            runs.duration[sel] = b.path.t[-1] if sweep.durations is None else T
+            starts = sweep.starts
+            if starts is None:
+                starts = b.path.x[:, 0]
+            elif starts.shape[0] > 1:
+                starts = starts[sel]
+            runs.start[sel] = starts
             clearance = None
             if sweep.avoid is not None:
                 clearance = sweep.avoid.min_clearance(b.path.x, b.path.t)
@@ -245,7 +252,8 @@ def generalize(
     R = sweep.n_runs
     if part_size is None:
         step = prim.dt if sweep.dt is None else sweep.dt
-        samples = int(round(float(np.max(sweep.durations)) / step)) + 1
+        longest = prim.duration if sweep.durations is None else float(np.max(sweep.durations))
+        samples = int(round(longest / step)) + 1
         part_size = runs_per_task(
             R, runner.nthreads, samples_per_run=samples, writing=outputs.writing_runs
         )

@@ -1,6 +1,6 @@
 """Scale-out: runners for a job's tasks (here or on Dask) and ``learn --each`` on them."""
 
-from dmpctl.parallel.learn_each import EachResult, FileOutcome, failure_line, learn_each
+from dmpctl.parallel.each import EachResult, FileOutcome, failure_line, learn_each
 from dmpctl.parallel.runners import (
     INSTALL_HINT,
     LOCAL_CLUSTER_CONFIG,

@@ -4,7 +4,7 @@
 :class:`DaskRunner` sends them to a Dask cluster (``dask[distributed]``, the
 ``cluster`` extra, imported only then), a window at a time, as plain values only
 (paths, options, primitive mappings, numpy arrays; never a class read from a
-file). Jobs (:mod:`dmpctl.parallel.learn_each`, :mod:`dmpctl.jobs.generalize`)
+file). Jobs (:mod:`dmpctl.parallel.each`, :mod:`dmpctl.jobs.generalize`)
 are written once and run on either.
 
 Failures. A worker that dies while it runs a task (killed, out of memory) is
