@@ -121,7 +121,7 @@ class DMP:
             if x0 is not None or v0 is not None:
                 raise UsageError("a rollout from a state takes no start or v0")
             x0, v0 = request.state.x, request.state.v
-        goal = self.goal
+        goal = np.array(self.goal)  # the rollout's own, not the model's array
         if request.goal is not None:
             goal = check_vector(request.goal, self.n_dims, "goal")
         duration = self._duration(request.duration, request.time_scale)
