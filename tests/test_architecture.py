@@ -145,7 +145,8 @@ def test_module_and_function_sizes():
 
 
 def test_no_branch_on_a_kind_name_outside_the_registry_and_the_kinds():
-    pattern = re.compile(r"""(==|!=|\bin)\s*\(?\s*["'](%s)["']""" % "|".join(KIND_NAMES))
+    names = "|".join(KIND_NAMES)
+    pattern = re.compile(r"""(==|!=|\bin)\s*\(?\s*["'](""" + names + r""")["']""")
     allowed = ("dmpctl/kinds.py", *(f"dmpctl/core/{k}/" for k in KIND_NAMES))
     hits = []
     for path in sorted(ROOT.rglob("*.py")):
