@@ -176,8 +176,30 @@ class Outcome:
     goal_2T: float
 
 
+def rollout_avoiding(dmp, obstacles, method: str = "park", lam=None, beta=None, gamma=None, **kw):
+    """``rollout_coupled`` around ``obstacles`` with the field of ``method``."""
+    from dmpctl.core.coupling.avoidance import avoidance
+    from dmpctl.core.coupling.stepper import rollout_coupled
+
+    term = avoidance(obstacles, method, lam=lam, beta=beta, gamma=gamma)
+    return rollout_coupled(dmp, couplings=[term], **kw)
+
+
+@dataclass(frozen=True)
+class Vectorized:
+    """A coupling term without its one-run evaluation: the stepper's numpy path, one run too."""
+
+    term: object
+
+    def bind(self, tau: float) -> Vectorized:
+        return Vectorized(self.term.bind(tau))
+
+    def __call__(self, x, v, t):
+        return self.term(x, v, t)
+
+
 def evaluate(scene: Scene, method: str, **params) -> Outcome:
-    from dmpctl.core.coupling.obstacles import min_clearance, rollout_avoiding
+    from dmpctl.core.coupling.obstacles import min_clearance
 
     dmp = scene.dmp
     tr = rollout_avoiding(dmp, scene.obstacles, method, t_end=2 * dmp.tau, **params)
@@ -194,8 +216,6 @@ def evaluate(scene: Scene, method: str, **params) -> Outcome:
 
 def goal_error_at(scene: Scene, multiple: float, lam: float, beta: float) -> float:
     """Goal error (of the extent) at ``multiple`` T."""
-    from dmpctl.core.coupling.obstacles import rollout_avoiding
-
     dmp = scene.dmp
     tr = rollout_avoiding(dmp, scene.obstacles, t_end=multiple * dmp.tau, lam=lam, beta=beta)
     return float(np.linalg.norm(tr.x[0, -1] - dmp.goal)) / scene.extent
@@ -302,7 +322,8 @@ class _MPObstacles:
 
 
 def bench_timing(budget: float, quick: bool) -> dict:
-    from dmpctl.core.coupling.obstacles import avoidance, min_clearance, rollout_avoiding
+    from dmpctl.core.coupling.avoidance import avoidance
+    from dmpctl.core.coupling.obstacles import min_clearance
     from dmpctl.core.coupling.stepper import rollout_coupled
 
     t, y, dmp, obs, goals, extent = timing_scene()
@@ -311,7 +332,7 @@ def bench_timing(budget: float, quick: bool) -> dict:
     out["n_batch"] = n_batch
     for method in ("park", "steering"):
         single = timed(lambda m=method: rollout_avoiding(dmp, obs, m), budget)
-        term = avoidance(obs, method, tau=dmp.tau)
+        term = Vectorized(avoidance(obs, method))
         generic = timed(lambda term=term: rollout_coupled(dmp, couplings=[term]), budget, 3, 20)
         batch = timed(
             lambda m=method: rollout_avoiding(dmp, obs, m, goals=goals[:n_batch]), budget, 1, 3
@@ -399,7 +420,7 @@ def versions() -> str:
 def report(
     rows, chosen, holdout, slow, n_held, per_scene, steer_rows, timing, machine, elapsed
 ) -> str:
-    from dmpctl.core.coupling import obstacles as ob
+    from dmpctl.core.coupling import park, steering
 
     L = [BEGIN, "## Obstacle avoidance", ""]
     cmd = " ".join(["python", "bench/bench_obstacles.py", *sys.argv[1:]])
@@ -443,11 +464,11 @@ def report(
     else:
         L += [
             f"**Chosen: lambda = {chosen.lam:g}, beta = {chosen.beta:g}** "
-            f"(in the code: `DEFAULT_LAM = {ob.DEFAULT_LAM:g}`, "
-            f"`DEFAULT_BETA = {ob.DEFAULT_BETA:g}`"
+            f"(in the code: `DEFAULT_LAM = {park.DEFAULT_LAM:g}`, "
+            f"`DEFAULT_BETA = {park.DEFAULT_BETA:g}`"
             + (
                 ""
-                if (chosen.lam, chosen.beta) == (ob.DEFAULT_LAM, ob.DEFAULT_BETA)
+                if (chosen.lam, chosen.beta) == (park.DEFAULT_LAM, park.DEFAULT_BETA)
                 else " - **differs from this run's choice**"
             )
             + "). lambda has units of length squared: for a scene s units across use "
@@ -514,7 +535,7 @@ def report(
     if chosen is not None:
         L += [
             f"#### Per scene at the chosen default, beside the steering angle "
-            f"(gamma = {ob.DEFAULT_GAMMA:g}, beta = 20/pi)",
+            f"(gamma = {steering.DEFAULT_GAMMA:g}, beta = 20/pi)",
             "",
             "| scene | park: clearance | park: deviation | park: goal error at T | "
             "park: at 2 T | steering: clearance | steering: deviation | "
@@ -543,9 +564,10 @@ def timing_report(tm: dict) -> list[str]:
         "spherical obstacles along its path (seeded); one run to the learned goal, and "
         f"{n_batch} runs to goals within +-20% of the range around it. Times are medians "
         "(min in brackets) of repeated calls after a warm-up, garbage collector off. "
-        "`rollout_avoiding` integrates one run in plain Python floats and batches with "
-        "`rollout_coupled` (numpy, vectorized across runs); the generic row is "
-        "`rollout_coupled` with the same term for one run.",
+        "`rollout_coupled` with the method's field integrates one run in plain Python floats "
+        "(the field's one-run evaluation) and batches with numpy, vectorized across runs; "
+        "the generic row is the numpy path for one run (the same term without its one-run "
+        "evaluation).",
         "",
         "| target | limit | measured | result |",
         "| --- | --- | --- | --- |",
@@ -573,7 +595,7 @@ def timing_report(tm: dict) -> list[str]:
     ]
     for label, r in (("park", p), ("steering", s)):
         L.append(
-            f"| dmpctl `rollout_avoiding`, {label} | {r['single'][0] * 1e3:.3g} | "
+            f"| dmpctl `rollout_coupled`, {label} | {r['single'][0] * 1e3:.3g} | "
             f"{r['batch'][0] * N_BATCH / n_batch:.3g} | {fmt(r['clearance'])} | {fmt(r['goal'])} |"
         )
     for label, r in (("park", p), ("steering", s)):
@@ -627,7 +649,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-write", action="store_true", help="print only")
     ap.add_argument("--skip-sweep", action="store_true", help="timings only (no results.md)")
     args = ap.parse_args(argv)
-    from dmpctl.core.coupling import obstacles as ob
+    from dmpctl.core.coupling import park
 
     machine = machine_line()
     start = time.perf_counter()
@@ -667,7 +689,7 @@ def main(argv: list[str] | None = None) -> int:
                 if o.goal_2T > MAX_GOAL_ERROR:
                     slow.append((sc, o, goal_error_at(sc, 4.0, chosen.lam, chosen.beta)))
             per_scene = [
-                (sc.name, evaluate(sc, "park", lam=ob.DEFAULT_LAM, beta=ob.DEFAULT_BETA))
+                (sc.name, evaluate(sc, "park", lam=park.DEFAULT_LAM, beta=park.DEFAULT_BETA))
                 for sc in scenes
             ]
             steer_rows = [evaluate(sc, "steering") for sc in scenes]

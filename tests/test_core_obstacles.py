@@ -1,4 +1,4 @@
-"""Obstacle avoidance: the Park et al. 2008 field, the steering angle, parsing and rollouts."""
+"""Obstacle avoidance: the Park et al. 2008 field, the steering angle and rollouts."""
 
 from __future__ import annotations
 
@@ -7,22 +7,13 @@ import math
 
 import numpy as np
 import pytest
+from coupling_helpers import NoOneRun
 
 import dmpctl
-from dmpctl.core.coupling.obstacles import (
-    DEFAULT_BETA,
-    DEFAULT_LAM,
-    DynamicPotentialField,
-    Obstacles,
-    SteeringAngle,
-    avoidance,
-    clearance,
-    min_clearance,
-    parse_obstacle,
-    parse_obstacles,
-    read_obstacles_csv,
-    rollout_avoiding,
-)
+from dmpctl.core.coupling.avoidance import avoidance
+from dmpctl.core.coupling.obstacles import Obstacles, clearance, min_clearance
+from dmpctl.core.coupling.park import DEFAULT_BETA, DEFAULT_LAM, DynamicPotentialField
+from dmpctl.core.coupling.steering import SteeringAngle
 from dmpctl.core.coupling.stepper import DMPStepper, rollout_coupled
 from dmpctl.errors import DataError, UsageError
 
@@ -58,6 +49,11 @@ def dmp3():
 @pytest.fixture(scope="module")
 def straight2():
     return dmpctl.learn(_demo(2, straight=True), 30)
+
+
+def rollout_avoiding(dmp, obstacles, method: str = "park", **kwargs):
+    """A rollout around ``obstacles``: ``rollout_coupled`` with the method's field."""
+    return rollout_coupled(dmp, couplings=[avoidance(obstacles, method)], **kwargs)
 
 
 def _extent(dmp) -> float:
@@ -300,6 +296,9 @@ def test_obstacles_behind_the_motion_change_nothing(straight2, dmp3):
             assert np.array_equal(a, b)
         fast = rollout_avoiding(dmp, obs, **kw)  # the plain-float path of a single run
         assert np.abs(fast.x - plain.x).max() <= 1e-12
+        vectorized = rollout_coupled(dmp, couplings=[NoOneRun(field)], **kw)
+        for a, b in ((plain.x, vectorized.x), (plain.v, vectorized.v), (plain.a, vectorized.a)):
+            assert np.array_equal(a, b)
 
 
 def test_passes_on_the_side_opposite_the_obstacle(straight2):
@@ -375,9 +374,13 @@ def test_moving_obstacle_crossing_the_path(dmp2):
     tr = rollout_avoiding(dmp2, obs, t_end=2 * dmp2.tau)
     assert min_clearance(tr.x, obs, tr.t)[0] > 0.02 * ext
     assert np.linalg.norm(tr.x[0, -1] - dmp2.goal) < 1e-3 * ext
-    # Moving obstacles go through the vectorized path, which needs tau; it is the duration.
+    # Moving obstacles need tau; the stepper binds the rollout's duration, unbound there is none.
     with pytest.raises(UsageError, match="moving obstacles need tau"):
-        rollout_coupled(dmp2, couplings=[DynamicPotentialField(obs)])
+        DynamicPotentialField(obs)(tr.x[0, :1], tr.v[0, :1] * dmp2.tau, 0.0)
+    bound = rollout_coupled(
+        dmp2, couplings=[DynamicPotentialField(obs, tau=dmp2.tau)], t_end=2 * dmp2.tau
+    )
+    assert np.array_equal(bound.x, tr.x)
 
 
 def test_several_obstacles_along_the_path(dmp3):
@@ -403,7 +406,7 @@ def test_batch_across_runs_equals_single_runs(dmp3, method, moving):
     goals = dmp3.goal + rng.uniform(-0.2, 0.2, (6, 3)) * ext
     starts = dmp3.x0 + rng.uniform(-0.05, 0.05, (6, 3))
     batch = rollout_avoiding(dmp3, obs, method, x0=starts, goals=goals)
-    term = avoidance(obs, method, tau=dmp3.tau)
+    term = NoOneRun(avoidance(obs, method))
     for i in range(6):
         # The vectorized path: a run's bits do not depend on the other runs of the batch.
         generic = rollout_coupled(dmp3, x0=starts[i], goals=goals[i], couplings=[term])
@@ -421,7 +424,7 @@ def test_plain_float_path_matches_the_vectorized_one(dmp2, dmp3):
         obs = Obstacles([center, center + 0.05], [0.02, 0.1])
         for method in ("park", "steering"):
             fast = rollout_avoiding(dmp, obs, method, duration=1.3, dt=0.004, t_end=2.0)
-            term = avoidance(obs, method, tau=1.3)
+            term = NoOneRun(avoidance(obs, method))
             slow = rollout_coupled(dmp, duration=1.3, dt=0.004, t_end=2.0, couplings=[term])
             assert fast.t.shape == slow.t.shape and np.array_equal(fast.t, slow.t)
             for a, b in ((fast.x, slow.x), (fast.v, slow.v), (fast.a, slow.a)):
@@ -573,101 +576,6 @@ def test_term_arguments(make, error, message):
     assert message in str(info.value)
 
 
-@pytest.mark.parametrize(
-    ("text", "center", "radius"),
-    [
-        ("1,2", [1, 2], 0.0),
-        ("1, 2.5, -3", [1, 2.5, -3], 0.0),
-        ("0.1,0.2,r=0.05", [0.1, 0.2], 0.05),
-        ("1e-1,2,3,R=2", [0.1, 2, 3], 2.0),
-    ],
-)
-def test_parse_obstacle(text, center, radius):
-    c, r = parse_obstacle(text)
-    np.testing.assert_allclose(c, center)
-    assert r == radius
-
-
-@pytest.mark.parametrize(
-    ("text", "message"),
-    [
-        ("", "obstacle '': empty (expected x,y[,z][,r=R])"),
-        ("1", "obstacle '1': 1 coordinate; expected 2 or 3 (x,y[,z][,r=R])"),
-        ("1,2,3,4", "obstacle '1,2,3,4': 4 coordinates; expected 2 or 3 (x,y[,z][,r=R])"),
-        ("1,a", "obstacle '1,a': 'a' is not a number (expected x,y[,z][,r=R])"),
-        ("1,,2", "obstacle '1,,2': empty coordinate 2 (expected x,y[,z][,r=R])"),
-        ("1,nan", "obstacle '1,nan': coordinate 2 must be finite, got 'nan'"),
-        ("1,r=2,3", "obstacle '1,r=2,3': r=R must come last (expected x,y[,z][,r=R])"),
-        ("1,2,r=big", "obstacle '1,2,r=big': radius 'big' is not a number"),
-        ("1,2,r=-1", "obstacle '1,2,r=-1': radius must be >= 0 and finite, got '-1'"),
-        ("r=1", "obstacle 'r=1': 0 coordinates; expected 2 or 3 (x,y[,z][,r=R])"),
-    ],
-)
-def test_parse_obstacle_errors(text, message):
-    with pytest.raises(UsageError) as info:
-        parse_obstacle(text)
-    assert str(info.value) == message
-
-
-def test_parse_obstacles_combines_and_checks_dimensions():
-    obs = parse_obstacles(["1,2", "3,4,r=0.5"])
-    assert obs.centers.tolist() == [[1, 2], [3, 4]] and obs.radii.tolist() == [0, 0.5]
-    with pytest.raises(UsageError) as info:
-        parse_obstacles(["1,2", "1,2,3"])
-    assert str(info.value) == "obstacle '1,2,3' has 3 coordinates, obstacle '1,2' has 2"
-
-
-def test_read_obstacles_csv(tmp_path):
-    p = tmp_path / "obs.csv"
-    p.write_text("x,y,z,r,vx,vy,vz\n0,0,0,0.1,0,0,0\n\n1, 2, 3, 0, 0.5, 0, -0.5\n")
-    obs = read_obstacles_csv(p)
-    assert obs.centers.tolist() == [[0, 0, 0], [1, 2, 3]]
-    assert obs.radii.tolist() == [0.1, 0.0]
-    assert obs.velocities.tolist() == [[0, 0, 0], [0.5, 0, -0.5]]
-    q = tmp_path / "two.csv"
-    q.write_text("\ufeffr,y,x\n0.2,1,2\n")  # any order, a BOM
-    obs = read_obstacles_csv(q)
-    assert obs.centers.tolist() == [[2, 1]] and obs.radii.tolist() == [0.2]
-    assert not obs.moving
-
-
-@pytest.mark.parametrize(
-    ("content", "message"),
-    [
-        ("", "{p}: empty obstacles file (expected a header x,y[,z][,r][,vx,vy[,vz]])"),
-        ("x,y\n", "{p}: no obstacles (only a header)"),
-        ("x,y,w\n1,2,3\n", "{p}, line 1: unknown column 'w' (expected x,y[,z][,r][,vx,vy[,vz]])"),
-        ("x,z\n1,2\n", "{p}, line 1: missing column 'y' (expected x,y[,z][,r][,vx,vy[,vz]])"),
-        ("x,y,x\n1,2,3\n", "{p}, line 1: duplicate column 'x'"),
-        (
-            "x,y,vx\n1,2,3\n",
-            "{p}, line 1: velocity columns must be vx,vy for 2-D obstacles, got vx",
-        ),
-        (
-            "x,y,vx,vy,vz\n1,2,3,4,5\n",
-            "{p}, line 1: velocity columns must be vx,vy for 2-D obstacles, got vx,vy,vz",
-        ),
-        ("x,y\n1,2\n3\n", "{p}, line 3: 1 values, expected 2 (x,y)"),
-        ("x,y\n1,2\n\n3,abc\n", "{p}, line 4, column 'y': 'abc' is not a number"),
-        ("x,y\n1,inf\n", "{p}, line 2, column 'y': value must be finite, got 'inf'"),
-        ("x,y,r\n1,2,-1\n", "{p}, line 2, column 'r': radius must be >= 0, got '-1'"),
-    ],
-)
-def test_read_obstacles_csv_errors(tmp_path, content, message):
-    p = tmp_path / "obs.csv"
-    p.write_text(content)
-    with pytest.raises(DataError) as info:
-        read_obstacles_csv(p)
-    assert str(info.value) == message.format(p=p)
-
-
-def test_read_obstacles_csv_missing_file(tmp_path):
-    p = tmp_path / "nope.csv"
-    with pytest.raises(DataError) as info:
-        read_obstacles_csv(p)
-    assert str(info.value) == f"{p}: cannot read obstacles file: No such file or directory"
-
-
 def test_min_clearance_brute_force_and_moving():
     rng = np.random.default_rng(6)
     x = rng.normal(size=(4, 50, 3))
@@ -688,8 +596,9 @@ def test_min_clearance_brute_force_and_moving():
 def test_relative_lambda_scales_with_the_movement_size_squared():
     from core_demos import smooth_demo
 
+    from dmpctl.core.coupling.avoidance import relative_lambda
+    from dmpctl.core.coupling.park import DEFAULT_LAM
     from dmpctl.core.demo import Demo
-    from dmpctl.core.coupling.obstacles import DEFAULT_LAM, relative_lambda
 
     demo = smooth_demo(2, seed=3)
     small = dmpctl.learn(Demo(demo.t, demo.y * 0.01), 20)

@@ -8,10 +8,24 @@ of shape (n_runs, n_dims) (position and scaled velocity ``v = tau dx/dt``) and
 
 (obstacle avoidance, joint limits, ...). ``tau dv/dt`` is ``tau^2`` times the
 acceleration, so a term of 1 accelerates by ``1 / tau^2`` units per second squared.
+
+Timing. Terms are built before anyone knows how long the rollout takes (a
+pipeline builds them once for every kind and timing). The stepper binds them
+to the rollout's time constant ``tau`` (seconds) once, before it integrates:
+:func:`bind` replaces each term that has a method ``bind(tau) -> CouplingTerm``
+by what that returns, and keeps a plain callable as it is. Obstacle fields use
+it: a moving obstacle's velocity is per second, ``v`` is ``tau dx/dt``.
+
+One run. For a single run numpy's per-call overhead dominates the cost of a
+field, so a term may also offer ``one_run(n_dims) -> OneRun | None``: the same
+formula for one 3-D state in plain Python floats (a run of fewer dimensions
+is embedded with zeros), or None where it has none. The stepper integrates a
+single run in floats when every term offers one (:mod:`.stepper`).
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Sequence
 from typing import Protocol
 
 import numpy as np
@@ -19,6 +33,17 @@ import numpy as np
 
 class CouplingTerm(Protocol):
     def __call__(self, x: np.ndarray, v: np.ndarray, t: float) -> np.ndarray: ...
+
+
+class OneRun(Protocol):
+    """A term at one state ``y = (x0, x1, x2, v0, v1, v2)`` (floats), time t: phi (3 floats)."""
+
+    def __call__(self, y: Sequence[float], t: float) -> tuple[float, float, float]: ...
+
+
+def bind(terms: Iterable[CouplingTerm], tau: float) -> tuple[CouplingTerm, ...]:
+    """The terms of a rollout with time constant ``tau`` seconds (see the module docstring)."""
+    return tuple(term.bind(tau) if hasattr(term, "bind") else term for term in terms)
 
 
 def total_coupling(terms, x: np.ndarray, v: np.ndarray, t: float) -> np.ndarray | float:

@@ -1,30 +1,104 @@
-"""Step-wise integration for online use and for coupling terms.
+"""One RK4 scheme for DMPs with coupling terms: step by step, or a whole rollout.
 
-The state ``(x, v, s, g)`` of every run is advanced with classical RK4 in
-normalized time ``u = t / tau``:
+The classical RK4 step (:func:`rk4_step`) advances ``dy/du = f(u, y)`` by ``h``
+in normalized time ``u = t / tau``:
+
+    k1 = f(u, y)             k2 = f(u + h/2, y + h/2 k1)
+    k3 = f(u + h/2, y + h/2 k2)    k4 = f(u + h, y + h k3)
+    y(u + h) = y + h/6 (k1 + 2 (k2 + k3) + k4)
+
+Every integration of this module is that step.
+
+* :class:`DMPStepper`, one step at a time (online use), on ``y = (x, v, s, g)``::
 
     dx/du = v
-    dv/du = -K x - D v + F(s, f(s), x0, g) + sum phi(x, v)      (coupling terms)
+    dv/du = F(s, f(s), x0, g) - K x - D v + sum phi(x, v)      (coupling terms)
     ds/du = -alpha s / (1 + alpha_c ||x_actual - x||^2)          (phase stopping)
     dg/du = alpha_g (g_target - g)                               (goal filter)
 
-Without phase stopping ``s`` is the closed form ``exp(-alpha u)`` and the
-forcing term at the RK4 stage times is looked up from a table computed once
-for all runs. Without a goal filter the goal jumps to a new target at once.
+  Without phase stopping ``s`` is reset to its closed form ``exp(-alpha u)``
+  after each step; without a goal filter the goal jumps to a new target at once.
+
+* :func:`rollout_coupled`, a whole rollout to fixed goals, on ``y = (x, v)``:
+  the phase is ``exp(-alpha u)``, so the input ``F(u)`` is exact at the stage
+  times, and :func:`integrate` reuses each sample's derivative as the next
+  step's ``k1`` (it is also the sample's acceleration). The system is
+  vectorized across runs (numpy; the terms' ``__call__``), or for a single run
+  of at most 3 dimensions whose terms all offer ``one_run`` (see
+  :mod:`dmpctl.core.coupling`) plain Python floats, where numpy's per-call
+  overhead would dominate: the same stages and the same arithmetic.
+
+Coupling terms are bound to the rollout's ``tau`` once (:func:`dmpctl.core.coupling.bind`).
+``dmp`` is a discrete DMP (:class:`dmpctl.core.discrete.model.DMP`: ``K, D,
+alpha, system, forcing, kernels, weights, x0, goal, v0, tau, dt, names``).
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Iterator, Sequence
+from itertools import count
+from typing import Any
 
 import numpy as np
 
-from dmpctl.core.coupling import CouplingTerm, total_coupling
-from dmpctl.core.discrete.rollout import time_grid
-from dmpctl.core.discrete.model import DMP
-from dmpctl.core.trajectory import BatchTrajectory, Trajectory
+from dmpctl.core.coupling import CouplingTerm, OneRun, bind, total_coupling
+from dmpctl.core.timegrid import time_grid
+from dmpctl.core.trajectory import BatchTrajectory
 from dmpctl.core.validation import check_batch, check_positive
 from dmpctl.errors import UsageError
+
+#: f(stage, y) -> dy/du, y and dy lists of components (arrays or floats).
+Derivative = Callable[[Any, list], list]
+
+_BLOCK = 64  # steps of the input table computed at once (vectorized system)
+
+
+def rk4_step(f: Derivative, y: list, k1: list, mid: Any, end: Any, h: float) -> list:
+    """One classical RK4 step of ``dy/du = f(stage, y)`` from ``y`` with ``k1 = f(start, y)``.
+
+    ``y`` and ``k1`` are lists of components (arrays or floats, anything with ``+``
+    and a product by a float); ``mid`` and ``end`` are the stages ``f`` is given at
+    ``u + h/2`` and ``u + h``. Returns ``y(u + h)``.
+    """
+    # zip without strict: the lengths match by construction, and strict costs ~3% of a
+    # single run in floats.
+    hh = 0.5 * h
+    k2 = f(mid, [a + hh * k for a, k in zip(y, k1)])  # noqa: B905
+    k3 = f(mid, [a + hh * k for a, k in zip(y, k2)])  # noqa: B905
+    k4 = f(end, [a + h * k for a, k in zip(y, k3)])  # noqa: B905
+    h6 = h / 6.0
+    return [a + h6 * (p + 2.0 * (q + r) + w) for a, p, q, r, w in zip(y, k1, k2, k3, k4)]  # noqa: B905
+
+
+def integrate(
+    f: Derivative,
+    y: list,
+    first: Any,
+    steps: Iterator[tuple[Any, Any]],
+    h: float,
+    record: Callable[[list, list], None],
+) -> None:
+    """RK4 on a uniform grid of step ``h``, each sample's derivative reused as ``k1``.
+
+    ``first`` is the stage at the start and ``steps`` yields each step's stages
+    ``(mid, end)``; ``record(y, dy)`` receives every sample, the start included,
+    with its derivative.
+    """
+    dy = f(first, y)
+    record(y, dy)
+    for mid, end in steps:
+        y = rk4_step(f, y, dy, mid, end, h)
+        dy = f(end, y)
+        record(y, dy)
+
+
+def _acceleration(F, x, v, K: float, D: float, terms, t: float) -> np.ndarray:
+    """``dv/du = F - K x - D v + sum phi(x, v, t)``, arrays (n_runs, n_dims)."""
+    dv = F - K * x
+    dv -= D * v
+    if terms:
+        dv += total_coupling(terms, x, v, t)
+    return dv
 
 
 class DMPStepper:
@@ -38,7 +112,7 @@ class DMPStepper:
     duration : float, optional
         The time constant tau in seconds (default: the learned duration).
     couplings : sequence of CouplingTerm
-        Terms added to ``tau dv/dt`` (see :mod:`dmpctl.core.coupling`).
+        Terms added to ``tau dv/dt`` (see :mod:`dmpctl.core.coupling`), bound to tau.
     goal_alpha : float, optional
         Goal filter constant alpha_g; None moves the goal at once.
     phase_stop : float, optional
@@ -47,7 +121,7 @@ class DMPStepper:
 
     def __init__(
         self,
-        dmp: DMP,
+        dmp,
         *,
         x0=None,
         goal=None,
@@ -75,7 +149,7 @@ class DMPStepper:
         self.g_target = goal.copy()
         self.s = np.ones(self.n_runs)
         self.u = 0.0
-        self.couplings = tuple(couplings)
+        self.couplings = bind(couplings, self.tau)
         self.goal_alpha = None if goal_alpha is None else check_positive(goal_alpha, "goal_alpha")
         self.phase_stop = None if phase_stop is None else float(phase_stop)
         self._system = dmp.system
@@ -104,26 +178,24 @@ class DMPStepper:
         if dxd is not None:
             self.v = self.v + self.tau * np.asarray(dxd, dtype=float)
 
-    def _derivs(self, x, v, s, g, u, f, err2):
-        sysf, K, D = self._system, self.dmp.K, self.dmp.D
-        if f is None:
-            f = self.dmp.kernels.forcing(s, self.dmp.weights)
-        F = sysf.input(s[:, None], f, self.x0, g)
-        dv = -K * x - D * v + F
-        if self.couplings:
-            dv = dv + total_coupling(self.couplings, x, v, u * self.tau)
-        ds = -self.dmp.alpha * s
+    def _derivs(self, u: float, y: list, err2) -> list:
+        """``d(x, v, s, g)/du`` at normalized time u; err2 the squared tracking error."""
+        dmp = self.dmp
+        x, v, s, g = y
+        F = self._system.input(s[:, None], dmp.kernels.forcing(s, dmp.weights), self.x0, g)
+        dv = _acceleration(F, x, v, dmp.K, dmp.D, self.couplings, u * self.tau)
+        ds = -dmp.alpha * s
         if self.phase_stop is not None:
             ds = ds / (1.0 + self.phase_stop * err2)
         dg = 0.0 if self.goal_alpha is None else self.goal_alpha * (self.g_target - g)
-        return v, dv, ds, dg
+        return [v, dv, ds, dg]
 
     def acceleration(self) -> np.ndarray:
         """Current acceleration per second squared, (n_runs, n_dims)."""
-        _, dv, _, _ = self._derivs(self.x, self.v, self.s, self.g, self.u, None, 0.0)
+        dv = self._derivs(self.u, [self.x, self.v, self.s, self.g], 0.0)[1]
         return dv / self.tau**2
 
-    def step(self, dt: float, x_actual=None, _forcing=None) -> None:
+    def step(self, dt: float, x_actual=None) -> None:
         """Advance every run by ``dt`` seconds with RK4.
 
         ``x_actual (n_runs, n_dims)`` is the measured position for phase stopping.
@@ -133,21 +205,13 @@ class DMPStepper:
         if x_actual is not None and self.phase_stop is not None:
             diff = np.asarray(x_actual, dtype=float) - self.x
             err2 = (diff * diff).sum(axis=-1)
-        if _forcing is None:
-            f0 = fm = f1 = None
-        else:
-            f0, fm, f1 = _forcing
-        y = (self.x, self.v, self.s, self.g)
-        k1 = self._derivs(*y, self.u, f0, err2)
-        y2 = tuple(a + 0.5 * h * k for a, k in zip(y, k1, strict=True))
-        k2 = self._derivs(*y2, self.u + 0.5 * h, fm, err2)
-        y3 = tuple(a + 0.5 * h * k for a, k in zip(y, k2, strict=True))
-        k3 = self._derivs(*y3, self.u + 0.5 * h, fm, err2)
-        y4 = tuple(a + h * k for a, k in zip(y, k3, strict=True))
-        k4 = self._derivs(*y4, self.u + h, f1, err2)
-        self.x, self.v, self.s, self.g = (
-            a + (h / 6.0) * (p + 2 * q + 2 * r + w)
-            for a, p, q, r, w in zip(y, k1, k2, k3, k4, strict=True)
+
+        def f(u: float, y: list) -> list:
+            return self._derivs(u, y, err2)
+
+        y = [self.x, self.v, self.s, self.g]
+        self.x, self.v, self.s, self.g = rk4_step(
+            f, y, f(self.u, y), self.u + 0.5 * h, self.u + h, h
         )
         if self.phase_stop is None:
             self.s = np.full(self.n_runs, np.exp(-self.dmp.alpha * (self.u + h)))
@@ -155,7 +219,7 @@ class DMPStepper:
 
 
 def rollout_coupled(
-    dmp: DMP,
+    dmp,
     *,
     x0=None,
     goals=None,
@@ -164,134 +228,139 @@ def rollout_coupled(
     dt: float | None = None,
     t_end: float | None = None,
     couplings: Sequence[CouplingTerm] = (),
-    goal_alpha: float | None = None,
 ) -> BatchTrajectory:
-    """Roll out many runs with coupling terms, vectorized across runs.
+    """Roll out many runs with coupling terms to fixed goals.
 
-    The loop runs over time steps only. Returns a BatchTrajectory
-    (x, v, a of shape (n_runs, n_steps, n_dims)).
+    ``x0, goals, v0 (n_dims,) or (n_runs, n_dims)`` broadcast against each other
+    (defaults as in :class:`DMPStepper`); ``duration`` is tau in seconds, ``dt`` the
+    output step (default the learned one), ``t_end`` the end of the grid (default
+    the duration). The loop runs over time steps only (:func:`integrate`), all runs
+    at once; a single run in plain floats where its terms allow (module docstring).
 
-    The goal of every run is fixed for the whole rollout (its target is the goal
-    itself, so a goal filter has nothing to do), and the phase is the closed form
-    ``exp(-alpha u)``: the integrator advances ``(x, v)`` only, with the input ``F``
-    at the RK4 stage times tabulated in blocks for all runs
-    (:func:`_rk4_fixed_goal`).
+    Returns a BatchTrajectory (x, v, a of shape (n_runs, n_steps, n_dims)).
     """
-    st = DMPStepper(
-        dmp,
-        x0=x0,
-        goal=goals,
-        v0=v0,
-        duration=duration,
-        couplings=couplings,
-        goal_alpha=goal_alpha,
-    )
+    st = DMPStepper(dmp, x0=x0, goal=goals, v0=v0, duration=duration, couplings=couplings)
     dt = dmp.dt if dt is None else check_positive(dt, "dt")
     t = time_grid(st.tau, dt, t_end)
-    X, V, A = _rk4_fixed_goal(dmp, st.x0, st.g, st.v, st.tau, t, st.couplings)
+    field = _one_run_field(st.couplings, dmp.n_dims) if st.n_runs == 1 else None
+    if field is None:
+        X, V, A = _vectorized(dmp, st, t)
+    else:
+        X, V, A = _plain_floats(dmp, st, t, field)
     return BatchTrajectory(t, X, V, A, dmp.names)
 
 
-_BLOCK = 64  # steps of the input table computed at once
-
-
-def _rk4_fixed_goal(
-    dmp: DMP,
-    x0: np.ndarray,
-    g: np.ndarray,
-    v: np.ndarray,
-    tau: float,
-    t: np.ndarray,
-    couplings: Sequence[CouplingTerm],
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Classical RK4 of ``dx/du = v, dv/du = F(u) - K x - D v + sum phi`` on the grid ``t``.
-
-    ``x0, g, v (n_runs, n_dims)`` are the starts (also the initial positions), goals and
-    initial scaled velocities. ``F(u)`` is exact at the stage times: the phase
-    ``s = exp(-alpha u)`` and the forcing term are evaluated there, for blocks of
-    ``_BLOCK`` steps and all runs at once. The first stage of each step is the
-    derivative at the state the previous step produced, so it is also that sample's
-    acceleration: four evaluations of the coupling terms per step.
-
-    Returns x, v (per s), a (per s^2), each (n_runs, n_steps, n_dims).
-    """
-    n = t.shape[0]
-    R, d = x0.shape
-    h = (t[1] - t[0]) / tau
-    hh, h6 = 0.5 * h, h / 6.0
-    K, D = dmp.K, dmp.D
-    (a1, a_s, a_f), (b1, b_s, b_f), (c1, c_s, c_f) = (
-        dmp.system.goal,
-        dmp.system.start,
-        dmp.system.free,
-    )
+def _inputs(dmp, x0: np.ndarray, g: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
+    """``F(u) (len(u), n_runs, n_dims)`` at normalized times u, phase ``exp(-alpha u)``."""
 
     def inputs(u: np.ndarray) -> np.ndarray:
-        """``F (len(u), n_runs, n_dims)`` at normalized times u."""
         s = np.exp(-dmp.alpha * u)
-        f = dmp.forcing(s)
-        s = s[:, None]
-        Fg = a1 + a_s * s + a_f * f
-        Fx = b1 + b_s * s + b_f * f
-        Fc = c1 + c_s * s + c_f * f
-        return g * Fg[:, None] + x0 * Fx[:, None] + Fc[:, None]
+        return dmp.system.input(s[:, None, None], dmp.forcing(s)[:, None, :], x0, g)
 
-    X = np.empty((R, n, d))
-    Vs = np.empty((R, n, d))
-    Acc = np.empty((R, n, d))
-    x = np.array(x0, dtype=float)
-    v = np.array(v, dtype=float)
-    terms = tuple(couplings)
-
-    def deriv(F: np.ndarray, x: np.ndarray, v: np.ndarray, time: float) -> np.ndarray:
-        dv = F - K * x
-        dv -= D * v
-        if terms:
-            dv += total_coupling(terms, x, v, time)
-        return dv
-
-    k_idx = np.arange(n)
-    F_grid = F_mid = None
-    base = -_BLOCK
-    acc = deriv(inputs(np.zeros(1))[0], x, v, 0.0)
-    X[:, 0], Vs[:, 0], Acc[:, 0] = x, v, acc
-    for k in range(n - 1):
-        j = k - base
-        if j >= _BLOCK:
-            base = k
-            j = 0
-            stop = min(k + _BLOCK, n - 1)
-            F_grid = inputs(k_idx[k + 1 : stop + 1] * h)  # F at the ends of the steps
-            F_mid = inputs((k_idx[k:stop] + 0.5) * h)
-        tm = (k + 0.5) * h * tau
-        t1 = (k + 1) * h * tau
-        Fm, F1 = F_mid[j], F_grid[j]
-        x2 = x + hh * v
-        v2 = v + hh * acc
-        a2 = deriv(Fm, x2, v2, tm)
-        x3 = x + hh * v2
-        v3 = v + hh * a2
-        a3 = deriv(Fm, x3, v3, tm)
-        x4 = x + h * v3
-        v4 = v + h * a3
-        a4 = deriv(F1, x4, v4, t1)
-        v2 += v3
-        v2 *= 2.0
-        v2 += v
-        v2 += v4
-        a2 += a3
-        a2 *= 2.0
-        a2 += acc
-        a2 += a4
-        x = x + h6 * v2
-        v = v + h6 * a2
-        acc = deriv(F1, x, v, t1)
-        X[:, k + 1], Vs[:, k + 1], Acc[:, k + 1] = x, v, acc
-    Vs /= tau
-    Acc /= tau * tau
-    return X, Vs, Acc
+    return inputs
 
 
-def rollout_online(dmp: DMP, **kwargs) -> Trajectory:
-    """:func:`rollout_coupled` for one run, as a Trajectory."""
-    return rollout_coupled(dmp, **kwargs).run(0)
+def _vectorized(dmp, st: DMPStepper, t: np.ndarray):
+    """x, v (per s), a (per s^2), each (n_runs, n_steps, n_dims), numpy across runs."""
+    n, tau = t.shape[0], st.tau
+    R, d = st.x0.shape
+    h = (t[1] - t[0]) / tau
+    K, D, terms = dmp.K, dmp.D, st.couplings
+    inputs = _inputs(dmp, st.x0, st.g)
+
+    def f(stage: tuple, y: list) -> list:
+        F, time = stage
+        x, v = y
+        return [v, _acceleration(F, x, v, K, D, terms, time)]
+
+    def steps() -> Iterator[tuple[tuple, tuple]]:
+        for base in range(0, n - 1, _BLOCK):
+            ks = np.arange(base, min(base + _BLOCK, n - 1))
+            F_mid, F_end = inputs((ks + 0.5) * h), inputs((ks + 1) * h)
+            for j, k in enumerate(ks.tolist()):
+                yield (F_mid[j], (k + 0.5) * h * tau), (F_end[j], (k + 1) * h * tau)
+
+    X, V, A = (np.empty((R, n, d)) for _ in range(3))
+    sample = count()
+
+    def record(y: list, dy: list) -> None:
+        k = next(sample)
+        X[:, k], V[:, k], A[:, k] = y[0], y[1], dy[1]
+
+    integrate(f, [st.x, st.v], (inputs(np.zeros(1))[0], 0.0), steps(), h, record)
+    V /= tau
+    A /= tau * tau
+    return X, V, A
+
+
+def _one_run_field(terms: Sequence[CouplingTerm], n_dims: int) -> OneRun | None:
+    """The sum of the terms' one-run evaluations, or None if a term has none."""
+    if n_dims > 3:
+        return None
+    fields = []
+    for term in terms:
+        one_run = getattr(term, "one_run", None)
+        field = None if one_run is None else one_run(n_dims)
+        if field is None:
+            return None
+        fields.append(field)
+    if len(fields) == 1:
+        return fields[0]
+
+    def total(y: Sequence[float], time: float) -> tuple[float, float, float]:
+        p0 = p1 = p2 = 0.0
+        for field in fields:
+            q0, q1, q2 = field(y, time)
+            p0 += q0
+            p1 += q1
+            p2 += q2
+        return p0, p1, p2
+
+    return total
+
+
+def _plain_floats(dmp, st: DMPStepper, t: np.ndarray, field: OneRun):
+    """:func:`_vectorized` for one run in Python floats, embedded in 3-D (z = 0 for 2-D).
+
+    The embedding keeps every added component exactly 0.
+    """
+    n, tau, d = t.shape[0], st.tau, dmp.n_dims
+    h = (t[1] - t[0]) / tau
+    K, D = float(dmp.K), float(dmp.D)
+    inputs = _inputs(dmp, st.x0, st.g)
+
+    def stages(u: np.ndarray) -> list:
+        """Rows (F_0, F_1, F_2, t) at normalized times u."""
+        return np.column_stack([_pad3(inputs(u)[:, 0]), u * tau]).tolist()
+
+    def f(stage: list, y: list) -> list:
+        f0, f1, f2, time = stage
+        x0, x1, x2, v0, v1, v2 = y
+        p0, p1, p2 = field(y, time)
+        return [
+            v0,
+            v1,
+            v2,
+            f0 - K * x0 - D * v0 + p0,
+            f1 - K * x1 - D * v1 + p1,
+            f2 - K * x2 - D * v2 + p2,
+        ]
+
+    ks = np.arange(n - 1)
+    mids, ends = stages((ks + 0.5) * h), stages((ks + 1) * h)
+    ys, dys = [], []
+
+    def record(y: list, dy: list) -> None:
+        ys.append(y)
+        dys.append(dy)
+
+    y0 = _pad3(np.vstack([st.x, st.v])).ravel().tolist()
+    integrate(f, y0, stages(np.zeros(1))[0], zip(mids, ends, strict=True), h, record)
+    Y, dY = np.array(ys), np.array(dys)
+    X = np.ascontiguousarray(Y[None, :, 0:d])
+    return X, Y[None, :, 3 : 3 + d] / tau, dY[None, :, 3 : 3 + d] / (tau * tau)
+
+
+def _pad3(a: np.ndarray) -> np.ndarray:
+    """Columns of ``a (m, d)``, d <= 3, padded with zeros to 3."""
+    return np.pad(a, ((0, 0), (0, 3 - a.shape[1])))

@@ -1,0 +1,259 @@
+r"""The dynamic potential field of Park et al. (2008) as a coupling term.
+
+With ``a = x - o`` (obstacle to point), ``r = ||a||``, the distance to the surface
+``p = max(r - R, eps)`` and the angle theta between the velocity and ``a``,
+``cos theta = v.a / (||v|| r)`` (theta in [0, pi] in any dimension, so the field is the same
+on both sides of an obstacle), the potential is
+
+.. math::
+
+    U(x, v) = \lambda (-\cos\theta)^\beta \frac{\|v\|}{p(x)}
+    \quad (\pi/2 < \theta \le \pi), \qquad U = 0 \quad (\theta \le \pi/2),
+
+and the coupling term is :math:`\varphi = -\nabla_x U` (see
+:class:`DynamicPotentialField` for the derivation), summed over the obstacles.
+
+Scale
+-----
+``U`` is homogeneous: scaling every length (positions, radii, ``eps``) by ``s`` scales the
+field by ``1 / s`` at fixed ``lambda``, while the DMP's own terms scale by ``s``. The same
+path shape at a scale ``s`` therefore needs ``lambda s^2``: ``lambda`` has units of length
+squared. The defaults are chosen for scenes about one unit across (see ``bench/results.md``,
+"Obstacle avoidance"); :func:`dmpctl.core.coupling.avoidance.relative_lambda` scales them to
+a primitive's movement.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from functools import partial
+
+import numpy as np
+
+from dmpctl.core.coupling import OneRun
+from dmpctl.core.coupling.obstacles import Obstacles, as_obstacles, positive
+from dmpctl.errors import UsageError
+
+#: Default lambda of the dynamic potential field (units of length squared, for scenes about
+#: one unit across; use ``lambda s^2`` at a scale s). Chosen with ``DEFAULT_BETA`` by
+#: ``bench/bench_obstacles.py`` over a grid of (lambda, beta) on 60 scenes (2-D and 3-D
+#: demos through obstacles of radius 0 to 0.15, on either side): the admissible point
+#: (clearance >= 2% and goal error at 2 T <= 1e-3 of the extent on every scene) with the
+#: most clearance per unit of path deviation. There: worst clearance 4.8% of the extent,
+#: median path deviation 15.5%; see bench/results.md, "Obstacle avoidance".
+DEFAULT_LAM = 1.0
+#: Default beta of the dynamic potential field (see ``DEFAULT_LAM``). Above 1 the field is
+#: continuous where the motion stops approaching an obstacle (theta = pi/2).
+DEFAULT_BETA = 1.5
+#: Distances to the surface are clipped at this value (in the units of the positions).
+DEFAULT_EPS = 1e-6
+
+
+@dataclass(frozen=True)
+class DynamicPotentialField:
+    r"""Dynamic potential field of Park et al. (2008) as a coupling term.
+
+    Parameters
+    ----------
+    obstacles : Obstacles or array, shape (k, n_dims)
+    lam : float
+        lambda > 0, the strength (units of length squared; see the module docstring).
+    beta : float
+        beta >= 1, the angular exponent. Non-integer values are fine. Below 1 the field
+        would be unbounded at theta = pi/2 (it grows like (-cos theta)^(beta - 1)) and is
+        refused.
+    tau : float, optional
+        The rollout's duration in seconds; needed only for moving obstacles. A stepper
+        sets it (:meth:`bind`).
+    eps : float
+        Distances to the surface are clipped at eps (units of the positions).
+
+    Notes
+    -----
+    For one obstacle let ``a = x - o``, ``r = ||a||``, ``a^ = a / r``, ``v^ = v / ||v||``,
+    ``c = cos theta = v^.a^``, ``w = -c`` and ``p = r - R``. On ``w > 0`` (heading towards the
+    obstacle) ``U = lambda w^beta ||v|| / p``. The pieces::
+
+        grad_x c = grad_a (v.a / (||v|| r)) = v / (||v|| r) - (v.a) a / (||v|| r^3)
+                 = (v^ - c a^) / r                 (the part of v^ normal to a^, over r)
+        grad_x p = a^
+
+    and the product rule::
+
+        grad_x U = lambda ||v|| [beta w^(beta-1) (-grad c) / p - w^beta grad p / p^2]
+                 = lambda ||v|| w^(beta-1) / p [-beta (v^ - c a^) / r + c a^ / p]
+
+    so
+
+    .. math::
+
+        \varphi = -\nabla_x U = \lambda \|v\| \frac{(-\cos\theta)^{\beta-1}}{p}
+        \left[ \frac{\beta}{r} (\hat v - \cos\theta\, \hat a) - \frac{\cos\theta}{p} \hat a
+        \right],
+
+    which for a point obstacle (``r = p``) is the review's
+    ``lambda (-cos)^(beta-1) ||v|| / p (beta grad cos theta - cos theta grad p / p)``.
+    Its sign: ``-cos theta / p a^`` points away from the obstacle (``cos theta < 0``); the
+    ``beta`` term is the part of ``v^`` perpendicular to ``a^``, turning the motion around
+    the obstacle on the side it is already heading for. The exponent is ``beta - 1`` and it
+    multiplies ``-cos theta`` (> 0 on the active region), never ``cos theta``: a non-integer
+    ``beta`` never takes a power of a negative number. It is implemented as
+    ``phi = q beta v / r + q w ||v|| (beta / r + 1 / p) a / r`` with
+    ``q = lambda w^(beta-1) / p``.
+
+    Singular points, all finite:
+
+    * ``v = 0`` (or ``v`` equal to the obstacle's velocity): theta is undefined and
+      ``U = 0`` for every x, so ``phi = 0``.
+    * ``theta <= pi/2`` exactly (``v.a >= 0``): ``phi = 0``. For ``beta > 1`` the field is
+      continuous there; for ``beta = 1`` it jumps from ``lambda beta ||v|| v^ / (p r)`` to 0
+      (bounded, but RK4 then sees a step in the acceleration).
+    * On or inside the surface (``r - R < eps``) the field is the one at ``p = eps``, with
+      the same directions (``1 / r`` in the angular term is ``1 / max(r, eps)``): it keeps
+      pushing outwards, bounded by about ``lambda ||v|| (beta + 1) / eps^2``. This is not
+      the gradient of the clipped ``U`` (which is flat in r there), but it is continuous at
+      the clip.
+    * ``x`` at a center exactly (``r = 0``): the direction is undefined; ``phi = 0``.
+
+    Moving obstacles use ``v - tau w_j`` in place of ``v`` (``w_j`` the obstacle's velocity
+    per second) and ``o_j(t)``.
+    """
+
+    obstacles: Obstacles
+    lam: float = DEFAULT_LAM
+    beta: float = DEFAULT_BETA
+    tau: float | None = None
+    eps: float = DEFAULT_EPS
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "obstacles", as_obstacles(self.obstacles))
+        object.__setattr__(self, "lam", positive(self.lam, "lam"))
+        beta = positive(self.beta, "beta")
+        if beta < 1:
+            raise UsageError(
+                f"beta must be >= 1, got {beta!r} (below 1 the field is unbounded at theta = pi/2)"
+            )
+        object.__setattr__(self, "beta", beta)
+        object.__setattr__(self, "tau", None if self.tau is None else positive(self.tau, "tau"))
+        object.__setattr__(self, "eps", positive(self.eps, "eps"))
+
+    def bind(self, tau: float) -> DynamicPotentialField:
+        """The field of a rollout with time constant ``tau`` seconds."""
+        return replace(self, tau=tau)
+
+    def _terms(self, x, v, t):
+        """Slabs a, vr (see :meth:`Obstacles.slabs`) and r, ||v||, w, p, all (k, R)."""
+        a, vr = self.obstacles.slabs(x, v, t, self.tau)
+        r2 = a[0] * a[0]
+        av = a[0] * vr[0]
+        vn2 = vr[0] * vr[0]
+        for i in range(1, len(a)):
+            r2 += a[i] * a[i]
+            av += a[i] * vr[i]
+            vn2 = vn2 + vr[i] * vr[i]
+        r = np.sqrt(r2, out=r2)
+        vn = np.sqrt(vn2)
+        # w = -cos theta on the active region (v.a < 0), else 0. Where r ||v|| = 0,
+        # v.a = 0 as well, and w = 0 / 1.
+        den = r * vn
+        den += den == 0.0
+        np.negative(av, out=av)
+        np.maximum(av, 0.0, out=av)
+        w = np.divide(av, den, out=av)
+        p = r - self.obstacles.radii[:, None]
+        np.maximum(p, self.eps, out=p)
+        return a, vr, r, vn, w, p
+
+    def potential(self, x: np.ndarray, v: np.ndarray, t: float = 0.0) -> np.ndarray:
+        """``U(x, v)`` summed over the obstacles, shape (n_runs,).
+
+        Parameters
+        ----------
+        x, v : array, shape (n_runs, n_dims)
+            Position and scaled velocity ``tau dx/dt``.
+        t : float
+            Time in seconds (for moving obstacles).
+        """
+        _, _, _, vn, w, p = self._terms(x, v, t)
+        return (self.lam * w**self.beta * vn / p).sum(axis=0)
+
+    def __call__(self, x: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
+        """The coupling term ``phi = -grad_x U`` (n_runs, n_dims), summed over the obstacles.
+
+        At positions and scaled velocities ``x, v (n_runs, n_dims)``, time ``t`` seconds.
+        """
+        a, vr, r, vn, w, p = self._terms(x, v, t)
+        beta = self.beta
+        # q = lambda w^(beta-1) / p (w = 0 off the active region, and beta - 1 >= 0)
+        if beta == 2.0:
+            q = w * self.lam
+        elif beta == 1.0:
+            q = (w > 0.0) * self.lam
+        else:
+            q = w ** (beta - 1.0)
+            q *= self.lam
+        q /= p
+        rc = np.maximum(r, self.eps)
+        cv = q * beta
+        cv /= rc  # coefficient of vr: q beta / r
+        ca = q / p
+        ca += cv
+        ca *= w
+        ca *= vn
+        r[r == 0.0] = 1.0
+        ca /= r  # coefficient of a: q w ||v|| (beta / r + 1 / p) / r
+        d = len(a)
+        out = np.empty((x.shape[0], d))
+        static = vr[0].ndim == 1
+        if static:
+            cvs = cv.sum(axis=0)
+        for i in range(d):
+            col = (ca * a[i]).sum(axis=0)
+            col += cvs * vr[i] if static else (cv * vr[i]).sum(axis=0)
+            out[:, i] = col
+        return out
+
+    def one_run(self, n_dims: int) -> OneRun | None:
+        """:meth:`__call__` at one state in plain floats (static obstacles; None if any moves).
+
+        The same operations in the same order, on ``y = (x0, x1, x2, v0, v1, v2)``; the
+        obstacles not headed for (``v.a >= 0``) are skipped, which adds the same zeros.
+        """
+        self.obstacles.check_dims(n_dims)
+        if self.obstacles.moving:
+            return None
+        rows = self.obstacles.rows3()
+        lam, beta, eps = self.lam, self.beta, self.eps
+        bm1 = beta - 1.0
+        sqrt = math.sqrt
+        # numpy takes w ** 0.5 as sqrt(w) (correctly rounded, unlike pow): so does this.
+        power = sqrt if bm1 == 0.5 else partial(pow, exp=bm1)
+
+        def phi(y: Sequence[float], t: float) -> tuple[float, float, float]:
+            x0, x1, x2, v0, v1, v2 = y
+            vn = sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+            s0 = s1 = s2 = cvs = 0.0
+            for c0, c1, c2, rad in rows:
+                a0 = x0 - c0
+                a1 = x1 - c1
+                a2 = x2 - c2
+                av = a0 * v0 + a1 * v1 + a2 * v2
+                if av >= 0.0:
+                    continue
+                r = sqrt(a0 * a0 + a1 * a1 + a2 * a2)
+                w = -av / (r * vn)
+                p = r - rad
+                if p < eps:
+                    p = eps
+                q = power(w) * lam / p
+                cv = q * beta / (r if r > eps else eps)
+                ca = (q / p + cv) * w * vn / r
+                s0 += ca * a0
+                s1 += ca * a1
+                s2 += ca * a2
+                cvs += cv
+            return s0 + cvs * v0, s1 + cvs * v1, s2 + cvs * v2
+
+        return phi
