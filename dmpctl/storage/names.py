@@ -11,14 +11,11 @@ import re
 from collections.abc import Iterable
 
 from dmpctl.errors import DmpctlError, NotFoundError, UsageError
+from dmpctl.kinds import NAMES as PRIMITIVE_KINDS
 
-#: Kind of an entry -> the namespace (top-level HDF5 group) that holds it.
-KINDS: dict[str, str] = {
-    "discrete": "primitives",
-    "rhythmic": "primitives",
-    "cartesian": "primitives",
-    "task": "tasks",
-}
+#: Kind of an entry -> the namespace (top-level HDF5 group) that holds it: every
+#: primitive kind of the registry, and tasks.
+KINDS: dict[str, str] = {**dict.fromkeys(PRIMITIVE_KINDS, "primitives"), "task": "tasks"}
 
 #: Namespace -> the word used for one of its entries in messages.
 NAMESPACES: dict[str, str] = {"primitives": "primitive", "tasks": "task"}
