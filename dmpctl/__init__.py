@@ -12,6 +12,8 @@ Submodules are imported lazily so that ``import dmpctl`` stays cheap.
 
 from __future__ import annotations
 
+from dmpctl.core.lazy import lazy_exports
+
 __version__ = "0.1.0"
 
 _LAZY = {
@@ -32,13 +34,4 @@ _LAZY = {
 
 __all__ = ["__version__", *_LAZY]
 
-
-def __getattr__(name: str):
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module 'dmpctl' has no attribute {name!r}")
-    import importlib
-
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
+__getattr__, __dir__ = lazy_exports(globals(), _LAZY)

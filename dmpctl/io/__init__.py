@@ -14,6 +14,8 @@ partly readable file warns with :class:`DataWarning`.
 
 from __future__ import annotations
 
+from dmpctl.core.lazy import lazy_exports
+
 _LAZY = {
     "read_demos": "dmpctl.io.readers",
     "detect_format": "dmpctl.io.readers",
@@ -38,13 +40,4 @@ _LAZY = {
 
 __all__ = list(_LAZY)
 
-
-def __getattr__(name: str):
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module 'dmpctl.io' has no attribute {name!r}")
-    import importlib
-
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
+__getattr__, __dir__ = lazy_exports(globals(), _LAZY)

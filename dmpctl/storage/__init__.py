@@ -7,6 +7,8 @@ file with atomic, serialized writes. Submodules are imported lazily so that
 
 from __future__ import annotations
 
+from dmpctl.core.lazy import lazy_exports
+
 _LAZY = {
     "Library": "dmpctl.storage.library",
     "Transaction": "dmpctl.storage.library",
@@ -24,13 +26,4 @@ _LAZY = {
 
 __all__ = list(_LAZY)
 
-
-def __getattr__(name: str):
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module 'dmpctl.storage' has no attribute {name!r}")
-    import importlib
-
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
+__getattr__, __dir__ = lazy_exports(globals(), _LAZY)

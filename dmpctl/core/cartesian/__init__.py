@@ -45,6 +45,8 @@ of the learned one (``winding="learned"``) or is the shortest rotation (``"short
 
 from __future__ import annotations
 
+from dmpctl.core.lazy import lazy_exports
+
 #: Public name -> the module of this package that defines it (imported on first use, so
 #: that the light ``options`` module does not pull in the numerical code).
 _LAZY = {
@@ -73,13 +75,4 @@ _LAZY = {
 
 __all__ = sorted(_LAZY)
 
-
-def __getattr__(name: str):
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    import importlib
-
-    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
-    globals()[name] = value
-    return value
+__getattr__, __dir__ = lazy_exports(globals(), _LAZY)

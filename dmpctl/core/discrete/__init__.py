@@ -16,6 +16,8 @@ primitive) stays cheap.
 
 from __future__ import annotations
 
+from dmpctl.core.lazy import lazy_exports
+
 _LAZY = {
     "DMP": "dmpctl.core.discrete.model",
     "MAPPING_VERSION": "dmpctl.core.discrete.model",
@@ -27,17 +29,4 @@ _LAZY = {
 
 __all__ = list(_LAZY)
 
-
-def __getattr__(name: str):
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    import importlib
-
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_LAZY))
+__getattr__, __dir__ = lazy_exports(globals(), _LAZY)

@@ -63,6 +63,8 @@ use, so that importing the package stays cheap.
 
 from __future__ import annotations
 
+from dmpctl.core.lazy import lazy_exports
+
 _LAZY = {
     "TWO_PI": "dmpctl.core.rhythmic.defaults",
     "DEFAULT_KERNELS": "dmpctl.core.rhythmic.defaults",
@@ -91,17 +93,4 @@ _LAZY = {
 
 __all__ = list(_LAZY)
 
-
-def __getattr__(name: str):
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    import importlib
-
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_LAZY))
+__getattr__, __dir__ = lazy_exports(globals(), _LAZY)
