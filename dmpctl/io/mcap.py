@@ -23,6 +23,7 @@ import struct
 import warnings
 import zlib
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -346,8 +347,20 @@ def read_mcap(
         ``t`` shape (n_steps,) from 0; ``y`` shape (n_steps, n_dims): joint positions, or
         ``x y z qw qx qy qz`` for poses (``meta['kind']`` is ``joint`` or ``pose``).
     """
-    from dmpctl.io.msgdecode import READABLE, Factories, MessageContext, channel_kind, extract
+    gap, joints = _check_arguments(time_source, split_gap, joints)
+    if _data is None:
+        _data, _name = load_source(path)
+    name = _name or "<stream>"
+    top = _open_topic(_data, name, topic)
+    lt, ex = _decode(top, joints)
+    samples = _samples(top, lt, ex, time_source=time_source, dedupe=dedupe, gap=gap)
+    return _demos(top, ex.names, samples, sha256_of(_data))
 
+
+def _check_arguments(
+    time_source: str, split_gap: float | None, joints: Sequence[str] | str | None
+) -> tuple[float, tuple[str, ...] | None]:
+    """The split gap in seconds and the selected joints (a comma-separated string split)."""
     if time_source not in ("header", "log"):
         raise UsageError(f"time source must be 'header' or 'log', got {time_source!r}")
     gap = DEFAULT_SPLIT_GAP if split_gap is None else float(split_gap)
@@ -355,20 +368,47 @@ def read_mcap(
         raise UsageError(f"split gap must be positive, got {split_gap!r}")
     if isinstance(joints, str):
         joints = [j.strip() for j in joints.split(",") if j.strip()]
-    if joints is not None:
-        joints = tuple(str(j) for j in joints)
-        if not joints:
-            raise UsageError("joints: select at least one joint")
-        if len(set(joints)) != len(joints):
-            raise UsageError("joints: a joint is selected twice")
-    if _data is None:
-        _data, _name = load_source(path)
-    name = _name or "<stream>"
-    if isinstance(_data, str):
-        raise DataError(f"{name}: an MCAP file must be read as bytes, not text")
-    if not _data:
-        raise DataError(f"{name}: empty file")
+    if joints is None:
+        return gap, None
+    joints = tuple(str(j) for j in joints)
+    if not joints:
+        raise UsageError("joints: select at least one joint")
+    if len(set(joints)) != len(joints):
+        raise UsageError("joints: a joint is selected twice")
+    return gap, joints
 
+
+@dataclass(frozen=True)
+class _Topic:
+    """The topic read from a scan: its channels, all of one readable message type."""
+
+    scan: Scan
+    name: str  # the file, for messages
+    topic: str
+    channels: list
+    kind: str  # 'joint' or 'pose'
+
+    @property
+    def where(self) -> str:
+        return f"{self.name}:{printable(self.topic)}"
+
+    @property
+    def channel(self):
+        return self.channels[0]
+
+    @property
+    def schema(self):
+        return self.scan.schemas[self.channel.schema_id]
+
+
+def _open_topic(data: bytes, name: str, topic: str | None) -> _Topic:
+    """Scan ``data`` for the readable channels of ``topic`` and check their message type."""
+    from dmpctl.io.msgdecode import READABLE, channel_kind
+
+    if isinstance(data, str):
+        raise DataError(f"{name}: an MCAP file must be read as bytes, not text")
+    if not data:
+        raise DataError(f"{name}: empty file")
     wanted = None if topic is None else {topic, "/" + topic.lstrip("/")}
 
     def keep(ch, schema) -> bool:
@@ -378,7 +418,7 @@ def read_mcap(
             channel_kind(ch.message_encoding, schema.name, schema.encoding) is not None
         )
 
-    sc = scan(_data, keep=keep)
+    sc = scan(data, keep=keep)
     if sc.bad_magic:
         raise DataError(f"{name}: not an MCAP file (bad magic)")
     if sc.error and not sc.channels:
@@ -399,36 +439,66 @@ def read_mcap(
             f"{where}: cannot read message type {type_name(sc.schemas, ch)!r} ({enc}); "
             f"readable: {READABLE}"
         )
-    log_times = [lt for c in chans for lt in sc.log_times[c.id]]
-    datas = [d for c in chans for d in sc.datas[c.id]]
+    return _Topic(sc, name, chosen, chans, kind)
+
+
+def _decode(top: _Topic, joints: tuple[str, ...] | None):
+    """The log times (int64 ns, shape (n_msgs,)) and the decoded messages, in file order.
+
+    Fails on a topic without messages, a NaN or inf value and a zero orientation quaternion;
+    warns when the messages are what a damaged file's complete chunks held.
+    """
+    from dmpctl.io.msgdecode import Factories, MessageContext, extract
+
+    sc, ch, where = top.scan, top.channel, top.where
+    log_times = [lt for c in top.channels for lt in sc.log_times[c.id]]
+    datas = [d for c in top.channels for d in sc.datas[c.id]]
     if not datas:
         if sc.error:
             raise DataError(
-                f"{name}: truncated or corrupt MCAP, no complete message on {printable(chosen)} "
-                f"could be read ({sc.error})"
+                f"{top.name}: truncated or corrupt MCAP, no complete message on "
+                f"{printable(top.topic)} could be read ({sc.error})"
             )
         raise DataError(f"{where}: topic has no messages")
     if sc.error:
         warnings.warn(
             DataWarning(
-                f"{name}: truncated or corrupt MCAP ({sc.error}); recovered {len(datas)} "
-                f"messages on {printable(chosen)} from the complete chunks"
+                f"{top.name}: truncated or corrupt MCAP ({sc.error}); recovered {len(datas)} "
+                f"messages on {printable(top.topic)} from the complete chunks"
             ),
-            stacklevel=3,
+            stacklevel=4,  # the caller of read_demos, as from read_mcap with 3
         )
     lt = np.array(log_times, dtype=np.int64)
-    schema = sc.schemas[ch.schema_id]
-    ex = extract(kind, ch.message_encoding, schema, lt, datas, joints, where, Factories())
+    schema = top.schema
+    ex = extract(top.kind, ch.message_encoding, schema, lt, datas, joints, where, Factories())
     ctx = MessageContext(where, lt, schema.name)
     bad = ~np.isfinite(ex.y).all(axis=1)
     if bad.any():
         ctx.fail(int(np.argmax(bad)), "a value is NaN or inf")
-    if kind == "pose":
+    if top.kind == "pose":
         small = np.linalg.norm(ex.y[:, 3:], axis=1) < 1e-9
         if small.any():
             ctx.fail(int(np.argmax(small)), "the orientation quaternion is zero")
-    used = "log"
-    ns = lt
+    return lt, ex
+
+
+@dataclass(frozen=True)
+class _Samples:
+    """The messages in time order, and where the demonstrations start and end."""
+
+    ns: np.ndarray  # int64 ns, shape (n_kept,)
+    y: np.ndarray  # shape (n_kept, n_dims)
+    time_source: str  # the one used: 'header' or 'log'
+    dropped: int  # repeated timestamps dropped
+    bounds: list[int]  # segment k is [bounds[k], bounds[k + 1])
+    gap: float
+
+
+def _samples(
+    top: _Topic, lt: np.ndarray, ex, *, time_source: str, dedupe: bool, gap: float
+) -> _Samples:
+    """Sort by time (stable), drop or refuse repeated times, split at gaps over ``gap`` s."""
+    used, ns = "log", lt
     if time_source == "header" and ex.stamps is not None and ex.stamps.any():
         used, ns = "header", ex.stamps
     order = np.argsort(ns, kind="stable")
@@ -439,8 +509,8 @@ def read_mcap(
         if not dedupe:
             k = int(np.argmax(rep)) + 1
             raise DataError(
-                f"{where}: repeated timestamp: two messages at {used} time {fmt_ns(ns[k])} s "
-                "(dedupe=True / --dedupe keeps the first)"
+                f"{top.where}: repeated timestamp: two messages at {used} time "
+                f"{fmt_ns(ns[k])} s (dedupe=True / --dedupe keeps the first)"
             )
         keep_mask = np.concatenate([[True], ~rep])
         dropped = int((~keep_mask).sum())
@@ -448,41 +518,52 @@ def read_mcap(
     cuts = np.flatnonzero(np.diff(ns) > gap * 1e9) + 1 if math.isfinite(gap) else []
     bounds = [0, *(int(c) for c in cuts), ns.shape[0]]
     n_seg = len(bounds) - 1
-    names = POSE_NAMES if kind == "pose" else ex.names
-    units = POSE_UNITS if kind == "pose" else ()
-    sha = sha256_of(_data)
+    for k in range(n_seg):
+        n = bounds[k + 1] - bounds[k]
+        if n_seg > 1 and n < 5:
+            raise DataError(
+                f"{_segment_source(top.where, k, n_seg)}: {n} messages between gaps over "
+                f"{gap:g} s; at least 5 are needed (a larger split_gap joins segments)"
+            )
+    return _Samples(ns, y, used, dropped, bounds, gap)
+
+
+def _segment_source(where: str, k: int, n_seg: int) -> str:
+    return where if n_seg == 1 else f"{where} (segment {k + 1} of {n_seg})"
+
+
+def _demos(top: _Topic, names: tuple[str, ...], s: _Samples, sha: str) -> list[Demo]:
+    """One Demo per segment, ``t`` from 0 and the absolute start in ``meta['t0_ns']``."""
+    sc, ch, schema = top.scan, top.channel, top.schema
+    names = POSE_NAMES if top.kind == "pose" else names
+    units = POSE_UNITS if top.kind == "pose" else ()
+    n_seg = len(s.bounds) - 1
     demos = []
     for k in range(n_seg):
-        a, b = bounds[k], bounds[k + 1]
-        source = where if n_seg == 1 else f"{where} (segment {k + 1} of {n_seg})"
-        if n_seg > 1 and b - a < 5:
-            raise DataError(
-                f"{source}: {b - a} messages between gaps over {gap:g} s; at least 5 are "
-                "needed (a larger split_gap joins segments)"
-            )
-        t = (ns[a:b] - ns[a]) / 1e9  # exact: integer ns over 1e9
+        a, b = s.bounds[k], s.bounds[k + 1]
+        t = (s.ns[a:b] - s.ns[a]) / 1e9  # exact: integer ns over 1e9
         meta = {
-            "path": name,
+            "path": top.name,
             "sha256": sha,
             "format": "mcap",
-            "kind": kind,
-            "topic": chosen,
+            "kind": top.kind,
+            "topic": top.topic,
             "message_type": schema.name,
             "message_encoding": ch.message_encoding,
             "schema_encoding": schema.encoding,
-            "time_source": used,
-            "t0_ns": int(ns[a]),
+            "time_source": s.time_source,
+            "t0_ns": int(s.ns[a]),
             "segment": k + 1,
             "n_segments": n_seg,
-            "split_gap": gap,
+            "split_gap": s.gap,
             "messages": b - a,
             "recovered": sc.error is not None,
         }
-        if kind == "joint":
+        if top.kind == "joint":
             meta["joints"] = list(names)
-        if dropped:
-            meta["dropped_repeats"] = dropped
+        if s.dropped:
+            meta["dropped_repeats"] = s.dropped
         if sc.error:
             meta["damage"] = sc.error
-        demos.append(Demo(t, y[a:b], names, units, source, meta))
+        demos.append(Demo(t, s.y[a:b], names, units, _segment_source(top.where, k, n_seg), meta))
     return demos
