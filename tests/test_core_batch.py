@@ -3,7 +3,8 @@ import pytest
 from core_demos import smooth_demo
 
 import dmpctl
-from dmpctl.core.batch import Limits, summarize_batch
+from dmpctl.core.batch import Limits
+from dmpctl.core.discrete.summary import summarize_batch
 from dmpctl.errors import DataError, UsageError
 
 
@@ -72,8 +73,8 @@ def test_fit_limits_gives_the_shortest_duration_within_limits(dmp):
 @pytest.mark.parametrize(
     ("kwargs", "error", "message"),
     [
-        ({"max_vel": [1, 2]}, UsageError, "--max-vel needs 1 or 3 values, got 2"),
-        ({"max_acc": -1}, UsageError, "--max-acc must be positive"),
+        ({"max_vel": [1, 2]}, UsageError, "max_vel needs 1 or 3 values, got 2"),
+        ({"max_acc": -1}, UsageError, "max_acc must be positive"),
     ],
 )
 def test_bad_limits(kwargs, error, message):

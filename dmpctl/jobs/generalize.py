@@ -23,10 +23,17 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from dmpctl.core.batch import Limits
-from dmpctl.core.primitive import BatchRequest, BatchRollout, Primitive
+from dmpctl.core.primitive import BatchRequest, BatchRollout, Primitive, RolloutRequest
 from dmpctl.errors import UsageError
 from dmpctl.jobs.avoid import Avoidance
-from dmpctl.jobs.summary import Runs, empty_runs, fill_runs, fit_to_limits, summary_header
+from dmpctl.jobs.summary import (
+    Runs,
+    empty_runs,
+    fill_peaks,
+    fill_runs,
+    fit_to_limits,
+    summary_header,
+)
 
 
 @dataclass(frozen=True)
@@ -103,34 +110,48 @@ def _couplings(prim: Primitive, sweep: Sweep) -> tuple:
 
 
 def summarize(prim: Primitive, sweep: Sweep, progress: Callable[[int], None] | None = None) -> Runs:
-    """One row per run of ``sweep`` (see :class:`~dmpctl.jobs.summary.Runs`)."""
+    """One row per run of ``sweep`` (see :class:`~dmpctl.jobs.summary.Runs`).
+
+    A kind's fast path (:attr:`~dmpctl.core.primitive.Kind.peaks`) gives the same
+    numbers without rolling every position out; else each batch is rolled out.
+    """
+    from dmpctl import kinds
+
+    fast = kinds.kind_of(prim).peaks
     R = sweep.n_runs
     runs = empty_runs(R, len(prim.point_names))
     runs.goal[:] = sweep.goals
     couplings = _couplings(prim, sweep)
     done = 0
-    durations = np.zeros(R) if sweep.durations is None else sweep.durations
+    durations = sweep.durations
+    if durations is None:  # the kind's own timing, the same for every run
+        own = RolloutRequest(options=sweep.options)
+        durations = np.full(R, prim.movement_duration(own))
+    runs.duration[:] = durations
     for T in np.unique(durations):
         idx = np.flatnonzero(durations == T)
-        for lo in range(0, idx.size, sweep.chunk):
+        # the fast path shares one set of responses over the whole group, chunk by chunk
+        got = None if fast is None else fast(prim, sweep.request(idx, couplings), sweep.chunk)
+        if got is not None:
+            fill_peaks(runs, idx, got)
+        for lo in range(0, idx.size if got is None else 0, sweep.chunk):
             sel = idx[lo : lo + sweep.chunk]
-            b = prim.rollout_batch(sweep.request(sel, couplings))
-            runs.duration[sel] = b.path.t[-1] if sweep.durations is None else T
-            starts = sweep.starts
-            if starts is None:
-                starts = b.path.x[:, 0]
-            elif starts.shape[0] > 1:
-                starts = starts[sel]
-            runs.start[sel] = starts
-            clearance = None
-            if sweep.avoid is not None:
-                clearance = sweep.avoid.min_clearance(b.path.x, b.path.t)
-            fill_runs(runs, sel, b, clearance)
-            done += sel.size
-            if progress is not None:
-                progress(done)
+            _fill_rolled(prim, sweep, runs, sel, sweep.request(sel, couplings))
+        done += idx.size
+        if progress is not None:
+            progress(done)
+    if sweep.starts is not None:  # as asked (the rollouts start there)
+        runs.start[:] = sweep.starts
     fit_to_limits(runs, sweep.limits, sweep.fit_limits)
     return runs
+
+
+def _fill_rolled(prim: Primitive, sweep: Sweep, runs: Runs, sel, request: BatchRequest) -> None:
+    b = prim.rollout_batch(request)
+    clearance = None
+    if sweep.avoid is not None:
+        clearance = sweep.avoid.min_clearance(b.path.x, b.path.t)
+    fill_runs(runs, sel, b, clearance)
 
 
 def batches(prim: Primitive, sweep: Sweep, runs: Runs) -> Iterator[tuple[int, BatchRollout]]:

@@ -104,9 +104,18 @@ def empty_runs(n_runs: int, n_points: int) -> Runs:
     )
 
 
+def fill_peaks(runs: Runs, sel: np.ndarray, got: Mapping[str, np.ndarray]) -> None:
+    """Rows ``sel`` of ``runs`` from a kind's fast summary (``Kind.peaks``)."""
+    runs.start[sel] = got["start"]
+    runs.peak_vel[sel] = got["peak_vel"]
+    runs.peak_acc[sel] = got["peak_acc"]
+    runs.final_error[sel] = got["final_error"]
+
+
 def fill_runs(runs: Runs, sel: np.ndarray, b: BatchRollout, clearance=None) -> None:
     """Rows ``sel`` of ``runs`` from the batch ``b`` (one run per row of ``sel``)."""
     path = b.path
+    runs.start[sel] = path.x[:, 0]
     runs.peak_vel[sel] = peak(np.abs(path.v), axis=1)
     runs.peak_acc[sel] = peak(np.abs(path.a), axis=1)
     if b.goals is None:

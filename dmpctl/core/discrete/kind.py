@@ -12,6 +12,7 @@ from dmpctl.core.canonical import DEFAULT_ALPHA
 from dmpctl.core.defaults import DEFAULT_K, DEFAULT_OVERLAP
 from dmpctl.core.demo import Demo
 from dmpctl.core.discrete.model import DMP
+from dmpctl.core.discrete.summary import batch_peaks
 from dmpctl.core.primitive import Kind, LearnSettings
 from dmpctl.errors import UsageError
 
@@ -50,4 +51,5 @@ KIND = Kind(
         {"tolerance", "formulation", "placement", "regression", "K", "alpha", "overlap"}
     ),
     matches=None,
+    peaks=batch_peaks,
 )
