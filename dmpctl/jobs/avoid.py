@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dmpctl.core.primitive import Primitive, RolloutRequest
+from dmpctl.core.primitive import Primitive
 
 
 @dataclass(frozen=True)
@@ -30,13 +30,13 @@ class Avoidance:
         """The potential field's absolute lambda for ``prim`` (None for steering)."""
         if self.method != "park":
             return None
-        from dmpctl.core.coupling.obstacles import DEFAULT_LAM
+        from dmpctl.core.coupling.avoidance import relative_lambda
 
-        return (DEFAULT_LAM if self.lam is None else self.lam) * movement_size(prim) ** 2
+        return relative_lambda(prim, self.lam)
 
     def terms(self, prim: Primitive) -> tuple:
         """The coupling terms that steer ``prim`` around the obstacles."""
-        from dmpctl.core.coupling.obstacles import avoidance
+        from dmpctl.core.coupling.avoidance import avoidance
 
         self.obstacles.check_dims(len(prim.point_names))
         lam = self.field_lambda(prim)
@@ -55,9 +55,3 @@ class Avoidance:
         if self.method == "park":
             out["lambda"] = self.field_lambda(prim)
         return out
-
-
-def movement_size(prim: Primitive) -> float:
-    """Bounding-box diagonal of the learned movement's path (its default rollout), or 1."""
-    x = prim.rollout(RolloutRequest()).path.x
-    return float(np.linalg.norm(np.ptp(x, axis=0))) or 1.0
