@@ -149,3 +149,16 @@ def test_plain_callables_are_used_as_they_are():
     tr = rollout_coupled(dmp, couplings=[push])
     assert len(seen) == 4 * (tr.t.shape[0] - 1) + 1  # four stages a step, the first reused
     assert seen[1] == pytest.approx(0.5 * tr.t[1])  # the stage times, seconds
+
+
+def test_a_given_grid_is_the_grid_of_dt_and_t_end():
+    dmp = _reach(2)
+    obs = _scene(dmp)
+    couplings = [avoidance(obs, "park")]
+    ref = rollout_coupled(dmp, couplings=couplings, dt=0.004, t_end=1.5)
+    for runs in (1, 3):  # in floats and vectorized
+        goals = np.tile(dmp.goal, (runs, 1))
+        on = rollout_coupled(dmp, goals=goals, couplings=couplings, grid=ref.t)
+        assert np.array_equal(on.t, ref.t) and np.array_equal(on.x[-1], ref.x[0])
+    with pytest.raises(UsageError, match="grid must be uniformly spaced times from 0"):
+        rollout_coupled(dmp, couplings=couplings, grid=ref.t + 0.1)

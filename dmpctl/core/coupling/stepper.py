@@ -1,7 +1,7 @@
 """One RK4 scheme for DMPs with coupling terms: step by step, or a whole rollout.
 
 The classical RK4 step (:func:`rk4_step`) advances ``dy/du = f(u, y)`` by ``h``
-in normalized time ``u = t / tau``:
+in normalized time ``u = t / tau`` (``f`` is given a stage, whatever identifies u):
 
     k1 = f(u, y)             k2 = f(u + h/2, y + h/2 k1)
     k3 = f(u + h/2, y + h/2 k2)    k4 = f(u + h, y + h k3)
@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 
 from dmpctl.core.coupling import CouplingTerm, OneRun, bind, total_coupling
-from dmpctl.core.timegrid import time_grid
+from dmpctl.core.timegrid import check_grid, time_grid
 from dmpctl.core.trajectory import BatchTrajectory
 from dmpctl.core.validation import check_batch, check_positive
 from dmpctl.errors import UsageError
@@ -92,7 +92,9 @@ def integrate(
         record(y, dy)
 
 
-def _acceleration(F, x, v, K: float, D: float, terms, t: float) -> np.ndarray:
+def _acceleration(
+    F: np.ndarray, x: np.ndarray, v: np.ndarray, K: float, D: float, terms: tuple, t: float
+) -> np.ndarray:
     """``dv/du = F - K x - D v + sum phi(x, v, t)``, arrays (n_runs, n_dims)."""
     dv = F - K * x
     dv -= D * v
@@ -228,20 +230,24 @@ def rollout_coupled(
     dt: float | None = None,
     t_end: float | None = None,
     couplings: Sequence[CouplingTerm] = (),
+    grid: np.ndarray | None = None,
 ) -> BatchTrajectory:
     """Roll out many runs with coupling terms to fixed goals.
 
     ``x0, goals, v0 (n_dims,) or (n_runs, n_dims)`` broadcast against each other
     (defaults as in :class:`DMPStepper`); ``duration`` is tau in seconds, ``dt`` the
     output step (default the learned one), ``t_end`` the end of the grid (default
-    the duration). The loop runs over time steps only (:func:`integrate`), all runs
-    at once; a single run in plain floats where its terms allow (module docstring).
+    the duration); or ``grid``, uniform times from 0 (a task's shared grid), in place
+    of ``dt`` and ``t_end``. The loop runs over time steps only (:func:`integrate`), all
+    runs at once; a single run in plain floats where its terms allow (module docstring).
 
     Returns a BatchTrajectory (x, v, a of shape (n_runs, n_steps, n_dims)).
     """
     st = DMPStepper(dmp, x0=x0, goal=goals, v0=v0, duration=duration, couplings=couplings)
-    dt = dmp.dt if dt is None else check_positive(dt, "dt")
-    t = time_grid(st.tau, dt, t_end)
+    if grid is None:
+        t = time_grid(st.tau, dmp.dt if dt is None else check_positive(dt, "dt"), t_end)
+    else:
+        t = check_grid(grid)
     field = _one_run_field(st.couplings, dmp.n_dims) if st.n_runs == 1 else None
     if field is None:
         X, V, A = _vectorized(dmp, st, t)
@@ -334,6 +340,7 @@ def _plain_floats(dmp, st: DMPStepper, t: np.ndarray, field: OneRun):
         return np.column_stack([_pad3(inputs(u)[:, 0]), u * tau]).tolist()
 
     def f(stage: list, y: list) -> list:
+        """:func:`_acceleration` in floats, component by component."""
         f0, f1, f2, time = stage
         x0, x1, x2, v0, v1, v2 = y
         p0, p1, p2 = field(y, time)
