@@ -194,6 +194,12 @@ class Primitive(Protocol):
     listing shows besides the record's own (at least ``duration``).
     ``handover(traj, k)`` is the state a task's next step starts from when
     this primitive's rollout ``traj`` hands over at sample ``k``.
+    ``movement_duration(request)`` is how long, in seconds, the movement that
+    ``request`` asks for lasts (past it the system keeps running until
+    ``t_end`` or the end of ``grid``): its ``duration`` if given, else the
+    kind's own timing (a discrete one: ``time_scale`` times the learned
+    duration; a rhythmic one: its cycles times its period, options included).
+    A task lays its steps out by it before it rolls them out.
     """
 
     kind: ClassVar[str]
@@ -220,6 +226,7 @@ class Primitive(Protocol):
     def dt(self) -> float: ...
 
     def rollout(self, request: RolloutRequest) -> Rollout: ...
+    def movement_duration(self, request: RolloutRequest) -> float: ...
     def rollout_batch(self, request: BatchRequest) -> BatchRollout: ...
     def handover(self, traj: Trajectory, k: int) -> State: ...
     def quality(self, demo) -> dict[str, float]: ...

@@ -109,6 +109,10 @@ class CartesianDMP(CartesianModel):
         }
         return BatchRollout(pose.to_trajectory(), pose.path(), goals, pose.orientation, info)
 
+    def movement_duration(self, request: RolloutRequest) -> float:
+        """The requested duration, or the learned one times ``time_scale``."""
+        return self._duration(request.duration, request.time_scale)
+
     def handover(self, traj: Trajectory, k: int) -> State:
         """The pose and its rate at sample ``k`` of ``traj`` (x y z qw qx qy qz columns)."""
         return state_at(traj, k)

@@ -137,8 +137,6 @@ class DMP:
                 grid=request.grid,
             )
             return Rollout(traj, path=traj, goal=goal)
-        if request.grid is not None:
-            raise UsageError("a rollout with coupling terms cannot be sampled on a given grid")
         from dmpctl.core.coupling.stepper import rollout_coupled
 
         traj = rollout_coupled(
@@ -150,8 +148,13 @@ class DMP:
             dt=request.dt,
             t_end=request.t_end,
             couplings=request.couplings,
+            grid=request.grid,
         ).run(0)
         return Rollout(traj, path=traj, goal=goal)
+
+    def movement_duration(self, request: RolloutRequest) -> float:
+        """The requested duration, or the learned one times ``time_scale``."""
+        return self._duration(request.duration, request.time_scale)
 
     def rollout_batch(self, request: BatchRequest) -> BatchRollout:
         """Many rollouts on one grid (exact, or RK4 vectorized across runs with couplings)."""

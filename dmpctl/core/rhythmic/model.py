@@ -29,7 +29,11 @@ from dmpctl.core.rhythmic.defaults import REGRESSIONS
 from dmpctl.core.rhythmic.kernels import VonMisesKernels
 from dmpctl.core.rhythmic.options import ROLLOUT_OPTIONS
 from dmpctl.core.rhythmic.quality import rhythmic_reproduction_error
-from dmpctl.core.rhythmic.requests import rollout_batch_request, rollout_request
+from dmpctl.core.rhythmic.requests import (
+    movement_duration,
+    rollout_batch_request,
+    rollout_request,
+)
 from dmpctl.core.rhythmic.system import RhythmicSystem
 from dmpctl.core.trajectory import Trajectory
 
@@ -66,6 +70,10 @@ class RhythmicDMP(RhythmicSystem):
     def rollout(self, request: RolloutRequest) -> Rollout:
         check_options(self, request.options)
         return rollout_request(self, request)
+
+    def movement_duration(self, request: RolloutRequest) -> float:
+        """The request's duration, or its cycles times its period (seconds)."""
+        return movement_duration(self, request)
 
     def rollout_batch(self, request: BatchRequest) -> BatchRollout:
         check_options(self, request.options)

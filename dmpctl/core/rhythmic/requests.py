@@ -2,7 +2,8 @@
 
 A rhythmic primitive's goal is its anchor g, the centre of the oscillation (a request's
 ``goal`` or the ``anchor`` option). It runs for the request's ``duration`` or for ``cycles``
-periods (default: the demonstration's cycles), at the period
+periods (default: the demonstration's cycles; :func:`movement_duration`), sampled on the
+request's ``grid`` if given (the oscillation goes on to its end), at the period
 
     T = (the ``period`` option, else the learned T) * time_scale,
 
@@ -28,6 +29,7 @@ import numpy as np
 from dmpctl.core.primitive import BatchRequest, BatchRollout, Rollout, RolloutRequest
 from dmpctl.core.rhythmic.rollout import scaled_amplitudes, states, timing
 from dmpctl.core.rhythmic.system import RhythmicSystem
+from dmpctl.core.timegrid import check_grid
 from dmpctl.core.trajectory import BatchTrajectory, Trajectory
 from dmpctl.core.validation import check_batch, check_vector
 from dmpctl.errors import UsageError
@@ -53,23 +55,34 @@ def _refuse_couplings(couplings: tuple[Any, ...]) -> None:
         raise UsageError("coupling terms (obstacle avoidance) do not apply to rhythmic primitives")
 
 
-def _timing(
-    dmp: RhythmicSystem, request: RolloutRequest | BatchRequest
-) -> tuple[float, np.ndarray]:
-    """The period used and the time grid (n_steps,) of ``request``."""
-    opts = request.options
-    if request.duration is not None and opts.get("cycles") is not None:
+def _period(dmp: RhythmicSystem, request: RolloutRequest | BatchRequest) -> float:
+    """The period of ``request``: the ``period`` option (else the learned one) times time_scale."""
+    given = _positive(request.options.get("period"), "period")
+    return (dmp.period if given is None else given) * _positive(request.time_scale, "time_scale")
+
+
+def movement_duration(dmp: RhythmicSystem, request: RolloutRequest | BatchRequest) -> float:
+    """Seconds of the movement ``request`` asks for: its duration, or its cycles (default:
+    the demonstration's) times its period."""
+    duration, cycles = request.duration, request.options.get("cycles")
+    if duration is not None and cycles is not None:
         raise UsageError("give duration or cycles, not both")
-    given = _positive(opts.get("period"), "period")
-    period = (dmp.period if given is None else given) * _positive(request.time_scale, "time_scale")
-    return timing(
-        dmp,
-        _positive(request.duration, "duration"),
-        _positive(opts.get("cycles"), "cycles"),
-        period,
-        _positive(request.dt, "dt"),
-        _positive(request.t_end, "t_end"),
-    )
+    if duration is not None:
+        return _positive(duration, "duration")
+    n_cycles = _positive(cycles, "cycles")
+    return (dmp.cycles if n_cycles is None else n_cycles) * _period(dmp, request)
+
+
+def _timing(
+    dmp: RhythmicSystem, request: RolloutRequest | BatchRequest, grid=None
+) -> tuple[float, np.ndarray]:
+    """The period used and the time grid (n_steps,) of ``request`` (``grid`` if given)."""
+    duration = movement_duration(dmp, request)
+    period = _period(dmp, request)
+    if grid is not None:
+        return period, check_grid(grid)
+    dt, t_end = _positive(request.dt, "dt"), _positive(request.t_end, "t_end")
+    return timing(dmp, duration, None, period, dt, t_end)
 
 
 def _amplitudes(dmp: RhythmicSystem, value: Any, per_run: bool) -> np.ndarray:
@@ -129,7 +142,7 @@ def rollout_request(dmp: RhythmicSystem, request: RolloutRequest) -> Rollout:
         anchors = x0 - amps * dmp.cycle_table()[0, 0]  # the cycle begins at the hand-over
     else:
         anchors = dmp.anchor[None]
-    period, t = _timing(dmp, request)
+    period, t = _timing(dmp, request, request.grid)
     st = states(dmp, t, period, 0.0, anchors, amps, x0, v0)
     if request.state is not None:
         # The closed form meets the start only to rounding (v0 passes through 1/tau * tau):
