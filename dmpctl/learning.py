@@ -65,7 +65,7 @@ def read_file(path, opts: LearnOptions) -> list[Demo]:
         bad = [k for k in opts.take if not 1 <= k <= len(demos)]
         if bad:
             raise UsageError(
-                f"{path}: --take {bad[0]}: the file holds {len(demos)} demonstration"
+                f"{path}: take {bad[0]}: the file holds {len(demos)} demonstration"
                 f"{'s' if len(demos) != 1 else ''}"
             )
         demos = [demos[k - 1] for k in opts.take]

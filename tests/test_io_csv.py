@@ -170,7 +170,7 @@ def test_pose_csv_zero_quaternion(tmp_path):
         ("t,x,y\n0,1,2\n0.1,2\n", "{p}:3: expected 3 fields, found 2"),
         (
             "t,x\n0,0\n0.1,1\n0.1,2\n0.2,3\n0.3,4\n",
-            "{p}:4: repeated timestamp t = 0.1 (dedupe=True / --dedupe keeps the first sample)",
+            "{p}:4: repeated timestamp t = 0.1 (dedupe=True keeps the first sample)",
         ),
         (
             "t,x\n0,0\n0.1,1\n0.05,2\n0.2,3\n0.3,4\n",

@@ -217,7 +217,7 @@ def test_repeated_timestamps(tmp_path):
         DataError,
         match=exact(
             f"{p}:/joint_states: repeated timestamp: two messages at header time 1.030000000 s "
-            "(dedupe=True / --dedupe keeps the first)"
+            "(dedupe=True keeps the first)"
         ),
     ):
         read_demos(p)

@@ -237,17 +237,17 @@ def test_put_refuses_existing_names(tmp_path: Path) -> None:
     with pytest.raises(EntryExistsError) as info:
         lib.put("reach", sample_record(1))
     assert str(info.value) == (
-        f"primitive 'reach' already exists in {path} (use --replace to overwrite it)"
+        f"primitive 'reach' already exists in {path} (replace=True overwrites it)"
     )
     with pytest.raises(EntryExistsError) as info:
         lib.put_many({"new": sample_record(1), "p1": sample_record(1), "p0": sample_record(1)})
     assert str(info.value) == (
-        f"primitives 'p0' and 'p1' already exist in {path} (use --replace to overwrite them)"
+        f"primitives 'p0' and 'p1' already exist in {path} (replace=True overwrites them)"
     )
     with pytest.raises(EntryExistsError) as info:
         lib.rename("p0", "p1")
     assert str(info.value) == (
-        f"primitive 'p1' already exists in {path} (use --replace to overwrite it)"
+        f"primitive 'p1' already exists in {path} (replace=True overwrites it)"
     )
     assert path.read_bytes() == before
     assert isinstance(info.value, LibraryError) and info.value.exit_code == 1

@@ -241,7 +241,7 @@ def _check_order(
         if dt[k - 1] == 0:
             raise DataError(
                 f"{table.name}:{line}: repeated timestamp {col} = {cell} "
-                "(dedupe=True / --dedupe keeps the first sample)"
+                "(dedupe=True keeps the first sample)"
             )
         raise DataError(
             f"{table.name}:{line}: decreasing timestamp {col} = {cell} after {prev_cell}"

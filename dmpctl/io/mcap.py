@@ -510,7 +510,7 @@ def _samples(
             k = int(np.argmax(rep)) + 1
             raise DataError(
                 f"{top.where}: repeated timestamp: two messages at {used} time "
-                f"{fmt_ns(ns[k])} s (dedupe=True / --dedupe keeps the first)"
+                f"{fmt_ns(ns[k])} s (dedupe=True keeps the first)"
             )
         keep_mask = np.concatenate([[True], ~rep])
         dropped = int((~keep_mask).sum())

@@ -136,7 +136,7 @@ def learn_each(
     runner = runner or SerialRunner()
     n = len(paths)
     if chunk_size is not None and chunk_size < 1:
-        raise UsageError(f"--chunk-size must be at least 1, got {chunk_size}")
+        raise UsageError(f"chunk_size must be at least 1, got {chunk_size}")
     size = 1
     if runner.distributed:
         size = chunk_size or _per_task(n, runner.nthreads, FILES_PER_TASK)

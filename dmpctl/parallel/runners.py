@@ -31,7 +31,7 @@ from typing import Any
 
 from dmpctl.errors import DmpctlError, UsageError
 
-#: What to install for ``--workers``/``--scheduler``.
+#: What to install for ``workers``/``scheduler``.
 INSTALL_HINT = "pip install 'dmpctl[cluster]'"
 #: Largest number of files in one learn task (bench/results.md, "Scale-out").
 FILES_PER_TASK = 16
@@ -67,7 +67,7 @@ class ClusterSpec:
 
     def __post_init__(self) -> None:
         if self.workers < 1:
-            raise UsageError(f"--workers must be at least 1, got {self.workers}")
+            raise UsageError(f"workers must be at least 1, got {self.workers}")
 
     @property
     def distributed(self) -> bool:
@@ -76,11 +76,11 @@ class ClusterSpec:
 
     @property
     def option(self) -> str:
-        """The command-line option that asked for Dask (for messages)."""
-        return "--scheduler" if self.scheduler is not None else "--workers"
+        """The parameter that asked for Dask (for messages)."""
+        return "scheduler" if self.scheduler is not None else "workers"
 
 
-def import_distributed(option: str = "--workers"):
+def import_distributed(option: str = "workers"):
     """The ``distributed`` module, or UsageError saying how to install it."""
     try:
         import distributed
@@ -299,15 +299,13 @@ def _connect(distributed, address: str):
         client = distributed.Client(address, timeout=CONNECT_TIMEOUT, set_as_default=False)
     except (OSError, TimeoutError) as e:
         why = " ".join(str(e).split())
-        raise DmpctlError(
-            f"--scheduler {address}: cannot reach the Dask scheduler ({why})"
-        ) from None
+        raise DmpctlError(f"scheduler {address}: cannot reach the Dask scheduler ({why})") from None
     try:
         client.wait_for_workers(1, timeout=WORKER_TIMEOUT)
     except (OSError, TimeoutError):
         client.close()
         raise DmpctlError(
-            f"--scheduler {address}: no Dask worker joined within {WORKER_TIMEOUT:g} s"
+            f"scheduler {address}: no Dask worker joined within {WORKER_TIMEOUT:g} s"
         ) from None
     return client
 

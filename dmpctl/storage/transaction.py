@@ -294,9 +294,9 @@ def _exists(names: list[str], namespace: str, path: Path) -> EntryExistsError:
     if len(names) == 1:
         return EntryExistsError(
             f"{NAMESPACES[namespace]} {names[0]!r} already exists in {path} "
-            "(use --replace to overwrite it)"
+            "(replace=True overwrites it)"
         )
     return EntryExistsError(
         f"{namespace} {list_names(sorted(names))} already exist in {path} "
-        "(use --replace to overwrite them)"
+        "(replace=True overwrites them)"
     )
