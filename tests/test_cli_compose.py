@@ -377,6 +377,53 @@ def test_examples_makefile_builds_and_rebuilds_only_what_changed(tmp_path):
     assert subprocess.run([*make, "-q"], env=env).returncode == 0
 
 
+def test_the_wipe_example_mixes_kinds_on_the_shipped_library(tmp_path):
+    """examples/wipe_table.toml: a discrete approach, a rhythmic wipe, a discrete retreat."""
+    lib = tmp_path / "primitives.h5"
+    shutil.copy(REPO / "library" / "primitives.h5", lib)
+    example = REPO / "examples" / "wipe_table.toml"
+    r = run("compose", "--library", lib, example, "--json")
+    assert r.exit_code == 0, r.stderr
+    s = json.loads(r.stdout)
+    assert s["task"] == "wipe_table" and [st["primitive"] for st in s["steps"]] == [
+        "s_1",
+        "wiping",
+        "o_1",
+    ]
+    assert s["max_jump"] == {"position": 0.0, "velocity": 0.0, "acceleration": 0.0}
+    approach, wipe, retreat = s["steps"]
+    assert wipe["duration"] == pytest.approx(3 * 1.25 * 1.1, rel=1e-6)
+    assert wipe["goal"] is None and wipe["period"] == pytest.approx(1.375, rel=1e-6)
+    # no anchor given: the wipe's anchor followed the approach to (0.6, 0.05)
+    assert abs(wipe["anchor"]["x"] - 0.6) < 0.02 and abs(wipe["anchor"]["y"] - 0.05) < 0.01
+    assert approach["final_error"] < 1e-3 and retreat["final_error"] < 1e-3
+    assert s["goal"] == {"x": 0.0, "y": 0.0} and s["final_error"] < 1e-3
+    out = tmp_path / "wipe.csv"
+    r = run(
+        "compose",
+        "--library",
+        lib,
+        example,
+        "-o",
+        out,
+        "--save",
+        "wipe",
+        "--rrd",
+        tmp_path / "w.rrd",
+    )
+    assert r.exit_code == 0, r.stderr
+    header, data = read_csv_text(out.read_text())
+    assert header == ["t", "x", "x_vel", "x_acc", "y", "y_vel", "y_acc"]
+    t, x, v = data[:, 0], data[:, 1::3], data[:, 2::3]
+    fd = (x[2:] - x[:-2]) / (t[2:, None] - t[:-2, None])
+    assert np.abs(fd - v[1:-1]).max() < 0.05  # no jump anywhere (a jump J shows as J / 2 dt)
+    again = tmp_path / "again.csv"
+    assert run("compose", "--library", lib, "wipe", "-o", again).exit_code == 0
+    assert again.read_bytes() == out.read_bytes()  # the stored task keeps its kind options
+    r = run("inspect", "--library", lib, "wipe", "--json")
+    assert json.loads(r.stdout)["steps"][1]["options"] == {"cycles": 3.0, "amplitude": 0.8}
+
+
 def test_stdout_is_for_one_output(pour_lib):
     r = run("compose", "--library", pour_lib, "pour", "-o", "-", "--json")
     assert r.exit_code == 2

@@ -65,9 +65,9 @@ def test_rest_thresholds_are_settable(pour):
     # a rest must last 0.45 s: only the longer rests cut (0.4 s ones join their movements)
     seg = segment_auto(pour, rest_time=0.45)
     assert len(seg.bounds) < 6
-    with pytest.raises(UsageError, match=r"--rest-speed must be a fraction"):
+    with pytest.raises(UsageError, match=r"^rest_speed must be a fraction"):
         segment_auto(pour, rest_speed=1.5)
-    with pytest.raises(UsageError, match=r"--rest-time must be positive"):
+    with pytest.raises(UsageError, match=r"^rest_time must be positive"):
         segment_auto(pour, rest_time=0)
 
 
@@ -118,7 +118,7 @@ def test_cuts_at_given_times(pour):
 def test_segment_option():
     assert parse_segment("auto") == ("auto", [])
     assert parse_segment("at=1.5, 3") == ("at", [1.5, 3.0])
-    with pytest.raises(UsageError, match=r"^--segment must be 'auto' or 'at=T1,T2,...', got 'x'$"):
+    with pytest.raises(UsageError, match=r"^segment must be 'auto' or 'at=T1,T2,...', got 'x'$"):
         parse_segment("x")
     with pytest.raises(UsageError, match=r"'y' is not a number"):
         parse_segment("at=1,y")

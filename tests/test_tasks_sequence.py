@@ -9,8 +9,9 @@ from dmpctl.core.demo import Demo
 from dmpctl.core.discrete.fit import learn
 from dmpctl.core.discrete.rollout import rollout
 from dmpctl.errors import DataError
+from dmpctl.tasks.blend import smoothstep
 from dmpctl.tasks.model import GoalSpec, Step, Task
-from dmpctl.tasks.sequence import compose, smoothstep
+from dmpctl.tasks.sequence import compose
 
 
 def minjerk_demo(a, b, T, names=("x", "y"), rate=100, curve=0.0):

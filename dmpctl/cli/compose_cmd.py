@@ -24,14 +24,14 @@ def is_task_file(target: str) -> bool:
 
 def load_target(lib, target: str):
     """``(task, names, primitives, label, source meta)`` of a task file or a stored task."""
-    from dmpctl.tasks.sequence import check_dimensions
+    from dmpctl.tasks.sequence import check_steps
     from dmpctl.tasks.store import load_primitives, load_stored_task
     from dmpctl.tasks.taskfile import read_task_file
 
     if is_task_file(target):
         task = read_task_file(target)
         prims = load_primitives(lib, task)
-        names = check_dimensions(task, prims)
+        names = check_steps(task, prims)  # before anything is rolled out
         label = task.name or (
             "task" if target == "-" else os.path.splitext(os.path.basename(target))[0]
         )
@@ -121,7 +121,7 @@ def compose(task, output, rrd, demo_path, save_name, replace, tags, as_json, lib
         demo = load_demo(demo_path) if demo_path else None
         obstacles = [o for s in spec.steps for o in s.obstacles]
         kw = {}
-        if obstacles and len(names) in (2, 3):
+        if obstacles and len(result.points) in (2, 3):
             import numpy as np
 
             o = np.array(obstacles)
@@ -129,7 +129,16 @@ def compose(task, output, rrd, demo_path, save_name, replace, tags, as_json, lib
         write_rrd(rrd, [traj], demo=demo, labels=[save_name or label], **kw)
     if save_name is not None:
         meta = task_meta(created=created_timestamp(), source=source, tags=tags)
-        save_task(lib, save_name, spec, names, float(traj.t[-1]), meta, replace=replace)
+        save_task(
+            lib,
+            save_name,
+            spec,
+            names,
+            float(traj.t[-1]),
+            meta,
+            replace=replace,
+            point_names=result.points,
+        )
         click.echo(
             f"stored task {save_name}: {len(spec.steps)} steps, {traj.t[-1]:.3f} s", err=True
         )

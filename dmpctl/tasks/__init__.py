@@ -4,7 +4,7 @@ Entry points (imported lazily, so ``import dmpctl.tasks`` costs nothing)::
 
     from dmpctl.tasks import read_task_file, compose, load_primitives
     task = read_task_file("examples/pour_new_cup.toml")     # Task (steps name primitives)
-    prims = load_primitives(Library("lib.h5"), task)         # name -> DMP
+    prims = load_primitives(Library("lib.h5"), task)         # name -> primitive (any kind)
     result = compose(task, prims)                            # Composition
     result.trajectory                                        # one continuous Trajectory
     result.summary()["boundaries"]                           # jumps at each hand-over
@@ -16,11 +16,14 @@ Entry points (imported lazily, so ``import dmpctl.tasks`` costs nothing)::
 
 Modules: :mod:`~dmpctl.tasks.model` (``Task``, ``Step``, ``GoalSpec``, records),
 :mod:`~dmpctl.tasks.taskfile` (TOML), :mod:`~dmpctl.tasks.sequence` (``compose``),
-:mod:`~dmpctl.tasks.segment`, :mod:`~dmpctl.tasks.store` (the library).
+:mod:`~dmpctl.tasks.blend` (hand-over and cross-fade), :mod:`~dmpctl.tasks.result`
+(``Composition``), :mod:`~dmpctl.tasks.segment`, :mod:`~dmpctl.tasks.store` (the library).
 The task file format and the record layout are in ``docs/compose.md``.
 """
 
 from __future__ import annotations
+
+from dmpctl.core.lazy import lazy_exports
 
 _LAZY = {
     "Task": "dmpctl.tasks.model",
@@ -31,8 +34,8 @@ _LAZY = {
     "read_task_file": "dmpctl.tasks.taskfile",
     "parse_task": "dmpctl.tasks.taskfile",
     "compose": "dmpctl.tasks.sequence",
-    "Composition": "dmpctl.tasks.sequence",
-    "smoothstep": "dmpctl.tasks.sequence",
+    "Composition": "dmpctl.tasks.result",
+    "smoothstep": "dmpctl.tasks.blend",
     "segment_auto": "dmpctl.tasks.segment",
     "segment_at": "dmpctl.tasks.segment",
     "Segmentation": "dmpctl.tasks.segment",
@@ -45,12 +48,4 @@ _LAZY = {
 __all__ = list(_LAZY)
 
 
-def __getattr__(name: str):
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module 'dmpctl.tasks' has no attribute {name!r}")
-    import importlib
-
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
+__getattr__, __dir__ = lazy_exports(globals(), _LAZY)

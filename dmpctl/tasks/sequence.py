@@ -1,208 +1,154 @@
 """Rolling a task out: steps in sequence, handed over state to state, optionally blended.
 
-Timing. Step k's movement lasts ``T_k`` (its ``duration``, ``tau`` times the
-learned duration, or the learned duration); then its DMP keeps running for
-``hold_k`` seconds (plus the next step's ``wait``), resting at its goal. The
-next step's rollout starts ``blend`` seconds before that span ends, from the
-state (position and velocity) of the previous step's rollout at that instant,
-so its start velocity is the previous step's velocity there. The task starts
-at rest at its start (default: the first primitive's learned start), after the
-first step's ``wait``. Total time: ``wait_1 + sum(T_k + hold_k + wait_k+1) -
-(n - 1) blend``.
+Every step is rolled out through the primitive interface
+(:mod:`dmpctl.core.primitive`), whatever its kind: ``prim.rollout(RolloutRequest(
+state=<hand-over>, goal=..., duration=... or time_scale=tau, grid=<the step's samples>,
+options=<its kind options>, couplings=<obstacle terms>))``, and the next step starts
+from ``prim.handover(traj, k)``.
+
+Timing. Step k's movement lasts ``T_k = prim.movement_duration(request)``: its
+``duration``, or ``tau`` times the kind's own timing (a discrete or pose step:
+the learned duration; a rhythmic one: its ``cycles`` times its period). Then its
+primitive keeps running for ``hold_k`` seconds (plus the next step's ``wait``): a
+discrete one rests at its goal, a rhythmic one goes on oscillating. The next
+step's rollout starts ``blend`` seconds before that span ends, from the state of
+the previous step's rollout at that instant. The task starts at rest at its
+start (the first step's own start, or ``[task] start``), after the first step's
+``wait``. Total time: ``wait_1 + sum(T_k + hold_k + wait_k+1) - (n - 1) blend``.
 
 The output lies on one uniform grid of step ``dt`` (default: the smallest
 learned dt of the primitives), adjusted by less than half a step over the whole
 task so that it lands on the end; every hand-over is on a grid sample (holds
 and the blend are rounded to the grid, the movements' time constants are not).
 
-Hand-over. Without blending, sample ``t_k`` belongs to the new step: the
-position and the velocity are continuous (the new rollout starts from the old
-state), the acceleration jumps by the difference of the two systems'
+Hand-over, per kind (the kinds implement it; nothing here asks which kind a step is):
+
+* discrete: the new rollout starts exactly at the old position and velocity;
+* rhythmic: it starts exactly at the old state; without ``anchor`` (or a goal) its
+  anchor is shifted so that its cycle begins there, and it converges onto the cycle;
+  the next step starts where it is when it hands over;
+* pose: position and velocity as above; the orientation and its rate hand over as
+  the quaternion columns q, dq/dt (the new rollout meets them to rounding, about
+  1e-15). q and -q are one orientation: a step whose quaternion starts on the other
+  sign has its quaternion columns negated.
+
+Without blending, sample ``t_k`` belongs to the new step: position and velocity
+are continuous, the acceleration jumps by the difference of the two systems'
 accelerations. With ``blend = B > 0`` the two rollouts are cross-faded over
-``[t_k, t_k + B]`` with the quintic smoothstep ``w(r) = 10 r^3 - 15 r^4 + 6
-r^5`` (w, w' and w'' are 0 at r = 0 and w = 1, w' = w'' = 0 at r = 1)::
+``[t_k, t_k + B]`` (:mod:`dmpctl.tasks.blend`: position, velocity and
+acceleration continuous; a pose's quaternion renormalized). The jumps reported
+per boundary are measured between the one-sided states at the hand-over (and,
+with blending, at both edges of the window).
 
-    x = (1 - w) x_old + w x_new
-    v = (1 - w) v_old + w v_new + w' (x_new - x_old)
-    a = (1 - w) a_old + w a_new + 2 w' (v_new - v_old) + w'' (x_new - x_old)
-
-so position, velocity and acceleration are continuous across the window (the
-written v and a are the exact derivatives of the written x). The jumps
-reported per boundary are measured between the one-sided states at the
-hand-over (and, with blending, at both edges of the window).
+Consecutive steps must share their dimension names (and point coordinates):
+:func:`check_steps` refuses a task whose steps cannot meet, before any rollout.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
-from dmpctl.core.discrete.model import DMP
+from dmpctl.core.primitive import Primitive, Rollout, RolloutRequest, State
 from dmpctl.core.trajectory import Trajectory
 from dmpctl.errors import DataError, UsageError
-from dmpctl.tasks.model import Step, Task
+from dmpctl.tasks.blend import crossfade, jumps
+from dmpctl.tasks.model import GoalSpec, Step, Task
+from dmpctl.tasks.result import Boundary, Composition, StepResult
 
-#: Builds the coupling terms of a step with obstacles: (step, names, where) -> terms.
+__all__ = ["Composition", "check_dimensions", "check_steps", "compose", "step_clearance"]
+
+#: Builds the coupling terms of a step with obstacles: (step, point names, where) -> terms.
 CouplingFactory = Callable[[Step, Sequence[str], str], Sequence[Any]]
 
 
-@dataclass(frozen=True)
-class StepResult:
-    """What one step did (times in seconds from the task's start)."""
-
-    index: int  # 0-based
-    primitive: str
-    t_start: float  # its rollout starts (the hand-over into it)
-    t_move_end: float  # t_start + duration
-    t_end: float  # the next step takes over (or the task ends)
-    duration: float
-    start: np.ndarray
-    goal: np.ndarray
-    final_error: float  # max |x(t_end) - goal|
-    min_clearance: float | None = None  # to the step's obstacles' surfaces
-
-    def to_json(self, names: Sequence[str]) -> dict[str, Any]:
-        out = {
-            "step": self.index + 1,
-            "primitive": self.primitive,
-            "t_start": self.t_start,
-            "t_move_end": self.t_move_end,
-            "t_end": self.t_end,
-            "duration": self.duration,
-            "start": dict(zip(names, self.start.tolist(), strict=True)),
-            "goal": dict(zip(names, self.goal.tolist(), strict=True)),
-            "final_error": self.final_error,
-        }
-        if self.min_clearance is not None:
-            out["min_clearance"] = self.min_clearance
-        return out
-
-
-@dataclass(frozen=True)
-class Boundary:
-    """The hand-over from step ``after`` to the next (1-based), and its jumps.
-
-    Jumps are the largest absolute difference over the dimensions between the
-    states on either side (position, velocity per s, acceleration per s^2).
-    """
-
-    after: int
-    t: float
-    blend: float
-    jump_pos: float
-    jump_vel: float
-    jump_acc: float
-
-    def to_json(self) -> dict[str, Any]:
-        return {
-            "after_step": self.after,
-            "t": self.t,
-            "blend": self.blend,
-            "jump_pos": self.jump_pos,
-            "jump_vel": self.jump_vel,
-            "jump_acc": self.jump_acc,
-        }
-
-
-@dataclass(frozen=True)
-class Composition:
-    """A task rolled out: one continuous trajectory, per-step results, boundaries."""
-
-    trajectory: Trajectory
-    steps: tuple[StepResult, ...]
-    boundaries: tuple[Boundary, ...]
-    blend: float
-    dt: float
-
-    @property
-    def names(self) -> tuple[str, ...]:
-        return self.trajectory.names
-
-    def max_jumps(self) -> dict[str, float]:
-        """The largest jump over all boundaries (0 when there is one step)."""
-        b = self.boundaries
-        return {
-            "position": max((x.jump_pos for x in b), default=0.0),
-            "velocity": max((x.jump_vel for x in b), default=0.0),
-            "acceleration": max((x.jump_acc for x in b), default=0.0),
-        }
-
-    def summary(self, name: str | None = None) -> dict[str, Any]:
-        """A JSON-ready summary (like ``dmpctl rollout --json``, plus steps and boundaries)."""
-        from dmpctl.core.batch import peak
-
-        traj, names = self.trajectory, self.names
-        last = self.steps[-1]
-        err = np.abs(traj.x[-1] - last.goal)
-        return {
-            "task": name,
-            "duration": float(traj.t[-1]),
-            "dt": self.dt,
-            "n_steps": int(traj.n_steps),
-            "blend": self.blend,
-            "start": dict(zip(names, traj.x[0].tolist(), strict=True)),
-            "end": dict(zip(names, traj.x[-1].tolist(), strict=True)),
-            "goal": dict(zip(names, last.goal.tolist(), strict=True)),
-            "final_error": float(err.max()),
-            "peak_vel": dict(zip(names, peak(np.abs(traj.v)).tolist(), strict=True)),
-            "peak_acc": dict(zip(names, peak(np.abs(traj.a)).tolist(), strict=True)),
-            "steps": [s.to_json(names) for s in self.steps],
-            "boundaries": [b.to_json() for b in self.boundaries],
-            "max_jump": self.max_jumps(),
-        }
-
-
-def smoothstep(r: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Quintic smoothstep ``w(r)`` and its first two derivatives in r, for r in [0, 1]."""
-    r = np.clip(r, 0.0, 1.0)
-    w = r * r * r * (10.0 + r * (-15.0 + 6.0 * r))
-    dw = 30.0 * r * r * (1.0 - r) ** 2
-    ddw = 60.0 * r * (1.0 - r) * (1.0 - 2.0 * r)
-    return w, dw, ddw
-
-
-def step_duration(step: Step, dmp: DMP) -> float:
-    """The movement's duration in seconds: ``duration``, ``tau`` x learned, or learned."""
-    if step.duration is not None:
-        return float(step.duration)
-    if step.tau is not None:
-        return float(dmp.tau * step.tau)
-    return float(dmp.tau)
-
-
-def check_dimensions(task: Task, prims: Mapping[str, DMP]) -> tuple[str, ...]:
+def check_dimensions(task: Task, prims: Mapping[str, Primitive]) -> tuple[str, ...]:
     """The steps' common dimension names; DataError at the first step that differs."""
-    names = prims[task.steps[0].primitive].names
+    first = prims[task.steps[0].primitive]
     for i in range(1, len(task.steps)):
         prev, cur = task.steps[i - 1].primitive, task.steps[i].primitive
-        a, b = prims[prev].names, prims[cur].names
-        if a != b:
-            raise DataError(
-                f"{task.where(i)}primitive {cur!r} has dimensions {', '.join(b)}, but step "
-                f"{i} ({prev!r}) has {', '.join(a)}: consecutive steps must share "
-                "dimension names"
-            )
-    return tuple(names)
+        for what in ("names", "point_names"):
+            a, b = getattr(prims[prev], what), getattr(prims[cur], what)
+            if a != b:
+                dims = "dimensions" if what == "names" else "point coordinates"
+                raise DataError(
+                    f"{task.where(i)}primitive {cur!r} has {dims} {', '.join(b)}, but step "
+                    f"{i} ({prev!r}) has {', '.join(a)}: consecutive steps must share "
+                    "dimension names"
+                )
+    return tuple(first.names)
+
+
+def check_steps(task: Task, prims: Mapping[str, Primitive]) -> tuple[str, ...]:
+    """The steps' common dimension names, once every step is known to fit its primitive.
+
+    Raises
+    ------
+    DataError
+        A primitive not in ``prims``, steps that cannot meet
+        (:func:`check_dimensions`), or a kind option that a step's primitive does not
+        take (``t.toml: step 2: cycles does not apply to primitive 'o_1' (discrete;
+        its kind options: none)``).
+    """
+    if not task.steps:
+        raise DataError(f"{task.where()}the task has no steps")
+    missing = [p for p in task.primitives if p not in prims]
+    if missing:
+        raise DataError(f"{task.where()}no primitive {missing[0]!r} given")
+    names = check_dimensions(task, prims)
+    for i, step in enumerate(task.steps):
+        prim = prims[step.primitive]
+        own = [o.name for o in prim.rollout_options]
+        for key, _ in step.options:
+            if key not in own:
+                raise DataError(
+                    f"{task.where(i)}{key} does not apply to primitive {step.primitive!r} "
+                    f"({prim.kind}; its kind options: {', '.join(own) or 'none'})"
+                )
+    return names
+
+
+@dataclass(frozen=True)
+class _Plan:
+    """A step ready to roll out: its primitive, its request without the state, goal and
+    grid, and its movement's duration in seconds."""
+
+    prim: Primitive
+    request: RolloutRequest
+    duration: float
+
+
+@dataclass(frozen=True)
+class _Layout:
+    """The task's grid (``n`` samples of step ``h``) and each step's first and last sample
+    (the last is inside the next step's blend window of ``nb`` samples)."""
+
+    h: float
+    n: int
+    first: tuple[int, ...]
+    last: tuple[int, ...]
+    nb: int
 
 
 def compose(
     task: Task,
-    prims: Mapping[str, DMP],
+    prims: Mapping[str, Primitive],
     *,
     couplings: CouplingFactory | None = None,
 ) -> Composition:
-    """Roll ``task`` out with the primitives ``prims`` (name -> DMP) into one trajectory.
+    """Roll ``task`` out with the primitives ``prims`` (name -> primitive) into one trajectory.
 
     Parameters
     ----------
     task : Task
         Its steps' primitives must all be in ``prims`` and share dimension names.
-    prims : mapping of str to DMP
+    prims : mapping of str to Primitive
     couplings : callable, optional
-        ``couplings(step, names, where) -> terms`` for steps with obstacles (the
+        ``couplings(step, point_names, where) -> terms`` for steps with obstacles (the
         terms are added to the transformation system, :mod:`dmpctl.core.coupling`).
         Default: :func:`obstacle_couplings`.
 
@@ -213,40 +159,109 @@ def compose(
     Raises
     ------
     DataError
-        Dimension mismatches, goals of the wrong length, a blend or dt that does
-        not fit the steps.
-    UsageError
-        Obstacles when obstacle avoidance is not available.
+        Steps that cannot meet, goals of the wrong length, options a step's kind does
+        not take or refuses, a blend or dt that does not fit the steps.
     """
-    if not task.steps:
-        raise DataError(f"{task.where()}the task has no steps")
-    missing = [p for p in task.primitives if p not in prims]
-    if missing:
-        raise DataError(f"{task.where()}no primitive {missing[0]!r} given")
-    names = check_dimensions(task, prims)
-    task = task.resolved(names)
-    steps = task.steps
-    n, d = len(steps), len(names)
-    dmps = [prims[s.primitive] for s in steps]
-    T = [step_duration(s, m) for s, m in zip(steps, dmps, strict=True)]
-    terms: list[Sequence[Any]] = []
-    for i, s in enumerate(steps):
-        if s.obstacles:
-            for j, o in enumerate(s.obstacles):
-                if len(o) != d + 1:
-                    raise DataError(
-                        f"{task.where(i)}obstacles[{j}] has {len(o)} numbers, but primitive "
-                        f"{s.primitive!r} has {d} dimensions ({', '.join(names)}): give "
-                        f"[{', '.join(names)}, r]"
-                    )
-            where = task.where(i)
-            if couplings is None:
-                terms.append(obstacle_couplings(s, names, where, prims[s.primitive]))
-            else:
-                terms.append(couplings(s, names, where))
+    names = check_steps(task, prims)
+    points = tuple(prims[task.steps[0].primitive].point_names)
+    task = task.resolved(names, points)
+    plans = [_plan(task, i, prims, couplings) for i in range(len(task.steps))]
+    dt = task.dt if task.dt is not None else min(p.prim.dt for p in plans)
+    lay = _layout(task, [p.duration for p in plans], dt)
+    cols = [names.index(p) for p in points]
+    out = np.empty((3, lay.n, len(names)))
+    results: list[StepResult] = []
+    bounds: list[Boundary] = []
+    prev: tuple[Primitive, Trajectory, np.ndarray] | None = None  # as written
+    for i, (step, plan) in enumerate(zip(task.steps, plans, strict=True)):
+        lo = lay.first[i]
+        if prev is None:
+            state = _start(task, plan, lay.h)
         else:
-            terms.append(())
+            state = prev[0].handover(prev[1], lo - lay.first[i - 1])
+        goal = _goal(step, plan.prim, state.x[cols])
+        grid = np.arange(lay.last[i] - lo + 1) * lay.h
+        with _located(task.where(i)):
+            r = plan.prim.rollout(replace(plan.request, state=state, goal=goal, grid=grid))
+        quat = _orientation_columns(r)
+        seg = np.stack([r.traj.x, r.traj.v, r.traj.a])
+        if prev is not None and quat is not None and np.dot(seg[0, 0, quat], state.x[quat]) < 0:
+            seg[:, :, quat] *= -1.0  # the same orientations, on the hand-over's sign
+        if prev is None:
+            out[:, :lo] = 0.0
+            out[0, :lo] = seg[0, 0]  # at rest where the first step starts
+            out[:, lo : lo + seg.shape[1]] = seg
+        else:
+            j0 = lo - lay.first[i - 1]
+            old = prev[2][:, j0 : j0 + lay.nb + 1]
+            bounds.append(_hand_over(out, lo, old, seg, lay, quat, i))
+        hand = (lay.first[i + 1] if i + 1 < len(plans) else lay.n - 1) - lo
+        results.append(_result(step, i, plan, r, lo, hand, lay.h))
+        prev = (plan.prim, Trajectory(grid, seg[0], seg[1], seg[2], names), seg)
+    traj = Trajectory(np.arange(lay.n) * lay.h, out[0], out[1], out[2], names)
+    results = [
+        replace(r, min_clearance=step_clearance(s, r, traj, cols)) if s.obstacles else r
+        for s, r in zip(task.steps, results, strict=True)
+    ]
+    nb_time = float(lay.nb * lay.h)
+    return Composition(traj, tuple(results), tuple(bounds), nb_time, float(lay.h), points)
 
+
+@contextmanager
+def _located(where: str) -> Iterator[None]:
+    """A kind's refusal of a step's request, as a DataError naming the task and step."""
+    try:
+        yield
+    except (DataError, UsageError) as e:
+        raise DataError(f"{where}{e}") from None
+
+
+def _plan(task: Task, i: int, prims: Mapping[str, Primitive], couplings) -> _Plan:
+    """Step ``i``'s request (timing, kind options, obstacle terms) and movement duration."""
+    step, where = task.steps[i], task.where(i)
+    prim = prims[step.primitive]
+    terms: Sequence[Any] = ()
+    if step.obstacles:
+        points = prim.point_names
+        for j, o in enumerate(step.obstacles):
+            if len(o) != len(points) + 1:
+                raise DataError(
+                    f"{where}obstacles[{j}] has {len(o)} numbers, but primitive "
+                    f"{step.primitive!r} has {len(points)} dimensions ({', '.join(points)}): "
+                    f"give [{', '.join(points)}, r]"
+                )
+        if couplings is not None:
+            terms = couplings(step, points, where)
+        else:
+            terms = obstacle_couplings(step, prim, where)
+    request = RolloutRequest(
+        duration=step.duration,
+        time_scale=1.0 if step.tau is None else step.tau,
+        options=_options(step, prim),
+        couplings=tuple(terms),
+    )
+    with _located(where):
+        duration = float(prim.movement_duration(request))
+    return _Plan(prim, request, duration)
+
+
+def _options(step: Step, prim: Primitive) -> dict[str, Any]:
+    """The step's kind options as the kind takes them (a point's missing values: the
+    primitive's learned goal, as on the command line)."""
+    out: dict[str, Any] = {}
+    for key, value in step.options:
+        if isinstance(value, GoalSpec):
+            given = np.array(value.values, dtype=float)
+            value = np.where(np.isnan(given), prim.goal, given)
+        elif isinstance(value, tuple):
+            value = np.array(value, dtype=float)
+        out[key] = value
+    return out
+
+
+def _layout(task: Task, T: Sequence[float], dt: float) -> _Layout:
+    """Lay the steps (movement durations ``T``) out on one grid; DataError if they do not fit."""
+    steps, n = task.steps, len(task.steps)
     # Spans: the movement, its hold, and the next step's wait.
     span = [T[i] + steps[i].hold + (steps[i + 1].wait if i + 1 < n else 0.0) for i in range(n)]
     blend = float(task.blend) if n > 1 else 0.0
@@ -258,7 +273,6 @@ def compose(
                 f"({steps[i].primitive!r}): its duration plus hold is {span[i]:g} s, and a step "
                 "must last at least as long as the blends into and out of it"
             )
-    dt = task.dt if task.dt is not None else min(m.dt for m in dmps)
     for i in range(n):
         if dt > T[i]:
             raise DataError(
@@ -270,145 +284,127 @@ def compose(
     total = starts[-1] + span[-1]
     N = max(2, int(round(total / dt)) + 1)
     h = total / (N - 1)
-    idx = [int(round(s / h)) for s in starts]
+    first = [int(round(s / h)) for s in starts]
     nb = int(round(blend / h))
-    ends = [idx[i + 1] + nb for i in range(n - 1)] + [N - 1]
+    last = [first[i + 1] + nb for i in range(n - 1)] + [N - 1]
     for i in range(n):
         fade_in = nb if i > 0 else 0
-        if ends[i] - idx[i] < 1 or (i + 1 < n and idx[i] + fade_in > idx[i + 1]):
+        if last[i] - first[i] < 1 or (i + 1 < n and first[i] + fade_in > first[i + 1]):
             raise DataError(
                 f"{task.where(i)}the step is too short for the time step ({h:g} s) and the blend"
             )
-    t = np.arange(N) * h
-    X = np.empty((N, d))
-    V = np.empty((N, d))
-    A = np.empty((N, d))
+    return _Layout(h, N, tuple(first), tuple(last), nb)
 
-    start = dmps[0].x0.copy()
+
+def _start(task: Task, plan: _Plan, h: float) -> State:
+    """Where the task starts, at rest: ``[task] start`` over the first primitive's names,
+    the rest from the first step's own start (the first sample of its rollout from its
+    learned start, to its goal if absolute, with its options)."""
+    step = task.steps[0]
+    goal = _goal(step, plan.prim, None) if step.goal.mode == "absolute" else None
+    request = replace(plan.request, goal=goal, grid=np.array([0.0, h]), couplings=())
+    with _located(task.where(0)):
+        own = plan.prim.handover(plan.prim.rollout(request).traj, 0).x
+    x = own
     if task.start is not None:
         given = np.array(task.start.values, dtype=float)
-        start = np.where(np.isnan(given), start, given)
-    X[: idx[0]] = start
-    V[: idx[0]] = 0.0
-    A[: idx[0]] = 0.0
-
-    results: list[StepResult] = []
-    bounds: list[Boundary] = []
-    prev: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
-    x0, v0 = start, np.zeros(d)
-    for i, (s, dmp) in enumerate(zip(steps, dmps, strict=True)):
-        if prev is not None:
-            j = idx[i] - idx[i - 1]
-            x0, v0 = prev[0][j].copy(), prev[1][j].copy()
-        goal = _goal(s, dmp, x0)
-        m = ends[i] - idx[i] + 1
-        Xk, Vk, Ak = _roll(dmp, x0, goal, v0, T[i], np.arange(m) * h, terms[i])
-        lo = idx[i]
-        if prev is None:
-            X[lo : lo + m], V[lo : lo + m], A[lo : lo + m] = Xk, Vk, Ak
-        else:
-            j0 = idx[i] - idx[i - 1]
-            Xp, Vp, Ap = (a[j0 : j0 + nb + 1] for a in prev)
-            if nb == 0:
-                X[lo : lo + m], V[lo : lo + m], A[lo : lo + m] = Xk, Vk, Ak
-                jumps = (Xk[0] - Xp[0], Vk[0] - Vp[0], Ak[0] - Ap[0])
-                jp, jv, ja = (float(np.abs(q).max()) for q in jumps)
-            else:
-                B = nb * h
-                w, dw, ddw = smoothstep(np.arange(nb + 1) / nb)
-                w, dw, ddw = w[:, None], (dw / B)[:, None], (ddw / (B * B))[:, None]
-                Xn, Vn, An = Xk[: nb + 1], Vk[: nb + 1], Ak[: nb + 1]
-                dx, dv = Xn - Xp, Vn - Vp
-                Xc = (1.0 - w) * Xp + w * Xn
-                Vc = (1.0 - w) * Vp + w * Vn + dw * dx
-                Ac = (1.0 - w) * Ap + w * An + 2.0 * dw * dv + ddw * dx
-                X[lo : lo + nb + 1], V[lo : lo + nb + 1], A[lo : lo + nb + 1] = Xc, Vc, Ac
-                X[lo + nb + 1 : lo + m] = Xk[nb + 1 :]
-                V[lo + nb + 1 : lo + m] = Vk[nb + 1 :]
-                A[lo + nb + 1 : lo + m] = Ak[nb + 1 :]
-                # one-sided states at both edges of the window
-                left = (Xc[0] - Xp[0], Vc[0] - Vp[0], Ac[0] - Ap[0])
-                right = (Xc[-1] - Xn[-1], Vc[-1] - Vn[-1], Ac[-1] - An[-1])
-                jp, jv, ja = (
-                    float(max(np.abs(a).max(), np.abs(b).max()))
-                    for a, b in zip(left, right, strict=True)
-                )
-            bounds.append(Boundary(i, float(t[lo]), float(nb * h), jp, jv, ja))
-        hand = (idx[i + 1] if i + 1 < n else N - 1) - lo
-        results.append(
-            StepResult(
-                index=i,
-                primitive=s.primitive,
-                t_start=float(t[lo]),
-                t_move_end=float(t[lo] + T[i]),
-                t_end=float(t[lo + hand]),
-                duration=T[i],
-                start=x0,
-                goal=goal,
-                final_error=float(np.abs(Xk[hand] - goal).max()),
-            )
-        )
-        prev = (Xk, Vk, Ak)
-    traj = Trajectory(t, X, V, A, names)
-    results = [
-        replace(r, min_clearance=step_clearance(s, r, traj)) if s.obstacles else r
-        for s, r in zip(steps, results, strict=True)
-    ]
-    return Composition(traj, tuple(results), tuple(bounds), float(nb * h), float(h))
+        x = np.where(np.isnan(given), own, given)
+    return State(x, np.zeros_like(x))
 
 
-def _goal(step: Step, dmp: DMP, x0: np.ndarray) -> np.ndarray:
+def _goal(step: Step, prim: Primitive, x0: np.ndarray | None) -> np.ndarray | None:
+    """The goal of the step's request (None: the learned one), over the point coordinates;
+    a relative goal is offset from ``x0``, the point where the step starts."""
     mode = step.goal.mode
     if mode == "learned":
-        return dmp.goal.copy()
+        return None
     values = np.array(step.goal.values, dtype=float)
     if mode == "absolute":
-        return np.where(np.isnan(values), dmp.goal, values)
+        return np.where(np.isnan(values), prim.goal, values)
     return x0 + np.nan_to_num(values, nan=0.0)
 
 
-def _roll(dmp: DMP, x0, goal, v0, duration: float, t: np.ndarray, terms: Sequence[Any]):
-    """x, v, a (n, d) of ``dmp`` on the uniform grid ``t`` (from 0), time constant ``duration``."""
-    if not terms:
-        from dmpctl.core.discrete.rollout import responses
-
-        st = responses(dmp, duration, t).combine(x0, goal, v0)
-        return st[0], st[1], st[2]
-    from dmpctl.core.coupling.stepper import DMPStepper
-
-    st = DMPStepper(dmp, x0=x0, goal=goal, v0=v0, duration=duration, couplings=terms)
-    n = t.shape[0]
-    X, V, A = (np.empty((n, dmp.n_dims)) for _ in range(3))
-    X[0], V[0], A[0] = st.x[0], st.xd[0], st.acceleration()[0]
-    h = float(t[1] - t[0])
-    for k in range(1, n):
-        st.step(h)
-        X[k], V[k], A[k] = st.x[0], st.xd[0], st.acceleration()[0]
-    return X, V, A
+def _orientation_columns(r: Rollout) -> slice | None:
+    """The four columns of ``r.traj`` that hold the rollout's orientation (None: none)."""
+    if r.orientation is None:
+        return None
+    x = r.traj.x
+    for j in range(x.shape[1] - 3):
+        if np.array_equal(x[:, j : j + 4], r.orientation):
+            return slice(j, j + 4)
+    return None
 
 
-def obstacle_couplings(step: Step, names: Sequence[str], where: str, dmp) -> Sequence[Any]:
-    """The coupling terms that steer a step around its obstacles.
+def _hand_over(
+    out: np.ndarray,
+    lo: int,
+    old: np.ndarray,
+    new: np.ndarray,
+    lay: _Layout,
+    quat: slice | None,
+    i: int,
+) -> Boundary:
+    """Write step ``i``'s states ``new`` from sample ``lo`` on, cross-faded from ``old``
+    (the previous step's states from ``lo``); the boundary and its jumps."""
+    m, nb = new.shape[1], lay.nb
+    if nb == 0:
+        out[:, lo : lo + m] = new
+        j = jumps((new[:, 0], old[:, 0]))
+    else:
+        mixed = crossfade(old, new[:, : nb + 1], lay.h, quat)
+        out[:, lo : lo + nb + 1] = mixed
+        out[:, lo + nb + 1 : lo + m] = new[:, nb + 1 :]
+        j = jumps((mixed[:, 0], old[:, 0]), (mixed[:, -1], new[:, nb]))  # both edges
+    t = float(lo * lay.h)
+    return Boundary(i, t, float(nb * lay.h), j.position, j.velocity, j.acceleration)
 
-    The Park field's lambda is relative to the primitive's movement size, as on
-    the command line (:func:`dmpctl.core.coupling.obstacles.relative_lambda`).
+
+def _result(step: Step, i: int, plan: _Plan, r: Rollout, lo: int, hand: int, h: float):
+    """What step ``i`` did: its rollout ``r`` starts at sample ``lo`` of the task's grid
+    (step ``h``) and hands over at its own sample ``hand``."""
+    final = None
+    if r.goal is not None:
+        final = float(np.abs(r.path.x[hand] - r.goal).max())
+    t0 = float(lo * h)
+    return StepResult(
+        index=i,
+        primitive=step.primitive,
+        t_start=t0,
+        t_move_end=t0 + plan.duration,
+        t_end=float((lo + hand) * h),
+        duration=plan.duration,
+        start=r.traj.x[0].copy(),
+        goal=None if r.goal is None else np.array(r.goal, dtype=float),
+        final_error=final,
+        info=dict(r.info),
+    )
+
+
+def obstacle_couplings(step: Step, prim: Primitive, where: str) -> Sequence[Any]:
+    """The coupling terms that steer a step's primitive around its obstacles.
+
+    :class:`dmpctl.jobs.avoid.Avoidance`: the Park field's lambda is relative to the
+    primitive's movement size, as on the command line.
     """
-    from dmpctl.core.coupling.obstacles import Obstacles, avoidance, relative_lambda
+    from dmpctl.core.coupling.obstacles import Obstacles
+    from dmpctl.jobs.avoid import Avoidance
 
     o = np.array(step.obstacles, dtype=float)
-    lam = relative_lambda(dmp) if step.avoidance == "park" else None
-    try:
-        return [avoidance(Obstacles(o[:, :-1], o[:, -1]), step.avoidance, lam=lam)]
-    except (DataError, UsageError) as e:
-        raise type(e)(f"{where}{e}") from None
+    with _located(where):
+        return Avoidance(Obstacles(o[:, :-1], o[:, -1]), step.avoidance).terms(prim)
 
 
-def step_clearance(step: Step, result: StepResult, traj: Trajectory) -> float | None:
-    """Smallest distance to an obstacle's surface while ``step`` runs (None without any)."""
+def step_clearance(
+    step: Step, result: StepResult, traj: Trajectory, cols: Sequence[int] | None = None
+) -> float | None:
+    """Smallest distance to an obstacle's surface while ``step`` runs (None without any).
+
+    ``cols`` are the point coordinates' columns of ``traj`` (default: all).
+    """
     if not step.obstacles:
         return None
     o = np.array(step.obstacles, dtype=float)
     sel = (traj.t >= result.t_start - 1e-12) & (traj.t <= result.t_end + 1e-12)
-    x = traj.x[sel]
+    x = traj.x[sel] if cols is None else traj.x[sel][:, cols]
     d = np.sqrt(((x[:, None, :] - o[None, :, :-1]) ** 2).sum(axis=2)) - o[None, :, -1]
     return float(d.min())

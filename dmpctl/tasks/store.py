@@ -13,11 +13,18 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from dmpctl.errors import DataError, LibraryError, NotFoundError
-from dmpctl.tasks.model import Task, task_from_record, task_index, task_to_record
+from dmpctl.tasks.model import (
+    GoalSpec,
+    Task,
+    record_point_names,
+    task_from_record,
+    task_index,
+    task_to_record,
+)
 
 
 def load_primitives(lib, task: Task) -> dict[str, Any]:
-    """name -> DMP for every primitive of a task read from a file.
+    """name -> primitive (of any kind) for every primitive of a task read from a file.
 
     Raises
     ------
@@ -50,10 +57,11 @@ def load_stored_task(lib, name: str) -> tuple[Task, tuple[str, ...], dict[str, A
         No such task.
     LibraryError
         ``task 'pour' cannot run: step 3 uses primitive 'pour.3', which is no longer
-        in <library> (removed or renamed since the task was saved)``, or a primitive
-        whose dimensions changed.
+        in <library> (removed or renamed since the task was saved)``, a primitive
+        whose dimensions changed, or one that no longer takes a step's kind options.
     """
     from dmpctl.catalog import primitive_from_record
+    from dmpctl.tasks.sequence import check_steps
 
     record = lib.get(name, namespace="tasks")
     try:
@@ -79,6 +87,10 @@ def load_stored_task(lib, name: str) -> tuple[Task, tuple[str, ...], dict[str, A
                 f"{', '.join(dmp.names)}, but the task was saved for {', '.join(names)}"
             )
         prims[p] = dmp
+    try:
+        check_steps(task, prims)
+    except DataError as e:
+        raise LibraryError(f"task {name!r} cannot run: {e}") from None
     return task, tuple(names), prims
 
 
@@ -94,13 +106,19 @@ def task_meta(
 
 
 def task_records(
-    name: str, task: Task, names: Sequence[str], duration: float, meta: Mapping[str, Any]
+    name: str,
+    task: Task,
+    names: Sequence[str],
+    duration: float,
+    meta: Mapping[str, Any],
+    point_names: Sequence[str] | None = None,
 ) -> tuple[Any, dict[str, Any]]:
-    """``(record, index)`` to store ``task`` as ``name``."""
+    """``(record, index)`` to store ``task`` as ``name`` (goals over ``point_names``,
+    default ``names``)."""
     from dmpctl.storage import check_name
 
     check_name(name)
-    record = task_to_record(task, names, meta=meta)
+    record = task_to_record(task, names, meta=meta, point_names=point_names)
     return record, task_index(task, names, duration, meta)
 
 
@@ -113,10 +131,11 @@ def save_task(
     meta: Mapping[str, Any],
     *,
     replace: bool = False,
+    point_names: Sequence[str] | None = None,
 ) -> None:
     """Store ``task`` as ``name`` in one write, checking under the lock that its
     primitives are (still) there."""
-    record, index = task_records(name, task, names, duration, meta)
+    record, index = task_records(name, task, names, duration, meta, point_names)
     with lib.transaction() as tx:
         for i, step in enumerate(task.steps):
             if not tx.exists(step.primitive):
@@ -139,9 +158,10 @@ def describe_task(lib, name: str) -> dict[str, Any]:
         raise LibraryError(str(e)) from None
     summary = lib.summary(name, namespace="tasks")
     missing = sorted({p for p in task.primitives if not lib.exists(p)})
+    points = record_point_names(record)
     steps = []
     for s in task.steps:
-        entry: dict[str, Any] = {"primitive": s.primitive, "goal": s.goal.to_json(names)}
+        entry: dict[str, Any] = {"primitive": s.primitive, "goal": s.goal.to_json(points)}
         if s.duration is not None:
             entry["duration"] = s.duration
         if s.tau is not None:
@@ -150,6 +170,8 @@ def describe_task(lib, name: str) -> dict[str, Any]:
         entry["wait"] = s.wait
         if s.obstacles:
             entry["obstacles"] = [list(o) for o in s.obstacles]
+        if s.options:
+            entry["options"] = {k: _json_value(v, points) for k, v in s.options}
         steps.append(entry)
     info: dict[str, Any] = {
         "name": name,
@@ -166,6 +188,13 @@ def describe_task(lib, name: str) -> dict[str, Any]:
     }
     info.update({k: v for k, v in record.meta.items()})
     return info
+
+
+def _json_value(value: Any, points: Sequence[str]) -> Any:
+    """A kind option's value for JSON: a number, a list, or a point by dimension name."""
+    if isinstance(value, GoalSpec):
+        return value.to_json(points).get("values")
+    return list(value) if isinstance(value, tuple) else value
 
 
 def segment_task(

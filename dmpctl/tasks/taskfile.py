@@ -7,6 +7,7 @@ The schema (``docs/compose.md``)::
     blend = 0.1                 # seconds of cross-fade between consecutive steps (0)
     dt = 0.01                   # output step (default: the primitives' smallest dt)
     start = [0.0, -0.785, ...]  # or {panda_joint1 = 0.1}; default: the learned start
+                                # (the first primitive's columns: a pose x, y, z, qw, qx, qy, qz)
 
     [[step]]
     primitive = "pour.1"        # required
@@ -18,6 +19,14 @@ The schema (``docs/compose.md``)::
     hold = 0.4                  # seconds at rest after the movement
     wait = 0.5                  # seconds at rest before it
     obstacles = [[0.4, 0.1, 0.3, 0.05]]   # spheres x, y, z, radius
+    cycles = 4                  # and the kind options of the step's primitive:
+    # amplitude = 1.5 (or a list), anchor = [...] (or a table), period = 1.0,
+    # goal_quat = [w, x, y, z], ... (every name of dmpctl.kinds.rollout_options())
+
+A kind option is read by its type (``float``: a number; ``floats``: a number or
+a list; ``quaternion``: four numbers; ``vector``: a point like a goal, a list
+or a table); whether the step's primitive takes it is checked when the task is
+composed (:func:`dmpctl.tasks.sequence.check_steps`).
 
 Every problem is a :class:`~dmpctl.errors.DataError` naming the file, the step
 and the key; malformed TOML gives tomllib's message with its line and column.
@@ -113,7 +122,7 @@ def parse_task(text: str, source: str = "") -> Task:
 
 
 def _step(raw: dict[str, Any], pre: str) -> Step:
-    _unknown(raw, STEP_KEYS, f"{pre}unknown key")
+    _unknown(raw, STEP_KEYS + tuple(option_types()), f"{pre}unknown key")
     prim = raw.get("primitive")
     if prim is None:
         raise DataError(f"{pre}'primitive' is missing (the name of a primitive in the library)")
@@ -145,6 +154,8 @@ def _step(raw: dict[str, Any], pre: str) -> Step:
         raise DataError(
             f"{pre}avoidance must be {' or '.join(map(repr, AVOIDANCE))}, got {_show(avoidance)}"
         )
+    types = option_types()
+    options = tuple((k, _option(types[k], v, f"{pre}{k}")) for k, v in raw.items() if k in types)
     return Step(
         primitive=prim,
         goal=goal,
@@ -154,7 +165,33 @@ def _step(raw: dict[str, Any], pre: str) -> Step:
         wait=wait,
         obstacles=obstacles,
         avoidance=avoidance,
+        options=options,
     )
+
+
+def option_types() -> dict[str, str]:
+    """Every kind's rollout option name -> its type (``float``, ``floats``, ``vector``, ...)."""
+    from dmpctl.kinds import rollout_options
+
+    return {opt.name: opt.type for _, opt in rollout_options()}
+
+
+def _option(kind: str, value: Any, what: str) -> Any:
+    """A kind option's TOML value as :class:`~dmpctl.tasks.model.Step` holds it."""
+    if kind == "vector":
+        return _goal(value, "absolute", what)
+    if kind in ("float", "floats") and not isinstance(value, list):
+        return _finite(value, what)
+    if kind == "floats" and isinstance(value, list) and value:
+        return tuple(_finite(v, f"{what}[{i}]") for i, v in enumerate(value))
+    if kind == "quaternion" and isinstance(value, list) and len(value) == 4:
+        return tuple(_finite(v, f"{what}[{i}]") for i, v in enumerate(value))
+    need = {
+        "float": "a number",
+        "floats": "a number or a list of numbers",
+        "quaternion": "a list of 4 numbers [w, x, y, z]",
+    }[kind]
+    raise DataError(f"{what} must be {need}, got {_show(value)}")
 
 
 def _goal(value: Any, mode: str, what: str) -> GoalSpec:
