@@ -179,3 +179,28 @@ def test_cli_main_runs_as_a_module():
     )
     assert r.returncode == 0, r.stderr
     assert "Usage:" in r.stdout
+
+
+@pytest.mark.parametrize(
+    ("library_words", "command_line_words"),
+    [
+        ("a: 's' already exists (replace=True overwrites it)", "(use --replace to overwrite it)"),
+        ("f:4: repeated timestamp (dedupe=True keeps the first)", "(--dedupe keeps the first)"),
+        ("f.csv: take 4: the file holds 3", "f.csv: --take 4: the file holds 3"),
+        ("scheduler tcp://h:1: cannot reach", "--scheduler tcp://h:1: cannot reach"),
+    ],
+)
+def test_library_messages_name_options_on_the_command_line(library_words, command_line_words):
+    from dmpctl.cli.main import for_the_command_line
+
+    assert command_line_words in for_the_command_line(library_words)
+
+
+def test_segment_words_on_the_command_line():
+    from dmpctl.cli.main import for_the_command_line
+
+    assert for_the_command_line("segment must be 'auto'").startswith("--segment must")
+    assert for_the_command_line("rest_speed must be") == "--rest-speed must be"
+    assert "(see --rest-speed and --rest-time)" in for_the_command_line(
+        "no rest found (see rest_speed and rest_time)"
+    )

@@ -92,7 +92,8 @@ def test_learn_segment_stores_primitives_and_task_in_one_write(tmp_path, monkeyp
 def test_learn_segment_text_output(tmp_path):
     r = run("learn", "--library", tmp_path / "l.h5", POUR, "--segment", "auto", "--name", "p")
     assert r.exit_code == 0, r.stderr
-    lines = r.stdout.splitlines()
+    assert r.stdout == ""  # messages go to stderr
+    lines = r.stderr.splitlines()
     assert len(lines) == 7 and lines[0].startswith("stored p.1: discrete, 7 dims")
     assert lines[-1].startswith("stored task p: 6 steps, 10.000 s, reproduces the demonstration")
 

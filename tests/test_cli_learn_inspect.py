@@ -83,7 +83,7 @@ def test_relearning_needs_replace_and_leaves_library_unchanged(library):
     before = library.read_bytes()
     r = run("learn", "--library", library, SAMPLES / "strokes" / "s_1.csv", "--name", "s_1")
     assert r.exit_code == 1
-    assert r.stderr.startswith("Error: ") and "s_1" in r.stderr and "replace=True" in r.stderr
+    assert r.stderr.startswith("Error: ") and "s_1" in r.stderr and "--replace" in r.stderr
     assert library.read_bytes() == before
     r = run(
         "learn",
@@ -224,7 +224,7 @@ def test_take_selects_demonstrations(tmp_path):
     assert info["provenance"]["options"]["take"] == [2]
     r = run("learn", "--library", lib, src, "--take", "4", "--name", "x")
     assert r.exit_code == 2
-    assert r.stderr == f"Error: {src}: take 4: the file holds 3 demonstrations\n"
+    assert r.stderr == f"Error: {src}: --take 4: the file holds 3 demonstrations\n"
     r = run("learn", "--library", lib, src, "--take", "a", "--name", "x")
     assert r.exit_code == 2 and "--take: 'a' is not a demonstration number" in r.stderr
 

@@ -221,9 +221,7 @@ def _killing(marker: str, always: bool):
 
 def test_worker_killed_during_a_job_is_retried(cluster, demos, serial_lib, tmp_path, monkeypatch):
     marker = tmp_path / "killed"
-    monkeypatch.setattr(
-        dmpctl.parallel.each, "_learn_files", _killing(str(marker), always=False)
-    )
+    monkeypatch.setattr(dmpctl.parallel.each, "_learn_files", _killing(str(marker), always=False))
     lib = tmp_path / "lib.h5"
     r = run("learn", "--library", lib, "--each", *demos[:24], "--scheduler", cluster, env=EPOCH)
     assert r.exit_code == 0, r.stderr
@@ -240,9 +238,7 @@ def test_job_that_cannot_finish_leaves_the_library_untouched(cluster, demos, tmp
     assert r.exit_code == 0
     before = lib.read_bytes()
     marker = tmp_path / "killed"
-    monkeypatch.setattr(
-        dmpctl.parallel.each, "_learn_files", _killing(str(marker), always=True)
-    )
+    monkeypatch.setattr(dmpctl.parallel.each, "_learn_files", _killing(str(marker), always=True))
     args = ["--each", *demos[1:5], "--scheduler", cluster, "--chunk-size", "4"]  # one task
     r = run("learn", "--library", lib, *args)
     assert r.exit_code == 1

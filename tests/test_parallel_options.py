@@ -27,7 +27,7 @@ def no_dask(monkeypatch):
 def test_workers_without_dask(no_dask, tmp_path):
     r = run("learn", "--library", tmp_path / "lib.h5", "--each", STROKE, "--workers", "2")
     assert r.exit_code == 2
-    assert r.stderr == f"Error: workers needs Dask: {HINT}\n"
+    assert r.stderr == f"Error: --workers needs Dask: {HINT}\n"
     assert not (tmp_path / "lib.h5").exists()
 
 
@@ -35,7 +35,7 @@ def test_scheduler_without_dask(no_dask, library):
     args = ["generalize", "--library", library, "s_1", "--goal-grid", "x=0:1:3"]
     r = run(*args, "--scheduler", "tcp://127.0.0.1:8786")
     assert r.exit_code == 2
-    assert r.stderr == f"Error: scheduler needs Dask: {HINT}\n"
+    assert r.stderr == f"Error: --scheduler needs Dask: {HINT}\n"
     r = run(*args)  # serial runs need no Dask
     assert r.exit_code == 0, r.stderr
 
@@ -105,7 +105,7 @@ def test_unreachable_scheduler(library, monkeypatch):
     args = ["generalize", "--library", library, "s_1", "--goal-grid", "x=0:1:3"]
     r = run(*args, "--scheduler", address)
     assert r.exit_code == 1
-    assert r.stderr.startswith(f"Error: scheduler {address}: cannot reach the Dask scheduler (")
+    assert r.stderr.startswith(f"Error: --scheduler {address}: cannot reach the Dask scheduler (")
     assert r.stderr.count("\n") == 1
 
 

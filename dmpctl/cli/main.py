@@ -8,6 +8,7 @@ Errors are one ``Error: ...`` line on stderr (``--debug`` adds the traceback).
 from __future__ import annotations
 
 import os
+import re
 import sys
 import warnings
 
@@ -23,6 +24,24 @@ Examples:
   dmpctl rollout arm_reach --goal panda_joint1=0.4 -o out.csv
   dmpctl generalize arm_reach --goal-grid panda_joint1=0:0.5:11 --summary -
 """
+
+
+#: How the library names a parameter in a message -> what a user of the command types.
+#: Library code never names command-line options; its messages are worded for both.
+OPTION_WORDS = (
+    (re.compile(r"\(replace=True overwrites (it|them)\)"), r"(use --replace to overwrite \1)"),
+    (re.compile(r"\(dedupe=True keeps"), "(--dedupe keeps"),
+    (re.compile(r": take (\d)"), r": --take \1"),
+    (re.compile(r"^(workers|scheduler|segment) "), r"--\1 "),
+    (re.compile(r"\brest_(speed|time)\b"), r"--rest-\1"),
+)
+
+
+def for_the_command_line(message: str) -> str:
+    """``message`` with the library's parameter words as the options a user types."""
+    for pattern, option in OPTION_WORDS:
+        message = pattern.sub(option, message)
+    return message
 
 
 class DmpctlGroup(click.Group):
@@ -61,7 +80,7 @@ class DmpctlGroup(click.Group):
         except DmpctlError as e:
             if debug:
                 raise
-            click.echo(f"Error: {e}", err=True)
+            click.echo(f"Error: {for_the_command_line(str(e))}", err=True)
             code = e.exit_code
         except BrokenPipeError:
             # `dmpctl ... | head`: the reader left; not an error of ours.
@@ -117,7 +136,7 @@ _register()
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
-    click.echo(f"Warning: {message}", err=True)
+    click.echo(f"Warning: {for_the_command_line(str(message))}", err=True)
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -305,6 +305,12 @@ class Kind:
     matches : callable(demos) -> bool, optional
         For ``kind = auto``: whether these demonstrations are this kind's
         (None: learned only when asked for).
+    peaks : callable(primitive, BatchRequest, chunk) -> dict or None, optional
+        A fast path for summaries: per run ``start``, ``peak_vel``, ``peak_acc``
+        (over the point coordinates, :func:`dmpctl.core.batch.peak`) and
+        ``final_error``, the same bits as rolling every run out, or None when
+        the request needs the rollout (``chunk``: runs computed at once).
+        Without it, summaries roll out.
     """
 
     name: str
@@ -312,3 +318,4 @@ class Kind:
     learn: Any
     settings: frozenset[str]
     matches: Any = None
+    peaks: Any = None

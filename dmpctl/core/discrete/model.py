@@ -124,7 +124,7 @@ class DMP:
         goal = np.array(self.goal)  # the rollout's own, not the model's array
         if request.goal is not None:
             goal = check_vector(request.goal, self.n_dims, "goal")
-        duration = self._duration(request.duration, request.time_scale)
+        duration = self.duration_of(request.duration, request.time_scale)
         if not request.couplings:
             traj = exact.rollout(
                 self,
@@ -154,7 +154,7 @@ class DMP:
 
     def movement_duration(self, request: RolloutRequest) -> float:
         """The requested duration, or the learned one times ``time_scale``."""
-        return self._duration(request.duration, request.time_scale)
+        return self.duration_of(request.duration, request.time_scale)
 
     def rollout_batch(self, request: BatchRequest) -> BatchRollout:
         """Many rollouts on one grid (exact, or RK4 vectorized across runs with couplings)."""
@@ -163,7 +163,7 @@ class DMP:
         goals = check_batch(goals, self.n_dims, "goals")
         shared = {
             "x0": request.starts,
-            "duration": self._duration(request.duration, request.time_scale),
+            "duration": self.duration_of(request.duration, request.time_scale),
             "dt": request.dt,
             "t_end": request.t_end,
         }
@@ -176,7 +176,7 @@ class DMP:
         goals = np.array(np.broadcast_to(goals, (traj.n_runs, self.n_dims)))
         return BatchRollout(traj, path=traj, goals=goals)
 
-    def _duration(self, duration: float | None, time_scale: float) -> float:
+    def duration_of(self, duration: float | None, time_scale: float) -> float:
         """The requested duration, or the learned one times ``time_scale``."""
         if duration is not None:
             return duration
