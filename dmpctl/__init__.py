@@ -16,22 +16,17 @@ from dmpctl.core.lazy import lazy_exports
 
 __version__ = "0.1.0"
 
-_LAZY = {
-    "Demo": "dmpctl.core.demo",
-    "DMP": "dmpctl.core.discrete.model",
-    "Trajectory": "dmpctl.core.trajectory",
-    "BatchTrajectory": "dmpctl.core.trajectory",
-    "learn": "dmpctl.core.discrete.fit",
-    "rollout": "dmpctl.core.discrete.rollout",
-    "rollout_batch": "dmpctl.core.discrete.rollout",
-    "DMPStepper": "dmpctl.core.coupling.stepper",
-    "DmpctlError": "dmpctl.errors",
-    "DataError": "dmpctl.errors",
-    "LibraryError": "dmpctl.errors",
-    "NotFoundError": "dmpctl.errors",
-    "UsageError": "dmpctl.errors",
+#: module (absolute, or a submodule of this package) -> the names it exports here
+_EXPORTS = {
+    "dmpctl.core.demo": "Demo",
+    "dmpctl.core.discrete.model": "DMP",
+    "dmpctl.core.trajectory": "Trajectory BatchTrajectory",
+    "dmpctl.core.discrete.fit": "learn",
+    "dmpctl.core.discrete.rollout": "rollout rollout_batch",
+    "dmpctl.core.coupling.stepper": "DMPStepper",
+    "errors": "DmpctlError DataError LibraryError NotFoundError UsageError",
 }
 
-__all__ = ["__version__", *_LAZY]
 
-__getattr__, __dir__ = lazy_exports(globals(), _LAZY)
+__getattr__, __dir__, _names = lazy_exports(globals(), _EXPORTS)
+__all__ = ["__version__", *_names]

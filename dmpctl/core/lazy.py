@@ -1,7 +1,8 @@
 """Lazy package exports: names resolved on first access, so importing a package is free.
 
-A package lists ``name -> module`` (absolute, or a submodule's name relative to
-the package) and sets ``__getattr__, __dir__ = lazy_exports(globals(), TABLE)``.
+A package lists what its modules export, ``{module: "name name ..."}`` (a module
+absolute, or a submodule's name relative to the package), and sets
+``__getattr__, __dir__, __all__ = lazy_exports(globals(), EXPORTS)``.
 """
 
 from __future__ import annotations
@@ -12,21 +13,25 @@ from typing import Any
 
 
 def lazy_exports(
-    namespace: dict[str, Any], table: Mapping[str, str]
-) -> tuple[Callable[[str], Any], Callable[[], list[str]]]:
-    """``(__getattr__, __dir__)`` for the package whose globals are ``namespace``."""
+    namespace: dict[str, Any], exports: Mapping[str, str]
+) -> tuple[Callable[[str], Any], Callable[[], list[str]], list[str]]:
+    """``(__getattr__, __dir__, __all__)`` for the package whose globals are ``namespace``."""
     package = namespace["__name__"]
+    where = {
+        name: module if "." in module else f"{package}.{module}"
+        for module, names in exports.items()
+        for name in names.split()
+    }
 
     def __getattr__(name: str) -> Any:
-        module = table.get(name)
+        module = where.get(name)
         if module is None:
             raise AttributeError(f"module {package!r} has no attribute {name!r}")
-        full = module if "." in module else f"{package}.{module}"
-        value = getattr(importlib.import_module(full), name)
+        value = getattr(importlib.import_module(module), name)
         namespace[name] = value  # resolved once
         return value
 
     def __dir__() -> list[str]:
-        return sorted(set(namespace) | set(table))
+        return sorted(set(namespace) | set(where))
 
-    return __getattr__, __dir__
+    return __getattr__, __dir__, list(where)

@@ -16,28 +16,19 @@ from __future__ import annotations
 
 from dmpctl.core.lazy import lazy_exports
 
-_LAZY = {
-    "read_demos": "dmpctl.io.readers",
-    "detect_format": "dmpctl.io.readers",
-    "read_csv": "dmpctl.io.csv",
-    "read_mcap": "dmpctl.io.mcap",
-    "DEFAULT_SPLIT_GAP": "dmpctl.io.mcap",
-    "inspect_file": "dmpctl.io.inspect",
-    "resample_uniform": "dmpctl.io.preprocess",
-    "trim_rest": "dmpctl.io.preprocess",
-    "smooth": "dmpctl.io.preprocess",
-    "make_quaternions_continuous": "dmpctl.io.preprocess",
-    "quaternion_continuity": "dmpctl.io.preprocess",
-    "drop_repeated_times": "dmpctl.io.preprocess",
-    "prepare": "dmpctl.io.preprocess",
-    "atomic_output": "dmpctl.io.writers",
-    "write_joint_state_mcap": "dmpctl.io.writers",
-    "write_pose_mcap": "dmpctl.io.writers",
-    "write_pose_in_frame_mcap": "dmpctl.io.writers",
-    "DataWarning": "dmpctl.io.common",
-    "POSE_NAMES": "dmpctl.io.common",
+#: module (absolute, or a submodule of this package) -> the names it exports here
+_EXPORTS = {
+    "readers": "read_demos detect_format",
+    "csv": "read_csv",
+    "mcap": "read_mcap DEFAULT_SPLIT_GAP",
+    "inspect": "inspect_file",
+    "preprocess": (
+        "resample_uniform trim_rest smooth make_quaternions_continuous "
+        "quaternion_continuity drop_repeated_times prepare"
+    ),
+    "writers": "atomic_output write_joint_state_mcap write_pose_mcap write_pose_in_frame_mcap",
+    "common": "DataWarning POSE_NAMES",
 }
 
-__all__ = list(_LAZY)
 
-__getattr__, __dir__ = lazy_exports(globals(), _LAZY)
+__getattr__, __dir__, __all__ = lazy_exports(globals(), _EXPORTS)

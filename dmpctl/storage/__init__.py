@@ -9,21 +9,12 @@ from __future__ import annotations
 
 from dmpctl.core.lazy import lazy_exports
 
-_LAZY = {
-    "Library": "dmpctl.storage.library",
-    "Transaction": "dmpctl.storage.library",
-    "EntryExistsError": "dmpctl.storage.library",
-    "default_library_path": "dmpctl.storage.library",
-    "DEFAULT_LIBRARY": "dmpctl.storage.library",
-    "Record": "dmpctl.storage.record",
-    "identical": "dmpctl.storage.record",
-    "default_index": "dmpctl.storage.record",
-    "check_name": "dmpctl.storage.names",
-    "KINDS": "dmpctl.storage.names",
-    "NAMESPACES": "dmpctl.storage.names",
-    "NAME_RULE": "dmpctl.storage.names",
+#: module (absolute, or a submodule of this package) -> the names it exports here
+_EXPORTS = {
+    "library": "Library Transaction EntryExistsError default_library_path DEFAULT_LIBRARY",
+    "record": "Record identical default_index",
+    "names": "check_name KINDS NAMESPACES NAME_RULE",
 }
 
-__all__ = list(_LAZY)
 
-__getattr__, __dir__ = lazy_exports(globals(), _LAZY)
+__getattr__, __dir__, __all__ = lazy_exports(globals(), _EXPORTS)

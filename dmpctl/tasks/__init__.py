@@ -25,27 +25,16 @@ from __future__ import annotations
 
 from dmpctl.core.lazy import lazy_exports
 
-_LAZY = {
-    "Task": "dmpctl.tasks.model",
-    "Step": "dmpctl.tasks.model",
-    "GoalSpec": "dmpctl.tasks.model",
-    "task_to_record": "dmpctl.tasks.model",
-    "task_from_record": "dmpctl.tasks.model",
-    "read_task_file": "dmpctl.tasks.taskfile",
-    "parse_task": "dmpctl.tasks.taskfile",
-    "compose": "dmpctl.tasks.sequence",
-    "Composition": "dmpctl.tasks.result",
-    "smoothstep": "dmpctl.tasks.blend",
-    "segment_auto": "dmpctl.tasks.segment",
-    "segment_at": "dmpctl.tasks.segment",
-    "Segmentation": "dmpctl.tasks.segment",
-    "load_primitives": "dmpctl.tasks.store",
-    "load_stored_task": "dmpctl.tasks.store",
-    "save_task": "dmpctl.tasks.store",
-    "describe_task": "dmpctl.tasks.store",
+#: module (absolute, or a submodule of this package) -> the names it exports here
+_EXPORTS = {
+    "model": "Task Step GoalSpec task_to_record task_from_record",
+    "taskfile": "read_task_file parse_task",
+    "sequence": "compose",
+    "result": "Composition",
+    "blend": "smoothstep",
+    "segment": "segment_auto segment_at Segmentation",
+    "store": "load_primitives load_stored_task save_task describe_task",
 }
 
-__all__ = list(_LAZY)
 
-
-__getattr__, __dir__ = lazy_exports(globals(), _LAZY)
+__getattr__, __dir__, __all__ = lazy_exports(globals(), _EXPORTS)

@@ -49,30 +49,18 @@ from dmpctl.core.lazy import lazy_exports
 
 #: Public name -> the module of this package that defines it (imported on first use, so
 #: that the light ``options`` module does not pull in the numerical code).
-_LAZY = {
-    "INTERNAL_NAMES": "coordinates",
-    "MAX_TURN": "coordinates",
-    "POSE_NAMES": "coordinates",
-    "POSITION_NAMES": "coordinates",
-    "is_pose": "demo",
-    "pose_columns": "demo",
-    "DEFAULT_CARTESIAN_K": "fit",
-    "learn_cartesian": "fit",
-    "learn_kind": "fit",
-    "KIND": "kind",
-    "MAPPING_VERSION": "model",
-    "CartesianModel": "model",
-    "CartesianDMP": "primitive",
-    "CartesianFitQuality": "quality",
-    "cartesian_reproduction_error": "quality",
-    "WINDINGS": "rollout",
-    "orient_goal": "rollout",
-    "rollout_cartesian": "rollout",
-    "rollout_cartesian_batch": "rollout",
-    "PoseBatchTrajectory": "trajectory",
-    "PoseTrajectory": "trajectory",
+#: module (absolute, or a submodule of this package) -> the names it exports here
+_EXPORTS = {
+    "coordinates": "INTERNAL_NAMES MAX_TURN POSE_NAMES POSITION_NAMES",
+    "demo": "is_pose pose_columns",
+    "fit": "DEFAULT_CARTESIAN_K learn_cartesian learn_kind",
+    "kind": "KIND",
+    "model": "MAPPING_VERSION CartesianModel",
+    "primitive": "CartesianDMP",
+    "quality": "CartesianFitQuality cartesian_reproduction_error",
+    "rollout": "WINDINGS orient_goal rollout_cartesian rollout_cartesian_batch",
+    "trajectory": "PoseBatchTrajectory PoseTrajectory",
 }
 
-__all__ = sorted(_LAZY)
 
-__getattr__, __dir__ = lazy_exports(globals(), _LAZY)
+__getattr__, __dir__, __all__ = lazy_exports(globals(), _EXPORTS)

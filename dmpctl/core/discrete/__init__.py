@@ -18,15 +18,14 @@ from __future__ import annotations
 
 from dmpctl.core.lazy import lazy_exports
 
-_LAZY = {
-    "DMP": "dmpctl.core.discrete.model",
-    "MAPPING_VERSION": "dmpctl.core.discrete.model",
-    "learn": "dmpctl.core.discrete.fit",
-    "learn_auto": "dmpctl.core.discrete.kernel_search",
-    "KIND": "dmpctl.core.discrete.kind",
-    "ROLLOUT_OPTIONS": "dmpctl.core.discrete.options",
+#: module (absolute, or a submodule of this package) -> the names it exports here
+_EXPORTS = {
+    "model": "DMP MAPPING_VERSION",
+    "fit": "learn",
+    "kernel_search": "learn_auto",
+    "kind": "KIND",
+    "options": "ROLLOUT_OPTIONS",
 }
 
-__all__ = list(_LAZY)
 
-__getattr__, __dir__ = lazy_exports(globals(), _LAZY)
+__getattr__, __dir__, __all__ = lazy_exports(globals(), _EXPORTS)

@@ -65,32 +65,22 @@ from __future__ import annotations
 
 from dmpctl.core.lazy import lazy_exports
 
-_LAZY = {
-    "TWO_PI": "dmpctl.core.rhythmic.defaults",
-    "DEFAULT_KERNELS": "dmpctl.core.rhythmic.defaults",
-    "DEFAULT_RHYTHMIC_OVERLAP": "dmpctl.core.rhythmic.defaults",
-    "MIN_CORRELATION": "dmpctl.core.rhythmic.defaults",
-    "MIN_CYCLES": "dmpctl.core.rhythmic.defaults",
-    "REGRESSIONS": "dmpctl.core.rhythmic.defaults",
-    "DEFAULT_K": "dmpctl.core.defaults",
-    "DEFAULT_RIDGE": "dmpctl.core.defaults",
-    "VonMisesKernels": "dmpctl.core.rhythmic.kernels",
-    "place_von_mises": "dmpctl.core.rhythmic.kernels",
-    "estimate_period": "dmpctl.core.rhythmic.period",
-    "nsdf": "dmpctl.core.rhythmic.period",
-    "RhythmicSystem": "dmpctl.core.rhythmic.system",
-    "rollout_rhythmic": "dmpctl.core.rhythmic.rollout",
-    "rollout_rhythmic_batch": "dmpctl.core.rhythmic.rollout",
-    "demo_phase": "dmpctl.core.rhythmic.quality",
-    "rhythmic_reproduction_error": "dmpctl.core.rhythmic.quality",
-    "RhythmicDMP": "dmpctl.core.rhythmic.model",
-    "MAPPING_VERSION": "dmpctl.core.rhythmic.model",
-    "learn_rhythmic": "dmpctl.core.rhythmic.fit",
-    "EDGE": "dmpctl.core.rhythmic.fit",
-    "KIND": "dmpctl.core.rhythmic.kind",
-    "ROLLOUT_OPTIONS": "dmpctl.core.rhythmic.options",
+#: module (absolute, or a submodule of this package) -> the names it exports here
+_EXPORTS = {
+    "defaults": (
+        "TWO_PI DEFAULT_KERNELS DEFAULT_RHYTHMIC_OVERLAP MIN_CORRELATION MIN_CYCLES REGRESSIONS"
+    ),
+    "dmpctl.core.defaults": "DEFAULT_K DEFAULT_RIDGE",
+    "kernels": "VonMisesKernels place_von_mises",
+    "period": "estimate_period nsdf",
+    "system": "RhythmicSystem",
+    "rollout": "rollout_rhythmic rollout_rhythmic_batch",
+    "quality": "demo_phase rhythmic_reproduction_error",
+    "model": "RhythmicDMP MAPPING_VERSION",
+    "fit": "learn_rhythmic EDGE",
+    "kind": "KIND",
+    "options": "ROLLOUT_OPTIONS",
 }
 
-__all__ = list(_LAZY)
 
-__getattr__, __dir__ = lazy_exports(globals(), _LAZY)
+__getattr__, __dir__, __all__ = lazy_exports(globals(), _EXPORTS)
