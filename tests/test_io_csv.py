@@ -40,7 +40,7 @@ def test_basic_comma(tmp_path):
     assert d.meta["path"] == p
     assert len(d.meta["sha256"]) == 64
     assert d.meta["columns"] == ["x", "y"]
-    assert d.meta["kind"] == "cartesian"
+    assert d.meta["kind"] == "position"
     assert d.meta["format"] == "csv"
     assert d.meta["time_column"] == "t"
 

@@ -104,9 +104,12 @@ def binary_stream(data: bytes) -> io.BytesIO:
 
 
 def kind_of_names(names: tuple[str, ...]) -> str:
-    """``pose`` for the pose names, ``cartesian`` for a subset of x, y, z, else ``joint``."""
+    """``pose`` for the pose names, ``position`` for a subset of x, y, z, else ``joint``.
+
+    (What a recording holds, not a primitive kind.)
+    """
     if tuple(names) == POSE_NAMES:
         return "pose"
     if names and set(names) <= {"x", "y", "z"}:
-        return "cartesian"
+        return "position"
     return "joint"

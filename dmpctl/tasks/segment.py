@@ -71,10 +71,6 @@ class Segmentation:
             )
         return out
 
-    def cut_times(self, demo: Demo) -> list[float]:
-        """Seconds from the demo's start at which one movement ends and the next begins."""
-        return [float(demo.t[i1] - demo.t[0]) for _, i1 in self.bounds[:-1]]
-
     def task(self, names: Sequence[str]) -> Task:
         """The task sequencing the segments ``names`` (one per segment) with the rests."""
         if len(names) != len(self.bounds):
