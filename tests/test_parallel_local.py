@@ -19,7 +19,7 @@ distributed = pytest.importorskip("distributed")
 
 import cloudpickle  # noqa: E402
 import h5py  # noqa: E402
-from cli_helpers import run  # noqa: E402
+from cli_helpers import SAMPLES, run  # noqa: E402
 
 import dmpctl.parallel  # noqa: E402
 from dmpctl.storage import Library  # noqa: E402
@@ -141,6 +141,39 @@ def test_generalize_outputs_same_as_serial(cluster, library, tmp_path):
         for key in a:
             assert a[key].dtype == b[key].dtype
             np.testing.assert_array_equal(a[key][()], b[key][()], strict=True)
+
+
+@pytest.mark.parametrize("name", ["s_1", "wipe", "pose"])
+def test_every_kind_and_obstacles_on_dask_same_as_serial(cluster, kinds_library, tmp_path, name):
+    # one pipeline: obstacles (discrete), anchors (rhythmic), poses, on either runner
+    args = {
+        "s_1": ["--goal-grid", "x=0.02:0.06:12", "--obstacle", "0.01,0.01,r=0.004"],
+        "wipe": ["--goal-grid", "x=0:1:12", "--cycles", "2"],
+        "pose": ["--goal-grid", "z=0.2:0.3:12", "--goal-quat", "0,1,0,0"],
+    }[name]
+    outs = []
+    for extra in ([], ["--scheduler", cluster, "--chunk-size", "5"]):
+        r = generalize(kinds_library, name, *args, "-o", "-", *extra)
+        assert r.exit_code == 0, r.stderr
+        outs.append(r.stdout)
+        r = generalize(kinds_library, name, *args, *extra)
+        assert r.exit_code == 0, r.stderr
+        outs.append(r.stdout)
+    assert outs[0] == outs[2] and outs[1] == outs[3]
+    assert len(outs[1].splitlines()) == 13  # header and 12 runs
+
+
+@pytest.fixture(scope="module")
+def kinds_library(tmp_path_factory):
+    lib = tmp_path_factory.mktemp("kinds") / "k.h5"
+    for args in (
+        [SAMPLES / "strokes" / "s_1.csv", "--name", "s_1"],
+        [SAMPLES / "wiping.csv", "--kind", "rhythmic", "--name", "wipe"],
+        [SAMPLES / "ee_pose_ros2.mcap", "--name", "pose"],
+    ):
+        r = run("learn", "--library", lib, *args)
+        assert r.exit_code == 0, r.stderr
+    return lib
 
 
 def test_long_csv_to_stdout_same_as_serial(cluster, library, tmp_path):
