@@ -7,6 +7,7 @@ import os
 import click
 
 from dmpctl.cli.options import echo_json, json_option, library_option, open_library
+from dmpctl.cli.outputs import guard_outputs
 
 TASKS = {"namespace": "tasks"}
 
@@ -63,6 +64,11 @@ def _file_source(path: str) -> dict:
 @click.option("--tag", "tags", multiple=True, help="With --save: tag to store (repeatable).")
 @json_option
 @library_option
+@guard_outputs(
+    {"output": "-o", "rrd": "--rrd"},
+    flags={"as_json": "--json"},
+    inputs={"task": "the task file", "demo_path": "the --demo file"},
+)
 def compose(task, output, rrd, demo_path, save_name, replace, tags, as_json, library_path):
     """Roll a task out into one continuous trajectory.
 
@@ -81,17 +87,12 @@ def compose(task, output, rrd, demo_path, save_name, replace, tags, as_json, lib
       dmpctl compose pour --rrd pour.rrd --demo sample_data/pour.csv
     """
     from dmpctl.catalog import created_timestamp
-    from dmpctl.cli.outputs import check_output_folder, load_demo, output_kind
+    from dmpctl.cli.outputs import load_demo, output_kind
     from dmpctl.storage import check_name
     from dmpctl.tasks.sequence import compose as run_task
     from dmpctl.tasks.store import save_task, task_meta
 
     kind = output_kind(output, ("csv", "mcap"))
-    if output == "-" and as_json:
-        from dmpctl.errors import UsageError
-
-        raise UsageError("-o - and --json cannot both write to stdout")
-    check_output_folder(output, rrd)
     lib = open_library(library_path)
     if save_name is not None and not replace and lib.exists(check_name(save_name), **TASKS):
         from dmpctl.storage import EntryExistsError

@@ -16,6 +16,7 @@ from dmpctl.cli.options import (
     obstacle_options,
     parse_floats,
 )
+from dmpctl.cli.outputs import STDOUT, guard_outputs
 from dmpctl.cli.rollout_options import kind_options, kind_values
 from dmpctl.errors import LimitsExceeded, UsageError
 
@@ -131,6 +132,14 @@ def sweep_points(prim, goals_path, goal_grid, starts_path, durations):
 @obstacle_options
 @limit_options
 @library_option
+@guard_outputs(
+    {"output": "-o", "summary_path": "--summary", "rrd": "--rrd"},
+    inputs={
+        "goals_path": "the --goals file",
+        "starts_path": "the --starts file",
+        "obstacles_path": "the --obstacles file",
+    },
+)
 def generalize(
     name,
     goals_path,
@@ -177,14 +186,11 @@ def generalize(
     are computed in chunks of --chunk-size on the workers; the outputs are
     the same bytes as without.
     """
-    from dmpctl.cli.outputs import check_output_folder, output_kind
+    from dmpctl.cli.outputs import output_kind
     from dmpctl.jobs.generalize import Outputs, Sweep
     from dmpctl.jobs.generalize import generalize as run
 
     kind = output_kind(output, ("csv", "h5"))
-    check_output_folder(output, summary_path, rrd)
-    if output == "-" and summary_path == "-":
-        raise UsageError("-o and --summary cannot both be stdout")
     if chunk < 1:
         raise UsageError(f"--chunk must be at least 1, got {chunk}")
     cluster = cluster_spec(workers, scheduler, chunk_size)
@@ -205,7 +211,7 @@ def generalize(
         chunk=chunk,
     )
     outputs = Outputs(
-        summary=summary_path or (None if output else "-"),
+        summary=summary_path or (None if output or rrd == STDOUT else STDOUT),
         trajectories=output,
         format=kind,
         rrd=rrd,

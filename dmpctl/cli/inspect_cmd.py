@@ -7,6 +7,7 @@ import os
 import click
 
 from dmpctl.cli.options import echo_json, json_option, library_option, open_library
+from dmpctl.cli.outputs import guard_outputs, shown
 from dmpctl.errors import UsageError
 
 LIBRARY_SUFFIXES = (".h5", ".hdf5")
@@ -238,6 +239,11 @@ def show_file(path: str, topic, as_json: bool) -> None:
 @click.option("--demo", "demo_path", help="Demonstration to draw under the rollout (--plot).")
 @json_option
 @library_option
+@guard_outputs(
+    {"plot_path": "--plot"},
+    flags={"as_json": "--json"},
+    inputs={"target": "the file", "demo_path": "the --demo file"},
+)
 def inspect(target, is_task, topic, plot_path, demo_path, as_json, library_path):
     """Show the library, one primitive or task, or a demonstration file.
 
@@ -279,7 +285,7 @@ def inspect(target, is_task, topic, plot_path, demo_path, as_json, library_path)
         prim = load_primitive(lib, target)
         demo = load_demo(demo_path) if demo_path else None
         plot_rollout(plot_path, prim.rollout(RolloutRequest()).traj, demo=demo, title=target)
-        click.echo(f"wrote {plot_path}", err=True)
+        click.echo(f"wrote {shown(plot_path)}", err=True)
     if as_json:
         echo_json(info)
     elif not plot_path:
@@ -300,7 +306,7 @@ def inspect_task(lib, name: str, plot_path, demo_path, as_json: bool) -> None:
         task, _, prims = load_stored_task(lib, name)
         demo = load_demo(demo_path) if demo_path else None
         plot_rollout(plot_path, compose(task, prims).trajectory, demo=demo, title=name)
-        click.echo(f"wrote {plot_path}", err=True)
+        click.echo(f"wrote {shown(plot_path)}", err=True)
     if as_json:
         echo_json(info)
     elif not plot_path:

@@ -18,6 +18,7 @@ from dmpctl.cli.options import (
     read_options,
     reader_options,
 )
+from dmpctl.cli.outputs import guard_outputs
 from dmpctl.core.defaults import DEFAULT_OVERLAP
 from dmpctl.errors import UsageError
 from dmpctl.tasks.defaults import DEFAULT_REST_SPEED, DEFAULT_REST_TIME
@@ -115,7 +116,7 @@ def learn_each_files(
 @click.option(
     "--tolerance",
     metavar="E[%]",
-    help="With --kernels auto: the largest reproduction RMSE, absolute or in %% of the "
+    help="With --kernels auto: the largest reproduction RMSE, absolute or in % of the "
     "movement's extent.",
 )
 @click.option(
@@ -213,6 +214,7 @@ def learn_each_files(
 )
 @json_option
 @library_option
+@guard_outputs({}, flags={"as_json": "--json"})
 def learn(
     demos,
     name,

@@ -7,6 +7,7 @@ import sys
 import click
 
 from dmpctl.cli.options import library_option, open_library
+from dmpctl.cli.outputs import guard_outputs
 
 
 def tasks_using(tx, names) -> dict[str, list[str]]:
@@ -101,6 +102,7 @@ def cp(names, target, replace, library_path):
 @click.argument("name")
 @click.option("-o", "--output", default="-", show_default=True, help="JSON file (- for stdout).")
 @library_option
+@guard_outputs({"output": "-o"})
 def export(name, output, library_path):
     """Export one primitive as JSON (bit for bit: floats as exact values).
 

@@ -1,8 +1,10 @@
 """The ``dmpctl`` command: a click group and the one error boundary.
 
 Exit codes: 0 success; 1 bad data or a runtime error; 2 bad usage;
-3 (generalize, rollout) the command finished but some runs broke a limit.
-Errors are one ``Error: ...`` line on stderr (``--debug`` adds the traceback).
+3 (generalize, rollout) the runs were computed but some broke a limit. A command
+that exits non-zero leaves no output file (:mod:`dmpctl.cli.outputs`). Errors are
+one ``Error: ...`` line on stderr (``--debug`` adds the traceback). A reader that
+closes stdout early (``| head``) ends the command quietly, exit 0.
 """
 
 from __future__ import annotations
@@ -74,8 +76,8 @@ class DmpctlGroup(click.Group):
             click.echo(f"Error: {e.format_message()}", err=True)
             code = e.exit_code
         except LimitsExceeded as e:
-            # The outputs are written: a warning, not an error.
-            click.echo(f"Warning: {e}", err=True)
+            # Data on stdout is out; output files are not (cli.outputs).
+            click.echo(f"Error: {e}", err=True)
             code = e.exit_code
         except DmpctlError as e:
             if debug:

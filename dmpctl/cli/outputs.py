@@ -1,30 +1,231 @@
-"""Where a command's results go: output kinds by extension, folders checked first."""
+"""Where a command's results go, checked once for every command.
+
+:func:`guard_outputs` wraps a command so that, before any work, at most one
+output goes to stdout (``-``, ``--json``), no output file is (by device and inode,
+through symlinks and hard links) the library in effect or a file the command
+reads, and every output folder exists. Output files are written into a staging
+folder beside each target and moved over the targets only when the command
+succeeds: a command that fails, a broken limit (exit 3) included, leaves no output
+file behind (``--keep-output`` moves them anyway, for inspection), so ``make``
+runs the rule again.
+"""
 
 from __future__ import annotations
 
+import contextlib
+import functools
 import os
+import shutil
+import tempfile
+from collections.abc import Iterable, Iterator, Mapping
+from dataclasses import dataclass
+from pathlib import Path
 
-from dmpctl.errors import DataError, UsageError
+import click
+
+from dmpctl.errors import DataError, DmpctlError, UsageError
+
+STDOUT = "-"
+_STAGED_KEY = "dmpctl.staged"
 
 
 def output_kind(path: str | None, allowed: tuple[str, ...]) -> str | None:
     """``csv``, ``mcap``, ``h5`` ... from ``path``'s extension (``-``: CSV on stdout)."""
     if path is None:
         return None
-    if path == "-":
+    if path == STDOUT:
         return "csv"
     ext = os.path.splitext(path)[1].lower().lstrip(".")
     ext = {"hdf5": "h5"}.get(ext, ext)
     if ext not in allowed:
-        raise UsageError(f"{path}: output must be {' or '.join('.' + a for a in allowed)}")
+        raise UsageError(f"{shown(path)}: output must be {' or '.join('.' + a for a in allowed)}")
     return ext
 
 
 def check_output_folder(*paths: str | None) -> None:
     """Fail before any work when an output's folder does not exist."""
     for p in paths:
-        if p and p != "-" and not os.path.isdir(os.path.dirname(os.path.abspath(p))):
+        if p and p != STDOUT and not os.path.isdir(os.path.dirname(os.path.abspath(p))):
             raise DataError(f"{p}: folder does not exist")
+
+
+def check_one_stdout(words: Iterable[str]) -> None:
+    """At most one output on stdout; ``words`` name those that asked for it (``-o -``)."""
+    words = list(words)
+    if len(words) > 1:
+        both = "both" if len(words) == 2 else "all"
+        raise UsageError(f"{' and '.join(words)} cannot {both} write to stdout")
+
+
+def same_file(a: str, b: str) -> bool:
+    """Whether paths ``a`` and ``b`` are one file (same device and inode, or same real path)."""
+    try:
+        sa, sb = os.stat(a), os.stat(b)
+    except OSError:
+        return os.path.realpath(a) == os.path.realpath(b)
+    return (sa.st_dev, sa.st_ino) == (sb.st_dev, sb.st_ino)
+
+
+def check_not_inputs(outputs: Mapping[str, str], inputs: Mapping[str, str]) -> None:
+    """Refuse an output file that is an input (``inputs``: what it is -> path) or another output.
+
+    ``outputs``: option word -> path (not ``-``).
+    """
+    for word, out in outputs.items():
+        for what, path in inputs.items():
+            if path != STDOUT and same_file(out, path):
+                raise UsageError(f"{out}: {word} would replace {what} this command reads")
+    seen: dict[str, str] = {}
+    for word, out in outputs.items():
+        for other, path in seen.items():
+            if same_file(out, path):
+                raise UsageError(f"{other} and {word} name the same file {out}")
+        seen[word] = out
+
+
+@dataclass(frozen=True)
+class Staged:
+    """An output file written as ``path`` in a staging folder beside ``target``.
+
+    The staging folder (``.<name>.tmp-XXXXXXXX``) keeps the target's file name, so
+    writers see its extension and name.
+    """
+
+    target: str
+    folder: str
+
+    @property
+    def path(self) -> str:
+        return os.path.join(self.folder, os.path.basename(self.target))
+
+    @classmethod
+    def beside(cls, target: str) -> Staged:
+        from dmpctl.io.atomic import temp_prefix
+
+        if os.path.isdir(target):
+            raise DataError(f"{target}: is a folder")
+        parent = os.path.dirname(os.path.abspath(target))
+        try:
+            folder = tempfile.mkdtemp(prefix=temp_prefix(Path(target)), dir=parent)
+        except OSError as exc:
+            raise DataError(f"{target}: cannot write in folder {parent} ({exc.strerror})") from None
+        return cls(target, folder)
+
+    def commit(self) -> None:
+        """Move the written file over the target (with the old target's mode, as ``open``)."""
+        from dmpctl.io.atomic import fsync_folder
+
+        if os.path.exists(self.path):
+            with contextlib.suppress(OSError):
+                os.chmod(self.path, os.stat(self.target).st_mode & 0o7777)
+            os.replace(self.path, self.target)
+            fsync_folder(os.path.dirname(os.path.abspath(self.target)))
+        self.discard()
+
+    def discard(self) -> None:
+        shutil.rmtree(self.folder, ignore_errors=True)
+
+    def shown(self, text: str) -> str:
+        """``text`` with the staged names replaced by the target's."""
+        return text.replace(self.path, self.target).replace(self.folder, self.target)
+
+
+@contextlib.contextmanager
+def staged_outputs(targets: Mapping[str, str], keep: bool) -> Iterator[dict[str, str]]:
+    """Param -> staged path for every output file; committed if the block succeeds.
+
+    On an exception the staged files are deleted (``keep``: committed anyway), and a
+    dmpctl error's message names the targets, not the staged files.
+    """
+    staged: dict[str, Staged] = {}
+    try:
+        for param, target in targets.items():
+            staged[param] = Staged.beside(target)
+        ctx = click.get_current_context(silent=True)
+        if ctx is not None:
+            ctx.meta[_STAGED_KEY] = list(staged.values())
+        yield {param: s.path for param, s in staged.items()}
+    except DmpctlError as e:
+        e.args = tuple(_shown_in(staged.values(), str(a)) for a in e.args)
+        _finish(staged.values(), keep)
+        raise
+    except BaseException:
+        _finish(staged.values(), keep)
+        raise
+    _finish(staged.values(), True)
+
+
+def _finish(staged: Iterable[Staged], commit: bool) -> None:
+    for s in staged:
+        s.commit() if commit else s.discard()
+
+
+def _shown_in(staged: Iterable[Staged], text: str) -> str:
+    for s in staged:
+        text = s.shown(text)
+    return text
+
+
+def shown(path: str) -> str:
+    """How the command names ``path`` to its user: a staged output as its target."""
+    ctx = click.get_current_context(silent=True)
+    return _shown_in(() if ctx is None else ctx.meta.get(_STAGED_KEY, ()), str(path))
+
+
+def library_in_effect(path: str | None) -> str:
+    """The library a command reads: ``--library``, else ``$DMPCTL_LIBRARY`` or the default."""
+    if path:
+        return path
+    from dmpctl.storage import default_library_path
+
+    return str(default_library_path())
+
+
+def _paths(value) -> list[str]:
+    if value is None or value is False:
+        return []
+    return [value] if isinstance(value, str) else [str(v) for v in value]
+
+
+def guard_outputs(
+    files: Mapping[str, str],
+    *,
+    flags: Mapping[str, str] | None = None,
+    inputs: Mapping[str, str] | None = None,
+):
+    """Decorate a command (innermost, right above ``def``) with the output checks.
+
+    files : param -> option word of an output file (``-``: stdout), e.g. ``{"output": "-o"}``
+    flags : param -> option word of a flag that prints on stdout (``{"as_json": "--json"}``)
+    inputs : param -> what a file the command reads is (``{"demo_path": "the --demo file"}``);
+        the library in effect (param ``library_path``) is always one.
+
+    Adds ``--keep-output``. The command sees staged paths for its output files; it
+    names them to the user through :func:`shown`.
+    """
+    flags = flags or {}
+    inputs = inputs or {}
+
+    def decorate(command):
+        @functools.wraps(command)
+        def wrapper(*args, keep_output: bool = False, **kw):
+            to_stdout = [f"{w} -" for p, w in files.items() if kw.get(p) == STDOUT]
+            check_one_stdout(to_stdout + [w for p, w in flags.items() if kw.get(p)])
+            targets = {p: kw[p] for p in files if kw.get(p) and kw[p] != STDOUT}
+            read = {what: path for p, what in inputs.items() for path in _paths(kw.get(p))}
+            if "library_path" in kw:
+                read["the library"] = library_in_effect(kw["library_path"])
+            check_output_folder(*targets.values())
+            check_not_inputs({files[p]: t for p, t in targets.items()}, read)
+            with staged_outputs(targets, keep_output) as paths:
+                return command(*args, **{**kw, **paths})
+
+        if not files:
+            return wrapper
+        help_ = "Keep the output files even when the command fails (for inspection)."
+        return click.option("--keep-output", is_flag=True, help=help_)(wrapper)
+
+    return decorate
 
 
 def write_trajectory(kind: str, output: str, rollout) -> None:

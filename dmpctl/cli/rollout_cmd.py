@@ -14,6 +14,7 @@ from dmpctl.cli.options import (
     load_primitive,
     obstacle_options,
 )
+from dmpctl.cli.outputs import guard_outputs
 from dmpctl.cli.rollout_options import pop_kind_values, request_from, request_options
 from dmpctl.errors import LimitsExceeded
 
@@ -28,6 +29,11 @@ from dmpctl.errors import LimitsExceeded
 @limit_options
 @json_option
 @library_option
+@guard_outputs(
+    {"output": "-o", "rrd": "--rrd"},
+    flags={"as_json": "--json"},
+    inputs={"demo_path": "the --demo file", "obstacles_path": "the --obstacles file"},
+)
 def rollout(
     name,
     output,
@@ -67,11 +73,10 @@ def rollout(
       dmpctl rollout ee_pose --goal z=0.3 --goal-quat 0,1,0,0 -o pose.mcap
       dmpctl rollout s_1 --obstacle 0.01,0.01,r=0.004 --json
     """
-    from dmpctl.cli.outputs import check_output_folder, output_kind, write_trajectory
+    from dmpctl.cli.outputs import output_kind, write_trajectory
     from dmpctl.jobs.rollout import roll
 
     kind = output_kind(output, ("csv", "mcap"))
-    check_output_folder(output, rrd)
     options = pop_kind_values(kw)
     prim = load_primitive(library_path, name)
     limits = limits_from(prim, max_vel, max_acc)

@@ -3,8 +3,8 @@
 :func:`write_rrd` checks its arguments (:func:`dmpctl.viz.rerun_scene.check_scene`),
 logs them (:mod:`dmpctl.viz.rerun_entities`, which documents the entity layout) to a
 file sink on a temp file, checks that Rerun finished the file, and renames it over the
-destination (:func:`dmpctl.viz.files.atomic_output`). :func:`read_rrd_summary` reads a
-recording back with Rerun's own reader.
+destination (:func:`dmpctl.viz.files.atomic_output`); ``-`` streams it to stdout
+instead. :func:`read_rrd_summary` reads a recording back with Rerun's own reader.
 
 :mod:`rerun` is imported inside the functions only (importing it costs about 0.4 s),
 so importing this module is free. Written for rerun-sdk 0.41 (``>=0.41,<0.42``).
@@ -13,6 +13,7 @@ so importing this module is free. Written for rerun-sdk 0.41 (``>=0.41,<0.42``).
 from __future__ import annotations
 
 import os
+import sys
 import threading
 import uuid
 import warnings
@@ -33,6 +34,9 @@ if TYPE_CHECKING:
     import rerun as rr
 
 __all__ = ["read_rrd_summary", "write_rrd"]
+
+#: ``path`` for a recording streamed to standard output (``... --rrd - | rerun -``).
+STDOUT = "-"
 
 # os.environ is process-global: serialize our temporary removal of RERUN.
 _ENV_LOCK = threading.Lock()
@@ -61,6 +65,7 @@ def write_rrd(
     ----------
     path : str or path-like
         The ``.rrd`` file to write; its folder must exist. An existing file is replaced.
+        ``-``: stream the recording to standard output (as ``rerun -`` reads it).
     runs : sequence of Trajectory, a Trajectory, or a BatchTrajectory
         The rollouts; all with the same number of dimensions (and names). May be
         empty when a demo is given. A BatchTrajectory is used without copying it
@@ -111,21 +116,33 @@ def write_rrd(
         labels=labels,
     )
     default_blueprint = blueprint(scene, max_series_runs)
+    if os.fspath(path) == STDOUT:
+        _log(
+            _open_stream(application_id, path, None, default_blueprint),
+            "dmpctl",
+            scene,
+            max_series_runs,
+        )
+        return
     with atomic_output(path) as temp:
         rec = _open_stream(application_id, path, temp, default_blueprint)
-        try:
-            rec.send_recording_name(Path(path).name)
-            log_scene(rec, scene, max_series_runs)
-            rec.flush()
-        finally:
-            rec.disconnect()  # drops the file sink, which writes the footer (manifest)
+        _log(rec, Path(path).name, scene, max_series_runs)
         _check_complete(temp, path)
 
 
+def _log(rec: rr.RecordingStream, name: str, scene: Any, max_series_runs: int) -> None:
+    try:
+        rec.send_recording_name(name)
+        log_scene(rec, scene, max_series_runs)
+        rec.flush()
+    finally:
+        rec.disconnect()  # drops the sink, which writes the footer (manifest)
+
+
 def _open_stream(
-    application_id: str, path: str | os.PathLike[str], temp: Path, default_blueprint: Any
+    application_id: str, path: str | os.PathLike[str], temp: Path | None, default_blueprint: Any
 ) -> rr.RecordingStream:
-    """An enabled recording stream saving to ``temp``, whatever ``RERUN`` says.
+    """An enabled recording stream saving to ``temp`` (None: stdout), whatever ``RERUN`` says.
 
     ``RERUN=off`` (read when a stream is created, including the blueprint's stream
     that ``save`` creates) silently turns every call into a no-op; a file the
@@ -139,7 +156,11 @@ def _open_stream(
             rec = rr.RecordingStream(application_id, recording_id=uuid.uuid4())
             if not rec.is_enabled():
                 raise DmpctlError(f"{path}: Rerun logging is disabled in this process")
-            rec.save(temp, default_blueprint=default_blueprint)
+            if temp is None:
+                sys.stdout.flush()  # Rerun writes to the file descriptor, after our text
+                rec.stdout(default_blueprint=default_blueprint)
+            else:
+                rec.save(temp, default_blueprint=default_blueprint)
         finally:
             if saved is not None:
                 os.environ["RERUN"] = saved
