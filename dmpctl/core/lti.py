@@ -74,11 +74,15 @@ def expm_2x2(K: float, D: float, u: np.ndarray) -> np.ndarray:
     return out
 
 
-def _expm_small(M: np.ndarray) -> np.ndarray:
-    """Matrix exponential by scaling and squaring with a Taylor series (small matrices)."""
-    norm = np.abs(M).sum(axis=0).max()
-    k = max(0, int(np.ceil(np.log2(norm / 0.25))) if norm > 0.25 else 0)
-    Ms = M / (2.0**k)
+def expm_small(M: np.ndarray) -> np.ndarray:
+    """``exp(M)`` of a small square matrix: scaling and squaring with a Taylor series.
+
+    ``M`` is scaled by ``2^-k`` until its 1-norm is at most 1/4, its Taylor series summed to
+    order 19 and the result squared k times.
+    """
+    norm = float(np.abs(M).sum(axis=0).max())
+    k = int(np.ceil(np.log2(norm / 0.25))) if norm > 0.25 else 0
+    Ms = M / 2.0**k
     out = np.eye(M.shape[0])
     term = np.eye(M.shape[0])
     for i in range(1, 20):
@@ -98,7 +102,7 @@ def hermite_step(K: float, D: float, h: float) -> np.ndarray:
     M[:2, :2] = system_matrix(K, D)
     M[1, 2] = 1.0
     M[2, 3] = M[3, 4] = M[4, 5] = 1.0
-    E = _expm_small(M * h)[:2, 2:]  # columns: int e^{A(h-s)} B s^j/j! ds
+    E = expm_small(M * h)[:2, 2:]  # columns: int e^{A(h-s)} B s^j/j! ds
     E = E * np.array([factorial(j) for j in range(4)])  # coefficients of s^j
     # Hermite data -> polynomial coefficients c_j of F(sigma) = sum c_j sigma^j.
     H = np.array(

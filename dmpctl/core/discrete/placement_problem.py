@@ -53,6 +53,7 @@ import numpy as np
 
 from dmpctl.core.basis import Kernels, widths_from_overlap
 from dmpctl.core.formulation import formulation as get_formulation
+from dmpctl.core.lti import expm_small, system_matrix
 from dmpctl.core.regression import NormalizedGram
 
 #: Bound on the log-gaps: any two center gaps stay within a factor exp(2 GAP_BOUND) = 9.
@@ -395,10 +396,10 @@ def _block_filter(K: float, D: float, h: float) -> tuple[np.ndarray, ...]:
     ``G1``.
     """
     M = np.zeros((4, 4))
-    M[:2, :2] = [[0.0, 1.0], [-K, -D]]
+    M[:2, :2] = system_matrix(K, D)
     M[1, 2] = K
     M[2, 3] = 1.0
-    E = _expm2(M * h)
+    E = expm_small(M * h)
     A = E[:2, :2]
     e1, e2 = E[:2, 2], E[:2, 3] / h  # input x_k and slope (x_{k+1} - x_k) / h
     G0, G1 = e1 - e2, e2
@@ -419,19 +420,4 @@ def _block_filter(K: float, D: float, h: float) -> tuple[np.ndarray, ...]:
     out = (T, O, first, powers[B], ctrl, G1)
     for a in out:
         a.setflags(write=False)
-    return out
-
-
-def _expm2(M: np.ndarray) -> np.ndarray:
-    """``exp(M)`` of a small matrix: scaling and squaring with a Taylor series."""
-    norm = float(np.abs(M).sum(axis=0).max())
-    k = int(np.ceil(np.log2(norm / 0.25))) if norm > 0.25 else 0
-    Ms = M / 2.0**k
-    out = np.eye(M.shape[0])
-    term = np.eye(M.shape[0])
-    for i in range(1, 20):
-        term = term @ Ms / i
-        out = out + term
-    for _ in range(k):
-        out = out @ out
     return out
