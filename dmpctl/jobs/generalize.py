@@ -17,6 +17,7 @@ one duration are integrated ``chunk`` at a time (vectorized across runs).
 from __future__ import annotations
 
 import contextlib
+import warnings
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field, replace
 
@@ -24,7 +25,7 @@ import numpy as np
 
 from dmpctl.core.batch import Limits
 from dmpctl.core.primitive import BatchRequest, BatchRollout, Primitive, RolloutRequest
-from dmpctl.errors import UsageError
+from dmpctl.errors import DmpctlError, DmpctlWarning, UsageError
 from dmpctl.jobs.avoid import Avoidance
 from dmpctl.jobs.summary import (
     Runs,
@@ -234,6 +235,9 @@ def run_part(kind: str, mapping, sweep: Sweep, first_run: int, wanted: Wanted) -
     return out
 
 
+#: ``Outputs.summary`` for standard output.
+STDOUT = "-"
+
 # -- the job ----------------------------------------------------------------------------------
 
 
@@ -305,8 +309,17 @@ def generalize(
     return _write(prim, name, sweep, outputs, parts)
 
 
+def summary_columns(prim: Primitive, sweep: Sweep) -> tuple[str, ...]:
+    """The kind's extra summary columns of ``sweep``'s parts, from its first run alone."""
+    return tuple(summarize(prim, sweep.part(0, 1)).extra)
+
+
 def _write(prim: Primitive, name: str, sweep: Sweep, outputs: Outputs, parts) -> int:
-    """Write the parts, in run order, to ``outputs``; the number of runs that broke a limit."""
+    """Write the parts, in run order, to ``outputs``; the number of runs that broke a limit.
+
+    The summary's header goes out before the first part is computed, and on stdout
+    each part's rows as soon as it is done (``| head -1`` does not wait for the job).
+    """
     from dmpctl.io.writers import atomic_output
 
     broken = 0
@@ -314,7 +327,10 @@ def _write(prim: Primitive, name: str, sweep: Sweep, outputs: Outputs, parts) ->
     with contextlib.ExitStack() as stack:
         summary_fh = csv_fh = h5 = None
         if outputs.summary is not None:
+            columns = summary_columns(prim, sweep)
             summary_fh = stack.enter_context(atomic_output(outputs.summary))
+            summary_fh.write(",".join(summary_header(prim, columns)) + "\n")
+            streaming = outputs.summary == STDOUT
         if outputs.format == "csv":
             from dmpctl.io.trajcsv import trajectory_header
 
@@ -328,9 +344,11 @@ def _write(prim: Primitive, name: str, sweep: Sweep, outputs: Outputs, parts) ->
             )
         for part in parts:
             if summary_fh is not None:
-                if part.first_run == 0:
-                    summary_fh.write(",".join(summary_header(prim, part.columns)) + "\n")
+                if part.columns != columns:
+                    raise DmpctlError(f"runs {part.first_run}-: summary columns {part.columns}")
                 summary_fh.write(part.summary)
+                if streaming:
+                    summary_fh.flush()
             if csv_fh is not None:
                 csv_fh.write(part.csv)
             if part.batches is not None:
@@ -371,10 +389,12 @@ def _write_rrd(path: str, paths: list, avoid: Avoidance | None) -> None:
 
     poses = [p for _, p in paths] if paths and paths[0][1] is not None else None
     obstacles = None if avoid is None else avoid.obstacles
-    write_rrd(
+    note = write_rrd(
         path,
         [tr for tr, _ in paths],
         poses=poses,
         obstacles=None if obstacles is None else obstacles.centers,
         obstacle_radii=None if obstacles is None else obstacles.radii,
     )
+    if note is not None:
+        warnings.warn(f"the recording holds {note}", DmpctlWarning, stacklevel=2)

@@ -106,12 +106,21 @@ def log_scene(rec: rr.RecordingStream, scene: Scene, max_series_runs: int) -> No
         _log_obstacles(rec, *scene.obstacles)
     for k, (t, xyz, xyzw) in enumerate(scene.poses):
         _log_pose(rec, k, t, xyz, xyzw)
-    if len(scene.runs) > len(series_runs):
-        _log_note(
-            rec,
-            f"time series for the first {len(series_runs)} of {len(scene.runs)} runs; "
-            "paths for all",
-        )
+    note = logged_note(scene, max_series_runs)
+    if note is not None:
+        _log_note(rec, note)
+
+
+def logged_note(scene: Scene, max_series_runs: int) -> str | None:
+    """What the recording holds of the runs when some is left out (None: everything)."""
+    n = len(scene.runs)
+    if n <= max_series_runs:
+        return None
+    series = f"time series for the first {max_series_runs} of {n} runs"
+    if scene.has_paths:
+        return f"{series}; paths{' and poses' if scene.poses else ''} for all"
+    dims = scene.runs[0].x.shape[1]
+    return f"{series}; no paths (paths are drawn for 2 or 3 dimensions, the runs have {dims})"
 
 
 def blueprint(scene: Scene, max_series_runs: int) -> Any:  # rr.blueprint.Blueprint | None

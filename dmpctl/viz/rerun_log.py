@@ -27,7 +27,7 @@ from dmpctl.core.demo import Demo
 from dmpctl.core.trajectory import BatchTrajectory, Trajectory
 from dmpctl.errors import DataError, DmpctlError
 from dmpctl.viz.files import atomic_output
-from dmpctl.viz.rerun_entities import blueprint, log_scene
+from dmpctl.viz.rerun_entities import blueprint, log_scene, logged_note
 from dmpctl.viz.rerun_scene import check_scene
 
 if TYPE_CHECKING:
@@ -53,8 +53,11 @@ def write_rrd(
     labels: Sequence[str] | None = None,
     application_id: str = "dmpctl",
     max_series_runs: int = 20,
-) -> None:
+) -> str | None:
     """Write rollouts (and a demo, obstacles, poses) as a Rerun recording file.
+
+    Returns what the recording leaves out of the runs, as a note (None: nothing),
+    e.g. ``"time series for the first 20 of 1000 runs; paths for all"``.
 
     The entity layout is in :mod:`dmpctl.viz.rerun_entities`. The file is written to
     a temp file beside ``path``, flushed and closed by Rerun (``flush`` then
@@ -117,17 +120,14 @@ def write_rrd(
     )
     default_blueprint = blueprint(scene, max_series_runs)
     if os.fspath(path) == STDOUT:
-        _log(
-            _open_stream(application_id, path, None, default_blueprint),
-            "dmpctl",
-            scene,
-            max_series_runs,
-        )
-        return
-    with atomic_output(path) as temp:
-        rec = _open_stream(application_id, path, temp, default_blueprint)
-        _log(rec, Path(path).name, scene, max_series_runs)
-        _check_complete(temp, path)
+        rec = _open_stream(application_id, path, None, default_blueprint)
+        _log(rec, "dmpctl", scene, max_series_runs)
+    else:
+        with atomic_output(path) as temp:
+            rec = _open_stream(application_id, path, temp, default_blueprint)
+            _log(rec, Path(path).name, scene, max_series_runs)
+            _check_complete(temp, path)
+    return logged_note(scene, max_series_runs)
 
 
 def _log(rec: rr.RecordingStream, name: str, scene: Any, max_series_runs: int) -> None:
