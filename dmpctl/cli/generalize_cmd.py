@@ -9,6 +9,8 @@ from dmpctl.cli.options import (
     avoidance_from,
     cluster_options,
     cluster_spec,
+    complete_files,
+    complete_primitives,
     library_option,
     limit_options,
     limits_from,
@@ -90,10 +92,11 @@ def sweep_points(prim, goals_path, goal_grid, starts_path, durations):
 
 
 @click.command("generalize")
-@click.argument("name")
+@click.argument("name", shell_complete=complete_primitives)
 @click.option(
     "--goals",
     "goals_path",
+    shell_complete=complete_files,
     help="CSV of goals: a header of dimension names "
     "(missing ones keep the learned goal), or one value per dimension per row.",
 )
@@ -103,7 +106,12 @@ def sweep_points(prim, goals_path, goal_grid, starts_path, durations):
     metavar="DIM=LO:HI:N",
     help="A grid of goals over DIM (repeatable: the product of the grids).",
 )
-@click.option("--starts", "starts_path", help="CSV of starts: one row, or one per goal.")
+@click.option(
+    "--starts",
+    "starts_path",
+    shell_complete=complete_files,
+    help="CSV of starts: one row, or one per goal.",
+)
 @click.option(
     "--durations",
     help="Durations in seconds, comma-separated; every goal is run with each [default: learned].",
@@ -114,14 +122,18 @@ def sweep_points(prim, goals_path, goal_grid, starts_path, durations):
 @click.option(
     "-o",
     "--output",
+    shell_complete=complete_files,
     help="All trajectories: long-format .csv (- for stdout) with a run column, or .h5 arrays.",
 )
 @click.option(
     "--summary",
     "summary_path",
+    shell_complete=complete_files,
     help="Per-run summary CSV (- for stdout); the default output when -o is not given.",
 )
-@click.option("--rrd", type=click.Path(dir_okay=False), help="Log every run's path to Rerun.")
+@click.option(
+    "--rrd", shell_complete=complete_files, help="Log the runs to a Rerun file (- for stdout)."
+)
 @click.option(
     "--chunk", type=int, default=DEFAULT_CHUNK, show_default=True, help="Runs computed at once."
 )

@@ -6,7 +6,14 @@ import os
 
 import click
 
-from dmpctl.cli.options import echo_json, json_option, library_option, open_library
+from dmpctl.cli.options import (
+    complete_files,
+    echo_json,
+    json_option,
+    library_option,
+    name_completer,
+    open_library,
+)
 from dmpctl.cli.outputs import guard_outputs, shown
 from dmpctl.errors import UsageError
 
@@ -222,7 +229,9 @@ def show_file(path: str, topic, as_json: bool) -> None:
 
 
 @click.command("inspect")
-@click.argument("target", required=False)
+@click.argument(
+    "target", required=False, shell_complete=name_completer("primitives", "tasks", files=True)
+)
 @click.option(
     "--task",
     "is_task",
@@ -234,9 +243,15 @@ def show_file(path: str, topic, as_json: bool) -> None:
     "--plot",
     "plot_path",
     type=click.Path(dir_okay=False),
+    shell_complete=complete_files,
     help="Draw the primitive's rollout per dimension to this image (PNG, SVG, PDF).",
 )
-@click.option("--demo", "demo_path", help="Demonstration to draw under the rollout (--plot).")
+@click.option(
+    "--demo",
+    "demo_path",
+    shell_complete=complete_files,
+    help="Demonstration to draw under the rollout (--plot).",
+)
 @json_option
 @library_option
 @guard_outputs(

@@ -10,6 +10,7 @@ from dmpctl.cli.options import (
     Progress,
     cluster_options,
     cluster_spec,
+    complete_files,
     echo_json,
     json_option,
     library_option,
@@ -103,7 +104,7 @@ def learn_each_files(
 
 
 @click.command("learn")
-@click.argument("demos", nargs=-1, required=True)
+@click.argument("demos", nargs=-1, required=True, shell_complete=complete_files)
 @click.option("--name", help="Name of the primitive learned from all DEMOS.")
 @click.option("--each", is_flag=True, help="One primitive per file, named after the file.")
 @click.option(

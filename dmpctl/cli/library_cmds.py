@@ -6,7 +6,7 @@ import sys
 
 import click
 
-from dmpctl.cli.options import library_option, open_library
+from dmpctl.cli.options import complete_files, complete_primitives, library_option, open_library
 from dmpctl.cli.outputs import guard_outputs
 
 
@@ -22,7 +22,7 @@ def tasks_using(tx, names) -> dict[str, list[str]]:
 
 
 @click.command("rm")
-@click.argument("names", nargs=-1, required=True)
+@click.argument("names", nargs=-1, required=True, shell_complete=complete_primitives)
 @click.option("--task", "is_task", is_flag=True, help="Remove tasks instead of primitives.")
 @click.option("--force", is_flag=True, help="Remove primitives even if a task uses them.")
 @library_option
@@ -51,7 +51,7 @@ def rm(names, is_task, force, library_path):
 
 
 @click.command("mv")
-@click.argument("old")
+@click.argument("old", shell_complete=complete_primitives)
 @click.argument("new")
 @click.option("--replace", is_flag=True, help="Overwrite NEW if it exists.")
 @library_option
@@ -77,12 +77,13 @@ def mv(old, new, replace, library_path):
 
 
 @click.command("cp")
-@click.argument("names", nargs=-1, required=True)
+@click.argument("names", nargs=-1, required=True, shell_complete=complete_primitives)
 @click.option(
     "--to",
     "target",
     required=True,
     type=click.Path(dir_okay=False),
+    shell_complete=complete_files,
     help="Library file to copy into (created if missing).",
 )
 @click.option("--replace", is_flag=True, help="Overwrite primitives that exist there.")
@@ -99,8 +100,15 @@ def cp(names, target, replace, library_path):
 
 
 @click.command("export")
-@click.argument("name")
-@click.option("-o", "--output", default="-", show_default=True, help="JSON file (- for stdout).")
+@click.argument("name", shell_complete=complete_primitives)
+@click.option(
+    "-o",
+    "--output",
+    default="-",
+    show_default=True,
+    shell_complete=complete_files,
+    help="JSON file (- for stdout).",
+)
 @library_option
 @guard_outputs({"output": "-o"})
 def export(name, output, library_path):
@@ -118,7 +126,7 @@ def export(name, output, library_path):
 
 
 @click.command("import")
-@click.argument("file")
+@click.argument("file", shell_complete=complete_files)
 @click.option("--name", help="Store under this name instead of the one in the file.")
 @click.option("--replace", is_flag=True, help="Overwrite a primitive of that name.")
 @library_option

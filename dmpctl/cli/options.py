@@ -17,6 +17,7 @@ def library_option(f):
         "--library",
         "library_path",
         type=click.Path(dir_okay=False),
+        shell_complete=complete_files,
         envvar="DMPCTL_LIBRARY",
         default=None,
         help="Library file [default: library/primitives.h5, or $DMPCTL_LIBRARY].",
@@ -139,7 +140,7 @@ def _apply(f, opts):
 
 
 def output_option(what: str):
-    return click.option("-o", "--output", help=what)
+    return click.option("-o", "--output", help=what, shell_complete=complete_files)
 
 
 def limit_options(f):
@@ -289,6 +290,7 @@ def obstacle_options(f):
             "--obstacles",
             "obstacles_path",
             metavar="FILE.csv",
+            shell_complete=complete_files,
             help="Obstacles from a CSV file (columns x,y[,z][,r][,vx,vy[,vz]]).",
         ),
         click.option(
@@ -329,3 +331,43 @@ def avoidance_from(specs, path, method: str, lam, beta, gamma):
         parts.append(read_obstacles_csv(path))
     obstacles = parts[0] if len(parts) == 1 else type(parts[0]).stack(parts)
     return Avoidance(obstacles, method, lam=lam, beta=beta, gamma=gamma)
+
+
+# -- shell completion: files as the shell completes them, names from the library's index ------
+
+
+def complete_files(ctx, param, incomplete: str) -> list:
+    """The shell's own file completion (click's ``file`` completion item)."""
+    from click.shell_completion import CompletionItem
+
+    return [CompletionItem(incomplete, type="file")]
+
+
+def library_names(ctx, namespace: str) -> list[str]:
+    """Entry names of the library in effect (``--library`` typed so far, or the default).
+
+    Reads the index only; any trouble (no library, a damaged one) completes nothing.
+    """
+    try:
+        from dmpctl.storage import Library
+
+        lib = Library((ctx.params.get("library_path") if ctx else None) or None)
+        return lib.names(namespace=namespace) if lib.path.is_file() else []
+    except Exception:  # completion never prints a traceback
+        return []
+
+
+def name_completer(*namespaces: str, files: bool = False):
+    """A ``shell_complete`` for names of ``namespaces`` starting with what was typed."""
+
+    def complete(ctx, param, incomplete: str) -> list:
+        from click.shell_completion import CompletionItem
+
+        names = [n for ns in namespaces for n in library_names(ctx, ns)]
+        items = [CompletionItem(n) for n in names if n.startswith(incomplete)]
+        return items + (complete_files(ctx, param, incomplete) if files else [])
+
+    return complete
+
+
+complete_primitives = name_completer("primitives")

@@ -6,6 +6,8 @@ import click
 
 from dmpctl.cli.options import (
     avoidance_from,
+    complete_files,
+    complete_primitives,
     echo_json,
     json_option,
     library_option,
@@ -20,11 +22,23 @@ from dmpctl.errors import LimitsExceeded
 
 
 @click.command("rollout")
-@click.argument("name")
+@click.argument("name", shell_complete=complete_primitives)
 @request_options
-@click.option("-o", "--output", help="Write the trajectory: .csv (- for stdout) or .mcap.")
-@click.option("--rrd", type=click.Path(dir_okay=False), help="Log the rollout to a Rerun file.")
-@click.option("--demo", "demo_path", help="Demonstration to log beside it (--rrd).")
+@click.option(
+    "-o",
+    "--output",
+    shell_complete=complete_files,
+    help="Write the trajectory: .csv (- for stdout) or .mcap.",
+)
+@click.option(
+    "--rrd", shell_complete=complete_files, help="Log the rollout to a Rerun file (- for stdout)."
+)
+@click.option(
+    "--demo",
+    "demo_path",
+    shell_complete=complete_files,
+    help="Demonstration to log beside it (--rrd).",
+)
 @obstacle_options
 @limit_options
 @json_option
