@@ -250,7 +250,8 @@ def show_file(path: str, topic, as_json: bool) -> None:
     "--demo",
     "demo_path",
     shell_complete=complete_files,
-    help="Demonstration to draw under the rollout (--plot).",
+    help="Demonstrations to draw under the rollout (--plot): those of the file the primitive "
+    "was learned from, else all of the file.",
 )
 @json_option
 @library_option
@@ -293,13 +294,13 @@ def inspect(target, is_task, topic, plot_path, demo_path, as_json, library_path)
     info = describe_primitive(lib, target)
     if plot_path:
         from dmpctl.catalog import load_primitive
-        from dmpctl.cli.outputs import load_demo
+        from dmpctl.cli.outputs import learned_from
         from dmpctl.core.primitive import RolloutRequest
         from dmpctl.viz.plot import plot_rollout
 
         prim = load_primitive(lib, target)
-        demo = load_demo(demo_path) if demo_path else None
-        plot_rollout(plot_path, prim.rollout(RolloutRequest()).traj, demo=demo, title=target)
+        demos = learned_from(demo_path, info.get("provenance")) if demo_path else None
+        plot_rollout(plot_path, prim.rollout(RolloutRequest()).traj, demo=demos, title=target)
         click.echo(f"wrote {shown(plot_path)}", err=True)
     if as_json:
         echo_json(info)

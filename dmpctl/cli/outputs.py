@@ -255,3 +255,24 @@ def load_demo(path: str):
     from dmpctl.learning import LearnOptions, read_file
 
     return read_file(path, LearnOptions())[0]
+
+
+def learned_from(path: str, provenance: Mapping | None) -> list:
+    """The demonstrations of ``path`` a primitive was learned from (its provenance's sources).
+
+    A demonstration is one of them when its file's sha256 and its place in the file
+    (the source after the file name: topic, segment) match a source; when none
+    does (another file), every demonstration of ``path``.
+    """
+    from dmpctl.learning import LearnOptions, read_file
+
+    demos = read_file(path, LearnOptions())
+    sources = (provenance or {}).get("sources", [])
+    learned = {(s.get("sha256"), _place(s.get("source"), s.get("path"))) for s in sources}
+    used = [d for d in demos if (d.meta.get("sha256"), _place(d.source, path)) in learned]
+    return used or demos
+
+
+def _place(source: str | None, path: str | None) -> str:
+    source = source or ""
+    return source[len(path) :] if path and source.startswith(path) else source

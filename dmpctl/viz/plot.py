@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -65,6 +66,10 @@ def figure_size(n_dims: int) -> tuple[float, float]:
     return width, height
 
 
+def _demo_label(n: int) -> str:
+    return "demo" if n == 1 else f"demos ({n})"
+
+
 def _demo_columns(traj_names: tuple[str, ...], demo: Demo, n_dims: int) -> list[int]:
     """Which demo column goes under each rollout dimension: by name, else by position."""
     if demo.n_dims != n_dims:
@@ -80,10 +85,13 @@ def _demo_columns(traj_names: tuple[str, ...], demo: Demo, n_dims: int) -> list[
 def plot_rollout(
     path: str | os.PathLike[str],
     traj: Trajectory,
-    demo: Demo | None = None,
+    demo: Demo | Sequence[Demo] | None = None,
     title: str = "",
 ) -> None:
-    """Plot each dimension's position against time, the demo dashed underneath.
+    """Plot each dimension's position against time, the demos underneath.
+
+    A demo is drawn as a wide, light band beneath the thin rollout, so both stay
+    visible where the rollout reproduces it almost exactly.
 
     The grid is :func:`grid_shape`, the size :func:`figure_size` at :data:`DPI`
     dots per inch (a 2-D rollout as PNG is 640 x 460 pixels). The demo's time is
@@ -97,9 +105,9 @@ def plot_rollout(
         no extension), ``.svg`` or ``.pdf``. Its folder must exist.
     traj : Trajectory
         The rollout; its ``names`` label the subplots (default ``y0``, ``y1``, ...).
-    demo : Demo, optional
-        Drawn dashed under the rollout; matched to the rollout's dimensions by name
-        when all names match, else by position. Its units label the y axes.
+    demo : Demo or sequence of Demo, optional
+        Drawn under the rollout; each matched to the rollout's dimensions by name
+        when all names match, else by position. The first one's units label the y axes.
     title : str
         Figure title.
 
@@ -123,9 +131,9 @@ def plot_rollout(
     names = tuple(str(n) for n in traj.names) or tuple(f"y{i}" for i in range(n_dims))
     if len(names) != n_dims:
         raise DataError(f"rollout: {len(names)} names for {n_dims} dimensions")
-    demo_cols = _demo_columns(tuple(traj.names), demo, n_dims) if demo is not None else None
-
-    fig = _figure(t, x, names, demo, demo_cols, title)
+    demos = [] if demo is None else [demo] if isinstance(demo, Demo) else list(demo)
+    drawn = [(d, _demo_columns(tuple(traj.names), d, n_dims)) for d in demos]
+    fig = _figure(t, x, names, drawn, title)
     with atomic_output(path) as temp, open(temp, "wb") as f:
         fig.savefig(f, format=fmt, dpi=DPI)
 
@@ -134,11 +142,13 @@ def _figure(
     t: np.ndarray,
     x: np.ndarray,
     names: tuple[str, ...],
-    demo: Demo | None,
-    demo_cols: list[int] | None,
+    demos: list[tuple[Demo, list[int]]],
     title: str,
 ) -> Figure:
-    """The grid of subplots: rollout ``x`` (n, d) against ``t`` (n,), the demo underneath."""
+    """The grid of subplots: rollout ``x`` (n, d) against ``t`` (n,), the demos underneath.
+
+    ``demos``: each demo with the column drawn under each rollout dimension.
+    """
     from matplotlib.figure import Figure
 
     n_dims = x.shape[1]
@@ -147,19 +157,19 @@ def _figure(
     axes = fig.subplots(rows, cols, sharex=True, squeeze=False).ravel()
     for j in range(n_dims):
         ax = axes[j]
-        if demo is not None and demo_cols is not None:
-            c = demo_cols[j]
+        for k, (demo, cols_of) in enumerate(demos):
             ax.plot(
                 demo.t - demo.t[0],
-                demo.y[:, c],
-                linestyle="--",
+                demo.y[:, cols_of[j]],
                 color=_DEMO_COLOR,
-                linewidth=1.2,
-                label="demo",
+                alpha=0.45,
+                linewidth=4.0,
+                solid_capstyle="round",
+                label=_demo_label(len(demos)) if k == 0 else None,
                 zorder=1,
             )
-        ax.plot(t, x[:, j], color=_ROLLOUT_COLOR, linewidth=1.5, label="rollout", zorder=2)
-        unit = demo.units[demo_cols[j]] if demo is not None and demo_cols is not None else ""
+        ax.plot(t, x[:, j], color=_ROLLOUT_COLOR, linewidth=1.2, label="rollout", zorder=2)
+        unit = demos[0][0].units[demos[0][1][j]] if demos else ""
         ax.set_ylabel(f"{names[j]} [{unit}]" if unit else names[j])
         ax.grid(True, alpha=0.3)
     for ax in axes[n_dims:]:
@@ -170,7 +180,7 @@ def _figure(
         if last is not None:
             axes[last].set_xlabel("time [s]")
             axes[last].xaxis.set_tick_params(labelbottom=True)
-    if demo is not None:
+    if demos:
         axes[0].legend(loc="best", fontsize="small")
     if title:
         fig.suptitle(title)
