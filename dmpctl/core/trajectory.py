@@ -8,12 +8,9 @@ import numpy as np
 
 
 @dataclass(frozen=True)
-class Trajectory:
-    """One rollout.
-
-    t : (n_steps,) seconds from the start; x, v, a : (n_steps, n_dims) position,
-    velocity (per second) and acceleration (per second squared).
-    """
+class _Samples:
+    """The fields of a single or batch trajectory: ``t (n_steps,)``, ``x, v, a`` with
+    ``n_dims`` last, the dimension names."""
 
     t: np.ndarray
     x: np.ndarray
@@ -27,21 +24,24 @@ class Trajectory:
 
     @property
     def n_dims(self) -> int:
-        return self.x.shape[1]
+        return self.x.shape[-1]
 
 
 @dataclass(frozen=True)
-class BatchTrajectory:
+class Trajectory(_Samples):
+    """One rollout.
+
+    t : (n_steps,) seconds from the start; x, v, a : (n_steps, n_dims) position,
+    velocity (per second) and acceleration (per second squared).
+    """
+
+
+@dataclass(frozen=True)
+class BatchTrajectory(_Samples):
     """Many rollouts on one time grid.
 
     t : (n_steps,); x, v, a : (n_runs, n_steps, n_dims).
     """
-
-    t: np.ndarray
-    x: np.ndarray
-    v: np.ndarray
-    a: np.ndarray
-    names: tuple[str, ...] = ()
 
     @property
     def n_runs(self) -> int:

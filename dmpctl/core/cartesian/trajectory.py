@@ -24,7 +24,24 @@ def _pose_columns(pose) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 @dataclass(frozen=True)
-class PoseTrajectory:
+class _PoseSamples:
+    """The fields of a single or batch pose trajectory (see :class:`PoseTrajectory`)."""
+
+    t: np.ndarray
+    position: np.ndarray
+    orientation: np.ndarray
+    velocity: np.ndarray
+    angular_velocity: np.ndarray
+    acceleration: np.ndarray
+    angular_acceleration: np.ndarray
+
+    @property
+    def n_steps(self) -> int:
+        return self.t.shape[0]
+
+
+@dataclass(frozen=True)
+class PoseTrajectory(_PoseSamples):
     """One Cartesian rollout.
 
     Parameters
@@ -38,18 +55,6 @@ class PoseTrajectory:
     angular_velocity, angular_acceleration : array, shape (n_steps, 3)
         World frame, rad/s and rad/s^2 (``dq/dt = 1/2 omega q``).
     """
-
-    t: np.ndarray
-    position: np.ndarray
-    orientation: np.ndarray
-    velocity: np.ndarray
-    angular_velocity: np.ndarray
-    acceleration: np.ndarray
-    angular_acceleration: np.ndarray
-
-    @property
-    def n_steps(self) -> int:
-        return self.t.shape[0]
 
     def to_trajectory(self) -> Trajectory:
         """As a :class:`Trajectory` with dims x, y, z, qw, qx, qy, qz (CSV output).
@@ -65,18 +70,10 @@ class PoseTrajectory:
 
 
 @dataclass(frozen=True)
-class PoseBatchTrajectory:
+class PoseBatchTrajectory(_PoseSamples):
     """Many Cartesian rollouts on one time grid: the fields of :class:`PoseTrajectory` with a
     leading run axis, e.g. ``position (n_runs, n_steps, 3)``, ``orientation (n_runs, n_steps,
     4)``; ``t (n_steps,)``."""
-
-    t: np.ndarray
-    position: np.ndarray
-    orientation: np.ndarray
-    velocity: np.ndarray
-    angular_velocity: np.ndarray
-    acceleration: np.ndarray
-    angular_acceleration: np.ndarray
 
     @property
     def n_runs(self) -> int:
