@@ -85,9 +85,7 @@ class DmpctlGroup(click.Group):
             click.echo(f"Error: {for_the_command_line(str(e))}", err=True)
             code = e.exit_code
         except BrokenPipeError:
-            # `dmpctl ... | head`: the reader left; not an error of ours.
-            devnull = os.open(os.devnull, os.O_WRONLY)
-            os.dup2(devnull, sys.stdout.fileno())
+            _quiet_stdout()
             code = 0
         except KeyboardInterrupt:
             click.echo("Error: interrupted", err=True)
@@ -97,6 +95,20 @@ class DmpctlGroup(click.Group):
         if standalone_mode:
             sys.exit(code)
         return code
+
+    def invoke(self, ctx: click.Context):
+        # click turns a closed stdout into exit 1; the shell's convention is quiet success
+        try:
+            return super().invoke(ctx)
+        except BrokenPipeError:
+            _quiet_stdout()
+            raise click.exceptions.Exit(0) from None
+
+
+def _quiet_stdout() -> None:
+    """`dmpctl ... | head`: the reader left, not an error of ours; later flushes go nowhere."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
 
 
 @click.group(
