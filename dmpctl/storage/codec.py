@@ -22,12 +22,15 @@ the HDF5 global heap, which is never reclaimed when entries are replaced.
 from __future__ import annotations
 
 import json
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from dmpctl.errors import LibraryError
+from dmpctl.errors import DmpctlError, LibraryError
+from dmpctl.storage.checks import Refused, check_attribute, check_dataset, check_link
 from dmpctl.storage.names import KINDS, NAMESPACES, RESERVED_KEYS
 from dmpctl.storage.record import Record, dumps
 
@@ -83,6 +86,33 @@ def describe_open_error(exc: BaseException) -> str:
     return f"corrupt HDF5 file: {text}"
 
 
+# How h5py words the OSErrors of HDF5 calls (a damaged header: "Unable to synchronously
+# open object (incorrect metadata checksum ...)").
+_H5PY_OS_ERRORS = ("Unable to", "Can't ", "Not a ")
+
+
+@contextmanager
+def damage_as_library_error(shown: object) -> Iterator[None]:
+    """Turn what h5py raises on a damaged or non-conforming file into one LibraryError.
+
+    h5py raises many types for damaged metadata (KeyError for a bad checksum
+    in a delete, ValueError in a group creation, ...); a file that reaches
+    here was already opened as HDF5, so any of them means the file is bad.
+    """
+    try:
+        yield
+    except DmpctlError:
+        raise
+    except Refused as exc:
+        raise LibraryError(f"{shown}: not a dmpctl library ({exc})") from None
+    except OSError as exc:
+        if not str(exc).startswith(_H5PY_OS_ERRORS):
+            raise  # the system's own (a full disk), not the file's
+        raise LibraryError(f"{shown}: not a dmpctl library (corrupt HDF5 file: {exc})") from None
+    except Exception as exc:
+        raise LibraryError(f"{shown}: not a dmpctl library (corrupt HDF5 file: {exc})") from None
+
+
 def open_file(path: Path, mode: str, shown: object):
     """Open ``path`` with h5py without HDF5's own file locking.
 
@@ -134,25 +164,30 @@ def create_file(path: Path):
 
 
 def check_format(f, shown: object) -> None:
-    """Refuse a file that is not a dmpctl library of a version this code reads."""
-    try:
+    """Refuse a file that is not a dmpctl library of a version this code reads.
+
+    Every link at the root must be a hard link (a soft or external
+    ``/primitives`` would lead into another file) before anything is opened.
+    """
+    with damage_as_library_error(shown):
         attrs = f.attrs
         if "format" not in attrs:
             raise LibraryError(
                 f"{shown}: not a dmpctl library (an HDF5 file without the 'format' attribute)"
             )
+        check_attribute(f, "format")
         name = _decode_str(attrs["format"])
         if name != FORMAT_NAME:
             raise LibraryError(
                 f"{shown}: not a dmpctl library (its format attribute is {name!r}, "
                 f"not {FORMAT_NAME!r})"
             )
+        if "format_version" in attrs:
+            check_attribute(f, "format_version")
         version = attrs.get("format_version")
+        for key in f:
+            check_link(f, key)
         groups = {ns: f.get(ns, getclass=True) for ns in NAMESPACES}
-    except LibraryError:
-        raise
-    except Exception as exc:  # h5py raises many types for damaged metadata
-        raise LibraryError(f"{shown}: not a dmpctl library (corrupt HDF5 file: {exc})") from None
     is_int = version is not None and np.ndim(version) == 0
     if is_int:
         is_int = np.issubdtype(np.asarray(version).dtype, np.integer)
@@ -212,16 +247,26 @@ class Malformed(Exception):
     """An entry group that does not follow the format; the message says why."""
 
 
-def _read_attr(attrs, key: str) -> Any:
+def _read_attr(obj, key: str) -> Any:
     h5py = h5py_module()
+    check_attribute(obj, key)
+    attrs = obj.attrs
     aid = attrs.get_id(key)
     dtype, shape = aid.dtype, aid.shape
-    if h5py.check_string_dtype(dtype) is not None:
+    string = h5py.check_string_dtype(dtype)
+    if string is not None:
+        if string.length is None:
+            raise Malformed(
+                f"string attribute {key!r} is variable-length (the format stores fixed-length)"
+            )
         raw = attrs[key]
-        if shape == ():
-            return _decode_str(raw)
-        if shape is not None and len(shape) == 1:
-            return tuple(_decode_str(s) for s in raw)
+        try:
+            if shape == ():
+                return _decode_str(raw)
+            if shape is not None and len(shape) == 1:
+                return tuple(_decode_str(s) for s in raw)
+        except UnicodeDecodeError:
+            raise Malformed(f"string attribute {key!r} is not valid UTF-8") from None
         raise Malformed(f"string attribute {key!r} has shape {shape}")
     if shape != ():
         raise Malformed(f"attribute {key!r} has shape {shape}, not a scalar")
@@ -241,21 +286,22 @@ def _read_dataset(dset) -> np.ndarray:
         raise Malformed(f"dataset {dset.name.rsplit('/', 1)[-1]!r} has unsupported type {dtype}")
     if dset.shape is None:
         raise Malformed(f"dataset {dset.name.rsplit('/', 1)[-1]!r} has no dataspace")
+    check_dataset(dset)  # before allocating: the shape may be a lie
     out = np.empty(dset.shape, dtype=dtype.newbyteorder("="))
     if out.size:
         dset.read_direct(out)
     return out
 
 
-def _json_attr(attrs, key: str) -> dict:
-    if key not in attrs:
+def _json_attr(obj, key: str) -> dict:
+    if key not in obj.attrs:
         raise Malformed(f"no {key!r} attribute")
-    text = _read_attr(attrs, key)
+    text = _read_attr(obj, key)
     if not isinstance(text, str):
         raise Malformed(f"attribute {key!r} is not a string")
     try:
         value = json.loads(text)
-    except ValueError:
+    except (ValueError, RecursionError):  # RecursionError: nested thousands deep
         raise Malformed(f"attribute {key!r} is not valid JSON") from None
     if not isinstance(value, dict):
         raise Malformed(f"attribute {key!r} is not a JSON object")
@@ -263,23 +309,28 @@ def _json_attr(attrs, key: str) -> dict:
 
 
 def read_entry(group, namespace: str) -> tuple[Record, dict]:
-    """Decode an entry group: ``(record, index)``; raises :class:`Malformed`."""
+    """Decode an entry group: ``(record, index)``.
+
+    Raises :class:`Malformed` for what breaks the entry layout and
+    :class:`~dmpctl.storage.checks.Refused` for storage the format does not allow.
+    """
     h5py = h5py_module()
     attrs = group.attrs
     if "kind" not in attrs:
         raise Malformed("no 'kind' attribute")
-    kind = _read_attr(attrs, "kind")
+    kind = _read_attr(group, "kind")
     if not isinstance(kind, str) or kind not in KINDS:
         raise Malformed(f"unknown kind {kind!r}")
     if KINDS[kind] != namespace:
         raise Malformed(f"kind {kind!r} does not belong in /{namespace}")
-    meta = _json_attr(attrs, "meta")
-    index = _json_attr(attrs, "index")
+    meta = _json_attr(group, "meta")
+    index = _json_attr(group, "index")
     data: dict[str, Any] = {}
     for key in attrs:
         if key not in RESERVED_KEYS:
-            data[key] = _read_attr(attrs, key)
+            data[key] = _read_attr(group, key)
     for key in group.keys():
+        check_link(group, key)
         obj = group[key]  # raises on damage, where Group.items() would yield None
         if not isinstance(obj, h5py.Dataset):
             what = "group" if isinstance(obj, h5py.Group) else "object"
@@ -305,10 +356,11 @@ def read_index(f) -> dict[str, dict[str, dict]] | None:
     """
     if INDEX_PATH not in f:
         return None
+    _check_index_storage(f)
     try:
         raw = f[INDEX_PATH][()]
         index = json.loads(_decode_str(raw))
-    except (ValueError, TypeError, KeyError):
+    except (ValueError, TypeError, KeyError, RecursionError):
         return None
     if not isinstance(index, dict):
         return None
@@ -326,20 +378,40 @@ def read_index(f) -> dict[str, dict[str, dict]] | None:
 
 def build_index(f, shown: object) -> dict[str, dict[str, dict]]:
     """Rebuild the index from the entry groups' ``kind`` and ``index`` attributes (slow)."""
+    h5py = h5py_module()
     out: dict[str, dict[str, dict]] = {}
     for namespace in NAMESPACES:
         entries: dict[str, dict] = {}
         if namespace in f:
-            for name, group in f[namespace].items():
+            parent = f[namespace]
+            for name in parent:
+                check_link(parent, name)
+                group = parent[name]  # raises on damage, where items() would yield None
                 try:
-                    summary = _json_attr(group.attrs, "index")
-                    summary["kind"] = _read_attr(group.attrs, "kind")
+                    if not isinstance(group, h5py.Group):
+                        raise Malformed("not a group")
+                    summary = _json_attr(group, "index")
+                    summary["kind"] = _read_attr(group, "kind")
                 except Malformed as exc:
                     word = NAMESPACES[namespace]
                     raise LibraryError(f"{shown}: malformed {word} {name!r} ({exc})") from None
                 entries[name] = summary
         out[namespace] = entries
     return out
+
+
+def load_index(f, shown: object) -> dict[str, dict[str, dict]]:
+    """The index, rebuilt from the groups if stale; LibraryError for a damaged file."""
+    with damage_as_library_error(shown):
+        return read_index(f) or build_index(f, shown)
+
+
+def _check_index_storage(f) -> None:
+    # The index is read and overwritten in place: it must live in this file.
+    check_link(f, INDEX_PATH)
+    dset = f[INDEX_PATH]
+    if isinstance(dset, h5py_module().Dataset):
+        check_dataset(dset)
 
 
 def _index_type(capacity: int):
@@ -363,6 +435,7 @@ def write_index(f, index: dict[str, dict[str, dict]]) -> None:
     h5py = h5py_module()
     raw = dumps(index).encode("utf-8")
     if INDEX_PATH in f:
+        _check_index_storage(f)
         dset = f[INDEX_PATH]
         tid = dset.id.get_type()
         fits = (

@@ -11,18 +11,22 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import struct
 from typing import Any
 
 import numpy as np
 
 from dmpctl.errors import DataError
+from dmpctl.storage.limits import MAX_JSON_DEPTH, array_size_problem
 from dmpctl.storage.names import NAMESPACES, check_name, namespace_of
 from dmpctl.storage.record import INT64_MAX, INT64_MIN, Record, check_index
 
 JSON_FORMAT = "dmpctl-entry"
 JSON_VERSION = 1
 _QUIET_NAN = 0x7FF8000000000000
+# A JSON string (skipped whole: brackets inside it do not nest) or one bracket.
+_BRACKETS = re.compile(r'"(?:[^"\\]|\\.)*"|[\[\]{}]')
 
 
 def _bad(reason: str) -> DataError:
@@ -117,6 +121,9 @@ def _decode_array(item: dict, where: str) -> np.ndarray:
         raise _bad(f"{where}: unsupported dtype {dtype!r}")
     if not isinstance(shape, list) or not all(type(n) is int and n >= 0 for n in shape):
         raise _bad(f"{where}: 'shape' must be a list of non-negative integers")
+    problem = array_size_problem(tuple(shape))
+    if problem is not None:  # before numpy allocates (or refuses with its own error)
+        raise _bad(f"{where}: {problem}")
     if not isinstance(values, list) or len(values) != math.prod(shape):
         raise _bad(f"{where}: 'values' must be a list of {math.prod(shape)} numbers")
     if dtype == "int64":
@@ -165,8 +172,27 @@ def dumps_entry(namespace: str, name: str, record: Record, index: dict) -> str:
     return "{\n" + ",\n".join(members) + "\n}\n"
 
 
+def _check_depth(text: str) -> None:
+    """Refuse lists and objects nested deeper than :data:`MAX_JSON_DEPTH`, before parsing.
+
+    The parser recurses once per level: 100,000 levels would end in a RecursionError.
+    """
+    depth = 0
+    for match in _BRACKETS.finditer(text):
+        token = match.group()
+        if token in "[{":
+            depth += 1
+            if depth > MAX_JSON_DEPTH:
+                raise _bad(f"lists and objects nested more than {MAX_JSON_DEPTH} deep")
+        elif token in "]}":
+            depth -= 1
+
+
 def loads_entry(text: str) -> tuple[str, Record, dict]:
     """Parse a document of :func:`dumps_entry`: ``(name, record, index)``.
+
+    Nesting depth, array rank and array size are capped (:mod:`.limits`) before
+    anything is built from them.
 
     Raises
     ------
@@ -177,6 +203,7 @@ def loads_entry(text: str) -> tuple[str, Record, dict]:
     def no_constants(token: str) -> Any:
         raise _bad(f"bare {token} is not JSON")
 
+    _check_depth(text)
     try:
         doc = json.loads(text, parse_constant=no_constants)
     except json.JSONDecodeError as exc:

@@ -11,6 +11,7 @@ from types import MappingProxyType
 from typing import Any
 
 from dmpctl.errors import DataError
+from dmpctl.storage.limits import MAX_RANK
 from dmpctl.storage.names import check_key, namespace_of
 
 INT64_MIN, INT64_MAX = -(2**63), 2**63 - 1
@@ -85,6 +86,10 @@ def _check_value(key: str, value: Any) -> Any:
         if value.dtype != np.float64 and value.dtype != np.int64:
             raise DataError(
                 f"data {key!r}: unsupported array dtype {value.dtype.str} (use float64 or int64)"
+            )
+        if value.ndim > MAX_RANK:  # HDF5's limit: it could not be stored
+            raise DataError(
+                f"data {key!r}: {value.ndim} dimensions, more than the {MAX_RANK} allowed"
             )
         return value
     if isinstance(value, float):

@@ -115,10 +115,11 @@ class Transaction(View):
             raise LibraryError(f"{shown}: cannot read the library ({exc.strerror})") from None
         self._f = codec.open_file(self._temp.path, "r+", shown)
         codec.check_format(self._f, shown)
-        for namespace in NAMESPACES:
-            if namespace not in self._f:
-                self._f.create_group(namespace)
-        self._loaded = codec.read_index(self._f) or codec.build_index(self._f, shown)
+        with codec.damage_as_library_error(shown):
+            for namespace in NAMESPACES:
+                if namespace not in self._f:
+                    self._f.create_group(namespace)
+        self._loaded = codec.load_index(self._f, shown)
 
     def __exit__(self, exc_type, exc, tb) -> None:
         try:
@@ -137,19 +138,25 @@ class Transaction(View):
 
         if not (self._dirty or self._force_compact):
             return
-        codec.write_index(self._f, self._index)
-        free = self._f.id.get_freespace()
-        self._f.close()
-        self._f = None
-        size = os.path.getsize(self._temp.path)
-        if self._force_compact or free > max(COMPACT_MIN_BYTES, COMPACT_FRACTION * size):
-            self._compact()
+        with codec.damage_as_library_error(self.path):
+            codec.write_index(self._f, self._index)
+            free = self._f.id.get_freespace()
+            self._f.close()
+            self._f = None
+            size = os.path.getsize(self._temp.path)
+            if self._force_compact or free > max(COMPACT_MIN_BYTES, COMPACT_FRACTION * size):
+                self._compact()
         temp, self._temp = self._temp, None
         temp.commit()  # deletes the temp file itself if it fails
 
     def _compact(self) -> None:
-        """Rewrite the temp file with only its live objects (space is otherwise reused)."""
+        """Rewrite the temp file with only its live objects (space is otherwise reused).
+
+        Every object copied is checked first (:func:`~dmpctl.storage.checks.check_tree`):
+        a copy must not pull another file's data into the library.
+        """
         from dmpctl.storage import codec
+        from dmpctl.storage.checks import check_tree
 
         fresh = atomic.new_temp(self._real, shown=self.path)
         try:
@@ -158,6 +165,7 @@ class Transaction(View):
                 for key in src.attrs:
                     if key not in dst.attrs:  # keep other tools' root attributes
                         dst.attrs.create(key, src.attrs[key], dtype=src.attrs.get_id(key).dtype)
+                check_tree(src)
                 for key in src:
                     if key in NAMESPACES:
                         for name in src[key]:
@@ -194,9 +202,12 @@ class Transaction(View):
 
     @contextmanager
     def _changing(self) -> Iterator[None]:
+        from dmpctl.storage import codec
+
         self._check_open()
         try:
-            yield
+            with codec.damage_as_library_error(self.path):
+                yield
         except BaseException:
             self._broken = True
             raise

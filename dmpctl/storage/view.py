@@ -45,14 +45,7 @@ class View:
         if self._loaded is None:
             from dmpctl.storage import codec
 
-            try:
-                self._loaded = codec.read_index(self._f) or codec.build_index(self._f, self._shown)
-            except LibraryError:
-                raise
-            except Exception as exc:  # damaged metadata surfaces as many types
-                raise LibraryError(
-                    f"{self._shown}: not a dmpctl library (corrupt HDF5 file: {exc})"
-                ) from None
+            self._loaded = codec.load_index(self._f, self._shown)
         return self._loaded
 
     def _has(self, name: str, namespace: str) -> bool:
@@ -109,10 +102,19 @@ class View:
 
         if not self._has(name, namespace):
             raise not_found(name, namespace, self._shown, self._index[namespace])
+        from dmpctl.storage.checks import Refused, check_link
+
         word = NAMESPACES[namespace]
         try:
-            return codec.read_entry(self._f[namespace][name], namespace)
+            group = self._f[namespace]
+            check_link(group, name)
+            entry = group[name]
+            if not isinstance(entry, codec.h5py_module().Group):
+                raise codec.Malformed("not a group")
+            return codec.read_entry(entry, namespace)
         except codec.Malformed as exc:
             raise LibraryError(f"{self._shown}: malformed {word} {name!r} ({exc})") from None
-        except (OSError, RuntimeError, ValueError, KeyError, TypeError) as exc:
+        except Refused as exc:
+            raise LibraryError(f"{self._shown}: not a dmpctl library ({exc})") from None
+        except (OSError, RuntimeError, ValueError, KeyError, TypeError, AttributeError) as exc:
             raise LibraryError(f"{self._shown}: corrupt {word} {name!r} ({exc})") from None
