@@ -14,8 +14,7 @@ Submodules are imported lazily so that ``import dmpctl`` stays cheap.
 from __future__ import annotations
 
 from dmpctl.core.lazy import lazy_exports
-
-__version__ = "0.1.0"
+from dmpctl.version import __version__
 
 #: module (absolute, or a submodule of this package) -> the names it exports here
 _EXPORTS = {

@@ -13,8 +13,8 @@ import time
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from dmpctl import __version__
 from dmpctl.errors import LibraryError
+from dmpctl.version import __version__
 
 
 def created_timestamp() -> str:

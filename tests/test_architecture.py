@@ -51,7 +51,10 @@ def import_graph() -> dict[str, set[str]]:
                 targets = [a.name for a in node.names]
             elif isinstance(node, ast.ImportFrom):
                 base = _resolve(mod, path.name == "__init__.py", node)
-                targets = [f"{base}.{a.name}" for a in node.names] + [base]
+                targets = [f"{base}.{a.name}" for a in node.names]
+                # ``from pkg import name``: the package itself, unless every name is a module
+                if not all(t in mods for t in targets):
+                    targets.append(base)
             else:
                 continue
             for t in targets:

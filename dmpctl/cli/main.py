@@ -16,8 +16,8 @@ import warnings
 
 import click
 
-from dmpctl import __version__
 from dmpctl.errors import DmpctlError, LimitsExceeded
+from dmpctl.version import __version__
 
 EPILOG = """\b
 Examples:

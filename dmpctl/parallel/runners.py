@@ -253,7 +253,7 @@ class DaskRunner(Runner):
 
 
 def _dmpctl_version() -> str:
-    from dmpctl import __version__
+    from dmpctl.version import __version__
 
     return __version__
 
@@ -311,7 +311,7 @@ def _connect(distributed, address: str):
 
 
 def _check_workers(client, where: str) -> None:
-    from dmpctl import __version__
+    from dmpctl.version import __version__
 
     try:
         versions = client.run(_dmpctl_version)

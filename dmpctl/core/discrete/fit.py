@@ -11,8 +11,10 @@ and the weights minimize ``J = sum (f_target(s) - f(s))^2`` over every sample of
 every demonstration (each with its own start, goal and duration), by ridge or
 locally weighted regression (:mod:`dmpctl.core.regression`).
 
-Kernels come from a placement strategy (:data:`dmpctl.core.basis.PLACEMENTS`;
-importing this module registers ``optimized``, :mod:`dmpctl.core.discrete.placement_opt`).
+Kernels come from a placement strategy (:data:`dmpctl.core.basis.PLACEMENTS`);
+``optimized`` (:mod:`dmpctl.core.discrete.placement_opt`) registers itself when it is
+first asked for (:data:`LAZY_PLACEMENTS`), so learning with the others does not pay
+for its import.
 A strategy that fits the kernels to the data names a baseline: its kernels are
 kept only if the primitive reproduces the demonstrations no worse than with the
 baseline's kernels (:func:`~dmpctl.core.discrete.quality.pooled_rmse`).
@@ -20,6 +22,7 @@ baseline's kernels (:func:`~dmpctl.core.discrete.quality.pooled_rmse`).
 
 from __future__ import annotations
 
+import importlib
 import statistics
 import warnings
 from collections.abc import Sequence
@@ -27,7 +30,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-import dmpctl.core.discrete.placement_opt  # noqa: F401  (registers "optimized")
 from dmpctl.core.basis import (
     DEFAULT_OVERLAP,
     PLACEMENTS,
@@ -43,7 +45,8 @@ from dmpctl.core.discrete.model import DMP
 from dmpctl.core.discrete.quality import pooled_rmse
 from dmpctl.core.formulation import formulation as get_formulation
 from dmpctl.core.regression import REGRESSIONS, densify, solve_weights
-from dmpctl.errors import DataError, DmpctlWarning, UsageError
+from dmpctl.core.validation import check_demos, check_parameter
+from dmpctl.errors import DmpctlWarning, UsageError
 
 
 @dataclass(frozen=True)
@@ -136,23 +139,11 @@ def learn(
     DMP
     """
     demos = [demos] if isinstance(demos, Demo) else list(demos)
-    if not demos:
-        raise UsageError("no demonstrations to learn from")
-    names = demos[0].names
-    for d in demos[1:]:
-        if d.names != names:
-            raise DataError(
-                f"{d.source or 'demonstration'}: dimensions {list(d.names)} differ from "
-                f"{list(names)} of {demos[0].source or 'the first demonstration'}"
-            )
+    names = check_demos(demos)
     if regression not in REGRESSIONS:
         raise UsageError(f"unknown regression {regression!r} (known: {', '.join(REGRESSIONS)})")
-    for what, value in (("K", K), ("alpha", alpha)):
-        if not np.isfinite(value) or value <= 0:
-            raise UsageError(f"{what} must be positive, got {value!r}")
-    D = 2.0 * np.sqrt(K) if D is None else float(D)
-    if not np.isfinite(D) or D <= 0:
-        raise UsageError(f"D must be positive, got {D!r}")
+    K, alpha = check_parameter(K, "K"), check_parameter(alpha, "alpha")
+    D = check_parameter(2.0 * np.sqrt(K) if D is None else D, "D")
     get_formulation(formulation, K)  # validates the name
     if formulation == "ijspeert":
         for d in demos:
@@ -163,13 +154,14 @@ def learn(
         names,
         demos[0].units,
         formulation,
-        float(K),
+        K,
         D,
-        float(alpha),
+        alpha,
         regression,
         ridge,
     )
     context = {"samples": fit.samples, "demos": demos, "ridge": ridge}
+    registered(placement)
     entry = PLACEMENTS.get(placement)
     reference = None
     if entry is not None and entry.baseline is not None:
@@ -180,6 +172,22 @@ def learn(
     if reference is None or pooled_rmse(dmp, demos) <= pooled_rmse(reference, demos):
         return dmp
     return reference
+
+
+#: Placements registered by a module imported when the placement is first asked for.
+LAZY_PLACEMENTS = {"optimized": "dmpctl.core.discrete.placement_opt"}
+
+
+def registered(placement: str) -> None:
+    """Make sure ``placement`` is registered if a module of :data:`LAZY_PLACEMENTS` has it.
+
+    An unknown name imports them all, so that the error lists every placement.
+    """
+    if placement in PLACEMENTS:
+        return
+    lazy = LAZY_PLACEMENTS.get(placement)
+    for module in LAZY_PLACEMENTS.values() if lazy is None else (lazy,):
+        importlib.import_module(module)
 
 
 @dataclass(frozen=True)
