@@ -110,3 +110,34 @@ def check_positive(value, what: str, where: str = "") -> float:
     if not np.isfinite(v) or v <= 0:
         raise _fail(where, f"{what} must be positive, got {v!r}")
     return v
+
+
+def check_parameter(value, what: str) -> float:
+    """A caller's parameter as a float that is finite and > 0: :func:`check_positive`'s
+    test and words, raised as a UsageError (the value is the caller's, not data)."""
+    from dmpctl.errors import UsageError
+
+    try:
+        return check_positive(value, what)
+    except DataError as e:
+        raise UsageError(str(e)) from None
+
+
+def check_demos(demos: Sequence) -> tuple[str, ...]:
+    """The dimension names that all of ``demos`` (Demo objects) share.
+
+    UsageError if there are none; DataError naming the first demo whose names differ from
+    the first demo's.
+    """
+    from dmpctl.errors import UsageError
+
+    if not demos:
+        raise UsageError("no demonstrations to learn from")
+    names = demos[0].names
+    for d in demos[1:]:
+        if d.names != names:
+            raise DataError(
+                f"{d.source or 'demonstration'}: dimensions {list(d.names)} differ from "
+                f"{list(names)} of {demos[0].source or 'the first demonstration'}"
+            )
+    return names

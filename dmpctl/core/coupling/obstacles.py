@@ -10,12 +10,12 @@ moving obstacle through the relative scaled velocity ``v - tau w_j``.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from dmpctl.core.validation import check_parameter
 from dmpctl.errors import DataError, UsageError
 
 
@@ -176,15 +176,9 @@ def as_obstacles(obstacles) -> Obstacles:
     return Obstacles(obstacles)
 
 
-def positive(value, what: str) -> float:
-    """A field parameter as a finite float > 0 (UsageError naming ``what`` otherwise)."""
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise UsageError(f"{what} must be a number, got {value!r}") from None
-    if not math.isfinite(v) or v <= 0:
-        raise UsageError(f"{what} must be positive, got {v!r}")
-    return v
+#: A field parameter as a finite float > 0 (UsageError naming it otherwise); the fields'
+#: modules (park, steering) take it from here.
+positive = check_parameter
 
 
 def clearance(x: np.ndarray, obstacles, t: np.ndarray) -> np.ndarray:

@@ -32,8 +32,8 @@ from dmpctl.core.rhythmic.kernels import VonMisesKernels, place_von_mises
 from dmpctl.core.rhythmic.measure import DemoCycle, demo_phases, harmonics, measure_cycle
 from dmpctl.core.rhythmic.model import RhythmicDMP
 from dmpctl.core.rhythmic.periodic import periodic_hermite, periodic_response, table_size
-from dmpctl.core.validation import check_positive
-from dmpctl.errors import DataError, DmpctlWarning, UsageError
+from dmpctl.core.validation import check_demos, check_parameter, check_positive
+from dmpctl.errors import DmpctlWarning, UsageError
 
 #: Samples left out of the regression at each end of a demonstration (``lwr`` only).
 EDGE = 2
@@ -79,22 +79,11 @@ def learn_rhythmic(
     RhythmicDMP
     """
     demos = [demos] if isinstance(demos, Demo) else list(demos)
-    if not demos:
-        raise UsageError("no demonstrations to learn from")
-    names = demos[0].names
-    for d in demos[1:]:
-        if d.names != names:
-            raise DataError(
-                f"{d.source or 'demonstration'}: dimensions {list(d.names)} differ from "
-                f"{list(names)} of {demos[0].source or 'the first demonstration'}"
-            )
+    names = check_demos(demos)
     if regression not in REGRESSIONS:
         raise UsageError(f"unknown regression {regression!r} (known: {', '.join(REGRESSIONS)})")
-    if not np.isfinite(K) or K <= 0:
-        raise UsageError(f"K must be positive, got {K!r}")
-    D = 2.0 * np.sqrt(K) if D is None else float(D)
-    if not np.isfinite(D) or D <= 0:
-        raise UsageError(f"D must be positive, got {D!r}")
+    K = check_parameter(K, "K")
+    D = check_parameter(2.0 * np.sqrt(K) if D is None else D, "D")
     if period is not None:
         period = check_positive(period, "period")
     kernels = place_von_mises(n_kernels, overlap)
@@ -110,7 +99,7 @@ def learn_rhythmic(
     return RhythmicDMP(
         weights=weights,
         kernels=kernels,
-        K=float(K),
+        K=K,
         D=D,
         period=float(np.mean([c.period for c in cycles])),
         anchor=np.mean([c.anchor for c in cycles], axis=0),

@@ -31,7 +31,7 @@ from dmpctl.core.rhythmic.rollout import scaled_amplitudes, states, timing
 from dmpctl.core.rhythmic.system import RhythmicSystem
 from dmpctl.core.timegrid import check_grid
 from dmpctl.core.trajectory import BatchTrajectory, Trajectory
-from dmpctl.core.validation import check_batch, check_vector
+from dmpctl.core.validation import check_batch, check_parameter, check_vector
 from dmpctl.errors import UsageError
 
 
@@ -39,15 +39,9 @@ def _positive(value: Any, what: str) -> float | None:
     """``value`` as a positive finite float (None stays None); UsageError names ``what``."""
     if value is None:
         return None
-    try:
-        if isinstance(value, str | bytes | bool):
-            raise TypeError
-        v = float(value)
-    except (TypeError, ValueError):
-        raise UsageError(f"{what} must be a number, got {value!r}") from None
-    if not np.isfinite(v) or v <= 0:
-        raise UsageError(f"{what} must be positive, got {v!r}")
-    return v
+    if isinstance(value, str | bytes | bool):  # float() would take "2" and True
+        raise UsageError(f"{what} must be a number, got {value!r}")
+    return check_parameter(value, what)
 
 
 def _refuse_couplings(couplings: tuple[Any, ...]) -> None:
