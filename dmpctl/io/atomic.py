@@ -1,11 +1,14 @@
 """Atomic replacement of an output file: the one implementation every dmpctl writer uses.
 
-A writer writes a temp file ``.<name>.tmp-XXXXXXXX`` in the target's folder. When it
+A writer writes a temp file ``.<name>.tmp-<pid>.<host>-XXXXXXXX`` in the target's folder
+(``<pid>`` its process id, ``<host>`` six hex digits naming this machine). When it
 succeeds the temp file is fsync'ed, given the permissions a plain ``open(path, "w")``
 would leave (the old file's mode and owner when it replaces one, else ``new_mode``
 minus the umask), renamed over the target with :func:`os.replace`, and the folder is
 fsync'ed. On any exception the temp file is deleted and the target is left untouched,
-so a reader never sees a half-written file.
+so a reader never sees a half-written file. A writer killed before either leaves its temp
+file behind; the next writer in the same folder deletes it (:func:`clean_stale_temps`) once
+it is older than :data:`STALE_AFTER` seconds and its process is gone.
 
 Standard library only (plus :mod:`dmpctl.errors`): importing it is cheap.
 
@@ -19,11 +22,15 @@ Standard library only (plus :mod:`dmpctl.errors`): importing it is cheap.
 from __future__ import annotations
 
 import contextlib
+import functools
+import hashlib
 import os
 import re
+import socket
 import stat
 import sys
 import tempfile
+import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import IO
@@ -34,14 +41,35 @@ __all__ = [
     "PendingFile",
     "atomic_output",
     "atomic_path",
+    "clean_stale_temps",
     "current_umask",
     "fsync_folder",
     "temp_pattern",
 ]
 
 TEMP_INFIX = ".tmp-"
-# mkstemp names: prefix + 8 characters of [a-z0-9_].
-_TEMP_RANDOM = r"[a-z0-9_]{8}"
+# mkstemp names: prefix + 8 characters of [a-z0-9_]; the writer's pid and host before
+# them (absent in the names of older versions).
+_TEMP_RANDOM = r"(?:(?P<pid>[0-9]{1,10})\.(?P<host>[0-9a-f]{6})-)?[a-z0-9_]{8}"
+#: Seconds after which a temp file of a dead writer is deleted (a few minutes: a
+#: writer is never mistaken for dead while it is starting or on another machine).
+STALE_AFTER = 300.0
+_ANY_TEMP = re.compile(r"\..+" + re.escape(TEMP_INFIX) + _TEMP_RANDOM)
+
+
+@functools.cache
+def host_tag() -> str:
+    """Six hex digits naming this machine and process-id namespace.
+
+    A pid means something only where it was issued: temp files of another
+    host or container sharing the folder are never judged by it.
+    """
+    try:
+        namespace = os.readlink("/proc/self/ns/pid")
+    except OSError:
+        namespace = ""
+    key = f"{socket.gethostname()}\0{namespace}".encode()
+    return hashlib.sha256(key).hexdigest()[:6]
 
 
 def temp_prefix(target: Path) -> str:
@@ -52,6 +80,56 @@ def temp_prefix(target: Path) -> str:
 def temp_pattern(target: Path) -> re.Pattern[str]:
     """Matches (fullmatch) the names of the temp files made for ``target``."""
     return re.compile(re.escape(temp_prefix(target)) + _TEMP_RANDOM)
+
+
+def writer_alive(match: re.Match[str]) -> bool | None:
+    """Whether the writer of a temp file (a match of :func:`temp_pattern`) still runs.
+
+    None when it cannot be told: a name without a pid (older versions) or one
+    written on another host or container.
+    """
+    if match.group("pid") is None or match.group("host") != host_tag():
+        return None
+    pid = int(match.group("pid"))
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)  # signal 0: only asks whether the process exists
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OverflowError):
+        return True  # another user's process (or an absurd pid): keep its file
+    return True
+
+
+def clean_stale_temps(folder: str | os.PathLike[str], now: float | None = None) -> list[Path]:
+    """Delete the temp files of killed writers in ``folder``; return those deleted.
+
+    A temp file is deleted only if its name carries this host's tag and a pid
+    that no longer runs, and it was last changed more than :data:`STALE_AFTER`
+    seconds ago; anything else (a live writer's, another host's, a name
+    without a pid, a symlink) is left alone. Errors are ignored: cleaning is a
+    courtesy, never a reason for a write to fail.
+    """
+    now = time.time() if now is None else now
+    removed: list[Path] = []
+    try:
+        entries = os.listdir(folder)
+    except OSError:
+        return removed
+    for entry in entries:
+        match = _ANY_TEMP.fullmatch(entry)
+        if match is None or writer_alive(match) is not False:
+            continue
+        path = Path(folder) / entry
+        try:
+            st = os.lstat(path)
+            if stat.S_ISREG(st.st_mode) and now - st.st_mtime > STALE_AFTER:
+                path.unlink()
+                removed.append(path)
+        except OSError:
+            pass  # removed by someone else meanwhile, or not ours to remove
+    return removed
 
 
 def _proc_umask() -> int | None:
@@ -131,8 +209,10 @@ class PendingFile:
             raise error(f"{shown}: folder does not exist")
         if self.target.is_dir():
             raise error(f"{shown}: is a folder")
+        clean_stale_temps(folder)
+        prefix = f"{temp_prefix(self.target)}{os.getpid()}.{host_tag()}-"
         try:
-            fd, name = tempfile.mkstemp(prefix=temp_prefix(self.target), dir=folder)
+            fd, name = tempfile.mkstemp(prefix=prefix, dir=folder)
         except OSError as exc:
             raise error(f"{shown}: cannot write in folder {folder} ({exc.strerror})") from None
         os.close(fd)  # writers open it by name (h5py, rerun, ...)

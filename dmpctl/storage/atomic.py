@@ -16,7 +16,7 @@ import time
 from pathlib import Path
 
 from dmpctl.errors import LibraryError
-from dmpctl.io.atomic import PendingFile, temp_pattern
+from dmpctl.io.atomic import PendingFile, temp_pattern, writer_alive
 
 # A new library is 0644 minus the umask (docs/library-format.md), not open()'s 0666.
 NEW_LIBRARY_MODE = 0o644
@@ -26,7 +26,8 @@ class FileLock:
     """An exclusive ``fcntl.flock`` on ``<path>.lock``, waited for up to ``timeout`` s.
 
     The lock file is never deleted: deleting it would let two writers lock
-    two different files.
+    two different files. It is opened without following a symlink (a link
+    planted as ``<path>.lock`` must not make a writer create or lock another file).
     """
 
     def __init__(self, path: Path, timeout: float, shown: object = None) -> None:
@@ -36,16 +37,22 @@ class FileLock:
         self._fd: int | None = None
 
     def acquire(self) -> None:
+        flags = os.O_CLOEXEC | os.O_NOFOLLOW
         try:
-            fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o666)
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT | flags, 0o666)
         except PermissionError:
             try:  # flock works on a read-only descriptor too
-                fd = os.open(self.path, os.O_RDONLY | os.O_CLOEXEC)
+                fd = os.open(self.path, os.O_RDONLY | flags)
             except OSError as exc:
                 raise LibraryError(
                     f"{self.target}: cannot open the lock file {self.path} ({exc.strerror})"
                 ) from None
         except OSError as exc:
+            if exc.errno == errno.ELOOP:
+                raise LibraryError(
+                    f"{self.target}: the lock file {self.path} is a symbolic link "
+                    "(refused: it could lead to any file)"
+                ) from None
             raise LibraryError(
                 f"{self.target}: cannot create the lock file {self.path} ({exc.strerror})"
             ) from None
@@ -99,7 +106,8 @@ def clean_stale_temps(path: Path) -> list[Path]:
 
     Call this only while holding the :class:`FileLock` of ``path``: a writer
     creates its temp file under the lock, so every temp file seen then belongs
-    to a writer that died.
+    to a writer that died, whatever its age; only one whose process is known
+    to run (another program writing an output of that name) is kept.
     """
     pattern = temp_pattern(path)
     removed = []
@@ -108,7 +116,8 @@ def clean_stale_temps(path: Path) -> list[Path]:
     except OSError:
         return removed
     for entry in entries:
-        if pattern.fullmatch(entry):
+        match = pattern.fullmatch(entry)
+        if match is not None and not writer_alive(match):
             stale = path.parent / entry
             try:
                 stale.unlink()
