@@ -36,8 +36,11 @@ class UsageError(DmpctlError):
 
 
 class LimitsExceeded(DmpctlError):
-    """The job finished and wrote its outputs, but some runs broke a velocity or
-    acceleration limit (exit 3)."""
+    """Some runs broke a velocity or acceleration limit (exit 3).
+
+    The job ran to the end; the command line keeps no output file of it (unless
+    asked to keep them), so that a Makefile rule that broke a limit runs again.
+    """
 
     exit_code = 3
 

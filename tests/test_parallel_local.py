@@ -104,9 +104,10 @@ def generalize(library, *args, env=None):
 def test_generalize_20000_goals_same_as_serial(cluster, library, tmp_path):
     # 200 x 100 goals of a 2-D stroke, with a limit that some break (exit 3)
     grid = ["--goal-grid", "x=-0.1:0.3:200", "--goal-grid", "y=-0.2:0.2:100", "--max-acc", "2"]
-    r1 = generalize(library, "s_1", *grid, "--summary", tmp_path / "serial.csv")
+    keep = "--keep-output"  # exit 3 keeps no output without it
+    r1 = generalize(library, "s_1", *grid, "--summary", tmp_path / "serial.csv", keep)
     r2 = generalize(
-        library, "s_1", *grid, "--summary", tmp_path / "dask.csv", "--scheduler", cluster
+        library, "s_1", *grid, "--summary", tmp_path / "dask.csv", "--scheduler", cluster, keep
     )
     assert r1.exit_code == r2.exit_code == 3
     assert r1.stderr == r2.stderr
