@@ -185,12 +185,12 @@ def test_save_inspect_and_compose_by_name_round_trip(lib, tmp_path):
     a, b = tmp_path / "a.csv", tmp_path / "b.csv"
     r = run("compose", "--library", lib, task, "-o", a, "--save", "cup", "--tag", "demo")
     assert r.exit_code == 0, r.stderr
-    assert "stored task cup: 6 steps, 9.916 s" in r.stderr
+    assert "stored task cup: 6 steps, 9.920 s" in r.stderr  # on the 0.01 s grid
     # the listing shows it
     r = run("inspect", "--library", lib)
     assert r.exit_code == 0
     row = next(line for line in r.stdout.splitlines() if line.startswith("cup "))
-    assert row.split()[:4] == ["cup", "6", "7", "9.916"] and "demo" in row
+    assert row.split()[:4] == ["cup", "6", "7", "9.920"] and "demo" in row
     assert "pour.1,pour.2" in row
     # one task in full
     r = run("inspect", "--library", lib, "cup")

@@ -1,6 +1,7 @@
 """Sequencing: hand-over state to state, continuity at the boundaries, blending, timing."""
 
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -234,3 +235,20 @@ def test_summary_is_json_ready(prims):
     assert set(s["max_jump"]) == {"position", "velocity", "acceleration"}
     assert [st["primitive"] for st in s["steps"]] == ["right", "up", "back"]
     assert s["n_steps"] == len(compose(replace(TASK, blend=0.1), prims).trajectory.t)
+
+
+def test_the_task_grid_steps_by_dt_exactly():
+    # a controller at 100 Hz gets 100 Hz: sample k at k dt, the end within half a step
+    from dmpctl.storage import Library
+    from dmpctl.tasks.store import load_primitives
+    from dmpctl.tasks.taskfile import read_task_file
+
+    root = Path(__file__).resolve().parents[1]
+    lib = Library(root / "library" / "primitives.h5")
+    task = read_task_file(str(root / "examples" / "pour_new_cup.toml"))
+    prims = load_primitives(lib, task)
+    traj = compose(task, prims).trajectory
+    dt = min(p.dt for p in prims.values()) if task.dt is None else task.dt
+    np.testing.assert_array_equal(traj.t, np.arange(traj.n_steps) * dt)
+    fixed = compose(replace(task, dt=0.01), prims).trajectory
+    np.testing.assert_array_equal(fixed.t, np.arange(fixed.n_steps) * 0.01)

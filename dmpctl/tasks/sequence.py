@@ -16,10 +16,11 @@ the previous step's rollout at that instant. The task starts at rest at its
 start (the first step's own start, or ``[task] start``), after the first step's
 ``wait``. Total time: ``wait_1 + sum(T_k + hold_k + wait_k+1) - (n - 1) blend``.
 
-The output lies on one uniform grid of step ``dt`` (default: the smallest
-learned dt of the primitives), adjusted by less than half a step over the whole
-task so that it lands on the end; every hand-over is on a grid sample (holds
-and the blend are rounded to the grid, the movements' time constants are not).
+The output lies on one uniform grid of step ``dt`` exactly (default: the
+smallest learned dt of the primitives), ``t_k = k dt``; the task ends at the
+sample nearest its total time (within half a step); every hand-over is on a
+grid sample (holds and the blend are rounded to the grid, the movements' time
+constants are not).
 
 Hand-over, per kind (the kinds implement it; nothing here asks which kind a step is):
 
@@ -282,8 +283,9 @@ def _layout(task: Task, T: Sequence[float], dt: float) -> _Layout:
     for i in range(n - 1):
         starts.append(starts[-1] + span[i] - blend)
     total = starts[-1] + span[-1]
+    # The grid steps by dt exactly; the end is the nearest sample to the total.
     N = max(2, int(round(total / dt)) + 1)
-    h = total / (N - 1)
+    h = float(dt)
     first = [int(round(s / h)) for s in starts]
     nb = int(round(blend / h))
     last = [first[i + 1] + nb for i in range(n - 1)] + [N - 1]
