@@ -21,6 +21,7 @@ from dmpctl.cli.options import (
 from dmpctl.cli.outputs import STDOUT, guard_outputs
 from dmpctl.cli.rollout_options import kind_options, kind_values
 from dmpctl.errors import LimitsExceeded, UsageError
+from dmpctl.parallel.runners import RUNS_PER_TASK
 
 #: Runs computed at once by default (``--chunk``).
 DEFAULT_CHUNK = 64
@@ -138,7 +139,7 @@ def sweep_points(prim, goals_path, goal_grid, starts_path, durations):
     "--chunk", type=int, default=DEFAULT_CHUNK, show_default=True, help="Runs computed at once."
 )
 @cluster_options(
-    "Runs per Dask task with --workers/--scheduler [default: auto, at most 16384; fewer "
+    f"Runs per Dask task with --workers/--scheduler [default: auto, at most {RUNS_PER_TASK}; fewer "
     "with -o/--rrd]; each task still computes --chunk runs at once."
 )
 @obstacle_options

@@ -20,8 +20,9 @@ from dmpctl.cli.options import (
     reader_options,
 )
 from dmpctl.cli.outputs import guard_outputs
-from dmpctl.core.defaults import DEFAULT_OVERLAP
+from dmpctl.core.defaults import DEFAULT_ALPHA, DEFAULT_CARTESIAN_K, DEFAULT_K, DEFAULT_OVERLAP
 from dmpctl.errors import UsageError
+from dmpctl.parallel.runners import FILES_PER_TASK
 from dmpctl.tasks.defaults import DEFAULT_REST_SPEED, DEFAULT_REST_TIME
 
 
@@ -157,12 +158,13 @@ def learn_each_files(
     "--stiffness",
     "K",
     type=float,
-    help="K; D = 2 sqrt(K) (critically damped) [default: 156.25; cartesian 400].",
+    help=f"K; D = 2 sqrt(K) (critically damped) [default: {DEFAULT_K:g}; "
+    f"cartesian {DEFAULT_CARTESIAN_K:g}].",
 )
 @click.option(
     "--alpha",
     type=float,
-    default=15.0,
+    default=DEFAULT_ALPHA,
     show_default=True,
     help="Phase constant: s(T) = exp(-alpha).",
 )
@@ -207,7 +209,7 @@ def learn_each_files(
     help="...for at least this many seconds (--segment auto).",
 )
 @click.option("--replace", is_flag=True, help="Replace primitives that already exist.")
-@cluster_options("--each on Dask: files per task [default: auto, at most 16].")
+@cluster_options(f"--each on Dask: files per task [default: auto, at most {FILES_PER_TASK}].")
 @click.option(
     "--keep-going",
     is_flag=True,

@@ -9,6 +9,7 @@ from collections.abc import Sequence
 
 import click
 
+from dmpctl.core.defaults import DEFAULT_BETA, DEFAULT_GAMMA, DEFAULT_LAM, DEFAULT_STEER_BETA
 from dmpctl.errors import UsageError
 
 
@@ -305,14 +306,17 @@ def obstacle_options(f):
             "lam",
             type=float,
             help="Park: field strength lambda, relative to the movement's size L (the field "
-            "uses lambda L^2) [default: 1.0].",
+            f"uses lambda L^2) [default: {DEFAULT_LAM:g}].",
         ),
         click.option(
             "--beta",
             type=float,
-            help="Park: exponent beta [default: 1.5]; steering: beta [default: 20/pi].",
+            help=f"Park: exponent beta [default: {DEFAULT_BETA:g}]; steering: beta "
+            f"[default: {DEFAULT_STEER_BETA:.4g} = 20/pi].",
         ),
-        click.option("--gamma", type=float, help="Steering: gain gamma [default: 1000]."),
+        click.option(
+            "--gamma", type=float, help=f"Steering: gain gamma [default: {DEFAULT_GAMMA:g}]."
+        ),
     ]
     return _apply(f, opts)
 

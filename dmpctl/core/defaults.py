@@ -1,5 +1,7 @@
 """Default parameters that light modules (the CLI's option help) need without numpy."""
 
+import math
+
 #: Neighbouring kernels cross at this fraction of their peak by default. With global
 #: least squares wide overlap fits far better than the usual 0.5: on the 12 benchmark demos
 #: (bench/demos.py, 50 kernels) the median reproduction RMSE was 1.9e-4 of the extent at
@@ -12,3 +14,35 @@ DEFAULT_OVERLAP = 0.8
 DEFAULT_K = 156.25
 #: Ridge factor of the weights' least squares on column-normalized regressors.
 DEFAULT_RIDGE = 1e-9
+
+#: Default phase constant. With the Pastor formulation a goal shift dg leaves
+#: ``K dg s`` pulling the system back and the critically damped transformation
+#: system lags its input; at t = tau the remaining error after a unit goal shift
+#: is 2.5e-2 for s(tau) = 0.01 (alpha = 4.6), 8.6e-4 for alpha = 10 and 2.0e-4
+#: for alpha = 15 (K = 156.25, D = 25, measured with a 1e-12 ODE solver). 15
+#: keeps the final error well inside 1e-3 of the movement's extent for goal
+#: shifts of up to several extents.
+DEFAULT_ALPHA = 15.0
+
+#: Default stiffness (D = 2 sqrt(K) = 40), stiffer than the discrete default 156.25. It does
+#: not change reproduction (the forcing term compensates), but the transformation system
+#: settles e^-20 instead of e^-12.5 by the end of the movement, so after a new goal the
+#: remaining error at t = tau is ~6e-6 instead of ~2e-4 per radian of goal change: a goal
+#: orientation 180 degrees from the learned one is reached within 4e-5 rad, not 1.3e-3.
+DEFAULT_CARTESIAN_K = 400.0
+
+#: Default lambda of the dynamic potential field (units of length squared, for scenes about
+#: one unit across; use ``lambda s^2`` at a scale s). Chosen with ``DEFAULT_BETA`` by
+#: ``bench/bench_obstacles.py`` over a grid of (lambda, beta) on 60 scenes (2-D and 3-D
+#: demos through obstacles of radius 0 to 0.15, on either side): the admissible point
+#: (clearance >= 2% and goal error at 2 T <= 1e-3 of the extent on every scene) with the
+#: most clearance per unit of path deviation. There: worst clearance 4.8% of the extent,
+#: median path deviation 15.5%; see bench/results.md, "Obstacle avoidance".
+DEFAULT_LAM = 1.0
+#: Default beta of the dynamic potential field (see ``DEFAULT_LAM``). Above 1 the field is
+#: continuous where the motion stops approaching an obstacle (theta = pi/2).
+DEFAULT_BETA = 1.5
+
+#: Defaults of the steering-angle method (Hoffmann et al. 2009).
+DEFAULT_GAMMA = 1000.0
+DEFAULT_STEER_BETA = 20.0 / math.pi

@@ -17,18 +17,14 @@ from dmpctl.core.canonical import DEFAULT_ALPHA
 from dmpctl.core.cartesian.demo import PoseDemo, pose_demo, rotation_demo
 from dmpctl.core.cartesian.model import internal_vectors
 from dmpctl.core.cartesian.primitive import CartesianDMP
-from dmpctl.core.defaults import DEFAULT_OVERLAP
+from dmpctl.core.defaults import (
+    DEFAULT_CARTESIAN_K,  # noqa: F401  (public here too)
+    DEFAULT_OVERLAP,
+)
 from dmpctl.core.demo import Demo
 from dmpctl.core.discrete.fit import DEFAULT_RIDGE, learn
 from dmpctl.core.primitive import LearnSettings
 from dmpctl.errors import UsageError
-
-#: Default stiffness (D = 2 sqrt(K) = 40), stiffer than the discrete default 156.25. It does
-#: not change reproduction (the forcing term compensates), but the transformation system
-#: settles e^-20 instead of e^-12.5 by the end of the movement, so after a new goal the
-#: remaining error at t = tau is ~6e-6 instead of ~2e-4 per radian of goal change: a goal
-#: orientation 180 degrees from the learned one is reached within 4e-5 rad, not 1.3e-3.
-DEFAULT_CARTESIAN_K = 400.0
 
 
 def _mean_quaternion(qs: np.ndarray) -> np.ndarray:

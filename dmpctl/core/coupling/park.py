@@ -34,19 +34,9 @@ import numpy as np
 
 from dmpctl.core.coupling import OneRun
 from dmpctl.core.coupling.obstacles import Obstacles, as_obstacles, positive
+from dmpctl.core.defaults import DEFAULT_BETA, DEFAULT_LAM  # noqa: F401  (public here too)
 from dmpctl.errors import UsageError
 
-#: Default lambda of the dynamic potential field (units of length squared, for scenes about
-#: one unit across; use ``lambda s^2`` at a scale s). Chosen with ``DEFAULT_BETA`` by
-#: ``bench/bench_obstacles.py`` over a grid of (lambda, beta) on 60 scenes (2-D and 3-D
-#: demos through obstacles of radius 0 to 0.15, on either side): the admissible point
-#: (clearance >= 2% and goal error at 2 T <= 1e-3 of the extent on every scene) with the
-#: most clearance per unit of path deviation. There: worst clearance 4.8% of the extent,
-#: median path deviation 15.5%; see bench/results.md, "Obstacle avoidance".
-DEFAULT_LAM = 1.0
-#: Default beta of the dynamic potential field (see ``DEFAULT_LAM``). Above 1 the field is
-#: continuous where the motion stops approaching an obstacle (theta = pi/2).
-DEFAULT_BETA = 1.5
 #: Distances to the surface are clipped at this value (in the units of the positions).
 DEFAULT_EPS = 1e-6
 

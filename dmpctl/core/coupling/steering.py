@@ -18,11 +18,8 @@ import numpy as np
 
 from dmpctl.core.coupling import OneRun
 from dmpctl.core.coupling.obstacles import Obstacles, as_obstacles, positive
+from dmpctl.core.defaults import DEFAULT_GAMMA, DEFAULT_STEER_BETA  # noqa: F401
 from dmpctl.errors import UsageError
-
-#: Defaults of the steering-angle method (Hoffmann et al. 2009).
-DEFAULT_GAMMA = 1000.0
-DEFAULT_STEER_BETA = 20.0 / math.pi
 
 
 @dataclass(frozen=True)
