@@ -6,6 +6,7 @@ from pathlib import Path
 
 import click
 
+from dmpctl import kinds
 from dmpctl.cli.options import (
     Progress,
     cluster_options,
@@ -123,7 +124,7 @@ def learn_each_files(
 )
 @click.option(
     "--kind",
-    type=click.Choice(["auto", "discrete", "rhythmic", "cartesian"]),
+    type=click.Choice(["auto", *kinds.NAMES]),
     default="auto",
     show_default=True,
     help="Primitive kind; auto: cartesian for pose demonstrations (x y z qw qx qy qz), "
