@@ -14,8 +14,10 @@ from typing import Any
 import numpy as np
 
 from dmpctl.core.canonical import DEFAULT_ALPHA
+from dmpctl.core.caps import check_kernels
 from dmpctl.core.demo import Demo
 from dmpctl.core.primitive import LearnSettings
+from dmpctl.core.validation import overflow_as_error
 from dmpctl.errors import UsageError
 
 
@@ -57,7 +59,15 @@ class LearnOptions:
 
 
 def read_file(path, opts: LearnOptions) -> list[Demo]:
-    """The demonstrations of one file, selected (``take``) and preprocessed."""
+    """The demonstrations of one file, selected (``take``) and preprocessed.
+
+    Values so large that they overflow are one DataError naming the file.
+    """
+    with overflow_as_error(str(path)):
+        return _read_file(path, opts)
+
+
+def _read_file(path, opts: LearnOptions) -> list[Demo]:
     from dmpctl.io import prepare, read_demos
 
     demos = read_demos(path, **opts.read)
@@ -110,7 +120,11 @@ def settings(opts: LearnOptions) -> LearnSettings:
 
 
 def fit(demos: Sequence[Demo], opts: LearnOptions):
-    """The primitive learned from ``demos`` with ``opts``, by the kind's own ``learn``."""
+    """The primitive learned from ``demos`` with ``opts``, by the kind's own ``learn``.
+
+    A kernel count over the cap (:func:`~dmpctl.core.caps.check_kernels`) is refused
+    before any fitting; values so large that the fit overflows are one DataError.
+    """
     from dmpctl import kinds
 
     kind = kinds.get(resolve_kind(demos, opts))
@@ -118,7 +132,10 @@ def fit(demos: Sequence[Demo], opts: LearnOptions):
     foreign = [k for k in s.asked() if k not in kind.settings]
     if foreign:
         raise UsageError(f"{foreign[0]} does not apply to {kind.name} primitives")
-    return kind.learn(demos, s)
+    if isinstance(s.n_kernels, int) and demos:
+        check_kernels(s.n_kernels, sum(d.n_steps for d in demos))
+    with overflow_as_error(demos[0].source if len(demos) == 1 else ""):
+        return kind.learn(demos, s)
 
 
 def fit_quality(prim, demos: Sequence[Demo]) -> dict:
@@ -171,7 +188,8 @@ def learned(
     from dmpctl.catalog import provenance, record_from_primitive
 
     prim = fit(demos, opts)
-    quality = fit_quality(prim, demos)
+    with overflow_as_error(name):
+        quality = fit_quality(prim, demos)
     meta = {
         "provenance": provenance(demos, opts.record_options() if options is None else options),
         "fit": quality,

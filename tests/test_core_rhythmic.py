@@ -393,7 +393,7 @@ def test_mapping_round_trip_gives_bit_identical_rollouts(dmp, tmp_path):
         ({"centers": np.zeros(3)}, "p: centers must have shape (50,), got (3,)"),
         ({"anchor": np.zeros(3)}, "p: anchor must have shape (2,), got (3,)"),
         ({"amplitude": np.array([1.0, np.nan])}, "p: amplitude contains NaN or inf"),
-        ({"widths": -np.ones(50)}, "p: widths must be >= 0"),
+        ({"widths": -np.ones(50)}, "p: widths must be positive, got -1.0"),
         ({"names": ("x",)}, "p: names must have 2 entries, got 1"),
         ({"period": -1.0}, "p: period must be positive and finite, got -1.0"),
         ({"K": "stiff"}, "p: K must be a number, got 'stiff'"),

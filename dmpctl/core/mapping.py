@@ -41,8 +41,9 @@ class MappingReader:
         if isinstance(v, bool) or not isinstance(v, int | np.integer) or int(v) != supported:
             raise self.fail(f"unsupported {self.kind} primitive version {v!r}")
 
-    def array(self, key: str, shape: tuple[int | None, ...]) -> np.ndarray:
-        """``m[key]`` as a finite float array of ``shape`` (None: any length, at least 1)."""
+    def array(self, key: str, shape: tuple[int | None, ...], positive: bool = False) -> np.ndarray:
+        """``m[key]`` as a finite float array of ``shape`` (None: any length, at least 1),
+        every entry > 0 when ``positive``."""
         try:
             a = np.asarray(self.m[key], dtype=float)
         except (TypeError, ValueError):
@@ -55,6 +56,8 @@ class MappingReader:
             raise self.fail(f"{key} must have shape {want}, got {a.shape}".replace("'", ""))
         if not np.isfinite(a).all():
             raise self.fail(f"{key} contains NaN or inf")
+        if positive and (a <= 0).any():
+            raise self.fail(f"{key} must be positive, got {float(a.min())!r}")
         return a
 
     def number(self, key: str, *, positive: bool = True, default: float | None = None) -> float:
@@ -63,9 +66,10 @@ class MappingReader:
             return default
         value = self.m[key]
         try:
-            if isinstance(value, str | bytes | bool):
+            a = np.asarray(value)
+            if isinstance(value, str | bytes | bool) or a.ndim != 0 or a.dtype.kind not in "iuf":
                 raise TypeError
-            v = float(np.asarray(value, dtype=float))
+            v = float(a)
         except (TypeError, ValueError):
             raise self.fail(f"{key} must be a number, got {value!r}") from None
         if not np.isfinite(v) or (positive and v <= 0):

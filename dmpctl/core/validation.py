@@ -6,13 +6,19 @@ argument the data came from.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import contextlib
+import functools
+from collections.abc import Callable, Iterator, Sequence
 
 import numpy as np
 
 from dmpctl.errors import DataError
 
 MIN_SAMPLES = 5
+#: Shortest time step of a demonstration (s): a thousandth of the finest clock
+#: the recording formats store (1 ns, which rounds below 1e-9 s); steps near
+#: 1e-154 s make 1/dt^2 overflow in the derivatives.
+MIN_TIME_STEP = 1e-12
 
 
 def _fail(where: str, message: str) -> DataError:
@@ -35,7 +41,8 @@ def check_times(t, where: str = "") -> np.ndarray:
     """Return ``t`` as a float array of shape (n_steps,), strictly increasing.
 
     Raises DataError for a wrong shape, NaN/inf, fewer than ``MIN_SAMPLES``
-    samples, repeated or decreasing timestamps, or zero duration.
+    samples, repeated or decreasing timestamps, zero duration, or a step
+    shorter than ``MIN_TIME_STEP``.
     """
     t = np.asarray(t, dtype=float)
     if t.ndim != 1:
@@ -53,6 +60,13 @@ def check_times(t, where: str = "") -> np.ndarray:
             where,
             f"timestamps must be strictly increasing: {kind} timestamp at sample {k} "
             f"(t = {float(t[k])!r} after {float(t[k - 1])!r})",
+        )
+    if dt.min() < MIN_TIME_STEP:
+        k = int(np.argmin(dt)) + 1
+        raise _fail(
+            where,
+            f"timestamps {float(dt[k - 1]):g} s apart at sample {k}; steps shorter than "
+            f"{MIN_TIME_STEP:g} s are not supported",
         )
     return t
 
@@ -110,6 +124,59 @@ def check_positive(value, what: str, where: str = "") -> float:
     if not np.isfinite(v) or v <= 0:
         raise _fail(where, f"{what} must be positive, got {v!r}")
     return v
+
+
+@contextlib.contextmanager
+def overflow_as_error(where: str = "") -> Iterator[None]:
+    """Within the block, a floating-point overflow is one DataError, not screens of warnings.
+
+    Numbers near the largest float (1e308) overflow in the first product that
+    touches them; what follows is NaN and more warnings.
+    """
+    try:
+        with np.errstate(over="raise"):
+            yield
+    except FloatingPointError:
+        raise _fail(where, "values too large (overflow)") from None
+
+
+_QUANTITIES = (("x", "position"), ("v", "velocity"), ("a", "acceleration"))
+
+
+def check_finite_rollout(result, where: str = ""):
+    """Return a Rollout or BatchRollout whose trajectory is finite, else raise DataError.
+
+    The message names the quantity and the first sample (and run) that overflowed.
+    """
+    traj = result.traj
+    for attr, quantity in _QUANTITIES:
+        a = getattr(traj, attr)
+        with np.errstate(over="ignore", invalid="ignore"):
+            finite = np.isfinite(a.sum()) or np.isfinite(a).all()  # the sum: no mask
+        if finite:
+            continue
+        idx = np.argwhere(~np.isfinite(a))[0]
+        run = f"run {idx[0]}, " if a.ndim == 3 else ""
+        k, d = idx[-2], idx[-1]
+        col = traj.names[d] if len(traj.names) > d else str(d)
+        raise _fail(
+            where,
+            f"the rollout overflows: its {quantity} is not finite ({run}t = {float(traj.t[k]):g} s,"
+            f" dimension {col!r}); the start, goal or weights are too large",
+        )
+    return result
+
+
+def finite_rollout(method: Callable) -> Callable:
+    """Decorate a kind's ``rollout`` or ``rollout_batch``: overflow inside it gives one
+    DataError (:func:`check_finite_rollout`), not warnings and a NaN trajectory."""
+
+    @functools.wraps(method)
+    def wrapper(self, request):
+        with np.errstate(over="ignore", invalid="ignore"):
+            return check_finite_rollout(method(self, request))
+
+    return wrapper
 
 
 def check_parameter(value, what: str) -> float:

@@ -9,6 +9,7 @@ value, in order of first appearance; rows need not be contiguous).
 from __future__ import annotations
 
 import csv
+import re
 from collections.abc import Sequence
 
 import numpy as np
@@ -29,6 +30,7 @@ TIME_COLUMNS = ("t", "time", "timestamp")
 #: Divisor that turns a time in the given unit into seconds.
 TIME_UNITS = {"s": 1.0, "ms": 1e3, "us": 1e6, "µs": 1e6, "ns": 1e9}
 DEMO_COLUMN = "demo"
+_HEX = re.compile(r"[+-]?0[xX]")  # a hexadecimal float such as 0x1p3
 
 
 class Table:
@@ -118,8 +120,25 @@ def _check_header(cells: list[str], name: str, line: int) -> list[str]:
 
 
 def _is_number(s: str) -> bool:
+    """A decimal number (or nan/inf): what ``float`` reads, without its ``1_000`` digit groups."""
     try:
         float(s)
+    except ValueError:
+        return False
+    return "_" not in s
+
+
+def _looks_numeric(s: str) -> bool:
+    """A number in a notation this reader refuses rather than skips: ``1_000``, ``0x1p3``."""
+    if _is_number(s):
+        return True
+    try:
+        if "_" in s:
+            float(s)
+        elif _HEX.match(s):
+            float.fromhex(s)
+        else:
+            return False
     except ValueError:
         return False
     return True
@@ -138,12 +157,16 @@ def numeric_column(table: Table, j: int, rows: Sequence[int] | None = None) -> n
     cells = table.column(j) if rows is None else [table.rows[i][j] for i in rows]
     col = table.header[j]
     try:
+        if any("_" in c for c in cells):
+            raise ValueError
         a = np.array([float(c) for c in cells], dtype=float)
     except ValueError:
         for k, c in enumerate(cells):
             if not _is_number(c):
                 line = table.lines[k if rows is None else rows[k]]
                 what = "empty cell" if c == "" else f"not a number: {c!r}"
+                if _looks_numeric(c):
+                    what = f"not a decimal number: {c!r} (write it as {_decimal(c)})"
                 raise DataError(f"{table.name}:{line}: column {col!r}: {what}") from None
         raise  # unreachable: some cell failed float() above
     bad = ~np.isfinite(a)
@@ -154,9 +177,18 @@ def numeric_column(table: Table, j: int, rows: Sequence[int] | None = None) -> n
     return a
 
 
+def _decimal(s: str) -> str:
+    """A refused notation's number as a decimal (:func:`_looks_numeric`)."""
+    return repr(float(s) if "_" in s else float.fromhex(s))
+
+
 def _is_text_column(table: Table, j: int) -> bool:
-    """A column none of whose cells is a number (e.g. a label): skipped, not an error."""
-    return not any(_is_number(c) for c in table.column(j))
+    """A column none of whose cells is a number (e.g. a label): skipped, not an error.
+
+    Numbers in a refused notation (:func:`_looks_numeric`) are not text: the column
+    is read, and refused with the cell named.
+    """
+    return not any(_looks_numeric(c) for c in table.column(j))
 
 
 def resolve_columns(

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from dmpctl.core.caps import DEMO_SAMPLES
 from dmpctl.core.demo import Demo
 from dmpctl.core.validation import MIN_SAMPLES, check_positive
 from dmpctl.errors import DataError, UsageError
@@ -127,8 +128,7 @@ def _uniform_grid(demo: Demo, dt: float) -> np.ndarray:
             f"{_where(demo)}dt = {dt!r} s leaves {n_int + 1} samples over {demo.duration:g} s; "
             f"at least {MIN_SAMPLES} are needed"
         )
-    if n_int > 10_000_000:
-        raise DataError(f"{_where(demo)}dt = {dt!r} s gives {n_int + 1} samples; too many")
+    DEMO_SAMPLES.check(n_int + 1, f"{_where(demo)}dt = {dt!r} s", DataError)
     grid = demo.t[0] + np.arange(n_int + 1) * (demo.duration / n_int)
     grid[-1] = demo.t[-1]  # exact end point: the last sample is the DMP's goal
     return grid

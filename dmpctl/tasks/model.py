@@ -321,6 +321,7 @@ def task_from_record(record, name: str, where: str = "") -> tuple[Task, tuple[st
     goal, per_step, start, obst, obst_step = (
         a[k] for k in ("goal", "per_step", "start", "obstacles", "obstacle_step")
     )
+    _check_per_step(per_step, pre, bad)
     avoid = data.get("avoidance", ("park",) * n)
     if not isinstance(avoid, tuple) or len(avoid) != n:
         raise bad("avoidance")
@@ -388,6 +389,22 @@ def _record_arrays(data: Mapping[str, Any], n: int, d: int, p: int, bad) -> dict
     return {**out, "obstacles": obst, "obstacle_step": obst_step}
 
 
+def _check_per_step(per_step: Mapping[str, Any], pre: str, bad) -> None:
+    """Stored timings as a task file allows them: ``hold`` and ``wait`` >= 0, ``duration``
+    and ``tau`` > 0 or NaN (not given), all finite; seconds within the cap."""
+    from dmpctl.core.caps import check_seconds
+
+    for key in ("duration", "tau", "hold", "wait"):
+        optional = key in ("duration", "tau")
+        for i, x in enumerate(per_step[key].tolist()):
+            if optional and math.isnan(x):
+                continue
+            if not math.isfinite(x) or x < 0 or (optional and x == 0):
+                raise bad(f"{key} of step {i + 1} is {x!r}")
+            if key != "tau":
+                check_seconds(x, f"{pre}: step {i + 1}: {key}")
+
+
 def _given(x: float) -> float | None:
     """A stored number that NaN marks as not given."""
     return None if math.isnan(x) else float(x)
@@ -413,7 +430,7 @@ def _options_from_json(text: Any, bad) -> tuple[tuple[str, Any], ...]:
     types = {o.name: o.type for _, o in rollout_options()}
     try:
         raw = json.loads(text) if isinstance(text, str) else None
-    except ValueError:
+    except (ValueError, RecursionError):  # RecursionError: nested too deep
         raw = None
     if not isinstance(raw, dict):
         raise bad("options must be JSON objects")

@@ -30,6 +30,8 @@ composed (:func:`dmpctl.tasks.sequence.check_steps`).
 
 Every problem is a :class:`~dmpctl.errors.DataError` naming the file, the step
 and the key; malformed TOML gives tomllib's message with its line and column.
+Caps (:mod:`dmpctl.core.caps`): the nesting depth, checked before parsing, and
+each step's wait, hold and duration in seconds.
 """
 
 from __future__ import annotations
@@ -39,6 +41,7 @@ import math
 import sys
 from typing import Any
 
+from dmpctl.core.caps import check_nesting, check_seconds
 from dmpctl.errors import DataError
 from dmpctl.tasks.model import GoalSpec, Step, Task
 
@@ -91,11 +94,14 @@ def parse_task(text: str, source: str = "") -> Task:
     import tomllib
 
     pre = f"{source}: " if source else ""
+    check_nesting(text, source or "task file", toml=True)
     try:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         message = " ".join(str(e).split())  # one line
         raise DataError(f"{pre}invalid TOML: {message}") from None
+    except RecursionError:  # nesting the bracket count cannot see (dotted keys)
+        raise DataError(f"{pre}invalid TOML: nested too deep") from None
     _unknown(doc, TOP_KEYS, f"{pre}unknown table or key")
     head = doc.get("task", {})
     if not isinstance(head, dict):
@@ -148,6 +154,9 @@ def _step(raw: dict[str, Any], pre: str) -> Step:
     tau = _number(raw["tau"], f"{pre}tau") if "tau" in raw else None
     hold = _number(raw.get("hold", 0.0), f"{pre}hold", allow_zero=True)
     wait = _number(raw.get("wait", 0.0), f"{pre}wait", allow_zero=True)
+    for key, seconds in (("duration", duration), ("hold", hold), ("wait", wait)):
+        if seconds is not None:
+            check_seconds(seconds, f"{pre}{key}")
     obstacles = _obstacles(raw.get("obstacles", []), f"{pre}obstacles")
     avoidance = raw.get("avoidance", "park")
     if avoidance not in AVOIDANCE:

@@ -159,7 +159,7 @@ class CartesianModel:
         r.version(MAPPING_VERSION)
         w = r.array("weights", (None, 6))
         n_k = w.shape[0]
-        centers, widths = r.array("centers", (n_k,)), r.array("widths", (n_k,))
+        centers, widths = r.array("centers", (n_k,)), r.array("widths", (n_k,), positive=True)
         x0, goal, v0 = (r.array(k, (3,)) for k in ("x0", "goal", "v0"))
         q0, q_goal = r.array("q0", (4,)), r.array("q_goal", (4,))
         omega0 = r.array("omega0", (3,))

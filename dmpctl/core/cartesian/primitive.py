@@ -30,7 +30,7 @@ from dmpctl.core.primitive import (
     state_at,
 )
 from dmpctl.core.trajectory import Trajectory
-from dmpctl.core.validation import check_batch, check_positive, check_vector
+from dmpctl.core.validation import check_batch, check_positive, check_vector, finite_rollout
 from dmpctl.errors import DataError, UsageError
 
 #: The keys of :meth:`CartesianDMP.quality`: the position's errors, then the angle's (rad).
@@ -48,6 +48,7 @@ class CartesianDMP(CartesianModel):
     kind: ClassVar[str] = "cartesian"
     rollout_options: ClassVar[tuple[RolloutOption, ...]] = ROLLOUT_OPTIONS
 
+    @finite_rollout
     def rollout(self, request: RolloutRequest) -> Rollout:
         """One rollout (:func:`~dmpctl.core.cartesian.rollout.rollout_cartesian`).
 
@@ -82,6 +83,7 @@ class CartesianDMP(CartesianModel):
         }
         return Rollout(pose.to_trajectory(), pose.path(), goal, pose.orientation, info)
 
+    @finite_rollout
     def rollout_batch(self, request: BatchRequest) -> BatchRollout:
         """Many rollouts (:func:`~dmpctl.core.cartesian.rollout.rollout_cartesian_batch`):
         per-run start and goal positions, one start and goal orientation for all.

@@ -33,7 +33,7 @@ from dmpctl.core.primitive import (
 )
 from dmpctl.core.regression import REGRESSIONS
 from dmpctl.core.trajectory import Trajectory
-from dmpctl.core.validation import check_batch, check_positive, check_vector
+from dmpctl.core.validation import check_batch, check_positive, check_vector, finite_rollout
 from dmpctl.errors import UsageError
 
 MAPPING_VERSION = 1
@@ -113,6 +113,7 @@ class DMP:
 
     # -- the primitive interface ---------------------------------------------------------
 
+    @finite_rollout
     def rollout(self, request: RolloutRequest) -> Rollout:
         """One rollout (exact, or RK4 with the request's coupling terms)."""
         check_options(self, request.options)
@@ -156,6 +157,7 @@ class DMP:
         """The requested duration, or the learned one times ``time_scale``."""
         return self.duration_of(request.duration, request.time_scale)
 
+    @finite_rollout
     def rollout_batch(self, request: BatchRequest) -> BatchRollout:
         """Many rollouts on one grid (exact, or RK4 vectorized across runs with couplings)."""
         check_options(self, request.options)
@@ -227,7 +229,7 @@ class DMP:
             weights=w,
             kernels=Kernels(
                 r.array("centers", (n_k,)),
-                r.array("widths", (n_k,)),
+                r.array("widths", (n_k,), positive=True),
                 r.text("placement", default="time"),
             ),
             formulation=r.text("formulation", FORMULATIONS),

@@ -169,17 +169,33 @@ def batch_peaks(dmp, request, chunk: int = 64) -> dict | None:
     if request.couplings or request.t_end is not None:
         return None
     goals = check_batch(request.goals, dmp.n_dims, "goals")
-    s = summarize_batch(
-        dmp,
-        starts=request.starts,
-        goals=goals,
-        durations=dmp.duration_of(request.duration, request.time_scale),
-        dt=request.dt,
-        chunk=chunk,
-    )
-    return {
+    with np.errstate(over="ignore", invalid="ignore"):  # overflow: one error below
+        s = summarize_batch(
+            dmp,
+            starts=request.starts,
+            goals=goals,
+            durations=dmp.duration_of(request.duration, request.time_scale),
+            dt=request.dt,
+            chunk=chunk,
+        )
+    out = {
         "start": s.start,
         "peak_vel": s.peak_vel,
         "peak_acc": s.peak_acc,
         "final_error": s.final_error,
     }
+    for key, quantity in (("peak_vel", "velocity"), ("peak_acc", "acceleration")):
+        _check_finite_peaks(out[key], quantity)
+    _check_finite_peaks(out["final_error"], "position")
+    return out
+
+
+def _check_finite_peaks(a: np.ndarray, quantity: str) -> None:
+    """As :func:`~dmpctl.core.validation.check_finite_rollout` for a summary's column."""
+    bad = ~np.isfinite(a)
+    if bad.any():
+        run = int(np.argwhere(bad)[0][0])
+        raise DataError(
+            f"the rollout overflows: its {quantity} is not finite (run {run}); "
+            "the start, goal or weights are too large"
+        )

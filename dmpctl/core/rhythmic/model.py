@@ -36,6 +36,7 @@ from dmpctl.core.rhythmic.requests import (
 )
 from dmpctl.core.rhythmic.system import RhythmicSystem
 from dmpctl.core.trajectory import Trajectory
+from dmpctl.core.validation import finite_rollout
 
 MAPPING_VERSION = 1
 _REQUIRED = "weights centers widths K D period anchor amplitude cycles dt names units".split()
@@ -67,6 +68,7 @@ class RhythmicDMP(RhythmicSystem):
         """``g + r0 L(0)``, shape (n_dims,): the first sample of a default rollout."""
         return self.amplitude * self.cycle_table()[0, 0] + self.anchor
 
+    @finite_rollout
     def rollout(self, request: RolloutRequest) -> Rollout:
         check_options(self, request.options)
         return rollout_request(self, request)
@@ -75,6 +77,7 @@ class RhythmicDMP(RhythmicSystem):
         """The request's duration, or its cycles times its period (seconds)."""
         return movement_duration(self, request)
 
+    @finite_rollout
     def rollout_batch(self, request: BatchRequest) -> BatchRollout:
         check_options(self, request.options)
         return rollout_batch_request(self, request)
@@ -117,9 +120,7 @@ class RhythmicDMP(RhythmicSystem):
         r.version(MAPPING_VERSION)
         weights = r.array("weights", (None, None))
         n_k, n_d = weights.shape
-        widths = r.array("widths", (n_k,))
-        if (widths < 0).any():
-            raise r.fail("widths must be >= 0")
+        widths = r.array("widths", (n_k,), positive=True)
         return cls(
             weights=weights,
             kernels=VonMisesKernels(r.array("centers", (n_k,)), widths),
