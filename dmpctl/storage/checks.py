@@ -16,6 +16,10 @@ import math
 from dmpctl.storage.limits import array_size_problem
 
 
+# Bytes below which an attribute cannot exhaust memory (an object header holds up to 64 KiB).
+_SMALL = 1 << 16
+
+
 class Refused(Exception):
     """An object the format does not allow; the message names it (``/primitives/a/x0 ...``)."""
 
@@ -94,6 +98,8 @@ def check_attribute(obj, key: str) -> None:
     aid = obj.attrs.get_id(key)
     shape = aid.shape or ()
     declared = math.prod(shape) * aid.get_type().get_size()  # 0 elements: H5A says error
+    if declared <= _SMALL and len(shape) <= 1:
+        return  # a header holds that much: nothing to fear, and reads stay fast
     size = _file_size(obj)
     if declared > size:
         raise Refused(
