@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import random
+import shutil
 import signal
 import subprocess
 import sys
@@ -123,3 +124,80 @@ def test_writer_killed_at_random_moments(tmp_path: Path) -> None:
     lib.put("after", sample_record(1))  # the next write cleans up after the dead ones
     assert [p for p in os.listdir(tmp_path) if ".tmp-" in p] == []
     assert set(lib.names()) == set(present) | {"after"}
+
+
+# -- the same through the dmpctl command ------------------------------------------------
+
+SHIPPED = TESTS.parent / "library" / "primitives.h5"
+DEMOS = sorted((TESTS.parent / "sample_data" / "strokes").glob("s_*.csv"))
+
+
+def dmpctl(*args: object) -> subprocess.Popen:
+    """Start ``dmpctl ARGS`` (the installed command, else ``python -m dmpctl.cli.main``)."""
+    command = shutil.which("dmpctl")
+    argv = [command] if command else [sys.executable, "-m", "dmpctl.cli.main"]
+    return subprocess.Popen(
+        [*argv, *map(str, args)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+
+
+def learn(path: Path, name: str, demo: Path) -> subprocess.Popen:
+    return dmpctl("learn", "--library", path, demo, "--name", name, "--kernels", "20")
+
+
+def test_concurrent_learn_commands_keep_every_acknowledged_primitive(tmp_path: Path) -> None:
+    path = tmp_path / "lib.h5"
+    shutil.copyfile(SHIPPED, path)
+    shipped = {n: Library(SHIPPED).get(n) for n in Library(SHIPPED).names()}
+    acknowledged = []
+    for round_ in range(3):
+        procs = {f"c{round_}_{p}": learn(path, f"c{round_}_{p}", DEMOS[p % 3]) for p in range(8)}
+        for name, proc in procs.items():
+            _, err = proc.communicate(timeout=120)
+            assert proc.returncode == 0, err
+            assert err.startswith(f"stored {name}: discrete"), err
+            acknowledged.append(name)
+    lib = Library(path)
+    assert set(lib.names()) == set(shipped) | set(acknowledged)
+    for name, record in shipped.items():
+        assert lib.get(name) == record
+    assert [p for p in os.listdir(tmp_path) if ".tmp-" in p] == []
+
+
+def test_learn_command_killed_mid_write_loses_nothing(tmp_path: Path) -> None:
+    path = tmp_path / "lib.h5"
+    shutil.copyfile(SHIPPED, path)
+    kept = {n: Library(path).get(n) for n in Library(path).names()}
+    rng = random.Random(20261218)
+    outcomes = {"killed": 0, "finished": 0, "mid-write": 0}
+    start = time.monotonic()
+    warm = learn(path, "warm", DEMOS[0])
+    assert warm.wait(timeout=60) == 0
+    took = time.monotonic() - start
+    kept["warm"] = Library(path).get("warm")
+    for trial in range(12):
+        name = f"k{trial}"
+        proc = learn(path, name, DEMOS[trial % 3])
+        time.sleep(took * rng.uniform(0.5, 1.05))  # the write comes last
+        proc.send_signal(signal.SIGKILL)
+        _, err = proc.communicate(timeout=60)
+        outcomes["mid-write"] += any(".tmp-" in p for p in os.listdir(tmp_path))
+        lib = Library(path, lock_timeout=5)
+        names = set(lib.names())  # the library always opens
+        assert set(kept) <= names, "an acknowledged primitive was lost"
+        assert names - set(kept) <= {name}
+        if proc.returncode == 0:  # it finished before the kill: acknowledged, so kept
+            assert err.startswith(f"stored {name}:"), err
+            assert name in names
+        outcomes["finished" if proc.returncode == 0 else "killed"] += 1
+        if name in names:
+            kept[name] = lib.get(name)
+        for old, record in rng.sample(sorted(kept.items()), 5):
+            assert lib.get(old) == record  # bit for bit
+    assert outcomes["killed"] >= 3, outcomes
+    # The lock died with its holder, and the next write removes the dead writers' temp files.
+    done = learn(path, "after", DEMOS[0])
+    _, err = done.communicate(timeout=60)
+    assert done.returncode == 0, err
+    assert [p for p in os.listdir(tmp_path) if ".tmp-" in p] == []
+    assert set(Library(path).names()) == set(kept) | {"after"}
