@@ -229,3 +229,23 @@ def test_stale_outputs_of_dead_writers_are_cleaned(tmp_path: Path) -> None:
     assert clean_stale_temps(tmp_path, now=time.time() + STALE_AFTER + 1) == [
         tmp_path / names["dead_young"]
     ]
+
+
+def test_compaction_copies_nothing_from_other_files(tmp_path: Path) -> None:
+    """Other tools' objects are kept, but a rewrite never pulls another file's data in."""
+    path = make_library(tmp_path)
+    with h5py.File(path, "r+") as f:
+        f.create_group("notes").create_dataset("plain", data=np.arange(3.0))
+    Library(path).compact()
+    with h5py.File(path, "r") as f:
+        assert f["notes/plain"][()].tolist() == [0.0, 1.0, 2.0]
+    with h5py.File(path, "r+") as f:
+        f["notes"].create_dataset("leak", shape=(2,), dtype="<f8", external=[("secret.txt", 0, 16)])
+    before = path.read_bytes()
+    with pytest.raises(LibraryError) as info:
+        Library(path).compact()
+    assert str(info.value) == (
+        f"{path}: not a dmpctl library (/notes/leak uses external storage (its data would be "
+        "read from another file))"
+    )
+    assert path.read_bytes() == before
