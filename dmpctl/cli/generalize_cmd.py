@@ -19,7 +19,7 @@ from dmpctl.cli.options import (
     parse_floats,
 )
 from dmpctl.cli.outputs import STDOUT, guard_outputs
-from dmpctl.cli.rollout_options import kind_options, kind_values
+from dmpctl.cli.rollout_options import check_positive_options, kind_options, kind_values
 from dmpctl.errors import LimitsExceeded, UsageError
 from dmpctl.parallel.runners import RUNS_PER_TASK
 
@@ -206,6 +206,7 @@ def generalize(
     kind = output_kind(output, ("csv", "h5"))
     if chunk < 1:
         raise UsageError(f"--chunk must be at least 1, got {chunk}")
+    check_positive_options(("--dt", dt))
     cluster = cluster_spec(workers, scheduler, chunk_size)
     avoid = avoidance_from(obstacle_specs, obstacles_path, avoidance, lam, beta, gamma)
     if avoid is not None and fit_limits:

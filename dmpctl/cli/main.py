@@ -36,7 +36,25 @@ OPTION_WORDS = (
     (re.compile(r": take (\d)"), r": --take \1"),
     (re.compile(r"^(workers|scheduler|segment) "), r"--\1 "),
     (re.compile(r"\brest_(speed|time)\b"), r"--rest-\1"),
+    # a request's parameters, as the rollout options name them
+    (
+        re.compile(r"\bgive (\w+) or (\w+), not both"),
+        lambda m: f"give {_flag(m[1])} or {_flag(m[2])}, not both",
+    ),
+    (re.compile(r"^(\w+)( must| does not apply|:)"), lambda m: _flag(m[1], only_known=True) + m[2]),
 )
+
+#: Library parameters that are options of the same name (``goal_quat`` -> ``--goal-quat``).
+OPTION_PARAMETERS = frozenset(
+    "duration cycles anchor goal start v0 amplitude period goal_quat start_quat dt tau "
+    "placement formulation regression tolerance overlap alpha kernels".split()
+)
+
+
+def _flag(name: str, only_known: bool = False) -> str:
+    if only_known and name not in OPTION_PARAMETERS:
+        return name
+    return "--" + name.replace("_", "-")
 
 
 def for_the_command_line(message: str) -> str:

@@ -76,7 +76,8 @@ def rollout(
     Rhythmic primitives take --cycles or --duration, --amplitude, --anchor
     (or --goal: the centre of the oscillation), --period (or --tau);
     Cartesian ones a position --goal x,y,z and --goal-quat w,x,y,z, and write
-    PoseStamped to .mcap. Limits and obstacles apply to the position of a pose.
+    PoseStamped to .mcap. Limits apply to the position of a pose. Obstacles are
+    for discrete primitives (joint or task space).
 
     \b
     Examples:

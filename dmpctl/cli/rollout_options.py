@@ -7,6 +7,7 @@ Start, goal, v0 and timing are common to every kind; each kind adds its own
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -104,6 +105,13 @@ def kind_values(prim, given: Mapping[str, Any]) -> dict:
     return out
 
 
+def check_positive_options(*given: tuple[str, float | None]) -> None:
+    """Each ``(option, value)`` given is a positive finite number (UsageError naming it)."""
+    for opt, value in given:
+        if value is not None and not (math.isfinite(value) and value > 0):
+            raise UsageError(f"{opt} must be positive, got {value!r}")
+
+
 def request_from(prim, *, start, goal, v0, duration, tau, dt, options: Mapping[str, Any]):
     """The :class:`~dmpctl.core.primitive.RolloutRequest` of the rollout options."""
     from dmpctl.core.primitive import RolloutRequest
@@ -111,9 +119,7 @@ def request_from(prim, *, start, goal, v0, duration, tau, dt, options: Mapping[s
     names = prim.point_names
     if duration is not None and tau is not None:
         raise UsageError("give --duration or --tau, not both")
-    for opt, value in (("--duration", duration), ("--tau", tau), ("--dt", dt)):
-        if value is not None and value <= 0:
-            raise UsageError(f"{opt} must be positive, got {value!r}")
+    check_positive_options(("--duration", duration), ("--tau", tau), ("--dt", dt))
     return RolloutRequest(
         start=parse_vector(start, names, prim.x0, "--start"),
         goal=parse_vector(goal, names, prim.goal, "--goal"),

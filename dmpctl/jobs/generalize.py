@@ -17,6 +17,7 @@ one duration are integrated ``chunk`` at a time (vectorized across runs).
 from __future__ import annotations
 
 import contextlib
+import math
 import warnings
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field, replace
@@ -65,6 +66,8 @@ class Sweep:
     def __post_init__(self) -> None:
         if self.chunk < 1:
             raise UsageError(f"chunk must be at least 1, got {self.chunk}")
+        if self.dt is not None and not (math.isfinite(self.dt) and self.dt > 0):
+            raise UsageError(f"dt must be positive, got {self.dt!r}")
         if self.avoid is not None and self.fit_limits:
             raise UsageError("fitting to the limits is not available with obstacles")
         if self.starts is not None and self.starts.shape[0] not in (1, self.goals.shape[0]):
@@ -277,7 +280,10 @@ def generalize(
     R = sweep.n_runs
     if part_size is None:
         step = prim.dt if sweep.dt is None else sweep.dt
-        longest = prim.duration if sweep.durations is None else float(np.max(sweep.durations))
+        if sweep.durations is None:  # the kind's own timing (a rhythmic one's cycles too)
+            longest = prim.movement_duration(RolloutRequest(options=sweep.options))
+        else:
+            longest = float(np.max(sweep.durations))
         samples = int(round(longest / step)) + 1
         part_size = runs_per_task(
             R, runner.nthreads, samples_per_run=samples, writing=outputs.writing_runs
