@@ -86,10 +86,10 @@ def test_rhythmic_csv(kinds_library):
 @pytest.mark.parametrize(
     ("args", "message"),
     [
-        (["--goal", "0.5,0", "--anchor", "0.5,0"], "give goal or anchor, not both"),
-        (["--cycles", "2", "--duration", "1"], "give duration or cycles, not both"),
-        (["--amplitude", "1,2,3"], "amplitude: 1 or 2 values, got 3"),
-        (["--period", "-1"], "period must be positive, got -1.0"),
+        (["--goal", "0.5,0", "--anchor", "0.5,0"], "give --goal or --anchor, not both"),
+        (["--cycles", "2", "--duration", "1"], "give --duration or --cycles, not both"),
+        (["--amplitude", "1,2,3"], "--amplitude: 1 or 2 values, got 3"),
+        (["--period", "-1"], "--period must be positive, got -1.0"),
         (["--goal-quat", "1,0,0,0"], "--goal-quat does not apply to rhythmic primitives"),
         (["--obstacle", "0,0,r=0.1"], "do not apply to rhythmic primitives"),
     ],
