@@ -60,6 +60,14 @@ def test_every_cap_has_a_default_and_a_unit():
         assert c.env is None or c.env.startswith("DMPCTL_MAX_")
 
 
+def test_the_documented_table_lists_every_cap():
+    text = (REPO / "docs" / "limits.md").read_text(encoding="utf-8")
+    section = text[text.index("## Resource caps") :]
+    rows = [line.split("|")[1:4] for line in section.splitlines() if line.startswith("| ")]
+    rows = [tuple(c.strip().strip("`") for c in row) for row in rows[1:]]
+    assert rows == [(c.name, str(c.default), c.env or "—") for c in caps.CAPS]
+
+
 def test_an_environment_variable_raises_a_cap(monkeypatch):
     with pytest.raises(UsageError, match=CAP):
         caps.check_samples(2_000_000, "grid")
