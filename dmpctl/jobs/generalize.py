@@ -113,11 +113,17 @@ def _couplings(prim: Primitive, sweep: Sweep) -> tuple:
     return () if sweep.avoid is None else sweep.avoid.terms(prim)
 
 
-def summarize(prim: Primitive, sweep: Sweep, progress: Callable[[int], None] | None = None) -> Runs:
+def summarize(
+    prim: Primitive,
+    sweep: Sweep,
+    progress: Callable[[int], None] | None = None,
+    keep: dict[int, BatchRollout] | None = None,
+) -> Runs:
     """One row per run of ``sweep`` (see :class:`~dmpctl.jobs.summary.Runs`).
 
     A kind's fast path (:attr:`~dmpctl.core.primitive.Kind.peaks`) gives the same
-    numbers without rolling every position out; else each batch is rolled out.
+    numbers without rolling every position out; else each batch is rolled out,
+    and kept in ``keep`` (first run -> batch) when given, for :func:`batches`.
     """
     from dmpctl import kinds
 
@@ -140,7 +146,9 @@ def summarize(prim: Primitive, sweep: Sweep, progress: Callable[[int], None] | N
             fill_peaks(runs, idx, got)
         for lo in range(0, idx.size if got is None else 0, sweep.chunk):
             sel = idx[lo : lo + sweep.chunk]
-            _fill_rolled(prim, sweep, runs, sel, sweep.request(sel, couplings))
+            b = _fill_rolled(prim, sweep, runs, sel, sweep.request(sel, couplings))
+            if keep is not None and sel[-1] - sel[0] + 1 == sel.size:
+                keep[int(sel[0])] = b
         done += idx.size
         if progress is not None:
             progress(done)
@@ -150,18 +158,23 @@ def summarize(prim: Primitive, sweep: Sweep, progress: Callable[[int], None] | N
     return runs
 
 
-def _fill_rolled(prim: Primitive, sweep: Sweep, runs: Runs, sel, request: BatchRequest) -> None:
+def _fill_rolled(prim: Primitive, sweep: Sweep, runs: Runs, sel, request: BatchRequest):
     b = prim.rollout_batch(request)
     clearance = None
     if sweep.avoid is not None:
         clearance = sweep.avoid.min_clearance(b.path.x, b.path.t)
     fill_runs(runs, sel, b, clearance)
+    return b
 
 
-def batches(prim: Primitive, sweep: Sweep, runs: Runs) -> Iterator[tuple[int, BatchRollout]]:
+def batches(
+    prim: Primitive, sweep: Sweep, runs: Runs, kept: dict[int, BatchRollout] | None = None
+) -> Iterator[tuple[int, BatchRollout]]:
     """Every run of ``runs`` rolled out in full, as ``(first run, batch)`` in run order.
 
-    Consecutive runs of one timing share a batch of at most ``sweep.chunk`` runs.
+    Consecutive runs of one timing share a batch of at most ``sweep.chunk`` runs. A
+    batch that :func:`summarize` already rolled out (``kept``) is not rolled out
+    again unless fitting to limits stretched it.
     """
     couplings = _couplings(prim, sweep)
     R = runs.n_runs
@@ -175,7 +188,10 @@ def batches(prim: Primitive, sweep: Sweep, runs: Runs) -> Iterator[tuple[int, Ba
             and runs.time_scale[hi] == runs.time_scale[lo]
         ):
             hi += 1
-        yield lo, prim.rollout_batch(sweep.request(slice(lo, hi), couplings, runs))
+        done = None if kept is None else kept.pop(lo, None)
+        if done is None or done.n_runs != hi - lo or (runs.time_scale[lo:hi] != 1.0).any():
+            done = prim.rollout_batch(sweep.request(slice(lo, hi), couplings, runs))
+        yield lo, done
         lo = hi
 
 
@@ -214,7 +230,8 @@ def run_part(kind: str, mapping, sweep: Sweep, first_run: int, wanted: Wanted) -
     from dmpctl import kinds
 
     prim = kinds.get(kind).primitive.from_mapping(mapping, where="primitive")
-    runs = summarize(prim, sweep)
+    rolled: dict[int, BatchRollout] | None = {} if wanted.csv or wanted.arrays else None
+    runs = summarize(prim, sweep, keep=rolled)
     out = Part(first_run, runs.n_runs, runs.broken, columns=tuple(runs.extra))
     if wanted.summary:
         from dmpctl.io.trajcsv import summary_rows
@@ -227,7 +244,7 @@ def run_part(kind: str, mapping, sweep: Sweep, first_run: int, wanted: Wanted) -
 
         text = io.StringIO() if wanted.csv else None
         kept = [] if wanted.arrays else None
-        for lo, b in batches(prim, sweep, runs):
+        for lo, b in batches(prim, sweep, runs, rolled):
             if text is not None:
                 write_runs_csv(text, b.traj, first_run + lo)
             if kept is not None:
