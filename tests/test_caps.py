@@ -316,6 +316,8 @@ def test_learning_a_1e308_csv_is_one_overflow_error(tmp_path):
         ("widths", np.zeros(20), "widths must be positive, got 0.0"),
         ("centers", np.ones(3), r"centers must have shape \(20,\), got \(3,\)"),
         ("weights", np.array([["a", "b"]]), "weights must be numbers"),
+        ("x0", np.array(["1.5", "2.5"]), "x0 must be numbers"),
+        ("goal", np.array([True, False]), "goal must be numbers"),
     ],
 )
 def test_invalid_stored_values_are_refused(dmp, key, value, message):

@@ -45,7 +45,10 @@ class MappingReader:
         """``m[key]`` as a finite float array of ``shape`` (None: any length, at least 1),
         every entry > 0 when ``positive``."""
         try:
-            a = np.asarray(self.m[key], dtype=float)
+            a = np.asarray(self.m[key])
+            if a.dtype.kind not in "iuf":  # not strings ("1.5"), booleans or objects
+                raise TypeError
+            a = a.astype(float)
         except (TypeError, ValueError):
             raise self.fail(f"{key} must be numbers") from None
         ok = a.ndim == len(shape) and all(
