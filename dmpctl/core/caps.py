@@ -71,9 +71,26 @@ REGRESSION = Cap(
 )
 WAIT = Cap("seconds of a task step's wait, hold or duration", "s", 3600, "DMPCTL_MAX_WAIT")
 NESTING = Cap("nesting depth of a JSON or TOML document", "levels", 64)
+# A library or an imported JSON document from elsewhere (2^24 float64: 128 MiB;
+# a primitive holds a few hundred; HDF5's own rank limit, H5S_MAX_RANK).
+ARRAY_ELEMENTS = Cap(
+    "elements of one stored or imported array", "elements", 1 << 24, "DMPCTL_MAX_ARRAY_ELEMENTS"
+)
+ARRAY_RANK = Cap("dimensions (rank) of one stored or imported array", "dimensions", 32)
 
 #: Every cap, in the order of the documentation's table.
-CAPS = (SAMPLES, DEMO_SAMPLES, JOB_VALUES, GOALS, KERNELS, REGRESSION, WAIT, NESTING)
+CAPS = (
+    SAMPLES,
+    DEMO_SAMPLES,
+    JOB_VALUES,
+    GOALS,
+    KERNELS,
+    REGRESSION,
+    WAIT,
+    NESTING,
+    ARRAY_ELEMENTS,
+    ARRAY_RANK,
+)
 
 
 def _count(n: float) -> str:
