@@ -102,7 +102,7 @@ def settings(opts: LearnOptions) -> LearnSettings:
     """The kind-neutral fit settings of ``opts`` (the tolerance parsed)."""
     tol, relative = None, False
     if opts.tolerance is not None:
-        from dmpctl.core.discrete.kernel_search import parse_tolerance
+        from dmpctl.core.validation import parse_tolerance
 
         tol, relative = parse_tolerance(opts.tolerance)
     return LearnSettings(

@@ -13,11 +13,12 @@ from dmpctl.core.defaults import DEFAULT_RIDGE
 from dmpctl.core.demo import Demo
 from dmpctl.core.discrete import placement_problem
 from dmpctl.core.discrete.fit import DEFAULT_K, fit_samples
-from dmpctl.core.discrete.kernel_search import learn_auto, movement_extent, parse_tolerance
+from dmpctl.core.discrete.kernel_search import learn_auto, movement_extent
 from dmpctl.core.discrete.model import DMP
 from dmpctl.core.discrete.quality import pooled_rmse
 from dmpctl.core.discrete.rollout import rollout
 from dmpctl.core.regression import solve_weights
+from dmpctl.core.validation import parse_tolerance
 from dmpctl.errors import DataError, UsageError
 from dmpctl.io import read_demos
 

@@ -8,11 +8,12 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import math
 from collections.abc import Callable, Iterator, Sequence
 
 import numpy as np
 
-from dmpctl.errors import DataError
+from dmpctl.errors import DataError, UsageError
 
 MIN_SAMPLES = 5
 #: Shortest time step of a demonstration (s): a thousandth of the finest clock
@@ -208,3 +209,56 @@ def check_demos(demos: Sequence) -> tuple[str, ...]:
                 f"{list(names)} of {demos[0].source or 'the first demonstration'}"
             )
     return names
+
+
+def parse_tolerance(text: str | float) -> tuple[float, bool]:
+    """Read a tolerance: ``"0.001"`` (absolute) or ``"2%"`` (of the movement's extent).
+
+    Parameters
+    ----------
+    text : str or float
+        A positive number, optionally followed by ``%`` (surrounding spaces allowed).
+
+    Returns
+    -------
+    (value, relative) : (float, bool)
+        ``parse_tolerance("2%") == (0.02, True)``,
+        ``parse_tolerance("0.001") == (0.001, False)``.
+
+    Raises
+    ------
+    UsageError
+        ``tolerance is empty: give a number (0.001) or a percentage of the extent (2%)``;
+        ``tolerance 'abc' is not a number or a percentage (e.g. 0.001 or 2%)``;
+        ``tolerance 'inf' must be finite``; ``tolerance '-1' must be positive``;
+        ``tolerance '150%' must be at most 100%``.
+    """
+    if isinstance(text, bool):
+        raise UsageError(f"tolerance {text!r} is not a number or a percentage (e.g. 0.001 or 2%)")
+    if isinstance(text, int | float):
+        value, relative, shown = float(text), False, repr(text)
+    else:
+        raw = str(text)
+        shown = repr(raw)
+        body = raw.strip()
+        if not body:
+            raise UsageError(
+                "tolerance is empty: give a number (0.001) or a percentage of the extent (2%)"
+            )
+        relative = body.endswith("%")
+        number = body[:-1].strip() if relative else body
+        try:
+            value = float(number)
+        except ValueError:
+            raise UsageError(
+                f"tolerance {shown} is not a number or a percentage (e.g. 0.001 or 2%)"
+            ) from None
+    if not math.isfinite(value):
+        raise UsageError(f"tolerance {shown} must be finite")
+    if value <= 0:
+        raise UsageError(f"tolerance {shown} must be positive")
+    if relative:
+        if value > 100:
+            raise UsageError(f"tolerance {shown} must be at most 100%")
+        return value / 100.0, True
+    return value, False

@@ -3,8 +3,8 @@
 :func:`learn_auto` learns with the smallest number of kernels whose reproduction RMSE
 (:func:`~dmpctl.core.discrete.quality.pooled_rmse`, the RMSE ``dmpctl learn`` reports)
 is within a tolerance, absolute or relative to the movement's extent
-(:func:`movement_extent`); :func:`parse_tolerance` reads a tolerance as given on the
-command line (``0.001`` or ``2%``).
+(:func:`movement_extent`); :func:`dmpctl.core.validation.parse_tolerance` reads a
+tolerance as given on the command line (``0.001`` or ``2%``).
 
 The search
 ----------
@@ -51,59 +51,6 @@ def movement_extent(demos: Demo | Sequence[Demo]) -> float:
     return float(np.mean([np.linalg.norm(np.ptp(d.y, axis=0)) for d in demos]))
 
 
-def parse_tolerance(text: str | float) -> tuple[float, bool]:
-    """Read a tolerance: ``"0.001"`` (absolute) or ``"2%"`` (of the movement's extent).
-
-    Parameters
-    ----------
-    text : str or float
-        A positive number, optionally followed by ``%`` (surrounding spaces allowed).
-
-    Returns
-    -------
-    (value, relative) : (float, bool)
-        ``parse_tolerance("2%") == (0.02, True)``,
-        ``parse_tolerance("0.001") == (0.001, False)``.
-
-    Raises
-    ------
-    UsageError
-        ``tolerance is empty: give a number (0.001) or a percentage of the extent (2%)``;
-        ``tolerance 'abc' is not a number or a percentage (e.g. 0.001 or 2%)``;
-        ``tolerance 'inf' must be finite``; ``tolerance '-1' must be positive``;
-        ``tolerance '150%' must be at most 100%``.
-    """
-    if isinstance(text, bool):
-        raise UsageError(f"tolerance {text!r} is not a number or a percentage (e.g. 0.001 or 2%)")
-    if isinstance(text, int | float):
-        value, relative, shown = float(text), False, repr(text)
-    else:
-        raw = str(text)
-        shown = repr(raw)
-        body = raw.strip()
-        if not body:
-            raise UsageError(
-                "tolerance is empty: give a number (0.001) or a percentage of the extent (2%)"
-            )
-        relative = body.endswith("%")
-        number = body[:-1].strip() if relative else body
-        try:
-            value = float(number)
-        except ValueError:
-            raise UsageError(
-                f"tolerance {shown} is not a number or a percentage (e.g. 0.001 or 2%)"
-            ) from None
-    if not math.isfinite(value):
-        raise UsageError(f"tolerance {shown} must be finite")
-    if value <= 0:
-        raise UsageError(f"tolerance {shown} must be positive")
-    if relative:
-        if value > 100:
-            raise UsageError(f"tolerance {shown} must be at most 100%")
-        return value / 100.0, True
-    return value, False
-
-
 def learn_auto(
     demos: Demo | Sequence[Demo],
     tolerance: float,
@@ -122,7 +69,7 @@ def learn_auto(
     tolerance : float
         Largest acceptable :func:`~dmpctl.core.discrete.quality.pooled_rmse`: in the
         demonstrations' units, or with ``relative`` a fraction of :func:`movement_extent`
-        (0.02 for 2%; see :func:`parse_tolerance`).
+        (0.02 for 2%; see :func:`dmpctl.core.validation.parse_tolerance`).
     relative : bool
     placement : str
         Kernel placement (``time``, ``phase``, ``optimized``, ...).
