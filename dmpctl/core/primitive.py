@@ -152,6 +152,9 @@ class Rollout:
         Unit quaternions (w, x, y, z) of a pose, for pose outputs.
     info : mapping
         Kind-specific summary entries (e.g. ``final_angle_error``, ``period``).
+    orientation_at : int or None
+        The first of the four columns of ``traj`` that hold ``orientation`` (a
+        task keeps their sign continuous and renormalizes them when blending).
     """
 
     traj: Trajectory
@@ -159,6 +162,13 @@ class Rollout:
     goal: np.ndarray | None = None
     orientation: np.ndarray | None = None
     info: Mapping[str, Any] = field(default_factory=dict)
+    orientation_at: int | None = None
+
+    @property
+    def orientation_columns(self) -> slice | None:
+        """The columns of ``traj`` that hold the orientation, or None."""
+        at = self.orientation_at
+        return None if at is None else slice(at, at + 4)
 
 
 @dataclass(frozen=True)

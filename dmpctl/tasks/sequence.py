@@ -184,7 +184,7 @@ def compose(
         grid = np.arange(lay.last[i] - lo + 1) * lay.h
         with _located(task.where(i)):
             r = plan.prim.rollout(replace(plan.request, state=state, goal=goal, grid=grid))
-        quat = _orientation_columns(r)
+        quat = r.orientation_columns
         seg = np.stack([r.traj.x, r.traj.v, r.traj.a])
         if prev is not None and quat is not None and np.dot(seg[0, 0, quat], state.x[quat]) < 0:
             seg[:, :, quat] *= -1.0  # the same orientations, on the hand-over's sign
@@ -324,17 +324,6 @@ def _goal(step: Step, prim: Primitive, x0: np.ndarray | None) -> np.ndarray | No
     if mode == "absolute":
         return np.where(np.isnan(values), prim.goal, values)
     return x0 + np.nan_to_num(values, nan=0.0)
-
-
-def _orientation_columns(r: Rollout) -> slice | None:
-    """The four columns of ``r.traj`` that hold the rollout's orientation (None: none)."""
-    if r.orientation is None:
-        return None
-    x = r.traj.x
-    for j in range(x.shape[1] - 3):
-        if np.array_equal(x[:, j : j + 4], r.orientation):
-            return slice(j, j + 4)
-    return None
 
 
 def _hand_over(

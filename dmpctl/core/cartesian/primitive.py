@@ -15,6 +15,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from dmpctl.core import quaternion as Q
+from dmpctl.core.cartesian.coordinates import POSE_NAMES
 from dmpctl.core.cartesian.model import CartesianModel
 from dmpctl.core.cartesian.options import ROLLOUT_OPTIONS
 from dmpctl.core.cartesian.quality import cartesian_reproduction_error
@@ -81,7 +82,9 @@ class CartesianDMP(CartesianModel):
             "peak_angular_vel": float(np.linalg.norm(pose.angular_velocity, axis=1).max()),
             "peak_angular_acc": float(np.linalg.norm(pose.angular_acceleration, axis=1).max()),
         }
-        return Rollout(pose.to_trajectory(), pose.path(), goal, pose.orientation, info)
+        at = POSE_NAMES.index("qw")
+        traj = pose.to_trajectory()
+        return Rollout(traj, pose.path(), goal, pose.orientation, info, orientation_at=at)
 
     @finite_rollout
     def rollout_batch(self, request: BatchRequest) -> BatchRollout:
