@@ -152,10 +152,11 @@ def check_finite_rollout(result, where: str = ""):
     traj = result.traj
     for attr, quantity in _QUANTITIES:
         a = getattr(traj, attr)
+        # One pass without a mask: a sum is finite unless a value is not (or the
+        # sum of finite ones overflows: then look at each).
         with np.errstate(over="ignore", invalid="ignore"):
-            finite = np.isfinite(a.sum()) or np.isfinite(a).all()  # the sum: no mask
-        if finite:
-            continue
+            if math.isfinite(np.add.reduce(a, axis=None)) or np.isfinite(a).all():
+                continue
         idx = np.argwhere(~np.isfinite(a))[0]
         run = f"run {idx[0]}, " if a.ndim == 3 else ""
         k, d = idx[-2], idx[-1]
