@@ -4,8 +4,28 @@ from core_demos import smooth_demo
 
 import dmpctl
 from dmpctl.core.batch import Limits
-from dmpctl.core.discrete.summary import summarize_batch
 from dmpctl.errors import DataError, UsageError
+from dmpctl.jobs.generalize import Sweep, summarize
+
+
+def summarize_batch(
+    dmp, *, starts=None, goals=None, durations=None, limits=None, fit_limits=False, chunk=64
+):
+    """The one summarizer (jobs.generalize.summarize) with this module's arguments."""
+    goals = dmp.goal[None] if goals is None else np.atleast_2d(goals)
+    if starts is not None:
+        starts = np.atleast_2d(starts)
+    if durations is not None:
+        durations = np.broadcast_to(np.asarray(durations, dtype=float), goals.shape[:1])
+    sweep = Sweep(
+        starts=starts,
+        goals=goals,
+        durations=durations,
+        limits=limits or Limits.from_values(dmp.n_dims),
+        fit_limits=fit_limits,
+        chunk=chunk,
+    )
+    return summarize(dmp, sweep)
 
 
 @pytest.fixture(scope="module")
