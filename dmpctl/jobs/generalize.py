@@ -26,7 +26,7 @@ import numpy as np
 
 from dmpctl.core.batch import Limits
 from dmpctl.core.primitive import BatchRequest, BatchRollout, Primitive, RolloutRequest
-from dmpctl.errors import DmpctlError, DmpctlWarning, UsageError
+from dmpctl.errors import DataError, DmpctlError, DmpctlWarning, UsageError
 from dmpctl.jobs.avoid import Avoidance
 from dmpctl.jobs.summary import (
     Runs,
@@ -68,6 +68,13 @@ class Sweep:
             raise UsageError(f"chunk must be at least 1, got {self.chunk}")
         if self.dt is not None and not (math.isfinite(self.dt) and self.dt > 0):
             raise UsageError(f"dt must be positive, got {self.dt!r}")
+        if self.durations is not None:
+            bad = ~(np.isfinite(self.durations) & (self.durations > 0))
+            if bad.any():
+                i = int(np.argmax(bad))
+                raise DataError(
+                    f"duration of run {i} must be positive, got {float(self.durations[i])!r}"
+                )
         if self.avoid is not None and self.fit_limits:
             raise UsageError("fitting to the limits is not available with obstacles")
         if self.starts is not None and self.starts.shape[0] not in (1, self.goals.shape[0]):
