@@ -166,7 +166,7 @@ def test_a_given_period_skips_the_estimate_but_needs_one_cycle(wiping):
 def test_learned_meta_parameters(dmp, wiping):
     assert dmp.kind == "rhythmic"
     assert dmp.n_dims == 2 and dmp.names == ("x", "y") and dmp.n_kernels == 50
-    assert dmp.tau == pytest.approx(WIPING_PERIOD / TWO_PI, rel=1e-7)
+    assert dmp.seconds_per_radian == pytest.approx(WIPING_PERIOD / TWO_PI, rel=1e-7)
     assert dmp.cycles == pytest.approx(6.0, rel=1e-6)
     assert dmp.dt == pytest.approx(0.01)
     # anchor: the centre of x = 0.50 + ..., y = 0 + ...; amplitude sqrt(2) rms about it
@@ -220,7 +220,7 @@ def test_several_demos_at_different_phases_and_periods(wiping):
 
 def test_exact_rollout_matches_an_ode_solver(dmp):
     """Independent reference: the transformation system solved by DOP853 to 1e-12."""
-    tau = dmp.tau
+    tau = dmp.seconds_per_radian
     traj = rollout_rhythmic(dmp, n_cycles=2, x0=[0.45, 0.05], v0=[0.3, -0.2], dt=0.01)
 
     def rhs(t, z):

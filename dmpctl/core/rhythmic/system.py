@@ -73,8 +73,9 @@ class RhythmicSystem:
         return self.weights.shape[0]
 
     @property
-    def tau(self) -> float:
-        """Time constant ``T / (2 pi)`` of ``tau dphi/dt = 1``, seconds per radian."""
+    def seconds_per_radian(self) -> float:
+        """``T / (2 pi)``, the time constant of the phase, ``tau dphi/dt = 1`` (named so
+        because ``tau`` means a duration for the other kinds and a factor on the command line)."""
         return self.period / TWO_PI
 
     @property
