@@ -379,3 +379,48 @@ def test_csv_numbers_in_other_notations_are_refused(tmp_path, cell, decimal):
     message = f"n.csv:2: column 'y': not a decimal number: '{cell}' (write it as {decimal})"
     with pytest.raises(DataError, match=re.escape(message)):
         read_demos(csv)
+
+
+# -- the command line calls the caps before any work ----------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (
+            ["--goal-grid", "panda_joint1=0:1:10000", "--goal-grid", "panda_joint2=0:1:10000"],
+            "Error: goal grid of 10000 x 10000: 100000000 goals, more than the cap of 10000000 "
+            "(raise it with DMPCTL_MAX_GOALS)\n",
+        ),
+        (
+            ["--goal-grid", "panda_joint1=0:1:100000000"],
+            "Error: goal grid of 100000000: 100000000 goals, more than the cap of 10000000 "
+            "(raise it with DMPCTL_MAX_GOALS)\n",
+        ),
+    ],
+)
+def test_a_huge_goal_grid_is_refused_before_it_is_built(args, message):
+    r = run("generalize", "--library", SHIPPED, "arm_reach", *args)
+    assert (r.exit_code, r.stderr) == (2, message)
+
+
+def test_arrays_of_a_huge_job_are_refused_before_any_run(tmp_path):
+    out = tmp_path / "runs.h5"
+    args = ["--goal-grid", "panda_joint1=0:1:100000", "-o", out]
+    r = run("generalize", "--library", SHIPPED, "arm_reach", *args)
+    assert r.exit_code == 2 and not out.exists()
+    assert r.stderr == (
+        "Error: 100000 runs x 401 steps x 7 dimensions: 280700000 values, more than the cap "
+        "of 200000000 (raise it with DMPCTL_MAX_JOB_VALUES)\n"
+    )
+
+
+def test_a_task_whose_grid_would_be_huge_is_refused(tmp_path):
+    task = tmp_path / "t.toml"
+    task.write_text('[task]\ndt = 1e-9\n[[step]]\nprimitive = "s_1"\n')
+    r = run("compose", "--library", SHIPPED, task)
+    assert r.exit_code == 1
+    assert r.stderr == (
+        f"Error: {task}: a task of 1.52 s at dt 1e-09 s: 1520000001 samples, more than the "
+        "cap of 1000000 (raise it with DMPCTL_MAX_SAMPLES)\n"
+    )

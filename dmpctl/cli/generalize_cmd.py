@@ -49,7 +49,11 @@ def grid_of_goals(specs, prim):
             raise UsageError(f"--goal-grid {key}: n must be an integer, got {parts[2]!r}") from None
         if n < 1:
             raise UsageError(f"--goal-grid {key}: n must be at least 1, got {n}")
-        axes.append((names.index(key), np.linspace(lo, hi, n)))
+        axes.append((names.index(key), (lo, hi, n)))
+    from dmpctl.core.caps import check_goal_grid
+
+    check_goal_grid([n for _, (_, _, n) in axes])  # before anything is allocated
+    axes = [(i, np.linspace(lo, hi, n)) for i, (lo, hi, n) in axes]
     if len({i for i, _ in axes}) != len(axes):
         raise UsageError("--goal-grid: a dimension is given twice")
     mesh = np.meshgrid(*[a for _, a in axes], indexing="ij")

@@ -309,6 +309,10 @@ def generalize(
         else:
             longest = float(np.max(sweep.durations))
         samples = int(round(longest / step)) + 1
+        if outputs.format == "h5" or outputs.rrd:  # these keep every run until the end
+            from dmpctl.core.caps import check_job
+
+            check_job(R, samples, prim.n_dims)
         part_size = runs_per_task(
             R, runner.nthreads, samples_per_run=samples, writing=outputs.writing_runs
         )

@@ -54,6 +54,7 @@ from typing import Any
 
 import numpy as np
 
+from dmpctl.core.caps import check_samples
 from dmpctl.core.primitive import Primitive, Rollout, RolloutRequest, State
 from dmpctl.core.trajectory import Trajectory
 from dmpctl.errors import DataError, UsageError
@@ -284,6 +285,7 @@ def _layout(task: Task, T: Sequence[float], dt: float) -> _Layout:
         starts.append(starts[-1] + span[i] - blend)
     total = starts[-1] + span[-1]
     # The grid steps by dt exactly; the end is the nearest sample to the total.
+    check_samples(total / dt + 1, f"{task.where()}a task of {total:g} s at dt {dt:g} s", DataError)
     N = max(2, int(round(total / dt)) + 1)
     h = float(dt)
     first = [int(round(s / h)) for s in starts]
