@@ -383,6 +383,7 @@ def test_csv_numbers_in_other_notations_are_refused(tmp_path, cell, decimal):
 
 # -- the command line calls the caps before any work ----------------------------------------
 
+
 @pytest.mark.parametrize(
     ("args", "message"),
     [
