@@ -127,8 +127,8 @@ def test_array_cap(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     with pytest.raises(LibraryError) as info:
         Library(path).get("p1")
     assert str(info.value) == (
-        f"{path}: not a dmpctl library (/primitives/p1/weights: shape (10, 2) is larger than "
-        "the cap of 10 elements per array (set DMPCTL_MAX_ARRAY_ELEMENTS to raise it))"
+        f"{path}: not a dmpctl library (/primitives/p1/weights has shape (10, 2): 20 elements, "
+        "more than the cap of 10 (raise it with DMPCTL_MAX_ARRAY_ELEMENTS))"
     )
     monkeypatch.setenv("DMPCTL_MAX_ARRAY_ELEMENTS", "20")
     assert Library(path).get("p1") == sample_record(1, n_kernels=10, n_dims=2)
@@ -137,16 +137,17 @@ def test_array_cap(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
 @pytest.mark.parametrize(
     ("text", "reason"),
     [
-        ("[" * 100_000, "lists and objects nested more than 64 deep"),
+        ("[" * 100_000,
+         "lists and objects: nested too deep: 100000 levels, more than the cap of 64"),
         ('{"format": "dmpctl-entry", "format_version": 1, "name": "a", "kind": "discrete", '
          '"meta": {}, "data": {"w": {"type": "array", "dtype": "float64", "shape": '
          + str([1] * 40) + ', "values": [1.0]}}}',
-         "data.w: 40 dimensions, more than the 32 allowed"),
+         f"data.w has shape {tuple([1] * 40)}: 40 dimensions, more than the cap of 32"),
         ('{"format": "dmpctl-entry", "format_version": 1, "name": "a", "kind": "discrete", '
          '"meta": {}, "data": {"w": {"type": "array", "dtype": "int64", "shape": [0, '
          + str(2**62) + '], "values": []}}}',
-         f"data.w: shape (0, {2**62}) is larger than the cap of 16777216 elements per array "
-         "(set DMPCTL_MAX_ARRAY_ELEMENTS to raise it)"),
+         f"data.w has shape (0, {2**62}): 4.61e+18 elements, more than the cap of 16777216 "
+         "(raise it with DMPCTL_MAX_ARRAY_ELEMENTS)"),
     ],
 )  # fmt: skip
 def test_import_caps(text: str, reason: str) -> None:

@@ -6,15 +6,16 @@ named in its header, a *virtual* dataset maps other files' datasets, and a
 chunked one runs filters (some loaded as plugins). A header may also declare an
 array far larger than the file. The format uses none of these, so every object
 is checked here first: hard links only, compact or contiguous datasets whose
-declared bytes are stored inside the file, sizes within :mod:`.limits`.
+declared bytes are stored inside the file, sizes within the caps
+(:data:`dmpctl.core.caps.ARRAY_ELEMENTS`, :data:`~dmpctl.core.caps.ARRAY_RANK`).
 """
 
 from __future__ import annotations
 
 import math
 
-from dmpctl.storage.limits import array_size_problem
-
+from dmpctl.core import caps
+from dmpctl.errors import DataError
 
 # Bytes below which an attribute cannot exhaust memory (an object header holds up to 64 KiB).
 _SMALL = 1 << 16
@@ -22,6 +23,21 @@ _SMALL = 1 << 16
 
 class Refused(Exception):
     """An object the format does not allow; the message names it (``/primitives/a/x0 ...``)."""
+
+
+def array_size_problem(shape: tuple[int, ...]) -> str | None:
+    """Why an array of ``shape`` may not be allocated (the cap in the message), or None.
+
+    Its rank and its element count (or its longest side: ``(0, 2**62)`` holds no
+    element but no library can take it) are within the caps.
+    """
+    what = f"shape {tuple(shape)}"
+    try:
+        caps.ARRAY_RANK.check(len(shape), what, DataError)
+        caps.ARRAY_ELEMENTS.check(max(math.prod(shape), *shape, 0), what, DataError)
+    except DataError as exc:
+        return str(exc)
+    return None
 
 
 def _h5py():
@@ -83,7 +99,7 @@ def check_dataset(dset) -> None:
         )
     problem = array_size_problem(shape)
     if problem is not None:
-        raise Refused(f"{where}: {problem}")
+        raise Refused(f"{where} has {problem}")
     stored = dset.id.get_storage_size()
     if stored != declared:
         raise Refused(f"{where} declares {declared} bytes of data but stores {stored}")
@@ -108,7 +124,7 @@ def check_attribute(obj, key: str) -> None:
         )
     problem = array_size_problem(shape)
     if problem is not None:
-        raise Refused(f"attribute {key!r} of {obj.name}: {problem}")
+        raise Refused(f"attribute {key!r} of {obj.name} has {problem}")
 
 
 def check_tree(group) -> None:

@@ -11,22 +11,20 @@ from __future__ import annotations
 
 import json
 import math
-import re
 import struct
 from typing import Any
 
 import numpy as np
 
+from dmpctl.core.caps import check_nesting
 from dmpctl.errors import DataError
-from dmpctl.storage.limits import MAX_JSON_DEPTH, array_size_problem
+from dmpctl.storage.checks import array_size_problem
 from dmpctl.storage.names import NAMESPACES, check_name, namespace_of
 from dmpctl.storage.record import INT64_MAX, INT64_MIN, Record, check_index
 
 JSON_FORMAT = "dmpctl-entry"
 JSON_VERSION = 1
 _QUIET_NAN = 0x7FF8000000000000
-# A JSON string (skipped whole: brackets inside it do not nest) or one bracket.
-_BRACKETS = re.compile(r'"(?:[^"\\]|\\.)*"|[\[\]{}]')
 
 
 def _bad(reason: str) -> DataError:
@@ -123,7 +121,7 @@ def _decode_array(item: dict, where: str) -> np.ndarray:
         raise _bad(f"{where}: 'shape' must be a list of non-negative integers")
     problem = array_size_problem(tuple(shape))
     if problem is not None:  # before numpy allocates (or refuses with its own error)
-        raise _bad(f"{where}: {problem}")
+        raise _bad(f"{where} has {problem}")
     if not isinstance(values, list) or len(values) != math.prod(shape):
         raise _bad(f"{where}: 'values' must be a list of {math.prod(shape)} numbers")
     if dtype == "int64":
@@ -172,27 +170,11 @@ def dumps_entry(namespace: str, name: str, record: Record, index: dict) -> str:
     return "{\n" + ",\n".join(members) + "\n}\n"
 
 
-def _check_depth(text: str) -> None:
-    """Refuse lists and objects nested deeper than :data:`MAX_JSON_DEPTH`, before parsing.
-
-    The parser recurses once per level: 100,000 levels would end in a RecursionError.
-    """
-    depth = 0
-    for match in _BRACKETS.finditer(text):
-        token = match.group()
-        if token in "[{":
-            depth += 1
-            if depth > MAX_JSON_DEPTH:
-                raise _bad(f"lists and objects nested more than {MAX_JSON_DEPTH} deep")
-        elif token in "]}":
-            depth -= 1
-
-
 def loads_entry(text: str) -> tuple[str, Record, dict]:
     """Parse a document of :func:`dumps_entry`: ``(name, record, index)``.
 
-    Nesting depth, array rank and array size are capped (:mod:`.limits`) before
-    anything is built from them.
+    Nesting depth, array rank and array size are capped (:mod:`dmpctl.core.caps`)
+    before anything is built from them: the parser recurses once per level.
 
     Raises
     ------
@@ -203,7 +185,10 @@ def loads_entry(text: str) -> tuple[str, Record, dict]:
     def no_constants(token: str) -> Any:
         raise _bad(f"bare {token} is not JSON")
 
-    _check_depth(text)
+    try:
+        check_nesting(text, "lists and objects")
+    except DataError as exc:
+        raise _bad(str(exc)) from None
     try:
         doc = json.loads(text, parse_constant=no_constants)
     except json.JSONDecodeError as exc:

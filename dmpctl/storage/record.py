@@ -10,8 +10,8 @@ from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Any
 
+from dmpctl.core.caps import ARRAY_RANK
 from dmpctl.errors import DataError
-from dmpctl.storage.limits import MAX_RANK
 from dmpctl.storage.names import check_key, namespace_of
 
 INT64_MIN, INT64_MAX = -(2**63), 2**63 - 1
@@ -87,10 +87,7 @@ def _check_value(key: str, value: Any) -> Any:
             raise DataError(
                 f"data {key!r}: unsupported array dtype {value.dtype.str} (use float64 or int64)"
             )
-        if value.ndim > MAX_RANK:  # HDF5's limit: it could not be stored
-            raise DataError(
-                f"data {key!r}: {value.ndim} dimensions, more than the {MAX_RANK} allowed"
-            )
+        ARRAY_RANK.check(value.ndim, f"data {key!r}", DataError)  # HDF5 could not store it
         return value
     if isinstance(value, float):
         return float(value)
