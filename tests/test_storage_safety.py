@@ -250,3 +250,29 @@ def test_compaction_copies_nothing_from_other_files(tmp_path: Path) -> None:
         "read from another file))"
     )
     assert path.read_bytes() == before
+
+
+def test_learn_and_rm_on_a_damaged_library_print_one_error(tmp_path: Path) -> None:
+    """Through the dmpctl command: one ``Error:`` line, exit 1, the library byte for byte."""
+    from cli_helpers import SAMPLES, run
+
+    path = make_library(tmp_path)
+    good = path.read_bytes()
+    damaged = None
+    for at in (i for i in range(len(good)) if good.startswith(b"OHDR", i)):
+        data = bytearray(good)
+        data[at + 6] ^= 0xFF
+        path.write_bytes(bytes(data))
+        try:
+            Library(path).put("probe", sample_record(1))
+        except LibraryError:
+            damaged = bytes(data)  # a header every write needs
+            break
+        path.write_bytes(good)
+    assert damaged is not None
+    demo = SAMPLES / "strokes" / "s_1.csv"
+    for args in (["learn", demo, "--name", "new"], ["rm", "p0"]):
+        r = run(*args, "--library", path)
+        assert r.exit_code == 1, r.stderr
+        assert r.stderr.count("\n") == 1 and r.stderr.startswith(f"Error: {path}: "), r.stderr
+        assert path.read_bytes() == damaged
