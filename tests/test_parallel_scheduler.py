@@ -89,7 +89,8 @@ def test_learn_on_a_scheduler_worker_pair(scheduler, tmp_path):
 
 
 def test_generalize_on_a_scheduler_worker_pair_from_the_environment(scheduler, library, tmp_path):
-    args = ["generalize", "--library", library, "arm_reach", "--max-vel", "1"]
+    # --max-vel 1 breaks in some runs (exit 3): --keep-output keeps the summaries to compare
+    args = ["generalize", "--library", library, "arm_reach", "--max-vel", "1", "--keep-output"]
     args += ["--goal-grid", "panda_joint1=-0.5:0.5:40", "--goal-grid", "panda_joint2=-0.3:0.3:50"]
     r1 = run(*args, "--summary", tmp_path / "serial.csv")
     r2 = run(*args, "--summary", tmp_path / "dask.csv", env={"DASK_SCHEDULER_ADDRESS": scheduler})

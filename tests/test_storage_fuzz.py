@@ -226,3 +226,12 @@ def test_mutated_libraries_raise_only_dmpctl_errors(
         cases += 1
     assert cases >= 50, (cases, counts)
     assert set(counts) >= {"flip", "truncate", "external_storage", "links", "edit_shape"}
+
+
+def test_names_that_are_not_strings_are_refused():
+    # found by the fuzz with other seeds: a float where the names belong
+    from dmpctl.core.mapping import MappingReader
+    from dmpctl.errors import DataError
+
+    with pytest.raises(DataError, match=r"^lib: s: names must be strings, got 1.5$"):
+        MappingReader({"names": 1.5}, "discrete", "lib: s").names("names", 2)

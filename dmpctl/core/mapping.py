@@ -95,6 +95,10 @@ class MappingReader:
         values = self.m[key]
         if isinstance(values, str | bytes):
             values = [values]
+        if not isinstance(values, tuple | list | np.ndarray) or not all(
+            isinstance(v, str | bytes) for v in values
+        ):
+            raise self.fail(f"{key} must be strings, got {values!r}")
         out = tuple(v.decode() if isinstance(v, bytes) else str(v) for v in values)
         if len(out) != n:
             raise self.fail(f"{key} must have {n} entries, got {len(out)}")
