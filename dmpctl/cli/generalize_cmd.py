@@ -20,8 +20,8 @@ from dmpctl.cli.options import (
 )
 from dmpctl.cli.outputs import STDOUT, guard_outputs
 from dmpctl.cli.rollout_options import check_positive_options, kind_options, kind_values
+from dmpctl.core.defaults import RUNS_PER_TASK
 from dmpctl.errors import LimitsExceeded, UsageError
-from dmpctl.parallel.runners import RUNS_PER_TASK
 
 #: Runs computed at once by default (``--chunk``).
 DEFAULT_CHUNK = 64

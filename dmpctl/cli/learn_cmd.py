@@ -21,9 +21,14 @@ from dmpctl.cli.options import (
     reader_options,
 )
 from dmpctl.cli.outputs import guard_outputs
-from dmpctl.core.defaults import DEFAULT_ALPHA, DEFAULT_CARTESIAN_K, DEFAULT_K, DEFAULT_OVERLAP
+from dmpctl.core.defaults import (
+    DEFAULT_ALPHA,
+    DEFAULT_CARTESIAN_K,
+    DEFAULT_K,
+    DEFAULT_OVERLAP,
+    FILES_PER_TASK,
+)
 from dmpctl.errors import UsageError
-from dmpctl.parallel.runners import FILES_PER_TASK
 from dmpctl.tasks.defaults import DEFAULT_REST_SPEED, DEFAULT_REST_TIME
 
 

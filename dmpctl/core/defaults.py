@@ -46,3 +46,8 @@ DEFAULT_BETA = 1.5
 #: Defaults of the steering-angle method (Hoffmann et al. 2009).
 DEFAULT_GAMMA = 1000.0
 DEFAULT_STEER_BETA = 20.0 / math.pi
+
+#: Scale-out: the largest number of files in one ``learn --each`` task, and of runs in one
+#: summary-only ``generalize`` task (bench/results.md, "Scale-out"; dmpctl.parallel).
+FILES_PER_TASK = 16
+RUNS_PER_TASK = 16384

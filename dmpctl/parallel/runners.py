@@ -29,14 +29,11 @@ from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from typing import Any
 
+from dmpctl.core.defaults import FILES_PER_TASK, RUNS_PER_TASK  # noqa: F401  (public here)
 from dmpctl.errors import DmpctlError, UsageError
 
 #: What to install for ``workers``/``scheduler``.
 INSTALL_HINT = "pip install 'dmpctl[cluster]'"
-#: Largest number of files in one learn task (bench/results.md, "Scale-out").
-FILES_PER_TASK = 16
-#: Largest number of runs in one generalize task, summary only (bench/results.md).
-RUNS_PER_TASK = 16384
 #: Largest number of trajectory samples (runs x steps) in one generalize task that
 #: writes the trajectories (``-o``, ``--rrd``): bounds the memory of a result.
 SAMPLES_PER_TASK = 1 << 16
