@@ -95,3 +95,14 @@ def test_inspect_errors(tmp_path):
     q.write_text("")
     with pytest.raises(DataError, match=re.escape(f"{q}: empty file")):
         inspect_file(str(q))
+
+
+def test_a_bit_flip_inside_a_chunk_is_not_complete(tmp_path):
+    # the summary alone would list the file as whole; learning checks the CRCs, so must inspect
+    src = Path(__file__).resolve().parents[1] / "sample_data" / "arm_reach_place.mcap"
+    data = bytearray(src.read_bytes())
+    assert inspect_file(src)["complete"] is True
+    data[len(data) // 2] ^= 0xFF
+    flipped = tmp_path / "flipped.mcap"
+    flipped.write_bytes(bytes(data))
+    assert inspect_file(flipped)["complete"] is False

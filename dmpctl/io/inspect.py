@@ -202,7 +202,9 @@ def _inspect_mcap(data: bytes, name: str, topic: str | None) -> dict:
         raise DataError(f"{name}: no topic {topic!r}; topics: {listing}")
     out = {
         "summary": sc is None,
-        "complete": sc is None or sc.error is None,
+        # the summary lists the contents without reading them: complete only once every
+        # chunk's CRC has been checked, as learning does
+        "complete": (scan(data) if sc is None else sc).error is None,
         "profile": getattr(header, "profile", None),
         "library": getattr(header, "library", None),
         "messages": int(sum(t["messages"] for t in topics)),

@@ -298,7 +298,7 @@ def generalize(
     ``runner`` (default: in this process) runs parts of ``part_size`` runs
     (default: :func:`dmpctl.parallel.runners.runs_per_task`).
     """
-    from dmpctl.parallel.runners import SerialRunner, chunks, runs_per_task
+    from dmpctl.parallel.runners import SerialRunner, chunks, counting_progress, runs_per_task
 
     runner = runner or SerialRunner()
     R = sweep.n_runs
@@ -326,17 +326,11 @@ def generalize(
     )
     mapping = prim.to_mapping()
     tasks = ((prim.kind, mapping, sweep.part(lo, hi), lo, wanted) for lo, hi in bounds)
-    done = 0
-
-    def on_done(k: int) -> None:
-        nonlocal done
-        done += bounds[k][1] - bounds[k][0]
-        if progress is not None:
-            progress(done)
 
     def describe(k: int) -> str:
         return f"runs {bounds[k][0]}-{bounds[k][1] - 1}"
 
+    on_done = counting_progress(bounds, progress)
     parts = (
         p for _, p in runner.map(run_part, tasks, ordered=True, on_done=on_done, describe=describe)
     )

@@ -16,7 +16,14 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from dmpctl.errors import DmpctlError, UsageError
-from dmpctl.parallel.runners import FILES_PER_TASK, Runner, SerialRunner, _per_task, chunks
+from dmpctl.parallel.runners import (
+    FILES_PER_TASK,
+    Runner,
+    SerialRunner,
+    _per_task,
+    chunks,
+    counting_progress,
+)
 
 
 def _with_warnings(fn: Callable[..., Any], *args) -> tuple[Any, list[tuple[str, type]]]:
@@ -147,13 +154,7 @@ def learn_each(
         ([(i, paths[i], names[i]) for i in range(lo, hi)], opts, tags, created, cwd)
         for lo, hi in bounds
     )
-    done = 0
-
-    def on_done(k: int) -> None:
-        nonlocal done
-        done += bounds[k][1] - bounds[k][0]
-        if progress is not None:
-            progress(done)
+    on_done = counting_progress(bounds, progress)
 
     def describe(k: int) -> str:
         lo, hi = bounds[k]

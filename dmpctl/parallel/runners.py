@@ -25,7 +25,7 @@ import contextlib
 import logging
 import math
 import uuid
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -379,3 +379,19 @@ def runs_per_task(
     if writing:
         largest = min(largest, max(1, SAMPLES_PER_TASK // max(1, samples_per_run)))
     return _per_task(n_runs, nthreads, largest)
+
+
+def counting_progress(
+    bounds: Sequence[tuple[int, int]], progress: Callable[[int], None] | None
+) -> Callable[[int], None]:
+    """An ``on_done`` for :meth:`Runner.map` over tasks of ``bounds`` (units ``lo ... hi - 1``):
+    reports the units done so far to ``progress``."""
+    done = 0
+
+    def on_done(k: int) -> None:
+        nonlocal done
+        done += bounds[k][1] - bounds[k][0]
+        if progress is not None:
+            progress(done)
+
+    return on_done
