@@ -277,3 +277,20 @@ def test_kernels_auto_and_optimized_placement(tmp_path):
     ):
         r = run("learn", "--library", lib, src, "--name", "b", *args)
         assert r.exit_code == 2 and message in r.stderr
+
+
+def test_a_name_clash_is_refused_before_any_work(tmp_path, monkeypatch):
+    lib = tmp_path / "l.h5"
+    demo = SAMPLES / "strokes" / "s_1.csv"
+    assert run("learn", "--library", lib, demo, "--name", "s").exit_code == 0
+    before = lib.read_bytes()
+
+    def no_reading(*args, **kwargs):
+        raise AssertionError("read the demonstrations before refusing the name")
+
+    monkeypatch.setattr("dmpctl.learning.read_files", no_reading)
+    r = run("learn", "--library", lib, demo, "--name", "s", "--dt", "1e-5")
+    assert r.exit_code == 1
+    message = f"Error: primitive 's' already exists in {lib} (use --replace to overwrite it)\n"
+    assert r.stderr == message
+    assert lib.read_bytes() == before

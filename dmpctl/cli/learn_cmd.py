@@ -326,6 +326,11 @@ def learn(
         names = [name]
     for n in names:
         check_name(n)
+    if not replace:  # a name clash is found before the work, not after it
+        lib = open_library(library_path)
+        lib.check_new(names)
+        if segment is not None:
+            lib.check_new(names, namespace="tasks")
     if each:
         each_args = (chunk_size, keep_going, replace, as_json, library_path)
         return learn_each_files(demos, names, opts, tags, cluster, *each_args)

@@ -17,7 +17,7 @@ from typing import Any
 from dmpctl.errors import UsageError
 from dmpctl.storage.names import check_name, check_namespace
 from dmpctl.storage.record import Record
-from dmpctl.storage.transaction import EntryExistsError, Transaction
+from dmpctl.storage.transaction import EntryExistsError, Transaction, exists_error
 from dmpctl.storage.view import View
 
 DEFAULT_LIBRARY = Path("library/primitives.h5")
@@ -117,6 +117,12 @@ class Library:
         _check_args([name], namespace)
         with self._reading() as view:
             return view.summary(name, namespace=namespace)
+
+    def check_new(self, names: list[str], *, namespace: str = "primitives") -> None:
+        """EntryExistsError if any of ``names`` exists: a clash found before the work, not after."""
+        taken = [n for n in names if self.exists(n, namespace=namespace)]
+        if taken:
+            raise exists_error(taken, namespace, self.path)
 
     def exists(self, name: str, *, namespace: str = "primitives") -> bool:
         """Whether ``name`` is in ``namespace``; False when the library file does not exist."""

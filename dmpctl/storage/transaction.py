@@ -255,7 +255,7 @@ class Transaction(View):
         for namespace in NAMESPACES:
             taken = [n for n, _, ns, _ in plan if ns == namespace and n in self._index[ns]]
             if taken and not replace:
-                raise _exists(taken, namespace, self.path)
+                raise exists_error(taken, namespace, self.path)
         with self._changing():
             for name, record, namespace, summary in plan:
                 group = self._f[namespace]
@@ -292,7 +292,7 @@ class Transaction(View):
         if check_name(new) == old:
             return
         if new in entries and not replace:
-            raise _exists([new], namespace, self.path)
+            raise exists_error([new], namespace, self.path)
         with self._changing():
             group = self._f[namespace]
             if new in group:
@@ -301,7 +301,8 @@ class Transaction(View):
             entries[new] = entries.pop(old)
 
 
-def _exists(names: list[str], namespace: str, path: Path) -> EntryExistsError:
+def exists_error(names: list[str], namespace: str, path: Path) -> EntryExistsError:
+    """The error for writing ``names`` that already exist (without replacing them)."""
     if len(names) == 1:
         return EntryExistsError(
             f"{NAMESPACES[namespace]} {names[0]!r} already exists in {path} "
