@@ -178,7 +178,8 @@ def test_learn_command_killed_mid_write_loses_nothing(tmp_path: Path) -> None:
     for trial in range(12):
         name = f"k{trial}"
         proc = learn(path, name, DEMOS[trial % 3])
-        time.sleep(took * rng.uniform(0.5, 1.05))  # the write comes last
+        # the write comes last; the first run was slower (cold caches), so kill from early on
+        time.sleep(took * rng.uniform(0.05, 1.05))
         proc.send_signal(signal.SIGKILL)
         _, err = proc.communicate(timeout=60)
         outcomes["mid-write"] += any(".tmp-" in p for p in os.listdir(tmp_path))
