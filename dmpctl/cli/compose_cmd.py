@@ -7,12 +7,12 @@ import os
 import click
 
 from dmpctl.cli.options import (
-    complete_files,
     echo_json,
     json_option,
     library_option,
     name_completer,
     open_library,
+    trajectory_output_options,
 )
 from dmpctl.cli.outputs import guard_outputs
 
@@ -63,23 +63,7 @@ def _file_source(path: str) -> dict:
 
 @click.command("compose")
 @click.argument("task", shell_complete=name_completer("tasks", files=True))
-@click.option(
-    "-o",
-    "--output",
-    shell_complete=complete_files,
-    help="Write the trajectory: .csv (- for stdout) or .mcap.",
-)
-@click.option(
-    "--rrd",
-    shell_complete=complete_files,
-    help="Log the trajectory to a Rerun file (- for stdout).",
-)
-@click.option(
-    "--demo",
-    "demo_path",
-    shell_complete=complete_files,
-    help="Demonstration to log beside it (--rrd).",
-)
+@trajectory_output_options
 @click.option("--save", "save_name", metavar="NAME", help="Store the task in the library as NAME.")
 @click.option("--replace", is_flag=True, help="With --save: overwrite a stored task of that name.")
 @click.option("--tag", "tags", multiple=True, help="With --save: tag to store (repeatable).")

@@ -375,3 +375,29 @@ def name_completer(*namespaces: str, files: bool = False):
 
 
 complete_primitives = name_completer("primitives")
+
+
+def trajectory_output_options(f):
+    """``-o`` (CSV or MCAP), ``--rrd`` and ``--demo``: where one trajectory goes."""
+    return _apply(
+        f,
+        [
+            click.option(
+                "-o",
+                "--output",
+                shell_complete=complete_files,
+                help="Write the trajectory: .csv (- for stdout) or .mcap.",
+            ),
+            click.option(
+                "--rrd",
+                shell_complete=complete_files,
+                help="Log the trajectory to a Rerun file (- for stdout).",
+            ),
+            click.option(
+                "--demo",
+                "demo_path",
+                shell_complete=complete_files,
+                help="Demonstration to log beside it (--rrd).",
+            ),
+        ],
+    )

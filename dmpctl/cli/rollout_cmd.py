@@ -6,7 +6,6 @@ import click
 
 from dmpctl.cli.options import (
     avoidance_from,
-    complete_files,
     complete_primitives,
     echo_json,
     json_option,
@@ -15,6 +14,7 @@ from dmpctl.cli.options import (
     limits_from,
     load_primitive,
     obstacle_options,
+    trajectory_output_options,
 )
 from dmpctl.cli.outputs import guard_outputs
 from dmpctl.cli.rollout_options import pop_kind_values, request_from, request_options
@@ -24,21 +24,7 @@ from dmpctl.errors import LimitsExceeded
 @click.command("rollout")
 @click.argument("name", shell_complete=complete_primitives)
 @request_options
-@click.option(
-    "-o",
-    "--output",
-    shell_complete=complete_files,
-    help="Write the trajectory: .csv (- for stdout) or .mcap.",
-)
-@click.option(
-    "--rrd", shell_complete=complete_files, help="Log the rollout to a Rerun file (- for stdout)."
-)
-@click.option(
-    "--demo",
-    "demo_path",
-    shell_complete=complete_files,
-    help="Demonstration to log beside it (--rrd).",
-)
+@trajectory_output_options
 @obstacle_options
 @limit_options
 @json_option
