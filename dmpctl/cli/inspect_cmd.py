@@ -113,13 +113,7 @@ def show_task(info: dict) -> None:
             if not value:
                 continue
             value = ", ".join(value) + " (not in the library: the task cannot run)"
-        elif isinstance(value, list | tuple):
-            value = ", ".join(str(v) for v in value)
-        elif isinstance(value, dict):
-            value = ", ".join(
-                f"{k}={_fmt(v) if isinstance(v, float) else v}" for k, v in value.items()
-            )
-        click.echo(f"{key + ':':16s}{value}")
+        click.echo(f"{key + ':':16s}{_shown(value)}")
     fit = info.get("fit")
     if isinstance(fit, dict):
         click.echo(
@@ -157,6 +151,17 @@ def show_task(info: dict) -> None:
         click.echo(f"{f'step {i + 1}:':16s}" + "; ".join(parts))
 
 
+def _shown(value) -> str:
+    """A listed value on one line: numbers to 6 digits, lists and mappings comma-separated."""
+    if isinstance(value, list | tuple) and value and isinstance(value[0], float):
+        return ", ".join(f"{v:.6g}" for v in value)
+    if isinstance(value, list | tuple):
+        return ", ".join(str(v) for v in value)
+    if isinstance(value, dict):
+        return ", ".join(f"{k}={_fmt(v) if isinstance(v, float) else v}" for k, v in value.items())
+    return value
+
+
 def describe_primitive(lib, name: str) -> dict:
     from dmpctl.catalog import primitive_from_record
 
@@ -178,15 +183,7 @@ def show_primitive(info: dict) -> None:
     for key, value in info.items():
         if key in skip:
             continue
-        if isinstance(value, list | tuple) and value and isinstance(value[0], float):
-            value = ", ".join(f"{v:.6g}" for v in value)
-        elif isinstance(value, list | tuple):
-            value = ", ".join(str(v) for v in value)
-        elif isinstance(value, dict):
-            value = ", ".join(
-                f"{k}={_fmt(v) if isinstance(v, float) else v}" for k, v in value.items()
-            )
-        click.echo(f"{key + ':':16s}{value}")
+        click.echo(f"{key + ':':16s}{_shown(value)}")
     prov = info.get("provenance") or {}
     for src in prov.get("sources", []):
         extra = " ".join(f"{k}={v}" for k, v in src.items() if k not in ("source", "sha256"))
