@@ -9,7 +9,7 @@ refuse to remove or rename a primitive that a task uses (they read the record's
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from typing import Any
 
 from dmpctl.errors import DataError, LibraryError, NotFoundError
@@ -23,6 +23,27 @@ from dmpctl.tasks.model import (
 )
 
 
+def _step_primitives(lib, task: Task, missing) -> Iterator[tuple[int, str, Any]]:
+    """``(step index, name, primitive)`` for the first step using each primitive.
+
+    ``missing(i, name, error)`` is the exception raised for a primitive that is not in
+    ``lib`` (``error``: the library's NotFoundError).
+    """
+    from dmpctl.catalog import primitive_from_record
+
+    seen: set[str] = set()
+    for i, step in enumerate(task.steps):
+        name = step.primitive
+        if name in seen:
+            continue
+        seen.add(name)
+        try:
+            record = lib.get(name)
+        except NotFoundError as e:
+            raise missing(i, name, e) from None
+        yield i, name, primitive_from_record(record, where=f"{lib.path}: {name}")
+
+
 def load_primitives(lib, task: Task) -> dict[str, Any]:
     """name -> primitive (of any kind) for every primitive of a task read from a file.
 
@@ -31,21 +52,13 @@ def load_primitives(lib, task: Task) -> dict[str, Any]:
     NotFoundError
         ``<task file>: step 2: no primitive named 'x' in <library> (did you mean ...?)``.
     """
-    from dmpctl.catalog import primitive_from_record
-
-    out: dict[str, Any] = {}
     if not lib.path.exists():
         raise LibraryError(f"{task.where()}{lib.path}: no such library file")
-    for i, step in enumerate(task.steps):
-        name = step.primitive
-        if name in out:
-            continue
-        try:
-            record = lib.get(name)
-        except NotFoundError as e:
-            raise NotFoundError(f"{task.where(i)}{e}") from None
-        out[name] = primitive_from_record(record, where=f"{lib.path}: {name}")
-    return out
+
+    def missing(i: int, name: str, e: NotFoundError) -> Exception:
+        return NotFoundError(f"{task.where(i)}{e}")
+
+    return {name: prim for _, name, prim in _step_primitives(lib, task, missing)}
 
 
 def load_stored_task(lib, name: str) -> tuple[Task, tuple[str, ...], dict[str, Any]]:
@@ -60,7 +73,6 @@ def load_stored_task(lib, name: str) -> tuple[Task, tuple[str, ...], dict[str, A
         in <library> (removed or renamed since the task was saved)``, a primitive
         whose dimensions changed, or one that no longer takes a step's kind options.
     """
-    from dmpctl.catalog import primitive_from_record
     from dmpctl.tasks.sequence import check_steps
 
     record = lib.get(name, namespace="tasks")
@@ -68,19 +80,15 @@ def load_stored_task(lib, name: str) -> tuple[Task, tuple[str, ...], dict[str, A
         task, names = task_from_record(record, name, where=f"{lib.path}: task {name!r}")
     except DataError as e:
         raise LibraryError(str(e)) from None
+
+    def missing(i: int, p: str, e: NotFoundError) -> Exception:
+        return LibraryError(
+            f"task {name!r} cannot run: step {i + 1} uses primitive {p!r}, which is no "
+            f"longer in {lib.path} (removed or renamed since the task was saved)"
+        )
+
     prims: dict[str, Any] = {}
-    for i, step in enumerate(task.steps):
-        p = step.primitive
-        if p in prims:
-            continue
-        try:
-            rec = lib.get(p)
-        except NotFoundError:
-            raise LibraryError(
-                f"task {name!r} cannot run: step {i + 1} uses primitive {p!r}, which is no "
-                f"longer in {lib.path} (removed or renamed since the task was saved)"
-            ) from None
-        dmp = primitive_from_record(rec, where=f"{lib.path}: {p}")
+    for i, p, dmp in _step_primitives(lib, task, missing):
         if tuple(dmp.names) != tuple(names):
             raise LibraryError(
                 f"task {name!r} cannot run: primitive {p!r} (step {i + 1}) now has dimensions "
