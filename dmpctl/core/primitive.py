@@ -39,6 +39,7 @@ __all__ = [
     "RolloutOption",
     "RolloutRequest",
     "State",
+    "WeightedKernels",
     "check_options",
     "state_at",
 ]
@@ -244,6 +245,20 @@ class Primitive(Protocol):
     def to_mapping(self) -> dict: ...
     @classmethod
     def from_mapping(cls, m: Mapping[str, Any], where: str = "") -> Primitive: ...
+
+
+class WeightedKernels:
+    """``n_dims`` and ``n_kernels`` of a primitive whose ``weights`` are (n_kernels, n_dims)."""
+
+    weights: np.ndarray
+
+    @property
+    def n_dims(self) -> int:
+        return self.weights.shape[1]
+
+    @property
+    def n_kernels(self) -> int:
+        return self.weights.shape[0]
 
 
 def state_at(traj: Trajectory, k: int) -> State:

@@ -28,6 +28,7 @@ from dmpctl.core.primitive import (
     RolloutOption,
     RolloutRequest,
     State,
+    WeightedKernels,
     check_options,
     state_at,
 )
@@ -44,7 +45,7 @@ REQUIRED = "formulation weights centers widths K D alpha x0 goal v0 tau dt names
 
 
 @dataclass(frozen=True)
-class DMP:
+class DMP(WeightedKernels):
     """A discrete DMP with ``n_dims`` transformation systems on one canonical system.
 
     Parameters
@@ -86,14 +87,6 @@ class DMP:
     names: tuple[str, ...]
     units: tuple[str, ...]
     regression: str = "ridge"
-
-    @property
-    def n_dims(self) -> int:
-        return self.weights.shape[1]
-
-    @property
-    def n_kernels(self) -> int:
-        return self.weights.shape[0]
 
     @property
     def point_names(self) -> tuple[str, ...]:

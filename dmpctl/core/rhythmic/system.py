@@ -19,13 +19,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dmpctl.core.primitive import WeightedKernels
 from dmpctl.core.rhythmic.defaults import TWO_PI
 from dmpctl.core.rhythmic.kernels import VonMisesKernels
 from dmpctl.core.rhythmic.periodic import periodic_response, table_size
 
 
 @dataclass(frozen=True)
-class RhythmicSystem:
+class RhythmicSystem(WeightedKernels):
     """``n_dims`` transformation systems on one phase oscillator.
 
     Parameters
@@ -63,14 +64,6 @@ class RhythmicSystem:
     names: tuple[str, ...]
     units: tuple[str, ...]
     regression: str = "ridge"
-
-    @property
-    def n_dims(self) -> int:
-        return self.weights.shape[1]
-
-    @property
-    def n_kernels(self) -> int:
-        return self.weights.shape[0]
 
     @property
     def seconds_per_radian(self) -> float:
