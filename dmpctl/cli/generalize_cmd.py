@@ -6,14 +6,12 @@ import click
 
 from dmpctl.cli.options import (
     Progress,
-    avoidance_from,
     cluster_options,
     cluster_spec,
     complete_files,
     complete_primitives,
     library_option,
     limit_options,
-    limits_from,
     load_primitive,
     obstacle_options,
     parse_floats,
@@ -154,7 +152,7 @@ def sweep_points(prim, goals_path, goal_grid, starts_path, durations):
     inputs={
         "goals_path": "the --goals file",
         "starts_path": "the --starts file",
-        "obstacles_path": "the --obstacles file",
+        "obstacle_args.path": "the --obstacles file",
     },
 )
 def generalize(
@@ -171,15 +169,8 @@ def generalize(
     workers,
     scheduler,
     chunk_size,
-    obstacle_specs,
-    obstacles_path,
-    avoidance,
-    lam,
-    beta,
-    gamma,
-    max_vel,
-    max_acc,
-    fit_limits,
+    obstacle_args,
+    limit_args,
     library_path,
     **kind_options,
 ):
@@ -212,8 +203,8 @@ def generalize(
         raise UsageError(f"--chunk must be at least 1, got {chunk}")
     check_positive_options(("--dt", dt))
     cluster = cluster_spec(workers, scheduler, chunk_size)
-    avoid = avoidance_from(obstacle_specs, obstacles_path, avoidance, lam, beta, gamma)
-    if avoid is not None and fit_limits:
+    avoid = obstacle_args.avoidance()
+    if avoid is not None and limit_args.fit_limits:
         raise UsageError("--fit-limits is not available with obstacles")
     prim = load_primitive(library_path, name)
     starts, goals, durs = sweep_points(prim, goals_path, goal_grid, starts_path, durations)
@@ -221,10 +212,10 @@ def generalize(
         starts=starts,
         goals=goals,
         durations=durs,
-        limits=limits_from(prim, max_vel, max_acc),
+        limits=limit_args.limits(prim),
         dt=dt,
         options=kind_values(prim, kind_options),
-        fit_limits=fit_limits,
+        fit_limits=limit_args.fit_limits,
         avoid=avoid,
         chunk=chunk,
     )

@@ -9,6 +9,7 @@ import click
 from dmpctl import kinds
 from dmpctl.cli.options import (
     Progress,
+    choice_option,
     cluster_options,
     cluster_spec,
     complete_files,
@@ -127,11 +128,9 @@ def learn_each_files(
     help="With --kernels auto: the largest reproduction RMSE, absolute or in % of the "
     "movement's extent.",
 )
-@click.option(
+@choice_option(
     "--kind",
-    type=click.Choice(["auto", *kinds.NAMES]),
-    default="auto",
-    show_default=True,
+    choices=["auto", *kinds.NAMES],
     help="Primitive kind; auto: cartesian for pose demonstrations (x y z qw qx qy qz), "
     "else discrete.",
 )
@@ -140,25 +139,15 @@ def learn_each_files(
     type=float,
     help="Rhythmic: the period in seconds [default: estimated from the demonstration].",
 )
-@click.option(
-    "--formulation",
-    type=click.Choice(["pastor", "ijspeert"]),
-    default="pastor",
-    show_default=True,
-    help="Transformation system.",
-)
+@choice_option("--formulation", choices=["pastor", "ijspeert"], help="Transformation system.")
 @click.option(
     "--placement",
     default="time",
     show_default=True,
     help="Kernel placement: time (equally spaced in time), phase, or optimized (Lauretti 2017).",
 )
-@click.option(
-    "--regression",
-    type=click.Choice(["ridge", "lwr"]),
-    default="ridge",
-    show_default=True,
-    help="Global least squares or locally weighted regression.",
+@choice_option(
+    "--regression", choices=["ridge", "lwr"], help="Global least squares or local regression (LWR)."
 )
 @click.option(
     "--stiffness",

@@ -2,23 +2,24 @@
 
 from __future__ import annotations
 
-import sys
-
 import click
 
 from dmpctl.cli.options import complete_files, complete_primitives, library_option, open_library
 from dmpctl.cli.outputs import guard_outputs
 
 
-def tasks_using(tx, names) -> dict[str, list[str]]:
-    """Tasks (in an open transaction) whose steps use any of ``names``."""
-    users: dict[str, list[str]] = {}
-    for task in tx.names(namespace="tasks"):
-        steps = tx.get(task, namespace="tasks").data.get("primitives", ())
-        for n in names:
-            if n in steps:
-                users.setdefault(n, []).append(task)
-    return users
+def check_unused(tx, names, why: str) -> None:
+    """Refuse (UsageError ending in ``why``) if a task in the open transaction uses a name."""
+    from dmpctl.errors import UsageError
+
+    steps = {
+        t: tx.get(t, namespace="tasks").data.get("primitives", ())
+        for t in tx.names(namespace="tasks")
+    }
+    for n in names:
+        users = [t for t, used in steps.items() if n in used]
+        if users:
+            raise UsageError(f"{n!r} is used by task {', '.join(map(repr, users))}: {why}")
 
 
 @click.command("rm")
@@ -33,19 +34,11 @@ def rm(names, is_task, force, library_path):
     Example:
       dmpctl rm stroke_a stroke_b
     """
-    from dmpctl.errors import UsageError
-
     lib = open_library(library_path)
     namespace = "tasks" if is_task else "primitives"
     with lib.transaction() as tx:
         if not is_task and not force:
-            users = tasks_using(tx, names)
-            if users:
-                n, tasks = next(iter(users.items()))
-                raise UsageError(
-                    f"{n!r} is used by task {', '.join(map(repr, tasks))}: "
-                    "remove the task first, or use --force"
-                )
+            check_unused(tx, names, "remove the task first, or use --force")
         tx.remove_many(names, namespace=namespace)
     click.echo(f"removed {', '.join(names)}", err=True)
 
@@ -62,16 +55,9 @@ def mv(old, new, replace, library_path):
     Example:
       dmpctl mv stroke_a letter_a
     """
-    from dmpctl.errors import UsageError
-
     lib = open_library(library_path)
     with lib.transaction() as tx:
-        users = tasks_using(tx, [old])
-        if users:
-            raise UsageError(
-                f"{old!r} is used by task {', '.join(map(repr, users[old]))}: "
-                "renaming it would break the task"
-            )
+        check_unused(tx, [old], "renaming it would break the task")
         tx.rename(old, new, replace=replace)
     click.echo(f"renamed {old} to {new}", err=True)
 
@@ -138,17 +124,9 @@ def import_(file, name, replace, library_path):
       dmpctl import arm_reach.json --name arm_reach_copy
     """
     from dmpctl.errors import DataError
+    from dmpctl.io.common import read_text
 
-    if file == "-":
-        text = sys.stdin.read()
-    else:
-        try:
-            with open(file, encoding="utf-8") as fh:
-                text = fh.read()
-        except FileNotFoundError:
-            raise DataError(f"{file}: no such file") from None
-        except (OSError, UnicodeDecodeError) as e:
-            raise DataError(f"{file}: cannot read ({e})") from None
+    text, _ = read_text(file, "JSON file")
     try:
         stored = open_library(library_path).import_json(text, name, replace=replace)
     except DataError as e:

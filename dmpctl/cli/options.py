@@ -2,14 +2,17 @@
 
 from __future__ import annotations
 
+import functools
 import json
-import math
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
 
 import click
 
 from dmpctl.core.defaults import DEFAULT_BETA, DEFAULT_GAMMA, DEFAULT_LAM, DEFAULT_STEER_BETA
+from dmpctl.core.numbers import finite_float
 from dmpctl.errors import UsageError
 
 
@@ -62,12 +65,9 @@ def parse_floats(text: str, what: str) -> list[float]:
     for part in text.split(","):
         part = part.strip()
         try:
-            v = float(part)
-        except ValueError:
-            raise UsageError(f"{what}: {part!r} is not a number") from None
-        if not math.isfinite(v):
-            raise UsageError(f"{what}: {part!r} is not a finite number")
-        out.append(v)
+            out.append(finite_float(part))
+        except ValueError as e:
+            raise UsageError(f"{what}: {part!r} is {e}") from None
     return out
 
 
@@ -140,37 +140,69 @@ def _apply(f, opts):
     return f
 
 
+def choice_option(*decls: str, choices: Sequence[str], help: str):
+    """An option taking one of ``choices``, the first by default."""
+    return click.option(
+        *decls, type=click.Choice(list(choices)), default=choices[0], show_default=True, help=help
+    )
+
+
 def output_option(what: str):
     return click.option("-o", "--output", help=what, shell_complete=complete_files)
 
 
-def limit_options(f):
-    """``--max-vel``, ``--max-acc``, ``--fit-limits``."""
-    return _apply(
-        f,
-        [
-            click.option("--max-vel", help="Velocity limit: one value or one per dimension."),
-            click.option("--max-acc", help="Acceleration limit: one value or one per dimension."),
-            click.option(
-                "--fit-limits",
-                is_flag=True,
-                help="Stretch each run to the shortest duration within the limits.",
-            ),
-        ],
-    )
+@dataclass(frozen=True)
+class LimitArgs:
+    """The values of ``--max-vel``, ``--max-acc`` and ``--fit-limits``, as typed."""
+
+    max_vel: str | None
+    max_acc: str | None
+    fit_limits: bool
+
+    def limits(self, prim):
+        """The Limits over ``prim``'s point coordinates (None: no limit given)."""
+        from dmpctl.jobs.rollout import limits_for
+
+        vel = parse_limit(self.max_vel, "--max-vel")
+        acc = parse_limit(self.max_acc, "--max-acc")
+        try:
+            return limits_for(prim, vel, acc)
+        except UsageError as e:
+            # the library names the parameter; the user typed the option
+            msg = str(e).replace("max_vel", "--max-vel").replace("max_acc", "--max-acc")
+            raise UsageError(msg) from None
 
 
-def limits_from(prim, max_vel: str | None, max_acc: str | None):
-    """The Limits of ``--max-vel``/``--max-acc`` over ``prim``'s point coordinates."""
-    from dmpctl.jobs.rollout import limits_for
+def grouped(dest: str, build: Callable[..., Any], opts: list) -> Callable:
+    """Apply ``opts`` to a command that receives their values as one argument,
+    ``dest = build(**values)``, so that its signature stays short."""
+    keys = [p.name for p in _apply(lambda: None, opts).__click_params__]
 
-    vel, acc = parse_limit(max_vel, "--max-vel"), parse_limit(max_acc, "--max-acc")
-    try:
-        return limits_for(prim, vel, acc)
-    except UsageError as e:
-        # the library names the parameter; the user typed the option
-        msg = str(e).replace("max_vel", "--max-vel").replace("max_acc", "--max-acc")
-        raise UsageError(msg) from None
+    def decorate(f):
+        @functools.wraps(f)
+        def callback(*args, **kwargs):
+            kwargs[dest] = build(**{k: kwargs.pop(k) for k in keys})
+            return f(*args, **kwargs)
+
+        return _apply(callback, opts)
+
+    return decorate
+
+
+#: ``--max-vel``, ``--max-acc``, ``--fit-limits``: the command gets ``limit_args`` (LimitArgs).
+limit_options = grouped(
+    "limit_args",
+    LimitArgs,
+    [
+        click.option("--max-vel", help="Velocity limit: one value or one per dimension."),
+        click.option("--max-acc", help="Acceleration limit: one value or one per dimension."),
+        click.option(
+            "--fit-limits",
+            is_flag=True,
+            help="Stretch each run to the shortest duration within the limits.",
+        ),
+    ],
+)
 
 
 def reader_options(f):
@@ -182,18 +214,14 @@ def reader_options(f):
             click.option("--columns", help="CSV columns to use as dimensions, comma-separated."),
             click.option("--joints", help="Joint names to keep (JointState), comma-separated."),
             click.option("--time-column", help="CSV time column [default: t, time or timestamp]."),
-            click.option(
+            choice_option(
                 "--time-unit",
-                type=click.Choice(["s", "ms", "us", "ns"]),
-                default="s",
-                show_default=True,
+                choices=["s", "ms", "us", "ns"],
                 help="Unit of the CSV time column.",
             ),
-            click.option(
+            choice_option(
                 "--time-source",
-                type=click.Choice(["header", "log"]),
-                default="header",
-                show_default=True,
+                choices=["header", "log"],
                 help="MCAP time: the header stamp or the log time.",
             ),
             click.option(
@@ -277,66 +305,6 @@ def cluster_spec(workers: int, scheduler: str | None, chunk_size: int | None = N
     return ClusterSpec(workers=workers, scheduler=scheduler)
 
 
-def obstacle_options(f):
-    """``--obstacle``, ``--obstacles``, ``--avoidance`` and the field's parameters."""
-    opts = [
-        click.option(
-            "--obstacle",
-            "obstacle_specs",
-            multiple=True,
-            metavar="X,Y[,Z][,r=R]",
-            help="An obstacle (repeatable): its center, and a radius (distance is to the surface).",
-        ),
-        click.option(
-            "--obstacles",
-            "obstacles_path",
-            metavar="FILE.csv",
-            shell_complete=complete_files,
-            help="Obstacles from a CSV file (columns x,y[,z][,r][,vx,vy[,vz]]).",
-        ),
-        click.option(
-            "--avoidance",
-            type=click.Choice(["park", "steering"]),
-            default="park",
-            show_default=True,
-            help="Dynamic potential field (Park 2008) or steering angle (Hoffmann 2009).",
-        ),
-        click.option(
-            "--lambda",
-            "lam",
-            type=float,
-            help="Park: field strength lambda, relative to the movement's size L (the field "
-            f"uses lambda L^2) [default: {DEFAULT_LAM:g}].",
-        ),
-        click.option(
-            "--beta",
-            type=float,
-            help=f"Park: exponent beta [default: {DEFAULT_BETA:g}]; steering: beta "
-            f"[default: {DEFAULT_STEER_BETA:.4g} = 20/pi].",
-        ),
-        click.option(
-            "--gamma", type=float, help=f"Steering: gain gamma [default: {DEFAULT_GAMMA:g}]."
-        ),
-    ]
-    return _apply(f, opts)
-
-
-def avoidance_from(specs, path, method: str, lam, beta, gamma):
-    """The :class:`~dmpctl.jobs.avoid.Avoidance` of the obstacle options, or None."""
-    if not specs and not path:
-        return None
-    from dmpctl.io.obstacles import parse_obstacles, read_obstacles_csv
-    from dmpctl.jobs.avoid import Avoidance
-
-    parts = []
-    if specs:
-        parts.append(parse_obstacles(specs))
-    if path:
-        parts.append(read_obstacles_csv(path))
-    obstacles = parts[0] if len(parts) == 1 else type(parts[0]).stack(parts)
-    return Avoidance(obstacles, method, lam=lam, beta=beta, gamma=gamma)
-
-
 # -- shell completion: files as the shell completes them, names from the library's index ------
 
 
@@ -401,3 +369,77 @@ def trajectory_output_options(f):
             ),
         ],
     )
+
+
+@dataclass(frozen=True)
+class ObstacleArgs:
+    """The values of ``--obstacle``, ``--obstacles``, ``--avoidance`` and the field's
+    parameters, as typed."""
+
+    specs: tuple[str, ...]
+    path: str | None
+    method: str
+    lam: float | None
+    beta: float | None
+    gamma: float | None
+
+    def avoidance(self):
+        """The :class:`~dmpctl.jobs.avoid.Avoidance` they ask for, or None."""
+        if not self.specs and not self.path:
+            return None
+        from dmpctl.io.obstacles import parse_obstacles, read_obstacles_csv
+        from dmpctl.jobs.avoid import Avoidance
+
+        parts = []
+        if self.specs:
+            parts.append(parse_obstacles(self.specs))
+        if self.path:
+            parts.append(read_obstacles_csv(self.path))
+        obstacles = parts[0] if len(parts) == 1 else type(parts[0]).stack(parts)
+        return Avoidance(obstacles, self.method, lam=self.lam, beta=self.beta, gamma=self.gamma)
+
+
+#: ``--obstacle``, ``--obstacles``, ``--avoidance`` and the field's parameters: the command
+#: gets ``obstacle_args`` (ObstacleArgs); its obstacles file is ``obstacle_args.path``.
+obstacle_options = grouped(
+    "obstacle_args",
+    ObstacleArgs,
+    [
+        click.option(
+            "--obstacle",
+            "specs",
+            multiple=True,
+            metavar="X,Y[,Z][,r=R]",
+            help="An obstacle (repeatable): its center, and a radius (distance is to the surface).",
+        ),
+        click.option(
+            "--obstacles",
+            "path",
+            metavar="FILE.csv",
+            shell_complete=complete_files,
+            help="Obstacles from a CSV file (columns x,y[,z][,r][,vx,vy[,vz]]).",
+        ),
+        choice_option(
+            "--avoidance",
+            "method",
+            choices=["park", "steering"],
+            help="Dynamic potential field (Park 2008) or steering angle (Hoffmann 2009).",
+        ),
+        click.option(
+            "--lambda",
+            "lam",
+            type=float,
+            help="Park: field strength lambda, relative to the movement's size L (the field "
+            f"uses lambda L^2) [default: {DEFAULT_LAM:g}].",
+        ),
+        click.option(
+            "--beta",
+            type=float,
+            help=f"Park: exponent beta [default: {DEFAULT_BETA:g}]; steering: beta "
+            f"[default: {DEFAULT_STEER_BETA:.4g} = 20/pi].",
+        ),
+        click.option(
+            "--gamma", type=float, help=f"Steering: gain gamma [default: {DEFAULT_GAMMA:g}]."
+        ),
+    ],
+)

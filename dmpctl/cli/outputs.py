@@ -197,8 +197,9 @@ def guard_outputs(
 
     files : param -> option word of an output file (``-``: stdout), e.g. ``{"output": "-o"}``
     flags : param -> option word of a flag that prints on stdout (``{"as_json": "--json"}``)
-    inputs : param -> what a file the command reads is (``{"demo_path": "the --demo file"}``);
-        the library in effect (param ``library_path``) is always one.
+    inputs : param -> what a file the command reads is (``{"demo_path": "the --demo file"}``;
+        ``"obstacle_args.path"`` names an attribute of a grouped parameter); the library in
+        effect (param ``library_path``) is always one.
 
     Adds ``--keep-output``. The command sees staged paths for its output files; it
     names them to the user through :func:`shown`.
@@ -212,7 +213,7 @@ def guard_outputs(
             to_stdout = [f"{w} -" for p, w in files.items() if kw.get(p) == STDOUT]
             check_one_stdout(to_stdout + [w for p, w in flags.items() if kw.get(p)])
             targets = {p: kw[p] for p in files if kw.get(p) and kw[p] != STDOUT}
-            read = {what: path for p, what in inputs.items() for path in _paths(kw.get(p))}
+            read = {what: path for p, what in inputs.items() for path in _paths(_value(kw, p))}
             if "library_path" in kw:
                 read["the library"] = library_in_effect(kw["library_path"])
             check_output_folder(*targets.values())
@@ -226,6 +227,13 @@ def guard_outputs(
         return click.option("--keep-output", is_flag=True, help=help_)(wrapper)
 
     return decorate
+
+
+def _value(kw: Mapping, param: str):
+    """``kw[param]``, or for ``"group.attr"`` the attribute of ``kw["group"]`` (None if absent)."""
+    name, _, attr = param.partition(".")
+    value = kw.get(name)
+    return getattr(value, attr) if attr and value is not None else value
 
 
 def write_trajectory(kind: str, output: str, rollout) -> None:

@@ -5,13 +5,11 @@ from __future__ import annotations
 import click
 
 from dmpctl.cli.options import (
-    avoidance_from,
     complete_primitives,
     echo_json,
     json_option,
     library_option,
     limit_options,
-    limits_from,
     load_primitive,
     obstacle_options,
     trajectory_output_options,
@@ -32,22 +30,15 @@ from dmpctl.errors import LimitsExceeded
 @guard_outputs(
     {"output": "-o", "rrd": "--rrd"},
     flags={"as_json": "--json"},
-    inputs={"demo_path": "the --demo file", "obstacles_path": "the --obstacles file"},
+    inputs={"demo_path": "the --demo file", "obstacle_args.path": "the --obstacles file"},
 )
 def rollout(
     name,
     output,
     rrd,
     demo_path,
-    obstacle_specs,
-    obstacles_path,
-    avoidance,
-    lam,
-    beta,
-    gamma,
-    max_vel,
-    max_acc,
-    fit_limits,
+    obstacle_args,
+    limit_args,
     as_json,
     library_path,
     **kw,
@@ -80,10 +71,10 @@ def rollout(
     kind = output_kind(output, ("csv", "mcap"))
     options = pop_kind_values(kw)
     prim = load_primitive(library_path, name)
-    limits = limits_from(prim, max_vel, max_acc)
-    avoid = avoidance_from(obstacle_specs, obstacles_path, avoidance, lam, beta, gamma)
+    limits = limit_args.limits(prim)
+    avoid = obstacle_args.avoidance()
     request = request_from(prim, options=options, **kw)
-    done = roll(prim, request, limits=limits, fit_limits=fit_limits, avoid=avoid)
+    done = roll(prim, request, limits=limits, fit_limits=limit_args.fit_limits, avoid=avoid)
     if kind is None and not rrd and not as_json:
         kind, output = "csv", "-"
     if kind is not None:

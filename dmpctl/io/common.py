@@ -64,18 +64,41 @@ def load_source(path: PathOrStream) -> tuple[bytes | str, str]:
         try:
             with open(p, "rb") as f:
                 return f.read(), name
-        except FileNotFoundError:
-            raise DataError(f"{name}: no such file") from None
-        except IsADirectoryError:
-            raise DataError(f"{name}: is a folder, not a file") from None
         except OSError as e:
-            raise DataError(f"{name}: cannot read ({e.strerror or e})") from None
+            raise open_error(name, e) from None
     if not hasattr(path, "read"):
         raise UsageError(f"cannot read demonstrations from a {type(path).__name__}")
     data = path.read()
     if not isinstance(data, bytes | str):
         raise UsageError(f"{name}: the stream returned {type(data).__name__}, not text or bytes")
     return data, name
+
+
+def open_error(name: str, exc: OSError, what: str = "file") -> DataError:
+    """The one-line error for a file that could not be opened (``what``: "task file", ...)."""
+    if isinstance(exc, FileNotFoundError):
+        return DataError(f"{name}: no such file")
+    if isinstance(exc, IsADirectoryError):
+        return DataError(f"{name}: is a folder, not a {what}")
+    return DataError(f"{name}: cannot read ({exc.strerror or exc})")
+
+
+def read_text(path: str, what: str = "file") -> tuple[str, str]:
+    """Read a whole UTF-8 text file (``-``: standard input).
+
+    Returns the text and the name to show in messages (``<stdin>`` for ``-``); a file that
+    is missing, a folder, unreadable or not UTF-8 is one :class:`DataError` naming it and
+    ``what`` it should have been.
+    """
+    if path == "-":
+        return sys.stdin.read(), "<stdin>"
+    try:
+        with open(path, encoding="utf-8") as fh:
+            return fh.read(), path
+    except UnicodeDecodeError:
+        raise DataError(f"{path}: not a {what} (not UTF-8 text)") from None
+    except OSError as e:
+        raise open_error(path, e, what) from None
 
 
 def sha256_of(data: bytes | str) -> str:

@@ -11,7 +11,9 @@ from typing import IO
 
 import numpy as np
 
+from dmpctl.core.numbers import finite_float
 from dmpctl.errors import DataError
+from dmpctl.io.common import read_text
 
 
 def trajectory_header(names: Sequence[str]) -> list[str]:
@@ -88,18 +90,8 @@ def read_points(path: str, names: Sequence[str], base: np.ndarray, what: str) ->
     """
     import csv
     import io
-    import sys
 
-    if path == "-":
-        text = sys.stdin.read()
-    else:
-        try:
-            with open(path, encoding="utf-8") as fh:
-                text = fh.read()
-        except FileNotFoundError:
-            raise DataError(f"{path}: no such file") from None
-        except (OSError, UnicodeDecodeError) as e:
-            raise DataError(f"{path}: cannot read {what} file ({e})") from None
+    text, _ = read_text(path, f"{what} file")
     rows = [
         (i + 1, row)
         for i, row in enumerate(csv.reader(io.StringIO(text)))
@@ -110,14 +102,9 @@ def read_points(path: str, names: Sequence[str], base: np.ndarray, what: str) ->
 
     def number(cell: str, line: int, col: str) -> float:
         try:
-            v = float(cell)
-        except ValueError:
-            raise DataError(
-                f"{path}: line {line}: {col} is not a number: {cell.strip()!r}"
-            ) from None
-        if not np.isfinite(v):
-            raise DataError(f"{path}: line {line}: {col} is not finite: {cell.strip()!r}")
-        return v
+            return finite_float(cell)
+        except ValueError as e:
+            raise DataError(f"{path}: line {line}: {col} is {e}: {cell.strip()!r}") from None
 
     first = [c.strip() for c in rows[0][1]]
     try:

@@ -92,14 +92,7 @@ def check_dataset(dset) -> None:
         return  # a null dataspace holds nothing; the codec refuses it as malformed
     declared = math.prod(shape) * dset.dtype.itemsize
     size = _file_size(dset)
-    if declared > size:
-        raise Refused(
-            f"{where} declares shape {shape}, {declared} bytes, more than the whole file "
-            f"({size} bytes)"
-        )
-    problem = array_size_problem(shape)
-    if problem is not None:
-        raise Refused(f"{where} has {problem}")
+    _check_declared(where, f"shape {shape}, {declared} bytes", declared, size, shape)
     stored = dset.id.get_storage_size()
     if stored != declared:
         raise Refused(f"{where} declares {declared} bytes of data but stores {stored}")
@@ -116,15 +109,17 @@ def check_attribute(obj, key: str) -> None:
     declared = math.prod(shape) * aid.get_type().get_size()  # 0 elements: H5A says error
     if declared <= _SMALL and len(shape) <= 1:
         return  # a header holds that much: nothing to fear, and reads stay fast
-    size = _file_size(obj)
+    where = f"attribute {key!r} of {obj.name}"
+    _check_declared(where, f"{declared} bytes", declared, _file_size(obj), shape)
+
+
+def _check_declared(where: str, what: str, declared: int, size: int, shape: tuple) -> None:
+    """Refuse an object declaring more bytes than the whole file, or more than the caps."""
     if declared > size:
-        raise Refused(
-            f"attribute {key!r} of {obj.name} declares {declared} bytes, more than the whole "
-            f"file ({size} bytes)"
-        )
+        raise Refused(f"{where} declares {what}, more than the whole file ({size} bytes)")
     problem = array_size_problem(shape)
     if problem is not None:
-        raise Refused(f"attribute {key!r} of {obj.name} has {problem}")
+        raise Refused(f"{where} has {problem}")
 
 
 def check_tree(group) -> None:

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dmpctl.core.demo import Demo
+from dmpctl.core.numbers import finite_float
 from dmpctl.errors import DataError, UsageError
 from dmpctl.tasks.defaults import DEFAULT_REST_SPEED, DEFAULT_REST_TIME
 from dmpctl.tasks.model import Step, Task
@@ -233,11 +234,8 @@ def parse_segment(text: str) -> tuple[str, list[float]]:
         out = []
         for part in rest.split(","):
             try:
-                value = float(part)
-            except ValueError:
-                raise UsageError(f"segment at=: {part.strip()!r} is not a number") from None
-            if not np.isfinite(value):
-                raise UsageError(f"segment at=: {part.strip()!r} is not a finite number")
-            out.append(value)
+                out.append(finite_float(part))
+            except ValueError as e:
+                raise UsageError(f"segment at=: {part.strip()!r} is {e}") from None
         return "at", out
     raise UsageError(f"segment must be 'auto' or 'at=T1,T2,...', got {text!r}")

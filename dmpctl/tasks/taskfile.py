@@ -38,7 +38,6 @@ from __future__ import annotations
 
 import difflib
 import math
-import sys
 from typing import Any
 
 from dmpctl.core.caps import check_nesting, check_seconds
@@ -70,22 +69,9 @@ def read_task_file(path: str) -> Task:
         ``<path>: no such file``, ``<path>: invalid TOML: <message> (at line L,
         column C)``, or a schema problem (see :func:`parse_task`).
     """
-    if path == "-":
-        text = sys.stdin.read()
-        shown = "<stdin>"
-    else:
-        shown = path
-        try:
-            with open(path, encoding="utf-8") as fh:
-                text = fh.read()
-        except FileNotFoundError:
-            raise DataError(f"{path}: no such file") from None
-        except IsADirectoryError:
-            raise DataError(f"{path}: is a folder, not a task file") from None
-        except UnicodeDecodeError:
-            raise DataError(f"{path}: not a task file (not UTF-8 text)") from None
-        except OSError as e:
-            raise DataError(f"{path}: cannot read ({e.strerror or e})") from None
+    from dmpctl.io.common import read_text
+
+    text, shown = read_text(path, "task file")
     return parse_task(text, shown)
 
 
