@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import random
 import shutil
@@ -11,6 +12,7 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
 from storage_helpers import sample_record
 
 from dmpctl.storage import Library
@@ -65,8 +67,25 @@ def spawn(script: str, *args: object) -> subprocess.Popen:
     )
 
 
-def test_eight_writers_at_once(tmp_path: Path) -> None:
-    path = tmp_path / "lib.h5"
+@pytest.fixture(params=["file", "folder"])
+def where(request, tmp_path: Path) -> tuple[str, Path]:
+    """A library path (a file, or a folder library: a name ending in "/") and the folder
+    its writers' temp files go to."""
+    if request.param == "file":
+        return str(tmp_path / "lib.h5"), tmp_path
+    return f"{tmp_path / 'fleet'}/", tmp_path / "fleet"
+
+
+def debris(folder: Path) -> list[str]:
+    """Temp files, and segments of a folder library that its manifest does not list."""
+    manifest = folder / "manifest.json"
+    live = set(json.loads(manifest.read_text())["segments"]) if manifest.exists() else set()
+    names = os.listdir(folder)
+    return [p for p in names if ".tmp-" in p or (p.startswith("seg-") and p not in live)]
+
+
+def test_eight_writers_at_once(tmp_path: Path, where) -> None:
+    path, temps = where
     stop = tmp_path / "stop"
     reader = spawn(READER, path, stop)
     writers = [spawn(WRITER, path, f"w{p}", 25, 1000 * p) for p in range(8)]
@@ -84,11 +103,11 @@ def test_eight_writers_at_once(tmp_path: Path) -> None:
     assert lib.names() == sorted(expected)
     for name, seed in expected.items():
         assert lib.get(name) == sample_record(seed)
-    assert [p for p in os.listdir(tmp_path) if ".tmp-" in p] == []
+    assert debris(temps) == []
 
 
-def test_writer_killed_at_random_moments(tmp_path: Path) -> None:
-    path = tmp_path / "lib.h5"
+def test_writer_killed_at_random_moments(tmp_path: Path, where) -> None:
+    path, temps = where
     lib = Library(path)
     lib.put_many({f"base_{i}": sample_record(i) for i in range(200)})
     present = {f"base_{i}": i for i in range(200)}
@@ -107,7 +126,7 @@ def test_writer_killed_at_random_moments(tmp_path: Path) -> None:
         if committed and committed[-1] != f"k{trial}_{len(committed) - 1}":
             committed.pop()
         assert committed == [f"k{trial}_{i}" for i in range(len(committed))]
-        stale_seen += any(".tmp-" in p for p in os.listdir(tmp_path))
+        stale_seen += bool(debris(temps))
 
         names = set(Library(path).names())  # the library always opens
         for i, name in enumerate(committed):
@@ -122,7 +141,7 @@ def test_writer_killed_at_random_moments(tmp_path: Path) -> None:
             assert Library(path).get(name) == sample_record(present[name])
     assert stale_seen >= 1  # some kills did land in the middle of a write
     lib.put("after", sample_record(1))  # the next write cleans up after the dead ones
-    assert [p for p in os.listdir(tmp_path) if ".tmp-" in p] == []
+    assert debris(temps) == []
     assert set(lib.names()) == set(present) | {"after"}
 
 

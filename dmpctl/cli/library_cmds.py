@@ -63,25 +63,35 @@ def mv(old, new, replace, library_path):
 
 
 @click.command("cp")
-@click.argument("names", nargs=-1, required=True, shell_complete=complete_primitives)
+@click.argument("names", nargs=-1, shell_complete=complete_primitives)
 @click.option(
     "--to",
     "target",
     required=True,
-    type=click.Path(dir_okay=False),
     shell_complete=complete_files,
-    help="Library file to copy into (created if missing).",
+    help="Library to copy into (created if missing; a name ending in / is a folder library).",
 )
-@click.option("--replace", is_flag=True, help="Overwrite primitives that exist there.")
+@click.option("--all", "everything", is_flag=True, help="Copy every primitive and task.")
+@click.option("--replace", is_flag=True, help="Overwrite entries that exist there.")
 @library_option
-def cp(names, target, replace, library_path):
-    """Copy primitives to another library.
+def cp(names, target, everything, replace, library_path):
+    """Copy primitives to another library (or, with --all, convert a whole library).
 
     \b
-    Example:
+    Examples:
       dmpctl cp arm_reach --to ~/robot2/primitives.h5
+      dmpctl cp --all --to fleet/      # a library file as a folder library
     """
-    open_library(library_path).copy_to(target, names, replace=replace)
+    from dmpctl.errors import UsageError
+
+    if bool(names) == everything:
+        raise UsageError("give the names of the primitives to copy, or --all")
+    lib = open_library(library_path)
+    if everything:
+        copied = lib.copy_to(target, None, replace=replace)
+        click.echo(f"copied {copied} entries to {target}", err=True)
+        return
+    lib.copy_to(target, names, replace=replace)
     click.echo(f"copied {', '.join(names)} to {target}", err=True)
 
 

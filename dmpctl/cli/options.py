@@ -20,11 +20,12 @@ def library_option(f):
     return click.option(
         "--library",
         "library_path",
-        type=click.Path(dir_okay=False),
+        type=click.Path(),
         shell_complete=complete_files,
         envvar="DMPCTL_LIBRARY",
         default=None,
-        help="Library file [default: library/primitives.h5, or $DMPCTL_LIBRARY].",
+        help="Library file, or folder library (a name ending in /) "
+        "[default: library/primitives.h5, or $DMPCTL_LIBRARY].",
     )(f)
 
 

@@ -53,7 +53,7 @@ def h5py_module():
     return h5py
 
 
-def _fixed_str(text: str) -> np.ndarray:
+def fixed_str(text: str) -> np.ndarray:
     h5py = h5py_module()
     raw = text.encode("utf-8")
     # HDF5 fixed strings have length >= 1; NUL padding reads back as "".
@@ -67,7 +67,7 @@ def _fixed_strs(texts: tuple[str, ...]) -> np.ndarray:
     return np.array(raws, dtype=h5py.string_dtype("utf-8", length)).reshape(len(raws))
 
 
-def _decode_str(raw: Any) -> str:
+def decode_str(raw: Any) -> str:
     if isinstance(raw, bytes):
         return raw.decode("utf-8")
     return str(raw)
@@ -153,7 +153,7 @@ def create_file(path: Path):
     h5py = h5py_module()
     f = h5py.File(path, "w", libver=LIBVER, locking=False, **CREATE_OPTIONS)
     try:
-        f.attrs["format"] = _fixed_str(FORMAT_NAME)
+        f.attrs["format"] = fixed_str(FORMAT_NAME)
         f.attrs["format_version"] = np.int64(FORMAT_VERSION)
         for namespace in NAMESPACES:
             f.create_group(namespace)
@@ -176,7 +176,7 @@ def check_format(f, shown: object) -> None:
                 f"{shown}: not a dmpctl library (an HDF5 file without the 'format' attribute)"
             )
         check_attribute(f, "format")
-        name = _decode_str(attrs["format"])
+        name = decode_str(attrs["format"])
         if name != FORMAT_NAME:
             raise LibraryError(
                 f"{shown}: not a dmpctl library (its format attribute is {name!r}, "
@@ -221,9 +221,9 @@ def write_entry(group, record: Record, index: dict) -> None:
     """Store ``record`` (and its summary ``index``) in the empty group ``group``."""
     h5py = h5py_module()
     attrs = group.attrs
-    attrs["kind"] = _fixed_str(record.kind)
-    attrs["meta"] = _fixed_str(dumps(dict(record.meta)))
-    attrs["index"] = _fixed_str(dumps(index))
+    attrs["kind"] = fixed_str(record.kind)
+    attrs["meta"] = fixed_str(dumps(dict(record.meta)))
+    attrs["index"] = fixed_str(dumps(index))
     for key, value in record.data.items():
         if isinstance(value, np.ndarray):
             dcpl = None
@@ -238,7 +238,7 @@ def write_entry(group, record: Record, index: dict) -> None:
         elif isinstance(value, float):
             attrs[key] = np.float64(value)
         elif isinstance(value, str):
-            attrs[key] = _fixed_str(value)
+            attrs[key] = fixed_str(value)
         else:  # tuple of str (Record validated it)
             attrs.create(key, _fixed_strs(value))
 
@@ -262,9 +262,9 @@ def _read_attr(obj, key: str) -> Any:
         raw = attrs[key]
         try:
             if shape == ():
-                return _decode_str(raw)
+                return decode_str(raw)
             if shape is not None and len(shape) == 1:
-                return tuple(_decode_str(s) for s in raw)
+                return tuple(decode_str(s) for s in raw)
         except UnicodeDecodeError:
             raise Malformed(f"string attribute {key!r} is not valid UTF-8") from None
         raise Malformed(f"string attribute {key!r} has shape {shape}")
@@ -359,7 +359,7 @@ def read_index(f) -> dict[str, dict[str, dict]] | None:
     _check_index_storage(f)
     try:
         raw = f[INDEX_PATH][()]
-        index = json.loads(_decode_str(raw))
+        index = json.loads(decode_str(raw))
     except (ValueError, TypeError, KeyError, RecursionError):
         return None
     if not isinstance(index, dict):

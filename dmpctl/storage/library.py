@@ -1,9 +1,12 @@
-"""The movement library: one HDF5 file of named primitives and tasks (docs/library-format.md).
+"""The movement library: named primitives and tasks (docs/library-format.md).
 
-Reads open the current file read-only. Every write runs in a :class:`Transaction`:
-it takes the lock ``<library>.lock``, copies the file beside itself, changes
-the copy, fsyncs it and renames it over the library, so a reader, or a writer
-killed at any moment, only ever sees a complete library.
+A library is one HDF5 file, or a folder of HDF5 segments (:mod:`dmpctl.storage.folder`)
+for libraries too large to copy on every write. Reads open the current file read-only.
+Every write to a file runs in a :class:`Transaction`: it takes the lock
+``<library>.lock``, copies the file beside itself, changes the copy, fsyncs it and
+renames it over the library, so a reader, or a writer killed at any moment, only ever
+sees a complete library. A folder's writes add a segment and replace its manifest
+(:class:`~dmpctl.storage.folder_tx.FolderTransaction`), with the same guarantees.
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from dmpctl.errors import UsageError
+from dmpctl.storage.folder import is_folder_library
 from dmpctl.storage.names import check_name, check_namespace
 from dmpctl.storage.record import Record
 from dmpctl.storage.transaction import EntryExistsError, Transaction, exists_error
@@ -66,6 +70,9 @@ class Library:
         lock_timeout: float = 60.0,
     ) -> None:
         self.path = Path(path) if path is not None else default_library_path()
+        # Path() drops a trailing "/", which asks for a new folder library: look at the raw text.
+        raw = path if path is not None else (os.environ.get(ENV_VAR) or DEFAULT_LIBRARY)
+        self.is_folder = is_folder_library(raw)
         self.create_folder = (
             (self.path == DEFAULT_LIBRARY) if create_folder is None else create_folder
         )
@@ -78,6 +85,12 @@ class Library:
     def _reading(self) -> Iterator[View]:
         from dmpctl.storage import codec
 
+        if self.is_folder:
+            from dmpctl.storage.folder import reading
+
+            with reading(self.path, self.path) as view:
+                yield view
+            return
         with codec.open_file(self.path, "r", self.path) as f:
             codec.check_format(f, self.path)
             yield View(f, None, self.path)
@@ -94,6 +107,12 @@ class Library:
                     raise UsageError("...")
                 tx.remove("reach")
         """
+        if self.is_folder:
+            from dmpctl.storage.folder_tx import FolderTransaction
+
+            return FolderTransaction(
+                self.path, lock_timeout=self.lock_timeout, create_folder=self.create_folder
+            )
         return Transaction(
             self.path, lock_timeout=self.lock_timeout, create_folder=self.create_folder
         )
@@ -216,22 +235,33 @@ class Library:
     def copy_to(
         self,
         other: Library | str | os.PathLike[str],
-        names: Iterable[str],
+        names: Iterable[str] | None = None,
         *,
         namespace: str = "primitives",
         replace: bool = False,
-    ) -> None:
-        """Copy entries (with their index) into ``other`` in one write there."""
+    ) -> int:
+        """Copy entries (with their index) into ``other`` in one write there; return how
+        many. ``names=None`` copies every primitive and task (to convert a library file
+        into a folder library, or back)."""
         other = other if isinstance(other, Library) else Library(other)
-        names = list(dict.fromkeys(names))
-        _check_args(names, namespace)
+        if names is None:
+            wanted = {ns: self.names(namespace=ns) for ns in ("primitives", "tasks")}
+        else:
+            wanted = {namespace: list(dict.fromkeys(names))}
+        for ns, entries in wanted.items():
+            _check_args(entries, ns)
         if other.path.exists() and self.path.exists() and os.path.samefile(self.path, other.path):
             raise UsageError(f"{other.path}: cannot copy entries into the library they come from")
         with self._reading() as view:
-            read = {n: view.read_entry(n, namespace) for n in names}
-        records = {n: record for n, (record, _) in read.items()}
-        index = {n: entry_index for n, (_, entry_index) in read.items()}
-        other.put_many(records, replace=replace, index=index)
+            read = {
+                ns: {n: view.read_entry(n, ns) for n in entries} for ns, entries in wanted.items()
+            }
+        with other.transaction() as tx:
+            for entries in read.values():
+                records = {n: record for n, (record, _) in entries.items()}
+                index = {n: entry_index for n, (_, entry_index) in entries.items()}
+                tx.put_many(records, replace=replace, index=index)
+        return sum(map(len, read.values()))
 
     def import_json(self, text: str, name: str | None = None, *, replace: bool = False) -> str:
         """Store the entry of a JSON document of :meth:`export_json`; return its name.

@@ -35,6 +35,38 @@ _THREAD_LOCKS: dict[str, threading.Lock] = {}
 _OWNERS: dict[str, int] = {}
 
 
+def enter_writer(key: str, shown: object, timeout: float) -> None:
+    """Wait (up to ``timeout`` s) until no other thread of this process writes library ``key``."""
+    with _GUARD:
+        if _OWNERS.get(key) == threading.get_ident():
+            raise UsageError(f"{shown}: a transaction on this library is already open")
+        thread_lock = _THREAD_LOCKS.setdefault(key, threading.Lock())
+    if not thread_lock.acquire(timeout=timeout):
+        raise LibraryError(f"{shown}: timed out waiting for another thread's write")
+    _OWNERS[key] = threading.get_ident()
+
+
+def leave_writer(key: str) -> None:
+    """Let the next thread write library ``key`` (if this thread holds it)."""
+    with _GUARD:
+        if _OWNERS.get(key) == threading.get_ident():
+            del _OWNERS[key]
+            _THREAD_LOCKS[key].release()
+
+
+def check_records(records: Mapping[str, Record], index: Mapping[str, Mapping[str, Any]] | None):
+    """``[(name, record, namespace, summary)]`` of a ``put_many``, checked before any write."""
+    index = index or {}
+    plan = []
+    for name, record in records.items():
+        check_name(name)
+        if not isinstance(record, Record):
+            raise UsageError(f"{name!r}: expected a Record, got {type(record).__name__}")
+        summary = check_index(index[name]) if name in index else default_index(record)
+        plan.append((name, record, record.namespace, summary))
+    return plan
+
+
 class Transaction(View):
     """A locked, mutable view of a library (use :meth:`Library.transaction`).
 
@@ -66,13 +98,7 @@ class Transaction(View):
     # -- life cycle -----------------------------------------------------------------
 
     def __enter__(self) -> Transaction:
-        with _GUARD:
-            if _OWNERS.get(self._key) == threading.get_ident():
-                raise UsageError(f"{self.path}: a transaction on this library is already open")
-            thread_lock = _THREAD_LOCKS.setdefault(self._key, threading.Lock())
-        if not thread_lock.acquire(timeout=self.lock_timeout):
-            raise LibraryError(f"{self.path}: timed out waiting for another thread's write")
-        _OWNERS[self._key] = threading.get_ident()
+        enter_writer(self._key, self.path, self.lock_timeout)
         try:
             self._open()
         except BaseException:
@@ -191,10 +217,7 @@ class Transaction(View):
         if self._lock is not None:
             self._lock.release()
             self._lock = None
-        with _GUARD:
-            if _OWNERS.get(self._key) == threading.get_ident():
-                del _OWNERS[self._key]
-                _THREAD_LOCKS[self._key].release()
+        leave_writer(self._key)
 
     def _check_open(self) -> None:
         if self._f is None:
@@ -244,14 +267,7 @@ class Transaction(View):
         from dmpctl.storage import codec
 
         self._check_open()
-        index = index or {}
-        plan = []
-        for name, record in records.items():
-            check_name(name)
-            if not isinstance(record, Record):
-                raise UsageError(f"{name!r}: expected a Record, got {type(record).__name__}")
-            summary = check_index(index[name]) if name in index else default_index(record)
-            plan.append((name, record, record.namespace, summary))
+        plan = check_records(records, index)
         for namespace in NAMESPACES:
             taken = [n for n, _, ns, _ in plan if ns == namespace and n in self._index[ns]]
             if taken and not replace:

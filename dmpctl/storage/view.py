@@ -11,7 +11,7 @@ from dmpctl.storage.names import NAMESPACES, check_name, check_namespace, namesp
 from dmpctl.storage.record import SUMMARY_KEYS, Record
 
 
-def _resolve_namespace(kind: str | None, namespace: str | None) -> str:
+def resolve_namespace(kind: str | None, namespace: str | None) -> str:
     if kind is None:
         return check_namespace(namespace or "primitives")
     from_kind = namespace_of(kind, UsageError)
@@ -20,7 +20,7 @@ def _resolve_namespace(kind: str | None, namespace: str | None) -> str:
     return from_kind
 
 
-def _summary(name: str, entry: Mapping[str, Any]) -> dict[str, Any]:
+def summary_row(name: str, entry: Mapping[str, Any]) -> dict[str, Any]:
     out: dict[str, Any] = {"name": name, "kind": entry.get("kind")}
     out.update({k: entry.get(k, [] if k == "tags" else None) for k in SUMMARY_KEYS})
     out.update({k: v for k, v in entry.items() if k not in out})
@@ -62,7 +62,7 @@ class View:
 
     def names(self, kind: str | None = None, *, namespace: str | None = None) -> list[str]:
         """Sorted names of the entries of ``namespace`` (or of ``kind``)."""
-        entries = self._index[_resolve_namespace(kind, namespace)]
+        entries = self._index[resolve_namespace(kind, namespace)]
         return sorted(n for n, e in entries.items() if kind is None or e.get("kind") == kind)
 
     def summaries(
@@ -74,9 +74,9 @@ class View:
         ``rmse``, ``tags``, ``created`` (None or [] when unknown), then any
         other key of the entry's index.
         """
-        entries = self._index[_resolve_namespace(kind, namespace)]
+        entries = self._index[resolve_namespace(kind, namespace)]
         return [
-            _summary(n, entries[n])
+            summary_row(n, entries[n])
             for n in sorted(entries)
             if kind is None or entries[n].get("kind") == kind
         ]
@@ -86,7 +86,7 @@ class View:
         entries = self._index[check_namespace(namespace)]
         if check_name(name) not in entries:
             raise not_found(name, namespace, self._shown, entries)
-        return _summary(name, entries[name])
+        return summary_row(name, entries[name])
 
     def exists(self, name: str, *, namespace: str = "primitives") -> bool:
         """Whether an entry ``name`` is in ``namespace``."""

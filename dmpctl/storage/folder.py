@@ -1,0 +1,246 @@
+"""Folder libraries: immutable HDF5 segments and a manifest (docs/library-format.md).
+
+A single-file library copies the whole file on every write (so that a writer killed at
+any moment leaves a complete library); at 10,000 primitives that is a quarter of a second
+per write and it grows with the library. A folder library writes only what a write adds::
+
+    FOLDER/
+      manifest.json             {"format": "dmpctl-library-folder", "format_version": 1,
+                                 "next": N, "segments": ["seg-0000000001.h5", ...]}
+      seg-0000000001.h5         a library file (format version 1), oldest first
+      manifest.json.lock        the writers' lock
+
+Each segment is a complete single-file library holding the entries one write (or one
+merge) stored, and, in its root attribute ``removed``, the names (JSON
+``{"primitives": [...], "tasks": [...]}``) that it deletes from older segments. A name
+resolves to the newest segment that stores or removes it. A write adds one segment and
+atomically replaces the manifest; segments that no manifest lists are debris of a killed
+writer, deleted by the next one. Merges keep the number of segments logarithmic in the
+number of entries (:mod:`dmpctl.storage.folder_tx`).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+from collections.abc import Iterator, Mapping
+from contextlib import ExitStack, contextmanager
+from pathlib import Path
+from typing import Any
+
+from dmpctl.errors import LibraryError
+from dmpctl.storage.names import NAMESPACES, check_name, check_namespace, not_found
+from dmpctl.storage.record import Record
+from dmpctl.storage.view import View, resolve_namespace, summary_row
+
+MANIFEST = "manifest.json"
+FORMAT = "dmpctl-library-folder"
+FORMAT_VERSION = 1
+SEGMENT_NAME = re.compile(r"seg-\d{10}\.h5")
+#: The root attribute of a segment naming what it removes from older segments.
+REMOVED_ATTR = "removed"
+# A reader whose segments a writer merged away between reading the manifest and
+# opening them reads the new manifest: a few tries, then the error.
+OPEN_TRIES = 5
+
+
+def is_folder_library(path: str | os.PathLike[str]) -> bool:
+    """Whether ``path`` names a folder library: a folder holding a manifest, or a name
+    ending in ``/`` (a new one; any other folder is refused as not a library file)."""
+    text = os.fspath(path)
+    return text.endswith(("/", os.sep)) or os.path.isfile(os.path.join(text, MANIFEST))
+
+
+def segment_name(number: int) -> str:
+    return f"seg-{number:010d}.h5"
+
+
+def read_manifest(folder: Path, shown: object) -> dict[str, Any] | None:
+    """The manifest of ``folder`` (None: no manifest yet, an empty library), checked."""
+    path = folder / MANIFEST
+    try:
+        with open(path, encoding="utf-8") as fh:
+            text = fh.read()
+    except FileNotFoundError:
+        return None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise LibraryError(f"{shown}: cannot read {MANIFEST} ({exc})") from None
+    try:
+        manifest = json.loads(text)
+    except (ValueError, RecursionError) as exc:
+        raise LibraryError(f"{shown}: {MANIFEST} is not JSON ({exc})") from None
+    if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
+        raise LibraryError(f"{shown}: not a dmpctl folder library ({MANIFEST} has no format)")
+    version = manifest.get("format_version")
+    if version != FORMAT_VERSION:
+        raise LibraryError(
+            f"{shown}: folder library format version {version!r} is not supported "
+            f"(this dmpctl reads version {FORMAT_VERSION})"
+        )
+    segments, nxt = manifest.get("segments"), manifest.get("next")
+    if (
+        not isinstance(segments, list)
+        or not all(isinstance(s, str) and SEGMENT_NAME.fullmatch(s) for s in segments)
+        or len(set(segments)) != len(segments)
+        or not isinstance(nxt, int)
+        or isinstance(nxt, bool)
+    ):
+        raise LibraryError(f"{shown}: {MANIFEST} is malformed (segments or next)")
+    return manifest
+
+
+def read_removed(f, shown: object) -> dict[str, set[str]]:
+    """The names a segment removes from older ones, by namespace."""
+    from dmpctl.storage import codec
+
+    out: dict[str, set[str]] = {ns: set() for ns in NAMESPACES}
+    if REMOVED_ATTR not in f.attrs:
+        return out
+    try:
+        removed = json.loads(codec.decode_str(f.attrs[REMOVED_ATTR]))
+        for ns, names in removed.items():
+            out[check_namespace(ns)] = {check_name(n, LibraryError) for n in names}
+    except (ValueError, TypeError, AttributeError, RecursionError) as exc:
+        raise LibraryError(f"{shown}: malformed attribute {REMOVED_ATTR!r} ({exc})") from None
+    return out
+
+
+class Segment(View):
+    """One open segment: a :class:`View` of its file and the names it removes."""
+
+    def __init__(self, f, shown: object) -> None:
+        super().__init__(f, None, shown)
+        self.removed = read_removed(f, shown)
+
+    def decides(self, name: str, namespace: str) -> bool:
+        """Whether this segment stores or removes ``name`` (so older ones do not matter)."""
+        return name in self.removed[namespace] or self._has(name, namespace)
+
+
+class FolderView:
+    """Reads over a folder library's segments, newest deciding (same methods as View)."""
+
+    def __init__(self, segments: list[Segment], shown: Path) -> None:
+        self._segments = segments
+        self._shown = shown
+        self._merged: dict[str, dict[str, dict]] | None = None
+
+    @property
+    def _index(self) -> dict[str, dict[str, dict]]:
+        if self._merged is None:
+            self._merged = merged_index(self._segments)
+        return self._merged
+
+    def _owner(self, name: str, namespace: str) -> Segment | None:
+        check_name(name)
+        check_namespace(namespace)
+        for seg in reversed(self._segments):
+            if seg.decides(name, namespace):
+                return None if name in seg.removed[namespace] else seg
+        return None
+
+    def exists(self, name: str, *, namespace: str = "primitives") -> bool:
+        return self._owner(name, namespace) is not None
+
+    def names(self, kind: str | None = None, *, namespace: str | None = None) -> list[str]:
+        entries = self._index[resolve_namespace(kind, namespace)]
+        return sorted(n for n, e in entries.items() if kind is None or e.get("kind") == kind)
+
+    def summaries(
+        self, kind: str | None = None, *, namespace: str | None = None
+    ) -> list[dict[str, Any]]:
+        entries = self._index[resolve_namespace(kind, namespace)]
+        return [
+            summary_row(n, entries[n])
+            for n in sorted(entries)
+            if kind is None or entries[n].get("kind") == kind
+        ]
+
+    def summary(self, name: str, *, namespace: str = "primitives") -> dict[str, Any]:
+        seg = self._owner(name, namespace)
+        if seg is None:
+            raise not_found(name, namespace, self._shown, self._index[namespace])
+        return seg.summary(name, namespace=namespace)
+
+    def get(self, name: str, *, namespace: str = "primitives") -> Record:
+        return self.read_entry(name, namespace)[0]
+
+    def read_entry(self, name: str, namespace: str) -> tuple[Record, dict]:
+        seg = self._owner(name, namespace)
+        if seg is None:
+            raise not_found(name, namespace, self._shown, self._index[namespace])
+        return seg.read_entry(name, namespace)
+
+
+def merged_index(segments: list[Segment]) -> dict[str, dict[str, dict]]:
+    """``{namespace: {name: index}}`` of the live entries, oldest segment first."""
+    out: dict[str, dict[str, dict]] = {ns: {} for ns in NAMESPACES}
+    for seg in segments:
+        for ns in NAMESPACES:
+            entries = out[ns]
+            for name in seg.removed[ns]:
+                entries.pop(name, None)
+            entries.update(seg._index[ns])
+    return out
+
+
+def open_segments(folder: Path, names: list[str], shown: object, stack: ExitStack) -> list:
+    """The segments ``names`` of ``folder``, open read-only and checked, closed with ``stack``."""
+    from dmpctl.storage import codec
+
+    with ExitStack() as opened:  # closes what was opened if one fails
+        segments = []
+        for name in names:
+            f = opened.enter_context(codec.open_file(folder / name, "r", f"{shown}/{name}"))
+            codec.check_format(f, f"{shown}/{name}")
+            segments.append(Segment(f, shown))
+        stack.enter_context(opened.pop_all())
+    return segments
+
+
+def open_current(folder: Path, shown: object, stack: ExitStack) -> tuple[dict | None, list]:
+    """The manifest in force and its segments (retried if a writer's merge raced the read)."""
+    for attempt in range(OPEN_TRIES):
+        manifest = read_manifest(folder, shown)
+        names = [] if manifest is None else manifest["segments"]
+        try:
+            return manifest, open_segments(folder, names, shown, stack)
+        except LibraryError:
+            if attempt + 1 < OPEN_TRIES and not all((folder / n).exists() for n in names):
+                continue  # merged away after the manifest was read: read the new one
+            raise
+    raise AssertionError("unreachable")
+
+
+@contextmanager
+def reading(folder: Path, shown: Path) -> Iterator[FolderView]:
+    """A :class:`FolderView` of the library in force."""
+    if not folder.is_dir():
+        raise LibraryError(f"{shown}: no such library folder")
+    with ExitStack() as stack:
+        _, segments = open_current(folder, shown, stack)
+        yield FolderView(segments, shown)
+
+
+def write_manifest(folder: Path, segments: list[str], nxt: int) -> None:
+    """Atomically replace the manifest (temp file, fsync, rename, fsync of the folder)."""
+    from dmpctl.storage.atomic import new_temp
+
+    pending = new_temp(folder / MANIFEST, shown=folder)
+    try:
+        text = json.dumps(
+            {"format": FORMAT, "format_version": FORMAT_VERSION, "next": nxt, "segments": segments},
+            indent=1,
+        )
+        with open(pending.path, "w", encoding="utf-8") as fh:
+            fh.write(text + "\n")
+    except BaseException:
+        pending.discard()
+        raise
+    pending.commit()
+
+
+def sizes(folder: Path, names: list[str]) -> Mapping[str, int]:
+    """Bytes of each segment."""
+    return {n: os.path.getsize(folder / n) for n in names}

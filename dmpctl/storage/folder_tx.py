@@ -1,0 +1,312 @@
+"""Writes to a folder library: one new segment per transaction, then the manifest.
+
+A transaction collects its changes in a new segment file (entries put; names removed
+from older segments), fsyncs it and atomically replaces the manifest: a writer killed
+at any moment leaves the old manifest (and a segment no manifest lists, deleted by the
+next writer) or the new one. Merges are tiered: after a write, the newest segments
+are merged into one while the segment before them is at most twice their size (and
+the result below :data:`MAX_MERGE_BYTES`), so segment sizes at least double going
+back in time, a library of n entries has O(log n) segments (plus one per
+:data:`MAX_MERGE_BYTES` beyond that), and an entry is copied O(log n) times in its life.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable, Mapping
+from contextlib import ExitStack
+from pathlib import Path
+from typing import Any
+
+from dmpctl.errors import LibraryError
+from dmpctl.storage import atomic
+from dmpctl.storage.folder import (
+    MANIFEST,
+    REMOVED_ATTR,
+    SEGMENT_NAME,
+    FolderView,
+    Segment,
+    open_current,
+    segment_name,
+    write_manifest,
+)
+from dmpctl.storage.names import NAMESPACES, check_name, check_namespace, not_found
+from dmpctl.storage.record import Record, dumps
+from dmpctl.storage.transaction import check_records, enter_writer, exists_error, leave_writer
+
+#: Merge the newest segments while the one before them is at most this many times their size.
+MERGE_RATIO = 2.0
+#: ... and while the merged segment stays below this size: merging copies every entry
+#: (about a millisecond each), so a fleet's library keeps segments of this size
+#: (tens of thousands of primitives each) rather than copying millions again and again.
+MAX_MERGE_BYTES = 256 << 20
+
+
+class FolderTransaction(FolderView):
+    """A locked, mutable view of a folder library (use :meth:`Library.transaction`).
+
+    Reads see the transaction's own changes; leaving the ``with`` block normally
+    commits them all at once, an exception discards them all.
+    """
+
+    def __init__(self, folder: Path, *, lock_timeout: float, create_folder: bool) -> None:
+        super().__init__([], folder)
+        self.path = folder
+        self.lock_timeout = lock_timeout
+        self.create_folder = create_folder
+        self._key = os.path.realpath(folder)
+        self._stack = ExitStack()
+        self._lock: atomic.FileLock | None = None
+        self._new: Segment | None = None  # the segment this transaction writes
+        self._live: list[str] = []
+        self._next = 1
+        self._dirty = self._broken = self._merge_all = False
+
+    # -- life cycle -----------------------------------------------------------------
+
+    def __enter__(self) -> FolderTransaction:
+        enter_writer(self._key, self.path, self.lock_timeout)
+        try:
+            self._open()
+        except BaseException:
+            self._finish()
+            raise
+        return self
+
+    def _open(self) -> None:
+        folder = self._real = Path(self._key)
+        if not folder.is_dir():
+            atomic.check_folder(folder, self.create_folder)
+            try:
+                folder.mkdir()
+            except OSError as exc:
+                raise LibraryError(
+                    f"{self.path}: cannot create the folder ({exc.strerror})"
+                ) from None
+        self._lock = atomic.FileLock(folder / MANIFEST, self.lock_timeout, shown=self.path)
+        self._lock.acquire()
+        atomic.clean_stale_temps(folder / MANIFEST)
+        manifest, self._segments = open_current(folder, self.path, self._stack)
+        if manifest is not None:
+            self._live, self._next = list(manifest["segments"]), manifest["next"]
+        _delete(folder, _debris(folder, self._live))
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        try:
+            if exc_type is None:
+                if self._broken:
+                    raise LibraryError(
+                        f"{self.path}: nothing was written (a change in this "
+                        "transaction failed part-way)"
+                    )
+                self._commit()
+        finally:
+            self._finish()
+
+    def _finish(self) -> None:
+        self._stack.close()
+        if self._new is not None:
+            _delete(self._real, [self._new_name])  # not committed: debris
+            self._new = None
+        if self._lock is not None:
+            self._lock.release()
+            self._lock = None
+        leave_writer(self._key)
+
+    def _commit(self) -> None:
+        if not (self._dirty or self._merge_all):
+            return
+        folder, live = self._real, list(self._live)
+        if self._new is not None:
+            _seal(self._new)
+            live.append(self._new_name)
+        self._stack.close()  # every segment is re-opened read-only for a merge
+        self._new = None
+        nxt = self._next + 1
+        start = _merge_start(folder, live, self._merge_all)
+        if start < len(live) - 1 or (self._merge_all and len(live) == 1):
+            merged = segment_name(nxt)
+            nxt += 1
+            merge_segments(folder, live[start:], merged, drop_removed=start == 0, shown=self.path)
+            old, live = live[start:], live[:start] + [merged]
+        else:
+            old = []
+        write_manifest(folder, live, nxt)
+        _delete(folder, old)
+
+    # -- changes --------------------------------------------------------------------
+
+    def _changing(self) -> Segment:
+        from dmpctl.storage import codec
+
+        if self._lock is None:
+            raise LibraryError(f"{self.path}: the transaction is not open")
+        if self._new is None:
+            self._new_name = segment_name(self._next)
+            f = self._stack.enter_context(codec.create_file(self._real / self._new_name))
+            self._new = Segment(f, self.path)
+            self._new._loaded = {ns: {} for ns in NAMESPACES}
+            self._segments = [*self._segments, self._new]
+        self._dirty = True
+        self._merged = None
+        return self._new
+
+    def compact(self) -> None:
+        """Merge every segment into one at commit."""
+        self._merge_all = True
+
+    def put(self, name: str, record: Record, *, replace: bool = False, index=None) -> None:
+        """Store ``record`` as ``name`` (see :meth:`Library.put`)."""
+        index = None if index is None else {name: index}
+        self.put_many({name: record}, replace=replace, index=index)
+
+    def put_many(
+        self,
+        records: Mapping[str, Record],
+        *,
+        replace: bool = False,
+        index: Mapping[str, Mapping[str, Any]] | None = None,
+    ) -> None:
+        """Store several records (see :meth:`Library.put_many`)."""
+        from dmpctl.storage import codec
+
+        plan = check_records(records, index)
+        for namespace in NAMESPACES:
+            taken = [n for n, _, ns, _ in plan if ns == namespace and self.exists(n, namespace=ns)]
+            if taken and not replace:
+                raise exists_error(taken, namespace, self.path)
+        seg = self._changing()
+        try:
+            for name, record, namespace, summary in plan:
+                group = seg._f[namespace]
+                if name in group:
+                    del group[name]
+                codec.write_entry(codec.create_entry_group(group, name), record, summary)
+                seg._loaded[namespace][name] = {**summary, "kind": record.kind}
+                seg.removed[namespace].discard(name)
+        except BaseException:
+            self._broken = True
+            raise
+
+    def remove(self, name: str, *, namespace: str = "primitives") -> None:
+        """Delete one entry; NotFoundError if there is none."""
+        self.remove_many([name], namespace=namespace)
+
+    def remove_many(self, names: Iterable[str], *, namespace: str = "primitives") -> None:
+        """Delete several entries; if any is missing, NotFoundError and nothing is deleted."""
+        check_namespace(namespace)
+        names = list(dict.fromkeys(names))
+        for name in names:
+            if not self.exists(check_name(name), namespace=namespace):
+                raise not_found(name, namespace, self.path, self._index[namespace])
+        seg = self._changing()
+        for name in names:
+            if name in seg._loaded[namespace]:
+                del seg._f[namespace][name]
+                del seg._loaded[namespace][name]
+            seg.removed[namespace].add(name)
+
+    def rename(
+        self, old: str, new: str, *, namespace: str = "primitives", replace: bool = False
+    ) -> None:
+        """Rename entry ``old`` to ``new`` (EntryExistsError if ``new`` exists, unless replace)."""
+        record, summary = self.read_entry(check_name(old), check_namespace(namespace))
+        if check_name(new) == old:
+            return
+        if self.exists(new, namespace=namespace) and not replace:
+            raise exists_error([new], namespace, self.path)
+        self.put_many({new: record}, replace=True, index={new: summary})
+        self.remove_many([old], namespace=namespace)
+
+
+def _seal(seg: Segment) -> None:
+    """Write a new segment's index and removals, close and fsync it."""
+    from dmpctl.storage import codec
+
+    f = seg._f
+    codec.write_index(f, seg._loaded)
+    removed = {ns: sorted(seg.removed[ns]) for ns in NAMESPACES}
+    f.attrs[REMOVED_ATTR] = codec.fixed_str(dumps(removed))
+    path = f.filename
+    f.close()
+    _fsync(path)
+
+
+def _merge_start(folder: Path, live: list[str], merge_all: bool) -> int:
+    """The first of the newest segments to merge (``len(live) - 1``: none)."""
+    if merge_all:
+        return 0
+    size = [os.path.getsize(folder / n) for n in live]
+    start = len(live) - 1
+    total = size[start] if live else 0
+    while (
+        start > 0
+        and size[start - 1] <= MERGE_RATIO * total
+        and total + size[start - 1] <= MAX_MERGE_BYTES
+    ):
+        start -= 1
+        total += size[start]
+    return start
+
+
+def merge_segments(folder: Path, names: list[str], into: str, *, drop_removed: bool, shown) -> None:
+    """Write segment ``into`` holding what ``names`` (oldest first) hold together.
+
+    With ``drop_removed`` (the oldest segment is among them) removals are applied and
+    forgotten; otherwise the merged segment keeps removing them from older segments.
+    Every object copied is checked first (:func:`~dmpctl.storage.checks.check_tree`).
+    """
+    from dmpctl.storage import codec
+    from dmpctl.storage.checks import check_tree
+    from dmpctl.storage.folder import open_segments
+
+    with ExitStack() as stack:
+        segments = open_segments(folder, names, shown, stack)
+        owner: dict[str, dict[str, Segment]] = {ns: {} for ns in NAMESPACES}
+        removed: dict[str, set[str]] = {ns: set() for ns in NAMESPACES}
+        for seg in segments:
+            check_tree(seg._f)
+            for ns in NAMESPACES:
+                for name in seg.removed[ns]:
+                    owner[ns].pop(name, None)
+                    removed[ns].add(name)
+                for name in seg._index[ns]:
+                    owner[ns][name] = seg
+                    removed[ns].discard(name)
+        path = folder / into
+        try:
+            with codec.create_file(path) as dst:
+                index = {ns: {} for ns in NAMESPACES}
+                for ns in NAMESPACES:
+                    for name, seg in owner[ns].items():
+                        seg._f.copy(seg._f[ns][name], dst[ns], name=name)
+                        index[ns][name] = seg._index[ns][name]
+                codec.write_index(dst, index)
+                kept = {} if drop_removed else {ns: sorted(removed[ns]) for ns in NAMESPACES}
+                dst.attrs[REMOVED_ATTR] = codec.fixed_str(dumps(kept))
+            _fsync(path)
+        except BaseException:
+            _delete(folder, [into])
+            raise
+
+
+def _debris(folder: Path, live: list[str]) -> list[str]:
+    """Segment files no manifest lists: left by a writer killed before its manifest."""
+    listed = set(live)
+    return [n for n in os.listdir(folder) if SEGMENT_NAME.fullmatch(n) and n not in listed]
+
+
+def _delete(folder: Path, names: list[str]) -> None:
+    for name in names:
+        try:
+            os.unlink(folder / name)
+        except FileNotFoundError:
+            pass
+
+
+def _fsync(path) -> None:
+    fd = os.open(path, os.O_RDONLY | os.O_CLOEXEC)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
