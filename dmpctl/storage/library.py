@@ -139,7 +139,11 @@ class Library:
 
     def check_new(self, names: list[str], *, namespace: str = "primitives") -> None:
         """EntryExistsError if any of ``names`` exists: a clash found before the work, not after."""
-        taken = [n for n in names if self.exists(n, namespace=namespace)]
+        _check_args(names, namespace)
+        if not self.path.exists():
+            return
+        with self._reading() as view:  # one open for all the names
+            taken = [n for n in names if view.exists(n, namespace=namespace)]
         if taken:
             raise exists_error(taken, namespace, self.path)
 
