@@ -243,6 +243,17 @@ def write_entry(group, record: Record, index: dict) -> None:
             attrs.create(key, _fixed_strs(value))
 
 
+def write_entries(f, plan, index: dict[str, dict[str, dict]]) -> None:
+    """Store ``plan``'s ``(name, record, namespace, summary)`` in ``f`` (replacing entries of
+    those names) and list them in ``index``."""
+    for name, record, namespace, summary in plan:
+        group = f[namespace]
+        if name in group:
+            del group[name]
+        write_entry(create_entry_group(group, name), record, summary)
+        index[namespace][name] = {**summary, "kind": record.kind}
+
+
 class Malformed(Exception):
     """An entry group that does not follow the format; the message says why."""
 

@@ -32,7 +32,7 @@ from typing import Any
 from dmpctl.errors import LibraryError
 from dmpctl.storage.names import NAMESPACES, check_name, check_namespace, not_found
 from dmpctl.storage.record import Record
-from dmpctl.storage.view import View, resolve_namespace, summary_row
+from dmpctl.storage.view import View
 
 MANIFEST = "manifest.json"
 FORMAT = "dmpctl-library-folder"
@@ -118,12 +118,12 @@ class Segment(View):
         return name in self.removed[namespace] or self._has(name, namespace)
 
 
-class FolderView:
-    """Reads over a folder library's segments, newest deciding (same methods as View)."""
+class FolderView(View):
+    """Reads over a folder library's segments, the newest deciding (the methods of View)."""
 
     def __init__(self, segments: list[Segment], shown: Path) -> None:
+        super().__init__(None, None, shown)
         self._segments = segments
-        self._shown = shown
         self._merged: dict[str, dict[str, dict]] | None = None
 
     @property
@@ -143,28 +143,11 @@ class FolderView:
     def exists(self, name: str, *, namespace: str = "primitives") -> bool:
         return self._owner(name, namespace) is not None
 
-    def names(self, kind: str | None = None, *, namespace: str | None = None) -> list[str]:
-        entries = self._index[resolve_namespace(kind, namespace)]
-        return sorted(n for n, e in entries.items() if kind is None or e.get("kind") == kind)
-
-    def summaries(
-        self, kind: str | None = None, *, namespace: str | None = None
-    ) -> list[dict[str, Any]]:
-        entries = self._index[resolve_namespace(kind, namespace)]
-        return [
-            summary_row(n, entries[n])
-            for n in sorted(entries)
-            if kind is None or entries[n].get("kind") == kind
-        ]
-
     def summary(self, name: str, *, namespace: str = "primitives") -> dict[str, Any]:
         seg = self._owner(name, namespace)
         if seg is None:
             raise not_found(name, namespace, self._shown, self._index[namespace])
         return seg.summary(name, namespace=namespace)
-
-    def get(self, name: str, *, namespace: str = "primitives") -> Record:
-        return self.read_entry(name, namespace)[0]
 
     def read_entry(self, name: str, namespace: str) -> tuple[Record, dict]:
         seg = self._owner(name, namespace)

@@ -13,12 +13,11 @@ back in time, a library of n entries has O(log n) segments (plus one per
 from __future__ import annotations
 
 import os
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable
 from contextlib import ExitStack
 from pathlib import Path
-from typing import Any
 
-from dmpctl.errors import LibraryError
+from dmpctl.errors import LibraryError, UsageError
 from dmpctl.storage import atomic
 from dmpctl.storage.folder import (
     MANIFEST,
@@ -31,8 +30,8 @@ from dmpctl.storage.folder import (
     write_manifest,
 )
 from dmpctl.storage.names import NAMESPACES, check_name, check_namespace, not_found
-from dmpctl.storage.record import Record, dumps
-from dmpctl.storage.transaction import check_records, enter_writer, exists_error, leave_writer
+from dmpctl.storage.record import dumps
+from dmpctl.storage.transaction import Writes, exists_error, leave_writer
 
 #: Merge the newest segments while the one before them is at most this many times their size.
 MERGE_RATIO = 2.0
@@ -42,7 +41,7 @@ MERGE_RATIO = 2.0
 MAX_MERGE_BYTES = 256 << 20
 
 
-class FolderTransaction(FolderView):
+class FolderTransaction(Writes, FolderView):
     """A locked, mutable view of a folder library (use :meth:`Library.transaction`).
 
     Reads see the transaction's own changes; leaving the ``with`` block normally
@@ -64,15 +63,6 @@ class FolderTransaction(FolderView):
 
     # -- life cycle -----------------------------------------------------------------
 
-    def __enter__(self) -> FolderTransaction:
-        enter_writer(self._key, self.path, self.lock_timeout)
-        try:
-            self._open()
-        except BaseException:
-            self._finish()
-            raise
-        return self
-
     def _open(self) -> None:
         folder = self._real = Path(self._key)
         if not folder.is_dir():
@@ -90,18 +80,6 @@ class FolderTransaction(FolderView):
         if manifest is not None:
             self._live, self._next = list(manifest["segments"]), manifest["next"]
         _delete(folder, _debris(folder, self._live))
-
-    def __exit__(self, exc_type, exc, tb) -> None:
-        try:
-            if exc_type is None:
-                if self._broken:
-                    raise LibraryError(
-                        f"{self.path}: nothing was written (a change in this "
-                        "transaction failed part-way)"
-                    )
-                self._commit()
-        finally:
-            self._finish()
 
     def _finish(self) -> None:
         self._stack.close()
@@ -139,8 +117,7 @@ class FolderTransaction(FolderView):
     def _changing(self) -> Segment:
         from dmpctl.storage import codec
 
-        if self._lock is None:
-            raise LibraryError(f"{self.path}: the transaction is not open")
+        self._check_open()
         if self._new is None:
             self._new_name = segment_name(self._next)
             f = self._stack.enter_context(codec.create_file(self._real / self._new_name))
@@ -155,42 +132,19 @@ class FolderTransaction(FolderView):
         """Merge every segment into one at commit."""
         self._merge_all = True
 
-    def put(self, name: str, record: Record, *, replace: bool = False, index=None) -> None:
-        """Store ``record`` as ``name`` (see :meth:`Library.put`)."""
-        index = None if index is None else {name: index}
-        self.put_many({name: record}, replace=replace, index=index)
+    def _check_open(self) -> None:
+        if self._lock is None:
+            raise UsageError(f"{self.path}: the transaction is not open")
 
-    def put_many(
-        self,
-        records: Mapping[str, Record],
-        *,
-        replace: bool = False,
-        index: Mapping[str, Mapping[str, Any]] | None = None,
-    ) -> None:
-        """Store several records (see :meth:`Library.put_many`)."""
+    def _write(self, plan) -> None:
         from dmpctl.storage import codec
 
-        plan = check_records(records, index)
-        for namespace in NAMESPACES:
-            taken = [n for n, _, ns, _ in plan if ns == namespace and self.exists(n, namespace=ns)]
-            if taken and not replace:
-                raise exists_error(taken, namespace, self.path)
         seg = self._changing()
         try:
-            for name, record, namespace, summary in plan:
-                group = seg._f[namespace]
-                if name in group:
-                    del group[name]
-                codec.write_entry(codec.create_entry_group(group, name), record, summary)
-                seg._loaded[namespace][name] = {**summary, "kind": record.kind}
-                seg.removed[namespace].discard(name)
+            codec.write_entries(seg._f, plan, seg._loaded)
         except BaseException:
             self._broken = True
             raise
-
-    def remove(self, name: str, *, namespace: str = "primitives") -> None:
-        """Delete one entry; NotFoundError if there is none."""
-        self.remove_many([name], namespace=namespace)
 
     def remove_many(self, names: Iterable[str], *, namespace: str = "primitives") -> None:
         """Delete several entries; if any is missing, NotFoundError and nothing is deleted."""

@@ -67,7 +67,72 @@ def check_records(records: Mapping[str, Record], index: Mapping[str, Mapping[str
     return plan
 
 
-class Transaction(View):
+class Writes:
+    """What both kinds of transaction do alike: the ``with`` block (commit, or discard all
+    on an exception) and the one-entry changes. Subclasses provide ``_open``, ``_commit``,
+    ``_finish``, ``put_many`` and ``remove_many``, and the attributes set in ``__init__``."""
+
+    path: Path
+    lock_timeout: float
+    _key: str
+    _broken: bool
+
+    def __enter__(self):
+        enter_writer(self._key, self.path, self.lock_timeout)
+        try:
+            self._open()
+        except BaseException:
+            self._finish()
+            raise
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        try:
+            if exc_type is None:
+                if self._broken:
+                    raise LibraryError(
+                        f"{self.path}: nothing was written (a change in this "
+                        "transaction failed part-way)"
+                    )
+                self._commit()
+        finally:
+            self._finish()
+
+    def put(
+        self,
+        name: str,
+        record: Record,
+        *,
+        replace: bool = False,
+        index: Mapping[str, Any] | None = None,
+    ) -> None:
+        """Store ``record`` as ``name`` in its kind's namespace (see :meth:`Library.put`)."""
+        self.put_many(
+            {name: record}, replace=replace, index=None if index is None else {name: index}
+        )
+
+    def put_many(
+        self,
+        records: Mapping[str, Record],
+        *,
+        replace: bool = False,
+        index: Mapping[str, Mapping[str, Any]] | None = None,
+    ) -> None:
+        """Store several records (see :meth:`Library.put_many`)."""
+        self._check_open()
+        plan = check_records(records, index)
+        for namespace in NAMESPACES:
+            taken = [n for n, _, ns, _ in plan if ns == namespace and self.exists(n, namespace=ns)]
+            if taken and not replace:
+                raise exists_error(taken, namespace, self.path)
+        self._write(plan)
+
+    def remove(self, name: str, *, namespace: str = "primitives") -> None:
+        """Delete one entry; NotFoundError if there is none."""
+        self.remove_many([name], namespace=namespace)
+
+
+class Transaction(Writes, View):
     """A locked, mutable view of a library (use :meth:`Library.transaction`).
 
     All reads see the transaction's own changes. Leaving the ``with`` block
@@ -96,15 +161,6 @@ class Transaction(View):
         self._key = os.path.realpath(path)
 
     # -- life cycle -----------------------------------------------------------------
-
-    def __enter__(self) -> Transaction:
-        enter_writer(self._key, self.path, self.lock_timeout)
-        try:
-            self._open()
-        except BaseException:
-            self._finish()
-            raise
-        return self
 
     def _open(self) -> None:
         from dmpctl.storage import codec
@@ -146,18 +202,6 @@ class Transaction(View):
                 if namespace not in self._f:
                     self._f.create_group(namespace)
         self._loaded = codec.load_index(self._f, shown)
-
-    def __exit__(self, exc_type, exc, tb) -> None:
-        try:
-            if exc_type is None:
-                if self._broken:
-                    raise LibraryError(
-                        f"{self.path}: nothing was written (a change in this "
-                        "transaction failed part-way)"
-                    )
-                self._commit()
-        finally:
-            self._finish()
 
     def _commit(self) -> None:
         from dmpctl.storage import codec
@@ -243,46 +287,11 @@ class Transaction(View):
         self._check_open()
         self._force_compact = True
 
-    def put(
-        self,
-        name: str,
-        record: Record,
-        *,
-        replace: bool = False,
-        index: Mapping[str, Any] | None = None,
-    ) -> None:
-        """Store ``record`` as ``name`` in its kind's namespace (see :meth:`Library.put`)."""
-        self.put_many(
-            {name: record}, replace=replace, index=None if index is None else {name: index}
-        )
-
-    def put_many(
-        self,
-        records: Mapping[str, Record],
-        *,
-        replace: bool = False,
-        index: Mapping[str, Mapping[str, Any]] | None = None,
-    ) -> None:
-        """Store several records (see :meth:`Library.put_many`)."""
+    def _write(self, plan) -> None:
         from dmpctl.storage import codec
 
-        self._check_open()
-        plan = check_records(records, index)
-        for namespace in NAMESPACES:
-            taken = [n for n, _, ns, _ in plan if ns == namespace and n in self._index[ns]]
-            if taken and not replace:
-                raise exists_error(taken, namespace, self.path)
         with self._changing():
-            for name, record, namespace, summary in plan:
-                group = self._f[namespace]
-                if name in group:
-                    del group[name]
-                codec.write_entry(codec.create_entry_group(group, name), record, summary)
-                self._index[namespace][name] = {**summary, "kind": record.kind}
-
-    def remove(self, name: str, *, namespace: str = "primitives") -> None:
-        """Delete one entry; NotFoundError if there is none."""
-        self.remove_many([name], namespace=namespace)
+            codec.write_entries(self._f, plan, self._index)
 
     def remove_many(self, names: Iterable[str], *, namespace: str = "primitives") -> None:
         """Delete several entries; if any is missing, NotFoundError and nothing is deleted."""
