@@ -69,11 +69,12 @@ def test_same_results_as_a_library_file(tmp_path: Path) -> None:
                     lib.rename(name, other, replace=op < 0.85)
                 else:
                     with lib.transaction() as tx:  # several changes in one write
-                        tx.put(
-                            name, sample_record(1000 + step, n_kernels=3, n_dims=2), replace=True
-                        )
+                        record = sample_record(1000 + step, n_kernels=3, n_dims=2)
+                        tx.put(name, record, replace=True)
                         tx.rename(name, other, replace=True)
                         tx.remove(other)
+                        if op < 0.95:  # removed, then stored again
+                            tx.put(other, record)
             except (EntryExistsError, NotFoundError) as exc:
                 outcome = type(exc)
             else:

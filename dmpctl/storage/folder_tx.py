@@ -145,6 +145,8 @@ class FolderTransaction(Writes, FolderView):
         except BaseException:
             self._broken = True
             raise
+        for name, _, namespace, _ in plan:
+            seg.removed[namespace].discard(name)  # stored again: no longer removed
 
     def remove_many(self, names: Iterable[str], *, namespace: str = "primitives") -> None:
         """Delete several entries; if any is missing, NotFoundError and nothing is deleted."""
