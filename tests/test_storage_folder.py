@@ -84,6 +84,7 @@ def test_same_results_as_a_library_file(tmp_path: Path) -> None:
             assert outcome == expected, (step, lib)
         assert folder_lib.names() == file_lib.names(), step
         assert folder_lib.summaries() == file_lib.summaries(), step
+        assert [folder_lib.exists(n) for n in names] == [file_lib.exists(n) for n in names]
     for name in file_lib.names():
         assert identical(folder_lib.get(name), file_lib.get(name))
     folder_lib.compact()
