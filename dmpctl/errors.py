@@ -47,3 +47,10 @@ class LimitsExceeded(DmpctlError):
 
 class DmpctlWarning(UserWarning):
     """Something is usable but probably not what the user wants (printed as ``Warning:``)."""
+
+
+class DmpctlNote(UserWarning):
+    """How input was read, when it was not as written: a unit converted, columns left out.
+
+    Raised through :func:`warnings.warn` like :class:`DmpctlWarning`; printed as ``Note:``.
+    """

@@ -7,6 +7,7 @@ returns records, only the caller writes the library.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
@@ -18,7 +19,7 @@ from dmpctl.core.caps import check_kernels
 from dmpctl.core.demo import Demo
 from dmpctl.core.primitive import LearnSettings
 from dmpctl.core.validation import overflow_as_error
-from dmpctl.errors import UsageError
+from dmpctl.errors import DmpctlWarning, UsageError
 
 
 @dataclass(frozen=True)
@@ -68,7 +69,8 @@ def read_file(path, opts: LearnOptions) -> list[Demo]:
 
 
 def _read_file(path, opts: LearnOptions) -> list[Demo]:
-    from dmpctl.io import prepare, read_demos
+    from dmpctl.io import read_demos
+    from dmpctl.io.preprocess import dimension_warnings, prepare
 
     demos = read_demos(path, **opts.read)
     if opts.take is not None:
@@ -80,10 +82,14 @@ def _read_file(path, opts: LearnOptions) -> list[Demo]:
             )
         demos = [demos[k - 1] for k in opts.take]
     resample = opts.dt is not None or opts.smooth is not None
-    return [
+    demos = [
         prepare(d, resample=resample, dt=opts.dt, smooth_window=opts.smooth, trim=opts.trim)
         for d in demos
     ]
+    for d in demos:
+        for message in dimension_warnings(d):
+            warnings.warn(message, DmpctlWarning, stacklevel=3)
+    return demos
 
 
 def resolve_kind(demos: Sequence[Demo], opts: LearnOptions) -> str:

@@ -160,7 +160,7 @@ def test_pose_csv_zero_quaternion(tmp_path):
         ("t,x,y\n# no rows\n", "{p}: header only, no data rows"),
         (
             "a,b\n1,2\n",
-            "{p}: no time column (looked for 't', 'time', 'timestamp'; pass time_column); "
+            "{p}: no time column (looked for 't', 'time', 'timestamp'; pass time_column=NAME); "
             "columns: a, b",
         ),
         ("t,x\n0,1\n0.1,abc\n", "{p}:3: column 'x': not a number: 'abc'"),
@@ -177,7 +177,11 @@ def test_pose_csv_zero_quaternion(tmp_path):
             "{p}:4: decreasing timestamp t = 0.05 after 0.1",
         ),
         ("t,x\n0,0\n1,1\n2,2\n", "{p}: demonstration has 3 samples; at least 5 are needed"),
-        ("0,1\n1,2\n", "{p}:1: no header row (the first row is numbers)"),
+        (
+            "0,1\n1,2\n",
+            "{p}:1: no header row (the first row is data); name the file's columns, in order, "
+            "with columns=NAME,... (ros2 topic echo --csv writes none)",
+        ),
         ("t,x,x\n0,1,2\n", "{p}:1: duplicate column name 'x'"),
         ("t,,x\n0,1,2\n", "{p}:1: column 2 has an empty name"),
         ("t\n0\n1\n", "{p}: no numeric dimension columns besides 't'"),

@@ -16,7 +16,7 @@ import warnings
 
 import click
 
-from dmpctl.errors import DmpctlError, LimitsExceeded
+from dmpctl.errors import DmpctlError, DmpctlNote, LimitsExceeded
 from dmpctl.version import __version__
 
 EPILOG = """\b
@@ -42,6 +42,9 @@ OPTION_WORDS = (
         lambda m: f"give {_flag(m[1])} or {_flag(m[2])}, not both",
     ),
     (re.compile(r"^(\w+)( must| does not apply|:)"), lambda m: _flag(m[1], only_known=True) + m[2]),
+    # the CSV reader's parameters (dmpctl.io.csv): "columns=NAME,..." -> "--columns NAME,..."
+    (re.compile(r"\b(columns|time_column|time_unit)=(?=\w)"), lambda m: _flag(m[1]) + " "),
+    (re.compile(r"\b(time_column|time_unit)\b"), lambda m: _flag(m[1])),
 )
 
 #: Library parameters that are options of the same name (``goal_quat`` -> ``--goal-quat``).
@@ -168,7 +171,8 @@ _register()
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
-    click.echo(f"Warning: {for_the_command_line(str(message))}", err=True)
+    word = "Note" if issubclass(category, DmpctlNote) else "Warning"
+    click.echo(f"{word}: {for_the_command_line(str(message))}", err=True)
 
 
 def main(argv: list[str] | None = None) -> None:

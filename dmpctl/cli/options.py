@@ -185,9 +185,8 @@ def reader_options(f):
             click.option(
                 "--time-unit",
                 type=click.Choice(["s", "ms", "us", "ns"]),
-                default="s",
-                show_default=True,
-                help="Unit of the CSV time column.",
+                help="Unit of the CSV time column [default: s, or ms, us, ns when the values "
+                "are epochs in that unit or make no sense in seconds; a note says so].",
             ),
             click.option(
                 "--time-source",

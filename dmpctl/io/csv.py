@@ -10,12 +10,13 @@ from __future__ import annotations
 
 import csv
 import re
+import warnings
 from collections.abc import Sequence
 
 import numpy as np
 
 from dmpctl.core.demo import Demo
-from dmpctl.errors import DataError, UsageError
+from dmpctl.errors import DataError, DmpctlNote, UsageError
 from dmpctl.io.common import (
     POSE_NAMES,
     POSE_UNITS,
@@ -23,6 +24,14 @@ from dmpctl.io.common import (
     kind_of_names,
     load_source,
     sha256_of,
+)
+from dmpctl.io.csv_exports import (
+    ROSTOPIC_TIME,
+    detect_time_unit,
+    rostopic_columns,
+    rostopic_note,
+    stamp_pair_as_time,
+    unnamed_first_column,
 )
 
 #: Time column names looked for (case-insensitive) when ``time_column`` is not given.
@@ -34,16 +43,24 @@ _HEX = re.compile(r"[+-]?0[xX]")  # a hexadecimal float such as 0x1p3
 
 
 class Table:
-    """A parsed CSV: header names, rows of stripped cells and their 1-based line numbers."""
+    """A parsed CSV: header names, rows of stripped cells and their 1-based line numbers.
 
-    __slots__ = ("name", "header", "rows", "lines", "delimiter")
+    ``raw`` holds the names as written (``header`` may rename them: a joint after its
+    ``field.name<k>``), ``left_out`` the columns that are no dimension unless asked for,
+    ``header_line`` the header's line (0 for a file without one, named by ``columns``).
+    """
 
-    def __init__(self, name, header, rows, lines, delimiter):
+    __slots__ = ("name", "header", "rows", "lines", "delimiter", "raw", "left_out", "header_line")
+
+    def __init__(self, name, header, rows, lines, delimiter, header_line=1):
         self.name: str = name
         self.header: list[str] = header
         self.rows: list[list[str]] = rows
         self.lines: list[int] = lines
         self.delimiter: str = delimiter
+        self.raw: list[str] = list(header)
+        self.left_out: set[int] = set()
+        self.header_line: int = header_line
 
     def column(self, j: int) -> list[str]:
         return [r[j] for r in self.rows]
@@ -62,8 +79,14 @@ def decode_text(data: bytes | str, name: str) -> str:
         ) from None
 
 
-def parse_table(text: str, name: str, delimiter: str | None = None) -> Table:
+def parse_table(
+    text: str, name: str, delimiter: str | None = None, names: Sequence[str] | None = None
+) -> Table:
     """Split CSV text into header and rows, skipping comments and blank lines.
+
+    A file whose first row is data (``ros2 topic echo --csv`` writes no header) needs
+    ``names``: the names of its columns, in order (fewer than the fields leave the rest
+    unnamed; ``-`` leaves one unnamed); unnamed columns are left out.
 
     Raises DataError for an empty file, a header-only file, a missing header, NUL bytes,
     bad quoting and rows with the wrong number of fields, naming ``name:line``.
@@ -83,6 +106,7 @@ def parse_table(text: str, name: str, delimiter: str | None = None) -> Table:
         delimiter = "\t" if first.count("\t") > first.count(",") else ","
     reader = csv.reader((s for _, s in kept), delimiter=delimiter, strict=True)
     header: list[str] | None = None
+    header_line = kept[0][0]
     rows: list[list[str]] = []
     lines: list[int] = []
     try:
@@ -90,8 +114,10 @@ def parse_table(text: str, name: str, delimiter: str | None = None) -> Table:
             line = kept[reader.line_num - 1][0]
             cells = [c.strip() for c in cells]
             if header is None:
-                header = _check_header(cells, name, line)
-                continue
+                header = _check_header(cells, name, line, names)
+                if not _is_data(cells):
+                    continue
+                header_line = 0
             if len(cells) != len(header):
                 raise DataError(f"{name}:{line}: expected {len(header)} fields, found {len(cells)}")
             rows.append(cells)
@@ -102,18 +128,38 @@ def parse_table(text: str, name: str, delimiter: str | None = None) -> Table:
     assert header is not None
     if not rows:
         raise DataError(f"{name}: header only, no data rows")
-    return Table(name, header, rows, lines, delimiter)
+    table = Table(name, header, rows, lines, delimiter, header_line)
+    if header_line == 0:
+        table.left_out.update(j for j, h in enumerate(header) if not h)
+    return table
 
 
-def _check_header(cells: list[str], name: str, line: int) -> list[str]:
-    if all(_is_number(c) for c in cells):
-        raise DataError(f"{name}:{line}: no header row (the first row is numbers)")
-    for j, c in enumerate(cells):
-        if not c:
-            raise DataError(f"{name}:{line}: column {j + 1} has an empty name")
+def _is_data(cells: list[str]) -> bool:
+    """A row that is data, not a header: more than half of its non-empty cells are numbers."""
+    filled = [c for c in cells if c]
+    return 2 * sum(_is_number(c) for c in filled) > len(filled)
+
+
+def _check_header(cells: list[str], name: str, line: int, names: Sequence[str] | None) -> list[str]:
+    if _is_data(cells):
+        if names is None:
+            raise DataError(
+                f"{name}:{line}: no header row (the first row is data); name the file's "
+                "columns, in order, with columns=NAME,... (ros2 topic echo --csv writes none)"
+            )
+        if len(names) > len(cells):
+            raise DataError(
+                f"{name}:{line}: no header row, and columns names {len(names)} columns; "
+                f"the rows have {len(cells)} fields"
+            )
+        cells = [n if n != "-" else "" for n in names] + [""] * (len(cells) - len(names))
+    else:
+        for j, c in enumerate(cells):
+            if not c and j > 0:  # an unnamed first column is a pandas index (csv_exports)
+                raise DataError(f"{name}:{line}: column {j + 1} has an empty name")
     seen = set()
     for c in cells:
-        if c in seen:
+        if c in seen and c:
             raise DataError(f"{name}:{line}: duplicate column name {c!r}")
         seen.add(c)
     return cells
@@ -144,12 +190,16 @@ def _looks_numeric(s: str) -> bool:
     return True
 
 
-def _find(header: list[str], wanted: str) -> int | None:
-    """Index of ``wanted`` in ``header``: exact match first, then case-insensitive."""
-    if wanted in header:
-        return header.index(wanted)
-    low = [h.lower() for h in header]
-    return low.index(wanted.lower()) if wanted.lower() in low else None
+def _find(table: Table, wanted: str) -> int | None:
+    """Index of column ``wanted``: exact match first, then case-insensitive; the names as
+    shown, then as written (``field.position0`` for a column shown as its joint)."""
+    for names in (table.header, table.raw):
+        if wanted in names:
+            return names.index(wanted)
+        low = [h.lower() for h in names]
+        if wanted.lower() in low:
+            return low.index(wanted.lower())
+    return None
 
 
 def numeric_column(table: Table, j: int, rows: Sequence[int] | None = None) -> np.ndarray:
@@ -201,19 +251,20 @@ def resolve_columns(
     time_index, demo_index, dim_indices, skipped_text_columns
     """
     header, name = table.header, table.name
-    cols = ", ".join(header)
+    cols = ", ".join(h for h in header if h)
     if time_column is not None:
-        ti = _find(header, time_column)
+        ti = _find(table, time_column)
         if ti is None:
             raise DataError(f"{name}: no time column {time_column!r}; columns: {cols}")
     else:
-        ti = next((i for w in TIME_COLUMNS if (i := _find(header, w)) is not None), None)
+        looked = (*TIME_COLUMNS, ROSTOPIC_TIME)
+        ti = next((i for w in looked if (i := _find(table, w)) is not None), None)
         if ti is None:
             raise DataError(
                 f"{name}: no time column (looked for 't', 'time', 'timestamp'; "
-                f"pass time_column); columns: {cols}"
+                f"pass time_column=NAME); columns: {cols}"
             )
-    di = _find(header, DEMO_COLUMN)
+    di = _find(table, DEMO_COLUMN)
     if di == ti:
         di = None
     skipped: list[str] = []
@@ -222,7 +273,7 @@ def resolve_columns(
             columns = [c.strip() for c in columns.split(",") if c.strip()]
         dims = []
         for c in columns:
-            j = _find(header, c)
+            j = _find(table, c)
             if j is None:
                 raise DataError(f"{name}: no column {c!r}; columns: {cols}")
             if j in (ti, di):
@@ -236,7 +287,7 @@ def resolve_columns(
     else:
         dims = []
         for j in range(len(header)):
-            if j in (ti, di):
+            if j in (ti, di) or j in table.left_out:
                 continue
             if _is_text_column(table, j):
                 skipped.append(header[j])
@@ -281,12 +332,54 @@ def _check_order(
     return kept, t.shape[0] - kept.shape[0]
 
 
+def _split(columns: Sequence[str] | str | None) -> list[str] | None:
+    if isinstance(columns, str):
+        return [c.strip() for c in columns.split(",") if c.strip()]
+    return None if columns is None else list(columns)
+
+
+def _tool_table(
+    text: str, name: str, delimiter: str | None, columns: Sequence[str] | str | None
+) -> tuple[Table, list[str] | None, str | None, list[str]]:
+    """The table with the conventions of the tool that wrote it applied (:mod:`csv_exports`).
+
+    Returns the table, the dimension ``columns`` (None for a file without a header, whose
+    ``columns`` name its columns instead), the time unit its format implies, and the notes
+    that say what was recognised.
+    """
+    cols = _split(columns)
+    table = parse_table(text, name, delimiter, cols)
+    if table.header_line == 0:
+        cols = None
+    notes = unnamed_first_column(table, TIME_COLUMNS)
+    rostopic = rostopic_columns(table)
+    notes += stamp_pair_as_time(table, TIME_COLUMNS)
+    return table, cols, "ns" if rostopic else None, notes
+
+
+def _seconds(
+    table: Table, ti: int, time_unit: str | None, notes: list[str]
+) -> tuple[np.ndarray, str]:
+    """The time column in seconds and its unit: as given, else detected (with a note)."""
+    t = numeric_column(table, ti)
+    if time_unit is None:
+        found = detect_time_unit(t)
+        time_unit = "s"
+        if found is not None:
+            time_unit, why = found
+            notes.append(
+                f"{table.name}: time column {table.header[ti]!r} read as {why} "
+                "(time_unit overrides)"
+            )
+    return t / TIME_UNITS[time_unit], time_unit
+
+
 def read_csv(
     path: PathOrStream,
     *,
     columns: Sequence[str] | None = None,
     time_column: str | None = None,
-    time_unit: str = "s",
+    time_unit: str | None = None,
     dedupe: bool = False,
     delimiter: str | None = None,
     _data: bytes | str | None = None,
@@ -302,13 +395,20 @@ def read_csv(
         Dimension columns, in this order. Default: every numeric column except the time and
         ``demo`` columns (columns holding no number at all, e.g. labels, are skipped).
         Columns ``x y z qw qx qy qz`` in any order make a pose demo, stored in that order
-        (``meta['kind'] == 'pose'``).
+        (``meta['kind'] == 'pose'``). A file without a header row (``ros2 topic echo
+        --csv``): the names of its columns, in order (see :func:`parse_table`).
     time_column : str, optional
         Name of the time column. Default: the first of ``t``, ``time``, ``timestamp``
-        (case-insensitive).
-    time_unit : {'s', 'ms', 'us', 'ns'}
+        (case-insensitive), else ``%time`` (``rostopic echo -p``) or a ``sec``,
+        ``nanosec`` pair (:mod:`dmpctl.io.csv_exports`).
+    time_unit : {'s', 'ms', 'us', 'ns'}, optional
         Unit of the time column; times are returned in float seconds, as written (not
-        shifted to start at 0).
+        shifted to start at 0). Default: ``ns`` for ``rostopic echo -p``'s ``%time``, else
+        detected (:func:`~dmpctl.io.csv_exports.detect_time_unit`: seconds unless the
+        values say otherwise), with a :class:`~dmpctl.errors.DmpctlNote`.
+
+    Tools' exports are recognised (:mod:`dmpctl.io.csv_exports`): a pandas index, the
+    columns of ``rostopic echo -p``; what was recognised is said in a DmpctlNote.
     dedupe : bool
         Drop rows that repeat the previous timestamp (keeping the first) instead of failing.
     delimiter : str, optional
@@ -320,17 +420,21 @@ def read_csv(
         One per value of the ``demo`` column (one if there is none); ``t`` shape
         (n_steps,), ``y`` shape (n_steps, n_dims).
     """
-    if time_unit not in TIME_UNITS:
+    if time_unit is not None and time_unit not in TIME_UNITS:
         raise UsageError(f"time unit must be one of s, ms, us, ns; got {time_unit!r}")
     if _data is None:
         _data, _name = load_source(path)
     name = _name or "<stream>"
-    table = parse_table(decode_text(_data, name), name, delimiter)
+    table, columns, implied, notes = _tool_table(decode_text(_data, name), name, delimiter, columns)
     ti, di, dims, skipped = resolve_columns(table, columns, time_column)
     if {table.header[j] for j in dims} == set(POSE_NAMES):
         # a pose in any column order (e.g. ROS's qx qy qz qw) is stored x y z qw qx qy qz
         dims = [next(j for j in dims if table.header[j] == n) for n in POSE_NAMES]
-    t_all = numeric_column(table, ti) / TIME_UNITS[time_unit]
+    t_all, time_unit = _seconds(table, ti, time_unit or implied, notes)
+    if implied == "ns":
+        notes.insert(0, rostopic_note(table, ti, dims, time_unit))
+    for note in notes:
+        warnings.warn(note, DmpctlNote, stacklevel=2)
     y_all = np.column_stack([numeric_column(table, j) for j in dims])
     names = tuple(table.header[j] for j in dims)
     groups: dict[str, list[int]] = {}

@@ -27,6 +27,12 @@ from dmpctl.io.common import QUAT_NAMES
 
 #: Default Savitzky-Golay window, seconds: keeps motion content below about 10 Hz.
 SMOOTH_WINDOW_S = 0.1
+#: A dimension within this fraction of its extent of a straight line (in time or in sample
+#: number) all along the demo is a counter or a stamp, not a movement.
+STRAIGHT_FRACTION = 1e-3
+#: A dimension whose largest magnitude is this many times the median of the others' is
+#: far outside their scale (a stamp, or a unit mix-up).
+SCALE_RATIO = 1e3
 
 
 def _where(demo: Demo) -> str:
@@ -260,6 +266,53 @@ def smooth(demo: Demo, window: int | None = None, order: int = 3) -> Demo:
     y = savgol_filter(demo.y, window, order, axis=0, mode="interp")
     y = _normalize(np.ascontiguousarray(y), quaternion_columns(demo))
     return _derived(demo, demo.t, y, f"smooth(window={window}, order={order})")
+
+
+def dimension_warnings(demo: Demo) -> list[str]:
+    """One message per dimension that is probably no degree of freedom of the movement.
+
+    Constant (``ptp(y) == 0``); monotone and straight like a counter or a time stamp
+    (strictly monotone and ``max|y - (a + b t)| <= STRAIGHT_FRACTION * ptp(y)`` for ``t``
+    the time or the sample number); or far outside the other dimensions' scale
+    (``max|y| > SCALE_RATIO * median_k max|y_k|`` over the others). Quaternion
+    components are not checked: a constant one is an ordinary rotation.
+    """
+    qi = set(quaternion_columns(demo) or ())
+    mag = np.abs(demo.y).max(axis=0)
+    out = []
+    for j, name in enumerate(demo.names):
+        if j in qi:
+            continue
+        y = demo.y[:, j]
+        others = np.delete(mag, [j, *qi])
+        what = None
+        if np.ptp(y) == 0:
+            what = f"is constant ({y[0]:g})"
+        elif _straight_and_monotone(demo.t, y):
+            what = "changes at a steady rate all along, like a counter or a time stamp"
+        elif others.size and mag[j] > SCALE_RATIO * max(float(np.median(others)), 1e-12):
+            what = (
+                f"reaches {mag[j]:.3g}, over {SCALE_RATIO:g} times the other dimensions' "
+                f"scale ({float(np.median(others)):.3g})"
+            )
+        if what is not None:
+            out.append(
+                f"{_where(demo)}dimension {name!r} {what}; is it meant to be learned? "
+                "(columns=NAME,... selects the dimensions)"
+            )
+    return out
+
+
+def _straight_and_monotone(t: np.ndarray, y: np.ndarray) -> bool:
+    dy = np.diff(y)
+    if not ((dy > 0).all() or (dy < 0).all()):
+        return False
+    tol = STRAIGHT_FRACTION * np.ptp(y)
+    for x in (t, np.arange(y.shape[0], dtype=float)):
+        line = np.polyval(np.polyfit(x - x[0], y, 1), x - x[0])
+        if np.abs(y - line).max() <= tol:
+            return True
+    return False
 
 
 def prepare(

@@ -33,7 +33,7 @@ def read_demos(
     columns: Sequence[str] | None = None,
     joints: Sequence[str] | None = None,
     time_column: str | None = None,
-    time_unit: str = "s",
+    time_unit: str | None = None,
     time_source: str = "header",
     split_gap: float | None = None,
     dedupe: bool = False,
