@@ -93,7 +93,11 @@ def test_learn_segment_text_output(tmp_path):
     r = run("learn", "--library", tmp_path / "l.h5", POUR, "--segment", "auto", "--name", "p")
     assert r.exit_code == 0, r.stderr
     assert r.stdout == ""  # messages go to stderr
-    lines = r.stderr.splitlines()
+    warning, *lines = r.stderr.splitlines()
+    assert warning == (
+        f"Warning: {POUR}: dimension 'panda_joint5' is constant (0); is it meant to be "
+        "learned? (--columns NAME,... selects the dimensions)"
+    )
     assert len(lines) == 7 and lines[0].startswith("stored p.1: discrete, 7 dims")
     assert lines[-1].startswith("stored task p: 6 steps, 10.000 s, reproduces the demonstration")
 
@@ -120,7 +124,8 @@ def test_learn_segment_at_times(tmp_path):
 )
 def test_learn_segment_usage_errors(tmp_path, args, message):
     r = run("learn", "--library", tmp_path / "l.h5", POUR, *args)
-    assert r.exit_code == 2 and r.stderr.startswith(message)
+    # pour.csv's joint 5 does not move: read before --rest-speed is checked, it is warned about
+    assert r.exit_code == 2 and r.stderr.splitlines()[-1].startswith(message)
     assert not (tmp_path / "l.h5").exists()
 
 

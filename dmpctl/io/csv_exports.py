@@ -3,8 +3,8 @@
 :func:`dmpctl.io.csv.read_csv` calls these on the parsed :class:`~dmpctl.io.csv.Table`:
 
 - :func:`unnamed_first_column`: ``DataFrame.to_csv`` writes the index first, under an empty
-  name. An index ``0, 1, 2, ...`` is dropped; a ``DatetimeIndex`` becomes the time (seconds
-  since the epoch, naive dates read as UTC).
+  name. An integer index (``0, 1, 2, ...``, or what filtering left of it) is dropped; a
+  ``DatetimeIndex`` becomes the time (seconds since the epoch, naive dates read as UTC).
 - :func:`rostopic_columns`: ``rostopic echo -p`` (ROS 1) writes a header ``%time,field.a,
   field.b.c,...``, ``%time`` in integer nanoseconds. ``%time`` is the time;
   ``field.position<k>`` is named after ``field.name<k>``; ``field.header.*``, velocities,
@@ -71,14 +71,14 @@ def _dates(cells: list[str]) -> np.ndarray | None:
 def unnamed_first_column(table, time_names: tuple[str, ...]) -> list[str]:
     """Drop or convert a pandas index (an unnamed first column) in place; the notes to show.
 
-    ``0, 1, 2, ...`` is dropped silently. Dates become the column ``time`` (if no column of
-    ``time_names`` exists, else they are dropped). Anything else: DataError, the column's
-    name is missing.
+    Integers (``0, 1, 2, ...``; or what filtering, slicing or ``pd.concat`` left of it) are
+    dropped silently. Dates become the column ``time`` (if no column of ``time_names``
+    exists, else they are dropped). Anything else: DataError, the column's name is missing.
     """
     if not table.header or table.header[0] != "":
         return []
     cells = table.column(0)
-    if all(c == str(k) for k, c in enumerate(cells)):
+    if all(re.fullmatch(r"\d+", c) for c in cells):
         _drop(table, 0)
         return []
     seconds = _dates(cells)
@@ -119,7 +119,7 @@ def rostopic_columns(table) -> bool:
     used = [j for j in range(1, len(header)) if j not in table.left_out]
     names = _joint_names(table)
     short = _short_names(header, used)
-    for j in used:
+    for j in range(1, len(header)):
         header[j] = names.get(j) or short.get(j) or header[j].removeprefix(_FIELD)
     return True
 

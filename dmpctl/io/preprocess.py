@@ -273,34 +273,35 @@ def dimension_warnings(demo: Demo) -> list[str]:
 
     Constant (``ptp(y) == 0``); monotone and straight like a counter or a time stamp
     (strictly monotone and ``max|y - (a + b t)| <= STRAIGHT_FRACTION * ptp(y)`` for ``t``
-    the time or the sample number); or far outside the other dimensions' scale
-    (``max|y| > SCALE_RATIO * median_k max|y_k|`` over the others). Quaternion
+    the time or the sample number); or, among the others, far outside the other
+    dimensions' scale (``max|y| > SCALE_RATIO * median_k max|y_k|``). Quaternion
     components are not checked: a constant one is an ordinary rotation.
     """
     qi = set(quaternion_columns(demo) or ())
-    mag = np.abs(demo.y).max(axis=0)
-    out = []
-    for j, name in enumerate(demo.names):
+    what: dict[int, str] = {}
+    for j in range(demo.n_dims):
+        y = demo.y[:, j]
         if j in qi:
             continue
-        y = demo.y[:, j]
-        others = np.delete(mag, [j, *qi])
-        what = None
         if np.ptp(y) == 0:
-            what = f"is constant ({y[0]:g})"
+            what[j] = f"is constant ({y[0]:g})"
         elif _straight_and_monotone(demo.t, y):
-            what = "changes at a steady rate all along, like a counter or a time stamp"
-        elif others.size and mag[j] > SCALE_RATIO * max(float(np.median(others)), 1e-12):
-            what = (
+            what[j] = "changes at a steady rate all along, like a counter or a time stamp"
+    mag = np.abs(demo.y).max(axis=0)
+    rest = [j for j in range(demo.n_dims) if j not in qi and j not in what]
+    for j in rest:
+        others = [mag[k] for k in rest if k != j]
+        scale = float(np.median(others)) if others else 0.0
+        if others and mag[j] > SCALE_RATIO * max(scale, 1e-12):
+            what[j] = (
                 f"reaches {mag[j]:.3g}, over {SCALE_RATIO:g} times the other dimensions' "
-                f"scale ({float(np.median(others)):.3g})"
+                f"scale ({scale:.3g})"
             )
-        if what is not None:
-            out.append(
-                f"{_where(demo)}dimension {name!r} {what}; is it meant to be learned? "
-                "(columns=NAME,... selects the dimensions)"
-            )
-    return out
+    return [
+        f"{_where(demo)}dimension {demo.names[j]!r} {what[j]}; is it meant to be learned? "
+        "(columns=NAME,... selects the dimensions)"
+        for j in sorted(what)
+    ]
 
 
 def _straight_and_monotone(t: np.ndarray, y: np.ndarray) -> bool:
