@@ -29,7 +29,7 @@ def provenance(demos: Sequence, options: Mapping[str, Any]) -> dict:
     sources = []
     for d in demos:
         entry = {"source": d.source}
-        for key in ("path", "sha256", "topic", "columns", "type", "demo"):
+        for key in ("path", "sha256", "topic", "columns", "type", "demo", "time_unit"):
             if key in d.meta:
                 entry[key] = d.meta[key]
         sources.append(entry)
