@@ -374,6 +374,27 @@ def _seconds(
     return t / TIME_UNITS[time_unit], time_unit
 
 
+def _row_groups(table: Table, di: int | None) -> dict[str, list[int]]:
+    """Row indices per value of the demo column (in order of first appearance)."""
+    if di is None:
+        return {"": list(range(len(table.rows)))}
+    groups: dict[str, list[int]] = {}
+    for i, r in enumerate(table.rows):
+        groups.setdefault(r[di], []).append(i)
+    return groups
+
+
+def _units(table: Table, kind: str, y: np.ndarray) -> tuple[str, ...]:
+    """The units of a pose demo (its quaternions checked non-zero), else none."""
+    if kind != "pose":
+        return ()
+    zero = np.linalg.norm(y[:, 3:], axis=1) < 1e-9
+    if zero.any():
+        line = table.lines[int(np.argmax(zero))]
+        raise DataError(f"{table.name}:{line}: the quaternion (qw, qx, qy, qz) is zero")
+    return POSE_UNITS
+
+
 def read_csv(
     path: PathOrStream,
     *,
@@ -437,23 +458,11 @@ def read_csv(
         warnings.warn(note, DmpctlNote, stacklevel=2)
     y_all = np.column_stack([numeric_column(table, j) for j in dims])
     names = tuple(table.header[j] for j in dims)
-    groups: dict[str, list[int]] = {}
-    if di is None:
-        groups[""] = list(range(len(table.rows)))
-    else:
-        for i, r in enumerate(table.rows):
-            groups.setdefault(r[di], []).append(i)
     kind = kind_of_names(names)
-    units: tuple[str, ...] = ()
-    if kind == "pose":
-        units = POSE_UNITS
-        zero = np.linalg.norm(y_all[:, 3:], axis=1) < 1e-9
-        if zero.any():
-            line = table.lines[int(np.argmax(zero))]
-            raise DataError(f"{name}:{line}: the quaternion (qw, qx, qy, qz) is zero")
+    units = _units(table, kind, y_all)
     sha = sha256_of(_data)
     demos = []
-    for label, idx in groups.items():
+    for label, idx in _row_groups(table, di).items():
         t = t_all[idx]
         kept, dropped = _check_order(table, t, idx, ti, dedupe)
         rows = np.asarray(idx)[kept]

@@ -43,7 +43,10 @@ UNIT_WORDS = {"s": "seconds", "ms": "milliseconds", "us": "microseconds", "ns": 
 
 ROSTOPIC_TIME = "%time"
 _FIELD = "field."
-_LEFT_OUT = re.compile(r"^field\.(header\.|.*(velocity|effort|covariance)\d*$|(.*\.)?name\d+$)")
+#: Columns no dimension is made of unless asked for: stamps, names, rates, forces, layouts.
+_LEFT_OUT = re.compile(
+    r"^field\.(header\.|layout\.|.*(velocity|effort|covariance)\d*$|(.*\.)?name\d+$)"
+)
 _SHORT = {
     "position": {"x": "x", "y": "y", "z": "z"},
     "translation": {"x": "x", "y": "y", "z": "z"},
