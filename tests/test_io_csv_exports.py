@@ -275,9 +275,16 @@ def test_ros2_echo_csv_named_by_columns(tmp_path):
     assert d.names == ("x", "z") and len(notes) == 1
     with pytest.raises(
         DataError,
-        match=exact(f"{p}:1: no header row, and columns names 11 columns; the rows have 10 fields"),
+        match=exact(
+            f"{p}:1: no header row, and columns=NAME,... names 11 columns; the rows have 10 fields"
+        ),
     ):
         read_demos(p, columns=names + ",extra")
+    r = run("learn", p, "--name", "x", "--columns", names + ",extra", "--library", tmp_path / "l")
+    assert r.exit_code == 1 and r.stderr == (
+        f"Error: {p}:1: no header row, and --columns NAME,... names 11 columns; "
+        "the rows have 10 fields\n"
+    )
 
 
 # --- time units ---------------------------------------------------------------------------

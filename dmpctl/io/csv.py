@@ -149,7 +149,7 @@ def _check_header(cells: list[str], name: str, line: int, names: Sequence[str] |
             )
         if len(names) > len(cells):
             raise DataError(
-                f"{name}:{line}: no header row, and columns names {len(names)} columns; "
+                f"{name}:{line}: no header row, and columns=NAME,... names {len(names)} columns; "
                 f"the rows have {len(cells)} fields"
             )
         cells = [n if n != "-" else "" for n in names] + [""] * (len(cells) - len(names))
