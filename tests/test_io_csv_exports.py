@@ -273,6 +273,10 @@ def test_ros2_echo_csv_named_by_columns(tmp_path):
     # fewer names leave the rest out; "-" leaves one out
     ((d,), notes) = notes_of(read_demos, p, columns="sec,nanosec,-,x,-,z")
     assert d.names == ("x", "z") and len(notes) == 1
+    # an unnamed first column of a file without a header is left out, not taken for an index
+    ((d,), notes) = notes_of(read_demos, p, columns="-,nanosec,frame,x,y", time_column="y")
+    assert d.names == ("nanosec", "x") and notes == []
+    np.testing.assert_allclose(d.t, 0.2 * T)
     with pytest.raises(
         DataError,
         match=exact(

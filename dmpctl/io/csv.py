@@ -339,21 +339,29 @@ def _split(columns: Sequence[str] | str | None) -> list[str] | None:
 
 
 def _tool_table(
-    text: str, name: str, delimiter: str | None, columns: Sequence[str] | str | None
+    text: str,
+    name: str,
+    delimiter: str | None,
+    columns: Sequence[str] | str | None,
+    time_column: str | None,
 ) -> tuple[Table, list[str] | None, str | None, list[str]]:
     """The table with the conventions of the tool that wrote it applied (:mod:`csv_exports`).
 
     Returns the table, the dimension ``columns`` (None for a file without a header, whose
     ``columns`` name its columns instead), the time unit its format implies, and the notes
-    that say what was recognised.
+    that say what was recognised. A ``sec``, ``nanosec`` pair is the time only when no
+    ``time_column`` is given.
     """
     cols = _split(columns)
     table = parse_table(text, name, delimiter, cols)
+    notes: list[str] = []
     if table.header_line == 0:
-        cols = None
-    notes = unnamed_first_column(table, TIME_COLUMNS)
+        cols = None  # the names were the header; an unnamed column is one left out
+    else:
+        notes += unnamed_first_column(table, TIME_COLUMNS)
     rostopic = rostopic_columns(table)
-    notes += stamp_pair_as_time(table, TIME_COLUMNS)
+    if time_column is None:
+        notes += stamp_pair_as_time(table, TIME_COLUMNS)
     return table, cols, "ns" if rostopic else None, notes
 
 
@@ -446,7 +454,8 @@ def read_csv(
     if _data is None:
         _data, _name = load_source(path)
     name = _name or "<stream>"
-    table, columns, implied, notes = _tool_table(decode_text(_data, name), name, delimiter, columns)
+    text = decode_text(_data, name)
+    table, columns, implied, notes = _tool_table(text, name, delimiter, columns, time_column)
     ti, di, dims, skipped = resolve_columns(table, columns, time_column)
     if {table.header[j] for j in dims} == set(POSE_NAMES):
         # a pose in any column order (e.g. ROS's qx qy qz qw) is stored x y z qw qx qy qz
