@@ -9,6 +9,7 @@ $PY bench/bench_core.py
 $PY bench/bench_cli.py
 $PY bench/bench_io.py | $PY bench/section.py io "Demonstration reading (issue 3)" "$PY bench/bench_io.py"
 $PY bench/bench_library.py | $PY bench/section.py library "Library (issue 4)" "$PY bench/bench_library.py"
+$PY bench/bench_csv_exports.py | $PY bench/section.py csv_exports "CSV exports (issue 14)" "$PY bench/bench_csv_exports.py"
 $PY bench/bench_kinds.py
 $PY bench/bench_obstacles.py
 $PY bench/bench_placement.py
