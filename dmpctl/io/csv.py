@@ -269,8 +269,7 @@ def resolve_columns(
         di = None
     skipped: list[str] = []
     if columns is not None:
-        if isinstance(columns, str):
-            columns = [c.strip() for c in columns.split(",") if c.strip()]
+        columns = _split(columns)
         dims = []
         for c in columns:
             j = _find(table, c)
