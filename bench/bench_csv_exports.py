@@ -18,10 +18,8 @@ from __future__ import annotations
 import argparse
 import os
 import platform
-import statistics
 import sys
 import tempfile
-import time
 import warnings
 
 import numpy as np
@@ -58,15 +56,6 @@ def write_plain(path: str, t: np.ndarray, y: np.ndarray) -> None:
     df.to_csv(path)  # with pandas' index, which the reader ignores
 
 
-def median_time(fn, repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rows", type=int, default=100_000)
@@ -74,6 +63,8 @@ def main(argv=None) -> int:
     ap.add_argument("--learn-rows", type=int, default=401, help="rows of the learned demo")
     args = ap.parse_args(argv)
     warnings.simplefilter("ignore")  # the notes, once per call
+
+    from bench_library import wall  # the median wall time (bench/ is on sys.path)
 
     from dmpctl.io import read_demos
     from dmpctl.learning import LearnOptions, fit, fit_quality, read_file
@@ -87,7 +78,7 @@ def main(argv=None) -> int:
         for label, path in (("rostopic echo -p", ros), ("plain (pandas)", plain)):
             (d,) = read_demos(path)
             assert d.names == tuple(JOINTS) and d.n_steps == args.rows
-            sec = median_time(lambda p=path: read_demos(p), args.repeat)
+            sec = wall(lambda p=path: read_demos(p), args.repeat)
             mb = os.path.getsize(path) / 1e6
             print(
                 f"read_demos {label:17s} {args.rows} rows, {mb:6.2f} MB: {sec:.3f} s "
