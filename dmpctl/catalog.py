@@ -25,19 +25,44 @@ def created_timestamp() -> str:
 
 
 def provenance(demos: Sequence, options: Mapping[str, Any]) -> dict:
-    """Where a primitive came from: its demonstrations and the learn options."""
+    """Where a primitive came from: its demonstrations and the learn options.
+
+    A source records the frame its messages were recorded in (``frame_id``) and when the
+    demonstration started (``start``: ``{"sec", "nanosec"}`` since the epoch, the
+    recording's start plus the first kept sample's time) when its reader knows them.
+    """
     sources = []
     for d in demos:
         entry = {"source": d.source}
-        for key in ("path", "sha256", "topic", "columns", "type", "demo"):
+        for key in ("path", "sha256", "topic", "columns", "type", "demo", "frame_id"):
             if key in d.meta:
                 entry[key] = d.meta[key]
+        if "t0_ns" in d.meta and d.n_steps:
+            start = int(d.meta["t0_ns"]) + round(float(d.t[0]) * 1e9)
+            entry["start"] = {"sec": start // 10**9, "nanosec": start % 10**9}
         sources.append(entry)
     return {
         "sources": sources,
         "options": dict(options),
         "dmpctl_version": __version__,
     }
+
+
+def recorded_origin(meta: Mapping[str, Any]) -> tuple[str | None, int | None]:
+    """``(frame_id, start in ns since the epoch)`` of a primitive's first demonstration.
+
+    Read from the provenance of a record's ``meta``: the first source that names a frame,
+    and the first that has a start; None for what no source records (a CSV file has
+    neither, nor has a primitive stored before dmpctl recorded them).
+    """
+    sources = (meta.get("provenance") or {}).get("sources") or []
+    frame = next((s["frame_id"] for s in sources if isinstance(s.get("frame_id"), str)), None)
+    start = next((s["start"] for s in sources if isinstance(s.get("start"), dict)), None)
+    try:
+        ns = None if start is None else int(start["sec"]) * 10**9 + int(start["nanosec"])
+    except (KeyError, TypeError, ValueError):
+        ns = None  # written by another tool: no start rather than a wrong one
+    return frame or None, ns
 
 
 def record_from_primitive(prim, *, meta: Mapping[str, Any]):

@@ -430,4 +430,4 @@ def test_stdout_is_for_one_output(pour_lib):
     assert r.exit_code == 2
     assert r.stderr == "Error: -o - and --json cannot both write to stdout\n"
     r = run("compose", "--library", pour_lib, "pour", "-o", "x.txt")
-    assert r.exit_code == 2 and r.stderr == "Error: x.txt: output must be .csv or .mcap\n"
+    assert r.exit_code == 2 and r.stderr == "Error: x.txt: output must be .csv, .mcap or .yaml\n"

@@ -98,7 +98,7 @@ def test_rollout_to_files(built_library, tmp_path):
         ),
         (["arm_reach", "--dt", "0"], 2, "--dt must be positive"),
         (["arm_reach", "--duration", "1", "--tau", "2"], 2, "give --duration or --tau, not both"),
-        (["arm_reach", "-o", "x.txt"], 2, "x.txt: output must be .csv or .mcap"),
+        (["arm_reach", "-o", "x.txt"], 2, "x.txt: output must be .csv, .mcap or .yaml"),
     ],
 )
 def test_bad_rollout_input(built_library, args, code, message):

@@ -130,10 +130,10 @@ def test_joint_state_bad_input_writes_nothing(tmp_path):
 
 
 def test_writer_failure_midway_leaves_no_file(tmp_path, monkeypatch):
-    from mcap_ros2 import writer as ros2_writer
+    from mcap import writer as mcap_writer
 
     calls = []
-    original = ros2_writer.Writer.write_message
+    original = mcap_writer.Writer.add_message
 
     def failing(self, *a, **kw):
         calls.append(1)
@@ -141,7 +141,7 @@ def test_writer_failure_midway_leaves_no_file(tmp_path, monkeypatch):
             raise OSError("disk full")
         return original(self, *a, **kw)
 
-    monkeypatch.setattr(ros2_writer.Writer, "write_message", failing)
+    monkeypatch.setattr(mcap_writer.Writer, "add_message", failing)
     t, pos = _traj()
     with pytest.raises(OSError, match="disk full"):
         write_joint_state_mcap(tmp_path / "js.mcap", t, pos)

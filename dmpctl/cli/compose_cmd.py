@@ -15,6 +15,7 @@ from dmpctl.cli.options import (
     trajectory_output_options,
 )
 from dmpctl.cli.outputs import guard_outputs
+from dmpctl.cli.ros_options import ros_output_options
 
 TASKS = {"namespace": "tasks"}
 
@@ -64,6 +65,7 @@ def _file_source(path: str) -> dict:
 @click.command("compose")
 @click.argument("task", shell_complete=name_completer("tasks", files=True))
 @trajectory_output_options
+@ros_output_options
 @click.option("--save", "save_name", metavar="NAME", help="Store the task in the library as NAME.")
 @click.option("--replace", is_flag=True, help="With --save: overwrite a stored task of that name.")
 @click.option("--tag", "tags", multiple=True, help="With --save: tag to store (repeatable).")
@@ -74,7 +76,7 @@ def _file_source(path: str) -> dict:
     flags={"as_json": "--json"},
     inputs={"task": "the task file", "demo_path": "the --demo file"},
 )
-def compose(task, output, rrd, demo_path, save_name, replace, tags, as_json, library_path):
+def compose(task, output, rrd, demo_path, save_name, replace, tags, as_json, library_path, **ros):
     """Roll a task out into one continuous trajectory.
 
     TASK is a task file (TOML, - for stdin) or the name of a task stored in the
@@ -90,14 +92,17 @@ def compose(task, output, rrd, demo_path, save_name, replace, tags, as_json, lib
       dmpctl compose examples/pour_new_cup.toml -o pour.csv --json
       dmpctl compose examples/pour_new_cup.toml --save pour_new_cup
       dmpctl compose pour --rrd pour.rrd --demo sample_data/pour.csv
+      dmpctl compose pour -o pour.mcap --message joint-trajectory --stamp now
     """
     from dmpctl.catalog import created_timestamp
     from dmpctl.cli.outputs import load_demo, output_kind
+    from dmpctl.cli.ros_options import RosOutput
     from dmpctl.storage import check_name
     from dmpctl.tasks.sequence import compose as run_task
     from dmpctl.tasks.store import save_task, task_meta
 
-    kind = output_kind(output, ("csv", "mcap"))
+    kind = output_kind(output, ("csv", "mcap", "yaml"))
+    ros = RosOutput.from_options(kind, **ros)
     lib = open_library(library_path)
     if save_name is not None and not replace and lib.exists(check_name(save_name), **TASKS):
         from dmpctl.storage import EntryExistsError
@@ -111,16 +116,8 @@ def compose(task, output, rrd, demo_path, save_name, replace, tags, as_json, lib
     summary = result.summary(save_name or label)
     if kind is None and not rrd and not as_json and save_name is None:
         kind, output = "csv", "-"
-    if kind == "csv":
-        from dmpctl.io.trajcsv import write_trajectory_csv
-        from dmpctl.io.writers import atomic_output
-
-        with atomic_output(output) as fh:
-            write_trajectory_csv(fh, traj)
-    elif kind == "mcap":
-        from dmpctl.io.writers import write_joint_state_mcap
-
-        write_joint_state_mcap(output, traj.t, traj.x, traj.v, names)
+    if kind is not None:
+        _write(kind, output, result, ros, lib, spec)
     if rrd:
         from dmpctl.viz.rerun_log import write_rrd
 
@@ -158,6 +155,22 @@ def compose(task, output, rrd, demo_path, save_name, replace, tags, as_json, lib
             f"acceleration {jumps['acceleration']:.3g}",
             err=True,
         )
+
+
+def _write(kind: str, output: str, result, ros, lib, spec) -> None:
+    """The composed trajectory to ``output``; the first step's recording gives the defaults."""
+    from dmpctl.catalog import recorded_origin
+    from dmpctl.cli.outputs import write_trajectory
+    from dmpctl.core.primitive import Rollout
+    from dmpctl.errors import UsageError
+
+    trajectory = kind == "yaml" or ros.message == "joint-trajectory"
+    if trajectory and result.points != result.names:
+        raise UsageError("a pose task's trajectory is not a joint trajectory: write it as .csv")
+    origin = (None, None)
+    if ros.needs_origin(kind):
+        origin = recorded_origin(lib.get(spec.steps[0].primitive).meta)
+    write_trajectory(kind, output, Rollout(result.trajectory, result.trajectory), ros, origin)
 
 
 COMMANDS = [compose]

@@ -36,9 +36,11 @@ def output_kind(path: str | None, allowed: tuple[str, ...]) -> str | None:
     if path == STDOUT:
         return "csv"
     ext = os.path.splitext(path)[1].lower().lstrip(".")
-    ext = {"hdf5": "h5"}.get(ext, ext)
+    ext = {"hdf5": "h5", "yml": "yaml"}.get(ext, ext)
     if ext not in allowed:
-        raise UsageError(f"{shown(path)}: output must be {' or '.join('.' + a for a in allowed)}")
+        exts = ["." + a for a in allowed]
+        listed = ", ".join(exts[:-1]) + " or " + exts[-1] if len(exts) > 1 else exts[0]
+        raise UsageError(f"{shown(path)}: output must be {listed}")
     return ext
 
 
@@ -228,10 +230,14 @@ def guard_outputs(
     return decorate
 
 
-def write_trajectory(kind: str, output: str, rollout) -> None:
-    """One rollout (:class:`~dmpctl.core.primitive.Rollout`) as CSV, or MCAP messages.
+def write_trajectory(kind: str, output: str, rollout, ros=None, origin=(None, None)) -> None:
+    """One rollout (:class:`~dmpctl.core.primitive.Rollout`) as CSV, MCAP or a goal YAML.
 
-    MCAP holds PoseStamped for a pose (a rollout with an orientation), else JointState.
+    MCAP holds PoseStamped for a pose (a rollout with an orientation), else a JointState
+    stream or, with ``ros.message == "joint-trajectory"``, one JointTrajectory; ``.yaml``
+    is a FollowJointTrajectory goal. ``ros`` (a :class:`~dmpctl.cli.ros_options.RosOutput`)
+    sets topic, frame, start and points; ``origin`` is ``(frame_id, start ns)`` of the
+    recording, the defaults of the frame and of an MCAP's start.
     """
     traj = rollout.traj
     if kind == "csv":
@@ -240,14 +246,39 @@ def write_trajectory(kind: str, output: str, rollout) -> None:
 
         with atomic_output(output) as fh:
             write_trajectory_csv(fh, traj)
-    elif rollout.orientation is not None:
-        from dmpctl.io.writers import write_pose_mcap
+        return
+    from dmpctl.cli.ros_options import RosOutput
+    from dmpctl.io import writers
 
-        write_pose_mcap(output, rollout.path.t, rollout.path.x, rollout.orientation)
+    ros = ros or RosOutput()
+    pose = rollout.orientation is not None
+    frame = next(f for f in (ros.frame_id, origin[0], "world" if pose else "") if f is not None)
+    start = ros.stamp_ns if ros.stamp_ns is not None else (origin[1] if kind == "mcap" else 0)
+    start = start or 0
+    if pose:
+        if kind != "mcap" or ros.message is not None:
+            what = "--message" if kind == "mcap" else "a .yaml goal (FollowJointTrajectory)"
+            raise UsageError(
+                f"{what} is for joint trajectories; a pose goes to .mcap (PoseStamped)"
+            )
+        topic = ros.topic or writers.DEFAULT_TOPICS["geometry_msgs/msg/PoseStamped"]
+        p = rollout.path
+        writers.write_pose_mcap(output, p.t, p.x, rollout.orientation, topic, frame, t0_ns=start)
+    elif kind == "mcap" and ros.message != "joint-trajectory":
+        topic = ros.topic or writers.DEFAULT_TOPICS["sensor_msgs/msg/JointState"]
+        writers.write_joint_state_mcap(
+            output, traj.t, traj.x, traj.v, traj.names, topic, frame_id=frame, t0_ns=start
+        )
     else:
-        from dmpctl.io.writers import write_joint_state_mcap
+        from dmpctl.io.jointtraj import DEFAULT_MAX_POINTS, joint_points, write_goal_yaml
 
-        write_joint_state_mcap(output, traj.t, traj.x, traj.v, traj.names)
+        n = DEFAULT_MAX_POINTS if ros.max_points is None else ros.max_points
+        points = joint_points(traj, stamp_ns=start, max_points=n)
+        if kind == "yaml":
+            write_goal_yaml(output, points, frame)
+        else:
+            topic = ros.topic or writers.DEFAULT_TOPICS["trajectory_msgs/msg/JointTrajectory"]
+            writers.write_joint_trajectory_mcap(output, points, topic, frame_id=frame)
 
 
 def load_demo(path: str):

@@ -18,6 +18,7 @@ from dmpctl.cli.options import (
 )
 from dmpctl.cli.outputs import guard_outputs
 from dmpctl.cli.rollout_options import pop_kind_values, request_from, request_options
+from dmpctl.cli.ros_options import ros_output_options
 from dmpctl.errors import LimitsExceeded
 
 
@@ -25,6 +26,7 @@ from dmpctl.errors import LimitsExceeded
 @click.argument("name", shell_complete=complete_primitives)
 @request_options
 @trajectory_output_options
+@ros_output_options
 @obstacle_options
 @limit_options
 @json_option
@@ -39,6 +41,11 @@ def rollout(
     output,
     rrd,
     demo_path,
+    message,
+    topic,
+    frame,
+    stamp,
+    max_points,
     obstacle_specs,
     obstacles_path,
     avoidance,
@@ -66,6 +73,13 @@ def rollout(
     for discrete primitives (joint or task space).
 
     \b
+    For a robot: -o traj.mcap --message joint-trajectory writes one
+    trajectory_msgs/JointTrajectory, -o goal.yaml a FollowJointTrajectory goal
+    (ros2 action send_goal /<controller>/follow_joint_trajectory
+    control_msgs/action/FollowJointTrajectory "$(cat goal.yaml)"); --topic,
+    --frame and --stamp set up the .mcap (default: the recording's frame and start).
+
+    \b
     Examples:
       dmpctl rollout arm_reach --goal panda_joint1=0.4 -o reach.csv
       dmpctl rollout s_1 --goal 0.03,0.02 --duration 2 --json
@@ -73,11 +87,15 @@ def rollout(
       dmpctl rollout wiping --cycles 10 --amplitude 1.5 -o wipe.csv
       dmpctl rollout ee_pose --goal z=0.3 --goal-quat 0,1,0,0 -o pose.mcap
       dmpctl rollout s_1 --obstacle 0.01,0.01,r=0.004 --json
+      dmpctl rollout arm_reach -o reach.mcap --message joint-trajectory --stamp now
+      dmpctl rollout arm_reach --goal panda_joint1=0.5 -o goal.yaml --max-points 50
     """
     from dmpctl.cli.outputs import output_kind, write_trajectory
+    from dmpctl.cli.ros_options import RosOutput, recorded_origin
     from dmpctl.jobs.rollout import roll
 
-    kind = output_kind(output, ("csv", "mcap"))
+    kind = output_kind(output, ("csv", "mcap", "yaml"))
+    ros = RosOutput.from_options(kind, message, topic, frame, stamp, max_points)
     options = pop_kind_values(kw)
     prim = load_primitive(library_path, name)
     limits = limits_from(prim, max_vel, max_acc)
@@ -87,7 +105,8 @@ def rollout(
     if kind is None and not rrd and not as_json:
         kind, output = "csv", "-"
     if kind is not None:
-        write_trajectory(kind, output, done.rollout)
+        origin = recorded_origin(library_path, name) if ros.needs_origin(kind) else (None, None)
+        write_trajectory(kind, output, done.rollout, ros, origin)
     if rrd:
         _write_rrd(rrd, name, done.rollout, demo_path, avoid)
     if as_json:

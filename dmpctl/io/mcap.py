@@ -354,7 +354,7 @@ def read_mcap(
     top = _open_topic(_data, name, topic)
     lt, ex = _decode(top, joints)
     samples = _samples(top, lt, ex, time_source=time_source, dedupe=dedupe, gap=gap)
-    return _demos(top, ex.names, samples, sha256_of(_data))
+    return _demos(top, ex, samples, sha256_of(_data))
 
 
 def _check_arguments(
@@ -532,10 +532,14 @@ def _segment_source(where: str, k: int, n_seg: int) -> str:
     return where if n_seg == 1 else f"{where} (segment {k + 1} of {n_seg})"
 
 
-def _demos(top: _Topic, names: tuple[str, ...], s: _Samples, sha: str) -> list[Demo]:
-    """One Demo per segment, ``t`` from 0 and the absolute start in ``meta['t0_ns']``."""
+def _demos(top: _Topic, ex, s: _Samples, sha: str) -> list[Demo]:
+    """One Demo per segment, ``t`` from 0 and the absolute start in ``meta['t0_ns']``.
+
+    ``meta['frame_id']``: the frame the messages were recorded in (the first message's
+    header frame id), when they name one.
+    """
     sc, ch, schema = top.scan, top.channel, top.schema
-    names = POSE_NAMES if top.kind == "pose" else names
+    names = POSE_NAMES if top.kind == "pose" else ex.names
     units = POSE_UNITS if top.kind == "pose" else ()
     n_seg = len(s.bounds) - 1
     demos = []
@@ -561,6 +565,8 @@ def _demos(top: _Topic, names: tuple[str, ...], s: _Samples, sha: str) -> list[D
         }
         if top.kind == "joint":
             meta["joints"] = list(names)
+        if ex.frame_id is not None:
+            meta["frame_id"] = ex.frame_id
         if s.dropped:
             meta["dropped_repeats"] = s.dropped
         if sc.error:

@@ -105,12 +105,15 @@ class Extracted:
         Header stamps in ns; None when the type or the messages carry none.
     y : array, shape (n_msgs, n_dims)
     names : tuple of str
+    frame_id : str or None
+        The first message's (in file order) frame id; None when it has none or it is empty.
     """
 
-    def __init__(self, stamps, y, names):
+    def __init__(self, stamps, y, names, frame_id: str | None = None):
         self.stamps = stamps
         self.y = y
         self.names = tuple(names)
+        self.frame_id = frame_id or None
 
 
 # --- message-definition check: is this the standard layout the bulk decoder assumes? ------
@@ -420,7 +423,24 @@ def extract(
             k = next(i for i, s in enumerate(stamps) if abs(s) >= _MAX_NS)
             ctx.fail(k, "timestamp out of range")
         st = np.array(stamps, dtype=np.int64)
-    return Extracted(st, y, names_out)
+    return Extracted(st, y, names_out, _frame_id(msgs[0]))
+
+
+def _frame_id(m) -> str | None:
+    """The frame id of a decoded message: ``header.frame_id`` or ``frame_id`` (PoseInFrame)."""
+    header = m.get("header") if isinstance(m, dict) else getattr(m, "header", None)
+    holder = m if header is None else header
+    f = holder.get("frame_id") if isinstance(holder, dict) else getattr(holder, "frame_id", None)
+    return f if isinstance(f, str) and f else None
+
+
+def _cdr_frame_id(data: bytes) -> str | None:
+    """The ``header.frame_id`` of a CDR message whose first field is a std_msgs/Header."""
+    try:
+        frame, _ = _cdr_string(data, 12, "<" if data[1] & 1 else ">")
+    except (ValueError, struct.error, IndexError):  # UnicodeDecodeError is a ValueError
+        return None
+    return frame or None
 
 
 def _joint_cdr(datas, ctx: MessageContext, joints) -> Extracted:
@@ -438,7 +458,7 @@ def _joint_cdr(datas, ctx: MessageContext, joints) -> Extracted:
         idx = jm.index(layout[3], layout[2], first)
         y[rows] = values[:, idx]
         stamps[rows] = _stamps_ns(sec, nsec)
-    return Extracted(stamps, y, jm.joints)
+    return Extracted(stamps, y, jm.joints, _cdr_frame_id(datas[0]))
 
 
 def _pose_cdr(datas, ctx: MessageContext) -> Extracted:
@@ -447,7 +467,7 @@ def _pose_cdr(datas, ctx: MessageContext) -> Extracted:
     for rows, _, values, sec, nsec in _bulk(datas, pose_layout, ctx.undecodable):
         y[rows] = values[:, [0, 1, 2, 6, 3, 4, 5]]  # x y z | qx qy qz qw -> qw first
         stamps[rows] = _stamps_ns(sec, nsec)
-    return Extracted(stamps, y, ())
+    return Extracted(stamps, y, (), _cdr_frame_id(datas[0]))
 
 
 # --- field getters per (kind, type): return (names, positions, stamp) or (values, stamp) ----

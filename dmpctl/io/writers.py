@@ -2,20 +2,31 @@
 
 Every writer goes through :func:`dmpctl.io.atomic.atomic_output` (re-exported here as
 ``atomic_output``): the destination is replaced only when the write succeeds.
+
+ROS 2 messages (JointState, PoseStamped, JointTrajectory) are written as rosbag2's MCAP
+storage plugin writes them: profile ``ros2``, schemas in ``ros2msg`` encoding holding the
+full message definition (every dependency after a line of 80 ``=``), ``cdr`` messages,
+publish time equal to log time, and channel metadata ``offered_qos_profiles`` (a YAML list
+of the QoS a publisher offered; here ROS 2's default: reliable, volatile, keep last 10)
+and ``topic_type_hash`` (the type's RIHS01 hash, as Iron and later record it). The
+definitions, hashes and CDR bytes come from rosbags' type store.
 """
 
 from __future__ import annotations
 
 import os
+import re
 from collections.abc import Sequence
 
 import numpy as np
 
 from dmpctl.core.validation import check_finite
-from dmpctl.errors import DataError
+from dmpctl.errors import DataError, UsageError
 from dmpctl.io.atomic import atomic_output
 
-# Full ros2msg definitions: mcap-ros2 needs every dependency block (80 '=' then MSG: name).
+# Full ros2msg definitions (every dependency block: 80 '=' then MSG: name), for writers of
+# test and sample files through mcap-ros2's writer; dmpctl's own writers take theirs from
+# rosbags' type store (the same text, but for the Quaternion's default values).
 _SEP = "=" * 80
 _HEADER_DEPS = f"""{_SEP}
 MSG: std_msgs/Header
@@ -87,8 +98,100 @@ def _array(a, n: int, d: int | None, what: str) -> np.ndarray:
     return a
 
 
-def _stamp(ns: int) -> dict:
-    return {"sec": int(ns // 1_000_000_000), "nanosec": int(ns % 1_000_000_000)}
+#: The QoS a ROS 2 publisher offers by default (rclcpp's ``QoS(10)``), in rosbag2's YAML
+#: (the integer enums of bag version 8, which every rosbag2 since Humble reads):
+#: keep last (1) 10, reliable (1), volatile (2), automatic liveliness (1), no deadline,
+#: lifespan or lease (rmw's infinite duration, 9223372036 s 854775807 ns).
+DEFAULT_QOS_PROFILES = """- history: 1
+  depth: 10
+  reliability: 1
+  durability: 2
+  deadline:
+    sec: 9223372036
+    nsec: 854775807
+  lifespan:
+    sec: 9223372036
+    nsec: 854775807
+  liveliness: 1
+  liveliness_lease_duration:
+    sec: 9223372036
+    nsec: 854775807
+  avoid_ros_namespace_conventions: false"""
+
+#: Default topics of the messages dmpctl writes.
+DEFAULT_TOPICS = {
+    "sensor_msgs/msg/JointState": "/dmpctl/joint_states",
+    "geometry_msgs/msg/PoseStamped": "/dmpctl/pose",
+    "trajectory_msgs/msg/JointTrajectory": "/dmpctl/joint_trajectory",
+}
+
+
+_NAME_TOKEN = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+
+
+def check_topic(topic: str) -> str:
+    """A ROS 2 topic name, made absolute (``joint_states`` -> ``/joint_states``).
+
+    Tokens of letters, digits and ``_``, not starting with a digit, separated by single
+    ``/`` (ROS 2's name rules; ``~`` and substitutions are for nodes, not for files).
+    """
+    name = "/" + topic[1:] if topic.startswith("/") else "/" + topic
+    if not all(_NAME_TOKEN.fullmatch(tok) for tok in name[1:].split("/")):
+        raise UsageError(
+            f"topic must be a ROS 2 name (tokens of letters, digits and _, not starting with "
+            f"a digit, separated by /), got {topic!r}"
+        )
+    return name
+
+
+def _typestore():
+    from rosbags.typesys import Stores, get_typestore
+
+    return get_typestore(Stores.ROS2_HUMBLE)
+
+
+def _header(ts, ns: int, frame_id: str):
+    sec, nanosec = divmod(int(ns), 1_000_000_000)
+    stamp = ts.types["builtin_interfaces/msg/Time"](sec=sec, nanosec=nanosec)
+    return ts.types["std_msgs/msg/Header"](stamp=stamp, frame_id=frame_id)
+
+
+def write_ros2_mcap(path: str | os.PathLike, topic: str, msgtype: str, messages) -> int:
+    """Write ``messages`` (pairs of a log time in ns and a message) on one ROS 2 channel.
+
+    The one MCAP channel writer: schema, channel and messages as rosbag2 writes them (see
+    the module's docstring). ``messages`` is an iterable of ``(log_time_ns, message)``
+    with each ``message`` a ``msgtype`` of rosbags' ROS 2 Humble type store, whose
+    ``builtin_interfaces``, ``std_msgs``, ``sensor_msgs``, ``geometry_msgs`` and
+    ``trajectory_msgs`` types match every later ROS 2 release's.
+
+    Returns
+    -------
+    int
+        Number of messages written.
+    """
+    from mcap.writer import CompressionType, Writer
+
+    from dmpctl.version import __version__
+
+    topic = check_topic(topic)
+    ts = _typestore()
+    msgdef, _ = ts.generate_msgdef(msgtype, ros_version=2)
+    n = 0
+    with atomic_output(path, "wb") as f:
+        w = Writer(f, compression=CompressionType.ZSTD)
+        w.start(profile="ros2", library=f"dmpctl {__version__}")
+        schema = w.register_schema(msgtype, "ros2msg", msgdef.encode())
+        metadata = {
+            "offered_qos_profiles": DEFAULT_QOS_PROFILES,
+            "topic_type_hash": ts.hash_rihs01(msgtype),
+        }
+        channel = w.register_channel(topic, "cdr", schema, metadata)
+        for n, (ns, msg) in enumerate(messages, start=1):
+            data = bytes(ts.serialize_cdr(msg, msgtype))
+            w.add_message(channel, log_time=ns, data=data, publish_time=ns, sequence=n - 1)
+        w.finish()
+    return n
 
 
 def write_joint_state_mcap(
@@ -97,7 +200,7 @@ def write_joint_state_mcap(
     position,
     velocity=None,
     names: Sequence[str] = (),
-    topic: str = "/dmpctl/joint_states",
+    topic: str = DEFAULT_TOPICS["sensor_msgs/msg/JointState"],
     *,
     frame_id: str = "",
     t0_ns: int = 0,
@@ -114,37 +217,37 @@ def write_joint_state_mcap(
     velocity : array, shape (n_steps, n_joints), optional
         Written as an empty list when None.
     names : sequence of str, length n_joints
-    topic : str
+    topic, frame_id : str
 
     Returns
     -------
     int
         Number of messages written.
     """
-    from mcap_ros2.writer import Writer
-
     ns = _times_ns(t, t0_ns)
     names = [str(n) for n in names]
     pos = _array(position, ns.shape[0], len(names) or None, "position")
     if not names:
         names = [f"joint{i + 1}" for i in range(pos.shape[1])]
     vel = None if velocity is None else _array(velocity, ns.shape[0], pos.shape[1], "velocity")
-    pos_l = pos.tolist()  # the ROS 2 writer rejects numpy arrays
-    vel_l = vel.tolist() if vel is not None else None
-    with atomic_output(path, "wb") as f:
-        w = Writer(f)
-        schema = w.register_msgdef("sensor_msgs/msg/JointState", JOINT_STATE_MSGDEF)
+    ts = _typestore()
+    joint_state = ts.types["sensor_msgs/msg/JointState"]
+    empty = np.empty(0)
+
+    def messages():
         for i, stamp in enumerate(ns.tolist()):
-            msg = {
-                "header": {"stamp": _stamp(stamp), "frame_id": frame_id},
-                "name": names,
-                "position": pos_l[i],
-                "velocity": vel_l[i] if vel_l is not None else [],
-                "effort": [],
-            }
-            w.write_message(topic, schema, msg, log_time=stamp, publish_time=stamp, sequence=i)
-        w.finish()
-    return int(ns.shape[0])
+            yield (
+                stamp,
+                joint_state(
+                    header=_header(ts, stamp, frame_id),
+                    name=names,
+                    position=pos[i],
+                    velocity=vel[i] if vel is not None else empty,
+                    effort=empty,
+                ),
+            )
+
+    return write_ros2_mcap(path, topic, "sensor_msgs/msg/JointState", messages())
 
 
 def _pose_arrays(t, xyz, quat_wxyz, t0_ns):
@@ -161,7 +264,7 @@ def write_pose_mcap(
     t,
     xyz,
     quat_wxyz,
-    topic: str = "/dmpctl/pose",
+    topic: str = DEFAULT_TOPICS["geometry_msgs/msg/PoseStamped"],
     frame_id: str = "world",
     *,
     t0_ns: int = 0,
@@ -184,25 +287,58 @@ def write_pose_mcap(
     int
         Number of messages written.
     """
-    from mcap_ros2.writer import Writer
-
     ns, p, q = _pose_arrays(t, xyz, quat_wxyz, t0_ns)
+    ts = _typestore()
+    T = ts.types
+    pose_stamped, pose = T["geometry_msgs/msg/PoseStamped"], T["geometry_msgs/msg/Pose"]
+    point, quaternion = T["geometry_msgs/msg/Point"], T["geometry_msgs/msg/Quaternion"]
     pl, ql = p.tolist(), q.tolist()
-    with atomic_output(path, "wb") as f:
-        w = Writer(f)
-        schema = w.register_msgdef("geometry_msgs/msg/PoseStamped", POSE_STAMPED_MSGDEF)
+
+    def messages():
         for i, stamp in enumerate(ns.tolist()):
             (x, y, z), (qw, qx, qy, qz) = pl[i], ql[i]
-            msg = {
-                "header": {"stamp": _stamp(stamp), "frame_id": frame_id},
-                "pose": {
-                    "position": {"x": x, "y": y, "z": z},
-                    "orientation": {"x": qx, "y": qy, "z": qz, "w": qw},
-                },
-            }
-            w.write_message(topic, schema, msg, log_time=stamp, publish_time=stamp, sequence=i)
-        w.finish()
-    return int(ns.shape[0])
+            at = pose(position=point(x=x, y=y, z=z), orientation=quaternion(x=qx, y=qy, z=qz, w=qw))
+            yield stamp, pose_stamped(header=_header(ts, stamp, frame_id), pose=at)
+
+    return write_ros2_mcap(path, topic, "geometry_msgs/msg/PoseStamped", messages())
+
+
+def write_joint_trajectory_mcap(
+    path: str | os.PathLike,
+    points,
+    topic: str = DEFAULT_TOPICS["trajectory_msgs/msg/JointTrajectory"],
+    *,
+    frame_id: str = "",
+) -> int:
+    """Write one ROS 2 ``trajectory_msgs/msg/JointTrajectory`` message (CDR).
+
+    ``points`` is a :class:`dmpctl.io.jointtraj.JointPoints`: the header stamp and the
+    log time are its ``stamp_ns``; each point's ``time_from_start`` is its
+    ``from_start_ns``. Returns 1, the number of messages written.
+    """
+    ts = _typestore()
+    T = ts.types
+    point = T["trajectory_msgs/msg/JointTrajectoryPoint"]
+    duration = T["builtin_interfaces/msg/Duration"]
+    empty = np.empty(0)
+    pts = []
+    for k, ns in enumerate(points.from_start_ns.tolist()):
+        sec, nanosec = divmod(ns, 1_000_000_000)
+        pts.append(
+            point(
+                positions=points.positions[k],
+                velocities=points.velocities[k],
+                accelerations=points.accelerations[k],
+                effort=empty,
+                time_from_start=duration(sec=sec, nanosec=nanosec),
+            )
+        )
+    msg = T["trajectory_msgs/msg/JointTrajectory"](
+        header=_header(ts, points.stamp_ns, frame_id), joint_names=list(points.names), points=pts
+    )
+    return write_ros2_mcap(
+        path, topic, "trajectory_msgs/msg/JointTrajectory", [(points.stamp_ns, msg)]
+    )
 
 
 def write_pose_in_frame_mcap(
