@@ -263,8 +263,9 @@ def test_goal_yaml_parses_back_field_by_field(lib, tmp_path):
 
 def test_goal_yaml_frame_stamp_and_points(lib, tmp_path):
     out = tmp_path / "goal.yml"
-    _rollout(lib, "reach", "-o", out, "--frame", "base", "--stamp", "1800000000.25",
-             "--max-points", 2)  # fmt: skip
+    _rollout(
+        lib, "reach", "-o", out, "--frame", "base", "--stamp", "1800000000.25", "--max-points", 2
+    )
     traj = yaml.safe_load(out.read_text())["trajectory"]
     assert traj["header"] == {
         "stamp": {"sec": 1800000000, "nanosec": 250000000},
@@ -325,8 +326,18 @@ def test_pose_output_defaults_to_the_recorded_frame_and_start(lib, tmp_path):
 
 def test_pose_output_takes_topic_frame_and_stamp(lib, tmp_path):
     out = tmp_path / "pose.mcap"
-    _rollout(lib, "pose", "-o", out, "--topic", "arm/target_pose", "--frame", "world",
-             "--stamp", "2026-01-01T00:00:00Z")  # fmt: skip
+    _rollout(
+        lib,
+        "pose",
+        "-o",
+        out,
+        "--topic",
+        "arm/target_pose",
+        "--frame",
+        "world",
+        "--stamp",
+        "2026-01-01T00:00:00Z",
+    )
     ch, m, pose, msgs = _first(out)
     assert ch.topic == "/arm/target_pose"
     assert {d.header.frame_id for _, _, d in msgs} == {"world"}
@@ -454,11 +465,15 @@ def test_options_that_do_not_apply_are_refused(lib, tmp_path, args, message):
 
 def test_compose_writes_a_joint_trajectory_and_a_goal(lib, tmp_path):
     task = tmp_path / "task.toml"
-    task.write_text('[[step]]\nprimitive = "reach"\n\n[[step]]\nprimitive = "reach"\n'
-                    'goal = [0.1, -0.4, 0.8]\n')  # fmt: skip
+    task.write_text(
+        '[[step]]\nprimitive = "reach"\n\n[[step]]\nprimitive = "reach"\ngoal = [0.1, -0.4, 0.8]\n'
+    )
     csv, mcap, goal = tmp_path / "c.csv", tmp_path / "c.mcap", tmp_path / "c.yaml"
-    for out, extra in ((csv, []), (mcap, ["--message", "joint-trajectory", "--max-points", 10**6]),
-                       (goal, ["--max-points", 20])):  # fmt: skip
+    for out, extra in (
+        (csv, []),
+        (mcap, ["--message", "joint-trajectory", "--max-points", 10**6]),
+        (goal, ["--max-points", 20]),
+    ):
         r = run("compose", "--library", lib, task, "-o", out, *extra)
         assert r.exit_code == 0, r.stderr
     ref = np.genfromtxt(csv, delimiter=",", names=True)

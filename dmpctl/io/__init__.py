@@ -8,8 +8,9 @@ Entry points (imported lazily, so ``import dmpctl.io`` costs nothing)::
 
 Modules: :mod:`~dmpctl.io.readers` (``read_demos``), :mod:`~dmpctl.io.csv`,
 :mod:`~dmpctl.io.mcap`, :mod:`~dmpctl.io.preprocess`, :mod:`~dmpctl.io.inspect`,
-:mod:`~dmpctl.io.writers`. Every data problem raises :class:`dmpctl.errors.DataError`; a
-partly readable file warns with :class:`DataWarning`.
+:mod:`~dmpctl.io.writers`, :mod:`~dmpctl.io.jointtraj` (controller goals). Every data
+problem raises :class:`dmpctl.errors.DataError`; a partly readable file warns with
+:class:`DataWarning`.
 """
 
 from __future__ import annotations
@@ -26,7 +27,11 @@ _EXPORTS = {
         "resample_uniform trim_rest smooth make_quaternions_continuous "
         "quaternion_continuity drop_repeated_times prepare"
     ),
-    "writers": "atomic_output write_joint_state_mcap write_pose_mcap write_pose_in_frame_mcap",
+    "writers": (
+        "atomic_output write_ros2_mcap write_joint_state_mcap write_pose_mcap "
+        "write_joint_trajectory_mcap write_pose_in_frame_mcap"
+    ),
+    "jointtraj": "JointPoints joint_points decimated goal_mapping write_goal_yaml",
     "common": "DataWarning POSE_NAMES",
 }
 
