@@ -167,6 +167,13 @@ def test_joint_trajectory_is_decimated_keeping_first_and_last(lib, tmp_path):
     assert [list(p.positions) for p in traj.points] == [[ref[j][i] for j in JOINTS] for i in keep]
 
 
+def test_the_help_states_the_default_points():
+    from dmpctl.cli.ros_options import MAX_POINTS_DEFAULT
+    from dmpctl.io.jointtraj import DEFAULT_MAX_POINTS
+
+    assert MAX_POINTS_DEFAULT == DEFAULT_MAX_POINTS
+
+
 @pytest.mark.parametrize("n", [1, 2, 3, 10, 99, 100, 101, 250, 1001])
 @pytest.mark.parametrize("most", [2, 3, 7, 100])
 def test_decimation_keeps_first_and_last_evenly(n, most):

@@ -76,7 +76,9 @@ def _file_source(path: str) -> dict:
     flags={"as_json": "--json"},
     inputs={"task": "the task file", "demo_path": "the --demo file"},
 )
-def compose(task, output, rrd, demo_path, save_name, replace, tags, as_json, library_path, **ros):
+def compose(
+    task, output, rrd, demo_path, ros_args, save_name, replace, tags, as_json, library_path
+):
     """Roll a task out into one continuous trajectory.
 
     TASK is a task file (TOML, - for stdin) or the name of a task stored in the
@@ -96,13 +98,12 @@ def compose(task, output, rrd, demo_path, save_name, replace, tags, as_json, lib
     """
     from dmpctl.catalog import created_timestamp
     from dmpctl.cli.outputs import load_demo, output_kind
-    from dmpctl.cli.ros_options import RosOutput
     from dmpctl.storage import check_name
     from dmpctl.tasks.sequence import compose as run_task
     from dmpctl.tasks.store import save_task, task_meta
 
     kind = output_kind(output, ("csv", "mcap", "yaml"))
-    ros = RosOutput.from_options(kind, **ros)
+    ros = ros_args.for_output(kind)
     lib = open_library(library_path)
     if save_name is not None and not replace and lib.exists(check_name(save_name), **TASKS):
         from dmpctl.storage import EntryExistsError

@@ -5,13 +5,11 @@ from __future__ import annotations
 import click
 
 from dmpctl.cli.options import (
-    avoidance_from,
     complete_primitives,
     echo_json,
     json_option,
     library_option,
     limit_options,
-    limits_from,
     load_primitive,
     obstacle_options,
     trajectory_output_options,
@@ -34,27 +32,16 @@ from dmpctl.errors import LimitsExceeded
 @guard_outputs(
     {"output": "-o", "rrd": "--rrd"},
     flags={"as_json": "--json"},
-    inputs={"demo_path": "the --demo file", "obstacles_path": "the --obstacles file"},
+    inputs={"demo_path": "the --demo file", "obstacle_args.path": "the --obstacles file"},
 )
 def rollout(
     name,
     output,
     rrd,
     demo_path,
-    message,
-    topic,
-    frame,
-    stamp,
-    max_points,
-    obstacle_specs,
-    obstacles_path,
-    avoidance,
-    lam,
-    beta,
-    gamma,
-    max_vel,
-    max_acc,
-    fit_limits,
+    ros_args,
+    obstacle_args,
+    limit_args,
     as_json,
     library_path,
     **kw,
@@ -91,17 +78,17 @@ def rollout(
       dmpctl rollout arm_reach --goal panda_joint1=0.5 -o goal.yaml --max-points 50
     """
     from dmpctl.cli.outputs import output_kind, write_trajectory
-    from dmpctl.cli.ros_options import RosOutput, recorded_origin
+    from dmpctl.cli.ros_options import recorded_origin
     from dmpctl.jobs.rollout import roll
 
     kind = output_kind(output, ("csv", "mcap", "yaml"))
-    ros = RosOutput.from_options(kind, message, topic, frame, stamp, max_points)
+    ros = ros_args.for_output(kind)
     options = pop_kind_values(kw)
     prim = load_primitive(library_path, name)
-    limits = limits_from(prim, max_vel, max_acc)
-    avoid = avoidance_from(obstacle_specs, obstacles_path, avoidance, lam, beta, gamma)
+    limits = limit_args.limits(prim)
+    avoid = obstacle_args.avoidance()
     request = request_from(prim, options=options, **kw)
-    done = roll(prim, request, limits=limits, fit_limits=fit_limits, avoid=avoid)
+    done = roll(prim, request, limits=limits, fit_limits=limit_args.fit_limits, avoid=avoid)
     if kind is None and not rrd and not as_json:
         kind, output = "csv", "-"
     if kind is not None:

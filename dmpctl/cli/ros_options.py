@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import click
 
+from dmpctl.cli.options import grouped
 from dmpctl.errors import UsageError
 
 #: --message values: a JointState stream, or one JointTrajectory.
@@ -21,45 +22,6 @@ MAX_POINTS_DEFAULT = 100  # dmpctl.io.jointtraj.DEFAULT_MAX_POINTS, without impo
 _NS = 1_000_000_000
 _STAMP_LIMIT_NS = 2**31 * _NS  # builtin_interfaces/Time.sec is an int32
 _ISO_FRACTION = re.compile(r"^(.*\d\d:\d\d:\d\d)[.,](\d+)(.*)$")
-
-
-def ros_output_options(f):
-    """The options of ``.mcap`` and ``.yaml`` trajectory outputs."""
-    opts = [
-        click.option(
-            "--message",
-            type=click.Choice(MESSAGES),
-            help="With .mcap: a JointState stream or one JointTrajectory "
-            "[default: JointState; a pose: PoseStamped].",
-        ),
-        click.option(
-            "--topic",
-            help="With .mcap: the topic [default: /dmpctl/joint_states, /dmpctl/pose or "
-            "/dmpctl/joint_trajectory].",
-        ),
-        click.option(
-            "--frame",
-            help="With .mcap/.yaml: the header frame id [default: the frame the "
-            "demonstration was recorded in; else none, a pose: world].",
-        ),
-        click.option(
-            "--stamp",
-            metavar="START",
-            help="With .mcap/.yaml: when the trajectory starts: seconds since the epoch, an "
-            "ISO 8601 time (UTC unless it has a zone) or 'now' [default: .mcap: the "
-            "demonstration's recorded start, else 0; .yaml: 0, which a controller "
-            "starts on receipt].",
-        ),
-        click.option(
-            "--max-points",
-            type=int,
-            help=f"With --message joint-trajectory or .yaml: at most this many points, "
-            f"evenly spread, the first and last kept [default: {MAX_POINTS_DEFAULT}].",
-        ),
-    ]
-    for opt in reversed(opts):
-        f = opt(f)
-    return f
 
 
 def parse_stamp(text: str) -> int:
@@ -128,29 +90,83 @@ class RosOutput:
     stamp_ns: int | None = None
     max_points: int | None = None
 
-    @classmethod
-    def from_options(cls, kind: str | None, message, topic, frame, stamp, max_points):
-        """Checked against the output's ``kind`` (``csv``, ``mcap``, ``yaml``, or None)."""
-        given = {"--message": message, "--topic": topic, "--frame": frame, "--stamp": stamp}
-        given["--max-points"] = max_points
-        applies = {"mcap": ("--message", "--topic", "--frame", "--stamp", "--max-points")}
-        applies["yaml"] = ("--frame", "--stamp", "--max-points")
-        for word, value in given.items():
-            if value is not None and word not in applies.get(kind or "", ()):
-                outputs = " and ".join(f".{k}" for k, v in applies.items() if word in v)
-                raise UsageError(f"{word} applies to {outputs} output (-o)")
-        if max_points is not None and kind == "mcap" and message != "joint-trajectory":
-            raise UsageError("--max-points applies to --message joint-trajectory or .yaml output")
-        if frame is not None and frame.startswith("/"):
-            raise UsageError(f"--frame {frame!r}: a frame id does not start with '/' (tf2)")
-        ns = None if stamp is None else parse_stamp(stamp)
-        return cls(message, topic, frame, ns, max_points)
-
     def needs_origin(self, kind: str | None) -> bool:
         """Whether a default comes from the recording (the frame, or an .mcap's start)."""
         if kind == "mcap":
             return self.frame_id is None or self.stamp_ns is None
         return kind == "yaml" and self.frame_id is None
+
+
+@dataclass(frozen=True)
+class RosArgs:
+    """The values of ``--message --topic --frame --stamp --max-points``, as typed."""
+
+    message: str | None
+    topic: str | None
+    frame: str | None
+    stamp: str | None
+    max_points: int | None
+
+    def for_output(self, kind: str | None) -> RosOutput:
+        """Checked against the output's ``kind`` (``csv``, ``mcap``, ``yaml``, or None)."""
+        applies = {"mcap": ("--message", "--topic", "--frame", "--stamp", "--max-points")}
+        applies["yaml"] = ("--frame", "--stamp", "--max-points")
+        given = {
+            "--message": self.message,
+            "--topic": self.topic,
+            "--frame": self.frame,
+            "--stamp": self.stamp,
+            "--max-points": self.max_points,
+        }
+        for word, value in given.items():
+            if value is not None and word not in applies.get(kind or "", ()):
+                outputs = " and ".join(f".{k}" for k, v in applies.items() if word in v)
+                raise UsageError(f"{word} applies to {outputs} output (-o)")
+        if self.max_points is not None and kind == "mcap" and self.message != "joint-trajectory":
+            raise UsageError("--max-points applies to --message joint-trajectory or .yaml output")
+        if self.frame is not None and self.frame.startswith("/"):
+            raise UsageError(f"--frame {self.frame!r}: a frame id does not start with '/' (tf2)")
+        ns = None if self.stamp is None else parse_stamp(self.stamp)
+        return RosOutput(self.message, self.topic, self.frame, ns, self.max_points)
+
+
+#: The options of ``.mcap`` and ``.yaml`` trajectory outputs: the command gets ``ros_args``.
+ros_output_options = grouped(
+    "ros_args",
+    RosArgs,
+    [
+        click.option(
+            "--message",
+            type=click.Choice(MESSAGES),
+            help="With .mcap: a JointState stream or one JointTrajectory "
+            "[default: JointState; a pose: PoseStamped].",
+        ),
+        click.option(
+            "--topic",
+            help="With .mcap: the topic [default: /dmpctl/joint_states, /dmpctl/pose or "
+            "/dmpctl/joint_trajectory].",
+        ),
+        click.option(
+            "--frame",
+            help="With .mcap/.yaml: the header frame id [default: the frame the "
+            "demonstration was recorded in; else none, a pose: world].",
+        ),
+        click.option(
+            "--stamp",
+            metavar="START",
+            help="With .mcap/.yaml: when the trajectory starts: seconds since the epoch, an "
+            "ISO 8601 time (UTC unless it has a zone) or 'now' [default: .mcap: the "
+            "demonstration's recorded start, else 0; .yaml: 0, which a controller "
+            "starts on receipt].",
+        ),
+        click.option(
+            "--max-points",
+            type=int,
+            help=f"With --message joint-trajectory or .yaml: at most this many points, "
+            f"evenly spread, the first and last kept [default: {MAX_POINTS_DEFAULT}].",
+        ),
+    ],
+)
 
 
 def recorded_origin(library_path: str | None, name: str) -> tuple[str | None, int | None]:
