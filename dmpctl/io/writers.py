@@ -14,6 +14,7 @@ definitions, hashes and CDR bytes come from rosbags' type store.
 
 from __future__ import annotations
 
+import functools
 import os
 import re
 from collections.abc import Sequence
@@ -144,6 +145,7 @@ def check_topic(topic: str) -> str:
     return name
 
 
+@functools.cache
 def _typestore():
     from rosbags.typesys import Stores, get_typestore
 
