@@ -268,6 +268,24 @@ def test_goal_yaml_parses_back_field_by_field(lib, tmp_path):
     assert len(ts.serialize_cdr(msg, "trajectory_msgs/msg/JointTrajectory")) > 100
 
 
+def test_a_goal_too_long_for_one_argument_warns(tmp_path):
+    from cli_helpers import REPO
+
+    shipped = REPO / "library" / "primitives.h5"  # arm_reach: 7 joints, 401 samples
+    small, large = tmp_path / "small.yaml", tmp_path / "large.yaml"
+    r = run("rollout", "--library", shipped, "arm_reach", "-o", small)
+    assert r.exit_code == 0 and r.stderr == ""
+    assert len(small.read_bytes()) < 131072
+    r = run("rollout", "--library", shipped, "arm_reach", "-o", large, "--max-points", 400)
+    size = len(large.read_bytes())
+    assert r.exit_code == 0 and size >= 131072
+    assert r.stderr == (
+        f"Warning: the goal is {size} bytes, more than Linux takes in one command-line "
+        'argument (131071): ros2 action send_goal ... "$(cat FILE)" fails (\'Argument list too '
+        "long'); fewer points make it fit\n"
+    )
+
+
 def test_goal_yaml_frame_stamp_and_points(lib, tmp_path):
     out = tmp_path / "goal.yml"
     _rollout(

@@ -26,6 +26,9 @@ from dmpctl.errors import DataError, UsageError
 #: Points kept by default: enough for a quintic spline through them to follow a DMP
 #: rollout closely, few enough for a goal to stay small.
 DEFAULT_MAX_POINTS = 100
+#: The longest single command-line argument Linux takes (MAX_ARG_STRLEN, 32 pages):
+#: a longer goal cannot go to ``ros2 action send_goal`` as ``"$(cat goal.yaml)"``.
+MAX_ARGUMENT_BYTES = 131072
 
 
 @dataclass(frozen=True)
@@ -130,6 +133,20 @@ def write_goal_yaml(path: str | os.PathLike, points: JointPoints, frame_id: str 
     from dmpctl.io.atomic import atomic_output
 
     text = yaml.safe_dump(goal_mapping(points, frame_id), sort_keys=False, default_flow_style=None)
+    size = len(text.encode())
+    if size >= MAX_ARGUMENT_BYTES:
+        import warnings
+
+        from dmpctl.errors import DmpctlWarning
+
+        warnings.warn(
+            DmpctlWarning(
+                f"the goal is {size} bytes, more than Linux takes in one command-line argument "
+                f'({MAX_ARGUMENT_BYTES - 1}): ros2 action send_goal ... "$(cat FILE)" fails '
+                "('Argument list too long'); fewer points make it fit"
+            ),
+            stacklevel=2,
+        )
     with atomic_output(path) as fh:
         fh.write(text)
     return int(points.from_start_ns.shape[0])
