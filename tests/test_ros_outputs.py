@@ -511,3 +511,16 @@ def test_compose_writes_a_joint_trajectory_and_a_goal(lib, tmp_path):
     points = yaml.safe_load(goal.read_text())["trajectory"]["points"]
     assert len(points) == 20
     assert points[-1]["positions"] == [ref[j][-1] for j in JOINTS]
+
+
+def test_compose_refuses_a_goal_of_a_pose_task(lib, tmp_path):
+    task = tmp_path / "pose.toml"
+    task.write_text('[[step]]\nprimitive = "pose"\n')
+    for out in (tmp_path / "p.yaml", tmp_path / "p.mcap"):
+        extra = ["--message", "joint-trajectory"] if out.suffix == ".mcap" else []
+        r = run("compose", "--library", lib, task, "-o", out, *extra)
+        assert (r.exit_code, r.stderr) == (
+            2,
+            "Error: a pose task's trajectory is not a joint trajectory: write it as .csv\n",
+        )
+        assert not out.exists()
