@@ -16,6 +16,7 @@ from dmpctl.cli.options import (
 )
 from dmpctl.cli.outputs import guard_outputs
 from dmpctl.cli.rollout_options import pop_kind_values, request_from, request_options
+from dmpctl.cli.ros_options import ros_output_options
 from dmpctl.errors import LimitsExceeded
 
 
@@ -23,6 +24,7 @@ from dmpctl.errors import LimitsExceeded
 @click.argument("name", shell_complete=complete_primitives)
 @request_options
 @trajectory_output_options
+@ros_output_options
 @obstacle_options
 @limit_options
 @json_option
@@ -37,6 +39,7 @@ def rollout(
     output,
     rrd,
     demo_path,
+    ros_args,
     obstacle_args,
     limit_args,
     as_json,
@@ -57,6 +60,13 @@ def rollout(
     for discrete primitives (joint or task space).
 
     \b
+    For a robot: -o traj.mcap --message joint-trajectory writes one
+    trajectory_msgs/JointTrajectory, -o goal.yaml a FollowJointTrajectory goal
+    (ros2 action send_goal /<controller>/follow_joint_trajectory
+    control_msgs/action/FollowJointTrajectory "$(cat goal.yaml)"); --topic,
+    --frame and --stamp set up the .mcap (default: the recording's frame and start).
+
+    \b
     Examples:
       dmpctl rollout arm_reach --goal panda_joint1=0.4 -o reach.csv
       dmpctl rollout s_1 --goal 0.03,0.02 --duration 2 --json
@@ -64,11 +74,15 @@ def rollout(
       dmpctl rollout wiping --cycles 10 --amplitude 1.5 -o wipe.csv
       dmpctl rollout ee_pose --goal z=0.3 --goal-quat 0,1,0,0 -o pose.mcap
       dmpctl rollout s_1 --obstacle 0.01,0.01,r=0.004 --json
+      dmpctl rollout arm_reach -o reach.mcap --message joint-trajectory --stamp now
+      dmpctl rollout arm_reach --goal panda_joint1=0.5 -o goal.yaml --max-points 50
     """
     from dmpctl.cli.outputs import output_kind, write_trajectory
+    from dmpctl.cli.ros_options import recorded_origin
     from dmpctl.jobs.rollout import roll
 
-    kind = output_kind(output, ("csv", "mcap"))
+    kind = output_kind(output, ("csv", "mcap", "yaml"))
+    ros = ros_args.for_output(kind)
     options = pop_kind_values(kw)
     prim = load_primitive(library_path, name)
     limits = limit_args.limits(prim)
@@ -78,7 +92,8 @@ def rollout(
     if kind is None and not rrd and not as_json:
         kind, output = "csv", "-"
     if kind is not None:
-        write_trajectory(kind, output, done.rollout)
+        origin = recorded_origin(library_path, name) if ros.needs_origin(kind) else (None, None)
+        write_trajectory(kind, output, done.rollout, ros, origin)
     if rrd:
         _write_rrd(rrd, name, done.rollout, demo_path, avoid)
     if as_json:
