@@ -21,6 +21,7 @@ from dmpctl.cli.options import (
     reader_options,
 )
 from dmpctl.cli.outputs import guard_outputs
+from dmpctl.cli.robot_options import learn_robot, learn_robot_option
 from dmpctl.core.defaults import (
     DEFAULT_ALPHA,
     DEFAULT_CARTESIAN_K,
@@ -72,7 +73,7 @@ def stored_line(s: dict) -> str:
 
 
 def learn_each_files(
-    paths, names, opts, tags, cluster, chunk_size, keep_going, replace, as_json, library_path
+    paths, names, opts, tags, cluster, chunk_size, keep_going, replace, as_json, library_path, model
 ) -> None:
     """``learn --each``: one primitive per file, here or on Dask; one library write."""
     from dmpctl.catalog import created_timestamp
@@ -95,7 +96,7 @@ def learn_each_files(
     progress.close()
     lib = open_library(library_path)
     if result.records:
-        lib.put_many(result.records, replace=replace, index=result.index)
+        lib.put_many(_with_robot(result.records, model), replace=replace, index=result.index)
     if as_json:
         out = {"library": str(lib.path), "stored": result.reports}
         if keep_going:
@@ -215,6 +216,7 @@ def learn_each_files(
     help="...for at least this many seconds (--segment auto).",
 )
 @click.option("--replace", is_flag=True, help="Replace primitives that already exist.")
+@learn_robot_option
 @cluster_options(f"--each on Dask: files per task [default: auto, at most {FILES_PER_TASK}].")
 @click.option(
     "--keep-going",
@@ -247,6 +249,7 @@ def learn(
     rest_speed,
     rest_time,
     replace,
+    robot,
     workers,
     scheduler,
     chunk_size,
@@ -275,6 +278,7 @@ def learn(
       dmpctl learn sample_data/pour.csv --segment auto --name pour
       dmpctl learn sample_data/pour.csv --segment at=2.3,4.7 --name pour3
       dmpctl learn --each demos/*.mcap --workers 8 --keep-going
+      dmpctl learn sample_data/arm_reach_place.mcap --take 1 --name reach --robot panda
 
     \b
     --each with --workers N (a local Dask cluster) or --scheduler ADDRESS
@@ -315,6 +319,7 @@ def learn(
         take=parse_take(take),
         read=read_options(kw),
     )
+    model = learn_robot(robot)  # a bad URDF is refused before any file is read
     if each:
         names = [Path(p).stem for p in demos]
         if "-" in demos:
@@ -332,7 +337,7 @@ def learn(
         if segment is not None:
             lib.check_new(names, namespace="tasks")
     if each:
-        each_args = (chunk_size, keep_going, replace, as_json, library_path)
+        each_args = (chunk_size, keep_going, replace, as_json, library_path, model)
         return learn_each_files(demos, names, opts, tags, cluster, *each_args)
     progress = Progress(len(demos), "reading")
     pooled = read_files(demos, opts, progress.update)
@@ -357,12 +362,21 @@ def learn(
             created=created,
         )
         items = segmented.items
-    _store(items, segmented, name, replace, as_json, library_path)
+    _store(items, segmented, name, replace, as_json, library_path, model)
 
 
-def _store(items, segmented, name, replace, as_json, library_path) -> None:
+def _with_robot(records: dict, model) -> dict:
+    """Each record with the robot ``model`` stored in its meta (None: as they are)."""
+    if model is None:
+        return records
+    from dmpctl.robot.store import with_robot
+
+    return {n: with_robot(r, model, n) for n, r in records.items()}
+
+
+def _store(items, segmented, name, replace, as_json, library_path, model) -> None:
     """One library write of everything learned; report it."""
-    records = {it.name: it.record for it in items}
+    records = _with_robot({it.name: it.record for it in items}, model)
     index = {it.name: it.index for it in items if it.index is not None}
     if segmented is not None:
         records[name], index[name] = segmented.task_record, segmented.task_index

@@ -17,6 +17,7 @@ from dmpctl.cli.options import (
     trajectory_output_options,
 )
 from dmpctl.cli.outputs import guard_outputs
+from dmpctl.cli.robot_options import arm_from, robot_options
 from dmpctl.cli.rollout_options import pop_kind_values, request_from, request_options
 from dmpctl.errors import LimitsExceeded
 
@@ -27,12 +28,18 @@ from dmpctl.errors import LimitsExceeded
 @trajectory_output_options
 @obstacle_options
 @limit_options
+@robot_options()
 @json_option
 @library_option
 @guard_outputs(
-    {"output": "-o", "rrd": "--rrd"},
+    {"output": "-o", "rrd": "--rrd", "ee_csv": "--ee-csv"},
     flags={"as_json": "--json"},
-    inputs={"demo_path": "the --demo file", "obstacles_path": "the --obstacles file"},
+    inputs={
+        "demo_path": "the --demo file",
+        "obstacles_path": "the --obstacles file",
+        "acc_limits": "the --acc-limits file",
+        "robot": "the --robot file",
+    },
 )
 def rollout(
     name,
@@ -48,6 +55,10 @@ def rollout(
     max_vel,
     max_acc,
     fit_limits,
+    robot,
+    ee_frame,
+    acc_limits,
+    ee_csv,
     as_json,
     library_path,
     **kw,
@@ -73,6 +84,12 @@ def rollout(
       dmpctl rollout wiping --cycles 10 --amplitude 1.5 -o wipe.csv
       dmpctl rollout ee_pose --goal z=0.3 --goal-quat 0,1,0,0 -o pose.mcap
       dmpctl rollout s_1 --obstacle 0.01,0.01,r=0.004 --json
+      dmpctl rollout reach --robot panda --json --rrd reach.rrd --ee-csv ee.csv
+
+    \b
+    With a robot (--robot, or the one learn --robot stored) every joint is
+    checked against its URDF position and velocity limits too, and --json
+    gives the end effector's final pose (ee_final) and path length.
     """
     from dmpctl.cli.outputs import output_kind, write_trajectory
     from dmpctl.jobs.rollout import roll
@@ -83,20 +100,28 @@ def rollout(
     limits = limits_from(prim, max_vel, max_acc)
     avoid = avoidance_from(obstacle_specs, obstacles_path, avoidance, lam, beta, gamma)
     request = request_from(prim, options=options, **kw)
-    done = roll(prim, request, limits=limits, fit_limits=fit_limits, avoid=avoid)
+    robot_kw = {"robot": robot, "ee_frame": ee_frame, "acc_limits": acc_limits, "ee_csv": ee_csv}
+    arm = arm_from(library_path, name, prim.names, **robot_kw)
+    done = roll(prim, request, limits=limits, fit_limits=fit_limits, avoid=avoid, arm=arm)
     if kind is None and not rrd and not as_json:
         kind, output = "csv", "-"
     if kind is not None:
         write_trajectory(kind, output, done.rollout)
+    if ee_csv:
+        from dmpctl.robot.outputs import write_ee_csv
+
+        write_ee_csv(ee_csv, arm, done.rollout.path.t, done.rollout.path.x)
     if rrd:
-        _write_rrd(rrd, name, done.rollout, demo_path, avoid)
+        _write_rrd(rrd, name, done.rollout, demo_path, avoid, arm)
     if as_json:
         echo_json({"name": name, "kind": prim.kind, **done.summary})
     if not done.summary["within_limits"]:
-        raise LimitsExceeded(f"{name}: the rollout breaks a limit")
+        from dmpctl.jobs.breaks import describe
+
+        raise LimitsExceeded(f"{name}: {describe(done.summary['limits_broken'])}")
 
 
-def _write_rrd(path, name, r, demo_path, avoid) -> None:
+def _write_rrd(path, name, r, demo_path, avoid, arm) -> None:
     from dmpctl.cli.outputs import load_demo
     from dmpctl.viz.rerun_log import write_rrd
 
@@ -109,6 +134,7 @@ def _write_rrd(path, name, r, demo_path, avoid) -> None:
         poses=None if r.orientation is None else [(r.path.x, r.orientation)],
         obstacles=None if obstacles is None else obstacles.centers,
         obstacle_radii=None if obstacles is None else obstacles.radii,
+        robot=None if arm is None else (arm, [r.path]),
     )
 
 

@@ -6,6 +6,9 @@ initial velocity scaled by 1/k) gives the same path with velocities scaled by
 therefore computed, not searched::
 
     k = max(1, max_d |v_d| / v_max_d, sqrt(max_d |a_d| / a_max_d))
+
+Position limits (``lower``, ``upper``: a robot's joint range) do not scale with
+time: a run that leaves them cannot be fitted, only reported.
 """
 
 from __future__ import annotations
@@ -19,10 +22,13 @@ from dmpctl.errors import UsageError
 
 @dataclass(frozen=True)
 class Limits:
-    """Velocity and acceleration limits per dimension (inf where unlimited)."""
+    """Velocity and acceleration limits per dimension (inf where unlimited), and
+    position limits ``lower``, ``upper`` per dimension (None: none)."""
 
     max_vel: np.ndarray
     max_acc: np.ndarray
+    lower: np.ndarray | None = None
+    upper: np.ndarray | None = None
 
     @classmethod
     def from_values(cls, n_dims: int, max_vel=None, max_acc=None) -> Limits:
@@ -43,6 +49,22 @@ class Limits:
     @property
     def active(self) -> bool:
         return bool(np.isfinite(self.max_vel).any() or np.isfinite(self.max_acc).any())
+
+    @property
+    def bounded(self) -> bool:
+        """Whether positions are limited (runs must then be rolled out to be judged)."""
+        return self.lower is not None or self.upper is not None
+
+    def positions_held(
+        self, pos_min: np.ndarray, pos_max: np.ndarray, atol: float = 1e-12
+    ) -> np.ndarray:
+        """Whether each run stays within the position limits; extremes are (n_runs, n_dims)."""
+        ok = np.ones(pos_min.shape[:-1], dtype=bool)
+        if self.lower is not None:
+            ok &= (pos_min >= self.lower - atol).all(axis=-1)
+        if self.upper is not None:
+            ok &= (pos_max <= self.upper + atol).all(axis=-1)
+        return ok
 
     def scale_needed(self, peak_vel: np.ndarray, peak_acc: np.ndarray) -> np.ndarray:
         """Smallest time-scaling factor k >= 1 per run; peaks are (n_runs, n_dims)."""

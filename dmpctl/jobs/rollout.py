@@ -3,12 +3,16 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 from dmpctl.core.batch import Limits
 from dmpctl.core.primitive import Primitive, Rollout, RolloutRequest
 from dmpctl.errors import UsageError
 from dmpctl.jobs.avoid import Avoidance
 from dmpctl.jobs.summary import rollout_summary, scale_for_limits
+
+if TYPE_CHECKING:
+    from dmpctl.robot.arm import Arm
 
 
 @dataclass(frozen=True)
@@ -31,23 +35,31 @@ def roll(
     limits: Limits | None = None,
     fit_limits: bool = False,
     avoid: Avoidance | None = None,
+    arm: Arm | None = None,
 ) -> Rolled:
     """Roll ``prim`` out as ``request`` asks, around obstacles and within limits.
 
     With ``fit_limits`` a rollout that breaks a limit is stretched in time to
     the shortest timing within them (a given start velocity cannot be
     stretched); with obstacles the stretched rollout is not an exact rescaling,
-    so its summary is measured again.
+    so its summary is measured again. With a robot ``arm`` its joint limits are
+    added to ``limits`` (a position limit cannot be fitted) and the summary gives
+    the end effector's final pose and path length.
     """
     limits = limits or limits_for(prim)
+    if arm is not None:
+        limits = arm.limits(limits)
     if avoid is not None:
         request = replace(request, couplings=request.couplings + avoid.terms(prim))
     rolled = _measured(prim, request, limits, avoid)
-    if fit_limits and limits.active and not rolled.summary["within_limits"]:
+    broken = {b["limit"] for b in rolled.summary.get("limits_broken", ())}
+    if fit_limits and limits.active and broken & {"velocity", "acceleration"}:
         if request.v0 is not None:
             raise UsageError("fitting to the limits cannot stretch a given start velocity")
         factor = scale_for_limits(limits, rolled.summary)
         rolled = _measured(prim, request.stretched(factor), limits, avoid)
+    if arm is not None:
+        rolled.summary.update(arm.summary(rolled.rollout.path.x, limits))
     return rolled
 
 

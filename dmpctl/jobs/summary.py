@@ -21,6 +21,7 @@ import numpy as np
 
 from dmpctl.core.batch import Limits, peak
 from dmpctl.core.primitive import BatchRollout, Primitive, Rollout
+from dmpctl.jobs.breaks import broken_limits, extremes
 
 #: Fitting to limits stretches 0.1% more than computed, so that the limits hold on
 #: any output grid, not just on the samples the peaks were taken from.
@@ -49,6 +50,13 @@ def rollout_summary(prim: Primitive, r: Rollout, limits: Limits) -> dict:
     out["peak_vel"] = _per_point(prim, pv)
     out["peak_acc"] = _per_point(prim, pa)
     out["within_limits"] = bool(limits.held(pv[None], pa[None])[0])
+    if limits.bounded:
+        lo, hi = extremes(path.x)
+        out["within_limits"] &= bool(limits.positions_held(lo[None], hi[None])[0])
+    if not out["within_limits"]:
+        out["limits_broken"] = broken_limits(
+            prim.point_names, limits, path.t, path.x, path.v, path.a
+        )
     out.update(r.info)
     return out
 
@@ -68,7 +76,9 @@ class Runs:
     fitting to limits: run i is ``time_scale[i]`` times slower than asked);
     final_error : (n_runs,) (NaN for a movement without a goal);
     peak_vel, peak_acc : (n_runs, n_points); within_limits : (n_runs,) bool;
-    extra : name -> (n_runs,), the kind's own columns and ``min_clearance``.
+    extra : name -> (n_runs,), the kind's own columns and ``min_clearance``;
+    pos_min, pos_max : (n_runs, n_points) extreme positions, when the runs were rolled
+    out (None from a kind's fast summary), judged against position limits.
     """
 
     start: np.ndarray
@@ -80,6 +90,8 @@ class Runs:
     peak_acc: np.ndarray
     within_limits: np.ndarray
     extra: dict[str, np.ndarray] = field(default_factory=dict)
+    pos_min: np.ndarray | None = None
+    pos_max: np.ndarray | None = None
 
     @property
     def n_runs(self) -> int:
@@ -118,6 +130,12 @@ def fill_runs(runs: Runs, sel: np.ndarray, b: BatchRollout, clearance=None) -> N
     runs.start[sel] = path.x[:, 0]
     runs.peak_vel[sel] = peak(np.abs(path.v), axis=1)
     runs.peak_acc[sel] = peak(np.abs(path.a), axis=1)
+    if runs.pos_min is None:
+        runs.pos_min, runs.pos_max = (
+            np.full_like(runs.start, np.nan),
+            np.full_like(runs.start, np.nan),
+        )
+    runs.pos_min[sel], runs.pos_max[sel] = extremes(path.x, axis=1)
     if b.goals is None:
         runs.final_error[sel] = np.nan
     else:
@@ -139,6 +157,8 @@ def fit_to_limits(runs: Runs, limits: Limits, fit: bool) -> None:
         runs.peak_vel = runs.peak_vel / k[:, None]
         runs.peak_acc = runs.peak_acc / (k * k)[:, None]
     runs.within_limits = limits.held(runs.peak_vel, runs.peak_acc)
+    if limits.bounded and runs.pos_min is not None:
+        runs.within_limits &= limits.positions_held(runs.pos_min, runs.pos_max)
 
 
 def summary_header(prim: Primitive, extra: tuple[str, ...] = ()) -> list[str]:

@@ -123,10 +123,13 @@ def logged_note(scene: Scene, max_series_runs: int) -> str | None:
     return f"{series}; no paths (paths are drawn for 2 or 3 dimensions, the runs have {dims})"
 
 
-def blueprint(scene: Scene, max_series_runs: int) -> Any:  # rr.blueprint.Blueprint | None
+def blueprint(
+    scene: Scene, max_series_runs: int, robot: bool = False
+) -> Any:  # rr.blueprint.Blueprint | None
     """The default layout: the 3-D view beside one time-series plot per quantity.
 
-    None when there is nothing to show (no series and nothing 3-D).
+    None when there is nothing to show (no series and nothing 3-D). With a
+    ``robot`` the 3-D view shows it and its end-effector paths too.
     """
     import rerun.blueprint as rrb
 
@@ -139,12 +142,11 @@ def blueprint(scene: Scene, max_series_runs: int) -> Any:  # rr.blueprint.Bluepr
         if contents:
             plots.append(rrb.TimeSeriesView(name=q, origin="/", contents=contents))
     views: list[Any] = []
-    if scene.has_3d:
-        views.append(
-            rrb.Spatial3DView(
-                name="paths", origin="/", contents=["+ /paths/**", "+ /obstacles", "+ /poses/**"]
-            )
-        )
+    if scene.has_3d or robot:
+        contents = ["+ /paths/**", "+ /obstacles", "+ /poses/**"]
+        if robot:
+            contents += ["+ /robot/**", "+ /ee/**"]
+        views.append(rrb.Spatial3DView(name="paths", origin="/", contents=contents))
     if plots:
         views.append(rrb.Vertical(*plots))
     if not views:

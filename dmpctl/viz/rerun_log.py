@@ -53,6 +53,7 @@ def write_rrd(
     labels: Sequence[str] | None = None,
     application_id: str = "dmpctl",
     max_series_runs: int = 20,
+    robot: tuple[Any, Sequence[Any]] | None = None,
 ) -> str | None:
     """Write rollouts (and a demo, obstacles, poses) as a Rerun recording file.
 
@@ -90,6 +91,10 @@ def write_rrd(
         The Rerun application id of the recording.
     max_series_runs : int
         Write time series for at most this many runs (the first ones).
+    robot : (Arm, runs), optional
+        A robot (:class:`dmpctl.robot.arm.Arm`) moving along the first of ``runs``
+        (each with ``t`` and joint positions ``x``), with every run's end-effector
+        path (:mod:`dmpctl.robot.rerun_robot`).
 
     Raises
     ------
@@ -118,22 +123,26 @@ def write_rrd(
         poses=poses,
         labels=labels,
     )
-    default_blueprint = blueprint(scene, max_series_runs)
+    default_blueprint = blueprint(scene, max_series_runs, robot=robot is not None)
     if os.fspath(path) == STDOUT:
         rec = _open_stream(application_id, path, None, default_blueprint)
-        _log(rec, "dmpctl", scene, max_series_runs)
+        _log(rec, "dmpctl", scene, max_series_runs, robot)
     else:
         with atomic_output(path) as temp:
             rec = _open_stream(application_id, path, temp, default_blueprint)
-            _log(rec, Path(path).name, scene, max_series_runs)
+            _log(rec, Path(path).name, scene, max_series_runs, robot)
             _check_complete(temp, path)
     return logged_note(scene, max_series_runs)
 
 
-def _log(rec: rr.RecordingStream, name: str, scene: Any, max_series_runs: int) -> None:
+def _log(rec: rr.RecordingStream, name: str, scene: Any, max_series_runs: int, robot) -> None:
     try:
         rec.send_recording_name(name)
         log_scene(rec, scene, max_series_runs)
+        if robot is not None:
+            from dmpctl.robot.rerun_robot import log_robot
+
+            log_robot(rec, *robot)
         rec.flush()
     finally:
         rec.disconnect()  # drops the sink, which writes the footer (manifest)
