@@ -15,6 +15,7 @@ from dmpctl.cli.options import (
     trajectory_output_options,
 )
 from dmpctl.cli.outputs import guard_outputs
+from dmpctl.cli.robot_options import arm_from, robot_options
 
 TASKS = {"namespace": "tasks"}
 
@@ -67,14 +68,22 @@ def _file_source(path: str) -> dict:
 @click.option("--save", "save_name", metavar="NAME", help="Store the task in the library as NAME.")
 @click.option("--replace", is_flag=True, help="With --save: overwrite a stored task of that name.")
 @click.option("--tag", "tags", multiple=True, help="With --save: tag to store (repeatable).")
+@robot_options()
 @json_option
 @library_option
 @guard_outputs(
-    {"output": "-o", "rrd": "--rrd"},
+    {"output": "-o", "rrd": "--rrd", "ee_csv": "--ee-csv"},
     flags={"as_json": "--json"},
-    inputs={"task": "the task file", "demo_path": "the --demo file"},
+    inputs={
+        "task": "the task file",
+        "demo_path": "the --demo file",
+        "acc_limits": "the --acc-limits file",
+        "robot": "the --robot file",
+    },
 )
-def compose(task, output, rrd, demo_path, save_name, replace, tags, as_json, library_path):
+def compose(
+    task, output, rrd, demo_path, save_name, replace, tags, as_json, library_path, **robot_kw
+):
     """Roll a task out into one continuous trajectory.
 
     TASK is a task file (TOML, - for stdin) or the name of a task stored in the
@@ -90,6 +99,13 @@ def compose(task, output, rrd, demo_path, save_name, replace, tags, as_json, lib
       dmpctl compose examples/pour_new_cup.toml -o pour.csv --json
       dmpctl compose examples/pour_new_cup.toml --save pour_new_cup
       dmpctl compose pour --rrd pour.rrd --demo sample_data/pour.csv
+      dmpctl compose pour --robot panda --json --rrd pour.rrd
+
+    \b
+    With a robot (--robot, or the one stored with the first step's
+    primitive) the composed trajectory is checked against its joints'
+    position and velocity limits (and --acc-limits); a broken one exits
+    with 3. --json then gives the end effector's final pose and path length.
     """
     from dmpctl.catalog import created_timestamp
     from dmpctl.cli.outputs import load_demo, output_kind
@@ -109,6 +125,12 @@ def compose(task, output, rrd, demo_path, save_name, replace, tags, as_json, lib
     result = run_task(spec, prims)
     traj = result.trajectory
     summary = result.summary(save_name or label)
+    first = spec.steps[0].primitive if lib.exists(spec.steps[0].primitive) else None
+    arm = arm_from(library_path, first, result.names, **robot_kw)
+    if arm is not None:
+        from dmpctl.core.batch import Limits
+
+        summary.update(arm.judged(traj, arm.limits(Limits.from_values(len(result.names)))))
     if kind is None and not rrd and not as_json and save_name is None:
         kind, output = "csv", "-"
     if kind == "csv":
@@ -132,7 +154,13 @@ def compose(task, output, rrd, demo_path, save_name, replace, tags, as_json, lib
 
             o = np.array(obstacles)
             kw = {"obstacles": o[:, :-1], "obstacle_radii": o[:, -1]}
+        if arm is not None:
+            kw["robot"] = (arm, [traj])
         write_rrd(rrd, [traj], demo=demo, labels=[save_name or label], **kw)
+    if robot_kw["ee_csv"]:
+        from dmpctl.robot.outputs import write_ee_csv
+
+        write_ee_csv(robot_kw["ee_csv"], arm, traj.t, traj.x)
     if save_name is not None:
         meta = task_meta(created=created_timestamp(), source=source, tags=tags)
         save_task(
@@ -158,6 +186,11 @@ def compose(task, output, rrd, demo_path, save_name, replace, tags, as_json, lib
             f"acceleration {jumps['acceleration']:.3g}",
             err=True,
         )
+    if not summary.get("within_limits", True):
+        from dmpctl.errors import LimitsExceeded
+        from dmpctl.jobs.breaks import describe
+
+        raise LimitsExceeded(f"{label}: {describe(summary['limits_broken'])}")
 
 
 COMMANDS = [compose]

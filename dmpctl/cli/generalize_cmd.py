@@ -19,6 +19,7 @@ from dmpctl.cli.options import (
     parse_floats,
 )
 from dmpctl.cli.outputs import STDOUT, guard_outputs
+from dmpctl.cli.robot_options import arm_from, robot_options
 from dmpctl.cli.rollout_options import check_positive_options, kind_options, kind_values
 from dmpctl.core.defaults import RUNS_PER_TASK
 from dmpctl.errors import LimitsExceeded, UsageError
@@ -148,6 +149,7 @@ def sweep_points(prim, goals_path, goal_grid, starts_path, durations):
 )
 @obstacle_options
 @limit_options
+@robot_options(ee_csv=False)
 @library_option
 @guard_outputs(
     {"output": "-o", "summary_path": "--summary", "rrd": "--rrd"},
@@ -155,6 +157,8 @@ def sweep_points(prim, goals_path, goal_grid, starts_path, durations):
         "goals_path": "the --goals file",
         "starts_path": "the --starts file",
         "obstacles_path": "the --obstacles file",
+        "acc_limits": "the --acc-limits file",
+        "robot": "the --robot file",
     },
 )
 def generalize(
@@ -180,6 +184,9 @@ def generalize(
     max_vel,
     max_acc,
     fit_limits,
+    robot,
+    ee_frame,
+    acc_limits,
     library_path,
     **kind_options,
 ):
@@ -197,6 +204,13 @@ def generalize(
       dmpctl generalize arm_reach --goals goals.csv --max-vel 1 --fit-limits -o runs.h5
       dmpctl generalize wiping --goal-grid x=0.3:0.5:5 --cycles 4 --summary -
       dmpctl generalize arm_reach --goal-grid panda_joint1=-1:1:1000000 --workers 8 --summary s.csv
+      dmpctl generalize reach --robot panda --goal-grid panda_joint1=-1:1:21 --rrd reach.rrd
+
+    \b
+    With a robot (--robot, or the one learn --robot stored) every joint is
+    checked against its URDF position and velocity limits too, and every
+    summary row gives the end effector's final pose (ee_x ... ee_qz, base
+    frame) and path length.
 
     \b
     With --workers N (a local Dask cluster) or --scheduler ADDRESS the runs
@@ -217,16 +231,21 @@ def generalize(
         raise UsageError("--fit-limits is not available with obstacles")
     prim = load_primitive(library_path, name)
     starts, goals, durs = sweep_points(prim, goals_path, goal_grid, starts_path, durations)
+    arm = arm_from(
+        library_path, name, prim.names, robot=robot, ee_frame=ee_frame, acc_limits=acc_limits
+    )
+    limits = limits_from(prim, max_vel, max_acc)
     sweep = Sweep(
         starts=starts,
         goals=goals,
         durations=durs,
-        limits=limits_from(prim, max_vel, max_acc),
+        limits=limits if arm is None else arm.limits(limits),
         dt=dt,
         options=kind_values(prim, kind_options),
         fit_limits=fit_limits,
         avoid=avoid,
         chunk=chunk,
+        arm=arm,
     )
     outputs = Outputs(
         summary=summary_path or (None if output or rrd == STDOUT else STDOUT),

@@ -175,6 +175,10 @@ def describe_primitive(lib, name: str) -> dict:
             continue
         info[key] = value.tolist() if hasattr(value, "tolist") else value
     info.update({k: v for k, v in record.meta.items()})
+    if isinstance(info.get("robot"), dict):  # the URDF text is for export, not for listing
+        from dmpctl.robot.store import listed
+
+        info["robot"] = listed(info["robot"])
     return info
 
 

@@ -21,6 +21,7 @@ import math
 import warnings
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 
@@ -51,6 +52,9 @@ class Sweep:
     limits, fit_limits : judge every run against the limits; stretch those that break one
     avoid : obstacle avoidance (no fitting to limits with it: not an exact rescaling)
     chunk : runs integrated at once
+    arm : a robot (:class:`dmpctl.robot.arm.Arm`) whose joints the dimensions are: its
+        limits belong in ``limits`` (``arm.limits``); every run gets its end effector's
+        final pose and path length (``dmpctl.robot.arm.EE_COLUMNS``)
     """
 
     starts: np.ndarray | None
@@ -62,6 +66,7 @@ class Sweep:
     fit_limits: bool = False
     avoid: Avoidance | None = None
     chunk: int = 64
+    arm: Any = None
 
     def __post_init__(self) -> None:
         if self.chunk < 1:
@@ -134,7 +139,9 @@ def summarize(
     """
     from dmpctl import kinds
 
-    fast = kinds.kind_of(prim).peaks
+    # position limits and a robot's end effector need every position: no fast path
+    rolled_out = sweep.limits.bounded or sweep.arm is not None
+    fast = None if rolled_out else kinds.kind_of(prim).peaks
     R = sweep.n_runs
     runs = empty_runs(R, len(prim.point_names))
     runs.goal[:] = sweep.goals
@@ -171,6 +178,9 @@ def _fill_rolled(prim: Primitive, sweep: Sweep, runs: Runs, sel, request: BatchR
     if sweep.avoid is not None:
         clearance = sweep.avoid.min_clearance(b.path.x, b.path.t)
     fill_runs(runs, sel, b, clearance)
+    if sweep.arm is not None:
+        for key, values in sweep.arm.columns(b.path.x).items():
+            runs.extra.setdefault(key, np.full(runs.n_runs, np.nan))[sel] = values
     return b
 
 
@@ -385,7 +395,7 @@ def _write(prim: Primitive, name: str, sweep: Sweep, outputs: Outputs, parts) ->
         if h5 is not None:
             h5.close()
         if outputs.rrd:
-            _write_rrd(outputs.rrd, paths, sweep.avoid)
+            _write_rrd(outputs.rrd, paths, sweep.avoid, sweep.arm)
     return broken
 
 
@@ -412,7 +422,7 @@ def _keep(part: Part, h5, paths: list | None) -> None:
                 paths.append((b.path.run(k), pose))
 
 
-def _write_rrd(path: str, paths: list, avoid: Avoidance | None) -> None:
+def _write_rrd(path: str, paths: list, avoid: Avoidance | None, arm) -> None:
     from dmpctl.viz.rerun_log import write_rrd
 
     poses = [p for _, p in paths] if paths and paths[0][1] is not None else None
@@ -423,6 +433,7 @@ def _write_rrd(path: str, paths: list, avoid: Avoidance | None) -> None:
         poses=poses,
         obstacles=None if obstacles is None else obstacles.centers,
         obstacle_radii=None if obstacles is None else obstacles.radii,
+        robot=None if arm is None else (arm, [tr for tr, _ in paths]),
     )
     if note is not None:
         warnings.warn(f"the recording holds {note}", DmpctlWarning, stacklevel=2)

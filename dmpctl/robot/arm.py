@@ -82,6 +82,19 @@ class Arm:
             "ee_path_length": float(path_length(self.poses(x)[0])),
         }
 
+    def judged(self, traj, limits: Limits) -> dict:
+        """The summary of a trajectory ``traj`` (``t``, ``x``, ``v``, ``a`` over the joints)
+        judged against ``limits`` (with the robot's: :meth:`limits`): ``within_limits``,
+        ``limits_broken`` when it is not, and :meth:`summary`."""
+        from dmpctl.jobs.breaks import broken_limits
+
+        breaks = broken_limits(self.joints, limits, traj.t, traj.x, traj.v, traj.a)
+        out: dict = {"within_limits": not breaks}
+        if breaks:
+            out["limits_broken"] = breaks
+        out.update(self.summary(traj.x, limits))
+        return out
+
     def listing(self, limits: Limits | None = None) -> dict:
         """The robot and, per joint, the limits ``limits`` holds it to (finite ones)."""
         out: dict = {"name": self.robot.name, "sha256": self.robot.sha256}
