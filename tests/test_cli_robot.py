@@ -1,0 +1,285 @@
+"""The robot on the command line: learn --robot stores it, rollout, generalize and compose
+check its joint limits, report the end effector and draw the arm in Rerun."""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import json
+import math
+
+import numpy as np
+import pytest
+
+pytest.importorskip("pinocchio")
+
+from cli_helpers import SAMPLES, run  # noqa: E402
+from test_robot_model import ARM_URDF, arm3_tool  # noqa: E402
+
+PANDA_JOINTS = [f"panda_joint{i}" for i in range(1, 8)]
+
+
+@pytest.fixture(scope="module")
+def reach_lib(tmp_path_factory):
+    """``reach``: the first arm demo, learned with the shipped Panda."""
+    lib = tmp_path_factory.mktemp("robot") / "lib.h5"
+    r = run(
+        "learn", SAMPLES / "arm_reach_place.mcap", "--take", "1", "--name", "reach",
+        "--robot", "panda", "--library", lib,
+    )  # fmt: skip
+    assert r.exit_code == 0, r.stderr
+    return lib
+
+
+@pytest.fixture
+def arm3(tmp_path):
+    """The 3-joint arm's URDF and a library with ``swing``, learned on it from a CSV."""
+    urdf = tmp_path / "arm3.urdf"
+    urdf.write_text(ARM_URDF)
+    demo = tmp_path / "swing.csv"
+    t = np.linspace(0, 2, 201)
+    s = 10 * (t / 2) ** 3 - 15 * (t / 2) ** 4 + 6 * (t / 2) ** 5  # minimum jerk
+    with open(demo, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["t", "yaw", "shoulder", "elbow"])
+        for row in zip(t, 0.8 * s, 0.6 * s, -1.2 * s, strict=True):
+            w.writerow([f"{v:.6f}" for v in row])
+    lib = tmp_path / "arm3.h5"
+    r = run("learn", demo, "--name", "swing", "--robot", urdf, "--library", lib)
+    assert r.exit_code == 0, r.stderr
+    return urdf, lib
+
+
+def test_done_when_reach_with_the_panda(reach_lib, tmp_path):
+    rrd = tmp_path / "reach.rrd"
+    r = run("rollout", "reach", "--goal", "panda_joint1=0.5", "--json", "--rrd", rrd,
+            "--library", reach_lib)  # fmt: skip
+    assert r.exit_code == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["within_limits"] is True
+    ee = out["ee_final"]
+    assert ee["frame"] == "panda_hand_tcp" and ee["base_frame"] == "panda_link0"
+    assert len(ee["position"]) == 3 and abs(np.linalg.norm(ee["quaternion"]) - 1) < 1e-12
+    assert out["ee_path_length"] > 0.1
+    limits = out["robot"]["limits"]
+    assert out["robot"]["name"] == "panda"
+    assert limits["upper"]["panda_joint4"] == -0.0698 and limits["max_vel"]["panda_joint7"] == 2.61
+    from dmpctl.viz.rerun_log import read_rrd_summary
+
+    entities = read_rrd_summary(rrd)
+    for j in PANDA_JOINTS:
+        assert entities[f"/robot/joints/{j}"] == out["n_steps"]
+    assert entities["/ee/paths"] == 1 and entities["/ee/position"] == out["n_steps"]
+    assert any(e.startswith("/robot/panda/visual_geometries/panda_link4") for e in entities)
+
+
+def _recorded_ee(rrd, base: str, tip: str) -> np.ndarray:
+    """The tip's position at the last time, composed from the recording's transforms."""
+    from rerun.chunk import RrdReader
+
+    reader = RrdReader(rrd)
+    edges: dict[str, tuple[str, np.ndarray]] = {}
+    for chunk in reader.store(store=reader.recordings()[0]).stream():
+        b = chunk.to_record_batch()
+        if "Transform3D:child_frame" not in b.schema.names:
+            continue
+        for i in range(b.num_rows):  # rows in time order: the last one wins
+            child = b.column("Transform3D:child_frame")[i].as_py()[0]
+            parent = b.column("Transform3D:parent_frame")[i].as_py()[0]
+            t = np.array(b.column("Transform3D:translation")[i].as_py()[0])
+            x, y, z, w = b.column("Transform3D:quaternion")[i].as_py()[0]
+            R = np.array(
+                [
+                    [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                    [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                    [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+                ]
+            )
+            T = np.eye(4)
+            T[:3, :3], T[:3, 3] = R, t
+            edges[child] = (parent, T)
+    T, frame = np.eye(4), tip
+    while frame != base:
+        parent, M = edges[frame]
+        T, frame = M @ T, parent
+    return T[:3, 3]
+
+
+def test_the_recorded_arm_ends_where_the_kinematics_say(reach_lib, tmp_path):
+    """Rerun's own URDF joint transforms, composed, put the tool at ee_final."""
+    rrd = tmp_path / "reach.rrd"
+    r = run("rollout", "reach", "--goal", "panda_joint1=-0.4", "--json", "--rrd", rrd,
+            "--library", reach_lib)  # fmt: skip
+    assert r.exit_code == 0, r.stderr
+    ee = json.loads(r.stdout)["ee_final"]
+    got = _recorded_ee(rrd, "panda_link0", "panda_hand_tcp")
+    np.testing.assert_allclose(got, ee["position"], atol=1e-5)  # float32 in the recording
+
+
+def test_robot_stored_with_the_primitive_and_read_back(reach_lib):
+    import h5py
+
+    shipped = (SAMPLES.parent / "dmpctl" / "robot" / "data" / "panda.urdf").read_bytes()
+    with h5py.File(reach_lib, "r", locking=False) as f:
+        meta = json.loads(f["primitives/reach"].attrs["meta"].decode())
+    robot = meta["robot"]
+    assert robot["urdf"].encode() == shipped
+    assert robot["sha256"] == hashlib.sha256(shipped).hexdigest()
+    assert robot["name"] == "panda" and robot["joints"] == PANDA_JOINTS
+    r = run("inspect", "reach", "--json", "--library", reach_lib)
+    listed = json.loads(r.stdout)["robot"]
+    assert listed["sha256"] == robot["sha256"] and listed["urdf_bytes"] == len(shipped)
+    assert "urdf" not in listed
+
+
+def test_a_tampered_stored_robot_is_refused(reach_lib, tmp_path):
+    from dmpctl.storage import Library, Record
+
+    lib = Library(tmp_path / "t.h5")
+    rec = Library(reach_lib).get("reach")
+    robot = dict(rec.meta["robot"])
+    robot["urdf"] = robot["urdf"].replace('upper="-0.0698"', 'upper="3.0"')
+    lib.put("reach", Record(rec.kind, dict(rec.data), {**rec.meta, "robot": robot}))
+    r = run("rollout", "reach", "--json", "--library", lib.path)
+    assert r.exit_code == 1
+    assert "the stored robot's URDF does not match its sha256" in r.stderr
+    assert r.stderr.count("\n") == 1
+
+
+def test_old_libraries_roll_out_without_a_robot_and_take_one(library):
+    r = run("rollout", "arm_reach", "--json", "--library", library)
+    assert r.exit_code == 0 and "ee_final" not in json.loads(r.stdout)
+    r = run("rollout", "arm_reach", "--json", "--robot", "panda", "--library", library)
+    assert r.exit_code == 0, r.stderr
+    assert json.loads(r.stdout)["ee_final"]["frame"] == "panda_hand_tcp"
+    r = run("rollout", "arm_reach", "--ee-frame", "panda_hand", "--library", library)
+    assert r.exit_code == 2
+    assert (
+        r.stderr == "Error: --ee-frame needs a robot (--robot, or one stored with the primitive)\n"
+    )
+
+
+def test_unknown_joint_name_lists_the_urdfs_joints(tmp_path):
+    r = run("learn", SAMPLES / "strokes" / "s_1.csv", "--name", "s", "--robot", "panda",
+            "--library", tmp_path / "l.h5")  # fmt: skip
+    assert r.exit_code == 1
+    assert r.stderr == (
+        "Error: s: dimension 'x' is not a joint of robot 'panda' (its joints: "
+        + ", ".join(PANDA_JOINTS)
+        + ")\n"
+    )
+    assert not (tmp_path / "l.h5").exists()
+
+
+def test_a_position_limit_from_the_urdf_exits_3_naming_the_joint(arm3, tmp_path):
+    urdf, lib = arm3
+    out = tmp_path / "rolled.csv"
+    r = run("rollout", "swing", "--goal", "shoulder=1.2", "-o", out, "--library", lib)
+    assert r.exit_code == 3
+    assert r.stderr.startswith("Error: swing: shoulder breaks its upper position limit 1: 1.19")
+    assert not out.exists()  # nothing written on a broken limit
+    r = run(
+        "rollout", "swing", "--goal", "shoulder=1.2", "--json", "--fit-limits", "--library", lib
+    )
+    assert r.exit_code == 3  # time cannot fix a position
+    broken = json.loads(r.stdout)["limits_broken"]
+    assert broken[0]["dimension"] == "shoulder" and broken[0]["limit"] == "upper"
+    assert broken[0]["bound"] == 1.0 and broken[0]["value"] > 1.19 and 0 < broken[0]["t"] <= 2.0
+
+
+def test_ee_final_of_the_hand_written_arm(arm3, tmp_path):
+    urdf, lib = arm3
+    ee_csv = tmp_path / "ee.csv"
+    r = run("rollout", "swing", "--goal", "0.3,0.2,-0.7", "--json", "--ee-csv", ee_csv,
+            "--library", lib)  # fmt: skip
+    assert r.exit_code == 0, r.stderr
+    out = json.loads(r.stdout)
+    end = [out["goal"][n] for n in ("yaw", "shoulder", "elbow")]
+    reached = np.array(end) - [out["final_error_per_dim"][n] for n in ("yaw", "shoulder", "elbow")]
+    assert out["ee_final"]["frame"] == "tool"
+    np.testing.assert_allclose(out["ee_final"]["position"], arm3_tool(*reached), atol=1e-3)
+    import pandas as pd
+
+    table = pd.read_csv(ee_csv)
+    assert list(table.columns) == ["t", "x", "y", "z", "qw", "qx", "qy", "qz"]
+    assert len(table) == out["n_steps"]
+    np.testing.assert_allclose(table[["x", "y", "z"]].iloc[0], arm3_tool(0, 0, 0), atol=1e-6)
+    np.testing.assert_allclose(table[["x", "y", "z"]].iloc[-1], out["ee_final"]["position"])
+    steps = np.diff(table[["x", "y", "z"]].to_numpy(), axis=0)
+    assert math.isclose(np.linalg.norm(steps, axis=1).sum(), out["ee_path_length"])
+    # the yaw of the tool about z is q1 (w, x, y, z: a turn about z then about y)
+    q = table[["qw", "qx", "qy", "qz"]].to_numpy()
+    np.testing.assert_allclose(np.linalg.norm(q, axis=1), 1.0)
+
+
+def test_acceleration_limits_from_a_moveit_yaml(arm3, tmp_path):
+    import yaml
+
+    urdf, lib = arm3
+    limits = tmp_path / "joint_limits.yaml"
+    entry = {"has_acceleration_limits": True, "max_acceleration": 0.5}
+    limits.write_text(yaml.safe_dump({"joint_limits": {"yaw": entry}}))
+    r = run("rollout", "swing", "--acc-limits", limits, "--json", "--library", lib)
+    assert r.exit_code == 3
+    assert "yaw breaks its acceleration limit 0.5" in r.stderr
+    first = json.loads(r.stdout)
+    r = run("rollout", "swing", "--acc-limits", limits, "--fit-limits", "--json", "--library", lib)
+    out = json.loads(r.stdout)
+    # stretched by sqrt(peak / limit): the fitted peak is at the limit (to the 0.1% margin
+    # and the between-samples ripple that issue 17 deals with)
+    k = math.sqrt(first["peak_acc"]["yaw"] / 0.5)
+    assert out["duration"] == pytest.approx(2.0 * k * 1.001, rel=1e-3)
+    assert out["peak_acc"]["yaw"] == pytest.approx(0.5, rel=5e-3)
+
+
+def test_generalize_rows_give_the_end_effector_and_flag_position_limits(arm3, tmp_path):
+    urdf, lib = arm3
+    r = run("generalize", "swing", "--goal-grid", "shoulder=0.2:1.2:3", "--summary", "-",
+            "--library", lib)  # fmt: skip
+    assert r.exit_code == 3  # the rows are out on stdout; files are not
+    rows = list(csv.DictReader(r.stdout.splitlines()))
+    assert [row["within_limits"] for row in rows] == ["true", "true", "false"]
+    single = run("rollout", "swing", "--goal", "shoulder=0.7", "--json", "--library", lib)
+    ee = json.loads(single.stdout)["ee_final"]["position"]
+    got = [float(rows[1][f"ee_{c}"]) for c in "xyz"]
+    np.testing.assert_allclose(got, ee, atol=1e-12)
+    assert float(rows[1]["ee_path_length"]) == pytest.approx(
+        json.loads(single.stdout)["ee_path_length"], rel=1e-12
+    )
+
+
+def test_generalize_rrd_draws_every_runs_end_effector_path(arm3, tmp_path):
+    urdf, lib = arm3
+    rrd = tmp_path / "runs.rrd"
+    r = run("generalize", "swing", "--goal-grid", "yaw=0.4:1.0:4", "--rrd", rrd, "--library", lib)
+    assert r.exit_code == 0, r.stderr
+    from rerun.chunk import RrdReader
+
+    reader = RrdReader(rrd)
+    strips = None
+    for chunk in reader.store(store=reader.recordings()[0]).stream():
+        if chunk.entity_path == "/ee/paths":
+            b = chunk.to_record_batch()
+            if "LineStrips3D:strips" in b.schema.names:
+                strips = b.column("LineStrips3D:strips")[0].as_py()
+    assert strips is not None and len(strips) == 4
+    np.testing.assert_allclose(strips[0][0], arm3_tool(0, 0, 0), atol=1e-6)
+
+
+def test_compose_with_a_robot_checks_its_limits(tmp_path):
+    """The pouring demo returns joint 7 at 2.97 rad/s (its own samples), faster than the
+    Panda's 2.61: composed with the Panda, the task breaks that limit."""
+    lib = tmp_path / "pour.h5"
+    r = run("learn", SAMPLES / "pour.csv", "--segment", "auto", "--name", "pour", "--robot",
+            "panda", "--library", lib)  # fmt: skip
+    assert r.exit_code == 0, r.stderr
+    rrd, ee_csv = tmp_path / "pour.rrd", tmp_path / "ee.csv"
+    r = run("compose", "pour", "--json", "--rrd", rrd, "--ee-csv", ee_csv, "--library", lib)
+    assert r.exit_code == 3
+    out = json.loads(r.stdout)
+    assert out["within_limits"] is False and out["ee_final"]["frame"] == "panda_hand_tcp"
+    b = out["limits_broken"][0]
+    assert (b["dimension"], b["limit"], b["bound"]) == ("panda_joint7", "velocity", 2.61)
+    assert 2.9 < b["value"] < 3.1 and 7.0 < b["t"] < 7.8
+    assert r.stderr.startswith("Error: pour: panda_joint7 breaks its velocity limit 2.61: 2.9")
+    assert not rrd.exists() and not ee_csv.exists()  # no output on a broken limit
