@@ -176,7 +176,9 @@ def test_a_position_limit_from_the_urdf_exits_3_naming_the_joint(arm3, tmp_path)
     out = tmp_path / "rolled.csv"
     r = run("rollout", "swing", "--goal", "shoulder=1.2", "-o", out, "--library", lib)
     assert r.exit_code == 3
-    assert r.stderr.startswith("Error: swing: shoulder breaks its upper position limit 1: 1.19")
+    assert r.stderr.startswith(
+        "Error: swing: the rollout breaks a limit (shoulder upper position limit 1: 1.19"
+    )
     assert not out.exists()  # nothing written on a broken limit
     r = run(
         "rollout", "swing", "--goal", "shoulder=1.2", "--json", "--fit-limits", "--library", lib
@@ -221,7 +223,7 @@ def test_acceleration_limits_from_a_moveit_yaml(arm3, tmp_path):
     limits.write_text(yaml.safe_dump({"joint_limits": {"yaw": entry}}))
     r = run("rollout", "swing", "--acc-limits", limits, "--json", "--library", lib)
     assert r.exit_code == 3
-    assert "yaw breaks its acceleration limit 0.5" in r.stderr
+    assert "(yaw acceleration limit 0.5: " in r.stderr
     first = json.loads(r.stdout)
     r = run("rollout", "swing", "--acc-limits", limits, "--fit-limits", "--json", "--library", lib)
     out = json.loads(r.stdout)
@@ -281,5 +283,7 @@ def test_compose_with_a_robot_checks_its_limits(tmp_path):
     b = out["limits_broken"][0]
     assert (b["dimension"], b["limit"], b["bound"]) == ("panda_joint7", "velocity", 2.61)
     assert 2.9 < b["value"] < 3.1 and 7.0 < b["t"] < 7.8
-    assert r.stderr.startswith("Error: pour: panda_joint7 breaks its velocity limit 2.61: 2.9")
+    assert r.stderr.startswith(
+        "Error: pour: the task breaks a limit (panda_joint7 velocity limit 2.61: 2.9"
+    )
     assert not rrd.exists() and not ee_csv.exists()  # no output on a broken limit

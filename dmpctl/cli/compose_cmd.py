@@ -15,7 +15,7 @@ from dmpctl.cli.options import (
     trajectory_output_options,
 )
 from dmpctl.cli.outputs import guard_outputs
-from dmpctl.cli.robot_options import arm_from, robot_options
+from dmpctl.cli.robot_options import ROBOT_INPUTS, ee_csv_option, robot_options
 
 TASKS = {"namespace": "tasks"}
 
@@ -68,7 +68,8 @@ def _file_source(path: str) -> dict:
 @click.option("--save", "save_name", metavar="NAME", help="Store the task in the library as NAME.")
 @click.option("--replace", is_flag=True, help="With --save: overwrite a stored task of that name.")
 @click.option("--tag", "tags", multiple=True, help="With --save: tag to store (repeatable).")
-@robot_options()
+@robot_options
+@ee_csv_option
 @json_option
 @library_option
 @guard_outputs(
@@ -77,12 +78,21 @@ def _file_source(path: str) -> dict:
     inputs={
         "task": "the task file",
         "demo_path": "the --demo file",
-        "acc_limits": "the --acc-limits file",
-        "robot": "the --robot file",
+        **ROBOT_INPUTS,
     },
 )
 def compose(
-    task, output, rrd, demo_path, save_name, replace, tags, as_json, library_path, **robot_kw
+    task,
+    output,
+    rrd,
+    demo_path,
+    save_name,
+    replace,
+    tags,
+    as_json,
+    library_path,
+    robot_args,
+    ee_csv,
 ):
     """Roll a task out into one continuous trajectory.
 
@@ -126,7 +136,7 @@ def compose(
     traj = result.trajectory
     summary = result.summary(save_name or label)
     first = spec.steps[0].primitive if lib.exists(spec.steps[0].primitive) else None
-    arm = arm_from(library_path, first, result.names, **robot_kw)
+    arm = robot_args.arm(library_path, first, result.names, ee_csv)
     if arm is not None:
         from dmpctl.core.batch import Limits
 
@@ -157,10 +167,10 @@ def compose(
         if arm is not None:
             kw["robot"] = (arm, [traj])
         write_rrd(rrd, [traj], demo=demo, labels=[save_name or label], **kw)
-    if robot_kw["ee_csv"]:
+    if ee_csv:
         from dmpctl.robot.outputs import write_ee_csv
 
-        write_ee_csv(robot_kw["ee_csv"], arm, traj.t, traj.x)
+        write_ee_csv(ee_csv, arm, traj.t, traj.x)
     if save_name is not None:
         meta = task_meta(created=created_timestamp(), source=source, tags=tags)
         save_task(
@@ -190,7 +200,8 @@ def compose(
         from dmpctl.errors import LimitsExceeded
         from dmpctl.jobs.breaks import describe
 
-        raise LimitsExceeded(f"{label}: {describe(summary['limits_broken'])}")
+        breaks = describe(summary["limits_broken"])
+        raise LimitsExceeded(f"{label}: the task breaks a limit ({breaks})")
 
 
 COMMANDS = [compose]

@@ -6,20 +6,18 @@ import click
 
 from dmpctl.cli.options import (
     Progress,
-    avoidance_from,
     cluster_options,
     cluster_spec,
     complete_files,
     complete_primitives,
     library_option,
     limit_options,
-    limits_from,
     load_primitive,
     obstacle_options,
     parse_floats,
 )
 from dmpctl.cli.outputs import STDOUT, guard_outputs
-from dmpctl.cli.robot_options import arm_from, robot_options
+from dmpctl.cli.robot_options import ROBOT_INPUTS, robot_options
 from dmpctl.cli.rollout_options import check_positive_options, kind_options, kind_values
 from dmpctl.core.defaults import RUNS_PER_TASK
 from dmpctl.errors import LimitsExceeded, UsageError
@@ -149,16 +147,15 @@ def sweep_points(prim, goals_path, goal_grid, starts_path, durations):
 )
 @obstacle_options
 @limit_options
-@robot_options(ee_csv=False)
+@robot_options
 @library_option
 @guard_outputs(
     {"output": "-o", "summary_path": "--summary", "rrd": "--rrd"},
     inputs={
         "goals_path": "the --goals file",
         "starts_path": "the --starts file",
-        "obstacles_path": "the --obstacles file",
-        "acc_limits": "the --acc-limits file",
-        "robot": "the --robot file",
+        "obstacle_args.path": "the --obstacles file",
+        **ROBOT_INPUTS,
     },
 )
 def generalize(
@@ -175,18 +172,9 @@ def generalize(
     workers,
     scheduler,
     chunk_size,
-    obstacle_specs,
-    obstacles_path,
-    avoidance,
-    lam,
-    beta,
-    gamma,
-    max_vel,
-    max_acc,
-    fit_limits,
-    robot,
-    ee_frame,
-    acc_limits,
+    obstacle_args,
+    limit_args,
+    robot_args,
     library_path,
     **kind_options,
 ):
@@ -226,15 +214,13 @@ def generalize(
         raise UsageError(f"--chunk must be at least 1, got {chunk}")
     check_positive_options(("--dt", dt))
     cluster = cluster_spec(workers, scheduler, chunk_size)
-    avoid = avoidance_from(obstacle_specs, obstacles_path, avoidance, lam, beta, gamma)
-    if avoid is not None and fit_limits:
+    avoid = obstacle_args.avoidance()
+    if avoid is not None and limit_args.fit_limits:
         raise UsageError("--fit-limits is not available with obstacles")
     prim = load_primitive(library_path, name)
     starts, goals, durs = sweep_points(prim, goals_path, goal_grid, starts_path, durations)
-    arm = arm_from(
-        library_path, name, prim.names, robot=robot, ee_frame=ee_frame, acc_limits=acc_limits
-    )
-    limits = limits_from(prim, max_vel, max_acc)
+    arm = robot_args.arm(library_path, name, prim.names)
+    limits = limit_args.limits(prim)
     sweep = Sweep(
         starts=starts,
         goals=goals,
@@ -242,7 +228,7 @@ def generalize(
         limits=limits if arm is None else arm.limits(limits),
         dt=dt,
         options=kind_values(prim, kind_options),
-        fit_limits=fit_limits,
+        fit_limits=limit_args.fit_limits,
         avoid=avoid,
         chunk=chunk,
         arm=arm,

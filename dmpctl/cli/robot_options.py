@@ -3,9 +3,11 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import click
 
-from dmpctl.cli.options import complete_files
+from dmpctl.cli.options import complete_files, grouped
 from dmpctl.errors import UsageError
 
 ROBOT_HELP = (
@@ -24,45 +26,85 @@ def learn_robot_option(f):
     )(f)
 
 
-def robot_options(ee_csv: bool = True):
-    """``--robot``, ``--ee-frame``, ``--acc-limits`` (and ``--ee-csv``) for a rolling command."""
+@dataclass(frozen=True)
+class RobotArgs:
+    """The values of ``--robot``, ``--ee-frame`` and ``--acc-limits``, as typed."""
 
-    def decorate(f):
-        opts = [
-            click.option(
-                "--robot",
-                metavar="URDF|panda",
-                shell_complete=complete_files,
-                help=ROBOT_HELP + " [default: the one stored with the primitive]. Adds its "
-                "joint limits and the end effector's pose to the summary.",
-            ),
-            click.option(
-                "--ee-frame",
-                metavar="LINK",
-                help="End-effector link [default: the tip of the chain the joints move].",
-            ),
-            click.option(
-                "--acc-limits",
-                metavar="YAML",
-                shell_complete=complete_files,
-                help="Joint acceleration limits from a MoveIt joint_limits.yaml "
-                "(max_acceleration per joint), on top of --max-acc.",
-            ),
-        ]
-        if ee_csv:
-            opts.append(
-                click.option(
-                    "--ee-csv",
-                    shell_complete=complete_files,
-                    help="With a robot: write the end-effector pose per sample "
-                    "(t,x,y,z,qw,qx,qy,qz, base frame).",
-                )
+    robot: str | None
+    ee_frame: str | None
+    acc_limits: str | None
+
+    def arm(self, library_path, name: str | None, names, ee_csv: str | None = None):
+        """The :class:`~dmpctl.robot.arm.Arm` of primitive ``name`` (dimensions ``names``):
+        ``--robot``, else the one stored with it; None when there is neither."""
+        from dmpctl.cli.options import open_library
+        from dmpctl.robot.arm import arm_for, read_acceleration_limits
+        from dmpctl.robot.model import load_robot
+        from dmpctl.robot.store import stored_robot
+
+        if self.robot is not None:
+            model = load_robot(self.robot)
+        else:
+            model = None if name is None else stored_robot(open_library(library_path), name)
+        if model is None:
+            given = (
+                (self.ee_frame, "--ee-frame"),
+                (self.acc_limits, "--acc-limits"),
+                (ee_csv, "--ee-csv"),
             )
-        for opt in reversed(opts):
-            f = opt(f)
-        return f
+            for value, word in given:
+                if value is not None:
+                    raise UsageError(
+                        f"{word} needs a robot (--robot, or one stored with the primitive)"
+                    )
+            return None
+        acc = None if self.acc_limits is None else read_acceleration_limits(self.acc_limits)
+        return arm_for(model, names, self.ee_frame, acc)
 
-    return decorate
+
+#: ``--robot``, ``--ee-frame``, ``--acc-limits``: the command gets ``robot_args``
+#: (RobotArgs); its files are ``robot_args.robot`` and ``robot_args.acc_limits``.
+robot_options = grouped(
+    "robot_args",
+    RobotArgs,
+    [
+        click.option(
+            "--robot",
+            metavar="URDF|panda",
+            shell_complete=complete_files,
+            help=ROBOT_HELP + " [default: the one stored with the primitive]. Adds its "
+            "joint limits and the end effector's pose to the summary.",
+        ),
+        click.option(
+            "--ee-frame",
+            metavar="LINK",
+            help="End-effector link [default: the tip of the chain the joints move].",
+        ),
+        click.option(
+            "--acc-limits",
+            metavar="YAML|panda",
+            shell_complete=complete_files,
+            help="Joint acceleration limits from a MoveIt joint_limits.yaml "
+            "(max_acceleration per joint; panda: Franka's), on top of --max-acc.",
+        ),
+    ],
+)
+
+#: The robot's files a command reads (for ``guard_outputs``' ``inputs``).
+ROBOT_INPUTS = {
+    "robot_args.robot": "the --robot file",
+    "robot_args.acc_limits": "the --acc-limits file",
+}
+
+
+def ee_csv_option(f):
+    """``--ee-csv FILE``: the end-effector pose per sample (an output file)."""
+    return click.option(
+        "--ee-csv",
+        shell_complete=complete_files,
+        help="With a robot: write the end-effector pose per sample (t,x,y,z,qw,qx,qy,qz, "
+        "in the robot's base frame).",
+    )(f)
 
 
 def learn_robot(spec: str | None):
@@ -72,30 +114,3 @@ def learn_robot(spec: str | None):
     from dmpctl.robot.model import load_robot
 
     return load_robot(spec)
-
-
-def arm_from(library_path, name, names, *, robot, ee_frame, acc_limits, ee_csv=None):
-    """The :class:`~dmpctl.robot.arm.Arm` of primitive ``name`` (dimensions ``names``):
-    ``--robot``, else the one stored with it; None when there is neither."""
-    from dmpctl.cli.options import open_library
-    from dmpctl.robot.arm import arm_for, read_acceleration_limits
-    from dmpctl.robot.model import load_robot
-    from dmpctl.robot.store import stored_robot
-
-    if robot is not None:
-        model = load_robot(robot)
-    else:
-        model = None if name is None else stored_robot(open_library(library_path), name)
-    if model is None:
-        for value, word in (
-            (ee_frame, "--ee-frame"),
-            (acc_limits, "--acc-limits"),
-            (ee_csv, "--ee-csv"),
-        ):
-            if value is not None:
-                raise UsageError(
-                    f"{word} needs a robot (--robot, or one stored with the primitive)"
-                )
-        return None
-    acc = None if acc_limits is None else read_acceleration_limits(acc_limits)
-    return arm_for(model, names, ee_frame, acc)

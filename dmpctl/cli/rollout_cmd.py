@@ -5,19 +5,17 @@ from __future__ import annotations
 import click
 
 from dmpctl.cli.options import (
-    avoidance_from,
     complete_primitives,
     echo_json,
     json_option,
     library_option,
     limit_options,
-    limits_from,
     load_primitive,
     obstacle_options,
     trajectory_output_options,
 )
 from dmpctl.cli.outputs import guard_outputs
-from dmpctl.cli.robot_options import arm_from, robot_options
+from dmpctl.cli.robot_options import ROBOT_INPUTS, ee_csv_option, robot_options
 from dmpctl.cli.rollout_options import pop_kind_values, request_from, request_options
 from dmpctl.errors import LimitsExceeded
 
@@ -28,7 +26,8 @@ from dmpctl.errors import LimitsExceeded
 @trajectory_output_options
 @obstacle_options
 @limit_options
-@robot_options()
+@robot_options
+@ee_csv_option
 @json_option
 @library_option
 @guard_outputs(
@@ -36,9 +35,8 @@ from dmpctl.errors import LimitsExceeded
     flags={"as_json": "--json"},
     inputs={
         "demo_path": "the --demo file",
-        "obstacles_path": "the --obstacles file",
-        "acc_limits": "the --acc-limits file",
-        "robot": "the --robot file",
+        "obstacle_args.path": "the --obstacles file",
+        **ROBOT_INPUTS,
     },
 )
 def rollout(
@@ -46,18 +44,9 @@ def rollout(
     output,
     rrd,
     demo_path,
-    obstacle_specs,
-    obstacles_path,
-    avoidance,
-    lam,
-    beta,
-    gamma,
-    max_vel,
-    max_acc,
-    fit_limits,
-    robot,
-    ee_frame,
-    acc_limits,
+    obstacle_args,
+    limit_args,
+    robot_args,
     ee_csv,
     as_json,
     library_path,
@@ -97,12 +86,12 @@ def rollout(
     kind = output_kind(output, ("csv", "mcap"))
     options = pop_kind_values(kw)
     prim = load_primitive(library_path, name)
-    limits = limits_from(prim, max_vel, max_acc)
-    avoid = avoidance_from(obstacle_specs, obstacles_path, avoidance, lam, beta, gamma)
+    limits = limit_args.limits(prim)
+    avoid = obstacle_args.avoidance()
     request = request_from(prim, options=options, **kw)
-    robot_kw = {"robot": robot, "ee_frame": ee_frame, "acc_limits": acc_limits, "ee_csv": ee_csv}
-    arm = arm_from(library_path, name, prim.names, **robot_kw)
-    done = roll(prim, request, limits=limits, fit_limits=fit_limits, avoid=avoid, arm=arm)
+    arm = robot_args.arm(library_path, name, prim.names, ee_csv)
+    fit = limit_args.fit_limits
+    done = roll(prim, request, limits=limits, fit_limits=fit, avoid=avoid, arm=arm)
     if kind is None and not rrd and not as_json:
         kind, output = "csv", "-"
     if kind is not None:
@@ -118,7 +107,8 @@ def rollout(
     if not done.summary["within_limits"]:
         from dmpctl.jobs.breaks import describe
 
-        raise LimitsExceeded(f"{name}: {describe(done.summary['limits_broken'])}")
+        breaks = describe(done.summary["limits_broken"])
+        raise LimitsExceeded(f"{name}: the rollout breaks a limit ({breaks})")
 
 
 def _write_rrd(path, name, r, demo_path, avoid, arm) -> None:

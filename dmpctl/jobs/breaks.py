@@ -88,11 +88,7 @@ def run_breaks(
 def describe(breaks: Sequence[dict]) -> str:
     """The first broken limit in words, and how many more: for the exit-3 message."""
     b = breaks[0]
-    what = (
-        f"{b['limit']} position limit"
-        if b["limit"] in ("lower", "upper")
-        else f"{b['limit']} limit"
-    )
+    what = f"{b['limit']} position" if b["limit"] in ("lower", "upper") else b["limit"]
     at = f" at t = {b['t']:.3f} s" if "t" in b else ""
-    more = f" (and {len(breaks) - 1} more)" if len(breaks) > 1 else ""
-    return f"{b['dimension']} breaks its {what} {b['bound']:.6g}: {b['value']:.6g}{at}{more}"
+    more = f", and {len(breaks) - 1} more" if len(breaks) > 1 else ""
+    return f"{b['dimension']} {what} limit {b['bound']:.6g}: {b['value']:.6g}{at}{more}"
