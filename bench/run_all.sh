@@ -13,3 +13,4 @@ $PY bench/bench_kinds.py
 $PY bench/bench_obstacles.py
 $PY bench/bench_placement.py
 $PY bench/bench_parallel.py
+$PY bench/bench_robot.py | $PY bench/section.py robot "Robot kinematics (issue 15)" "$PY bench/bench_robot.py"

@@ -8,12 +8,19 @@ placements and joint motions along the chain from the base to ``f``::
 ``P_j`` is joint ``j``'s placement in its parent joint's frame (its URDF origin,
 with the fixed joints before it folded in, as Pinocchio builds it), ``F`` the
 frame's placement in the last joint's frame, and ``M_j`` the joint's motion
-along its unit axis ``u``: a rotation by ``q`` (Rodrigues,
-``R = I + sin q [u]x + (1 - cos q) [u]x^2``) or a translation ``q u``.
+along its unit axis ``u_j``: a rotation by ``q`` about it or a translation ``q u_j``.
+With ``A_j`` a rotation that takes the z axis to ``u_j``, ``M_j(q) = A_j Z(q) A_j^T``
+(``Z``: the motion about or along z), so the product is one of constants and
+z-motions::
 
-:func:`base_from_frame` evaluates the product for every configuration of an
-``(..., n_joints)`` array at once (one 4x4 matrix product per joint, over all
-configurations); :func:`base_from_frame_pinocchio` calls Pinocchio's
+    base_from_f(q) = C_0 Z(q_1) C_1 Z(q_2) ... Z(q_k) C_k,
+    C_0 = P_1 A_1,  C_j = A_j^T P_{j+1} A_{j+1},  C_k = A_k^T F
+
+:func:`base_from_frame` evaluates it for every configuration of an ``(..., n_joints)``
+array at once: a product with ``C_j`` is one matrix product over all configurations
+(the poses stacked as rows), and ``Z(q)`` mixes two columns
+(``x' = cos q x + sin q y``, ``y' = -sin q x + cos q y``) or adds ``q z`` to the
+translation. :func:`base_from_frame_pinocchio` calls Pinocchio's
 ``framesForwardKinematics`` once per configuration, the reference the tests
 hold it to (and the slower one for batches: bench/bench_robot.py). Joints of
 the robot that the configuration does not give are held at their rest value
@@ -52,19 +59,16 @@ def rest_value(joint: Joint) -> float:
 class Chain:
     """The constants of the product above for one frame.
 
-    placements : (k, 4, 4) ``P_j``; axes : (k, 3) unit axes; prismatic : (k,) bool;
-    columns : (k,) index of each joint in a configuration vector, -1 where it is held
-    at ``rest`` (k,); tip : (4, 4) ``F``.
+    constants : (k + 1, 4, 4) ``C_0 ... C_k``; prismatic : (k,) bool; columns : (k,)
+    index of each joint in a configuration vector, -1 where it is held at ``rest`` (k,).
     """
 
     robot: str
     frame: str
-    placements: np.ndarray
-    axes: np.ndarray
+    constants: np.ndarray
     prismatic: np.ndarray
     columns: np.ndarray
     rest: np.ndarray
-    tip: np.ndarray
 
 
 def chain(robot: RobotModel, joints: Sequence[str], frame: str) -> Chain:
@@ -87,34 +91,64 @@ def chain(robot: RobotModel, joints: Sequence[str], frame: str) -> Chain:
         if joint.name in joints:
             columns[i] = list(joints).index(joint.name)
         rest[i] = rest_value(joint)
-    return Chain(
-        robot.name, frame, placements, axes, prismatic, columns, rest, f.placement.homogeneous
-    )
+    aligned = [z_to(u) for u in axes]
+    constants = [placements[0] @ aligned[0]] if k else []
+    for i in range(1, k):
+        constants.append(aligned[i - 1].T @ placements[i] @ aligned[i])
+    tip = f.placement.homogeneous
+    constants.append(aligned[-1].T @ tip if k else tip)
+    return Chain(robot.name, frame, np.array(constants), prismatic, columns, rest)
 
 
-def _motions(u: np.ndarray, q: np.ndarray, prismatic: bool) -> np.ndarray:
-    """(..., 4, 4) joint motions M(q) along the unit axis ``u`` for angles or lengths ``q``."""
-    out = np.zeros(q.shape + (4, 4))
-    out[..., 3, 3] = 1.0
-    if prismatic:
-        out[..., 0, 0] = out[..., 1, 1] = out[..., 2, 2] = 1.0
-        out[..., :3, 3] = q[..., None] * u
-        return out
-    ux = np.array([[0.0, -u[2], u[1]], [u[2], 0.0, -u[0]], [-u[1], u[0], 0.0]])
-    s, c = np.sin(q)[..., None, None], np.cos(q)[..., None, None]
-    out[..., :3, :3] = np.eye(3) + s * ux + (1.0 - c) * (ux @ ux)
-    return out
+def z_to(u: np.ndarray) -> np.ndarray:
+    """(4, 4) rotation taking the z axis to the unit vector ``u`` (Rodrigues about z x u)."""
+    u = np.asarray(u, dtype=float)
+    A = np.eye(4)
+    axis, c = np.cross([0.0, 0.0, 1.0], u), float(u[2])
+    s = float(np.linalg.norm(axis))
+    if s < 1e-12:  # along z: the identity, or half a turn about x
+        if c < 0:
+            A[1, 1] = A[2, 2] = -1.0
+        return A
+    k = axis / s
+    kx = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    A[:3, :3] = np.eye(3) + s * kx + (1.0 - c) * (kx @ kx)
+    return A
+
+
+#: Configurations evaluated at once: a block's arrays stay in the cache (measured in
+#: bench/bench_robot.py: larger blocks are slower per configuration).
+BLOCK = 2048
 
 
 def base_from_frame(c: Chain, q: np.ndarray) -> np.ndarray:
     """(..., 4, 4) poses of ``c.frame`` in the base frame for configurations ``q`` (..., n)."""
     q = np.asarray(q, dtype=float)
-    T = np.broadcast_to(np.eye(4), q.shape[:-1] + (4, 4))
-    for i in range(c.placements.shape[0]):
+    flat = q.reshape(-1, q.shape[-1])
+    out = np.zeros((flat.shape[0], 4, 4))
+    out[:, 3, 3] = 1.0
+    for lo in range(0, flat.shape[0], BLOCK):
+        out[lo : lo + BLOCK, :3] = _top_rows(c, flat[lo : lo + BLOCK])
+    return out.reshape(q.shape[:-1] + (4, 4))
+
+
+def _top_rows(c: Chain, q: np.ndarray) -> np.ndarray:
+    """(n, 3, 4): the top three rows of the poses for configurations ``q`` (n, n_joints)."""
+    n = q.shape[0]
+    # the poses' rows stacked, (n * 3, 4): a product with C_j is one matrix product
+    T = np.tile(c.constants[0][:3], (n, 1)).reshape(n, 3, 4)
+    for i in range(c.prismatic.shape[0]):
         col = c.columns[i]
-        qi = q[..., col] if col >= 0 else np.full(q.shape[:-1], c.rest[i])
-        T = T @ c.placements[i] @ _motions(c.axes[i], qi, bool(c.prismatic[i]))
-    return T @ c.tip
+        qi = q[:, col] if col >= 0 else np.full(n, c.rest[i])
+        if c.prismatic[i]:
+            T[:, :, 3] += qi[:, None] * T[:, :, 2]
+        else:
+            cs, sn = np.cos(qi)[:, None], np.sin(qi)[:, None]
+            x, y = T[:, :, 0].copy(), T[:, :, 1]
+            T[:, :, 0] = cs * x + sn * y
+            T[:, :, 1] = cs * y - sn * x
+        T = (T.reshape(-1, 4) @ c.constants[i + 1]).reshape(n, 3, 4)
+    return T
 
 
 def _pin_configuration(robot: RobotModel, model, joints: Sequence[str]):
