@@ -132,7 +132,10 @@ def write_rrd(
             rec = _open_stream(application_id, path, temp, default_blueprint)
             _log(rec, Path(path).name, scene, max_series_runs, robot)
             _check_complete(temp, path)
-    return logged_note(scene, max_series_runs)
+    note = logged_note(scene, max_series_runs)
+    if note is not None and robot is not None:  # the robot draws every end-effector path
+        note = note.split(";")[0] + "; end-effector paths for all"
+    return note
 
 
 def _log(rec: rr.RecordingStream, name: str, scene: Any, max_series_runs: int, robot) -> None:
