@@ -239,6 +239,9 @@ def test_generalize_rows_give_the_end_effector_and_flag_position_limits(arm3, tm
     r = run("generalize", "swing", "--goal-grid", "shoulder=0.2:1.2:3", "--summary", "-",
             "--library", lib)  # fmt: skip
     assert r.exit_code == 3  # the rows are out on stdout; files are not
+    assert r.stderr.startswith(
+        "Error: 1 of 3 runs break a limit (first: run 2: shoulder upper position limit 1: 1.19"
+    )
     rows = list(csv.DictReader(r.stdout.splitlines()))
     assert [row["within_limits"] for row in rows] == ["true", "true", "false"]
     single = run("rollout", "swing", "--goal", "shoulder=0.7", "--json", "--library", lib)
@@ -287,3 +290,30 @@ def test_compose_with_a_robot_checks_its_limits(tmp_path):
         "Error: pour: the task breaks a limit (panda_joint7 velocity limit 2.61: 2.9"
     )
     assert not rrd.exists() and not ee_csv.exists()  # no output on a broken limit
+
+
+def test_without_pinocchio_one_line_says_how_to_install_it(library, monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "pinocchio", None)  # import pinocchio -> ImportError
+    r = run("rollout", "arm_reach", "--robot", "panda", "--json", "--library", library)
+    assert r.exit_code == 1
+    assert r.stderr == "Error: robot models need Pinocchio: pip install 'dmpctl[robot]'\n"
+    r = run("rollout", "arm_reach", "--json", "--library", library)  # no robot: no Pinocchio
+    assert r.exit_code == 0, r.stderr
+
+
+def test_learn_each_stores_the_robot_with_every_primitive(tmp_path, arm3):
+    urdf, _ = arm3
+    lib = tmp_path / "each.h5"
+    demo = tmp_path / "swing.csv"
+    other = tmp_path / "swing2.csv"
+    other.write_text(demo.read_text())
+    r = run("learn", "--each", demo, other, "--robot", urdf, "--library", lib)
+    assert r.exit_code == 0, r.stderr
+    from dmpctl.robot.store import stored_robot
+    from dmpctl.storage import Library
+
+    for name in ("swing", "swing2"):
+        robot = stored_robot(Library(lib), name)
+        assert robot.name == "arm3" and robot.urdf == ARM_URDF

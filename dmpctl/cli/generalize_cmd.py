@@ -239,18 +239,27 @@ def generalize(
         format=kind,
         rrd=rrd,
     )
-    broken = _run(run, prim, name, sweep, outputs, cluster, chunk_size)
+    first: list[str] = []
+    broken = _run(run, prim, name, sweep, outputs, cluster, chunk_size, first.append)
     if broken:
-        raise LimitsExceeded(f"{broken} of {sweep.n_runs} runs break a limit")
+        detail = f" (first: {first[0]})" if first else ""
+        raise LimitsExceeded(f"{broken} of {sweep.n_runs} runs break a limit{detail}")
 
 
-def _run(run, prim, name, sweep, outputs, cluster, chunk_size) -> int:
+def _run(run, prim, name, sweep, outputs, cluster, chunk_size, on_break) -> int:
     from dmpctl.parallel.runners import open_runner
 
     bar = Progress(sweep.n_runs, "rollouts", min_total=1000)
     with open_runner(cluster) as runner:
         broken = run(
-            prim, name, sweep, outputs, runner=runner, part_size=chunk_size, progress=bar.update
+            prim,
+            name,
+            sweep,
+            outputs,
+            runner=runner,
+            part_size=chunk_size,
+            progress=bar.update,
+            on_break=on_break,
         )
     bar.close()
     return broken

@@ -236,6 +236,7 @@ class Part:
     csv: str | None = None
     runs: Runs | None = None
     batches: list[tuple[int, BatchRollout]] | None = None
+    first_break: str | None = None  # the first broken run's first broken limit, in words
 
 
 def run_part(kind: str, mapping, sweep: Sweep, first_run: int, wanted: Wanted) -> Part:
@@ -250,6 +251,8 @@ def run_part(kind: str, mapping, sweep: Sweep, first_run: int, wanted: Wanted) -
     rolled: dict[int, BatchRollout] | None = {} if wanted.csv or wanted.arrays else None
     runs = summarize(prim, sweep, keep=rolled)
     out = Part(first_run, runs.n_runs, runs.broken, columns=tuple(runs.extra))
+    if runs.broken:
+        out.first_break = _first_break(prim, sweep, runs, first_run)
     if wanted.summary:
         from dmpctl.io.trajcsv import summary_rows
 
@@ -270,6 +273,15 @@ def run_part(kind: str, mapping, sweep: Sweep, first_run: int, wanted: Wanted) -
         out.batches = kept
         out.runs = runs if wanted.arrays else None
     return out
+
+
+def _first_break(prim: Primitive, sweep: Sweep, runs: Runs, first_run: int) -> str:
+    from dmpctl.jobs.breaks import describe, run_breaks
+
+    i = int(np.argmax(~runs.within_limits))
+    extremes = (None, None) if runs.pos_min is None else (runs.pos_min[i], runs.pos_max[i])
+    args = (runs.peak_vel[i], runs.peak_acc[i], *extremes)
+    return f"run {first_run + i}: {describe(run_breaks(prim.point_names, sweep.limits, *args))}"
 
 
 #: ``Outputs.summary`` for standard output.
@@ -302,11 +314,14 @@ def generalize(
     runner=None,
     part_size: int | None = None,
     progress: Callable[[int], None] | None = None,
+    on_break: Callable[[str], None] | None = None,
 ) -> int:
     """Run ``sweep`` and write ``outputs``; the number of runs that broke a limit.
 
     ``runner`` (default: in this process) runs parts of ``part_size`` runs
-    (default: :func:`dmpctl.parallel.runners.runs_per_task`).
+    (default: :func:`dmpctl.parallel.runners.runs_per_task`); ``on_break`` is told the
+    first broken run's first broken limit, in words (``run 3: panda_joint4 upper
+    position limit -0.0698: 0.12``).
     """
     from dmpctl.parallel.runners import SerialRunner, chunks, counting_progress, runs_per_task
 
@@ -344,7 +359,7 @@ def generalize(
     parts = (
         p for _, p in runner.map(run_part, tasks, ordered=True, on_done=on_done, describe=describe)
     )
-    return _write(prim, name, sweep, outputs, parts)
+    return _write(prim, name, sweep, outputs, parts, on_break)
 
 
 def summary_columns(prim: Primitive, sweep: Sweep) -> tuple[str, ...]:
@@ -352,7 +367,7 @@ def summary_columns(prim: Primitive, sweep: Sweep) -> tuple[str, ...]:
     return tuple(summarize(prim, sweep.part(0, 1)).extra)
 
 
-def _write(prim: Primitive, name: str, sweep: Sweep, outputs: Outputs, parts) -> int:
+def _write(prim: Primitive, name: str, sweep: Sweep, outputs: Outputs, parts, on_break) -> int:
     """Write the parts, in run order, to ``outputs``; the number of runs that broke a limit.
 
     The summary's header goes out before the first part is computed, and on stdout
@@ -391,6 +406,8 @@ def _write(prim: Primitive, name: str, sweep: Sweep, outputs: Outputs, parts) ->
                 csv_fh.write(part.csv)
             if part.batches is not None:
                 _keep(part, h5, paths)
+            if part.first_break is not None and not broken and on_break is not None:
+                on_break(part.first_break)
             broken += part.broken
         if h5 is not None:
             h5.close()
