@@ -227,7 +227,7 @@ def test_unknown_joint_lists_the_urdfs_joints(panda):
         arm_for(panda, PANDA_JOINTS, frame="flange")
 
 
-def test_bad_robot_specs(tmp_path):
+def test_bad_robot_specs(tmp_path, capfd):
     with pytest.raises(
         UsageError, match=r"robot 'nope.urdf': no such URDF file \(shipped robots: panda\)"
     ):
@@ -236,7 +236,16 @@ def test_bad_robot_specs(tmp_path):
     bad.write_text(
         "<robot name='x'><joint name='j' type='revolute'><parent link='a'/></joint></robot>"
     )
-    with pytest.raises(DataError, match="bad.urdf: not a URDF robot model"):
+    with pytest.raises(DataError) as e:
+        load_robot(str(bad))
+    assert str(e.value).endswith(
+        "bad.urdf: not a URDF robot model (No link elements found in urdf file)"
+    )
+    assert capfd.readouterr().err == ""  # urdfdom's own stderr lines are captured, not shown
+    bad.write_text("<robot name='x'><link name='a'>")
+    with pytest.raises(
+        DataError, match=r"bad.urdf: not a URDF robot model \(no element found: line 1"
+    ):
         load_robot(str(bad))
 
 

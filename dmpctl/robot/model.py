@@ -14,8 +14,12 @@ velocity of 0) is no limit: +-inf.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import math
+import os
+import sys
+import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from importlib import resources
@@ -147,13 +151,19 @@ def robot_from_urdf(text: str, source: str) -> RobotModel:
     Parsed by Pinocchio (fixed base); DataError for a URDF it cannot read.
     """
     pin = pinocchio()
-    try:
-        model = pin.buildModelFromXML(text)
-    except (ValueError, RuntimeError) as e:
-        first = str(e).strip().splitlines()[0] if str(e).strip() else "not a valid URDF"
-        raise DataError(f"{source}: not a URDF robot model ({first.strip()})") from None
+    urdf_joints = _urdf_joints(text, source)  # XML errors with their line and column
+    with _stderr_captured() as said:
+        try:
+            model = pin.buildModelFromXML(text)
+        except (ValueError, RuntimeError) as e:
+            model, error = None, str(e)
+    if model is None:
+        # urdfdom says why on the C stderr ("Error:   No link elements found ..."): its
+        # first line is the reason, the exception only that there is no model
+        lines = [ln.strip() for ln in (said() + "\n" + error).splitlines() if ln.strip()]
+        reason = lines[0].removeprefix("Error:").strip() if lines else "not valid"
+        raise DataError(f"{source}: not a URDF robot model ({reason})")
     sha = hashlib.sha256(text.encode("utf-8")).hexdigest()
-    urdf_joints = _urdf_joints(text, source)
     joints = []
     for jid in range(1, model.njoints):
         name = model.names[jid]
@@ -189,6 +199,23 @@ def robot_from_urdf(text: str, source: str) -> RobotModel:
         joint_links=tuple(joint_links.items()),
         fixed_links=tuple(fixed),
     )
+
+
+@contextlib.contextmanager
+def _stderr_captured():
+    """Capture what C libraries write on file descriptor 2 (urdfdom's messages)."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile(mode="w+b") as tmp:
+        os.dup2(tmp.fileno(), 2)
+        text: list[str] = []
+        try:
+            yield lambda: "".join(text)
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+        tmp.seek(0)
+        text.append(tmp.read().decode("utf-8", "replace"))
 
 
 def _urdf_joints(text: str, source: str) -> dict[str, tuple[str, tuple[float, float, float]]]:
