@@ -83,11 +83,15 @@ def _recorded_ee(rrd, base: str, tip: str) -> np.ndarray:
         b = chunk.to_record_batch()
         if "Transform3D:child_frame" not in b.schema.names:
             continue
+        names = b.schema.names
         for i in range(b.num_rows):  # rows in time order: the last one wins
             child = b.column("Transform3D:child_frame")[i].as_py()[0]
             parent = b.column("Transform3D:parent_frame")[i].as_py()[0]
-            t = np.array(b.column("Transform3D:translation")[i].as_py()[0])
-            x, y, z, w = b.column("Transform3D:quaternion")[i].as_py()[0]
+            t, (x, y, z, w) = np.zeros(3), (0.0, 0.0, 0.0, 1.0)  # a missing part: identity
+            if "Transform3D:translation" in names:
+                t = np.array(b.column("Transform3D:translation")[i].as_py()[0])
+            if "Transform3D:quaternion" in names:
+                x, y, z, w = b.column("Transform3D:quaternion")[i].as_py()[0]
             R = np.array(
                 [
                     [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
@@ -102,6 +106,7 @@ def _recorded_ee(rrd, base: str, tip: str) -> np.ndarray:
     while frame != base:
         parent, M = edges[frame]
         T, frame = M @ T, parent
+    assert edges[base][0] == "tf#/"  # the arm hangs from the scene's origin
     return T[:3, 3]
 
 

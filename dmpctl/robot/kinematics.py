@@ -35,7 +35,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dmpctl.errors import DataError
 from dmpctl.robot.model import Joint, RobotModel, pinocchio
 
 _PIN_MODELS: dict[str, object] = {}
@@ -237,13 +236,3 @@ def quaternions(R: np.ndarray) -> np.ndarray:
     q = np.take_along_axis(cand, k[..., None, None], axis=-2)[..., 0, :]
     q = q / np.linalg.norm(q, axis=-1, keepdims=True)
     return np.where(q[..., :1] < 0, -q, q)
-
-
-def check_configurations(q: np.ndarray, n: int) -> np.ndarray:
-    """``q`` as a float array (..., n) of finite values (DataError otherwise)."""
-    q = np.asarray(q, dtype=float)
-    if q.ndim < 1 or q.shape[-1] != n:
-        raise DataError(f"configurations must have {n} joint values, got shape {q.shape}")
-    if not np.isfinite(q).all():
-        raise DataError("configurations hold NaN or infinity")
-    return q

@@ -58,10 +58,6 @@ class Joint:
     velocity: float
     effort: float
 
-    @property
-    def unit(self) -> str:
-        return "m" if self.type == "prismatic" else "rad"
-
 
 @dataclass(frozen=True)
 class RobotModel:

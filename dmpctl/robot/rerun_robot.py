@@ -8,6 +8,8 @@ entity                                      content
 ``/robot/<robot>/...``                      the URDF's links and visuals, as Rerun's
                                             own URDF loader logs them (static), in the
                                             links' frames; fixed joints in ``/tf_static``
+``/robot/base``                             Transform3D: the base link's frame placed
+                                            at the scene's origin (``tf#/``, static)
 ``/robot/joints/<joint>``                   Transform3D of a joint the primitive moves,
                                             per sample of the first run (parent and
                                             child link frames); a joint it does not move:
@@ -57,6 +59,14 @@ def log_robot(rec: rr.RecordingStream, arm: Arm, runs: Sequence) -> None:
         tree = rr.urdf.UrdfTree.from_file_path(path, entity_path_prefix="robot")
         tree.log_urdf_to_recording(rec)
         rec.flush()
+    # the URDF's frames form a tree of their own: root it at the scene's (the 3-D view's
+    # origin "/", implicit frame "tf#/"), so that the arm and the paths share one space
+    rec.log(
+        "/robot/base",
+        rr.Transform3D(parent_frame="tf#/", child_frame=arm.robot.base),
+        static=True,
+        strict=True,
+    )
     first = runs[0]
     time = rr.TimeColumn("time", duration=np.asarray(first.t, dtype=float))
     for joint in tree.joints():
