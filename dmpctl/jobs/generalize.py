@@ -21,7 +21,7 @@ import math
 import warnings
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -37,6 +37,9 @@ from dmpctl.jobs.summary import (
     fit_to_limits,
     summary_header,
 )
+
+if TYPE_CHECKING:
+    from dmpctl.robot.arm import Arm
 
 
 @dataclass(frozen=True)
@@ -66,7 +69,7 @@ class Sweep:
     fit_limits: bool = False
     avoid: Avoidance | None = None
     chunk: int = 64
-    arm: Any = None
+    arm: Arm | None = None
 
     def __post_init__(self) -> None:
         if self.chunk < 1:
