@@ -19,6 +19,11 @@ import numpy as np
 
 from dmpctl.errors import UsageError
 
+#: A peak may pass a velocity or acceleration limit by this fraction (rounding), a
+#: position a position limit by this much.
+RTOL = 1e-9
+ATOL = 1e-12
+
 
 @dataclass(frozen=True)
 class Limits:
@@ -55,16 +60,31 @@ class Limits:
         """Whether positions are limited (runs must then be rolled out to be judged)."""
         return self.lower is not None or self.upper is not None
 
-    def positions_held(
-        self, pos_min: np.ndarray, pos_max: np.ndarray, atol: float = 1e-12
-    ) -> np.ndarray:
+    def broken(
+        self,
+        peak_vel: np.ndarray,
+        peak_acc: np.ndarray,
+        pos_min: np.ndarray | None = None,
+        pos_max: np.ndarray | None = None,
+    ) -> dict[str, np.ndarray]:
+        """Which limit each dimension breaks: ``velocity``, ``acceleration`` (and, given the
+        extreme positions, ``lower``, ``upper``), each a bool array of the peaks' shape
+        (..., n_dims). The one judgement :meth:`held` and :meth:`positions_held` use."""
+        out = {
+            "velocity": peak_vel > self.max_vel * (1 + RTOL),
+            "acceleration": peak_acc > self.max_acc * (1 + RTOL),
+        }
+        if pos_min is not None and self.lower is not None:
+            out["lower"] = pos_min < self.lower - ATOL
+        if pos_max is not None and self.upper is not None:
+            out["upper"] = pos_max > self.upper + ATOL
+        return out
+
+    def positions_held(self, pos_min: np.ndarray, pos_max: np.ndarray) -> np.ndarray:
         """Whether each run stays within the position limits; extremes are (n_runs, n_dims)."""
-        ok = np.ones(pos_min.shape[:-1], dtype=bool)
-        if self.lower is not None:
-            ok &= (pos_min >= self.lower - atol).all(axis=-1)
-        if self.upper is not None:
-            ok &= (pos_max <= self.upper + atol).all(axis=-1)
-        return ok
+        zero = np.zeros_like(pos_min)
+        bad = self.broken(zero, zero, pos_min, pos_max)
+        return ~(bad.get("lower", False) | bad.get("upper", False)).any(axis=-1)
 
     def scale_needed(self, peak_vel: np.ndarray, peak_acc: np.ndarray) -> np.ndarray:
         """Smallest time-scaling factor k >= 1 per run; peaks are (n_runs, n_dims)."""
@@ -72,11 +92,10 @@ class Limits:
         ka = np.sqrt((peak_acc / self.max_acc).max(axis=-1))
         return np.maximum(1.0, np.maximum(kv, ka))
 
-    def held(self, peak_vel: np.ndarray, peak_acc: np.ndarray, rtol: float = 1e-9) -> np.ndarray:
+    def held(self, peak_vel: np.ndarray, peak_acc: np.ndarray) -> np.ndarray:
         """Whether each run (n_runs,) stays within both limits."""
-        ok_v = (peak_vel <= self.max_vel * (1 + rtol)).all(axis=-1)
-        ok_a = (peak_acc <= self.max_acc * (1 + rtol)).all(axis=-1)
-        return ok_v & ok_a
+        bad = self.broken(peak_vel, peak_acc)
+        return ~(bad["velocity"] | bad["acceleration"]).any(axis=-1)
 
 
 def peak(a: np.ndarray, axis: int = 0) -> np.ndarray:

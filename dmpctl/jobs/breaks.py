@@ -1,8 +1,8 @@
 """Which limits a rollout breaks: dimension, limit, bound, value and time, for people.
 
-The judgement itself is :class:`dmpctl.core.batch.Limits` (``held``,
-``positions_held``); this module names what broke, with the same peaks and
-tolerances, for the summaries (``"limits_broken"``) and the exit-3 message.
+The judgement itself is :meth:`dmpctl.core.batch.Limits.broken` (which ``held`` and
+``positions_held`` use too); this module names what broke, with the same peaks, for
+the summaries (``"limits_broken"``) and the exit-3 message.
 """
 
 from __future__ import annotations
@@ -12,9 +12,6 @@ from collections.abc import Sequence
 import numpy as np
 
 from dmpctl.core.batch import Limits, peak
-
-RTOL = 1e-9  # as Limits.held
-ATOL = 1e-12  # as Limits.positions_held
 
 
 def extremes(x: np.ndarray, axis: int = 0) -> tuple[np.ndarray, np.ndarray]:
@@ -32,31 +29,11 @@ def broken_limits(
     sample at which the value is reached.
     """
     lo, hi = extremes(x)
-    checks = []
-    if limits.lower is not None:
-        checks.append(("lower", limits.lower, lo, x, lo < limits.lower - ATOL, np.argmin))
-    if limits.upper is not None:
-        checks.append(("upper", limits.upper, hi, x, hi > limits.upper + ATOL, np.argmax))
-    pv, pa = peak(np.abs(v)), peak(np.abs(a))
-    checks.append(
-        ("velocity", limits.max_vel, pv, np.abs(v), pv > limits.max_vel * (1 + RTOL), np.argmax)
-    )
-    checks.append(
-        ("acceleration", limits.max_acc, pa, np.abs(a), pa > limits.max_acc * (1 + RTOL), np.argmax)
-    )
-    out = []
-    for limit, bound, value, series, bad, where in checks:
-        for d in np.flatnonzero(bad):
-            k = int(where(series[:, d]))
-            out.append(
-                {
-                    "dimension": names[d],
-                    "limit": limit,
-                    "bound": float(bound[d]),
-                    "value": float(value[d]),
-                    "t": float(t[k]),
-                }
-            )
+    out = run_breaks(names, limits, peak(np.abs(v)), peak(np.abs(a)), lo, hi)
+    series = {"lower": -x, "upper": x, "velocity": np.abs(v), "acceleration": np.abs(a)}
+    for b in out:
+        k = int(np.argmax(series[b["limit"]][:, list(names).index(b["dimension"])]))
+        b["t"] = float(t[k])
     return out
 
 
@@ -69,19 +46,18 @@ def run_breaks(
     pos_max: np.ndarray | None,
 ) -> list[dict]:
     """The limits one run of a summary breaks (as :func:`broken_limits`, without times)."""
-    checks = []
-    if pos_min is not None and limits.lower is not None:
-        checks.append(("lower", limits.lower, pos_min, pos_min < limits.lower - ATOL))
-    if pos_max is not None and limits.upper is not None:
-        checks.append(("upper", limits.upper, pos_max, pos_max > limits.upper + ATOL))
-    checks.append(("velocity", limits.max_vel, peak_vel, peak_vel > limits.max_vel * (1 + RTOL)))
-    checks.append(
-        ("acceleration", limits.max_acc, peak_acc, peak_acc > limits.max_acc * (1 + RTOL))
-    )
+    bad = limits.broken(peak_vel, peak_acc, pos_min, pos_max)
+    given = {
+        "lower": (limits.lower, pos_min),
+        "upper": (limits.upper, pos_max),
+        "velocity": (limits.max_vel, peak_vel),
+        "acceleration": (limits.max_acc, peak_acc),
+    }
     return [
-        {"dimension": names[d], "limit": limit, "bound": float(bound[d]), "value": float(value[d])}
-        for limit, bound, value, bad in checks
-        for d in np.flatnonzero(bad)
+        {"dimension": names[d], "limit": key, "bound": float(bound[d]), "value": float(value[d])}
+        for key, (bound, value) in given.items()
+        if key in bad
+        for d in np.flatnonzero(bad[key])
     ]
 
 
