@@ -101,6 +101,7 @@ def ee_csv_option(f):
     """``--ee-csv FILE``: the end-effector pose per sample (an output file)."""
     return click.option(
         "--ee-csv",
+        metavar="FILE",
         shell_complete=complete_files,
         help="With a robot: write the end-effector pose per sample (t,x,y,z,qw,qx,qy,qz, "
         "in the robot's base frame).",

@@ -56,7 +56,7 @@ def rollout(
 
     Without -o, --rrd or --json the trajectory goes to stdout as CSV (columns
     t, then <dim>, <dim>_vel, <dim>_acc per dimension). Exit code 3: the
-    rollout broke a --max-vel/--max-acc limit.
+    rollout broke a --max-vel/--max-acc limit (or a limit of its robot).
 
     \b
     Rhythmic primitives take --cycles or --duration, --amplitude, --anchor
