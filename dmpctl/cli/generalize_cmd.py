@@ -183,7 +183,7 @@ def generalize(
     Runs are numbered duration by duration, goal by goal. Every kind: a
     rhythmic primitive's goals are the centres of its oscillation (its
     anchors), a pose's goals its positions. Exit code 3: some runs broke a
-    --max-vel/--max-acc limit (their within_limits is false).
+    --max-vel/--max-acc limit or one of the robot's (their within_limits is false).
 
     \b
     Examples:
