@@ -266,3 +266,41 @@ def test_acceleration_limits_from_moveit_yaml(tmp_path):
     path.write_text(yaml.safe_dump({"joint_limits": {"yaw": {"max_acceleration": -1}}}))
     with pytest.raises(DataError, match="joint 'yaw': max_acceleration must be a positive number"):
         read_acceleration_limits(str(path))
+
+
+def test_vectorized_fk_with_prismatic_and_oblique_axes_matches_pinocchio():
+    urdf = """<robot name="odd">
+  <link name="a"/><link name="b"/><link name="c"/><link name="d"/>
+  <joint name="slide" type="prismatic">
+    <origin xyz="0.1 0.2 0.3" rpy="0.3 -0.2 0.1"/>
+    <parent link="a"/><child link="b"/>
+    <axis xyz="1 1 0.5"/>
+    <limit lower="-0.5" upper="0.5" velocity="1" effort="1"/>
+  </joint>
+  <joint name="down" type="revolute">
+    <origin xyz="0 0.4 0" rpy="0 0 0.7"/>
+    <parent link="b"/><child link="c"/>
+    <axis xyz="0 0 -1"/>
+    <limit lower="-3" upper="3" velocity="1" effort="1"/>
+  </joint>
+  <joint name="tilt" type="revolute">
+    <origin xyz="0.2 0 0.1" rpy="1.0 0.5 0"/>
+    <parent link="c"/><child link="d"/>
+    <axis xyz="-0.3 0.9 0.2"/>
+    <limit lower="-3" upper="3" velocity="1" effort="1"/>
+  </joint>
+</robot>"""
+    robot = robot_from_urdf(urdf, "odd.urdf")
+    names = ("tilt", "slide", "down")  # not in tree order
+    q = np.random.default_rng(5).uniform(-0.5, 0.5, (200, 3))
+    want = K.base_from_frame_pinocchio(robot, names, "d", q)
+    np.testing.assert_allclose(K.base_from_frame(K.chain(robot, names, "d"), q), want, atol=1e-13)
+    # the slide moves d along its axis, in the base frame: the origin's rotation of it
+    only_down = K.base_from_frame_pinocchio(robot, names, "d", q * [0, 0, 1])
+    moved = want[:, :3, 3] - only_down[:, :3, 3]
+    r, p, y = 0.3, -0.2, 0.1
+    Rx = np.array([[1, 0, 0], [0, math.cos(r), -math.sin(r)], [0, math.sin(r), math.cos(r)]])
+    Ry = np.array([[math.cos(p), 0, math.sin(p)], [0, 1, 0], [-math.sin(p), 0, math.cos(p)]])
+    Rz = np.array([[math.cos(y), -math.sin(y), 0], [math.sin(y), math.cos(y), 0], [0, 0, 1]])
+    u = Rz @ Ry @ Rx @ (np.array([1, 1, 0.5]) / 1.5)
+    np.testing.assert_allclose(moved, q[:, [1]] * u, atol=1e-12)
