@@ -322,3 +322,28 @@ def test_learn_each_stores_the_robot_with_every_primitive(tmp_path, arm3):
     for name in ("swing", "swing2"):
         robot = stored_robot(Library(lib), name)
         assert robot.name == "arm3" and robot.urdf == ARM_URDF
+
+
+def test_compose_a_task_file_on_the_hand_written_arm(arm3, tmp_path):
+    urdf, lib = arm3
+    task = tmp_path / "there_and_back.toml"
+    task.write_text(
+        '[task]\nname = "there_and_back"\n\n'
+        '[[step]]\nprimitive = "swing"\nhold = 0.2\n\n'
+        '[[step]]\nprimitive = "swing"\ntau = 2.0\n'
+        "goal = { yaw = 0.0, shoulder = 0.0, elbow = 0.0 }\n"
+    )
+    rrd, ee_csv = tmp_path / "task.rrd", tmp_path / "ee.csv"
+    r = run("compose", task, "--json", "--rrd", rrd, "--ee-csv", ee_csv, "--library", lib)
+    assert r.exit_code == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["within_limits"] is True and out["ee_final"]["frame"] == "tool"
+    end = [out["end"][n] for n in ("yaw", "shoulder", "elbow")]
+    np.testing.assert_allclose(out["ee_final"]["position"], arm3_tool(*end), atol=1e-12)
+    from dmpctl.viz.rerun_log import read_rrd_summary
+
+    entities = read_rrd_summary(rrd)
+    assert {entities[f"/robot/joints/{j}"] for j in ("yaw", "shoulder", "elbow")} == {
+        out["n_steps"]
+    }
+    assert len(open(ee_csv).read().splitlines()) == out["n_steps"] + 1
