@@ -34,6 +34,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from dmpctl.errors import DataError
 from dmpctl.robot.arm import Arm
 from dmpctl.robot.kinematics import rest_value
 
@@ -56,8 +57,11 @@ def log_robot(rec: rr.RecordingStream, arm: Arm, runs: Sequence) -> None:
             path = os.path.join(tmp, f"{arm.robot.name or 'robot'}.urdf")
             with open(path, "w", encoding="utf-8") as fh:
                 fh.write(arm.robot.urdf)
-        tree = rr.urdf.UrdfTree.from_file_path(path, entity_path_prefix="robot")
-        tree.log_urdf_to_recording(rec)
+        try:
+            tree = rr.urdf.UrdfTree.from_file_path(path, entity_path_prefix="robot")
+            tree.log_urdf_to_recording(rec)
+        except (RuntimeError, ValueError, OSError) as e:
+            raise DataError(f"{source}: Rerun cannot load the URDF ({e})") from None
         rec.flush()
     # the URDF's frames form a tree of their own: root it at the scene's (the 3-D view's
     # origin "/", implicit frame "tf#/"), so that the arm and the paths share one space
