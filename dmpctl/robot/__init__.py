@@ -8,7 +8,8 @@
 - :mod:`dmpctl.robot.arm`: a primitive's dimensions bound to a robot's joints
   (:class:`~dmpctl.robot.arm.Arm`): limits, end-effector summaries and paths;
 - :mod:`dmpctl.robot.store`: the robot stored with a primitive in the library;
-- :mod:`dmpctl.robot.rerun_robot`: the moving robot in a Rerun recording.
+- :mod:`dmpctl.robot.rerun_robot`: the moving robot in a Rerun recording;
+- :mod:`dmpctl.robot.outputs`: the end-effector path as CSV (``--ee-csv``).
 
 Pinocchio (``pip install 'dmpctl[robot]'``) is imported only inside the functions
 that need it, so importing this package is free.
