@@ -14,5 +14,6 @@ $PY bench/bench_kinds.py
 $PY bench/bench_obstacles.py
 $PY bench/bench_placement.py
 $PY bench/bench_parallel.py
+$PY bench/bench_fleet.py | $PY bench/section.py fleet "Fleet-sized library (issue 20)" "$PY bench/bench_fleet.py"
 $PY bench/bench_ros_points.py
 $PY bench/bench_robot.py | $PY bench/section.py robot "Robot kinematics (issue 15)" "$PY bench/bench_robot.py"
