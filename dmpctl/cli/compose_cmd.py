@@ -8,14 +8,11 @@ import click
 
 from dmpctl.cli.options import (
     echo_json,
-    json_option,
-    library_option,
     name_completer,
     open_library,
     trajectory_output_options,
 )
-from dmpctl.cli.outputs import guard_outputs
-from dmpctl.cli.robot_options import ROBOT_INPUTS, ee_csv_option, robot_options
+from dmpctl.cli.robot_options import robot_trajectory_outputs
 from dmpctl.cli.ros_options import ros_output_options
 
 TASKS = {"namespace": "tasks"}
@@ -70,19 +67,7 @@ def _file_source(path: str) -> dict:
 @click.option("--save", "save_name", metavar="NAME", help="Store the task in the library as NAME.")
 @click.option("--replace", is_flag=True, help="With --save: overwrite a stored task of that name.")
 @click.option("--tag", "tags", multiple=True, help="With --save: tag to store (repeatable).")
-@robot_options
-@ee_csv_option
-@json_option
-@library_option
-@guard_outputs(
-    {"output": "-o", "rrd": "--rrd", "ee_csv": "--ee-csv"},
-    flags={"as_json": "--json"},
-    inputs={
-        "task": "the task file",
-        "demo_path": "the --demo file",
-        **ROBOT_INPUTS,
-    },
-)
+@robot_trajectory_outputs(task="the task file")
 def compose(
     task,
     output,

@@ -115,3 +115,25 @@ def learn_robot(spec: str | None):
     from dmpctl.robot.model import load_robot
 
     return load_robot(spec)
+
+
+def robot_trajectory_outputs(**inputs: str):
+    """The tail every command writing one robot trajectory shares: ``--robot`` and its
+    options, ``--ee-csv``, ``--json``, ``--library`` and the output checks (``-o``,
+    ``--rrd``, ``--ee-csv``; ``inputs``: the command's other input files, as for
+    :func:`~dmpctl.cli.outputs.guard_outputs`)."""
+    from dmpctl.cli.options import json_option, library_option
+    from dmpctl.cli.outputs import guard_outputs
+
+    guard = guard_outputs(
+        {"output": "-o", "rrd": "--rrd", "ee_csv": "--ee-csv"},
+        flags={"as_json": "--json"},
+        inputs={"demo_path": "the --demo file", **inputs, **ROBOT_INPUTS},
+    )
+
+    def decorate(f):
+        for option in (guard, library_option, json_option, ee_csv_option, robot_options):
+            f = option(f)
+        return f
+
+    return decorate

@@ -7,15 +7,12 @@ import click
 from dmpctl.cli.options import (
     complete_primitives,
     echo_json,
-    json_option,
-    library_option,
     limit_options,
     load_primitive,
     obstacle_options,
     trajectory_output_options,
 )
-from dmpctl.cli.outputs import guard_outputs
-from dmpctl.cli.robot_options import ROBOT_INPUTS, ee_csv_option, robot_options
+from dmpctl.cli.robot_options import robot_trajectory_outputs
 from dmpctl.cli.rollout_options import pop_kind_values, request_from, request_options
 from dmpctl.cli.ros_options import ros_output_options
 from dmpctl.errors import LimitsExceeded
@@ -28,19 +25,7 @@ from dmpctl.errors import LimitsExceeded
 @ros_output_options
 @obstacle_options
 @limit_options
-@robot_options
-@ee_csv_option
-@json_option
-@library_option
-@guard_outputs(
-    {"output": "-o", "rrd": "--rrd", "ee_csv": "--ee-csv"},
-    flags={"as_json": "--json"},
-    inputs={
-        "demo_path": "the --demo file",
-        "obstacle_args.path": "the --obstacles file",
-        **ROBOT_INPUTS,
-    },
-)
+@robot_trajectory_outputs(**{"obstacle_args.path": "the --obstacles file"})
 def rollout(
     name,
     output,
