@@ -25,18 +25,14 @@ def _fmt(v, spec: str = ".3g") -> str:
 
 
 def _table(rows: list[list[str]], header: list[str]) -> str:
-    widths = [
-        max(len(h), *(len(r[i]) for r in rows)) if rows else len(h) for i, h in enumerate(header)
-    ]
-    lines = ["  ".join(h.ljust(w) for h, w in zip(header, widths, strict=True)).rstrip()]
-    for r in rows:
-        lines.append("  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip())
-    return "\n".join(lines)
+    widths = [max(map(len, column)) for column in zip(header, *rows, strict=True)]
+    line = "  ".join(f"{{:<{w}}}" for w in widths).format  # one format call a row
+    return "\n".join(line(*r).rstrip() for r in [header, *rows])
 
 
 def list_library(lib, as_json: bool) -> None:
-    prims = lib.summaries(namespace="primitives")
-    tasks = lib.summaries(namespace="tasks")
+    listing = lib.listing()
+    prims, tasks = listing["primitives"], listing["tasks"]
     if as_json:
         echo_json({"library": str(lib.path), "primitives": prims, "tasks": tasks})
         return

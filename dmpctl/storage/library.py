@@ -131,6 +131,14 @@ class Library:
         with self._reading() as view:
             return view.summaries(kind, namespace=namespace)
 
+    def listing(self) -> dict[str, list[dict[str, Any]]]:
+        """The listing rows of every namespace (``{"primitives": [...], "tasks": [...]}``),
+        from one read of the index."""
+        from dmpctl.storage.names import NAMESPACES
+
+        with self._reading() as view:
+            return {ns: view.summaries(namespace=ns) for ns in NAMESPACES}
+
     def summary(self, name: str, *, namespace: str = "primitives") -> dict[str, Any]:
         """The listing row of one entry."""
         _check_args([name], namespace)
