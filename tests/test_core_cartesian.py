@@ -436,7 +436,12 @@ def test_mapping_round_trip_gives_bit_identical_rollouts(cdmp, tmp_path):
     from dmpctl.storage import Library
 
     m = cdmp.to_mapping()
-    assert m["version"] == 1 and m["names"] == POSE_NAMES and m["weights"].shape == (50, 6)
+    assert (
+        m["version"] == 2
+        and m["gate"] == "linear_fast"
+        and m["names"] == POSE_NAMES
+        and m["weights"].shape == (50, 6)
+    )
     for key, value in m.items():
         assert type(value) in (np.ndarray, float, str, tuple, int), key
     lib = Library(tmp_path / "lib.h5")

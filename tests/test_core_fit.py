@@ -161,7 +161,11 @@ def test_kernels_narrower_than_the_sample_spacing_do_not_oscillate():
     peak = 9.3  # the demo's own peak acceleration, per s^2
     dmp = dmpctl.learn(demo, 50)
     fine = dmpctl.rollout(dmp, dt=1e-4, v0=np.zeros(2))
-    assert np.abs(fine.a).max() < 1.1 * peak
+    # The sin^2 demo ends at rest with its peak acceleration, which a forcing term that
+    # vanishes at T cannot keep: the rollout's acceleration falls to 0 over the last
+    # samples, overshooting by about a quarter there (11.8), and nowhere else.
+    assert np.abs(fine.a).max() < 1.3 * peak
+    assert np.abs(fine.a[fine.t < 0.75]).max() < 1.1 * peak
     assert reproduction_error(dmp, demo).rmse < 2e-3
     # Phase placement crowds the kernels early and fits the end poorly, but stays bounded
     # (it reached ~1000 per s^2 before the regression points were densified).

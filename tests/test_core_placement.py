@@ -9,7 +9,7 @@ from core_demos import smooth_demo
 
 import dmpctl
 from dmpctl.core.basis import PLACEMENTS, place_equal_time, place_kernels, widths_from_overlap
-from dmpctl.core.defaults import DEFAULT_RIDGE
+from dmpctl.core.defaults import DEFAULT_ALPHA, DEFAULT_GATE, DEFAULT_RIDGE
 from dmpctl.core.demo import Demo
 from dmpctl.core.discrete import placement_problem
 from dmpctl.core.discrete.fit import DEFAULT_K, fit_samples
@@ -22,7 +22,7 @@ from dmpctl.core.validation import parse_tolerance
 from dmpctl.errors import DataError, UsageError
 from dmpctl.io import read_demos
 
-ALPHA = 15.0
+ALPHA = DEFAULT_ALPHA
 D_DEFAULT = 2.0 * np.sqrt(DEFAULT_K)
 
 
@@ -71,7 +71,7 @@ def test_optimized_is_much_better_on_smooth_demos():
 def test_never_worse_on_the_criterion_without_demos(formulation):
     """Called without the demos, the result is no worse on the regression criterion."""
     demo = smooth_demo(3, seed=13)
-    samples = [fit_samples(demo, formulation, DEFAULT_K, D_DEFAULT, ALPHA)]
+    samples = [fit_samples(demo, formulation, DEFAULT_K, D_DEFAULT, ALPHA, DEFAULT_GATE)]
     reference = dmpctl.learn(demo, 20, formulation=formulation, overlap=0.8)
     args = (samples, reference, 20, ALPHA, 0.8, DEFAULT_RIDGE)
     full = placement_problem.build_problem(*args, decimate=False)
@@ -81,8 +81,10 @@ def test_never_worse_on_the_criterion_without_demos(formulation):
     equal = place_equal_time(20, ALPHA, overlap=0.8)
 
     def criterion(k):
-        w = solve_weights(k, samples[0].s, samples[0].f_target, "ridge", DEFAULT_RIDGE)
-        r = full.position_error(full.F - k.forcing(full.s, w))
+        # The problem's targets are the samples' less the Pastor signal's share (the
+        # reference's); the kernels' regressors are the gate q times their shares.
+        w = solve_weights(k, full.s, full.F, "ridge", DEFAULT_RIDGE, full.z)
+        r = full.position_error(full.F - full.z[:, None] * (k.means(full.s) @ w))
         return float(r @ r)
 
     assert criterion(kernels) <= criterion(equal)

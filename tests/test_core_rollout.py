@@ -10,6 +10,7 @@ from dmpctl.core.basis import place_kernels
 from dmpctl.core.coupling.stepper import DMPStepper, rollout_coupled
 from dmpctl.core.demo import Demo
 from dmpctl.core.discrete.model import DMP
+from dmpctl.core.gating import gate_signals
 from dmpctl.errors import DataError, UsageError
 
 
@@ -24,20 +25,32 @@ def dmp7(request, demo7):
 
 
 def reference_rk45(dmp: DMP, x0, goal, duration, t):
-    """Independent reference: the ODE of the review's equations, solved to 1e-12."""
+    """Independent reference: the ODE of the review's equations, solved to 1e-12.
+
+    With the gates of dmpctl.core.gating: the Pastor signal p and
+    ``f = q sum w psi / sum psi + w_p p``; solved in pieces at u = 1, where q has a kink.
+    """
     sysf = dmp.system
 
     def rhs(time, z):
         d = dmp.n_dims
         x, v = z[:d], z[d:]
-        s = np.exp(-dmp.alpha * time / duration)
-        f = dmp.forcing(np.array([s]))[0]
-        tau_vdot = dmp.K * (goal - x) - dmp.D * v + (sysf.input(s, f, x0, goal) - dmp.K * goal)
+        sig = gate_signals(dmp.gate, dmp.alpha, np.array([time / duration]))
+        psi = dmp.kernels.activations(sig.s)[0]
+        f = sig.q[0] * (psi @ dmp.weights) / psi.sum() + sig.p[0] * dmp.pastor_weights
+        inp = sysf.input(sig.p[0], f, x0, goal)
+        tau_vdot = dmp.K * (goal - x) - dmp.D * v + (inp - dmp.K * goal)
         return np.concatenate([v / duration, tau_vdot / duration])
 
     z0 = np.concatenate([x0, np.zeros(dmp.n_dims)])
-    sol = solve_ivp(rhs, (0, t[-1]), z0, t_eval=t, rtol=1e-12, atol=1e-12, method="DOP853")
-    return sol.y[: dmp.n_dims].T
+    out = []
+    for lo, hi, ts in ((0.0, duration, t[t <= duration]), (duration, t[-1], t[t > duration])):
+        if ts.size:
+            sol = solve_ivp(rhs, (lo, hi), z0, t_eval=ts, rtol=1e-12, atol=1e-12, method="DOP853")
+            out.append(sol.y[: dmp.n_dims].T)
+        end = solve_ivp(rhs, (lo, hi), z0, rtol=1e-12, atol=1e-12, method="DOP853")
+        z0 = end.y[:, -1]
+    return np.concatenate(out)
 
 
 def test_exact_integration_matches_fine_reference(dmp7, demo7):
@@ -196,7 +209,9 @@ def test_phase_stopping_waits_for_a_held_back_robot(demo7):
         free.step(0.002, x_actual=free.x)
         held.step(0.002, x_actual=dmp.x0[None])  # the robot does not move
     assert free.s[0] == pytest.approx(np.exp(-dmp.alpha * 0.4 / dmp.tau), rel=1e-6)
-    assert held.s[0] > 5 * free.s[0]
+    # The held robot's phase has gone less than half the free one's way (as s > 5 s_free
+    # did at alpha = 15).
+    assert np.log(held.s[0]) > 0.5 * np.log(free.s[0])
 
 
 def test_perturbation_is_recovered(demo7):

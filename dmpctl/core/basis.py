@@ -152,6 +152,43 @@ class Kernels:
         df = (num + sc * dnum - f * dtotal) * inv_total
         return f, df
 
+    # -- the gated form (dmpctl.core.gating): f = z(u) sum w psi / sum psi ---------------
+
+    def means(self, s: np.ndarray) -> np.ndarray:
+        """``psi_i(s) / sum_j psi_j(s)``, shape (n_steps, n_kernels): ``phi_i = z means_i``."""
+        psi, _ = self._relative(s)
+        psi /= psi.sum(axis=1, keepdims=True)
+        return psi
+
+    def means_and_derivative(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`means` ``m_i`` and ``d m_i / ds = (psi_i' - m_i S') / S``, both (n, N)."""
+        psi, dpsi = self._relative(s, derivative=True)
+        inv = 1.0 / psi.sum(axis=1, keepdims=True)
+        dtotal = dpsi.sum(axis=1, keepdims=True)
+        m = psi * inv
+        dpsi -= m * dtotal
+        dpsi *= inv
+        return m, dpsi
+
+    def weighted_mean_and_derivative(
+        self, s: np.ndarray, weights: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``r = sum w_i psi_i / sum psi_i`` and ``dr/ds``, both (n_steps, n_dims).
+
+        With ``N = sum w_i psi_i`` and ``S = sum psi_i``: ``r' = (N' - r S') / S``.
+        """
+        psi, dpsi = self._relative(s, derivative=True)
+        n_d = weights.shape[1]
+        wa = np.empty((weights.shape[0], n_d + 1))
+        wa[:, :n_d] = weights
+        wa[:, n_d] = 1.0  # the last column of each product is the plain sum
+        a = psi @ wa
+        b = dpsi @ wa
+        inv_total = 1.0 / a[:, n_d : n_d + 1]
+        r = a[:, :n_d] * inv_total
+        dr = (b[:, :n_d] - r * b[:, n_d : n_d + 1]) * inv_total
+        return r, dr
+
 
 _CUT = 36.0
 _EXP_CUT = float(np.exp(-_CUT))

@@ -15,14 +15,15 @@ DEFAULT_K = 156.25
 #: Ridge factor of the weights' least squares on column-normalized regressors.
 DEFAULT_RIDGE = 1e-9
 
-#: Default phase constant. With the Pastor formulation a goal shift dg leaves
-#: ``K dg s`` pulling the system back and the critically damped transformation
-#: system lags its input; at t = tau the remaining error after a unit goal shift
-#: is 2.5e-2 for s(tau) = 0.01 (alpha = 4.6), 8.6e-4 for alpha = 10 and 2.0e-4
-#: for alpha = 15 (K = 156.25, D = 25, measured with a 1e-12 ODE solver). 15
-#: keeps the final error well inside 1e-3 of the movement's extent for goal
-#: shifts of up to several extents.
-DEFAULT_ALPHA = 15.0
+#: Default phase constant of the kernels, ``s(tau) = exp(-alpha)``, and the default gate
+#: of the forcing term (dmpctl.core.gating), chosen together by bench/bench_fidelity.py
+#: (bench/results.md, "Fidelity"). The ungated form of mapping version 1 (z = s) needed
+#: alpha = 15 for the forcing and Pastor terms to have died out by tau; with a gate that
+#: reaches 0 at tau the phase only places the kernels, and a slow one fits better.
+DEFAULT_ALPHA = 2.0
+DEFAULT_GATE = "linear_fast"
+#: The phase constant of mapping version 1's default (its primitives store their own).
+VERSION1_ALPHA = 15.0
 
 #: Default stiffness (D = 2 sqrt(K) = 40), stiffer than the discrete default 156.25. It does
 #: not change reproduction (the forcing term compensates), but the transformation system

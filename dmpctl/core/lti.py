@@ -118,15 +118,22 @@ def hermite_step(K: float, D: float, h: float) -> np.ndarray:
     return G
 
 
-def step_inputs(G: np.ndarray, F: np.ndarray, dF: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``b = (b_x, b_v)``, each (n_steps - 1, m), from input values and derivatives (n_steps, m)."""
+def step_inputs(
+    G: np.ndarray, F: np.ndarray, dF: np.ndarray, dF_left: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """``b = (b_x, b_v)``, each (n_steps - 1, m), from input values and derivatives (n_steps, m).
+
+    ``dF_left``: the derivatives from the left, where they differ (a kink at a node): each
+    step takes its start's ``dF`` and its end's ``dF_left`` (default ``dF``).
+    """
+    dF_end = dF if dF_left is None else dF_left
     out = []
     for r in range(2):
         g0, g1, g2, g3 = G[r]
         b = g0 * F[:-1]
         b += g1 * dF[:-1]
         b += g2 * F[1:]
-        b += g3 * dF[1:]
+        b += g3 * dF_end[1:]
         out.append(b)
     return out[0], out[1]
 

@@ -35,11 +35,13 @@ class MappingReader:
         if missing:
             raise self.fail(f"{self.kind} primitive is missing {', '.join(missing)}")
 
-    def version(self, supported: int) -> None:
-        """The mapping's ``version`` (absent: the first) is ``supported``."""
+    def version(self, supported: int | tuple[int, ...]) -> int:
+        """The mapping's ``version`` (absent: the first), one of ``supported``."""
         v = self.m.get("version", 1)
-        if isinstance(v, bool) or not isinstance(v, int | np.integer) or int(v) != supported:
+        known = (supported,) if isinstance(supported, int) else supported
+        if isinstance(v, bool) or not isinstance(v, int | np.integer) or int(v) not in known:
             raise self.fail(f"unsupported {self.kind} primitive version {v!r}")
+        return int(v)
 
     def array(self, key: str, shape: tuple[int | None, ...], positive: bool = False) -> np.ndarray:
         """``m[key]`` as a finite float array of ``shape`` (None: any length, at least 1),

@@ -51,12 +51,18 @@ class NormalizedGram:
     """``(Phi^T Phi)^-1`` as ridge regression has it, for regressors ``Phi (n, N)``.
 
     ``S^-1 (Phin^T Phin + ridge I)^-1 S^-1`` with ``Phin = Phi S^-1``; a kernel no
-    sample reaches (``||phi_i|| = 0``) gets weight 0.
+    sample reaches (``||phi_i|| = 0``) gets weight 0. ``S = diag(||phi_i||)``, or
+    ``diag(||ungated_i||)`` when the columns of the ungated regressors are given: a
+    column the gate makes small is then penalized as if it were not, so its weight
+    stays bounded (``|w_i| <= ||f|| / (2 sqrt(ridge) ||ungated_i||)``).
     """
 
-    def __init__(self, phi: np.ndarray, ridge: float) -> None:
+    def __init__(self, phi: np.ndarray, ridge: float, ungated: np.ndarray | None = None) -> None:
         gram = phi.T @ phi
-        scale = np.sqrt(np.diag(gram))
+        if ungated is None:
+            scale = np.sqrt(np.diag(gram))
+        else:
+            scale = np.sqrt(np.einsum("ij,ij->j", ungated, ungated))
         scale[scale == 0] = 1.0
         # The normalized Gram matrix without forming Phin: S^-1 Phi^T Phi S^-1.
         gram /= scale[:, None]
@@ -76,13 +82,38 @@ class NormalizedGram:
 
 
 def solve_weights(
-    kernels: Kernels, s: np.ndarray, f: np.ndarray, regression: str, ridge: float
+    kernels: Kernels,
+    s: np.ndarray,
+    f: np.ndarray,
+    regression: str,
+    ridge: float,
+    z: np.ndarray | None = None,
+    rows: tuple[np.ndarray, np.ndarray] | None = None,
+    extra: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Weights ``(n_kernels, n_dims)`` for targets ``f (n, d)`` at phases ``s (n,)``."""
+    """Weights ``(n_kernels, n_dims)`` for targets ``f (n, d)`` at phases ``s (n,)``.
+
+    ``z (n,)``: the gate (:mod:`dmpctl.core.gating`), regressors ``z psi_i / sum psi``;
+    None: the ungated ``s psi_i / sum psi``. For the ridge regression of a gated fit,
+    ``extra (n, m)`` are more regressors (their weights follow the kernels', giving
+    ``(n_kernels + m, n_dims)``) and ``rows = (A (r, N + m), B (r, d))`` more equations
+    ``A w = B`` (already weighted); the penalty is scaled by the samples' columns alone.
+    """
+    g = s if z is None else z
     if regression == "lwr":
         psi = kernels.activations(s)
-        num = psi.T @ (s[:, None] * f)
-        den = psi.T @ (s * s)
+        num = psi.T @ (g[:, None] * f)
+        den = psi.T @ (g * g)
         return num / np.maximum(den, np.finfo(float).tiny)[:, None]
-    phi = kernels.features(s)
-    return NormalizedGram(phi, ridge).solve(phi.T @ f)
+    if z is None:
+        phi = kernels.features(s)
+        return NormalizedGram(phi, ridge).solve(phi.T @ f)
+    means = kernels.means(s)
+    phi = z[:, None] * means
+    if extra is not None:
+        phi = np.concatenate([phi, extra], axis=1)
+        means = np.concatenate([means, extra], axis=1)
+    if rows is not None:
+        gram = NormalizedGram(np.concatenate([phi, rows[0]]), ridge, means)
+        return gram.solve(phi.T @ f + rows[0].T @ rows[1])
+    return NormalizedGram(phi, ridge, means).solve(phi.T @ f)

@@ -21,11 +21,12 @@ from dmpctl.core.cartesian.coordinates import (
     POSITION_NAMES,
     rotation_state,
 )
-from dmpctl.core.discrete.model import DMP
+from dmpctl.core.discrete.model import DMP, read_gate
 from dmpctl.core.formulation import FORMULATIONS
 from dmpctl.core.mapping import MappingReader
 
-MAPPING_VERSION = 1
+#: As the discrete kind's: version 2 has the gated forcing term (``gate``), version 1 not.
+MAPPING_VERSION = 2
 #: The keys a stored Cartesian primitive must have (``version``, ``placement`` and
 #: ``regression`` have defaults).
 REQUIRED = (
@@ -113,6 +114,7 @@ class CartesianModel:
         return replace(
             d,
             weights=d.weights[:, :3],
+            pastor_weights=None if d.pastor_weights is None else d.pastor_weights[:3],
             x0=d.x0[:3],
             goal=d.goal[:3],
             v0=d.v0[:3],
@@ -128,8 +130,8 @@ class CartesianModel:
         ``q0, q_goal`` (4,) and ``omega0`` (3,) the orientation's.
         """
         d = self.dmp
-        return {
-            "version": MAPPING_VERSION,
+        out = {
+            "version": 1 if d.gate == "phase" else MAPPING_VERSION,
             "formulation": d.formulation,
             "weights": np.array(d.weights, dtype=float),
             "centers": np.array(d.kernels.centers, dtype=float),
@@ -150,15 +152,20 @@ class CartesianModel:
             "units": tuple(self.units),
             "regression": d.regression,
         }
+        if d.gate != "phase":
+            out["gate"] = d.gate
+            out["pastor_weights"] = np.array(d.pastor_weights, dtype=float)
+        return out
 
     @classmethod
     def from_mapping(cls, m: Mapping[str, Any], where: str = "") -> Self:
         """Rebuild from :meth:`to_mapping`'s output; DataError names what is wrong."""
         r = MappingReader(m, "cartesian", where)
         r.require(REQUIRED)
-        r.version(MAPPING_VERSION)
+        gate = read_gate(r)
         w = r.array("weights", (None, 6))
         n_k = w.shape[0]
+        wp = None if gate == "phase" else r.array("pastor_weights", (6,))
         centers, widths = r.array("centers", (n_k,)), r.array("widths", (n_k,), positive=True)
         x0, goal, v0 = (r.array(k, (3,)) for k in ("x0", "goal", "v0"))
         q0, q_goal = r.array("q0", (4,)), r.array("q_goal", (4,))
@@ -186,6 +193,8 @@ class CartesianModel:
             names=INTERNAL_NAMES,
             units=units[:3] + ("rad",) * 3,
             regression=r.text("regression", default="ridge"),
+            gate=gate,
+            pastor_weights=wp,
         )
         return cls(dmp, q0, q_goal, omega0, units)
 

@@ -184,7 +184,8 @@ class DMPStepper:
         """``d(x, v, s, g)/du`` at normalized time u; err2 the squared tracking error."""
         dmp = self.dmp
         x, v, s, g = y
-        F = self._system.input(s[:, None], dmp.kernels.forcing(s, dmp.weights), self.x0, g)
+        z, f = dmp.drive(s)  # the gate stops with the phase
+        F = self._system.input(z[:, None], f, self.x0, g)
         dv = _acceleration(F, x, v, dmp.K, dmp.D, self.couplings, u * self.tau)
         ds = -dmp.alpha * s
         if self.phase_stop is not None:
@@ -260,8 +261,8 @@ def _inputs(dmp, x0: np.ndarray, g: np.ndarray) -> Callable[[np.ndarray], np.nda
     """``F(u) (len(u), n_runs, n_dims)`` at normalized times u, phase ``exp(-alpha u)``."""
 
     def inputs(u: np.ndarray) -> np.ndarray:
-        s = np.exp(-dmp.alpha * u)
-        return dmp.system.input(s[:, None, None], dmp.forcing(s)[:, None, :], x0, g)
+        z, f = dmp.drive(np.exp(-dmp.alpha * u))
+        return dmp.system.input(z[:, None, None], f[:, None, :], x0, g)
 
     return inputs
 

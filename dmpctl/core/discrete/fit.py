@@ -1,15 +1,17 @@
 """Learning a discrete DMP from one or more demonstrations.
 
-For each demonstration (duration T, ``u = (t - t_0) / T``, ``s = exp(-alpha u)``)
-the forcing term that reproduces it exactly is (review, eq. 4 and its Pastor
-analogue, see :mod:`dmpctl.core.formulation`)
+For each demonstration (duration T, ``u = (t - t_0) / T``, ``s = exp(-alpha u)``, the
+gates p(u) and q(u) of :mod:`dmpctl.core.gating`) the forcing term that reproduces it is
+(review, eq. 4 and its Pastor analogue, see :mod:`dmpctl.core.formulation`)
 
     ijspeert: f_target = (T^2 x'' + D T x' - K (g - x)) / (g - x0)
-    pastor:   f_target = (T^2 x'' + D T x') / K - (g - x) + (g - x0) s
+    pastor:   f_target = (T^2 x'' + D T x') / K - (g - x) + (g - x0) p
 
-and the weights minimize ``J = sum (f_target(s) - f(s))^2`` over every sample of
-every demonstration (each with its own start, goal and duration), by ridge or
-locally weighted regression (:mod:`dmpctl.core.regression`).
+and the weights minimize ``J = sum (f_target - f)^2``, ``f = q sum w_i psi_i(s) / sum
+psi_i(s)``, over every sample of every demonstration (each with its own start, goal and
+duration), by ridge or locally weighted regression (:mod:`dmpctl.core.regression`).
+Where the gate is small the regressors are, and the ridge penalty is taken relative to
+the ungated regressors there, so that those weights stay bounded.
 
 Kernels come from a placement strategy (:data:`dmpctl.core.basis.PLACEMENTS`);
 ``optimized`` (:mod:`dmpctl.core.discrete.placement_opt`) registers itself when it is
@@ -38,12 +40,14 @@ from dmpctl.core.basis import (
     place_kernels,
 )
 from dmpctl.core.canonical import DEFAULT_ALPHA
-from dmpctl.core.defaults import DEFAULT_K, DEFAULT_RIDGE
+from dmpctl.core.defaults import DEFAULT_GATE, DEFAULT_K, DEFAULT_RIDGE
 from dmpctl.core.demo import Demo
 from dmpctl.core.derivatives import velocity_acceleration
+from dmpctl.core.discrete.endpoint import END_WEIGHT, end_rows, end_velocity
 from dmpctl.core.discrete.model import DMP
 from dmpctl.core.discrete.quality import pooled_rmse
 from dmpctl.core.formulation import formulation as get_formulation
+from dmpctl.core.gating import check_gate, gate_signals, gates_of_phase
 from dmpctl.core.regression import REGRESSIONS, densify, solve_weights
 from dmpctl.core.validation import check_demos, check_parameter
 from dmpctl.errors import DmpctlWarning, UsageError
@@ -51,32 +55,48 @@ from dmpctl.errors import DmpctlWarning, UsageError
 
 @dataclass(frozen=True)
 class FitSample:
-    """Regression data of one demonstration: ``s (n,)``, ``f_target (n, d)``, scalars."""
+    """Regression data of one demonstration: phase ``s`` and forcing gate ``z`` (n,) each,
+    ``f_target (n, d)``, scalars; ``v_end`` its velocity at the end (per second, 0 where it
+    ends at rest: :data:`~dmpctl.core.discrete.endpoint.REST_FRACTION`)."""
 
     s: np.ndarray
+    z: np.ndarray
     f_target: np.ndarray
     x0: np.ndarray
     goal: np.ndarray
     v0: np.ndarray
     tau: float
     dt: float
+    v_end: np.ndarray | None = None
+    #: ``c (d,)``: the target's share of the Pastor signal, ``f_target = rest + c p``.
+    pastor: np.ndarray | None = None
 
 
-def fit_samples(demo: Demo, formulation: str, K: float, D: float, alpha: float) -> FitSample:
+def fit_samples(
+    demo: Demo, formulation: str, K: float, D: float, alpha: float, gate: str = "phase"
+) -> FitSample:
     """``f_target`` of one demonstration (see module docstring)."""
     t = demo.t - demo.t[0]
     T = float(t[-1])
     xd, xdd = velocity_acceleration(t, demo.y)
     u = t / T
-    s = np.exp(-alpha * u)
+    if gate == "phase":
+        s = p = q = np.exp(-alpha * u)
+    else:
+        sig = gate_signals(gate, alpha, u)
+        s, p, q = sig.s, sig.p, sig.q
     x0 = demo.y[0].copy()
     g = demo.y[-1].copy()
     system = get_formulation(formulation, K)
-    f = system.forcing_target(demo.y, T * xd, T * T * xdd, s, x0, g, K, D)
+    f = system.forcing_target(demo.y, T * xd, T * T * xdd, p, x0, g, K, D)
     d = np.diff(t)
     # The median interval; a uniform grid (the usual case) needs no sort.
     dt = float(d.mean()) if np.ptp(d) <= 1e-9 * d.mean() else float(np.median(d))
-    return FitSample(s, f, x0, g, xd[0].copy(), T, dt)
+    a_s, b_s, c_s = system.goal[1], system.start[1], system.free[1]
+    gain = g * system.goal[2] + x0 * system.start[2] + system.free[2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        share = np.where(f.any(axis=0), -(g * a_s + x0 * b_s + c_s) / gain, 0.0)
+    return FitSample(s, q, f, x0, g, xd[0].copy(), T, dt, end_velocity(xd), share)
 
 
 def _warn_ijspeert(demo: Demo) -> None:
@@ -108,6 +128,7 @@ def learn(
     alpha: float = DEFAULT_ALPHA,
     overlap: float = DEFAULT_OVERLAP,
     ridge: float = DEFAULT_RIDGE,
+    gate: str = DEFAULT_GATE,
 ) -> DMP:
     """Learn a DMP from one demonstration or several of the same movement.
 
@@ -128,11 +149,14 @@ def learn(
     K, D : float
         Stiffness and damping; D defaults to ``2 sqrt(K)`` (critically damped).
     alpha : float
-        Phase constant (``s(tau) = exp(-alpha)``).
+        Phase constant of the kernels (``s(tau) = exp(-alpha)``).
     overlap : float
         Height at which neighbouring kernels cross.
     ridge : float
         Ridge factor on the normalized regressors (``ridge`` regression only).
+    gate : str
+        The forcing term's gate (:mod:`dmpctl.core.gating`); ``phase`` learns the
+        ungated form of mapping version 1.
 
     Returns
     -------
@@ -145,12 +169,13 @@ def learn(
     K, alpha = check_parameter(K, "K"), check_parameter(alpha, "alpha")
     D = check_parameter(2.0 * np.sqrt(K) if D is None else D, "D")
     get_formulation(formulation, K)  # validates the name
+    check_gate(gate)
     if formulation == "ijspeert":
         for d in demos:
             _warn_ijspeert(d)
 
     fit = _Fit(
-        [fit_samples(d, formulation, K, D, alpha) for d in demos],
+        [fit_samples(d, formulation, K, D, alpha, gate) for d in demos],
         names,
         demos[0].units,
         formulation,
@@ -159,6 +184,7 @@ def learn(
         alpha,
         regression,
         ridge,
+        gate,
     )
     context = {"samples": fit.samples, "demos": demos, "ridge": ridge}
     registered(placement)
@@ -203,16 +229,18 @@ class _Fit:
     alpha: float
     regression: str
     ridge: float
+    gate: str
 
     def primitive(self, kernels: Kernels) -> DMP:
         """The DMP with these kernels and the weights that fit the samples."""
         alpha, samples = self.alpha, self.samples
         width = kernel_width_in_time(kernels, alpha)
-        dense = [densify(x.s, x.f_target, alpha, width) for x in samples]
+        dense = [self.densified(x, width) for x in samples]
         s = dense[0][0] if len(dense) == 1 else np.concatenate([x[0] for x in dense])
         f = dense[0][1] if len(dense) == 1 else np.concatenate([x[1] for x in dense])
+        weights, pastor = self.weights(kernels, s, f)
         return DMP(
-            weights=solve_weights(kernels, s, f, self.regression, self.ridge),
+            weights=weights,
             kernels=kernels,
             formulation=self.formulation,
             K=self.K,
@@ -226,7 +254,49 @@ class _Fit:
             names=self.names,
             units=self.units,
             regression=self.regression,
+            gate=self.gate,
+            pastor_weights=pastor,
         )
+
+    def densified(self, x: FitSample, width: float) -> tuple[np.ndarray, np.ndarray]:
+        """:func:`~dmpctl.core.regression.densify` of one sample's targets; for a gated fit
+        the Pastor signal's share (known in closed form, and fast) is taken out before the
+        interpolation and put back exactly at the new points."""
+        if self.gate == "phase":
+            return densify(x.s, x.f_target, self.alpha, width)
+        p = gates_of_phase(self.gate, self.alpha, x.s)[0]
+        s, f = densify(x.s, x.f_target - p[:, None] * x.pastor, self.alpha, width)
+        f = f + gates_of_phase(self.gate, self.alpha, s)[0][:, None] * x.pastor
+        return s, f
+
+    def weights(self, kernels: Kernels, s: np.ndarray, f: np.ndarray):
+        """The kernels' weights (N, d) and the Pastor signal's (d,) (None when ungated).
+
+        A gated ridge fit takes the Pastor signal p as one more regressor, so that the
+        kernels need not follow its shape (:mod:`dmpctl.core.gating`), and the end-state
+        rows of :mod:`dmpctl.core.discrete.endpoint`.
+        """
+        if self.gate == "phase":
+            return solve_weights(kernels, s, f, self.regression, self.ridge), None
+        p, q = gates_of_phase(self.gate, self.alpha, s)
+        if self.regression != "ridge":
+            w = solve_weights(kernels, s, f, self.regression, self.ridge, q)
+            return w, np.zeros(f.shape[1])
+        w = solve_weights(kernels, s, f, "ridge", self.ridge, q, self.end_rows(kernels), p[:, None])
+        return w[:-1], w[-1]
+
+    def end_rows(self, kernels: Kernels) -> tuple[np.ndarray, np.ndarray]:
+        """The end-state rows (:mod:`dmpctl.core.discrete.endpoint`), weighted."""
+        A, B = end_rows(
+            kernels,
+            self.samples,
+            formulation=self.formulation,
+            K=self.K,
+            D=self.D,
+            alpha=self.alpha,
+            gate=self.gate,
+        )
+        return END_WEIGHT * A, END_WEIGHT * B
 
 
 def _mean(values: list):

@@ -20,6 +20,7 @@ from dmpctl.core.basis import Kernels
 from dmpctl.core.demo import Demo
 from dmpctl.core.discrete.options import ROLLOUT_OPTIONS
 from dmpctl.core.formulation import FORMULATIONS, Formulation, formulation
+from dmpctl.core.gating import GATES, gates_of_phase
 from dmpctl.core.mapping import MappingReader
 from dmpctl.core.primitive import (
     BatchRequest,
@@ -37,10 +38,13 @@ from dmpctl.core.trajectory import Trajectory
 from dmpctl.core.validation import check_batch, check_positive, check_vector, finite_rollout
 from dmpctl.errors import UsageError
 
-MAPPING_VERSION = 1
+#: Version 2 has the gated forcing term (``gate``); version 1, the ungated form (the gate
+#: ``phase``), is still read and written for primitives learned before it.
+MAPPING_VERSION = 2
+VERSIONS = (1, 2)
 
 #: The keys every stored discrete primitive has (``version``, ``placement`` and
-#: ``regression`` may be absent in early records).
+#: ``regression`` may be absent in early records; ``gate`` is in version 2 only).
 REQUIRED = "formulation weights centers widths K D alpha x0 goal v0 tau dt names units".split()
 
 
@@ -68,6 +72,13 @@ class DMP(WeightedKernels):
         The dimensions, which are also the point coordinates (``point_names``).
     regression : str
         How the weights were fitted (``ridge`` or ``lwr``), for the record.
+    gate : str
+        The gates of the Pastor term and the forcing term (:mod:`dmpctl.core.gating`):
+        ``phase`` (both s, the ungated form of mapping version 1) or gates that reach 0
+        at t = tau.
+    pastor_weights : array, shape (n_dims,), or None
+        The weight of the Pastor signal p in the forcing term of a gated primitive,
+        ``f = q sum w_i psi_i / sum psi_i + w_p p`` (None: 0, the ungated form).
     """
 
     kind: ClassVar[str] = "discrete"
@@ -87,6 +98,8 @@ class DMP(WeightedKernels):
     names: tuple[str, ...]
     units: tuple[str, ...]
     regression: str = "ridge"
+    gate: str = "phase"
+    pastor_weights: np.ndarray | None = None
 
     @property
     def point_names(self) -> tuple[str, ...]:
@@ -101,8 +114,21 @@ class DMP(WeightedKernels):
         return formulation(self.formulation, self.K)
 
     def forcing(self, s: np.ndarray) -> np.ndarray:
-        """``f(s) (n_steps, n_dims)`` at phases ``s (n_steps,)`` (review, eq. 2)."""
-        return self.kernels.forcing(np.asarray(s, dtype=float), self.weights)
+        """``f(s) (n_steps, n_dims)`` at phases ``s (n_steps,)`` (review, eq. 2, gated)."""
+        return self.drive(np.asarray(s, dtype=float))[1]
+
+    def drive(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The Pastor signal ``p (n,)`` and the forcing term ``f (n, n_dims)`` at phases ``s``.
+
+        ``f = q sum w_i psi_i / sum psi_i + w_p p`` (:mod:`dmpctl.core.gating`); the
+        ungated ``phase`` form is ``p = q = s``, ``w_p = 0``.
+        """
+        if self.gate == "phase":
+            return s, self.kernels.forcing(s, self.weights)
+        p, q = gates_of_phase(self.gate, self.alpha, s)
+        f = q[:, None] * (self.kernels.means(s) @ self.weights)
+        f += p[:, None] * self.pastor_weights
+        return p, f
 
     # -- the primitive interface ---------------------------------------------------------
 
@@ -190,8 +216,8 @@ class DMP(WeightedKernels):
 
     def to_mapping(self) -> dict:
         """Plain arrays, numbers and strings: what the HDF5 library stores."""
-        return {
-            "version": MAPPING_VERSION,
+        out = {
+            "version": 1 if self.gate == "phase" else MAPPING_VERSION,
             "formulation": self.formulation,
             "weights": np.array(self.weights, dtype=float),
             "centers": np.array(self.kernels.centers, dtype=float),
@@ -209,15 +235,20 @@ class DMP(WeightedKernels):
             "units": tuple(self.units),
             "regression": self.regression,
         }
+        if self.gate != "phase":
+            out["gate"] = self.gate
+            out["pastor_weights"] = np.array(self.pastor_weights, dtype=float)
+        return out
 
     @classmethod
     def from_mapping(cls, m: Mapping[str, Any], where: str = "") -> DMP:
         """Rebuild from :meth:`to_mapping`'s output; DataError names what is wrong."""
         r = MappingReader(m, cls.kind, where)
         r.require(REQUIRED)
-        r.version(MAPPING_VERSION)
+        gate = read_gate(r)
         w = r.array("weights", (None, None))
         n_k, n_d = w.shape
+        wp = None if gate == "phase" else r.array("pastor_weights", (n_d,))
         return cls(
             weights=w,
             kernels=Kernels(
@@ -237,4 +268,14 @@ class DMP(WeightedKernels):
             names=r.names("names", n_d),
             units=r.names("units", n_d),
             regression=r.text("regression", REGRESSIONS, default="ridge"),
+            gate=gate,
+            pastor_weights=wp,
         )
+
+
+def read_gate(r: MappingReader) -> str:
+    """The gate of a stored mapping: ``phase`` in version 1, its ``gate`` key in version 2."""
+    if r.version(VERSIONS) == 1:
+        return "phase"
+    r.require(["gate", "pastor_weights"])  # read with the weights' shape
+    return r.text("gate", [g for g in GATES if g != "phase"])

@@ -53,6 +53,7 @@ import numpy as np
 
 from dmpctl.core.basis import Kernels, widths_from_overlap
 from dmpctl.core.formulation import formulation as get_formulation
+from dmpctl.core.gating import gates_of_phase
 from dmpctl.core.lti import expm_small, system_matrix
 from dmpctl.core.regression import NormalizedGram
 
@@ -82,6 +83,7 @@ class Problem:
     """
 
     s: np.ndarray  # (n,) phases
+    z: np.ndarray  # (n,) the gate (dmpctl.core.gating; s itself for the ungated form)
     F: np.ndarray  # (n, d) f_target
     gain: np.ndarray  # (n, d) how much a forcing error moves the position, per row
     segments: list[slice]  # one per demonstration, into the rows
@@ -97,6 +99,7 @@ class Problem:
     min_spread: float  # smallest kernel standard deviation in u
     filtered: bool = True
     offset: np.ndarray | None = None  # (n, d) the anchor (see anchored())
+    gated: bool = False  # the ridge scaled by the ungated regressors (solve_weights)
 
     # -- kernels from the parameters ------------------------------------------------------
 
@@ -155,8 +158,9 @@ class Problem:
 
     # -- the criterion --------------------------------------------------------------------
 
-    def _design(self, c: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``s - c`` and the regressors ``phi``, both (n, N), as :meth:`Kernels.features`."""
+    def _design(self, c: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, ...]:
+        """``s - c``, the regressors ``phi = z m`` and the kernels' shares ``m = psi / sum
+        psi``, each (n, N), as :meth:`Kernels.means`."""
         s = self.s
         diff = s[:, None] - c[None, :]
         e = diff * diff
@@ -166,13 +170,13 @@ class Problem:
         psi = np.exp(-e)
         psi -= np.exp(-_CUT)
         np.maximum(psi, 0.0, out=psi)
-        phi = psi * (s / psi.sum(axis=1))[:, None]
-        return diff, phi
+        psi /= psi.sum(axis=1, keepdims=True)
+        return diff, psi * self.z[:, None], psi
 
-    def _solve(self, phi: np.ndarray) -> tuple[NormalizedGram, np.ndarray, np.ndarray]:
+    def _solve(self, phi: np.ndarray, means: np.ndarray):
         """Least-squares weights ``(N, d)`` as ridge regression has them
         (:func:`~dmpctl.core.regression.solve_weights`) and the residual ``F - phi w``."""
-        gram = NormalizedGram(phi, self.ridge)
+        gram = NormalizedGram(phi, self.ridge, means if self.gated else None)
         w = gram.solve(phi.T @ self.F)
         return gram, w, self.F - phi @ w
 
@@ -203,7 +207,8 @@ class Problem:
         ``errors - L (gain r)``; the criterion is then ``|e + L (gain r(theta))|^2``.
         """
         plain = replace(self, offset=None)
-        base = plain.position_error(self.F - kernels.forcing(self.s, weights))
+        forcing = self.z[:, None] * (kernels.means(self.s) @ weights)
+        base = plain.position_error(self.F - forcing)
         base = base.reshape(self.F.shape)
         offset = np.empty_like(self.F)
         for seg, rows, wr, err in zip(
@@ -214,18 +219,18 @@ class Problem:
 
     def residual(self, theta: np.ndarray) -> np.ndarray:
         c, h = self.kernels(theta)
-        _, phi = self._design(c, h)
-        _, _, resid = self._solve(phi)
+        _, phi, means = self._design(c, h)
+        _, _, resid = self._solve(phi, means)
         return self.position_error(resid)
 
     def residual_and_jacobian(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Residual ``(n d,)`` and its exact variable-projection Jacobian ``(n d, 2N - 1)``."""
         c, h = self.kernels(theta)
-        diff, phi = self._design(c, h)
-        gram, w, resid = self._solve(phi)
+        diff, phi, means = self._design(c, h)
+        gram, w, resid = self._solve(phi, means)
         n, d = self.F.shape
-        # f = s sum_j psi_j w_j / sum_j psi_j; d f / d psi_j = s / S (w_j - fbar), fbar = f / s.
-        fbar = (phi @ w) / self.s[:, None]
+        # f = z sum_j psi_j w_j / sum_j psi_j; d f / d psi_j = z / S (w_j - fbar), fbar = f / z.
+        fbar = means @ w
         dpsi_c = 2.0 * h[None, :] * diff * phi  # (d psi_j / d c_j) s / (S psi_j) psi_j
         dpsi_h = -(diff * diff) * phi
         # d f_id / d c_j = dpsi_c_ij (w_jd - fbar_id), likewise for h; laid out (i, d, j):
@@ -238,7 +243,7 @@ class Problem:
         # Pr = Phi pinv(Phi) the projection onto the regressors (the ridge is neglected) and
         # pinv(Phi)^T = Phi (Phi^T Phi)^-1, so that
         #     -dr/dtheta = T - Phi (Phi^T Phi)^-1 (Phi^T T - G),  G_p = dPhi_p^T r.
-        # dPhi_imp = M_imp - (Phi_im / s_i) sum_j M_ijp, M_imp = dpsi_c_im dc_m/dtheta_p +
+        # dPhi_imp = M_imp - (Phi_im / z_i) sum_j M_ijp, M_imp = dpsi_c_im dc_m/dtheta_p +
         # dpsi_h_im dh_m/dtheta_p. The products over the samples are taken in kernel space
         # (c and h, 2N columns) and mapped to theta by the chain-rule matrix afterwards.
         both = np.concatenate([ec, eh], axis=2).reshape(n, d * 2 * n_k)
@@ -247,7 +252,7 @@ class Problem:
             [resid[:, :, None] * dpsi_c[:, None, :], resid[:, :, None] * dpsi_h[:, None, :]],
             axis=2,
         ).reshape(n, d * 2 * n_k)
-        x = ((phi / self.s[:, None]).T @ rc).reshape(n_k, d, 2 * n_k)
+        x = (means.T @ rc).reshape(n_k, d, 2 * n_k)
         eye = np.eye(n_k)
         ar = dpsi_c.T @ resid  # (N, d)
         br = dpsi_h.T @ resid
@@ -315,7 +320,7 @@ def build_problem(
     """
     K, D = reference.K, reference.D
     system = get_formulation(reference.formulation, K)
-    s_parts, f_parts, g_parts, segments, rows, row_weights, steps = [], [], [], [], [], [], []
+    s_parts, z_parts, f_parts, g_parts, segments, rows, row_weights, steps = ([] for _ in range(8))
     start, sample_step = 0, 0.0
     for x in samples:
         u = -np.log(x.s) / alpha
@@ -324,7 +329,12 @@ def build_problem(
         idx = np.arange(0, x.s.shape[0], q)
         gain = (x.goal * system.goal[2] + x.x0 * system.start[2] + system.free[2]) / K
         s_parts.append(x.s[idx])
+        z_parts.append(x.z[idx])
         f_parts.append(x.f_target[idx])
+        if reference.pastor_weights is not None:
+            # The Pastor signal's share, as the reference fitted it: the kernels fit the rest.
+            p = gates_of_phase(reference.gate, alpha, x.s[idx])[0]
+            f_parts[-1] = f_parts[-1] - p[:, None] * reference.pastor_weights
         g_parts.append(np.broadcast_to(np.sqrt(q) * gain, (idx.shape[0], x.goal.shape[0])))
         segments.append(slice(start, start + idx.shape[0]))
         rows.append(idx)
@@ -333,6 +343,7 @@ def build_problem(
         start += idx.shape[0]
     return Problem(
         s=np.concatenate(s_parts),
+        z=np.concatenate(z_parts),
         F=np.ascontiguousarray(np.concatenate(f_parts)),
         gain=np.ascontiguousarray(np.concatenate(g_parts)),
         segments=segments,
@@ -347,6 +358,7 @@ def build_problem(
         ridge=ridge,
         min_spread=MIN_SPREAD_SAMPLES * sample_step,
         filtered=filtered,
+        gated=reference.gate != "phase",
     )
 
 

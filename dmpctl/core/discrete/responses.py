@@ -23,6 +23,7 @@ import numpy as np
 
 from dmpctl.core import lti
 from dmpctl.core.basis import Kernels
+from dmpctl.core.gating import gate_signals
 
 #: Cache budget in bytes (entries larger than a quarter of it are not kept).
 CACHE_BYTES = 64 * 2**20
@@ -56,8 +57,8 @@ _cache: OrderedDict[tuple, KernelResponses] = OrderedDict()
 _used = 0
 
 
-def cache_key(kernels: Kernels, K: float, D: float, alpha: float, h: float, n: int, sub: int):
-    return (kernels.centers.tobytes(), kernels.widths.tobytes(), K, D, alpha, h, n, sub)
+def cache_key(kernels: Kernels, K: float, D: float, alpha: float, h: float, n: int, sub: int, gate):
+    return (kernels.centers.tobytes(), kernels.widths.tobytes(), K, D, alpha, h, n, sub, gate)
 
 
 def fits(n_kernels: int, n: int, sub: int) -> bool:
@@ -71,22 +72,26 @@ def fits(n_kernels: int, n: int, sub: int) -> bool:
     return 3 * n_out * (n_kernels + 4) * 8 <= CACHE_BYTES // 4
 
 
-def get(kernels: Kernels, K: float, D: float, alpha: float, h: float, n: int, sub: int):
-    """The responses on this grid, from the cache or computed now (see :func:`fits`)."""
-    key = cache_key(kernels, K, D, alpha, h, n, sub)
+def get(kernels: Kernels, K: float, D: float, alpha: float, h: float, n: int, sub: int, gate):
+    """The responses on this grid, from the cache or computed now (see :func:`fits`).
+
+    ``gate`` is the primitive's (:mod:`dmpctl.core.gating`).
+    """
+    key = cache_key(kernels, K, D, alpha, h, n, sub, gate)
     with _lock:
         hit = _cache.get(key)
         if hit is not None:
             _cache.move_to_end(key)
             return hit
-    return compute(kernels, K, D, alpha, h, n, sub)
+    return compute(kernels, K, D, alpha, h, n, sub, gate)
 
 
 def rollout_states(basis: KernelResponses, dmp, tau: float, x0, goal, v0) -> np.ndarray:
     """States (3, n, n_dims) (x, v, a in physical units) of one rollout, as one product.
 
-    ``x = [R_kernels | R_1 | R_s | H_x | H_v] @ C`` with the coefficient rows
-    ``w * (f-gain)``, the goal/start gains on 1 and s, ``x0`` and ``tau v0``.
+    ``x = [R_kernels | R_1 | R_p | H_x | H_v] @ C`` with the coefficient rows
+    ``w * (f-gain)``, the goal/start gains on 1 and p (plus ``w_p * (f-gain)``), ``x0``
+    and ``tau v0``.
     """
     sysf = dmp.system
     N = dmp.n_kernels
@@ -97,6 +102,8 @@ def rollout_states(basis: KernelResponses, dmp, tau: float, x0, goal, v0) -> np.
     np.multiply(dmp.weights, goal * a_f + x0 * b_f + c_f, out=C[:N])
     C[N] = goal * a1 + x0 * b1 + c1
     C[N + 1] = goal * a_s + x0 * b_s + c_s
+    if dmp.pastor_weights is not None:  # the forcing term's own share of p
+        C[N + 1] += dmp.pastor_weights * (goal * a_f + x0 * b_f + c_f)
     C[N + 2] = x0
     C[N + 3] = tau * v0
     out = np.matmul(basis.stacked, C)
@@ -105,20 +112,41 @@ def rollout_states(basis: KernelResponses, dmp, tau: float, x0, goal, v0) -> np.
     return out
 
 
-def compute(kernels: Kernels, K: float, D: float, alpha: float, h: float, n: int, sub: int):
+def _regressors(kernels: Kernels, alpha: float, h: float, n: int, gate: str):
+    """``p, dp/du, phi, dphi/du`` and ``dphi/du`` from the left (None: the same) on
+    ``u = h k``: the inputs besides 1 (the Pastor signal p, then each kernel's
+    ``phi_i = q psi_i / sum psi``, :mod:`dmpctl.core.gating`)."""
+    if gate == "phase":
+        s = np.exp(-alpha * h * np.arange(n))
+        phi, dphi = kernels.features_and_derivative(s)
+        dphi *= (-alpha * s)[:, None]
+        return s, -alpha * s, phi, dphi, None
+    sig = gate_signals(gate, alpha, h * np.arange(n))
+    m, dm = kernels.means_and_derivative(sig.s)  # phi = q m
+    dm *= (-alpha * sig.s * sig.q)[:, None]
+    left = dm + sig.dq_left[:, None] * m  # from the left at q's kink (dmpctl.core.gating)
+    dm += sig.dq[:, None] * m
+    m *= sig.q[:, None]
+    return sig.p, sig.dp, m, dm, left
+
+
+def compute(kernels: Kernels, K: float, D: float, alpha: float, h: float, n: int, sub: int, gate):
     """Compute (and cache) the responses on a fine grid of n nodes, decimated by ``sub``."""
     global _used
-    s = np.exp(-alpha * h * np.arange(n))
+    z, dz, phi, dphi, dphi_left = _regressors(kernels, alpha, h, n, gate)
     N = kernels.n_kernels
-    phi, dphi = kernels.features_and_derivative(s)
-    dphi *= (-alpha * s)[:, None]
     F = np.empty((n, N + 2))
     dF = np.empty((n, N + 2))
     F[:, 0], dF[:, 0] = 1.0, 0.0
-    F[:, 1], dF[:, 1] = s, -alpha * s
+    F[:, 1], dF[:, 1] = z, dz
     F[:, 2:], dF[:, 2:] = phi, dphi
+    dF_left = None
+    if dphi_left is not None:
+        dF_left = dF.copy()
+        dF_left[:, 2:] = dphi_left
     zero = np.zeros(N + 2)
-    x, v = lti.propagate(K, D, h, zero, zero, lti.step_inputs(lti.hermite_step(K, D, h), F, dF))
+    b = lti.step_inputs(lti.hermite_step(K, D, h), F, dF, dF_left)
+    x, v = lti.propagate(K, D, h, zero, zero, b)
     acc = -K * x - D * v + F
     R = np.stack([x, v, acc])[:, ::sub]  # (3, n_out, N + 2)
     P = lti.matrix_powers(K, D, h, n - 1)[0][::sub]
@@ -134,7 +162,7 @@ def compute(kernels: Kernels, K: float, D: float, alpha: float, h: float, n: int
         hom_v=stacked[:, :, N + 3],
         stacked=stacked,
     )
-    key = cache_key(kernels, K, D, alpha, h, n, sub)
+    key = cache_key(kernels, K, D, alpha, h, n, sub, gate)
     size = out.nbytes
     if size <= CACHE_BYTES // 4:
         with _lock:

@@ -24,6 +24,7 @@ import numpy as np
 import dmpctl.core.discrete.responses as kr
 from dmpctl.core import lti
 from dmpctl.core.basis import kernel_width_in_time
+from dmpctl.core.gating import gate_signals
 from dmpctl.core.timegrid import check_grid, time_grid
 from dmpctl.core.trajectory import BatchTrajectory, Trajectory
 from dmpctl.core.validation import check_batch, check_positive, check_vector
@@ -93,11 +94,32 @@ def _substeps(dmp, t: np.ndarray, tau: float) -> tuple[int, float, int]:
 
 
 def _forcing_on_grid(dmp, h: float, n: int):
-    """Phase ``s``, ``f`` and ``df/du`` on the grid ``u = h k``, k = 0..n-1."""
-    s = np.exp(-dmp.alpha * h * np.arange(n))
-    f, df = dmp.kernels.forcing_and_derivative(s, dmp.weights)
-    df *= (-dmp.alpha * s)[:, None]  # df/du = df/ds ds/du
-    return s, f, df
+    """Pastor signal ``p``, ``dp/du``, ``f``, ``df/du`` and ``df/du`` from the left (None
+    where it is the same) on the grid ``u = h k``, k < n.
+
+    ``f = q r(s) + w_p p`` with ``r = sum w psi / sum psi`` (:mod:`dmpctl.core.gating`), so
+    ``df/du = dq/du r + q dr/ds ds/du + w_p dp/du``; the ungated form (p = q = s, no
+    w_p) as it always was.
+    """
+    alpha = dmp.alpha
+    if dmp.gate == "phase":
+        s = np.exp(-alpha * h * np.arange(n))
+        f, df = dmp.kernels.forcing_and_derivative(s, dmp.weights)
+        df *= (-alpha * s)[:, None]  # df/du = df/ds ds/du
+        return s, -alpha * s, f, df, None
+    sig = gate_signals(dmp.gate, alpha, h * np.arange(n))
+    r, dr = dmp.kernels.weighted_mean_and_derivative(sig.s, dmp.weights)
+    dr *= (-alpha * sig.s * sig.q)[:, None]
+    f = sig.q[:, None] * r
+    left = dr + sig.dq_left[:, None] * r
+    r *= sig.dq[:, None]
+    dr += r
+    wp = dmp.pastor_weights
+    f += sig.p[:, None] * wp  # the Pastor signal's own weight
+    pastor = sig.dp[:, None] * wp
+    dr += pastor
+    left += pastor
+    return sig.p, sig.dp, f, dr, left
 
 
 def integrate_one(dmp, t: np.ndarray, tau: float, x0, goal, v0) -> np.ndarray:
@@ -106,19 +128,21 @@ def integrate_one(dmp, t: np.ndarray, tau: float, x0, goal, v0) -> np.ndarray:
     The whole input ``F`` of each dimension is propagated at once: cheaper than
     the superposition of :func:`responses` when there is only one start and goal.
     """
-    K, D, alpha = dmp.K, dmp.D, dmp.alpha
+    K, D = dmp.K, dmp.D
     sub, h, n = _substeps(dmp, t, tau)
-    s, f, df = _forcing_on_grid(dmp, h, n)
+    z, dz, f, df, df_left = _forcing_on_grid(dmp, h, n)
     sysf = dmp.system
-    sc = s[:, None]
-    F = sysf.input(sc, f, x0, goal)
-    # dF/du: the same table applied to (0, ds/du, df/du).
-    ds = -alpha * sc
+    F = sysf.input(z[:, None], f, x0, goal)
+    # dF/du: the same table applied to (0, dz/du, df/du).
+    ds = dz[:, None]
     a1, a_s, a_f = sysf.goal
     b1, b_s, b_f = sysf.start
     c1, c_s, c_f = sysf.free
     dF = goal * (a_s * ds + a_f * df) + x0 * (b_s * ds + b_f * df) + (c_s * ds + c_f * df)
-    b = lti.step_inputs(lti.hermite_step(K, D, h), F, dF)
+    dF_left = None
+    if df_left is not None:
+        dF_left = dF + (goal * a_f + x0 * b_f + c_f) * (df_left - df)
+    b = lti.step_inputs(lti.hermite_step(K, D, h), F, dF, dF_left)
     x, v = lti.propagate(K, D, h, x0, tau * v0, b)
     if sub > 1:
         x, v, F = x[::sub], v[::sub], F[::sub]
@@ -140,25 +164,31 @@ def responses(dmp, duration: float, t: np.ndarray) -> Responses:
     or directly for this primitive's weights when the grid is too long to keep.
     """
     tau = duration
-    K, D, alpha = dmp.K, dmp.D, dmp.alpha
+    K, D = dmp.K, dmp.D
     sub, h, n = _substeps(dmp, t, tau)
     if kr.fits(dmp.n_kernels, n, sub):
-        basis = kr.get(dmp.kernels, K, D, alpha, h, n, sub)
+        basis = kr.get(dmp.kernels, K, D, dmp.alpha, h, n, sub, dmp.gate)
         rf = np.matmul(basis.kernels, dmp.weights)  # (3, n, d)
+        if dmp.pastor_weights is not None:
+            rf += basis.phase[:, :, None] * dmp.pastor_weights
         R = (basis.one[:, :, None], basis.phase[:, :, None], rf)
         hom_x, hom_v = basis.hom_x, basis.hom_v
     else:
-        s, f, df = _forcing_on_grid(dmp, h, n)
+        z, dz, f, df, df_left = _forcing_on_grid(dmp, h, n)
         d = dmp.n_dims
-        # Input columns: 1, s, f_1..f_d.
+        # Input columns: 1, z, f_1..f_d.
         F = np.empty((n, d + 2))
         dF = np.empty((n, d + 2))
         F[:, 0], dF[:, 0] = 1.0, 0.0
-        F[:, 1], dF[:, 1] = s, -alpha * s
+        F[:, 1], dF[:, 1] = z, dz
         F[:, 2:], dF[:, 2:] = f, df
+        dF_left = None
+        if df_left is not None:
+            dF_left = dF.copy()
+            dF_left[:, 2:] = df_left
         zero = np.zeros(d + 2)
         G = lti.hermite_step(K, D, h)
-        x, v = lti.propagate(K, D, h, zero, zero, lti.step_inputs(G, F, dF))
+        x, v = lti.propagate(K, D, h, zero, zero, lti.step_inputs(G, F, dF, dF_left))
         Z = np.stack([x, v, -K * x - D * v + F])[:, ::sub]  # x, dx/du, d2x/du2
         R = (Z[:, :, 0:1], Z[:, :, 1:2], Z[:, :, 2:])
         P = lti.matrix_powers(K, D, h, n - 1)[0][::sub]
@@ -229,7 +259,7 @@ def rollout(
     t = time_grid(duration, dt, t_end) if grid is None else check_grid(grid)
     sub, h, n = _substeps(dmp, t, duration)
     if kr.fits(dmp.n_kernels, n, sub):
-        basis = kr.get(dmp.kernels, dmp.K, dmp.D, dmp.alpha, h, n, sub)
+        basis = kr.get(dmp.kernels, dmp.K, dmp.D, dmp.alpha, h, n, sub, dmp.gate)
         st = kr.rollout_states(basis, dmp, duration, x0, goal, v0)
     else:
         st = integrate_one(dmp, t, duration, x0, goal, v0)

@@ -1,0 +1,140 @@
+"""Fidelity (issue 17): the forcing term's gate and phase constant, and orientation goals.
+
+Usage::
+
+    python bench/bench_fidelity.py | python bench/section.py fidelity "Fidelity (issue 17)" \
+        "python bench/bench_fidelity.py"
+
+Part 1 learns every benchmark demo (bench/demos.py) and pour.2 (the second segment of
+sample_data/pour.csv, as ``make library`` cuts it) with 10, 20 and 50 kernels in each
+candidate form (gate x alpha, :mod:`dmpctl.core.gating`) and measures, relative to the
+demo's extent (the norm of its per-dimension ranges):
+
+* ``rmse``: reproduction RMSE (its own start, goal, duration and grid);
+* ``at T``: ``|x(T) - g|``; ``after``: ``max over [T, 3T] |x - g| - |x(T) - g|`` (dt = T/1000),
+  both for the reproduction;
+* ``moved``: ``|x(T) - g'|`` after a goal move of 20% of each dimension's range;
+* ``|w|/|f|``: the largest weight over the largest forcing target;
+* pour.2's peak acceleration (the norm over joints) against the demo's.
+
+Part 2 rolls the shipped ee_pose primitive out to goal orientations turned 10 to 180
+degrees from its start, about the axis of its demonstrated turn and about two axes
+perpendicular to it, in each orientation mode (``goal_relative`` option), and reports the
+largest angle between the rollout and the start-goal geodesic's plane... see
+:func:`orientation_rows`.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+sys.path.insert(0, str(HERE.parent))
+
+from demos import make_demos  # noqa: E402
+
+from dmpctl.core.demo import Demo  # noqa: E402
+from dmpctl.core.discrete.fit import fit_samples, learn  # noqa: E402
+from dmpctl.core.discrete.quality import reproduction_residual  # noqa: E402
+from dmpctl.core.discrete.rollout import rollout  # noqa: E402
+
+#: The candidate forms: (label, gate, alpha). The first is the form of mapping version 1
+#: with its default alpha, the second the same with alpha = 4.6 (the issue's reference).
+CANDIDATES = [
+    ("v1 alpha=15", "phase", 15.0),
+    ("v1 alpha=4.6", "phase", 4.6),
+    ("linear alpha=2", "linear", 2.0),
+    ("linear_half alpha=2", "linear_half", 2.0),
+    ("linear_phase alpha=2", "linear_phase", 2.0),
+    ("linear_fast alpha=1", "linear_fast", 1.0),
+    ("linear_fast alpha=2", "linear_fast", 2.0),
+    ("linear_fast alpha=3", "linear_fast", 3.0),
+    ("linear_fast alpha=4.6", "linear_fast", 4.6),
+]
+KERNELS = (10, 20, 50)
+
+
+def pour_segment(k: int = 2) -> Demo:
+    """The k-th movement of sample_data/pour.csv, cut as ``make library`` cuts it."""
+    from dmpctl.learning import LearnOptions, read_file
+    from dmpctl.tasks.segment import segment_auto
+
+    demo = read_file(str(HERE.parent / "sample_data" / "pour.csv"), LearnOptions())[0]
+    return segment_auto(demo).segments(demo)[k - 1]
+
+
+def bench_demos() -> list[tuple[str, Demo]]:
+    out = [
+        (d.name, Demo(d.t, d.y, tuple(f"y{i}" for i in range(d.y.shape[1])))) for d in make_demos()
+    ]
+    return out + [("pour.2", pour_segment())]
+
+
+def measure(demo: Demo, gate: str, alpha: float, n: int) -> dict[str, float]:
+    """The numbers of one demo in one form with n kernels (module docstring)."""
+    y = demo.y
+    extent = float(np.linalg.norm(np.ptp(y, axis=0)))
+    dmp = learn(demo, n, gate=gate, alpha=alpha)
+    T = dmp.tau
+    rmse = float(np.sqrt(np.mean(reproduction_residual(dmp, demo) ** 2)))
+    tr = rollout(dmp, t_end=3 * T, dt=T / 1000)
+    err = np.linalg.norm(tr.x - dmp.goal, axis=1)
+    k = int(np.argmin(np.abs(tr.t - T)))
+    moved_goal = dmp.goal + 0.2 * np.ptp(y, axis=0) * np.where(np.arange(y.shape[1]) % 2, 1, -1)
+    moved = rollout(dmp, goal=moved_goal)
+    f = fit_samples(demo, "pastor", dmp.K, dmp.D, alpha, gate).f_target
+    rep = rollout(dmp, x0=y[0], goal=y[-1], duration=T, dt=T / (y.shape[0] - 1))
+    return {
+        "rmse": rmse / extent,
+        "at_T": float(err[k]) / extent,
+        "after": float(err[k:].max() - err[k]) / extent,
+        "moved": float(np.linalg.norm(moved.x[-1] - moved_goal)) / extent,
+        "wf": float(np.abs(dmp.weights).max() / max(np.abs(f).max(), 1e-300)),
+        "peak_acc": float(np.linalg.norm(rep.a, axis=1).max()),
+    }
+
+
+def demo_peak_acc(demo: Demo) -> float:
+    from dmpctl.core.derivatives import velocity_acceleration
+
+    _, a = velocity_acceleration(demo.t - demo.t[0], demo.y)
+    return float(np.linalg.norm(a, axis=1).max())
+
+
+def form_table(demos) -> tuple[list[str], dict]:
+    """Rows of the form comparison and the raw numbers per (label, n)."""
+    raw = {}
+    for label, gate, alpha in CANDIDATES:
+        for n in KERNELS:
+            raw[label, n] = {name: measure(d, gate, alpha, n) for name, d in demos}
+    lines = [
+        f"{'form':30s} {'N':>3s} {'rmse med':>9s} {'rmse max':>9s} {'at T max':>9s} "
+        f"{'after max':>9s} {'moved max':>9s} {'|w|/|f|':>9s} {'pour.2 acc':>10s}"
+    ]
+    for (label, n), per in raw.items():
+        col = {k: np.array([m[k] for m in per.values()]) for k in next(iter(per.values()))}
+        lines.append(
+            f"{label:30s} {n:3d} {np.median(col['rmse']):9.2e} {col['rmse'].max():9.2e} "
+            f"{col['at_T'].max():9.2e} {col['after'].max():9.2e} {col['moved'].max():9.2e} "
+            f"{col['wf'].max():9.2e} {per['pour.2']['peak_acc']:10.3f}"
+        )
+    return lines, raw
+
+
+def main() -> int:
+    demos = bench_demos()
+    lines, _ = form_table(demos)
+    print("Part 1: forms of the forcing term (errors relative to each demo's extent; max over")
+    print(f"the {len(demos)} demos: the 12 benchmark demos and pour.2)")
+    print(f"pour.2 demo peak acceleration (norm over joints): {demo_peak_acc(demos[-1][1]):.3f}")
+    print()
+    print("\n".join(lines))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,120 @@
+"""Gates of the discrete DMP: the signals that end the Pastor term and the forcing term.
+
+The transformation system of a discrete DMP (:mod:`dmpctl.core.formulation`) takes the
+Pastor term through a signal p(u) and the forcing term through a gate q(u), ``u = t / tau``:
+
+    pastor:   tau dv/dt = K (g - x) - D v - K (g - x0) p(u) + K f
+    ijspeert: tau dv/dt = K (g - x) - D v + (g - x0) f
+    f = q(u) sum_i w_i psi_i(s) / sum_i psi_i(s),      s = exp(-alpha u)
+
+The kernels psi_i sit on the phase s; p and q say when the two terms act (a gate's
+name in :data:`GATES`):
+
+* ``phase`` (mapping version 1): ``p = q = s``. Both terms decay with the phase and never
+  reach 0, so alpha must be large (15) for them to be small at tau; the last kernels'
+  regressors are then tiny (3e-7 at tau) and their weights grow without bound in the fit.
+* the others: p and q are exactly 0 from u = 1 on, so the rollout after tau is the free
+  response of the critically damped spring to the goal, and alpha only places the
+  kernels (a slow phase fits better). ``q`` falls linearly to 0 at u = 1 (like the
+  forcing target of a movement that comes to rest, whose acceleration falls to 0: the
+  regressors vanish no faster than their targets); ``p`` is a smoothstep
+  ``1 - 3 w^2 + 2 w^3``, ``w = u / u_p`` (0 from u_p on, with its slope), times a decay
+  ``exp(-rate u)`` (``linear_phase``: s itself; ``linear_fast``: rate 15). The forcing
+  term has p as one more regressor with its own weight w_p
+  (``f = q sum w_i psi_i / sum psi_i + w_p p``), so p's shape costs the fit nothing and
+  can be chosen for what a new goal does: the sooner p has decayed, the sooner the
+  system is at a new goal (the lag of the critically damped spring behind
+  ``g - (g - x0) p``).
+
+The default was chosen by bench/bench_fidelity.py (bench/results.md, "Fidelity"):
+:data:`dmpctl.core.defaults.DEFAULT_GATE`. Where the phase runs freely u is exact; with
+phase stopping (:mod:`dmpctl.core.coupling.stepper`) u is the phase's own
+``-ln(s) / alpha``, so the gates stop with the phase.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from dmpctl.errors import UsageError
+
+
+@dataclass(frozen=True)
+class Gate:
+    """A gate's parameters: ``p = exp(-rate u) smoothstep(u / end)`` (rate None: alpha,
+    the kernels' phase) and whether the forcing gate q is ``1 - u`` (else s, ungated)."""
+
+    pastor_rate: float | None
+    pastor_end: float
+    linear: bool
+
+
+#: The stored gates (``phase`` only in version-1 mappings, which have no ``gate`` key).
+GATES: dict[str, Gate] = {
+    "phase": Gate(None, 1.0, False),
+    "linear": Gate(0.0, 1.0, True),
+    "linear_half": Gate(0.0, 0.5, True),
+    "linear_phase": Gate(None, 1.0, True),
+    "linear_fast": Gate(15.0, 1.0, True),
+}
+
+
+@dataclass(frozen=True)
+class Signals:
+    """``s``, the Pastor signal p and the forcing gate q with their u-derivatives.
+
+    q has a kink at u = 1: ``dq`` is its derivative from the right (what a step starting
+    there sees), ``dq_left`` from the left (what a step ending there sees). A grid node
+    within 1e-9 of u = 1 is taken to be u = 1.
+    """
+
+    s: np.ndarray
+    p: np.ndarray
+    dp: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
+    dq_left: np.ndarray
+
+
+def check_gate(gate: str) -> str:
+    """``gate`` if it is one of :data:`GATES`, else UsageError naming the known ones."""
+    if gate not in GATES:
+        raise UsageError(f"unknown gate {gate!r} (known: {', '.join(GATES)})")
+    return gate
+
+
+def _smoothstep(u: np.ndarray, end: float) -> tuple[np.ndarray, np.ndarray]:
+    """``1 - 3 w^2 + 2 w^3`` for ``w = min(u / end, 1)``, and its u-derivative."""
+    w = np.clip(u / end, 0.0, 1.0)
+    return 1.0 - w * w * (3.0 - 2.0 * w), (-6.0 / end) * w * (1.0 - w)
+
+
+def gate_signals(gate: str, alpha: float, u: np.ndarray) -> Signals:
+    """The signals at normalized times ``u >= 0`` (module docstring)."""
+    u = np.asarray(u, dtype=float)
+    s = np.exp(-alpha * u)
+    g = GATES[gate]
+    if not g.linear:
+        ds = -alpha * s
+        return Signals(s, s, ds, s, ds, ds)
+    p, dp = _smoothstep(u, g.pastor_end)
+    rate = alpha if g.pastor_rate is None else g.pastor_rate
+    if rate:
+        decay = s if g.pastor_rate is None else np.exp(-rate * u)
+        dp = decay * (dp - rate * p)
+        p = decay * p
+    u = np.where(np.abs(u - 1.0) <= 1e-9, 1.0, u)
+    q = np.where(u < 1.0, 1.0 - u, 0.0)
+    return Signals(s, p, dp, q, np.where(u < 1.0, -1.0, 0.0), np.where(u <= 1.0, -1.0, 0.0))
+
+
+def gates_of_phase(gate: str, alpha: float, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """p and q at phases ``s`` (of a phase that may have been stopped)."""
+    if not GATES[gate].linear:
+        return s, s
+    with np.errstate(divide="ignore"):
+        u = -np.log(s) / alpha
+    sig = gate_signals(gate, alpha, u)
+    return sig.p, sig.q
