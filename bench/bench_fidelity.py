@@ -125,6 +125,67 @@ def form_table(demos) -> tuple[list[str], dict]:
     return lines, raw
 
 
+def ee_pose_primitive():
+    """The shipped ee_pose primitive as ``make library`` learns it (this code's defaults)."""
+    from dmpctl.learning import LearnOptions, fit, read_file
+
+    opts = LearnOptions()
+    return fit(read_file(str(HERE.parent / "sample_data" / "ee_pose_ros2.mcap"), opts), opts)
+
+
+def orientation_rows(prim) -> tuple[list[str], dict]:
+    """Turns of 10 to 180 degrees from the learned start about the demonstrated axis and
+    two axes perpendicular to it, in each orientation mode.
+
+    Per mode and axis, over the angles: the largest ``swing`` (how much farther from the
+    goal the orientation gets than it started, max over t of ``angle(q(t), g) - angle(q0,
+    g)``), the largest ``path`` ratio (angle travelled, the integral of |omega|, over the
+    start-goal angle) and the largest final error ``angle(q(T), g)``.
+    """
+    from dmpctl.core import quaternion as Q
+    from dmpctl.core.primitive import RolloutRequest
+
+    q0 = prim.q0
+    turn = Q.to_rotation_vector(Q.qmul(prim.q_goal, Q.qconj(q0)))
+    a = turn / np.linalg.norm(turn)
+    b = np.cross(a, [1.0, 0.0, 0.0] if abs(a[0]) < 0.9 else [0.0, 1.0, 0.0])
+    b /= np.linalg.norm(b)
+    axes = {"demonstrated": a, "perpendicular 1": b, "perpendicular 2": np.cross(a, b)}
+    angles = np.array([10, 17, 30, 45, 60, 90, 120, 150, 180])
+    raw, lines = {}, []
+    for mode in ("absolute", "relative"):
+        for label, axis in axes.items():
+            rows = []
+            for deg in angles:
+                th = np.radians(deg) - 1e-9  # 180: the short way, not its sign flip
+                g = Q.qmul(Q.from_rotation_vector(th * axis), q0)
+                req = RolloutRequest(
+                    options={"goal_quat": g, "orientation": mode},
+                    dt=prim.dt / 4,
+                    t_end=2 * prim.tau,
+                )
+                r = prim.rollout(req)
+                q, t = r.orientation, r.traj.t
+                dist = Q.qdist(q, g[None])
+                k = int(np.argmin(np.abs(t - prim.tau)))
+                w = np.linalg.norm(
+                    Q.angular_velocity_from_rate(q, np.gradient(q, t, axis=0)), axis=1
+                )
+                travelled = float(np.sum(0.5 * (w[1:] + w[:-1]) * np.diff(t)))
+                rows.append(
+                    (dist[: k + 1].max() - dist[0], travelled / th, dist[k], dist[k:].max())
+                )
+            raw[mode, label] = rows
+            col = np.array(rows)
+            lines.append(
+                f"{mode:9s} {label:16s} {np.degrees(col[:, 0].max()):10.2f} "
+                f"{col[:, 1].max():8.3f} {col[:, 2].max():10.2e} {col[:, 3].max():12.2e}"
+            )
+    head = f"{'mode':9s} {'axis':16s} {'swing deg':>10s} {'path':>8s} {'err at T':>10s} "
+    head += f"{'max after T':>12s}"
+    return [head] + lines, raw
+
+
 def main() -> int:
     demos = bench_demos()
     lines, _ = form_table(demos)
@@ -133,6 +194,18 @@ def main() -> int:
     print(f"pour.2 demo peak acceleration (norm over joints): {demo_peak_acc(demos[-1][1]):.3f}")
     print()
     print("\n".join(lines))
+    prim = ee_pose_primitive()
+    rows, _ = orientation_rows(prim)
+    print()
+    print("Part 2: goal orientations turned 10, 17, 30, 45, 60, 90, 120, 150 and 180 degrees from")
+    print(
+        "ee_pose's start (its demo turns "
+        f"{np.degrees(np.linalg.norm(prim.dmp.x0[3:])):.0f} degrees); worst over the angles:"
+    )
+    print("swing = max over [0, T] of angle(q, goal) - angle(start, goal); path = angle")
+    print("travelled / angle(start, goal); errors in rad")
+    print()
+    print("\n".join(rows))
     return 0
 
 

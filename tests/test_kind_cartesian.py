@@ -45,8 +45,9 @@ def turned(prim, rotvec) -> np.ndarray:
 def test_is_a_primitive(prim):
     assert isinstance(prim, Primitive)
     assert CartesianDMP.kind == "cartesian" and prim.kind == "cartesian"
-    assert [o.name for o in prim.rollout_options] == ["start_quat", "goal_quat"]
-    assert {o.type for o in prim.rollout_options} == {"quaternion"}
+    assert [o.name for o in prim.rollout_options] == ["start_quat", "goal_quat", "orientation"]
+    assert [o.type for o in prim.rollout_options] == ["quaternion", "quaternion", "choice"]
+    assert prim.rollout_options[2].choices == ("relative", "absolute")
     assert prim.names == POSE_NAMES and prim.n_dims == 7
     assert prim.point_names == ("x", "y", "z")
     assert prim.x0.shape == prim.goal.shape == (3,)

@@ -30,6 +30,8 @@ def _kind_option(kinds_of: Sequence[str], opt) -> click.Option:
         kw["type"] = float
     elif opt.type == "vector":
         kw["multiple"] = True
+    elif opt.type == "choice":
+        kw["type"] = click.Choice(opt.choices)
     return click.option(flag(opt.name), opt.name, **kw)
 
 
@@ -80,7 +82,7 @@ def pop_kind_values(kw: dict) -> dict:
 
 def _option_value(prim, opt, text) -> Any:
     what = flag(opt.name)
-    if opt.type == "float":
+    if opt.type in ("float", "choice"):
         return text
     if opt.type == "vector":
         return parse_vector(text, prim.point_names, prim.goal, what)

@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 #: The types a rollout option can have.
-OPTION_TYPES = ("float", "floats", "vector", "quaternion")
+OPTION_TYPES = ("float", "floats", "vector", "quaternion", "choice")
 
 
 @dataclass(frozen=True)
@@ -18,10 +18,12 @@ class RolloutOption:
     """A kind-specific rollout parameter (a key of ``RolloutRequest.options``).
 
     ``type`` is one of ``float`` (a number), ``floats`` (one value or one per
-    point dimension), ``vector`` (a point, like a goal) or ``quaternion``
-    (w, x, y, z). ``help`` says what it does, without option syntax.
+    point dimension), ``vector`` (a point, like a goal), ``quaternion``
+    (w, x, y, z) or ``choice`` (one of the strings ``choices``). ``help`` says what
+    it does, without option syntax.
     """
 
     name: str
     type: str
     help: str
+    choices: tuple[str, ...] = ()

@@ -445,6 +445,8 @@ def _options_from_json(text: Any, bad) -> tuple[tuple[str, Any], ...]:
 
 def _option_from_json(kind: str | None, v: Any) -> Any:
     """One option's value of type ``kind`` from its JSON, or None if it is not one."""
+    if kind == "choice":
+        return v if isinstance(v, str) else None
     numbers = v if isinstance(v, list) else [v]
     if kind is None or not numbers or (kind == "float" and isinstance(v, list)):
         return None

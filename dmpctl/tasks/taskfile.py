@@ -195,10 +195,13 @@ def _option(kind: str, value: Any, what: str) -> Any:
         return tuple(_finite(v, f"{what}[{i}]") for i, v in enumerate(value))
     if kind == "quaternion" and isinstance(value, list) and len(value) == 4:
         return tuple(_finite(v, f"{what}[{i}]") for i, v in enumerate(value))
+    if kind == "choice" and isinstance(value, str):
+        return value  # the kind checks which
     need = {
         "float": "a number",
         "floats": "a number or a list of numbers",
         "quaternion": "a list of 4 numbers [w, x, y, z]",
+        "choice": "a string",
     }[kind]
     raise DataError(f"{what} must be {need}, got {_show(value)}")
 

@@ -75,6 +75,7 @@ class CartesianDMP(CartesianModel):
             omega0=omega0,
             t_end=request.t_end,
             grid=request.grid,
+            orientation=request.options.get("orientation"),
         )
         target = self.q_goal if goal_q is None else goal_q
         info = {
@@ -103,6 +104,7 @@ class CartesianDMP(CartesianModel):
             duration=self._duration(request.duration, request.time_scale),
             dt=request.dt,
             t_end=request.t_end,
+            orientation=request.options.get("orientation"),
         )
         goals = self.goal if request.goals is None else check_batch(request.goals, 3, "goals")
         goals = np.array(np.broadcast_to(goals, (pose.n_runs, 3)))

@@ -13,8 +13,10 @@ import numpy as np
 from dmpctl.core import quaternion as Q
 from dmpctl.core.cartesian.coordinates import MAX_TURN, pose_states, rotation_state
 from dmpctl.core.cartesian.model import CartesianModel
+from dmpctl.core.cartesian.relative import MIN_TURN, check_orientation, relative_dmp, turn_map
 from dmpctl.core.cartesian.trajectory import PoseBatchTrajectory, PoseTrajectory
 from dmpctl.core.discrete.rollout import rollout, rollout_batch
+from dmpctl.core.trajectory import BatchTrajectory
 from dmpctl.core.validation import check_batch, check_positive, check_vector
 from dmpctl.errors import DataError, UsageError
 
@@ -77,6 +79,7 @@ def rollout_cartesian(
     t_end: float | None = None,
     winding: str = "learned",
     grid=None,
+    orientation: str | None = None,
 ) -> PoseTrajectory:
     """Roll out a Cartesian DMP exactly, to a new goal pose if given.
 
@@ -103,6 +106,11 @@ def rollout_cartesian(
     grid : array, shape (n_steps,), optional
         Sample exactly at these uniformly spaced times from 0 (a task's grid) instead;
         ``dt`` and ``t_end`` are then not used.
+    orientation : {"relative", "absolute"}, optional
+        How a new start or goal orientation is reached
+        (:mod:`dmpctl.core.cartesian.relative`): the demonstrated turn rotated and scaled
+        onto the new one, or the forcing term as learned. Default: relative (absolute
+        for ijspeert and version-1 primitives).
 
     Returns
     -------
@@ -111,6 +119,7 @@ def rollout_cartesian(
         continuous in sign, at the goal orientation when the phase has decayed.
     """
     d = dmp.dmp
+    mode = check_orientation(orientation, d)
     x0 = d.x0[:3] if x0 is None else check_vector(x0, 3, "start")
     goal = d.goal[:3] if goal is None else check_vector(goal, 3, "goal")
     duration = d.tau if duration is None else check_positive(duration, "duration")
@@ -126,6 +135,11 @@ def rollout_cartesian(
         g = orient_goal(dmp, qs, qg, winding)[0]
         w0 = dmp.omega0 * scale if omega0 is None else check_vector(omega0, 3, "omega0")
         e0, de0 = rotation_state(qs[0], w0, g)
+        if mode == "relative" and np.linalg.norm(d.x0[3:]) >= MIN_TURN:
+            S = turn_map(d.x0[3:], e0)
+            if omega0 is None:  # the learned initial rate, mapped with the turn
+                de0 = S @ (d.v0[3:] * scale)
+            d = relative_dmp(d, S)
     tr = rollout(
         d,
         x0=np.concatenate([x0, e0]),
@@ -153,6 +167,7 @@ def rollout_cartesian_batch(
     omega0=None,
     t_end: float | None = None,
     winding: str = "learned",
+    orientation: str | None = None,
 ) -> PoseBatchTrajectory:
     """Many Cartesian rollouts at one duration, vectorized (see :func:`rollout_cartesian`).
 
@@ -162,7 +177,7 @@ def rollout_cartesian_batch(
         Per-run start and goal positions and initial velocities; a (3,) vector is shared.
     q0, q_goals : array, shape (n_runs, 4) or (4,), optional
         Per-run start and goal orientations (w, x, y, z).
-    duration, dt, t_end, winding
+    duration, dt, t_end, winding, orientation
         As in :func:`rollout_cartesian`.
 
     Returns
@@ -189,14 +204,29 @@ def rollout_cartesian_batch(
     x0, goals, v0, w0, qs, qg = (np.broadcast_to(a, (R, a.shape[1])) for a in arrays)
     g = orient_goal(dmp, qs, qg, winding)
     e0, de0 = rotation_state(qs, w0, g)
-    tr = rollout_batch(
-        d,
-        x0=np.concatenate([x0, e0], axis=1),
-        goals=np.concatenate([goals, np.zeros_like(goals)], axis=1),
-        duration=duration,
-        dt=dt,
-        v0=np.concatenate([v0, de0], axis=1),
-        t_end=t_end,
-    )
+    mode = check_orientation(orientation, d)
+    relative = mode == "relative" and np.linalg.norm(d.x0[3:]) >= MIN_TURN
+    relative &= not (q0 is None and q_goals is None and omega0 is None)
+    S = turn_map(d.x0[3:], e0) if relative else None
+    if relative and omega0 is None:
+        de0 = S @ (d.v0[3:] * scale)
+    batch = {
+        "x0": np.concatenate([x0, e0], axis=1),
+        "goals": np.concatenate([goals, np.zeros_like(goals)], axis=1),
+        "v0": np.concatenate([v0, de0], axis=1),
+    }
+    shared = {"duration": duration, "dt": dt, "t_end": t_end}
+    if S is None or (S == S[0]).all():
+        d = d if S is None else relative_dmp(d, S[0])
+        tr = rollout_batch(d, **batch, **shared)
+    else:  # a turn of its own for every run
+        runs = [
+            rollout_batch(
+                relative_dmp(d, S[i]), **{k: v[i : i + 1] for k, v in batch.items()}, **shared
+            )
+            for i in range(R)
+        ]
+        stack = [np.concatenate([getattr(r, k) for r in runs]) for k in ("x", "v", "a")]
+        tr = BatchTrajectory(runs[0].t, *stack, d.names)
     q, omega, alpha = pose_states(tr.x[..., 3:], tr.v[..., 3:], tr.a[..., 3:], g[:, None, :])
     return PoseBatchTrajectory(tr.t, tr.x[..., :3], q, tr.v[..., :3], omega, tr.a[..., :3], alpha)
