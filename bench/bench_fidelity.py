@@ -95,14 +95,16 @@ def measure(demo: Demo, gate: str, alpha: float, n: int) -> dict[str, float]:
         "moved": float(np.linalg.norm(moved.x[-1] - moved_goal)) / extent,
         "wf": float(np.abs(dmp.weights).max() / max(np.abs(f).max(), 1e-300)),
         "peak_acc": float(np.linalg.norm(rep.a, axis=1).max()),
+        "peak_acc_joint": float(np.abs(rep.a).max()),
     }
 
 
-def demo_peak_acc(demo: Demo) -> float:
+def demo_peak_acc(demo: Demo) -> tuple[float, float]:
+    """The demo's peak acceleration: of the norm over joints, and of any one joint."""
     from dmpctl.core.derivatives import velocity_acceleration
 
     _, a = velocity_acceleration(demo.t - demo.t[0], demo.y)
-    return float(np.linalg.norm(a, axis=1).max())
+    return float(np.linalg.norm(a, axis=1).max()), float(np.abs(a).max())
 
 
 def form_table(demos) -> tuple[list[str], dict]:
@@ -113,14 +115,15 @@ def form_table(demos) -> tuple[list[str], dict]:
             raw[label, n] = {name: measure(d, gate, alpha, n) for name, d in demos}
     lines = [
         f"{'form':30s} {'N':>3s} {'rmse med':>9s} {'rmse max':>9s} {'at T max':>9s} "
-        f"{'after max':>9s} {'moved max':>9s} {'|w|/|f|':>9s} {'pour.2 acc':>10s}"
+        f"{'after max':>9s} {'moved max':>9s} {'|w|/|f|':>9s} {'pour.2 acc':>16s}"
     ]
     for (label, n), per in raw.items():
         col = {k: np.array([m[k] for m in per.values()]) for k in next(iter(per.values()))}
+        pour = per["pour.2"]
         lines.append(
             f"{label:30s} {n:3d} {np.median(col['rmse']):9.2e} {col['rmse'].max():9.2e} "
             f"{col['at_T'].max():9.2e} {col['after'].max():9.2e} {col['moved'].max():9.2e} "
-            f"{col['wf'].max():9.2e} {per['pour.2']['peak_acc']:10.3f}"
+            f"{col['wf'].max():9.2e} {pour['peak_acc']:7.3f} / {pour['peak_acc_joint']:6.3f}"
         )
     return lines, raw
 
@@ -186,12 +189,50 @@ def orientation_rows(prim) -> tuple[list[str], dict]:
     return [head] + lines, raw
 
 
+def library_rows(path: Path) -> list[str]:
+    """Every discrete and Cartesian primitive of the library at ``path``: its default
+    rollout to 3T at a tenth of its dt; ``|x(T) - g|`` and ``max over [T, 3T] |x - g| -
+    |x(T) - g|`` relative to the extent of the rollout's positions (the norm of their
+    ranges), and for a pose the same of the angle to the goal orientation (rad)."""
+    from dmpctl.catalog import load_primitive
+    from dmpctl.core import quaternion as Q
+    from dmpctl.core.primitive import RolloutRequest
+    from dmpctl.storage import Library
+
+    lib = Library(path)
+    lines = [
+        f"{'primitive':14s} {'kind':9s} {'form':12s} {'at T':>9s} {'after':>9s} {'angle at T':>10s}"
+    ]
+    worst = [0.0, 0.0]
+    for name in lib.names():
+        prim = load_primitive(lib, name)
+        if prim.kind not in ("discrete", "cartesian"):
+            continue
+        T = prim.duration
+        r = prim.rollout(RolloutRequest(dt=prim.dt / 10, t_end=3 * T))
+        x, t = r.path.x, r.path.t
+        extent = float(np.linalg.norm(np.ptp(x, axis=0)))
+        err = np.linalg.norm(x - r.goal, axis=1) / extent
+        k = int(np.argmin(np.abs(t - T)))
+        after = float(err[k:].max() - err[k])
+        worst = [max(worst[0], err[k]), max(worst[1], after)]
+        angle = ""
+        if r.orientation is not None:
+            dist = Q.qdist(r.orientation, prim.q_goal[None])
+            angle = f"{dist[k]:10.1e}"
+        form = getattr(getattr(prim, "dmp", prim), "gate", "")
+        lines.append(f"{name:14s} {prim.kind:9s} {form:12s} {err[k]:9.1e} {after:9.1e} {angle}")
+    lines.append(f"{'worst':14s} {'':9s} {'':12s} {worst[0]:9.1e} {worst[1]:9.1e}")
+    return lines
+
+
 def main() -> int:
     demos = bench_demos()
     lines, _ = form_table(demos)
     print("Part 1: forms of the forcing term (errors relative to each demo's extent; max over")
     print(f"the {len(demos)} demos: the 12 benchmark demos and pour.2)")
-    print(f"pour.2 demo peak acceleration (norm over joints): {demo_peak_acc(demos[-1][1]):.3f}")
+    norm, joint = demo_peak_acc(demos[-1][1])
+    print(f"pour.2 demo peak acceleration: {norm:.3f} (norm over joints) / {joint:.3f} (one joint)")
     print()
     print("\n".join(lines))
     prim = ee_pose_primitive()
@@ -206,6 +247,11 @@ def main() -> int:
     print("travelled / angle(start, goal); errors in rad")
     print()
     print("\n".join(rows))
+    print()
+    print("Part 3: every discrete and Cartesian primitive of library/primitives.h5 (its default")
+    print("rollout to 3T; errors relative to the extent of its positions)")
+    print()
+    print("\n".join(library_rows(HERE.parent / "library" / "primitives.h5")))
     return 0
 
 

@@ -21,3 +21,122 @@ def test_version_1_primitives_roll_out_bit_for_bit_as_before():
     assert sorted(got) == sorted(want)
     for key in want:
         assert got[key] == want[key], key
+
+
+# -- the gated form ---------------------------------------------------------------------------
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+from cli_helpers import SAMPLES  # noqa: E402
+from core_demos import smooth_demo  # noqa: E402
+
+import dmpctl  # noqa: E402
+from dmpctl.core.batch import peak  # noqa: E402
+from dmpctl.core.defaults import DEFAULT_GATE  # noqa: E402
+from dmpctl.core.discrete.fit import fit_samples  # noqa: E402
+from dmpctl.core.discrete.model import DMP  # noqa: E402
+from dmpctl.core.discrete.summary import batch_peaks  # noqa: E402
+from dmpctl.core.primitive import BatchRequest  # noqa: E402
+from dmpctl.errors import DataError  # noqa: E402
+from dmpctl.io import read_demos  # noqa: E402
+from dmpctl.tasks.segment import segment_auto  # noqa: E402
+
+
+def _demos():
+    pour = read_demos(str(SAMPLES / "pour.csv"))[0]
+    return {
+        "smooth-2d": smooth_demo(2, seed=3),
+        "smooth-7d": smooth_demo(7, seed=11, duration=1.0, n_steps=120),
+        "stroke-s_1": read_demos(str(SAMPLES / "strokes" / "s_1.csv"))[0],
+        "pour.2": segment_auto(pour).segments(pour)[1],  # 0.6 s, 61 samples
+    }
+
+
+DEMOS = _demos()
+
+
+def _extent(y: np.ndarray) -> float:
+    return float(np.linalg.norm(np.ptp(y, axis=0)))
+
+
+@pytest.mark.parametrize("name", sorted(DEMOS))
+@pytest.mark.parametrize("n_kernels", [10, 50])
+def test_settles_at_the_goal_by_T_and_stays_there(name, n_kernels):
+    demo = DEMOS[name]
+    ext = _extent(demo.y)
+    dmp = dmpctl.learn(demo, n_kernels)
+    assert dmp.gate == DEFAULT_GATE
+    T = dmp.tau
+    moved = dmp.goal + 0.2 * np.ptp(demo.y, axis=0)
+    for goal in (dmp.goal, moved):
+        tr = dmpctl.rollout(dmp, goal=goal, t_end=3 * T, dt=T / 1000)
+        err = np.linalg.norm(tr.x - goal, axis=1)
+        k = int(np.argmin(np.abs(tr.t - T)))
+        assert tr.t[k] == pytest.approx(T)
+        assert err[k:].max() <= err[k] + 1e-6 * ext
+        if goal is dmp.goal:
+            assert err[k] <= 1e-4 * ext
+    # After T the forcing term and the Pastor term are exactly 0: the free spring to g.
+    s_after = np.exp(-dmp.alpha * np.array([1.0, 1.5, 3.0]))
+    p, f = dmp.drive(s_after)
+    assert np.array_equal(p, np.zeros(3)) and np.array_equal(f, np.zeros((3, dmp.n_dims)))
+
+
+@pytest.mark.parametrize("name", sorted(DEMOS))
+def test_weights_stay_within_the_scale_of_their_targets(name):
+    demo = DEMOS[name]
+    gated = dmpctl.learn(demo, 50)
+    f = fit_samples(demo, "pastor", gated.K, gated.D, gated.alpha, gated.gate).f_target
+    assert np.abs(gated.weights).max() < 100 * np.abs(f).max()
+    # The ungated form at alpha 15 divides the last targets by s(T) = 3e-7.
+    old = dmpctl.learn(demo, 50, gate="phase", alpha=15.0)
+    f_old = fit_samples(demo, "pastor", old.K, old.D, 15.0).f_target
+    assert np.abs(old.weights).max() > 1e3 * np.abs(f_old).max()
+
+
+def test_the_fast_summary_is_the_batch_rollout():
+    dmp = dmpctl.learn(DEMOS["smooth-7d"], 20)
+    goals = dmp.goal + np.linspace(-0.3, 0.3, 5)[:, None]
+    req = BatchRequest(goals=goals)
+    fast = batch_peaks(dmp, req)
+    full = dmp.rollout_batch(req).traj
+    assert np.array_equal(fast["peak_acc"], peak(np.abs(full.a), axis=1))
+    assert np.array_equal(fast["peak_vel"], peak(np.abs(full.v), axis=1))
+    assert np.array_equal(fast["final_error"], np.abs(full.x[:, -1] - goals).max(axis=1))
+
+
+def test_a_grid_off_the_kink_at_T_is_still_exact():
+    """q = 1 - u has a kink at u = 1: a grid that does not land on T (a task's) splits the
+    step across it (dmpctl.core.lti.split_step); a 7 times finer grid agrees to 1e-8 (without
+    the split: 2.6e-7 of the extent at T / 333)."""
+    dmp = dmpctl.learn(DEMOS["smooth-2d"], 30)
+    ext = _extent(DEMOS["smooth-2d"].y)
+    T = dmp.tau
+    for h in (T / 333.3, T / 97.1):
+        off = dmpctl.rollout(dmp, grid=np.arange(0, 2 * T, h))
+        fine = dmpctl.rollout(dmp, grid=np.arange(0, 2 * T, h / 7))
+        n = off.n_steps
+        assert np.abs(off.x - fine.x[::7][:n]).max() < 1e-8 * ext
+        assert np.abs(off.a - fine.a[::7][:n]).max() < 1e-6 * np.abs(fine.a).max()
+
+
+def test_mapping_versions():
+    dmp = dmpctl.learn(DEMOS["smooth-2d"], 20)
+    m = dmp.to_mapping()
+    assert m["version"] == 2 and m["gate"] == DEFAULT_GATE and m["pastor_weights"].shape == (2,)
+    back = DMP.from_mapping(m)
+    assert np.array_equal(dmpctl.rollout(back).x, dmpctl.rollout(dmp).x)
+    for key in ("gate", "pastor_weights"):
+        bad = {k: v for k, v in m.items() if k != key}
+        with pytest.raises(DataError, match=f"^p: discrete primitive is missing {key}$"):
+            DMP.from_mapping(bad, "p")
+    with pytest.raises(DataError, match=r"^p: unknown gate 'phase' \(known: linear, "):
+        DMP.from_mapping({**m, "gate": "phase"}, "p")  # version 2 is always gated
+    with pytest.raises(DataError, match=r"^p: pastor_weights must have shape \(2,\), got \(3,\)$"):
+        DMP.from_mapping({**m, "pastor_weights": np.zeros(3)}, "p")
+    with pytest.raises(DataError, match="^p: unsupported discrete primitive version 3$"):
+        DMP.from_mapping({**m, "version": 3}, "p")
+    # A version-1 primitive is written back as version 1, without the new keys.
+    old = dmpctl.learn(DEMOS["smooth-2d"], 20, gate="phase", alpha=15.0).to_mapping()
+    assert old["version"] == 1 and "gate" not in old and "pastor_weights" not in old
+    assert DMP.from_mapping(old).gate == "phase"

@@ -118,13 +118,50 @@ def hermite_step(K: float, D: float, h: float) -> np.ndarray:
     return G
 
 
+def kink_step(h: float, n: int, at: float = 1.0) -> tuple[int, float] | None:
+    """The step k of the grid ``u = h j``, j < n, with ``at`` strictly inside, and the
+    offset ``sigma`` of ``at`` in it (None: ``at`` is on a node, within 1e-9, or off the
+    grid)."""
+    k = int(np.floor(at / h))
+    sigma = at - k * h
+    if k + 1 >= n or sigma <= 1e-9 or h - sigma <= 1e-9:
+        return None
+    return k, sigma
+
+
+def split_step(
+    b: tuple[np.ndarray, np.ndarray],
+    K: float,
+    D: float,
+    h: float,
+    kink: tuple[int, float],
+    F,
+    dF,
+    mid,
+) -> None:
+    """Make step ``k`` of the step inputs ``b`` exact for an input with a kink inside it.
+
+    ``kink = (k, sigma)`` (:func:`kink_step`); ``F, dF (n, m)`` the grid's inputs; ``mid =
+    (F, dF from the left, dF from the right)`` at the kink, (m,) each. The step is two
+    Hermite pieces, ``z(h) = Phi(h - sigma) (Phi(sigma) z + b_1) + b_2``, so its input is
+    ``Phi(h - sigma) b_1 + b_2``.
+    """
+    k, sigma = kink
+    at, left, right = mid
+    b1 = hermite_step(K, D, sigma) @ np.stack([F[k], dF[k], at, left])
+    b2 = hermite_step(K, D, h - sigma) @ np.stack([at, right, F[k + 1], dF[k + 1]])
+    total = expm_2x2(K, D, np.array([h - sigma]))[0] @ b1 + b2
+    b[0][k], b[1][k] = total[0], total[1]
+
+
 def step_inputs(
     G: np.ndarray, F: np.ndarray, dF: np.ndarray, dF_left: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
     """``b = (b_x, b_v)``, each (n_steps - 1, m), from input values and derivatives (n_steps, m).
 
     ``dF_left``: the derivatives from the left, where they differ (a kink at a node): each
-    step takes its start's ``dF`` and its end's ``dF_left`` (default ``dF``).
+    step takes its start's ``dF`` and its end's ``dF_left`` (default ``dF``); a kink inside
+    a step is :func:`split_step`'s.
     """
     dF_end = dF if dF_left is None else dF_left
     out = []

@@ -121,7 +121,12 @@ def _regressors(kernels: Kernels, alpha: float, h: float, n: int, gate: str):
         phi, dphi = kernels.features_and_derivative(s)
         dphi *= (-alpha * s)[:, None]
         return s, -alpha * s, phi, dphi, None
-    sig = gate_signals(gate, alpha, h * np.arange(n))
+    return _regressors_at(kernels, alpha, h * np.arange(n), gate)
+
+
+def _regressors_at(kernels: Kernels, alpha: float, u: np.ndarray, gate: str):
+    """:func:`_regressors` of a gated form at normalized times ``u``."""
+    sig = gate_signals(gate, alpha, u)
     m, dm = kernels.means_and_derivative(sig.s)  # phi = q m
     dm *= (-alpha * sig.s * sig.q)[:, None]
     left = dm + sig.dq_left[:, None] * m  # from the left at q's kink (dmpctl.core.gating)
@@ -130,23 +135,46 @@ def _regressors(kernels: Kernels, alpha: float, h: float, n: int, gate: str):
     return sig.p, sig.dp, m, dm, left
 
 
+def propagate_columns(K: float, D: float, h: float, signals, kink=None):
+    """Zero-state responses ``x, dx/du (n, m + 2)`` and the inputs ``F`` to the columns
+    ``1, z, rest_1..rest_m`` on ``u = h k``.
+
+    ``signals = (z, dz/du, rest (n, m), drest/du, drest/du from the left or None)``;
+    ``kink``: the same at u = 1 (1 row each), where a gated form has its kink (exact
+    also when u = 1 falls inside a step, :func:`dmpctl.core.lti.split_step`).
+    """
+
+    def columns(sig):
+        z, dz, rest, drest, left = sig
+        F = np.empty((z.shape[0], rest.shape[1] + 2))
+        dF = np.empty_like(F)
+        F[:, 0], dF[:, 0] = 1.0, 0.0
+        F[:, 1], dF[:, 1] = z, dz
+        F[:, 2:], dF[:, 2:] = rest, drest
+        dF_left = None
+        if left is not None:
+            dF_left = dF.copy()
+            dF_left[:, 2:] = left
+        return F, dF, dF_left
+
+    F, dF, dF_left = columns(signals)
+    n = F.shape[0]
+    b = lti.step_inputs(lti.hermite_step(K, D, h), F, dF, dF_left)
+    where = None if kink is None else lti.kink_step(h, n)
+    if where is not None:
+        at, right, left = (a[0] for a in columns(kink))
+        lti.split_step(b, K, D, h, where, F, dF, (at, left, right))
+    zero = np.zeros(F.shape[1])
+    x, v = lti.propagate(K, D, h, zero, zero, b)
+    return x, v, F
+
+
 def compute(kernels: Kernels, K: float, D: float, alpha: float, h: float, n: int, sub: int, gate):
     """Compute (and cache) the responses on a fine grid of n nodes, decimated by ``sub``."""
     global _used
-    z, dz, phi, dphi, dphi_left = _regressors(kernels, alpha, h, n, gate)
     N = kernels.n_kernels
-    F = np.empty((n, N + 2))
-    dF = np.empty((n, N + 2))
-    F[:, 0], dF[:, 0] = 1.0, 0.0
-    F[:, 1], dF[:, 1] = z, dz
-    F[:, 2:], dF[:, 2:] = phi, dphi
-    dF_left = None
-    if dphi_left is not None:
-        dF_left = dF.copy()
-        dF_left[:, 2:] = dphi_left
-    zero = np.zeros(N + 2)
-    b = lti.step_inputs(lti.hermite_step(K, D, h), F, dF, dF_left)
-    x, v = lti.propagate(K, D, h, zero, zero, b)
+    kink = None if gate == "phase" else _regressors_at(kernels, alpha, np.ones(1), gate)
+    x, v, F = propagate_columns(K, D, h, _regressors(kernels, alpha, h, n, gate), kink)
     acc = -K * x - D * v + F
     R = np.stack([x, v, acc])[:, ::sub]  # (3, n_out, N + 2)
     P = lti.matrix_powers(K, D, h, n - 1)[0][::sub]

@@ -107,7 +107,13 @@ def _forcing_on_grid(dmp, h: float, n: int):
         f, df = dmp.kernels.forcing_and_derivative(s, dmp.weights)
         df *= (-alpha * s)[:, None]  # df/du = df/ds ds/du
         return s, -alpha * s, f, df, None
-    sig = gate_signals(dmp.gate, alpha, h * np.arange(n))
+    return _forcing_at(dmp, h * np.arange(n))
+
+
+def _forcing_at(dmp, u: np.ndarray):
+    """:func:`_forcing_on_grid` of a gated primitive at normalized times ``u``."""
+    alpha = dmp.alpha
+    sig = gate_signals(dmp.gate, alpha, u)
     r, dr = dmp.kernels.weighted_mean_and_derivative(sig.s, dmp.weights)
     dr *= (-alpha * sig.s * sig.q)[:, None]
     f = sig.q[:, None] * r
@@ -122,16 +128,10 @@ def _forcing_on_grid(dmp, h: float, n: int):
     return sig.p, sig.dp, f, dr, left
 
 
-def integrate_one(dmp, t: np.ndarray, tau: float, x0, goal, v0) -> np.ndarray:
-    """States (3, n_steps, n_dims) (x, v, a in physical units) of one rollout.
-
-    The whole input ``F`` of each dimension is propagated at once: cheaper than
-    the superposition of :func:`responses` when there is only one start and goal.
-    """
-    K, D = dmp.K, dmp.D
-    sub, h, n = _substeps(dmp, t, tau)
-    z, dz, f, df, df_left = _forcing_on_grid(dmp, h, n)
-    sysf = dmp.system
+def _inputs(sysf, forcing, x0, goal):
+    """``F``, ``dF/du`` and ``dF/du`` from the left (None: the same) from the forcing
+    signals ``(z, dz/du, f, df/du, df/du from the left)`` of :func:`_forcing_on_grid`."""
+    z, dz, f, df, df_left = forcing
     F = sysf.input(z[:, None], f, x0, goal)
     # dF/du: the same table applied to (0, dz/du, df/du).
     ds = dz[:, None]
@@ -142,7 +142,24 @@ def integrate_one(dmp, t: np.ndarray, tau: float, x0, goal, v0) -> np.ndarray:
     dF_left = None
     if df_left is not None:
         dF_left = dF + (goal * a_f + x0 * b_f + c_f) * (df_left - df)
+    return F, dF, dF_left
+
+
+def integrate_one(dmp, t: np.ndarray, tau: float, x0, goal, v0) -> np.ndarray:
+    """States (3, n_steps, n_dims) (x, v, a in physical units) of one rollout.
+
+    The whole input ``F`` of each dimension is propagated at once: cheaper than
+    the superposition of :func:`responses` when there is only one start and goal.
+    """
+    K, D = dmp.K, dmp.D
+    sub, h, n = _substeps(dmp, t, tau)
+    sysf = dmp.system
+    F, dF, dF_left = _inputs(sysf, _forcing_on_grid(dmp, h, n), x0, goal)
     b = lti.step_inputs(lti.hermite_step(K, D, h), F, dF, dF_left)
+    kink = None if dmp.gate == "phase" else lti.kink_step(h, n)
+    if kink is not None:
+        at, right, left = (a[0] for a in _inputs(sysf, _forcing_at(dmp, np.ones(1)), x0, goal))
+        lti.split_step(b, K, D, h, kink, F, dF, (at, left, right))
     x, v = lti.propagate(K, D, h, x0, tau * v0, b)
     if sub > 1:
         x, v, F = x[::sub], v[::sub], F[::sub]
@@ -174,21 +191,9 @@ def responses(dmp, duration: float, t: np.ndarray) -> Responses:
         R = (basis.one[:, :, None], basis.phase[:, :, None], rf)
         hom_x, hom_v = basis.hom_x, basis.hom_v
     else:
-        z, dz, f, df, df_left = _forcing_on_grid(dmp, h, n)
-        d = dmp.n_dims
         # Input columns: 1, z, f_1..f_d.
-        F = np.empty((n, d + 2))
-        dF = np.empty((n, d + 2))
-        F[:, 0], dF[:, 0] = 1.0, 0.0
-        F[:, 1], dF[:, 1] = z, dz
-        F[:, 2:], dF[:, 2:] = f, df
-        dF_left = None
-        if df_left is not None:
-            dF_left = dF.copy()
-            dF_left[:, 2:] = df_left
-        zero = np.zeros(d + 2)
-        G = lti.hermite_step(K, D, h)
-        x, v = lti.propagate(K, D, h, zero, zero, lti.step_inputs(G, F, dF, dF_left))
+        kink = None if dmp.gate == "phase" else _forcing_at(dmp, np.ones(1))
+        x, v, F = kr.propagate_columns(K, D, h, _forcing_on_grid(dmp, h, n), kink)
         Z = np.stack([x, v, -K * x - D * v + F])[:, ::sub]  # x, dx/du, d2x/du2
         R = (Z[:, :, 0:1], Z[:, :, 1:2], Z[:, :, 2:])
         P = lti.matrix_powers(K, D, h, n - 1)[0][::sub]
