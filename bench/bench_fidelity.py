@@ -226,15 +226,54 @@ def library_rows(path: Path) -> list[str]:
     return lines
 
 
+def target_rows(raw: dict, demo_acc: tuple[float, float]) -> list[str]:
+    """Issue 17's targets for the default form (DEFAULT_GATE, DEFAULT_ALPHA)."""
+    from dmpctl.core.defaults import DEFAULT_ALPHA, DEFAULT_GATE
+
+    label = next(lb for lb, g, a in CANDIDATES if g == DEFAULT_GATE and a == DEFAULT_ALPHA)
+
+    def col(form: str, n: int, key: str) -> np.ndarray:
+        return np.array([m[key] for m in raw[form, n].values()])
+
+    out = [f"default form: {label}"]
+    at_t = max(col(label, n, "at_T").max() for n in KERNELS)
+    after = max(col(label, n, "after").max() for n in KERNELS)
+    out.append(f"max |x(T) - g| / extent, every demo and N: {at_t:.1e} (target <= 1e-4)")
+    out.append(f"max over [T, 3T] |x - g| - |x(T) - g|, / extent: {after:.1e} (target <= 1e-6)")
+    for n in KERNELS:
+        new, ref = col(label, n, "rmse"), col("v1 alpha=4.6", n, "rmse")
+        out.append(
+            f"rmse at {n} kernels / alpha 4.6 ungated: "
+            f"median {np.median(new) / np.median(ref):.2f}, "
+            f"max {new.max() / ref.max():.2f}, demos no worse {int((new <= ref).sum())}/{new.size}"
+            " (target <= 1)"
+        )
+    new, old = col(label, 10, "rmse"), col("v1 alpha=15", 10, "rmse")
+    out.append(
+        "rmse at 10 kernels, today's default / this: "
+        f"median {np.median(old) / np.median(new):.1f}, "
+        f"max {old.max() / new.max():.1f} (target >= 3)"
+    )
+    pour = raw[label, 20]["pour.2"]
+    out.append(
+        f"pour.2 at 20 kernels, peak acceleration / the demo's: "
+        f"{pour['peak_acc'] / demo_acc[0]:.3f} (norm), {pour['peak_acc_joint'] / demo_acc[1]:.3f} "
+        "(one joint) (target within 5%)"
+    )
+    return out
+
+
 def main() -> int:
     demos = bench_demos()
-    lines, _ = form_table(demos)
+    lines, raw = form_table(demos)
     print("Part 1: forms of the forcing term (errors relative to each demo's extent; max over")
     print(f"the {len(demos)} demos: the 12 benchmark demos and pour.2)")
     norm, joint = demo_peak_acc(demos[-1][1])
     print(f"pour.2 demo peak acceleration: {norm:.3f} (norm over joints) / {joint:.3f} (one joint)")
     print()
     print("\n".join(lines))
+    print()
+    print("\n".join(target_rows(raw, (norm, joint))))
     prim = ee_pose_primitive()
     rows, _ = orientation_rows(prim)
     print()

@@ -12,4 +12,5 @@ $PY bench/bench_library.py | $PY bench/section.py library "Library (issue 4)" "$
 $PY bench/bench_kinds.py
 $PY bench/bench_obstacles.py
 $PY bench/bench_placement.py
+$PY bench/bench_fidelity.py | $PY bench/section.py fidelity "Fidelity (issue 17)" "$PY bench/bench_fidelity.py"
 $PY bench/bench_parallel.py

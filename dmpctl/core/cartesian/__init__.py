@@ -5,7 +5,7 @@ between poses and the internal rotation vector), ``trajectory`` (rolled-out pose
 ``model`` (what is learned, its stored mapping), ``demo`` (pose demonstrations), ``fit``
 (learning), ``rollout`` (exact rollout, single and batched), ``quality`` (reproduction
 errors), ``primitive`` (:class:`CartesianDMP`, the interface), ``kind`` (:data:`KIND`),
-``options`` (the rollout options, without numpy).
+``options`` (the rollout options, without numpy), ``relative`` (goal-relative orientation).
 
 Position (Ude et al. 2014, sec. II) is the discrete DMP of :mod:`dmpctl.core.discrete.fit`,
 three transformation systems on the canonical system ``tau ds/dt = -alpha s``.
@@ -22,17 +22,19 @@ and the transformation system acts on e (the formulation of Koutras & Doulgeri 2
 correct formulation for the orientation dynamic movement primitives for robot control in
 the Cartesian space"):
 
-    pastor:    tau dv/dt = -K e - D v + K e0 s + K f(s),       tau de/dt = v
-    ijspeert:  tau dv/dt = -K e - D v - e0 f(s)
+    pastor:    tau dv/dt = -K e - D v + K e0 p(u) + K f,       tau de/dt = v
+    ijspeert:  tau dv/dt = -K e - D v - e0 f
 
 that is, the discrete DMP with goal 0 and start ``e0 = 2 log(q0 g*)``, sharing the phase s,
-the kernels and the time constant tau with the position. Consequences:
+the gates p and q of the forcing term (:mod:`dmpctl.core.gating`), the kernels and the time
+constant tau with the position. A new goal orientation is reached goal-relatively by
+default (:mod:`dmpctl.core.cartesian.relative`). Consequences:
 
 * the orientation system is linear, so it is integrated exactly (no step error) by the same
   machinery as the position (:func:`dmpctl.core.discrete.rollout.rollout`), vectorized in
   time, and a change of tau stretches position and orientation identically;
 * ``q = exp(e / 2) g`` is unit-norm to rounding at every sample, and continuous in time, so it
-  never flips sign; e -> 0 as s -> 0 from any start, so q reaches g;
+  never flips sign; the gates are 0 from tau on, so e -> 0 and q reaches g;
 * the world-frame angular velocity is ``omega = J_l(e) de/dt`` (left Jacobian of SO(3),
   :func:`dmpctl.core.quaternion.angular_velocity`); close to the goal ``omega ~ de/dt``, so
   near the goal this is Ude's system.
@@ -58,6 +60,7 @@ _EXPORTS = {
     "model": "MAPPING_VERSION CartesianModel",
     "primitive": "CartesianDMP",
     "quality": "CartesianFitQuality cartesian_reproduction_error",
+    "relative": "DEFAULT_ORIENTATION ORIENTATIONS turn_map",
     "rollout": "WINDINGS orient_goal rollout_cartesian rollout_cartesian_batch",
     "trajectory": "PoseBatchTrajectory PoseTrajectory",
 }
