@@ -4,6 +4,22 @@ import importlib.util
 import json
 from pathlib import Path
 
+import numpy as np
+import pytest
+from cli_helpers import SAMPLES
+from core_demos import smooth_demo
+
+import dmpctl
+from dmpctl.core.batch import peak
+from dmpctl.core.defaults import DEFAULT_GATE
+from dmpctl.core.discrete.fit import fit_samples
+from dmpctl.core.discrete.model import DMP
+from dmpctl.core.discrete.summary import batch_peaks
+from dmpctl.core.primitive import BatchRequest
+from dmpctl.errors import DataError
+from dmpctl.io import read_demos
+from dmpctl.tasks.segment import segment_auto
+
 DATA = Path(__file__).resolve().parent / "data"
 
 
@@ -24,22 +40,6 @@ def test_version_1_primitives_roll_out_bit_for_bit_as_before():
 
 
 # -- the gated form ---------------------------------------------------------------------------
-
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
-from cli_helpers import SAMPLES  # noqa: E402
-from core_demos import smooth_demo  # noqa: E402
-
-import dmpctl  # noqa: E402
-from dmpctl.core.batch import peak  # noqa: E402
-from dmpctl.core.defaults import DEFAULT_GATE  # noqa: E402
-from dmpctl.core.discrete.fit import fit_samples  # noqa: E402
-from dmpctl.core.discrete.model import DMP  # noqa: E402
-from dmpctl.core.discrete.summary import batch_peaks  # noqa: E402
-from dmpctl.core.primitive import BatchRequest  # noqa: E402
-from dmpctl.errors import DataError  # noqa: E402
-from dmpctl.io import read_demos  # noqa: E402
-from dmpctl.tasks.segment import segment_auto  # noqa: E402
 
 
 def _demos():
@@ -140,3 +140,20 @@ def test_mapping_versions():
     old = dmpctl.learn(DEMOS["smooth-2d"], 20, gate="phase", alpha=15.0).to_mapping()
     assert old["version"] == 1 and "gate" not in old and "pastor_weights" not in old
     assert DMP.from_mapping(old).gate == "phase"
+
+
+def test_a_short_segment_reproduces_its_peak_acceleration():
+    """pour.2 (0.6 s) at 20 kernels: the ungated alpha-15 form rippled to 2.9x the demo's peak
+    acceleration; the gated one is within 5% (bench/results.md, "Fidelity")."""
+    from dmpctl.core.derivatives import velocity_acceleration
+
+    demo = DEMOS["pour.2"]
+    t = demo.t - demo.t[0]
+    _, a_demo = velocity_acceleration(t, demo.y)
+    dmp = dmpctl.learn(demo, 20)
+    T = dmp.tau
+    rep = dmpctl.rollout(dmp, x0=demo.y[0], goal=demo.y[-1], duration=T, dt=T / 600)
+    assert np.abs(rep.a).max() == pytest.approx(np.abs(a_demo).max(), rel=0.05)
+    old = dmpctl.learn(demo, 20, gate="phase", alpha=15.0)
+    ripple = dmpctl.rollout(old, x0=demo.y[0], goal=demo.y[-1], duration=T, dt=T / 600)
+    assert np.abs(ripple.a).max() > 2 * np.abs(a_demo).max()

@@ -138,19 +138,24 @@ class Kernels:
         ``f = s N / S`` and ``f' = (N + s N') / S - s N S' / S^2`` (invariant to a
         common factor of the activations).
         """
-        psi, dpsi = self._relative(s, derivative=True)
+        a, b = self._weighted_sums(s, weights)
         n_d = weights.shape[1]
-        wa = np.empty((weights.shape[0], n_d + 1))
-        wa[:, :n_d] = weights
-        wa[:, n_d] = 1.0  # the last column of each product is the plain sum
-        a = psi @ wa
-        b = dpsi @ wa
         inv_total = 1.0 / a[:, n_d : n_d + 1]
         num, dnum, dtotal = a[:, :n_d], b[:, :n_d], b[:, n_d : n_d + 1]
         sc = s[:, None]
         f = sc * num * inv_total
         df = (num + sc * dnum - f * dtotal) * inv_total
         return f, df
+
+    def _weighted_sums(self, s: np.ndarray, weights: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``[N | S]`` and ``[N' | S']`` (n_steps, n_dims + 1): ``N = sum w_i psi_i`` per
+        dimension and ``S = sum psi_i`` in the last column, and their s-derivatives."""
+        psi, dpsi = self._relative(s, derivative=True)
+        n_d = weights.shape[1]
+        wa = np.empty((weights.shape[0], n_d + 1))
+        wa[:, :n_d] = weights
+        wa[:, n_d] = 1.0  # the last column of each product is the plain sum
+        return psi @ wa, dpsi @ wa
 
     # -- the gated form (dmpctl.core.gating): f = z(u) sum w psi / sum psi ---------------
 
@@ -177,13 +182,8 @@ class Kernels:
 
         With ``N = sum w_i psi_i`` and ``S = sum psi_i``: ``r' = (N' - r S') / S``.
         """
-        psi, dpsi = self._relative(s, derivative=True)
+        a, b = self._weighted_sums(s, weights)
         n_d = weights.shape[1]
-        wa = np.empty((weights.shape[0], n_d + 1))
-        wa[:, :n_d] = weights
-        wa[:, n_d] = 1.0  # the last column of each product is the plain sum
-        a = psi @ wa
-        b = dpsi @ wa
         inv_total = 1.0 / a[:, n_d : n_d + 1]
         r = a[:, :n_d] * inv_total
         dr = (b[:, :n_d] - r * b[:, n_d : n_d + 1]) * inv_total
