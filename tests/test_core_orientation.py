@@ -145,3 +145,33 @@ def test_the_command_line_offers_the_choice(tmp_path):
         assert r.exit_code == 0, r.stderr
         out[mode] = r.stdout
     assert out["relative"] != out["absolute"]
+
+
+def test_task_steps_take_the_orientation_mode(tmp_path):
+    from cli_helpers import REPO
+
+    from dmpctl.errors import DataError
+    from dmpctl.storage import Library
+    from dmpctl.tasks.model import task_from_record, task_to_record
+    from dmpctl.tasks.sequence import compose
+    from dmpctl.tasks.store import load_primitives
+    from dmpctl.tasks.taskfile import parse_task
+
+    lib = Library(REPO / "library" / "primitives.h5")
+    step = '[[step]]\nprimitive = "ee_pose"\ngoal_quat = [0.0, 0.0, 0.0, 1.0]\n'
+    out = {}
+    for mode in ("relative", "absolute"):
+        task = parse_task(step + f'orientation = "{mode}"\n', "t.toml")
+        assert dict(task.steps[0].options)["orientation"] == mode
+        pose = ("x", "y", "z", "qw", "qx", "qy", "qz")
+        resolved = task.resolved(pose, pose[:3])
+        record = task_to_record(resolved, pose, meta={}, point_names=pose[:3])
+        assert task_from_record(record, "t")[0].steps[0].options == resolved.steps[0].options
+        out[mode] = compose(task, load_primitives(lib, task)).trajectory.x
+    assert not np.allclose(out["relative"], out["absolute"])
+    with pytest.raises(DataError, match=r"^t.toml: step 1: orientation must be a string, got 3$"):
+        parse_task(step + "orientation = 3\n", "t.toml")
+    task = parse_task(step + 'orientation = "sideways"\n', "t.toml")
+    message = r"^t.toml: step 1: unknown orientation 'sideways' \(known: relative, absolute\)$"
+    with pytest.raises(DataError, match=message):
+        compose(task, load_primitives(lib, task))
