@@ -212,13 +212,21 @@ def reader_options(f):
         f,
         [
             click.option("--topic", help="MCAP topic to read (default: the only readable one)."),
-            click.option("--columns", help="CSV columns to use as dimensions, comma-separated."),
+            click.option(
+                "--columns",
+                help="CSV columns to use as dimensions, comma-separated (a file without a "
+                "header row: the names of its columns, in order).",
+            ),
             click.option("--joints", help="Joint names to keep (JointState), comma-separated."),
-            click.option("--time-column", help="CSV time column [default: t, time or timestamp]."),
-            choice_option(
+            click.option(
+                "--time-column",
+                help="CSV time column [default: t, time or timestamp; %time; sec + nanosec].",
+            ),
+            click.option(  # no default: the reader detects ms, us, ns (and says so)
                 "--time-unit",
-                choices=["s", "ms", "us", "ns"],
-                help="Unit of the CSV time column.",
+                type=click.Choice(["s", "ms", "us", "ns"]),
+                help="Unit of the CSV time column [default: s, or ms, us, ns when the values "
+                "are epochs in that unit or make no sense in seconds; a note says so].",
             ),
             choice_option(
                 "--time-source",
