@@ -43,7 +43,7 @@ from dmpctl.core.canonical import DEFAULT_ALPHA
 from dmpctl.core.defaults import DEFAULT_GATE, DEFAULT_K, DEFAULT_RIDGE
 from dmpctl.core.demo import Demo
 from dmpctl.core.derivatives import velocity_acceleration
-from dmpctl.core.discrete.endpoint import END_WEIGHT, end_rows, end_velocity
+from dmpctl.core.discrete.endpoint import END_WEIGHT, end_rows, ends_at_rest
 from dmpctl.core.discrete.model import DMP
 from dmpctl.core.discrete.quality import pooled_rmse
 from dmpctl.core.formulation import formulation as get_formulation
@@ -56,8 +56,8 @@ from dmpctl.errors import DmpctlWarning, UsageError
 @dataclass(frozen=True)
 class FitSample:
     """Regression data of one demonstration: phase ``s`` and forcing gate ``z`` (n,) each,
-    ``f_target (n, d)``, scalars; ``v_end`` its velocity at the end (per second, 0 where it
-    ends at rest: :data:`~dmpctl.core.discrete.endpoint.REST_FRACTION`)."""
+    ``f_target (n, d)``, scalars; ``at_rest``: whether it ends at rest
+    (:func:`~dmpctl.core.discrete.endpoint.ends_at_rest`)."""
 
     s: np.ndarray
     z: np.ndarray
@@ -67,7 +67,7 @@ class FitSample:
     v0: np.ndarray
     tau: float
     dt: float
-    v_end: np.ndarray | None = None
+    at_rest: bool = True
     #: ``c (d,)``: the target's share of the Pastor signal, ``f_target = rest + c p``.
     pastor: np.ndarray | None = None
 
@@ -96,7 +96,7 @@ def fit_samples(
     gain = g * system.goal[2] + x0 * system.start[2] + system.free[2]
     with np.errstate(divide="ignore", invalid="ignore"):
         share = np.where(f.any(axis=0), -(g * a_s + x0 * b_s + c_s) / gain, 0.0)
-    return FitSample(s, q, f, x0, g, xd[0].copy(), T, dt, end_velocity(xd), share)
+    return FitSample(s, q, f, x0, g, xd[0].copy(), T, dt, ends_at_rest(xd), share)
 
 
 def _warn_ijspeert(demo: Demo) -> None:
@@ -285,9 +285,10 @@ class _Fit:
         w = solve_weights(kernels, s, f, "ridge", self.ridge, q, self.end_rows(kernels), p[:, None])
         return w[:-1], w[-1]
 
-    def end_rows(self, kernels: Kernels) -> tuple[np.ndarray, np.ndarray]:
-        """The end-state rows (:mod:`dmpctl.core.discrete.endpoint`), weighted."""
-        A, B = end_rows(
+    def end_rows(self, kernels: Kernels) -> tuple[np.ndarray, np.ndarray] | None:
+        """The end-state rows (:mod:`dmpctl.core.discrete.endpoint`), weighted (None:
+        no demonstration ends at rest)."""
+        rows = end_rows(
             kernels,
             self.samples,
             formulation=self.formulation,
@@ -296,7 +297,7 @@ class _Fit:
             alpha=self.alpha,
             gate=self.gate,
         )
-        return END_WEIGHT * A, END_WEIGHT * B
+        return None if rows is None else (END_WEIGHT * rows[0], END_WEIGHT * rows[1])
 
 
 def _mean(values: list):
