@@ -17,13 +17,13 @@ DEFAULT_RIDGE = 1e-9
 
 #: Default phase constant of the kernels, ``s(tau) = exp(-alpha)``, and the default gate
 #: of the forcing term (dmpctl.core.gating), chosen together by bench/bench_fidelity.py
-#: (bench/results.md, "Fidelity"). The ungated form of mapping version 1 (z = s) needed
-#: alpha = 15 for the forcing and Pastor terms to have died out by tau; with a gate that
-#: reaches 0 at tau the phase only places the kernels, and a slow one fits better.
+#: (bench/results.md, "Fidelity"). The ungated form of mapping version 1 (p = q = s)
+#: needed alpha = 15 for the forcing and Pastor terms to have died out by tau (its
+#: primitives store their own alpha); with gates that reach 0 at tau the phase only places
+#: the kernels, and a slow one fits better. linear_fast: the Pastor signal decays fastest,
+#: so a new goal is reached soonest.
 DEFAULT_ALPHA = 2.0
 DEFAULT_GATE = "linear_fast"
-#: The phase constant of mapping version 1's default (its primitives store their own).
-VERSION1_ALPHA = 15.0
 
 #: Default stiffness (D = 2 sqrt(K) = 40), stiffer than the discrete default 156.25. It does
 #: not change reproduction (the forcing term compensates), but the transformation system

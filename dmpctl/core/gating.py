@@ -26,6 +26,12 @@ name in :data:`GATES`):
   system is at a new goal (the lag of the critically damped spring behind
   ``g - (g - x0) p``).
 
+q has a kink at u = 1: the exact rollout (:mod:`dmpctl.core.discrete.rollout`) takes its
+one-sided derivatives where u = 1 is a grid node and splits the step across it where it is
+not (:func:`dmpctl.core.lti.split_step`). A q that vanishes with its slope (a smoothstep)
+has no kink, but its regressors then vanish faster than the targets of a movement coming
+to rest, and the fit could not follow the last part of the movement.
+
 The default was chosen by bench/bench_fidelity.py (bench/results.md, "Fidelity"):
 :data:`dmpctl.core.defaults.DEFAULT_GATE`. Where the phase runs freely u is exact; with
 phase stopping (:mod:`dmpctl.core.coupling.stepper`) u is the phase's own
