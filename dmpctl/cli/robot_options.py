@@ -1,0 +1,139 @@
+"""The robot options: ``--robot`` (learn, rollout, generalize, compose), ``--ee-frame``,
+``--ee-csv`` and ``--acc-limits``, and the :class:`~dmpctl.robot.arm.Arm` they give."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import click
+
+from dmpctl.cli.options import complete_files, grouped
+from dmpctl.errors import UsageError
+
+ROBOT_HELP = (
+    "Robot model: a URDF file, or panda (the shipped Franka Panda). The primitive's "
+    "dimensions are its joints"
+)
+
+
+def learn_robot_option(f):
+    """``learn --robot``: the robot model stored with the primitives."""
+    return click.option(
+        "--robot",
+        metavar="URDF|panda",
+        shell_complete=complete_files,
+        help=ROBOT_HELP + "; stored with the primitive (rollout, generalize, compose use it).",
+    )(f)
+
+
+@dataclass(frozen=True)
+class RobotArgs:
+    """The values of ``--robot``, ``--ee-frame`` and ``--acc-limits``, as typed."""
+
+    robot: str | None
+    ee_frame: str | None
+    acc_limits: str | None
+
+    def arm(self, library_path, name: str | None, names, ee_csv: str | None = None):
+        """The :class:`~dmpctl.robot.arm.Arm` of primitive ``name`` (dimensions ``names``):
+        ``--robot``, else the one stored with it; None when there is neither."""
+        from dmpctl.cli.options import open_library
+        from dmpctl.robot.arm import arm_for, read_acceleration_limits
+        from dmpctl.robot.model import load_robot
+        from dmpctl.robot.store import stored_robot
+
+        if self.robot is not None:
+            model = load_robot(self.robot)
+        else:
+            model = None if name is None else stored_robot(open_library(library_path), name)
+        if model is None:
+            given = (
+                (self.ee_frame, "--ee-frame"),
+                (self.acc_limits, "--acc-limits"),
+                (ee_csv, "--ee-csv"),
+            )
+            for value, word in given:
+                if value is not None:
+                    raise UsageError(
+                        f"{word} needs a robot (--robot, or one stored with the primitive)"
+                    )
+            return None
+        acc = None if self.acc_limits is None else read_acceleration_limits(self.acc_limits)
+        return arm_for(model, names, self.ee_frame, acc)
+
+
+#: ``--robot``, ``--ee-frame``, ``--acc-limits``: the command gets ``robot_args``
+#: (RobotArgs); its files are ``robot_args.robot`` and ``robot_args.acc_limits``.
+robot_options = grouped(
+    "robot_args",
+    RobotArgs,
+    [
+        click.option(
+            "--robot",
+            metavar="URDF|panda",
+            shell_complete=complete_files,
+            help=ROBOT_HELP + " [default: the one stored with the primitive]. Adds its "
+            "joint limits and the end effector's pose to the summary.",
+        ),
+        click.option(
+            "--ee-frame",
+            metavar="LINK",
+            help="End-effector link [default: the tip of the chain the joints move].",
+        ),
+        click.option(
+            "--acc-limits",
+            metavar="YAML|panda",
+            shell_complete=complete_files,
+            help="Joint acceleration limits from a MoveIt joint_limits.yaml "
+            "(max_acceleration per joint; panda: Franka's), on top of --max-acc.",
+        ),
+    ],
+)
+
+#: The robot's files a command reads (for ``guard_outputs``' ``inputs``).
+ROBOT_INPUTS = {
+    "robot_args.robot": "the --robot file",
+    "robot_args.acc_limits": "the --acc-limits file",
+}
+
+
+def ee_csv_option(f):
+    """``--ee-csv FILE``: the end-effector pose per sample (an output file)."""
+    return click.option(
+        "--ee-csv",
+        metavar="FILE",
+        shell_complete=complete_files,
+        help="With a robot: write the end-effector pose per sample (t,x,y,z,qw,qx,qy,qz, "
+        "in the robot's base frame).",
+    )(f)
+
+
+def learn_robot(spec: str | None):
+    """The robot model of ``learn --robot`` (None without one)."""
+    if spec is None:
+        return None
+    from dmpctl.robot.model import load_robot
+
+    return load_robot(spec)
+
+
+def robot_trajectory_outputs(**inputs: str):
+    """The tail every command writing one robot trajectory shares: ``--robot`` and its
+    options, ``--ee-csv``, ``--json``, ``--library`` and the output checks (``-o``,
+    ``--rrd``, ``--ee-csv``; ``inputs``: the command's other input files, as for
+    :func:`~dmpctl.cli.outputs.guard_outputs`)."""
+    from dmpctl.cli.options import json_option, library_option
+    from dmpctl.cli.outputs import guard_outputs
+
+    guard = guard_outputs(
+        {"output": "-o", "rrd": "--rrd", "ee_csv": "--ee-csv"},
+        flags={"as_json": "--json"},
+        inputs={"demo_path": "the --demo file", **inputs, **ROBOT_INPUTS},
+    )
+
+    def decorate(f):
+        for option in (guard, library_option, json_option, ee_csv_option, robot_options):
+            f = option(f)
+        return f
+
+    return decorate
