@@ -142,17 +142,21 @@ def test_joint_trajectory_reads_back_with_mcap_ros2(lib, tmp_path):
     assert summary.schemas[ch.schema_id].encoding == "ros2msg"
     assert list(traj.joint_names) == list(JOINTS)
     assert len(traj.points) == ref.shape[0]
-    # default start: when the demonstration was recorded (its first sample)
-    assert (traj.header.stamp.sec, traj.header.stamp.nanosec) == divmod(S_NS, 10**9)
+    # header stamp 0: the controller starts it on receipt (a recorded start is in the
+    # past, and it drops a trajectory that ends in the past); the log time is the recording's
+    assert (traj.header.stamp.sec, traj.header.stamp.nanosec) == (0, 0)
     assert m.log_time == m.publish_time == S_NS
     assert traj.header.frame_id == ""  # JointState recordings name no frame
+    last = len(traj.points) - 1
     for k, p in enumerate(traj.points):
         ns = round(ref["t"][k] * 1e9)
         assert (p.time_from_start.sec, p.time_from_start.nanosec) == divmod(ns, 10**9)
         assert list(p.positions) == [ref[j][k] for j in JOINTS]
-        assert list(p.velocities) == [ref[f"{j}_vel"][k] for j in JOINTS]
-        assert list(p.accelerations) == [ref[f"{j}_acc"][k] for j in JOINTS]
+        at_rest = k == last  # the last point exactly at rest (the rollout has come to rest)
+        assert list(p.velocities) == [0.0 if at_rest else ref[f"{j}_vel"][k] for j in JOINTS]
+        assert list(p.accelerations) == [0.0 if at_rest else ref[f"{j}_acc"][k] for j in JOINTS]
         assert list(p.effort) == []
+    assert 0 < max(abs(ref[f"{j}_vel"][-1]) for j in JOINTS) < 1e-2  # it was not exactly 0
 
 
 def test_joint_trajectory_is_decimated_keeping_first_and_last(lib, tmp_path):
@@ -257,8 +261,9 @@ def test_goal_yaml_parses_back_field_by_field(lib, tmp_path):
         assert p["time_from_start"] == {"sec": sec, "nanosec": nanosec}
         assert type(p["time_from_start"]["sec"]) is int
         assert p["positions"] == [ref[j][i] for j in JOINTS]
-        assert p["velocities"] == [ref[f"{j}_vel"][i] for j in JOINTS]
-        assert p["accelerations"] == [ref[f"{j}_acc"][i] for j in JOINTS]
+        rest = i == ref.shape[0] - 1  # the last point at rest
+        assert p["velocities"] == [0.0 if rest else ref[f"{j}_vel"][i] for j in JOINTS]
+        assert p["accelerations"] == [0.0 if rest else ref[f"{j}_acc"][i] for j in JOINTS]
     assert traj["points"][-1]["time_from_start"] == dict(
         zip(("sec", "nanosec"), divmod(round(ref["t"][-1] * 1e9), 10**9), strict=True)
     )
@@ -524,3 +529,27 @@ def test_compose_refuses_a_goal_of_a_pose_task(lib, tmp_path):
             "Error: a pose task's trajectory is not a joint trajectory: write it as .csv\n",
         )
         assert not out.exists()
+
+
+def test_the_last_goal_point_is_at_rest(lib, tmp_path):
+    # joint_trajectory_controller (allow_nonzero_velocity_at_trajectory_end: false)
+    # refuses a last point with |v| above float epsilon
+    out = tmp_path / "g.yaml"
+    r = _rollout(lib, "reach", "--goal", "elbow=0.2", "-o", out)
+    assert "Warning" not in r.stderr
+    last = yaml.safe_load(out.read_text())["trajectory"]["points"][-1]
+    assert last["velocities"] == [0.0] * 3 and last["accelerations"] == [0.0] * 3
+
+
+def test_a_trajectory_that_ends_moving_warns_and_is_kept():
+    from dmpctl.core.trajectory import Trajectory
+    from dmpctl.io.jointtraj import joint_points
+
+    t = np.linspace(0.0, 1.0, 11)
+    x = np.sin(2 * np.pi * t)[:, None]  # a rhythmic joint, cut at full speed
+    v = 2 * np.pi * np.cos(2 * np.pi * t)[:, None]
+    a = -((2 * np.pi) ** 2) * x
+    with pytest.warns(UserWarning, match="ends moving") as caught:
+        points = joint_points(Trajectory(t, x, v, a, ("j",)))
+    assert len(caught) == 1
+    assert points.velocities[-1, 0] == v[-1, 0]

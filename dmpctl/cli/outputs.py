@@ -281,12 +281,16 @@ def write_trajectory(kind: str, output: str, rollout, ros=None, origin=(None, No
         from dmpctl.io.jointtraj import DEFAULT_MAX_POINTS, joint_points, write_goal_yaml
 
         n = DEFAULT_MAX_POINTS if ros.max_points is None else ros.max_points
-        points = joint_points(traj, stamp_ns=start, max_points=n)
+        # header stamp 0 ("now") unless --stamp: a recorded start is in the past, and the
+        # controller drops a trajectory that ends in the past; the log time keeps it
+        points = joint_points(traj, stamp_ns=ros.stamp_ns or 0, max_points=n)
         if kind == "yaml":
             write_goal_yaml(output, points, frame)
         else:
             topic = ros.topic or writers.DEFAULT_TOPICS["trajectory_msgs/msg/JointTrajectory"]
-            writers.write_joint_trajectory_mcap(output, points, topic, frame_id=frame)
+            writers.write_joint_trajectory_mcap(
+                output, points, topic, frame_id=frame, log_time_ns=start
+            )
 
 
 def load_demo(path: str):

@@ -29,6 +29,11 @@ DEFAULT_MAX_POINTS = 100
 #: The longest single command-line argument Linux takes (MAX_ARG_STRLEN, 32 pages):
 #: a longer goal cannot go to ``ros2 action send_goal`` as ``"$(cat goal.yaml)"``.
 MAX_ARGUMENT_BYTES = 131072
+#: A rollout has come to rest when, per joint, its last velocity and acceleration are
+#: within this fraction of their peaks over the rollout.
+REST_TOLERANCE = 1e-2
+#: ... or within this much (rad/s, rad/s^2): a joint that barely moves.
+REST_FLOOR = 1e-6
 
 
 @dataclass(frozen=True)
@@ -69,7 +74,10 @@ def joint_points(
     """The points of a :class:`~dmpctl.core.trajectory.Trajectory` (``names``: its own).
 
     Point k is sample ``i_k`` of :func:`decimated`; its ``time_from_start`` is
-    ``round((t[i_k] - t[0]) * 1e9)`` ns.
+    ``round((t[i_k] - t[0]) * 1e9)`` ns. The last point is set at rest (``v = a = 0``
+    exactly: joint_trajectory_controller refuses a last point that moves unless
+    ``allow_nonzero_velocity_at_trajectory_end``) when the rollout has come to rest
+    (:func:`at_rest`); otherwise it is kept as rolled out, with a warning.
     """
     names = tuple(str(n) for n in (names or traj.names))
     t = np.asarray(traj.t, dtype=float)
@@ -87,7 +95,33 @@ def joint_points(
     if (int(stamp_ns) + int(from_start[-1])) // 1_000_000_000 >= 2**31:
         raise DataError("times beyond 2038 do not fit a ROS 2 stamp")
     x, v, a = (np.ascontiguousarray(values[k][keep]) for k in range(3))
+    if at_rest(traj.v, traj.a):
+        v[-1], a[-1] = 0.0, 0.0
+    else:
+        _warn(
+            f"the trajectory ends moving (|v| up to {np.abs(v[-1]).max():.3g}): "
+            "joint_trajectory_controller refuses it unless "
+            "allow_nonzero_velocity_at_trajectory_end is true"
+        )
     return JointPoints(names, int(stamp_ns), from_start, x, v, a)
+
+
+def at_rest(v: np.ndarray, a: np.ndarray, tolerance: float = REST_TOLERANCE) -> bool:
+    """Whether a rollout ends at rest: ``v`` and ``a`` (n_samples, n_joints).
+
+    ``|v[-1, j]| <= tolerance * max_i |v[i, j]| + REST_FLOOR`` and the same for ``a``,
+    every joint j.
+    """
+    ends = [np.abs(np.asarray(q, dtype=float)) for q in (v, a)]
+    return all(bool((q[-1] <= tolerance * q.max(axis=0) + REST_FLOOR).all()) for q in ends)
+
+
+def _warn(message: str) -> None:
+    import warnings
+
+    from dmpctl.errors import DmpctlWarning
+
+    warnings.warn(DmpctlWarning(message), stacklevel=3)
 
 
 def _time(ns: int) -> dict:
@@ -135,17 +169,10 @@ def write_goal_yaml(path: str | os.PathLike, points: JointPoints, frame_id: str 
     text = yaml.safe_dump(goal_mapping(points, frame_id), sort_keys=False, default_flow_style=None)
     size = len(text.encode())
     if size >= MAX_ARGUMENT_BYTES:
-        import warnings
-
-        from dmpctl.errors import DmpctlWarning
-
-        warnings.warn(
-            DmpctlWarning(
-                f"the goal is {size} bytes, more than Linux takes in one command-line argument "
-                f'({MAX_ARGUMENT_BYTES - 1}): ros2 action send_goal ... "$(cat FILE)" fails '
-                "('Argument list too long'); fewer points make it fit"
-            ),
-            stacklevel=2,
+        _warn(
+            f"the goal is {size} bytes, more than Linux takes in one command-line argument "
+            f'({MAX_ARGUMENT_BYTES - 1}): ros2 action send_goal ... "$(cat FILE)" fails '
+            "('Argument list too long'); fewer points make it fit"
         )
     with atomic_output(path) as fh:
         fh.write(text)

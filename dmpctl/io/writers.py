@@ -311,12 +311,14 @@ def write_joint_trajectory_mcap(
     topic: str = DEFAULT_TOPICS["trajectory_msgs/msg/JointTrajectory"],
     *,
     frame_id: str = "",
+    log_time_ns: int | None = None,
 ) -> int:
     """Write one ROS 2 ``trajectory_msgs/msg/JointTrajectory`` message (CDR).
 
-    ``points`` is a :class:`dmpctl.io.jointtraj.JointPoints`: the header stamp and the
-    log time are its ``stamp_ns``; each point's ``time_from_start`` is its
-    ``from_start_ns``. Returns 1, the number of messages written.
+    ``points`` is a :class:`dmpctl.io.jointtraj.JointPoints`: the header stamp is its
+    ``stamp_ns`` (0: the controller starts it on receipt), the log time ``log_time_ns``
+    (None: the stamp); each point's ``time_from_start`` is its ``from_start_ns``.
+    Returns 1, the number of messages written.
     """
     ts = _typestore()
     T = ts.types
@@ -338,9 +340,8 @@ def write_joint_trajectory_mcap(
     msg = T["trajectory_msgs/msg/JointTrajectory"](
         header=_header(ts, points.stamp_ns, frame_id), joint_names=list(points.names), points=pts
     )
-    return write_ros2_mcap(
-        path, topic, "trajectory_msgs/msg/JointTrajectory", [(points.stamp_ns, msg)]
-    )
+    logged = points.stamp_ns if log_time_ns is None else int(log_time_ns)
+    return write_ros2_mcap(path, topic, "trajectory_msgs/msg/JointTrajectory", [(logged, msg)])
 
 
 def write_pose_in_frame_mcap(
