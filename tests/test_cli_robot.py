@@ -347,3 +347,33 @@ def test_compose_a_task_file_on_the_hand_written_arm(arm3, tmp_path):
         out["n_steps"]
     }
     assert len(open(ee_csv).read().splitlines()) == out["n_steps"] + 1
+
+
+@pytest.mark.parametrize("command", ["rollout", "compose"])
+def test_ee_csv_on_stdout_is_the_one_output_there(arm3, tmp_path, command):
+    urdf, lib = arm3
+    task = tmp_path / "t.toml"
+    task.write_text('[task]\nname = "t"\n\n[[step]]\nprimitive = "swing"\n')
+    r = run(command, "swing" if command == "rollout" else task, "--ee-csv", "-", "--library", lib)
+    assert r.exit_code == 0, r.stderr
+    import pandas as pd
+
+    table = pd.read_csv(__import__("io").StringIO(r.stdout))  # one CSV, not two glued
+    assert list(table.columns) == ["t", "x", "y", "z", "qw", "qx", "qy", "qz"]
+    assert np.isfinite(table.to_numpy()).all()
+    np.testing.assert_allclose(table[["x", "y", "z"]].iloc[0], arm3_tool(0, 0, 0), atol=1e-6)
+
+
+def test_compose_save_of_a_task_that_breaks_a_limit_stores_nothing(tmp_path):
+    lib = tmp_path / "pour.h5"
+    r = run("learn", SAMPLES / "pour.csv", "--segment", "auto", "--name", "pour", "--robot",
+            "panda", "--library", lib)  # fmt: skip
+    assert r.exit_code == 0, r.stderr
+    before = hashlib.sha256(lib.read_bytes()).hexdigest()
+    r = run("compose", "pour", "--save", "fast_pour", "--library", lib)
+    assert r.exit_code == 3, r.stderr
+    assert "stored task" not in r.stderr
+    assert (
+        hashlib.sha256(lib.read_bytes()).hexdigest() == before
+    )  # a failing command changes nothing
+    assert "fast_pour" not in run("inspect", "--library", lib).stdout

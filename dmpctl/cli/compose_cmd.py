@@ -131,8 +131,8 @@ def compose(
         from dmpctl.core.batch import Limits
 
         summary.update(arm.judged(traj, arm.limits(Limits.from_values(len(result.names)))))
-    if kind is None and not rrd and not as_json and save_name is None:
-        kind, output = "csv", "-"
+    if kind is None and not rrd and not as_json and save_name is None and ee_csv != "-":
+        kind, output = "csv", "-"  # the one output on stdout, unless --ee-csv - is
     if kind is not None:
         _write(kind, output, result, ros, lib, spec)
     if rrd:
@@ -153,21 +153,6 @@ def compose(
         from dmpctl.robot.outputs import write_ee_csv
 
         write_ee_csv(ee_csv, arm, traj.t, traj.x)
-    if save_name is not None:
-        meta = task_meta(created=created_timestamp(), source=source, tags=tags)
-        save_task(
-            lib,
-            save_name,
-            spec,
-            names,
-            float(traj.t[-1]),
-            meta,
-            replace=replace,
-            point_names=result.points,
-        )
-        click.echo(
-            f"stored task {save_name}: {len(spec.steps)} steps, {traj.t[-1]:.3f} s", err=True
-        )
     if as_json:
         echo_json(summary)
     elif output != "-":
@@ -184,6 +169,22 @@ def compose(
 
         breaks = describe(summary["limits_broken"])
         raise LimitsExceeded(f"{label}: the task breaks a limit ({breaks})")
+    # saved only once it is judged within its limits: a failing command changes nothing
+    if save_name is not None:
+        meta = task_meta(created=created_timestamp(), source=source, tags=tags)
+        save_task(
+            lib,
+            save_name,
+            spec,
+            names,
+            float(traj.t[-1]),
+            meta,
+            replace=replace,
+            point_names=result.points,
+        )
+        click.echo(
+            f"stored task {save_name}: {len(spec.steps)} steps, {traj.t[-1]:.3f} s", err=True
+        )
 
 
 def _write(kind: str, output: str, result, ros, lib, spec) -> None:

@@ -91,8 +91,8 @@ def rollout(
     arm = robot_args.arm(library_path, name, prim.names, ee_csv)
     fit = limit_args.fit_limits
     done = roll(prim, request, limits=limits, fit_limits=fit, avoid=avoid, arm=arm)
-    if kind is None and not rrd and not as_json:
-        kind, output = "csv", "-"
+    if kind is None and not rrd and not as_json and ee_csv != "-":
+        kind, output = "csv", "-"  # the one output on stdout, unless --ee-csv - is
     if kind is not None:
         origin = recorded_origin(library_path, name) if ros.needs_origin(kind) else (None, None)
         write_trajectory(kind, output, done.rollout, ros, origin)
