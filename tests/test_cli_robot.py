@@ -377,3 +377,34 @@ def test_compose_save_of_a_task_that_breaks_a_limit_stores_nothing(tmp_path):
         hashlib.sha256(lib.read_bytes()).hexdigest() == before
     )  # a failing command changes nothing
     assert "fast_pour" not in run("inspect", "--library", lib).stdout
+
+
+def test_acc_limits_warn_about_joints_not_in_the_robot(arm3, tmp_path):
+    urdf, lib = arm3
+    limits = tmp_path / "joint_limits.yaml"
+    limits.write_text(
+        "joint_limits:\n"
+        "  yaw: {has_acceleration_limits: true, max_acceleration: 100.0}\n"
+        "  finger_joint1: {has_acceleration_limits: true, max_acceleration: 1.0}\n"
+        "  gripper: {has_acceleration_limits: false}\n"
+    )
+    r = run("rollout", "swing", "--acc-limits", limits, "--json", "--library", lib)
+    assert r.exit_code == 0, r.stderr
+    warned = [line for line in r.stderr.splitlines() if line.startswith("Warning:")]
+    assert warned == [
+        f"Warning: {limits}: not joints of the robot, ignored: finger_joint1, gripper"
+    ]
+
+
+def test_acc_limits_take_yaml_booleans_only(arm3, tmp_path):
+    urdf, lib = arm3
+    limits = tmp_path / "joint_limits.yaml"
+    limits.write_text(
+        'joint_limits:\n  yaw: {has_acceleration_limits: "false", max_acceleration: 0.5}\n'
+    )
+    r = run("rollout", "swing", "--acc-limits", limits, "--json", "--library", lib)
+    assert r.exit_code == 1
+    assert r.stderr == (
+        f"Error: {limits}: joint 'yaw': has_acceleration_limits must be true or false, "
+        "got 'false'\n"
+    )

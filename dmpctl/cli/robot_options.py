@@ -58,7 +58,9 @@ class RobotArgs:
                         f"{word} needs a robot (--robot, or one stored with the primitive)"
                     )
             return None
-        acc = None if self.acc_limits is None else read_acceleration_limits(self.acc_limits)
+        acc = None
+        if self.acc_limits is not None:
+            acc = read_acceleration_limits(self.acc_limits, model.joint_names)
         return arm_for(model, names, self.ee_frame, acc)
 
 

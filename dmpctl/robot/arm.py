@@ -148,13 +148,15 @@ def arm_for(
     return Arm(robot, tuple(names), frame, acc)
 
 
-def read_acceleration_limits(path: str) -> dict[str, float]:
+def read_acceleration_limits(path: str, joints: Sequence[str] | None = None) -> dict[str, float]:
     """Joint -> acceleration limit from a MoveIt ``joint_limits.yaml`` (``panda``: the
     shipped Panda's, Franka's published ``ddq_max``).
 
     The format: ``joint_limits: {<joint>: {has_acceleration_limits: true,
     max_acceleration: A, ...}}`` (the top key may be left out); joints with
-    ``has_acceleration_limits: false`` or no ``max_acceleration`` have none.
+    ``has_acceleration_limits: false`` (a YAML boolean) or no ``max_acceleration`` have
+    none. ``joints``: the robot's; a joint of the file not among them is warned about
+    once (and ignored).
     """
     import yaml
 
@@ -177,7 +179,13 @@ def read_acceleration_limits(path: str) -> dict[str, float]:
     for joint, entry in doc.items():
         if not isinstance(entry, Mapping):
             raise DataError(f"{path}: joint {joint!r}: expected a mapping of limits")
-        if entry.get("has_acceleration_limits", True) is False:
+        has = entry.get("has_acceleration_limits", True)
+        if not isinstance(has, bool):
+            raise DataError(
+                f"{path}: joint {joint!r}: has_acceleration_limits must be true or false, "
+                f"got {has!r}"
+            )
+        if not has:
             continue
         value = entry.get("max_acceleration")
         if value is None:
@@ -186,4 +194,14 @@ def read_acceleration_limits(path: str) -> dict[str, float]:
             raise DataError(f"{path}: joint {joint!r}: max_acceleration must be a positive number")
         if math.isfinite(value):
             out[str(joint)] = float(value)
+    unknown = [str(j) for j in doc if joints is not None and str(j) not in joints]
+    if unknown:
+        import warnings
+
+        from dmpctl.errors import DmpctlWarning
+
+        warnings.warn(
+            DmpctlWarning(f"{path}: not joints of the robot, ignored: {', '.join(unknown)}"),
+            stacklevel=2,
+        )
     return out
