@@ -294,3 +294,14 @@ def test_a_name_clash_is_refused_before_any_work(tmp_path, monkeypatch):
     message = f"Error: primitive 's' already exists in {lib} (use --replace to overwrite it)\n"
     assert r.stderr == message
     assert lib.read_bytes() == before
+
+
+def test_columns_selecting_nothing_names_the_file_and_the_option(tmp_path):
+    demo = tmp_path / "a.csv"
+    demo.write_text("t,a\n0,1\n1,2\n2,3\n")
+    r = run("learn", demo, "--name", "q", "--columns", ",", "--library", tmp_path / "lib.h5")
+    assert (r.exit_code, r.stderr) == (
+        2,
+        f"Error: {demo}: --columns selects no column (name at least one)\n",
+    )
+    assert not (tmp_path / "lib.h5").exists()

@@ -408,3 +408,11 @@ def test_acc_limits_take_yaml_booleans_only(arm3, tmp_path):
         f"Error: {limits}: joint 'yaw': has_acceleration_limits must be true or false, "
         "got 'false'\n"
     )
+
+
+def test_an_ee_frame_that_is_not_a_link_is_a_usage_error(reach_lib):
+    r = run("rollout", "reach", "--ee-frame", "nolink", "--json", "--library", reach_lib)
+    assert r.exit_code == 2
+    assert r.stderr.startswith(
+        "Error: --ee-frame 'nolink' is not a link of robot 'panda' (its links: panda_link0, "
+    )

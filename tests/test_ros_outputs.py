@@ -445,6 +445,21 @@ def test_learn_records_frame_and_start(lib):
         ),
         (["--frame", "/base"], "--frame '/base': a frame id does not start with '/' (tf2)"),
         (
+            ["--topic", ""],
+            "--topic must be a ROS 2 name (tokens of letters, digits and _, not starting with a "
+            "digit, separated by /), got ''",
+        ),
+        (
+            ["--stamp", "2038-01-19T03:14:06", "--message", "joint-trajectory"],
+            "--stamp: the trajectory (2 s) would end at 2038-01-19T03:14:08Z, after "
+            "2038-01-19T03:14:07Z, the last second a ROS 2 stamp holds",
+        ),
+        (
+            ["--stamp", "2038-01-19T03:14:06"],
+            "--stamp: the trajectory (2 s) would end at 2038-01-19T03:14:08Z, after "
+            "2038-01-19T03:14:07Z, the last second a ROS 2 stamp holds",
+        ),
+        (
             ["--topic", "/arm//cmd"],
             "--topic must be a ROS 2 name (tokens of letters, digits and _, not starting with a "
             "digit, separated by /), got '/arm//cmd'",
@@ -553,3 +568,10 @@ def test_a_trajectory_that_ends_moving_warns_and_is_kept():
         points = joint_points(Trajectory(t, x, v, a, ("j",)))
     assert len(caught) == 1
     assert points.velocities[-1, 0] == v[-1, 0]
+
+
+def test_a_goal_stamped_to_end_after_2038_is_a_usage_error(lib, tmp_path):
+    out = tmp_path / "g.yaml"
+    r = run("rollout", "--library", lib, "reach", "-o", out, "--stamp", "2038-01-19T03:14:06")
+    assert r.exit_code == 2 and r.stderr.startswith("Error: --stamp: the trajectory (2 s)")
+    assert not out.exists()

@@ -45,6 +45,7 @@ OPTION_WORDS = (
     # the CSV reader's parameters (dmpctl.io.csv): "columns=NAME,..." -> "--columns NAME,..."
     (re.compile(r"\b(columns|time_column|time_unit)=(?=\w)"), lambda m: _flag(m[1]) + " "),
     (re.compile(r"\b(time_column|time_unit)\b"), lambda m: _flag(m[1])),
+    (re.compile(r"\bcolumns(?= selects no column)"), "--columns"),
 )
 
 #: Library parameters that are options of the same name (``goal_quat`` -> ``--goal-quat``).

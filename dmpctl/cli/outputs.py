@@ -259,6 +259,7 @@ def write_trajectory(kind: str, output: str, rollout, ros=None, origin=(None, No
     from dmpctl.io import writers
 
     ros = ros or RosOutput()
+    _check_stamp_fits(ros.stamp_ns, float(traj.t[-1]))
     pose = rollout.orientation is not None
     frame = next(f for f in (ros.frame_id, origin[0], "world" if pose else "") if f is not None)
     start = ros.stamp_ns if ros.stamp_ns is not None else (origin[1] if kind == "mcap" else 0)
@@ -269,11 +270,11 @@ def write_trajectory(kind: str, output: str, rollout, ros=None, origin=(None, No
             raise UsageError(
                 f"{what} is for joint trajectories; a pose goes to .mcap (PoseStamped)"
             )
-        topic = ros.topic or writers.DEFAULT_TOPICS["geometry_msgs/msg/PoseStamped"]
+        topic = _topic(ros, writers.DEFAULT_TOPICS["geometry_msgs/msg/PoseStamped"])
         p = rollout.path
         writers.write_pose_mcap(output, p.t, p.x, rollout.orientation, topic, frame, t0_ns=start)
     elif kind == "mcap" and ros.message != "joint-trajectory":
-        topic = ros.topic or writers.DEFAULT_TOPICS["sensor_msgs/msg/JointState"]
+        topic = _topic(ros, writers.DEFAULT_TOPICS["sensor_msgs/msg/JointState"])
         writers.write_joint_state_mcap(
             output, traj.t, traj.x, traj.v, traj.names, topic, frame_id=frame, t0_ns=start
         )
@@ -287,10 +288,29 @@ def write_trajectory(kind: str, output: str, rollout, ros=None, origin=(None, No
         if kind == "yaml":
             write_goal_yaml(output, points, frame)
         else:
-            topic = ros.topic or writers.DEFAULT_TOPICS["trajectory_msgs/msg/JointTrajectory"]
+            topic = _topic(ros, writers.DEFAULT_TOPICS["trajectory_msgs/msg/JointTrajectory"])
             writers.write_joint_trajectory_mcap(
                 output, points, topic, frame_id=frame, log_time_ns=start
             )
+
+
+def _topic(ros, default: str) -> str:
+    """``--topic`` (checked even when empty), else ``default``."""
+    return default if ros.topic is None else ros.topic
+
+
+def _check_stamp_fits(stamp_ns: int | None, duration: float) -> None:
+    """A usage error when ``--stamp`` plus ``duration`` s ends past 2038-01-19T03:14:07Z
+    (a ROS 2 stamp's seconds are an int32)."""
+    if stamp_ns is None or (stamp_ns + round(duration * 1e9)) // 1_000_000_000 < 2**31:
+        return
+    from datetime import UTC, datetime
+
+    end = datetime.fromtimestamp(stamp_ns / 1e9 + duration, UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
+    raise UsageError(
+        f"--stamp: the trajectory ({duration:g} s) would end at {end}, after "
+        "2038-01-19T03:14:07Z, the last second a ROS 2 stamp holds"
+    )
 
 
 def load_demo(path: str):

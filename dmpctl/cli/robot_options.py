@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import click
 
 from dmpctl.cli.options import complete_files, grouped
-from dmpctl.errors import UsageError
+from dmpctl.errors import DataError, UsageError
 
 ROBOT_HELP = (
     "Robot model: a URDF file, or panda (the shipped Franka Panda). The primitive's "
@@ -58,6 +58,11 @@ class RobotArgs:
                         f"{word} needs a robot (--robot, or one stored with the primitive)"
                     )
             return None
+        if self.ee_frame is not None:
+            try:
+                model.chain(self.ee_frame)
+            except DataError as e:  # an option's value: a usage error (exit 2)
+                raise UsageError(str(e).replace("frame", "--ee-frame", 1)) from None
         acc = None
         if self.acc_limits is not None:
             acc = read_acceleration_limits(self.acc_limits, model.joint_names)

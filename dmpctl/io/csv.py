@@ -282,7 +282,7 @@ def resolve_columns(
                 raise UsageError(f"column {c!r} is selected twice")
             dims.append(j)
         if not dims:
-            raise UsageError("columns: select at least one column")
+            raise UsageError(f"{name}: columns selects no column (name at least one)")
     else:
         dims = []
         for j in range(len(header)):
