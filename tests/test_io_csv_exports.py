@@ -187,8 +187,8 @@ def test_rostopic_learns_what_the_plain_csv_learns(tmp_path):
     assert p_ros.tau == pytest.approx(p_plain.tau, abs=1e-6)
 
 
-def test_rostopic_pose_stamped_is_a_pose(tmp_path):
-    """geometry_msgs/PoseStamped: position.x .. orientation.w become x y z qw qx qy qz."""
+def rostopic_pose(tmp_path) -> str:
+    """What ``rostopic echo -p /pose`` writes for geometry_msgs/PoseStamped (frame ``base``)."""
     ns = stamps_ns()
     header = "%time,field.header.seq,field.header.stamp,field.header.frame_id,"
     header += "field.pose.position.x,field.pose.position.y,field.pose.position.z,"
@@ -202,7 +202,14 @@ def test_rostopic_pose_stamped_is_a_pose(tmp_path):
     ]
     p = tmp_path / "pose.csv"
     p.write_text(header + "\n" + "\n".join(rows) + "\n")
-    ((d,), notes) = notes_of(read_demos, str(p))
+    return str(p)
+
+
+def test_rostopic_pose_stamped_is_a_pose(tmp_path):
+    """geometry_msgs/PoseStamped: position.x .. orientation.w become x y z qw qx qy qz."""
+    half = 0.25 * T  # rotation angle / 2 about z
+    p = rostopic_pose(tmp_path)
+    ((d,), notes) = notes_of(read_demos, p)
     assert d.names == ("x", "y", "z", "qw", "qx", "qy", "qz")
     assert d.meta["kind"] == "pose"
     np.testing.assert_allclose(d.y[:, 3], np.cos(half))
@@ -213,6 +220,25 @@ def test_rostopic_pose_stamped_is_a_pose(tmp_path):
         "x, y, z, qw, qx, qy, qz; left out field.header.seq, field.header.stamp, "
         "field.header.frame_id"
     ]
+
+
+def test_rostopic_frame_id_is_the_recorded_frame(tmp_path):
+    p = rostopic_pose(tmp_path)
+    ((d,), _) = notes_of(read_demos, p)
+    assert d.meta["frame_id"] == "base"
+    lib, out = tmp_path / "l.h5", tmp_path / "x.mcap"
+    assert run("learn", p, "--name", "pose", "--library", lib).exit_code == 0
+    r = run("rollout", "pose", "-o", out, "--library", lib)
+    assert r.exit_code == 0, r.stderr
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    with open(out, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        frames = {m.header.frame_id for _, _, _, m in reader.iter_decoded_messages()}
+    assert frames == {"base"}  # the recorded frame, not the default "world"
+    ((d,), _) = notes_of(read_demos, rostopic_joint_states(tmp_path))
+    assert "frame_id" not in d.meta  # an empty frame_id names no frame
 
 
 def test_rostopic_joint_names_that_change(tmp_path):
@@ -338,6 +364,39 @@ def test_time_unit_given_overrides(tmp_path):
     assert r.exit_code == 0 and r.stderr.startswith(
         "stored slow: discrete, 2 dims, 50 kernels, 2000.000 s"
     )
+
+
+@pytest.mark.parametrize(
+    ("col", "times", "unit", "why"),
+    [
+        ("t", np.arange(6) * 10, "ms", "milliseconds (integer steps of 10: 10 ms, not s)"),
+        ("t_ms", np.arange(6) * 4, "ms", "milliseconds (the column's name)"),
+        ("stamp [ns]", np.arange(6) * 5_000_000, "ns", "nanoseconds (the column's name)"),
+        ("t", np.arange(6) * 3, "s", "seconds, ambiguous: a step of 3 s is long for sampled data"),
+    ],
+)
+def test_short_integer_time_columns(tmp_path, col, times, unit, why):
+    y = joint_motion()[:6, :2]
+    p = tmp_path / "short.csv"
+    pd.DataFrame({col: times, "a": y[:, 0], "b": y[:, 1]}).to_csv(p, index=False)
+    ((d,), notes) = notes_of(read_demos, str(p), time_column=col)
+    assert notes[0] == f"{p}: time column {col!r} read as {why} (time_unit overrides)"
+    assert d.meta["time_unit"] == unit
+
+
+@pytest.mark.parametrize("nanosec", ["1000000000", "-1"])
+def test_a_stamp_with_an_out_of_range_nanosec_is_refused(tmp_path, nanosec):
+    import csv
+
+    p = tmp_path / "echo.csv"
+    with open(p, "w", newline="") as fh:
+        w = csv.writer(fh)
+        for i in range(5):
+            w.writerow([1700000000 + i, nanosec if i == 2 else 0, 0.1 * i])
+    with pytest.raises(
+        DataError, match=exact(f"{p}:3: nanosec must be 0 to 999999999, got {nanosec}")
+    ):
+        read_demos(str(p), columns="sec,nanosec,x")
 
 
 def test_detect_time_unit_edges():

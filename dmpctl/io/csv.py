@@ -28,6 +28,7 @@ from dmpctl.io.common import (
 from dmpctl.io.csv_exports import (
     ROSTOPIC_TIME,
     detect_time_unit,
+    recorded_frame,
     rostopic_columns,
     rostopic_note,
     stamp_pair_as_time,
@@ -370,7 +371,7 @@ def _seconds(
     """The time column in seconds and its unit: as given, else detected (with a note)."""
     t = numeric_column(table, ti)
     if time_unit is None:
-        found = detect_time_unit(t)
+        found = detect_time_unit(t, table.header[ti])
         time_unit = "s"
         if found is not None:
             time_unit, why = found
@@ -488,6 +489,9 @@ def read_csv(
         }
         if di is not None:
             meta["demo"] = label
+        frame = recorded_frame(table, idx[0])
+        if frame is not None:  # the first message's, as the MCAP reader keeps it
+            meta["frame_id"] = frame
         if skipped:
             meta["skipped_columns"] = skipped
         if dropped:

@@ -9,15 +9,18 @@
   field.b.c,...``, ``%time`` in integer nanoseconds. ``%time`` is the time;
   ``field.position<k>`` is named after ``field.name<k>``; ``field.header.*``, velocities,
   efforts and covariances are left out; ``field.pose.position.x`` ... ``orientation.w``
-  become ``x y z qx qy qz qw``.
+  become ``x y z qx qy qz qw``. The first row's ``field.header.frame_id`` is the frame the
+  demo was recorded in (``meta['frame_id']``, :func:`recorded_frame`), as for MCAP.
 - ``ros2 topic echo --csv`` writes no header and no receive time (one line per message,
   its fields flattened in message order, strings unquoted, an empty sequence as one empty
   cell): such a file needs ``columns`` naming its columns in order
   (:func:`dmpctl.io.csv.parse_table`); columns named ``sec`` and ``nanosec`` (a
   ``header.stamp``) become the time (:func:`stamp_pair_as_time`).
 - :func:`detect_time_unit`: a time column in nanoseconds, microseconds or milliseconds
-  (epochs, recognised by their magnitude; or relative times whose step and duration make no
-  sense in seconds) is converted, with a note; ``time_unit`` overrides.
+  (epochs, recognised by their magnitude; a unit in the column's name, ``t_ms``; relative
+  times whose step and duration make no sense in seconds; short integer columns stepped by
+  10s) is converted, with a note; an integer step too long for seconds that fits none of
+  these is read as seconds with a note that says so; ``time_unit`` overrides.
 """
 
 from __future__ import annotations
@@ -41,6 +44,11 @@ TYPICAL_STEP_S = 0.01
 UNIT_DIVISORS = {"s": 1.0, "ms": 1e3, "us": 1e6, "ns": 1e9}
 UNIT_WORDS = {"s": "seconds", "ms": "milliseconds", "us": "microseconds", "ns": "nanoseconds"}
 
+#: A unit in a time column's name: ``t_ms``, ``time [us]``, ``stamp_nsec``, ``t_millis``.
+_UNIT_NAME = re.compile(
+    r"(?i)(?<![a-z])(?:(?P<ms>ms|msec|millis|milliseconds?)|(?P<us>us|usec|micros|"
+    r"microseconds?)|(?P<ns>ns|nsec|nanos|nanoseconds?))(?![a-z])"
+)
 ROSTOPIC_TIME = "%time"
 _FIELD = "field."
 #: Columns no dimension is made of unless asked for: stamps, names, rates, forces, layouts.
@@ -231,6 +239,10 @@ def stamp_pair_as_time(table, time_names: tuple[str, ...]) -> list[str]:
                 f"{table.name}:{line}: {table.header[si]} and {table.header[ni]} must be "
                 f"integers, got {r[si]!r}, {r[ni]!r}"
             ) from None
+        if not 0 <= nsec < 1_000_000_000:
+            raise DataError(
+                f"{table.name}:{line}: {table.header[ni]} must be 0 to 999999999, got {nsec}"
+            )
         r[si] = f"{sec}.{nsec:09d}"
     note = f"{table.name}: time = {table.header[si]} + {table.header[ni]} / 1e9 (a ROS 2 stamp)"
     table.header[si] = "time"
@@ -238,18 +250,38 @@ def stamp_pair_as_time(table, time_names: tuple[str, ...]) -> list[str]:
     return [note]
 
 
-def detect_time_unit(t: np.ndarray) -> tuple[str, str] | None:
-    """The unit a raw time column is in, and why, when it is not seconds; None for seconds.
+def recorded_frame(table, row: int) -> str | None:
+    """The ``header.frame_id`` of row ``row`` (``field.header.frame_id`` of ``rostopic echo
+    -p``, ``header.frame_id`` of a named ``ros2 topic echo --csv``); None without one."""
+    names = ("field.header.frame_id", "header.frame_id")
+    j = next((j for j, h in enumerate(table.raw) if h.lower() in names), None)
+    return None if j is None or not table.rows[row][j] else table.rows[row][j]
+
+
+def _unit_in_name(name: str) -> str | None:
+    """``ms``, ``us`` or ``ns`` when a column's name says so (``t_ms``, ``stamp [ns]``)."""
+    m = _UNIT_NAME.search(name)
+    return None if m is None else next(u for u in ("ms", "us", "ns") if m[u] is not None)
+
+
+def detect_time_unit(t: np.ndarray, name: str = "") -> tuple[str, str] | None:
+    """The unit a raw time column is in, and why, when it is not plainly seconds; None
+    for seconds.
 
     Epochs: the first and last values, divided by the unit, lie in :data:`EPOCH_S` and the
-    median step is at most :data:`MAX_STEP_S`. Relative times: not seconds if the median
-    step exceeds :data:`MAX_STEP_S` and the duration :data:`MAX_SLOW_DURATION_S`; then the
-    unit of ms, us, ns whose step is nearest to :data:`TYPICAL_STEP_S` (log scale).
+    median step is at most :data:`MAX_STEP_S`. Else the unit the column's ``name`` gives
+    (``t_ms``, ``stamp_ns``). Relative times: not seconds if the median step exceeds
+    :data:`MAX_STEP_S` and the duration :data:`MAX_SLOW_DURATION_S`; then the unit of ms,
+    us, ns whose step is nearest to :data:`TYPICAL_STEP_S` (log scale). A shorter column of
+    integers stepped by more than :data:`MAX_STEP_S`: ms when the step is a multiple of
+    10 (10 ms: 100 Hz), else seconds, said to be ambiguous (``("s", why)``).
 
     Parameters
     ----------
     t : array, shape (n,)
         The time column as written (several demos may follow each other).
+    name : str
+        The column's name.
     """
     steps = np.diff(t)
     steps = steps[steps > 0]
@@ -261,8 +293,17 @@ def detect_time_unit(t: np.ndarray) -> tuple[str, str] | None:
         k = UNIT_DIVISORS[unit]
         if EPOCH_S[0] <= lo / k and hi / k < EPOCH_S[1] and step / k <= MAX_STEP_S:
             return None if unit == "s" else (unit, f"{UNIT_WORDS[unit]} since the epoch")
-    if step <= MAX_STEP_S or hi - lo <= MAX_SLOW_DURATION_S:
+    named = _unit_in_name(name)
+    if named is not None:
+        return named, f"{UNIT_WORDS[named]} (the column's name)"
+    if step <= MAX_STEP_S:
         return None
+    if hi - lo <= MAX_SLOW_DURATION_S:
+        if hi >= EPOCH_S[0] or not np.array_equal(t, np.round(t)):
+            return None
+        if step % 10 == 0:
+            return "ms", f"milliseconds (integer steps of {step:g}: {step:g} ms, not s)"
+        return "s", f"seconds, ambiguous: a step of {step:g} s is long for sampled data"
     unit = min(
         ("ms", "us", "ns"), key=lambda u: abs(np.log10(step / UNIT_DIVISORS[u] / TYPICAL_STEP_S))
     )
