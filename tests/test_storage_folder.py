@@ -6,6 +6,7 @@ import json
 import math
 import os
 import random
+import warnings
 from pathlib import Path
 
 import pytest
@@ -176,3 +177,52 @@ def test_cp_wants_names_or_all(tmp_path: Path) -> None:
     done = run("cp", "--to", str(tmp_path / "x.h5"), "--library", str(SHIPPED))
     assert done.exit_code == 2
     assert done.stderr == "Error: give the names of the primitives to copy, or --all\n"
+
+
+def test_a_library_file_named_as_a_folder_is_one_error(tmp_path: Path) -> None:
+    Library(tmp_path / "f1").put("a", sample_record(1))
+    lib = Library(f"{tmp_path / 'f1'}/")
+    for op in (lib.names, lambda: lib.put("b", sample_record(2))):
+        with pytest.raises(LibraryError) as info:
+            op()
+        assert str(info.value) == (
+            f"{lib.path}: is a library file, not a folder library (drop the trailing /)"
+        )
+
+
+def test_a_merge_overtaken_by_another_writer_changes_nothing(tmp_path: Path) -> None:
+    from dmpctl.storage.folder_tx import merge_later
+
+    lib = folder_library(tmp_path)
+    for i in range(6):
+        lib.put(f"p{i}", sample_record(i, n_kernels=3, n_dims=2))
+    before = manifest(lib), sorted(os.listdir(lib.path))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        merge_later(lib.path, ["seg-0000000001.h5", "seg-0000000002.h5"], lib.path, 5.0)
+    assert (manifest(lib), sorted(os.listdir(lib.path))) == before
+    assert lib.names() == [f"p{i}" for i in range(6)]
+
+
+def test_merges_run_after_the_lock_is_released(tmp_path: Path, monkeypatch) -> None:
+    """A write's merge happens once its lock is free: another writer can commit meanwhile."""
+    from dmpctl.storage import folder_tx
+    from dmpctl.storage.atomic import FileLock
+
+    lib = folder_library(tmp_path)
+    lib.put("a", sample_record(1, n_kernels=3, n_dims=2))
+    seen = []
+    real = folder_tx.merge_segments
+
+    def merge_with_a_writer_in_between(*args, **kwargs):
+        lock = FileLock(lib.path / MANIFEST, 0.5)  # would time out if the write held it
+        lock.acquire()
+        lock.release()
+        seen.append(len(manifest(lib)["segments"]))
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(folder_tx, "merge_segments", merge_with_a_writer_in_between)
+    lib.put("b", sample_record(2, n_kernels=3, n_dims=2))  # two equal segments: merged
+    assert seen == [2]
+    assert len(manifest(lib)["segments"]) == 1
+    assert lib.names() == ["a", "b"]

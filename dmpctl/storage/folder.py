@@ -52,6 +52,11 @@ def is_folder_library(path: str | os.PathLike[str]) -> bool:
     return text.endswith(("/", os.sep)) or os.path.isfile(os.path.join(text, MANIFEST))
 
 
+def not_a_folder(shown: object) -> LibraryError:
+    """The error for a folder library's path (``x/``) that is a library file."""
+    return LibraryError(f"{shown}: is a library file, not a folder library (drop the trailing /)")
+
+
 def segment_name(number: int) -> str:
     return f"seg-{number:010d}.h5"
 
@@ -200,6 +205,8 @@ def open_current(folder: Path, shown: object, stack: ExitStack) -> tuple[dict | 
 def reading(folder: Path, shown: Path) -> Iterator[FolderView]:
     """A :class:`FolderView` of the library in force."""
     if not folder.is_dir():
+        if folder.exists():
+            raise not_a_folder(shown)
         raise LibraryError(f"{shown}: no such library folder")
     with ExitStack() as stack:
         _, segments = open_current(folder, shown, stack)

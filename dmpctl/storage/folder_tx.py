@@ -12,7 +12,9 @@ back in time, a library of n entries has O(log n) segments (plus one per
 
 from __future__ import annotations
 
+import contextlib
 import os
+import warnings
 from collections.abc import Iterable
 from contextlib import ExitStack
 from pathlib import Path
@@ -25,7 +27,9 @@ from dmpctl.storage.folder import (
     SEGMENT_NAME,
     FolderView,
     Segment,
+    not_a_folder,
     open_current,
+    read_manifest,
     segment_name,
     write_manifest,
 )
@@ -33,6 +37,9 @@ from dmpctl.storage.names import NAMESPACES, check_name, check_namespace, not_fo
 from dmpctl.storage.record import dumps
 from dmpctl.storage.transaction import Writes, exists_error, leave_writer
 
+#: The target name of a merge's temp file (``.merging.h5.tmp-<pid>.<host>-...``): a writer
+#: deletes those of merges whose process has died.
+MERGING = "merging.h5"
 #: Merge the newest segments while the one before them is at most this many times their size.
 MERGE_RATIO = 2.0
 #: ... and while the merged segment stays below this size: merging copies every entry
@@ -60,15 +67,18 @@ class FolderTransaction(Writes, FolderView):
         self._live: list[str] = []
         self._next = 1
         self._dirty = self._broken = self._merge_all = False
+        self._due: list[str] = []  # segments to merge once this write is committed
 
     # -- life cycle -----------------------------------------------------------------
 
     def _open(self) -> None:
         folder = self._real = Path(self._key)
+        if folder.exists() and not folder.is_dir():
+            raise not_a_folder(self.path)
         if not folder.is_dir():
             atomic.check_folder(folder, self.create_folder)
             try:
-                folder.mkdir()
+                folder.mkdir(exist_ok=True)  # another first writer may have made it
             except OSError as exc:
                 raise LibraryError(
                     f"{self.path}: cannot create the folder ({exc.strerror})"
@@ -76,10 +86,16 @@ class FolderTransaction(Writes, FolderView):
         self._lock = atomic.FileLock(folder / MANIFEST, self.lock_timeout, shown=self.path)
         self._lock.acquire()
         atomic.clean_stale_temps(folder / MANIFEST)
+        atomic.clean_stale_temps(folder / MERGING)
         manifest, self._segments = open_current(folder, self.path, self._stack)
         if manifest is not None:
             self._live, self._next = list(manifest["segments"]), manifest["next"]
         _delete(folder, _debris(folder, self._live))
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        super().__exit__(exc_type, exc, tb)
+        if exc_type is None and self._due:
+            merge_later(self._real, self._due, self.path, self.lock_timeout)
 
     def _finish(self) -> None:
         self._stack.close()
@@ -102,13 +118,14 @@ class FolderTransaction(Writes, FolderView):
         self._new = None
         nxt = self._next + 1
         start = _merge_start(folder, live, self._merge_all)
-        if start < len(live) - 1 or (self._merge_all and len(live) == 1):
+        old = []
+        if self._merge_all:  # asked for: done now, under the lock
             merged = segment_name(nxt)
             nxt += 1
-            merge_segments(folder, live[start:], merged, drop_removed=start == 0, shown=self.path)
-            old, live = live[start:], live[:start] + [merged]
-        else:
-            old = []
+            merge_segments(folder, live, folder / merged, drop_removed=True, shown=self.path)
+            old, live = live, [merged]
+        elif start < len(live) - 1:
+            self._due = live[start:]  # merged after the lock is released
         write_manifest(folder, live, nxt)
         _delete(folder, old)
 
@@ -205,8 +222,10 @@ def _merge_start(folder: Path, live: list[str], merge_all: bool) -> int:
     return start
 
 
-def merge_segments(folder: Path, names: list[str], into: str, *, drop_removed: bool, shown) -> None:
-    """Write segment ``into`` holding what ``names`` (oldest first) hold together.
+def merge_segments(
+    folder: Path, names: list[str], path: Path, *, drop_removed: bool, shown
+) -> None:
+    """Write the segment file ``path`` holding what ``names`` (oldest first) hold together.
 
     With ``drop_removed`` (the oldest segment is among them) removals are applied and
     forgotten; otherwise the merged segment keeps removing them from older segments.
@@ -229,7 +248,6 @@ def merge_segments(folder: Path, names: list[str], into: str, *, drop_removed: b
                 for name in seg._index[ns]:
                     owner[ns][name] = seg
                     removed[ns].discard(name)
-        path = folder / into
         try:
             with codec.create_file(path) as dst:
                 index = {ns: {} for ns in NAMESPACES}
@@ -242,8 +260,55 @@ def merge_segments(folder: Path, names: list[str], into: str, *, drop_removed: b
                 dst.attrs[REMOVED_ATTR] = codec.fixed_str(dumps(kept))
             _fsync(path)
         except BaseException:
-            _delete(folder, [into])
+            with contextlib.suppress(OSError):
+                os.unlink(path)
             raise
+
+
+def merge_later(folder: Path, names: list[str], shown, timeout: float) -> None:
+    """Merge segments ``names`` of a committed write without holding the lock, then swap
+    the merged segment in under the lock if they are all still listed, in order.
+
+    Other writers go on meanwhile (a merge copies every entry, about a millisecond each).
+    A merge overtaken by another writer's changes nothing; one that fails only warns.
+    """
+    pending = atomic.new_temp(folder / MERGING, shown=shown)
+    try:
+        first = _position(folder, names, shown)
+        if first is None:
+            return
+        merge_segments(folder, names, pending.path, drop_removed=first == 0, shown=shown)
+        lock = atomic.FileLock(folder / MANIFEST, timeout, shown=shown)
+        lock.acquire()
+        try:
+            first = _position(folder, names, shown)
+            if first is None:
+                return  # another writer merged them meanwhile
+            manifest = read_manifest(folder, shown)
+            live, merged = manifest["segments"], segment_name(manifest["next"])
+            os.replace(pending.path, folder / merged)
+            live = [*live[:first], merged, *live[first + len(names) :]]
+            write_manifest(folder, live, manifest["next"] + 1)
+        finally:
+            lock.release()
+        _delete(folder, names)
+    except (LibraryError, OSError) as exc:
+        if _position(folder, names, shown) is not None:  # not just overtaken
+            message = f"{shown}: segments not merged (the write is committed): {exc}"
+            warnings.warn(message, stacklevel=3)
+    finally:
+        pending.discard()
+
+
+def _position(folder: Path, names: list[str], shown) -> int | None:
+    """Where the run ``names`` starts in the manifest in force (None: no longer listed)."""
+    try:
+        manifest = read_manifest(folder, shown)
+    except LibraryError:
+        return None
+    live = manifest["segments"] if manifest else []
+    first = live.index(names[0]) if names[0] in live else -1
+    return first if first >= 0 and live[first : first + len(names)] == names else None
 
 
 def _debris(folder: Path, live: list[str]) -> list[str]:
