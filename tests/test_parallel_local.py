@@ -303,3 +303,71 @@ def test_learn_each_progress_per_file(cluster, demos):
             assert len(seen) == (20 if isinstance(runner, SerialRunner) else 7)
     finally:
         client.close()
+
+
+# -- Parquet: parts written by the workers ------------------------------------------------------
+
+
+def test_parquet_folder_on_dask_same_as_serial_and_single_file(cluster, library, tmp_path):
+    pq = pytest.importorskip("pyarrow.parquet")
+    ds = pytest.importorskip("pyarrow.dataset")
+    args = ["s_1", "--goal-grid", "x=-0.3:0.3:23", "--durations", "1,2", "--max-acc", "3"]
+    args += ["--fit-limits"]
+    single = {"runs": tmp_path / "serial.parquet", "summary": tmp_path / "serial_s.parquet"}
+    r = generalize(library, *args, "-o", single["runs"], "--summary", single["summary"])
+    assert r.exit_code == 0, r.stderr
+    on_dask = tmp_path / "dask.parquet"
+    r = generalize(library, *args, "-o", on_dask, "--scheduler", cluster, "--chunk-size", "7")
+    assert r.exit_code == 0, r.stderr
+    assert on_dask.read_bytes() == single["runs"].read_bytes()  # the client's file, bit for bit
+    runs = {}
+    for tag, extra in (
+        ("serial", []),
+        ("scheduler", ["--scheduler", cluster, "--chunk-size", "7"]),
+        ("workers", ["--workers", "2"]),
+    ):
+        folders = {"runs": tmp_path / tag, "summary": tmp_path / f"{tag}_s"}
+        out = ["-o", f"{folders['runs']}/", "--summary", f"{folders['summary']}/"]
+        r = generalize(library, *args, *out, *extra)
+        assert r.exit_code == 0, r.stderr
+        for table, folder in folders.items():
+            assert ds.dataset(folder).to_table().equals(pq.read_table(single[table])), tag
+        runs[tag] = sorted(os.listdir(folders["runs"]))
+    assert len(runs["scheduler"]) == 8  # 46 runs in parts of 7, and the manifest
+    assert sorted(e for e in os.listdir(tmp_path) if e.startswith(".")) == []
+
+
+def _failing_part(first_bad: int, marker: str):
+    """generalize's task, raising a DataError for the part from run ``first_bad`` on."""
+
+    def task(kind, mapping, sweep, first_run, wanted, index):
+        import importlib
+        import time
+
+        from dmpctl.errors import DataError
+
+        if first_run == first_bad:
+            time.sleep(1.0)  # the other parts are written meanwhile
+            raise DataError("injected: a bad part")
+        got = importlib.import_module("dmpctl.jobs.generalize").run_part(
+            kind, mapping, sweep, first_run, wanted, index
+        )
+        with open(marker, "a") as fh:
+            fh.write(f"{index}\n")
+        return got
+
+    return task
+
+
+def test_failed_task_leaves_no_parts_and_no_manifest(cluster, library, tmp_path, monkeypatch):
+    import dmpctl.jobs.generalize as job
+
+    marker = tmp_path / "done"
+    monkeypatch.setattr(job, "run_part", _failing_part(12, str(marker)))
+    out = tmp_path / "out"
+    args = ["s_1", "--goal-grid", "x=-0.3:0.3:16", "--chunk-size", "4", "--scheduler", cluster]
+    r = generalize(library, *args, "-o", f"{out}/", "--summary", f"{tmp_path / 'sum'}/")
+    assert r.exit_code == 1
+    assert r.stderr == "Error: injected: a bad part\n"
+    assert len(marker.read_text().split()) == 3  # three parts were written, then discarded
+    assert sorted(os.listdir(tmp_path)) == ["done", "lib.h5"]

@@ -128,13 +128,15 @@ def sweep_points(prim, goals_path, goal_grid, starts_path, durations):
     "-o",
     "--output",
     shell_complete=complete_files,
-    help="All trajectories: long-format .csv (- for stdout) with a run column, or .h5 arrays.",
+    help="All trajectories: long-format .csv (- for stdout) or .parquet with a run column, "
+    ".h5 arrays, or DIR/ (a folder of Parquet parts, written by the tasks).",
 )
 @click.option(
     "--summary",
     "summary_path",
     shell_complete=complete_files,
-    help="Per-run summary CSV (- for stdout); the default output when -o is not given.",
+    help="Per-run summary: CSV (- for stdout), .parquet, or DIR/ (Parquet parts); "
+    "the default output when -o is not given.",
 )
 @click.option(
     "--rrd", shell_complete=complete_files, help="Log the runs to a Rerun file (- for stdout)."
@@ -156,6 +158,7 @@ def sweep_points(prim, goals_path, goal_grid, starts_path, durations):
         "starts_path": "the --starts file",
         "obstacles_path": "the --obstacles file",
     },
+    folders=("output", "summary_path"),
 )
 def generalize(
     name,
@@ -197,17 +200,21 @@ def generalize(
       dmpctl generalize arm_reach --goals goals.csv --max-vel 1 --fit-limits -o runs.h5
       dmpctl generalize wiping --goal-grid x=0.3:0.5:5 --cycles 4 --summary -
       dmpctl generalize arm_reach --goal-grid panda_joint1=-1:1:1000000 --workers 8 --summary s.csv
+      dmpctl generalize arm_reach --goal-grid panda_joint1=-1:1:10000 --workers 8 -o runs/
 
     \b
     With --workers N (a local Dask cluster) or --scheduler ADDRESS the runs
     are computed in chunks of --chunk-size on the workers; the outputs are
-    the same bytes as without.
+    the same bytes as without. A folder output (-o DIR/, --summary DIR/) is
+    written by the tasks, one Parquet part each (the folder must be shared
+    with the workers), and its manifest last (docs/runs-parquet.md).
     """
-    from dmpctl.cli.outputs import output_kind
+    from dmpctl.cli.outputs import runs_output_kind
     from dmpctl.jobs.generalize import Outputs, Sweep
     from dmpctl.jobs.generalize import generalize as run
 
-    kind = output_kind(output, ("csv", "h5"))
+    kind = runs_output_kind(output, ("csv", "h5", "parquet"))
+    summary_kind = runs_output_kind(summary_path, ("parquet",), other="csv")
     if chunk < 1:
         raise UsageError(f"--chunk must be at least 1, got {chunk}")
     check_positive_options(("--dt", dt))
@@ -233,6 +240,7 @@ def generalize(
         trajectories=output,
         format=kind,
         rrd=rrd,
+        summary_format=summary_kind or "csv",
     )
     broken = _run(run, prim, name, sweep, outputs, cluster, chunk_size)
     if broken:

@@ -17,6 +17,7 @@ import functools
 import os
 import shutil
 import tempfile
+import time
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,6 +28,42 @@ from dmpctl.errors import DataError, DmpctlError, UsageError
 
 STDOUT = "-"
 _STAGED_KEY = "dmpctl.staged"
+_DISCARD_TRIES = 20
+
+
+def check_replaceable_folder(target: str) -> None:
+    """Refuse to replace a folder that is not empty and not a dmpctl Parquet folder output."""
+    from dmpctl.io.parquet import MANIFEST, is_part_name
+
+    if os.path.lexists(target) and not os.path.isdir(target):
+        raise UsageError(f"{target}: names a folder output but is a file")
+    if not os.path.isdir(target):
+        return
+    entries = os.listdir(target)
+    if entries and not all(e == MANIFEST or is_part_name(e) for e in entries):
+        raise UsageError(
+            f"{target}: folder holds files other than a dmpctl output's parts and manifest; "
+            "name a new or empty folder"
+        )
+
+
+def _replace_folder(staged: str, target: str) -> None:
+    """Move the folder ``staged`` to ``target``, replacing an old output folder there."""
+    from dmpctl.io.atomic import current_umask, fsync_folder
+
+    target = os.path.abspath(target)
+    parent, name = os.path.split(target)
+    old = None
+    # what mkdir leaves (mkdtemp made it 0700), or the old folder's mode
+    mode = os.stat(target).st_mode & 0o7777 if os.path.isdir(target) else None
+    os.chmod(staged, 0o777 & ~current_umask(parent) if mode is None else mode)
+    if os.path.isdir(target):  # checked replaceable before the job
+        old = os.path.join(parent, f".{name}.old-{os.getpid()}-{time.time_ns()}")
+        os.rename(target, old)
+    os.rename(staged, target)
+    fsync_folder(parent)
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
 
 
 def output_kind(path: str | None, allowed: tuple[str, ...]) -> str | None:
@@ -40,6 +77,23 @@ def output_kind(path: str | None, allowed: tuple[str, ...]) -> str | None:
     if ext not in allowed:
         raise UsageError(f"{shown(path)}: output must be {' or '.join('.' + a for a in allowed)}")
     return ext
+
+
+def runs_output_kind(
+    path: str | None, allowed: tuple[str, ...], other: str | None = None
+) -> str | None:
+    """:func:`output_kind`, or ``parts`` for a folder output (a trailing ``/``, an existing folder).
+
+    ``other``: the kind of any other extension (else refused).
+    """
+    if path is None:
+        return None
+    if is_folder_output(path):
+        return "parts"
+    if other is not None:
+        ext = os.path.splitext(path)[1].lower().lstrip(".")
+        return ext if path != STDOUT and ext in allowed else other
+    return output_kind(path, allowed)
 
 
 def check_output_folder(*paths: str | None) -> None:
@@ -83,38 +137,64 @@ def check_not_inputs(outputs: Mapping[str, str], inputs: Mapping[str, str]) -> N
         seen[word] = out
 
 
+def is_folder_output(path: str) -> bool:
+    """Whether ``path`` names a folder: a trailing slash, or an existing folder."""
+    return path != STDOUT and (path.endswith(("/", os.sep)) or os.path.isdir(path))
+
+
+def check_not_inside(folders: Mapping[str, str], inputs: Mapping[str, str]) -> None:
+    """Refuse a folder output (option word -> path) that holds a file the command reads."""
+    for word, folder in folders.items():
+        root = os.path.realpath(folder)
+        for what, path in inputs.items():
+            real = os.path.realpath(path)
+            if path != STDOUT and os.path.commonpath([root, real]) == root:
+                raise UsageError(f"{folder}: {word} would replace {what} this command reads")
+
+
 @dataclass(frozen=True)
 class Staged:
     """An output file written as ``path`` in a staging folder beside ``target``.
 
     The staging folder (``.<name>.tmp-XXXXXXXX``) keeps the target's file name, so
-    writers see its extension and name.
+    writers see its extension and name. A folder output (``is_folder``: the
+    target names a folder) is the staging folder itself (``path`` ends with ``/``),
+    moved into place whole.
     """
 
     target: str
     folder: str
+    is_folder: bool = False
 
     @property
     def path(self) -> str:
+        if self.is_folder:
+            return os.path.join(self.folder, "")
         return os.path.join(self.folder, os.path.basename(self.target))
 
     @classmethod
-    def beside(cls, target: str) -> Staged:
+    def beside(cls, target: str, is_folder: bool = False) -> Staged:
         from dmpctl.io.atomic import temp_prefix
 
-        if os.path.isdir(target):
+        if is_folder:
+            check_replaceable_folder(target)
+        elif os.path.isdir(target):
             raise DataError(f"{target}: is a folder")
-        parent = os.path.dirname(os.path.abspath(target))
+        name = Path(os.path.abspath(target))
+        parent = str(name.parent)
         try:
-            folder = tempfile.mkdtemp(prefix=temp_prefix(Path(target)), dir=parent)
+            folder = tempfile.mkdtemp(prefix=temp_prefix(name), dir=parent)
         except OSError as exc:
             raise DataError(f"{target}: cannot write in folder {parent} ({exc.strerror})") from None
-        return cls(target, folder)
+        return cls(target, folder, is_folder)
 
     def commit(self) -> None:
         """Move the written file over the target (with the old target's mode, as ``open``)."""
         from dmpctl.io.atomic import fsync_folder
 
+        if self.is_folder:
+            _replace_folder(self.folder, self.target)
+            return
         if os.path.exists(self.path):
             with contextlib.suppress(OSError):
                 os.chmod(self.path, os.stat(self.target).st_mode & 0o7777)
@@ -123,7 +203,12 @@ class Staged:
         self.discard()
 
     def discard(self) -> None:
-        shutil.rmtree(self.folder, ignore_errors=True)
+        # a task still running elsewhere may create a file meanwhile: try again
+        for _ in range(_DISCARD_TRIES):
+            shutil.rmtree(self.folder, ignore_errors=True)
+            if not os.path.lexists(self.folder):
+                return
+            time.sleep(0.05)
 
     def shown(self, text: str) -> str:
         """``text`` with the staged names replaced by the target's."""
@@ -131,16 +216,19 @@ class Staged:
 
 
 @contextlib.contextmanager
-def staged_outputs(targets: Mapping[str, str], keep: bool) -> Iterator[dict[str, str]]:
+def staged_outputs(
+    targets: Mapping[str, str], keep: bool, folders: Iterable[str] = ()
+) -> Iterator[dict[str, str]]:
     """Param -> staged path for every output file; committed if the block succeeds.
 
     On an exception the staged files are deleted (``keep``: committed anyway), and a
-    dmpctl error's message names the targets, not the staged files.
+    dmpctl error's message names the targets, not the staged files. ``folders``: the
+    params whose targets are folder outputs.
     """
     staged: dict[str, Staged] = {}
     try:
         for param, target in targets.items():
-            staged[param] = Staged.beside(target)
+            staged[param] = Staged.beside(target, param in folders)
         ctx = click.get_current_context(silent=True)
         if ctx is not None:
             ctx.meta[_STAGED_KEY] = list(staged.values())
@@ -192,6 +280,7 @@ def guard_outputs(
     *,
     flags: Mapping[str, str] | None = None,
     inputs: Mapping[str, str] | None = None,
+    folders: Iterable[str] = (),
 ):
     """Decorate a command (innermost, right above ``def``) with the output checks.
 
@@ -199,6 +288,9 @@ def guard_outputs(
     flags : param -> option word of a flag that prints on stdout (``{"as_json": "--json"}``)
     inputs : param -> what a file the command reads is (``{"demo_path": "the --demo file"}``);
         the library in effect (param ``library_path``) is always one.
+    folders : params of ``files`` that may name a folder output (a trailing ``/``,
+        or an existing folder): staged as a folder, moved into place whole; no
+        input may lie inside it.
 
     Adds ``--keep-output``. The command sees staged paths for its output files; it
     names them to the user through :func:`shown`.
@@ -217,7 +309,9 @@ def guard_outputs(
                 read["the library"] = library_in_effect(kw["library_path"])
             check_output_folder(*targets.values())
             check_not_inputs({files[p]: t for p, t in targets.items()}, read)
-            with staged_outputs(targets, keep_output) as paths:
+            as_folders = {p for p in folders if p in targets and is_folder_output(targets[p])}
+            check_not_inside({files[p]: targets[p] for p in as_folders}, read)
+            with staged_outputs(targets, keep_output, as_folders) as paths:
                 return command(*args, **{**kw, **paths})
 
         if not files:

@@ -18,15 +18,18 @@ from __future__ import annotations
 
 import contextlib
 import math
+import os
 import warnings
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 
 from dmpctl.core.batch import Limits
 from dmpctl.core.primitive import BatchRequest, BatchRollout, Primitive, RolloutRequest
 from dmpctl.errors import DataError, DmpctlError, DmpctlWarning, UsageError
+from dmpctl.io.parquet import TableSpec
 from dmpctl.jobs.avoid import Avoidance
 from dmpctl.jobs.summary import (
     Runs,
@@ -207,16 +210,34 @@ def batches(
 
 @dataclass(frozen=True)
 class Wanted:
-    """What a part returns besides its counts."""
+    """What a part returns besides its counts.
+
+    summary, csv : the summary's and the long format's CSV text
+    arrays : the rolled-out batches (HDF5, Rerun)
+    summary_table, runs_table : the Parquet tables (:class:`~dmpctl.io.parquet.TableSpec`),
+        returned, or written by the task as its part file in ``summary_dir``/``runs_dir``
+    """
 
     summary: bool = False
     csv: bool = False
     arrays: bool = False
+    summary_table: TableSpec | None = None
+    runs_table: TableSpec | None = None
+    summary_dir: str | None = None
+    runs_dir: str | None = None
+
+    @property
+    def rolling_out(self) -> bool:
+        return self.csv or self.arrays or self.runs_table is not None
 
 
 @dataclass
 class Part:
-    """What :func:`run_part` returns for runs ``first_run ... first_run + n_runs - 1``."""
+    """What :func:`run_part` returns for runs ``first_run ... first_run + n_runs - 1``.
+
+    ``files``: table (``summary``, ``runs``) -> the manifest entry of the part file
+    the task wrote.
+    """
 
     first_run: int
     n_runs: int
@@ -226,40 +247,84 @@ class Part:
     csv: str | None = None
     runs: Runs | None = None
     batches: list[tuple[int, BatchRollout]] | None = None
+    summary_rows: Any = None  # pyarrow.Table
+    runs_rows: Any = None  # pyarrow.Table
+    files: dict[str, dict] = field(default_factory=dict)
 
 
-def run_part(kind: str, mapping, sweep: Sweep, first_run: int, wanted: Wanted) -> Part:
+def run_part(
+    kind: str, mapping, sweep: Sweep, first_run: int, wanted: Wanted, index: int = 0
+) -> Part:
     """A task of a generalize job: the rows (and trajectories) of one part of the runs.
 
     ``kind`` and ``mapping`` are the primitive as stored (rebuilt through the
-    registry), so a task is plain values.
+    registry), so a task is plain values. ``index``: the task's place in the job
+    (its part file is :func:`~dmpctl.io.parquet.part_name` of it).
     """
     from dmpctl import kinds
 
     prim = kinds.get(kind).primitive.from_mapping(mapping, where="primitive")
-    rolled: dict[int, BatchRollout] | None = {} if wanted.csv or wanted.arrays else None
+    rolled: dict[int, BatchRollout] | None = {} if wanted.rolling_out else None
     runs = summarize(prim, sweep, keep=rolled)
     out = Part(first_run, runs.n_runs, runs.broken, columns=tuple(runs.extra))
     if wanted.summary:
         from dmpctl.io.trajcsv import summary_rows
 
         out.summary = summary_rows(runs, first_run)
-    if wanted.csv or wanted.arrays:
-        import io
+    if wanted.summary_table is not None:
+        from dmpctl.io.parquet import summary_table
 
-        from dmpctl.io.trajcsv import write_runs_csv
-
-        text = io.StringIO() if wanted.csv else None
-        kept = [] if wanted.arrays else None
-        for lo, b in batches(prim, sweep, runs, rolled):
-            if text is not None:
-                write_runs_csv(text, b.traj, first_run + lo)
-            if kept is not None:
-                kept.append((first_run + lo, b))
-        out.csv = None if text is None else text.getvalue()
-        out.batches = kept
-        out.runs = runs if wanted.arrays else None
+        table = summary_table(wanted.summary_table, runs, first_run)
+        if wanted.summary_dir is None:
+            out.summary_rows = table
+        else:
+            with _part_writer(wanted.summary_dir, index, wanted.summary_table) as writer:
+                writer.write(table)
+                entry = writer.close()
+            out.files["summary"] = {**entry, "first_run": first_run, "runs": runs.n_runs}
+    if wanted.rolling_out:
+        _roll_out_part(prim, sweep, runs, rolled, wanted, out, index)
     return out
+
+
+def _roll_out_part(prim, sweep, runs, rolled, wanted: Wanted, out: Part, index: int) -> None:
+    import io
+
+    from dmpctl.io.parquet import runs_table
+    from dmpctl.io.trajcsv import write_runs_csv
+
+    text = io.StringIO() if wanted.csv else None
+    kept = [] if wanted.arrays else None
+    spec = wanted.runs_table
+    tables: list = []
+    with contextlib.ExitStack() as stack:
+        writer = None
+        if spec is not None and wanted.runs_dir is not None:
+            writer = stack.enter_context(_part_writer(wanted.runs_dir, index, spec))
+        for lo, b in batches(prim, sweep, runs, rolled):
+            run0 = out.first_run + lo
+            if text is not None:
+                write_runs_csv(text, b.traj, run0)
+            if kept is not None:
+                kept.append((run0, b))
+            if spec is not None:
+                table = runs_table(spec, b.traj, run0)
+                writer.write(table) if writer is not None else tables.append(table)
+        if writer is not None:
+            out.files["runs"] = {**writer.close(), "first_run": out.first_run, "runs": out.n_runs}
+    out.csv = None if text is None else text.getvalue()
+    out.batches = kept
+    out.runs = runs if wanted.arrays else None
+    if spec is not None and writer is None:
+        import pyarrow as pa
+
+        out.runs_rows = pa.concat_tables(tables)
+
+
+def _part_writer(folder: str, index: int, spec: TableSpec):
+    from dmpctl.io.parquet import open_table, part_name
+
+    return open_table(os.path.join(folder, part_name(index)), spec)
 
 
 #: ``Outputs.summary`` for standard output.
@@ -270,17 +335,51 @@ STDOUT = "-"
 
 @dataclass(frozen=True)
 class Outputs:
-    """Where a job writes: ``summary`` (a CSV path or ``-``), ``trajectories`` (``.csv``
-    long format or ``.h5`` arrays, ``format`` says which), ``rrd`` (every run's path)."""
+    """Where a job writes.
+
+    summary : the per-run summary's path (``-``: standard output, CSV), as ``summary_format``
+    trajectories : every run's samples, as ``format``
+    format, summary_format : ``csv`` (long format), ``h5`` (arrays, trajectories only),
+        ``parquet`` (one file), ``parts`` (a folder of Parquet parts the tasks write)
+    rrd : every run's path, as a Rerun recording
+    """
 
     summary: str | None = None
     trajectories: str | None = None
     format: str | None = None
     rrd: str | None = None
+    summary_format: str = "csv"
 
     @property
     def writing_runs(self) -> bool:
         return bool(self.trajectories or self.rrd)
+
+    def wanted(self, prim: Primitive, name: str, columns: tuple[str, ...]) -> Wanted:
+        """What each task computes, returns or writes (``columns``: the summary's extra ones)."""
+        from dmpctl.io.parquet import primitive_metadata
+        from dmpctl.io.trajcsv import trajectory_header
+
+        meta = primitive_metadata(name, prim) if "parquet" in self._formats else None
+        tables = {}
+        if self.summary is not None and self.summary_format in ("parquet", "parts"):
+            tables["summary_table"] = TableSpec.of("summary", summary_header(prim, columns), meta)
+        if self.format in ("parquet", "parts"):
+            header = ["run", *trajectory_header(prim.names)]
+            tables["runs_table"] = TableSpec.of("runs", header, meta)
+        return Wanted(
+            summary=self.summary is not None and self.summary_format == "csv",
+            csv=self.format == "csv",
+            arrays=self.format == "h5" or bool(self.rrd),
+            summary_dir=self.summary if self.summary_format == "parts" else None,
+            runs_dir=self.trajectories if self.format == "parts" else None,
+            **tables,
+        )
+
+    @property
+    def _formats(self) -> str:
+        parquet = {"parquet", "parts"}
+        used = {self.format} | ({self.summary_format} if self.summary else set())
+        return "parquet" if used & parquet else ""
 
 
 def generalize(
@@ -296,36 +395,23 @@ def generalize(
     """Run ``sweep`` and write ``outputs``; the number of runs that broke a limit.
 
     ``runner`` (default: in this process) runs parts of ``part_size`` runs
-    (default: :func:`dmpctl.parallel.runners.runs_per_task`).
+    (default: :func:`dmpctl.parallel.runners.runs_per_task`). A folder output's
+    parts are written by the tasks, its manifest here once every part is done.
     """
-    from dmpctl.parallel.runners import SerialRunner, chunks, counting_progress, runs_per_task
+    from dmpctl.parallel.runners import SerialRunner, chunks, counting_progress
 
     runner = runner or SerialRunner()
-    R = sweep.n_runs
     if part_size is None:
-        step = prim.dt if sweep.dt is None else sweep.dt
-        if sweep.durations is None:  # the kind's own timing (a rhythmic one's cycles too)
-            longest = prim.movement_duration(RolloutRequest(options=sweep.options))
-        else:
-            longest = float(np.max(sweep.durations))
-        samples = int(round(longest / step)) + 1
-        if outputs.format == "h5" or outputs.rrd:  # these keep every run until the end
-            from dmpctl.core.caps import check_job
-
-            check_job(R, samples, prim.n_dims)
-        part_size = runs_per_task(
-            R, runner.nthreads, samples_per_run=samples, writing=outputs.writing_runs
-        )
+        part_size = _part_size(prim, sweep, outputs, runner.nthreads)
     elif part_size < 1:
         raise UsageError(f"part size must be at least 1, got {part_size}")
-    bounds = chunks(R, part_size)
-    wanted = Wanted(
-        summary=outputs.summary is not None,
-        csv=outputs.format == "csv",
-        arrays=outputs.format == "h5" or bool(outputs.rrd),
-    )
+    bounds = chunks(sweep.n_runs, part_size)
+    columns = summary_columns(prim, sweep) if outputs.summary is not None else ()
+    wanted = outputs.wanted(prim, name, columns)
     mapping = prim.to_mapping()
-    tasks = ((prim.kind, mapping, sweep.part(lo, hi), lo, wanted) for lo, hi in bounds)
+    tasks = (
+        (prim.kind, mapping, sweep.part(lo, hi), lo, wanted, k) for k, (lo, hi) in enumerate(bounds)
+    )
 
     def describe(k: int) -> str:
         return f"runs {bounds[k][0]}-{bounds[k][1] - 1}"
@@ -334,7 +420,32 @@ def generalize(
     parts = (
         p for _, p in runner.map(run_part, tasks, ordered=True, on_done=on_done, describe=describe)
     )
-    return _write(prim, name, sweep, outputs, parts)
+    return _write(prim, name, sweep, outputs, (columns, wanted), parts)
+
+
+def _part_size(prim: Primitive, sweep: Sweep, outputs: Outputs, nthreads: int) -> int:
+    """Runs per task by default: bounded by the samples a task returns (or writes)."""
+    from dmpctl.parallel.runners import PART_SAMPLES_PER_TASK, SAMPLES_PER_TASK, runs_per_task
+
+    step = prim.dt if sweep.dt is None else sweep.dt
+    if sweep.durations is None:  # the kind's own timing (a rhythmic one's cycles too)
+        longest = prim.movement_duration(RolloutRequest(options=sweep.options))
+    else:
+        longest = float(np.max(sweep.durations))
+    samples = int(round(longest / step)) + 1
+    if outputs.format == "h5" or outputs.rrd:  # these keep every run until the end
+        from dmpctl.core.caps import check_job
+
+        check_job(sweep.n_runs, samples, prim.n_dims)
+    # a task that writes its own part returns nothing big: only its memory bounds it
+    own = outputs.format == "parts" and not outputs.rrd
+    return runs_per_task(
+        sweep.n_runs,
+        nthreads,
+        samples_per_run=samples,
+        writing=outputs.writing_runs,
+        samples_per_task=PART_SAMPLES_PER_TASK if own else SAMPLES_PER_TASK,
+    )
 
 
 def summary_columns(prim: Primitive, sweep: Sweep) -> tuple[str, ...]:
@@ -342,51 +453,98 @@ def summary_columns(prim: Primitive, sweep: Sweep) -> tuple[str, ...]:
     return tuple(summarize(prim, sweep.part(0, 1)).extra)
 
 
-def _write(prim: Primitive, name: str, sweep: Sweep, outputs: Outputs, parts) -> int:
+def _write(prim: Primitive, name: str, sweep: Sweep, outputs: Outputs, plan, parts) -> int:
     """Write the parts, in run order, to ``outputs``; the number of runs that broke a limit.
 
-    The summary's header goes out before the first part is computed, and on stdout
+    ``plan``: the summary's extra columns and the tasks' :class:`Wanted`. The
+    summary's header goes out before the first part is computed, and on stdout
     each part's rows as soon as it is done (``| head -1`` does not wait for the job).
     """
-    from dmpctl.io.writers import atomic_output
-
+    columns, wanted = plan
     broken = 0
-    paths: list | None = [] if outputs.rrd else None
     with contextlib.ExitStack() as stack:
-        summary_fh = csv_fh = h5 = None
-        if outputs.summary is not None:
-            columns = summary_columns(prim, sweep)
-            summary_fh = stack.enter_context(atomic_output(outputs.summary))
-            summary_fh.write(",".join(summary_header(prim, columns)) + "\n")
-            streaming = outputs.summary == STDOUT
+        sinks = _Sinks.open(stack, prim, name, sweep, outputs, plan)
+        for part in parts:
+            if outputs.summary is not None and part.columns != columns:
+                raise DmpctlError(f"runs {part.first_run}-: summary columns {part.columns}")
+            sinks.add(part)
+            broken += part.broken
+        sinks.finish(outputs, wanted, sweep)
+    return broken
+
+
+@dataclass
+class _Sinks:
+    """The open outputs of a job (None: not written), fed part by part in run order."""
+
+    summary_fh: Any = None
+    streaming: bool = False
+    csv_fh: Any = None
+    h5: Any = None
+    summary_pq: Any = None
+    runs_pq: Any = None
+    paths: list | None = None
+    entries: dict[str, list[dict]] = field(default_factory=lambda: {"summary": [], "runs": []})
+
+    @classmethod
+    def open(cls, stack, prim: Primitive, name: str, sweep: Sweep, outputs: Outputs, plan):
+        from dmpctl.io.parquet import open_table
+        from dmpctl.io.writers import atomic_output
+
+        columns, wanted = plan
+        sinks = cls(paths=[] if outputs.rrd else None)
+        if outputs.summary is not None and wanted.summary:
+            sinks.summary_fh = stack.enter_context(atomic_output(outputs.summary))
+            sinks.summary_fh.write(",".join(summary_header(prim, columns)) + "\n")
+            sinks.streaming = outputs.summary == STDOUT
+        elif outputs.summary is not None and wanted.summary_dir is None:
+            sinks.summary_pq = stack.enter_context(
+                open_table(outputs.summary, wanted.summary_table)
+            )
         if outputs.format == "csv":
             from dmpctl.io.trajcsv import trajectory_header
 
-            csv_fh = stack.enter_context(atomic_output(outputs.trajectories))
-            csv_fh.write(",".join(["run"] + trajectory_header(prim.names)) + "\n")
+            sinks.csv_fh = stack.enter_context(atomic_output(outputs.trajectories))
+            sinks.csv_fh.write(",".join(["run"] + trajectory_header(prim.names)) + "\n")
         elif outputs.format == "h5":
             from dmpctl.io.batch_h5 import BatchH5Writer
 
-            h5 = BatchH5Writer(
+            sinks.h5 = BatchH5Writer(
                 outputs.trajectories, sweep.n_runs, prim.names, name, prim.point_names
             )
-        for part in parts:
-            if summary_fh is not None:
-                if part.columns != columns:
-                    raise DmpctlError(f"runs {part.first_run}-: summary columns {part.columns}")
-                summary_fh.write(part.summary)
-                if streaming:
-                    summary_fh.flush()
-            if csv_fh is not None:
-                csv_fh.write(part.csv)
-            if part.batches is not None:
-                _keep(part, h5, paths)
-            broken += part.broken
-        if h5 is not None:
-            h5.close()
+        elif outputs.format == "parquet":
+            sinks.runs_pq = stack.enter_context(open_table(outputs.trajectories, wanted.runs_table))
+        return sinks
+
+    def add(self, part: Part) -> None:
+        if self.summary_fh is not None:
+            self.summary_fh.write(part.summary)
+            if self.streaming:
+                self.summary_fh.flush()
+        if self.csv_fh is not None:
+            self.csv_fh.write(part.csv)
+        if self.summary_pq is not None:
+            self.summary_pq.write(part.summary_rows)
+        if self.runs_pq is not None:
+            self.runs_pq.write(part.runs_rows)
+        for table, entry in part.files.items():
+            self.entries[table].append(entry)
+        if part.batches is not None:
+            _keep(part, self.h5, self.paths)
+
+    def finish(self, outputs: Outputs, wanted: Wanted, sweep: Sweep) -> None:
+        """Close the files, write the folder outputs' manifests (last) and the recording."""
+        from dmpctl.io.parquet import write_manifest
+
+        for writer in (self.h5, self.summary_pq, self.runs_pq):
+            if writer is not None:
+                writer.close()
+        if wanted.summary_dir is not None:
+            write_manifest(wanted.summary_dir, wanted.summary_table, self.entries["summary"])
+        if wanted.runs_dir is not None:
+            write_manifest(wanted.runs_dir, wanted.runs_table, self.entries["runs"])
         if outputs.rrd:
-            _write_rrd(outputs.rrd, paths, sweep.avoid)
-    return broken
+            _write_rrd(outputs.rrd, self.paths, sweep.avoid)
 
 
 def _keep(part: Part, h5, paths: list | None) -> None:

@@ -37,6 +37,9 @@ INSTALL_HINT = "pip install 'dmpctl[cluster]'"
 #: Largest number of trajectory samples (runs x steps) in one generalize task that
 #: writes the trajectories (``-o``, ``--rrd``): bounds the memory of a result.
 SAMPLES_PER_TASK = 1 << 16
+#: The same for a task that writes its own part file (``-o DIR/``) and returns
+#: only its manifest entry: bounds the task's memory and the part's size.
+PART_SAMPLES_PER_TASK = 1 << 20
 #: Tasks per worker thread at least, so that the load balances at the end of a job.
 TASKS_PER_THREAD = 4
 #: Reruns of a task that raised an unexpected exception (not a data error).
@@ -367,17 +370,22 @@ def _per_task(n: int, nthreads: int, largest: int) -> int:
 
 
 def runs_per_task(
-    n_runs: int, nthreads: int, *, samples_per_run: int = 1, writing: bool = False
+    n_runs: int,
+    nthreads: int,
+    *,
+    samples_per_run: int = 1,
+    writing: bool = False,
+    samples_per_task: int = SAMPLES_PER_TASK,
 ) -> int:
     """The default ``--chunk-size`` of ``generalize``: runs per task.
 
-    At most RUNS_PER_TASK (summary only) or SAMPLES_PER_TASK / samples per run
+    At most RUNS_PER_TASK (summary only) or ``samples_per_task`` / samples per run
     (when the trajectories are written), and small enough for
     TASKS_PER_THREAD tasks per worker thread.
     """
     largest = RUNS_PER_TASK
     if writing:
-        largest = min(largest, max(1, SAMPLES_PER_TASK // max(1, samples_per_run)))
+        largest = min(largest, max(1, samples_per_task // max(1, samples_per_run)))
     return _per_task(n_runs, nthreads, largest)
 
 
