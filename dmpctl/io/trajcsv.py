@@ -1,7 +1,9 @@
 """Trajectories and per-run tables as CSV, and goal/start tables in.
 
 Numbers are written with Python's shortest round-trip ``repr``: full float
-precision, and the same input always gives the same bytes.
+precision, and the same input always gives the same bytes. Large blocks are
+formatted column by column in C++ (:mod:`dmpctl.io.reprfmt`): the same bytes
+as ``repr``, several times faster.
 """
 
 from __future__ import annotations
@@ -33,8 +35,30 @@ def trajectory_columns(t, x, v, a) -> np.ndarray:
     return out
 
 
+#: Values from which a block is formatted by Arrow (:mod:`dmpctl.io.reprfmt`), not
+#: by ``repr`` one at a time: below it, importing and starting pyarrow.compute
+#: (0.3-1 s here) costs more than Arrow saves (~0.1 vs ~0.2-0.8 us a value,
+#: bench/bench_outputs.py). Both give the same bytes.
+ARROW_MIN_VALUES = 1 << 18
+
+
+def _arrow(n_values: int) -> bool:
+    return n_values >= ARROW_MIN_VALUES
+
+
 def write_rows(stream: IO[str], rows: np.ndarray, prefix: Sequence[str] | None = None) -> None:
     """Write a 2-D float array as CSV lines (``prefix[i]`` is prepended to row i)."""
+    if rows.shape[0] == 0:
+        return
+    if _arrow(rows.size):
+        import pyarrow as pa
+
+        from dmpctl.io.reprfmt import csv_block, repr_strings
+
+        columns = [repr_strings(rows[:, j]) for j in range(rows.shape[1])]
+        first = None if prefix is None else pa.array(list(prefix), pa.string())
+        stream.write(csv_block(columns, first))
+        return
     r = repr
     if prefix is None:
         stream.write("".join(",".join(map(r, row)) + "\n" for row in rows.tolist()))
@@ -63,19 +87,71 @@ def summary_rows(runs, first_run: int = 0) -> str:
     parts = [runs.start, runs.goal, runs.duration, runs.final_error, runs.peak_vel]
     parts += [runs.peak_acc, *runs.extra.values()]
     cols = np.column_stack(parts)
+    held = np.asarray(runs.within_limits, dtype=bool)
+    if runs.n_runs and _arrow(cols.size):
+        import pyarrow as pa
+        import pyarrow.compute as pc
+
+        from dmpctl.io.reprfmt import csv_block, repr_strings
+
+        columns = [repr_strings(cols[:, j]) for j in range(cols.shape[1])]
+        columns.append(pc.if_else(pa.array(held), "true", "false"))
+        return csv_block(columns, _numbers(first_run, runs.n_runs, 1))
     r = repr
-    held = runs.within_limits.tolist()
     return "".join(
         f"{i}," + ",".join(map(r, row)) + ("," + ("true" if h else "false")) + "\n"
-        for i, (row, h) in enumerate(zip(cols.tolist(), held, strict=True), start=first_run)
+        for i, (row, h) in enumerate(
+            zip(cols.tolist(), held.tolist(), strict=True), start=first_run
+        )
     )
 
 
+def _numbers(first: int, n: int, repeat: int):
+    """``first ... first + n - 1``, each ``repeat`` times, as an Arrow string array."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    numbers = np.repeat(np.arange(first, first + n, dtype=np.int64), repeat)
+    return pc.cast(pa.array(numbers), pa.string())
+
+
 def write_runs_csv(stream: IO[str], batch, first_run: int) -> None:
-    """Every run of ``batch`` (a BatchTrajectory) as long-format rows, from run ``first_run``."""
-    for k in range(batch.n_runs):
-        rows = trajectory_columns(batch.t, batch.x[k], batch.v[k], batch.a[k])
-        write_rows(stream, rows, prefix=[str(first_run + k)] * rows.shape[0])
+    """Every run of ``batch`` (a BatchTrajectory) as long-format rows, from run ``first_run``.
+
+    Rows ``run, t, <dim>, <dim>_vel, <dim>_acc ...``, run by run; a column the
+    same in every run of the batch (``t``) is formatted once.
+    """
+    R, n, d = batch.x.shape
+    if R == 0 or n == 0:
+        return
+    if not _arrow(R * n * (1 + 3 * d)):
+        for k in range(R):
+            rows = trajectory_columns(batch.t, batch.x[k], batch.v[k], batch.a[k])
+            write_rows(stream, rows, prefix=[str(first_run + k)] * rows.shape[0])
+        return
+    from dmpctl.io.reprfmt import csv_block
+
+    columns = [_run_major(np.broadcast_to(batch.t, (R, n)))]
+    for j in range(d):
+        for values in (batch.x, batch.v, batch.a):
+            columns.append(_run_major(values[:, :, j]))
+    stream.write(csv_block(columns, _numbers(first_run, R, n)))
+
+
+def _run_major(values: np.ndarray):
+    """The strings of ``values`` (n_runs, n_steps), run by run.
+
+    A column the same in every run (bit for bit: ``t``, a dimension a sweep does
+    not move) is formatted once.
+    """
+    import pyarrow as pa
+
+    from dmpctl.io.reprfmt import repr_strings
+
+    bits = values.view(np.int64)
+    if values.shape[0] > 1 and (bits == bits[:1]).all():
+        return pa.concat_arrays([repr_strings(values[0])] * values.shape[0])
+    return repr_strings(values.reshape(-1))
 
 
 def read_points(path: str, names: Sequence[str], base: np.ndarray, what: str) -> np.ndarray:
