@@ -231,7 +231,17 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, default=HERE / "results.md")
     ap.add_argument("--no-write", action="store_true")
     ap.add_argument("--resume", action="store_true", help="keep the timings saved in --data")
+    ap.add_argument(
+        "--parquet",
+        action="store_true",
+        help="only the Parquet folder outputs (issue 20): their own section",
+    )
+    ap.add_argument(
+        "--out-grid", type=int, default=100, help="goals per axis of the -o DIR/ job (n x n)"
+    )
     args = ap.parse_args(argv)
+    if args.parquet:
+        return parquet_main(args)
 
     import dmpctl.parallel as P
 
@@ -421,16 +431,117 @@ def render(r: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_section(path: Path, section: str) -> None:
+def write_section(path: Path, section: str, markers: tuple[str, str] = (BEGIN, END)) -> None:
     """Replace the ``parallel`` section of ``path`` (or append it), leaving the rest alone."""
+    begin, end = markers
     text = path.read_text() if path.exists() else ""
-    if BEGIN in text and END in text and text.index(BEGIN) < text.index(END):
-        head, rest = text.split(BEGIN, 1)
-        _, tail = rest.split(END, 1)
+    if begin in text and end in text and text.index(begin) < text.index(end):
+        head, rest = text.split(begin, 1)
+        _, tail = rest.split(end, 1)
         text = head + section.rstrip("\n") + tail
     else:
         text = text.rstrip("\n") + ("\n\n" if text else "") + section
     path.write_text(text)
+
+
+# -- Parquet folder outputs (issue 20) ---------------------------------------------------------
+
+PQ_BEGIN, PQ_END = "<!-- parallel-parquet:begin -->", "<!-- parallel-parquet:end -->"
+
+
+def same_dataset(a: Path, b: Path) -> bool:
+    """Whether two Parquet folder outputs hold the same rows (pyarrow.dataset, every column)."""
+    import pyarrow.dataset as ds
+
+    return ds.dataset(a).to_table().equals(ds.dataset(b).to_table())
+
+
+def parquet_main(args) -> int:
+    """``--summary DIR/`` over grid x grid goals and ``-o DIR/`` over out_grid^2 goals:
+    serially, and through --scheduler on clusters of 1 and 2 workers (the model's fit)."""
+    exe = dmpctl_exe()
+    env = {**os.environ, "SOURCE_DATE_EPOCH": EPOCH}
+    env.pop("DASK_SCHEDULER_ADDRESS", None)
+    lib = str(REPO / "library" / "primitives.h5")
+    args.data.mkdir(parents=True, exist_ok=True)
+    saved = args.data / "bench_parallel_parquet.json"
+    res: dict = json.loads(saved.read_text()) if args.resume and saved.exists() else {}
+    res.setdefault("load_start", os.getloadavg()[0])
+    jobs = {
+        "summary": (args.grid, "--summary"),
+        "runs": (args.out_grid, "-o"),
+    }
+
+    def command(job: str, out: Path, *extra) -> list[str]:
+        n, option = jobs[job]
+        grid = [f"panda_joint1=-0.5:0.5:{n}", f"panda_joint2=-0.5:0.5:{n}"]
+        cmd = [exe, "generalize", "--library", lib, "arm_reach"]
+        return cmd + ["--goal-grid", grid[0], "--goal-grid", grid[1], option, f"{out}/", *extra]
+
+    with tempfile.TemporaryDirectory(dir=args.data) as tmp:
+        tmp = Path(tmp)
+        for job in jobs:
+            print(f"{job} serial ...", file=sys.stderr)
+            res[f"{job}_serial"] = timed(command(job, tmp / f"{job}_serial"), args, env)
+        for n in (1, 2):
+            with Cluster(n) as c:
+                warm = [exe, "generalize", "--library", lib, "arm_reach", "--goal-grid"]
+                warm += ["panda_joint1=0:1:8", "-o", f"{tmp / 'warm'}/", "--scheduler", c.address]
+                subprocess.run(warm, check=True, capture_output=True, env=env)
+                for job in jobs:
+                    print(f"{job} on {n} worker(s) ...", file=sys.stderr)
+                    out = tmp / f"{job}_d{n}"
+                    res[f"{job}_d{n}"] = timed(
+                        command(job, out, "--scheduler", c.address), args, env
+                    )
+                    res[f"{job}_d{n}_same"] = same_dataset(tmp / f"{job}_serial", out)
+                    res[f"{job}_d{n}_parts"] = len(list(out.glob("part-*.parquet")))
+                    res[f"{job}_d{n}_bytes"] = sum(p.stat().st_size for p in out.iterdir())
+                    shutil.rmtree(out)
+            saved.write_text(json.dumps(res, indent=1, default=str))
+    res["load_end"] = os.getloadavg()[0]
+    res["args"] = {"goals": args.grid**2, "out_goals": args.out_grid**2}
+    section = render_parquet(res)
+    print(section)
+    if not args.no_write:
+        write_section(args.out, section, (PQ_BEGIN, PQ_END))
+    return 0
+
+
+def render_parquet(r: dict) -> str:
+    a = r["args"]
+    lines = [PQ_BEGIN, "### Folder outputs: the workers write Parquet parts (issue 20)", ""]
+    lines += [
+        f"Produced by `python bench/bench_parallel.py --parquet` on "
+        f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, 2 cores; load average "
+        f"{r['load_start']:.2f} at the start, {r['load_end']:.2f} at the end. `generalize "
+        "arm_reach` (7-D, 401 steps) over a grid of goals, each task writing its own part "
+        "into the output folder and the client only the manifest: serially (the same parts, "
+        "written in this process), and through `--scheduler` on a running cluster of 1 and "
+        "of 2 workers. The model `T(N) = B + W / N` fitted to the two cluster timings; "
+        "`outputs` compares the rows of the folder with the serial one's (pyarrow.dataset).",
+        "",
+        "| job | serial | T(1 worker) | T(2 workers) | speed-up (2) | B | W | T(32) | "
+        "speed-up (32) | outputs | others' CPU |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for job, label in (
+        ("summary", f"`--summary DIR/`, {a['goals']:,} goals"),
+        ("runs", f"`-o DIR/`, {a['out_goals']:,} goals x 401 samples"),
+    ):
+        s, t1, t2 = (r[f"{job}_{k}"]["wall"] for k in ("serial", "d1", "d2"))
+        m = model(t1, t2, 0, 0.0)
+        t32 = m["B"] + m["W"] / 32
+        same = r[f"{job}_d1_same"] and r[f"{job}_d2_same"]
+        foreign = ", ".join(f"{r[f'{job}_{k}']['foreign']:.1f}" for k in ("serial", "d1", "d2"))
+        lines.append(
+            f"| {label} ({r[f'{job}_d2_parts']} parts, {r[f'{job}_d2_bytes'] / 1e6:.0f} MB) | "
+            f"{s:.1f} s | {t1:.1f} s | {t2:.1f} s | {s / t2:.2f}x | {m['B']:.2f} s | "
+            f"{m['W']:.1f} s | {t32:.2f} s | {s / t32:.1f}x | "
+            f"{'identical' if same else '**differ**'} | {foreign} s |"
+        )
+    lines += ["", PQ_END]
+    return "\n".join(lines) + "\n"
 
 
 if __name__ == "__main__":
