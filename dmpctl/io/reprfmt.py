@@ -96,20 +96,19 @@ def _scientific(strings):
 def csv_block(columns, prefix=None) -> str:
     """Rows of CSV text: the string arrays ``columns`` joined by commas, one line per row.
 
-    ``prefix``: a string array put first on each line (the run), or None.
+    ``prefix``: a string array put first on each line (the run), or None. The
+    values are written as they are (no quoting: numbers, ``true``, ``false``), by
+    Arrow's CSV writer (faster than ``binary_join_element_wise``, measured).
     """
-    import pyarrow.compute as pc
+    import pyarrow as pa
+    import pyarrow.csv as pcsv
 
     cols = list(columns) if prefix is None else [prefix, *columns]
-    lines = pc.binary_join_element_wise(*cols, ",") if len(cols) > 1 else cols[0]
-    lines = pc.binary_join_element_wise(lines, "", "\n")
-    return _text(lines)
-
-
-def _text(strings) -> str:
-    """The concatenation of a string array's values (one copy, no per-value objects)."""
-    offsets = np.frombuffer(strings.buffers()[1], dtype=np.int32)
-    start = int(offsets[strings.offset])
-    end = int(offsets[strings.offset + len(strings)])
-    data = strings.buffers()[2]
-    return data[start:end].to_pybytes().decode("ascii") if end > start else ""
+    n = len(cols[0])
+    if n == 0:
+        return ""
+    table = pa.table({f"c{k}": c for k, c in enumerate(cols)})
+    sink = pa.BufferOutputStream()
+    options = pcsv.WriteOptions(include_header=False, batch_size=n, quoting_style="none")
+    pcsv.write_csv(table, sink, options)
+    return sink.getvalue().to_pybytes().decode("ascii")
