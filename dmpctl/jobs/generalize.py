@@ -19,7 +19,6 @@ from __future__ import annotations
 import contextlib
 import math
 import os
-import warnings
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -28,9 +27,10 @@ import numpy as np
 
 from dmpctl.core.batch import Limits
 from dmpctl.core.primitive import BatchRequest, BatchRollout, Primitive, RolloutRequest
-from dmpctl.errors import DataError, DmpctlError, DmpctlWarning, UsageError
+from dmpctl.errors import DataError, DmpctlError, UsageError
 from dmpctl.io.parquet import TableSpec
 from dmpctl.jobs.avoid import Avoidance
+from dmpctl.jobs.sinks import STDOUT  # noqa: F401  (``Outputs.summary`` for standard output)
 from dmpctl.jobs.summary import (
     Runs,
     empty_runs,
@@ -327,9 +327,6 @@ def _part_writer(folder: str, index: int, spec: TableSpec):
     return open_table(os.path.join(folder, part_name(index)), spec)
 
 
-#: ``Outputs.summary`` for standard output.
-STDOUT = "-"
-
 # -- the job ----------------------------------------------------------------------------------
 
 
@@ -359,11 +356,13 @@ class Outputs:
         from dmpctl.io.parquet import primitive_metadata
         from dmpctl.io.trajcsv import trajectory_header
 
-        meta = primitive_metadata(name, prim) if "parquet" in self._formats else None
+        summary_pq = self.summary is not None and self.summary_format in ("parquet", "parts")
+        runs_pq = self.format in ("parquet", "parts")
+        meta = primitive_metadata(name, prim) if summary_pq or runs_pq else {}
         tables = {}
-        if self.summary is not None and self.summary_format in ("parquet", "parts"):
+        if summary_pq:
             tables["summary_table"] = TableSpec.of("summary", summary_header(prim, columns), meta)
-        if self.format in ("parquet", "parts"):
+        if runs_pq:
             header = ["run", *trajectory_header(prim.names)]
             tables["runs_table"] = TableSpec.of("runs", header, meta)
         return Wanted(
@@ -374,12 +373,6 @@ class Outputs:
             runs_dir=self.trajectories if self.format == "parts" else None,
             **tables,
         )
-
-    @property
-    def _formats(self) -> str:
-        parquet = {"parquet", "parts"}
-        used = {self.format} | ({self.summary_format} if self.summary else set())
-        return "parquet" if used & parquet else ""
 
 
 def generalize(
@@ -460,10 +453,12 @@ def _write(prim: Primitive, name: str, sweep: Sweep, outputs: Outputs, plan, par
     summary's header goes out before the first part is computed, and on stdout
     each part's rows as soon as it is done (``| head -1`` does not wait for the job).
     """
+    from dmpctl.jobs.sinks import Sinks
+
     columns, wanted = plan
     broken = 0
     with contextlib.ExitStack() as stack:
-        sinks = _Sinks.open(stack, prim, name, sweep, outputs, plan)
+        sinks = Sinks.open(stack, prim, name, sweep, outputs, plan)
         for part in parts:
             if outputs.summary is not None and part.columns != columns:
                 raise DmpctlError(f"runs {part.first_run}-: summary columns {part.columns}")
@@ -471,116 +466,3 @@ def _write(prim: Primitive, name: str, sweep: Sweep, outputs: Outputs, plan, par
             broken += part.broken
         sinks.finish(outputs, wanted, sweep)
     return broken
-
-
-@dataclass
-class _Sinks:
-    """The open outputs of a job (None: not written), fed part by part in run order."""
-
-    summary_fh: Any = None
-    streaming: bool = False
-    csv_fh: Any = None
-    h5: Any = None
-    summary_pq: Any = None
-    runs_pq: Any = None
-    paths: list | None = None
-    entries: dict[str, list[dict]] = field(default_factory=lambda: {"summary": [], "runs": []})
-
-    @classmethod
-    def open(cls, stack, prim: Primitive, name: str, sweep: Sweep, outputs: Outputs, plan):
-        from dmpctl.io.parquet import open_table
-        from dmpctl.io.writers import atomic_output
-
-        columns, wanted = plan
-        sinks = cls(paths=[] if outputs.rrd else None)
-        if outputs.summary is not None and wanted.summary:
-            sinks.summary_fh = stack.enter_context(atomic_output(outputs.summary))
-            sinks.summary_fh.write(",".join(summary_header(prim, columns)) + "\n")
-            sinks.streaming = outputs.summary == STDOUT
-        elif outputs.summary is not None and wanted.summary_dir is None:
-            sinks.summary_pq = stack.enter_context(
-                open_table(outputs.summary, wanted.summary_table)
-            )
-        if outputs.format == "csv":
-            from dmpctl.io.trajcsv import trajectory_header
-
-            sinks.csv_fh = stack.enter_context(atomic_output(outputs.trajectories))
-            sinks.csv_fh.write(",".join(["run"] + trajectory_header(prim.names)) + "\n")
-        elif outputs.format == "h5":
-            from dmpctl.io.batch_h5 import BatchH5Writer
-
-            sinks.h5 = BatchH5Writer(
-                outputs.trajectories, sweep.n_runs, prim.names, name, prim.point_names
-            )
-        elif outputs.format == "parquet":
-            sinks.runs_pq = stack.enter_context(open_table(outputs.trajectories, wanted.runs_table))
-        return sinks
-
-    def add(self, part: Part) -> None:
-        if self.summary_fh is not None:
-            self.summary_fh.write(part.summary)
-            if self.streaming:
-                self.summary_fh.flush()
-        if self.csv_fh is not None:
-            self.csv_fh.write(part.csv)
-        if self.summary_pq is not None:
-            self.summary_pq.write(part.summary_rows)
-        if self.runs_pq is not None:
-            self.runs_pq.write(part.runs_rows)
-        for table, entry in part.files.items():
-            self.entries[table].append(entry)
-        if part.batches is not None:
-            _keep(part, self.h5, self.paths)
-
-    def finish(self, outputs: Outputs, wanted: Wanted, sweep: Sweep) -> None:
-        """Close the files, write the folder outputs' manifests (last) and the recording."""
-        from dmpctl.io.parquet import write_manifest
-
-        for writer in (self.h5, self.summary_pq, self.runs_pq):
-            if writer is not None:
-                writer.close()
-        if wanted.summary_dir is not None:
-            write_manifest(wanted.summary_dir, wanted.summary_table, self.entries["summary"])
-        if wanted.runs_dir is not None:
-            write_manifest(wanted.runs_dir, wanted.runs_table, self.entries["runs"])
-        if outputs.rrd:
-            _write_rrd(outputs.rrd, self.paths, sweep.avoid)
-
-
-def _keep(part: Part, h5, paths: list | None) -> None:
-    runs = part.runs
-    for run0, b in part.batches:
-        for k in range(b.n_runs):
-            run = run0 + k
-            j = run - part.first_run
-            if h5 is not None:
-                tr = b.traj
-                h5.add(
-                    run,
-                    tr.t,
-                    tr.x[k],
-                    tr.v[k],
-                    tr.a[k],
-                    runs.start[j],
-                    runs.goal[j],
-                    float(runs.duration[j]),
-                )
-            if paths is not None:
-                pose = None if b.orientation is None else (b.path.x[k], b.orientation[k])
-                paths.append((b.path.run(k), pose))
-
-
-def _write_rrd(path: str, paths: list, avoid: Avoidance | None) -> None:
-    from dmpctl.viz.rerun_log import write_rrd
-
-    poses = [p for _, p in paths] if paths and paths[0][1] is not None else None
-    obstacles = None if avoid is None else avoid.obstacles
-    note = write_rrd(
-        path,
-        [tr for tr, _ in paths],
-        poses=poses,
-        obstacles=None if obstacles is None else obstacles.centers,
-        obstacle_radii=None if obstacles is None else obstacles.radii,
-    )
-    if note is not None:
-        warnings.warn(f"the recording holds {note}", DmpctlWarning, stacklevel=2)
