@@ -178,6 +178,14 @@ def test_replaces_an_old_output_folder_only(library, tmp_path):
     assert leftovers(tmp_path) == []
 
 
+def test_a_file_is_not_an_output_folder(library, tmp_path):
+    (tmp_path / "afile").write_text("mine")
+    r = generalize(library, "s_1", "--goal-grid", "x=-0.1:0.3:4", "-o", f"{tmp_path / 'afile'}/")
+    assert r.exit_code == 2
+    assert r.stderr == f"Error: {tmp_path / 'afile'}/: names a folder output but is a file\n"
+    assert (tmp_path / "afile").read_text() == "mine" and leftovers(tmp_path) == []
+
+
 def test_input_inside_the_output_folder_is_refused(library, tmp_path):
     out = tmp_path / "runs"
     out.mkdir()

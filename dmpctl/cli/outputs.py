@@ -35,11 +35,12 @@ def check_replaceable_folder(target: str) -> None:
     """Refuse to replace a folder that is not empty and not a dmpctl Parquet folder output."""
     from dmpctl.io.parquet import MANIFEST, is_part_name
 
-    if os.path.lexists(target) and not os.path.isdir(target):
+    plain = os.path.normpath(target)  # "file/" is not a folder, and lexists says so
+    if os.path.lexists(plain) and not os.path.isdir(plain):
         raise UsageError(f"{target}: names a folder output but is a file")
-    if not os.path.isdir(target):
+    if not os.path.isdir(plain):
         return
-    entries = os.listdir(target)
+    entries = os.listdir(plain)
     if entries and not all(e == MANIFEST or is_part_name(e) for e in entries):
         raise UsageError(
             f"{target}: folder holds files other than a dmpctl output's parts and manifest; "
@@ -193,7 +194,11 @@ class Staged:
         from dmpctl.io.atomic import fsync_folder
 
         if self.is_folder:
-            _replace_folder(self.folder, self.target)
+            try:
+                _replace_folder(self.folder, self.target)
+            except OSError as exc:
+                self.discard()
+                raise DataError(f"{self.target}: cannot move the output folder in place ({exc})")
             return
         if os.path.exists(self.path):
             with contextlib.suppress(OSError):
