@@ -198,7 +198,10 @@ class Staged:
                 _replace_folder(self.folder, self.target)
             except OSError as exc:
                 self.discard()
-                raise DataError(f"{self.target}: cannot move the output folder in place ({exc})")
+                why = exc.strerror or exc
+                raise DataError(
+                    f"{self.target}: cannot move the output folder in place ({why})"
+                ) from None
             return
         if os.path.exists(self.path):
             with contextlib.suppress(OSError):
