@@ -44,7 +44,8 @@ def trajectory_columns(t, x, v, a) -> np.ndarray:
 ARROW_MIN_VALUES = 1 << 18
 
 
-def _arrow(n_values: int) -> bool:
+def use_arrow(n_values: int) -> bool:
+    """Whether a job that writes ``n_values`` numbers formats them with Arrow."""
     return n_values >= ARROW_MIN_VALUES
 
 
@@ -52,7 +53,7 @@ def write_rows(stream: IO[str], rows: np.ndarray, prefix: Sequence[str] | None =
     """Write a 2-D float array as CSV lines (``prefix[i]`` is prepended to row i)."""
     if rows.shape[0] == 0:
         return
-    if _arrow(rows.size):
+    if use_arrow(rows.size):
         import pyarrow as pa
 
         from dmpctl.io.reprfmt import csv_block, repr_strings
@@ -79,18 +80,19 @@ def write_trajectory_csv(stream: IO[str], traj) -> None:
     write_rows(stream, trajectory_columns(traj.t, traj.x, traj.v, traj.a))
 
 
-def summary_rows(runs, first_run: int = 0) -> str:
+def summary_rows(runs, first_run: int = 0, arrow: bool | None = None) -> str:
     """The rows of the ``generalize --summary`` CSV for :class:`dmpctl.jobs.summary.Runs`.
 
     Runs are numbered from ``first_run``; the extra columns (``runs.extra``,
     e.g. ``min_clearance``) come before ``within_limits``. Every generalize,
     serial or parallel, writes these rows, so their files are the same bytes.
+    ``arrow``: format with Arrow (None: if this block is large), the same bytes.
     """
     parts = [runs.start, runs.goal, runs.duration, runs.final_error, runs.peak_vel]
     parts += [runs.peak_acc, *runs.extra.values()]
     cols = np.column_stack(parts)
     held = np.asarray(runs.within_limits, dtype=bool)
-    if runs.n_runs and _arrow(cols.size):
+    if runs.n_runs and (use_arrow(cols.size) if arrow is None else arrow):
         import pyarrow as pa
         import pyarrow.compute as pc
 
@@ -117,16 +119,17 @@ def _numbers(first: int, n: int, repeat: int):
     return pc.cast(pa.array(numbers), pa.string())
 
 
-def write_runs_csv(stream: IO[str], batch, first_run: int) -> None:
+def write_runs_csv(stream: IO[str], batch, first_run: int, arrow: bool | None = None) -> None:
     """Every run of ``batch`` (a BatchTrajectory) as long-format rows, from run ``first_run``.
 
     Rows ``run, t, <dim>, <dim>_vel, <dim>_acc ...``, run by run; a column the
-    same in every run of the batch (``t``) is formatted once.
+    same in every run of the batch (``t``) is formatted once. ``arrow``: format
+    with Arrow (None: if this batch is large), the same bytes.
     """
     R, n, d = batch.x.shape
     if R == 0 or n == 0:
         return
-    if not _arrow(R * n * (1 + 3 * d)):
+    if not (use_arrow(R * n * (1 + 3 * d)) if arrow is None else arrow):
         for k in range(R):
             rows = trajectory_columns(batch.t, batch.x[k], batch.v[k], batch.a[k])
             write_rows(stream, rows, prefix=[str(first_run + k)] * rows.shape[0])
