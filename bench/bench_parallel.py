@@ -112,14 +112,19 @@ def timed(cmd: list[str], args, env: dict | None = None, fresh: Path | None = No
             fresh.unlink(missing_ok=True)
         quiet = wait_quiet(args.max_busy, args.wait)
         c0, b0 = our_cpu(), cpu_busy()
+        r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
         t0 = time.perf_counter()
         p = subprocess.run(cmd, capture_output=True, text=True, env=env, check=False)
         wall = time.perf_counter() - t0
+        r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        # the command and what it reaped (not a --scheduler cluster's workers): the client
+        client = r1.ru_utime + r1.ru_stime - r0.ru_utime - r0.ru_stime
         ours, total = cpu_since(c0), cpu_busy() - b0
         if p.returncode != 0:
             raise RuntimeError(f"{' '.join(cmd[:4])} ... failed ({p.returncode}): {p.stderr}")
         foreign = max(0.0, total - ours)
-        out = {"wall": wall, "cpu": ours, "foreign": foreign, **quiet, "attempts": attempt + 1}
+        out = {"wall": wall, "cpu": ours, "client_cpu": client, "foreign": foreign, **quiet}
+        out["attempts"] = attempt + 1
         if foreign <= args.max_foreign * max(total, 1e-9) or attempt == args.retries:
             return out
         print(f"  retry: other processes took {foreign:.1f} CPU-s", file=sys.stderr)
@@ -480,10 +485,13 @@ def parquet_main(args) -> int:
 
     with tempfile.TemporaryDirectory(dir=args.data) as tmp:
         tmp = Path(tmp)
-        for job in jobs:
+        for job in jobs:  # the serial folders are the reference of every comparison
             print(f"{job} serial ...", file=sys.stderr)
-            res[f"{job}_serial"] = timed(command(job, tmp / f"{job}_serial"), args, env)
+            t = timed(command(job, tmp / f"{job}_serial"), args, env)
+            res.setdefault(f"{job}_serial", t)
         for n in (1, 2):
+            if all(f"{job}_d{n}" in res for job in jobs):
+                continue
             with Cluster(n) as c:
                 warm = [exe, "generalize", "--library", lib, "arm_reach", "--goal-grid"]
                 warm += ["panda_joint1=0:1:8", "-o", f"{tmp / 'warm'}/", "--scheduler", c.address]
@@ -519,11 +527,15 @@ def render_parquet(r: dict) -> str:
         "into the output folder and the client only the manifest: serially (the same parts, "
         "written in this process), and through `--scheduler` on a running cluster of 1 and "
         "of 2 workers. The model `T(N) = B + W / N` fitted to the two cluster timings; "
-        "`outputs` compares the rows of the folder with the serial one's (pyarrow.dataset).",
+        "`client CPU`: the CPU time of the `dmpctl` command itself on 2 workers (start-up, "
+        "goals, sending the tasks, the manifest), the part of B that is work rather than "
+        "waiting; `outputs` compares the rows of the folder with the serial one's "
+        "(pyarrow.dataset); `others' CPU`: what other processes took during the serial, "
+        "1-worker and 2-worker runs (B and W are only meaningful when these are small).",
         "",
         "| job | serial | T(1 worker) | T(2 workers) | speed-up (2) | B | W | T(32) | "
-        "speed-up (32) | outputs | others' CPU |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "speed-up (32) | client CPU (2 workers) | outputs | others' CPU |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for job, label in (
         ("summary", f"`--summary DIR/`, {a['goals']:,} goals"),
@@ -538,6 +550,7 @@ def render_parquet(r: dict) -> str:
             f"| {label} ({r[f'{job}_d2_parts']} parts, {r[f'{job}_d2_bytes'] / 1e6:.0f} MB) | "
             f"{s:.1f} s | {t1:.1f} s | {t2:.1f} s | {s / t2:.2f}x | {m['B']:.2f} s | "
             f"{m['W']:.1f} s | {t32:.2f} s | {s / t32:.1f}x | "
+            f"{r[f'{job}_d2'].get('client_cpu', float('nan')):.2f} s | "
             f"{'identical' if same else '**differ**'} | {foreign} s |"
         )
     lines += ["", PQ_END]

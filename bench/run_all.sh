@@ -13,3 +13,5 @@ $PY bench/bench_kinds.py
 $PY bench/bench_obstacles.py
 $PY bench/bench_placement.py
 $PY bench/bench_parallel.py
+$PY bench/bench_parallel.py --parquet
+$PY bench/bench_outputs.py | $PY bench/section.py outputs "Run outputs (issue 20)" "$PY bench/bench_outputs.py"
