@@ -55,7 +55,7 @@ def outputs(library, tmp_path):
     assert r.exit_code == 0, r.stderr
     r = generalize(library, "s_1", *GRID, "--chunk-size", "5", "-o", tmp_path / "chunked")
     assert r.exit_code == 2  # not a folder yet and no slash: a file of no known type
-    assert r.stderr.endswith("chunked: output must be .csv or .h5 or .parquet\n")
+    assert r.stderr.endswith("chunked: output must be .csv, .h5 or .parquet\n")
     r = generalize(library, "s_1", *GRID, "--chunk-size", "5", "-o", f"{tmp_path / 'chunked'}/")
     assert r.exit_code == 0, r.stderr
     out["chunked"] = tmp_path / "chunked"
@@ -150,7 +150,7 @@ def test_broken_limit_leaves_no_folder_no_parts(library, tmp_path):
     args = ["s_1", "--goal-grid", "x=-0.1:0.3:13", "--max-acc", "2", "--chunk-size", "3"]
     r = generalize(library, *args, "-o", f"{out}/", "--summary", tmp_path / "s.parquet")
     assert r.exit_code == 3
-    assert r.stderr.endswith("runs break a limit\n")
+    assert r.stderr.startswith("Error: 7 of 13 runs break a limit")
     assert sorted(os.listdir(tmp_path)) == ["lib.h5"]  # no folder, no staging, no summary
 
 

@@ -21,7 +21,7 @@ import math
 import os
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -40,6 +40,9 @@ from dmpctl.jobs.summary import (
     summary_header,
 )
 
+if TYPE_CHECKING:
+    from dmpctl.robot.arm import Arm
+
 
 @dataclass(frozen=True)
 class Sweep:
@@ -54,6 +57,9 @@ class Sweep:
     limits, fit_limits : judge every run against the limits; stretch those that break one
     avoid : obstacle avoidance (no fitting to limits with it: not an exact rescaling)
     chunk : runs integrated at once
+    arm : a robot (:class:`dmpctl.robot.arm.Arm`) whose joints the dimensions are: its
+        limits belong in ``limits`` (``arm.limits``); every run gets its end effector's
+        final pose and path length (``dmpctl.robot.arm.EE_COLUMNS``)
     """
 
     starts: np.ndarray | None
@@ -65,6 +71,7 @@ class Sweep:
     fit_limits: bool = False
     avoid: Avoidance | None = None
     chunk: int = 64
+    arm: Arm | None = None
 
     def __post_init__(self) -> None:
         if self.chunk < 1:
@@ -137,7 +144,9 @@ def summarize(
     """
     from dmpctl import kinds
 
-    fast = kinds.kind_of(prim).peaks
+    # position limits and a robot's end effector need every position: no fast path
+    rolled_out = sweep.limits.bounded or sweep.arm is not None
+    fast = None if rolled_out else kinds.kind_of(prim).peaks
     R = sweep.n_runs
     runs = empty_runs(R, len(prim.point_names))
     runs.goal[:] = sweep.goals
@@ -174,6 +183,9 @@ def _fill_rolled(prim: Primitive, sweep: Sweep, runs: Runs, sel, request: BatchR
     if sweep.avoid is not None:
         clearance = sweep.avoid.min_clearance(b.path.x, b.path.t)
     fill_runs(runs, sel, b, clearance)
+    if sweep.arm is not None:
+        for key, values in sweep.arm.columns(b.path.x).items():
+            runs.extra.setdefault(key, np.full(runs.n_runs, np.nan))[sel] = values
     return b
 
 
@@ -252,6 +264,7 @@ class Part:
     summary_rows: Any = None  # pyarrow.Table
     runs_rows: Any = None  # pyarrow.Table
     files: dict[str, dict] = field(default_factory=dict)
+    first_break: str | None = None  # the first broken run's first broken limit, in words
 
 
 def run_part(
@@ -269,6 +282,8 @@ def run_part(
     rolled: dict[int, BatchRollout] | None = {} if wanted.rolling_out else None
     runs = summarize(prim, sweep, keep=rolled)
     out = Part(first_run, runs.n_runs, runs.broken, columns=tuple(runs.extra))
+    if runs.broken:
+        out.first_break = _first_break(prim, sweep, runs, first_run)
     if wanted.summary:
         from dmpctl.io.trajcsv import summary_rows
 
@@ -329,6 +344,15 @@ def _part_writer(folder: str, index: int, spec: TableSpec):
     return open_table(os.path.join(folder, part_name(index)), spec)
 
 
+def _first_break(prim: Primitive, sweep: Sweep, runs: Runs, first_run: int) -> str:
+    from dmpctl.jobs.breaks import describe, run_breaks
+
+    i = int(np.argmax(~runs.within_limits))
+    extremes = (None, None) if runs.pos_min is None else (runs.pos_min[i], runs.pos_max[i])
+    args = (runs.peak_vel[i], runs.peak_acc[i], *extremes)
+    return f"run {first_run + i}: {describe(run_breaks(prim.point_names, sweep.limits, *args))}"
+
+
 # -- the job ----------------------------------------------------------------------------------
 
 
@@ -386,12 +410,15 @@ def generalize(
     runner=None,
     part_size: int | None = None,
     progress: Callable[[int], None] | None = None,
+    on_break: Callable[[str], None] | None = None,
 ) -> int:
     """Run ``sweep`` and write ``outputs``; the number of runs that broke a limit.
 
     ``runner`` (default: in this process) runs parts of ``part_size`` runs
-    (default: :func:`dmpctl.parallel.runners.runs_per_task`). A folder output's
-    parts are written by the tasks, its manifest here once every part is done.
+    (default: :func:`dmpctl.parallel.runners.runs_per_task`); ``on_break`` is told the
+    first broken run's first broken limit, in words (``run 3: panda_joint4 upper
+    position limit -0.0698: 0.12``). A folder output's parts are written by the
+    tasks, its manifest here once every part is done.
     """
     from dmpctl.parallel.runners import SerialRunner, chunks, counting_progress
 
@@ -417,7 +444,7 @@ def generalize(
     parts = (
         p for _, p in runner.map(run_part, tasks, ordered=True, on_done=on_done, describe=describe)
     )
-    return _write(prim, name, sweep, outputs, (columns, wanted), parts)
+    return _write(prim, name, sweep, outputs, (columns, wanted), parts, on_break)
 
 
 def _samples_per_run(prim: Primitive, sweep: Sweep) -> int:
@@ -465,7 +492,9 @@ def summary_columns(prim: Primitive, sweep: Sweep) -> tuple[str, ...]:
     return tuple(summarize(prim, sweep.part(0, 1)).extra)
 
 
-def _write(prim: Primitive, name: str, sweep: Sweep, outputs: Outputs, plan, parts) -> int:
+def _write(
+    prim: Primitive, name: str, sweep: Sweep, outputs: Outputs, plan, parts, on_break
+) -> int:
     """Write the parts, in run order, to ``outputs``; the number of runs that broke a limit.
 
     ``plan``: the summary's extra columns and the tasks' :class:`Wanted`. The
@@ -482,6 +511,8 @@ def _write(prim: Primitive, name: str, sweep: Sweep, outputs: Outputs, plan, par
             if outputs.summary is not None and part.columns != columns:
                 raise DmpctlError(f"runs {part.first_run}-: summary columns {part.columns}")
             sinks.add(part)
+            if part.first_break is not None and not broken and on_break is not None:
+                on_break(part.first_break)
             broken += part.broken
         sinks.finish(outputs, wanted, sweep)
     return broken

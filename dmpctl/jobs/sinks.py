@@ -98,7 +98,7 @@ class Sinks:
         if wanted.runs_dir is not None:
             write_manifest(wanted.runs_dir, wanted.runs_table, self.entries["runs"])
         if outputs.rrd:
-            _write_rrd(outputs.rrd, self.paths, sweep.avoid)
+            _write_rrd(outputs.rrd, self.paths, sweep.avoid, sweep.arm)
 
 
 def _keep(part, h5, paths: list | None) -> None:
@@ -124,7 +124,7 @@ def _keep(part, h5, paths: list | None) -> None:
                 paths.append((b.path.run(k), pose))
 
 
-def _write_rrd(path: str, paths: list, avoid: Avoidance | None) -> None:
+def _write_rrd(path: str, paths: list, avoid: Avoidance | None, arm) -> None:
     from dmpctl.viz.rerun_log import write_rrd
 
     poses = [p for _, p in paths] if paths and paths[0][1] is not None else None
@@ -135,6 +135,7 @@ def _write_rrd(path: str, paths: list, avoid: Avoidance | None) -> None:
         poses=poses,
         obstacles=None if obstacles is None else obstacles.centers,
         obstacle_radii=None if obstacles is None else obstacles.radii,
+        robot=None if arm is None else (arm, [tr for tr, _ in paths]),
     )
     if note is not None:
         warnings.warn(f"the recording holds {note}", DmpctlWarning, stacklevel=2)

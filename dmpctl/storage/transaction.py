@@ -35,7 +35,104 @@ _THREAD_LOCKS: dict[str, threading.Lock] = {}
 _OWNERS: dict[str, int] = {}
 
 
-class Transaction(View):
+def enter_writer(key: str, shown: object, timeout: float) -> None:
+    """Wait (up to ``timeout`` s) until no other thread of this process writes library ``key``."""
+    with _GUARD:
+        if _OWNERS.get(key) == threading.get_ident():
+            raise UsageError(f"{shown}: a transaction on this library is already open")
+        thread_lock = _THREAD_LOCKS.setdefault(key, threading.Lock())
+    if not thread_lock.acquire(timeout=timeout):
+        raise LibraryError(f"{shown}: timed out waiting for another thread's write")
+    _OWNERS[key] = threading.get_ident()
+
+
+def leave_writer(key: str) -> None:
+    """Let the next thread write library ``key`` (if this thread holds it)."""
+    with _GUARD:
+        if _OWNERS.get(key) == threading.get_ident():
+            del _OWNERS[key]
+            _THREAD_LOCKS[key].release()
+
+
+def check_records(records: Mapping[str, Record], index: Mapping[str, Mapping[str, Any]] | None):
+    """``[(name, record, namespace, summary)]`` of a ``put_many``, checked before any write."""
+    index = index or {}
+    plan = []
+    for name, record in records.items():
+        check_name(name)
+        if not isinstance(record, Record):
+            raise UsageError(f"{name!r}: expected a Record, got {type(record).__name__}")
+        summary = check_index(index[name]) if name in index else default_index(record)
+        plan.append((name, record, record.namespace, summary))
+    return plan
+
+
+class Writes:
+    """What both kinds of transaction do alike: the ``with`` block (commit, or discard all
+    on an exception) and the one-entry changes. Subclasses provide ``_open``, ``_commit``,
+    ``_finish``, ``put_many`` and ``remove_many``, and the attributes set in ``__init__``."""
+
+    path: Path
+    lock_timeout: float
+    _key: str
+    _broken: bool
+
+    def __enter__(self):
+        enter_writer(self._key, self.path, self.lock_timeout)
+        try:
+            self._open()
+        except BaseException:
+            self._finish()
+            raise
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        try:
+            if exc_type is None:
+                if self._broken:
+                    raise LibraryError(
+                        f"{self.path}: nothing was written (a change in this "
+                        "transaction failed part-way)"
+                    )
+                self._commit()
+        finally:
+            self._finish()
+
+    def put(
+        self,
+        name: str,
+        record: Record,
+        *,
+        replace: bool = False,
+        index: Mapping[str, Any] | None = None,
+    ) -> None:
+        """Store ``record`` as ``name`` in its kind's namespace (see :meth:`Library.put`)."""
+        self.put_many(
+            {name: record}, replace=replace, index=None if index is None else {name: index}
+        )
+
+    def put_many(
+        self,
+        records: Mapping[str, Record],
+        *,
+        replace: bool = False,
+        index: Mapping[str, Mapping[str, Any]] | None = None,
+    ) -> None:
+        """Store several records (see :meth:`Library.put_many`)."""
+        self._check_open()
+        plan = check_records(records, index)
+        for namespace in NAMESPACES:
+            taken = [n for n, _, ns, _ in plan if ns == namespace and self.exists(n, namespace=ns)]
+            if taken and not replace:
+                raise exists_error(taken, namespace, self.path)
+        self._write(plan)
+
+    def remove(self, name: str, *, namespace: str = "primitives") -> None:
+        """Delete one entry; NotFoundError if there is none."""
+        self.remove_many([name], namespace=namespace)
+
+
+class Transaction(Writes, View):
     """A locked, mutable view of a library (use :meth:`Library.transaction`).
 
     All reads see the transaction's own changes. Leaving the ``with`` block
@@ -64,21 +161,6 @@ class Transaction(View):
         self._key = os.path.realpath(path)
 
     # -- life cycle -----------------------------------------------------------------
-
-    def __enter__(self) -> Transaction:
-        with _GUARD:
-            if _OWNERS.get(self._key) == threading.get_ident():
-                raise UsageError(f"{self.path}: a transaction on this library is already open")
-            thread_lock = _THREAD_LOCKS.setdefault(self._key, threading.Lock())
-        if not thread_lock.acquire(timeout=self.lock_timeout):
-            raise LibraryError(f"{self.path}: timed out waiting for another thread's write")
-        _OWNERS[self._key] = threading.get_ident()
-        try:
-            self._open()
-        except BaseException:
-            self._finish()
-            raise
-        return self
 
     def _open(self) -> None:
         from dmpctl.storage import codec
@@ -120,18 +202,6 @@ class Transaction(View):
                 if namespace not in self._f:
                     self._f.create_group(namespace)
         self._loaded = codec.load_index(self._f, shown)
-
-    def __exit__(self, exc_type, exc, tb) -> None:
-        try:
-            if exc_type is None:
-                if self._broken:
-                    raise LibraryError(
-                        f"{self.path}: nothing was written (a change in this "
-                        "transaction failed part-way)"
-                    )
-                self._commit()
-        finally:
-            self._finish()
 
     def _commit(self) -> None:
         from dmpctl.storage import codec
@@ -191,10 +261,7 @@ class Transaction(View):
         if self._lock is not None:
             self._lock.release()
             self._lock = None
-        with _GUARD:
-            if _OWNERS.get(self._key) == threading.get_ident():
-                del _OWNERS[self._key]
-                _THREAD_LOCKS[self._key].release()
+        leave_writer(self._key)
 
     def _check_open(self) -> None:
         if self._f is None:
@@ -220,53 +287,11 @@ class Transaction(View):
         self._check_open()
         self._force_compact = True
 
-    def put(
-        self,
-        name: str,
-        record: Record,
-        *,
-        replace: bool = False,
-        index: Mapping[str, Any] | None = None,
-    ) -> None:
-        """Store ``record`` as ``name`` in its kind's namespace (see :meth:`Library.put`)."""
-        self.put_many(
-            {name: record}, replace=replace, index=None if index is None else {name: index}
-        )
-
-    def put_many(
-        self,
-        records: Mapping[str, Record],
-        *,
-        replace: bool = False,
-        index: Mapping[str, Mapping[str, Any]] | None = None,
-    ) -> None:
-        """Store several records (see :meth:`Library.put_many`)."""
+    def _write(self, plan) -> None:
         from dmpctl.storage import codec
 
-        self._check_open()
-        index = index or {}
-        plan = []
-        for name, record in records.items():
-            check_name(name)
-            if not isinstance(record, Record):
-                raise UsageError(f"{name!r}: expected a Record, got {type(record).__name__}")
-            summary = check_index(index[name]) if name in index else default_index(record)
-            plan.append((name, record, record.namespace, summary))
-        for namespace in NAMESPACES:
-            taken = [n for n, _, ns, _ in plan if ns == namespace and n in self._index[ns]]
-            if taken and not replace:
-                raise exists_error(taken, namespace, self.path)
         with self._changing():
-            for name, record, namespace, summary in plan:
-                group = self._f[namespace]
-                if name in group:
-                    del group[name]
-                codec.write_entry(codec.create_entry_group(group, name), record, summary)
-                self._index[namespace][name] = {**summary, "kind": record.kind}
-
-    def remove(self, name: str, *, namespace: str = "primitives") -> None:
-        """Delete one entry; NotFoundError if there is none."""
-        self.remove_many([name], namespace=namespace)
+            codec.write_entries(self._f, plan, self._index)
 
     def remove_many(self, names: Iterable[str], *, namespace: str = "primitives") -> None:
         """Delete several entries; if any is missing, NotFoundError and nothing is deleted."""
