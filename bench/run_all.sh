@@ -16,5 +16,6 @@ $PY bench/bench_placement.py
 $PY bench/bench_parallel.py
 $PY bench/bench_parallel.py --parquet
 $PY bench/bench_outputs.py | $PY bench/section.py outputs "Run outputs (issue 20)" "$PY bench/bench_outputs.py"
+$PY bench/bench_fleet.py | $PY bench/section.py fleet "Fleet-sized library (issue 20)" "$PY bench/bench_fleet.py"
 $PY bench/bench_ros_points.py
 $PY bench/bench_robot.py | $PY bench/section.py robot "Robot kinematics (issue 15)" "$PY bench/bench_robot.py"
