@@ -18,17 +18,19 @@ from __future__ import annotations
 
 import contextlib
 import math
-import warnings
+import os
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field, replace
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from dmpctl.core.batch import Limits
 from dmpctl.core.primitive import BatchRequest, BatchRollout, Primitive, RolloutRequest
-from dmpctl.errors import DataError, DmpctlError, DmpctlWarning, UsageError
+from dmpctl.errors import DataError, DmpctlError, UsageError
+from dmpctl.io.parquet import TableSpec
 from dmpctl.jobs.avoid import Avoidance
+from dmpctl.jobs.sinks import STDOUT  # noqa: F401  (``Outputs.summary`` for standard output)
 from dmpctl.jobs.summary import (
     Runs,
     empty_runs,
@@ -220,16 +222,36 @@ def batches(
 
 @dataclass(frozen=True)
 class Wanted:
-    """What a part returns besides its counts."""
+    """What a part returns besides its counts.
+
+    summary, csv : the summary's and the long format's CSV text
+    arrays : the rolled-out batches (HDF5, Rerun)
+    summary_table, runs_table : the Parquet tables (:class:`~dmpctl.io.parquet.TableSpec`),
+        returned, or written by the task as its part file in ``summary_dir``/``runs_dir``
+    arrow_csv : format the CSV with Arrow (the job is large; the same bytes as ``repr``)
+    """
 
     summary: bool = False
     csv: bool = False
     arrays: bool = False
+    summary_table: TableSpec | None = None
+    runs_table: TableSpec | None = None
+    summary_dir: str | None = None
+    runs_dir: str | None = None
+    arrow_csv: bool | None = None
+
+    @property
+    def rolling_out(self) -> bool:
+        return self.csv or self.arrays or self.runs_table is not None
 
 
 @dataclass
 class Part:
-    """What :func:`run_part` returns for runs ``first_run ... first_run + n_runs - 1``."""
+    """What :func:`run_part` returns for runs ``first_run ... first_run + n_runs - 1``.
+
+    ``files``: table (``summary``, ``runs``) -> the manifest entry of the part file
+    the task wrote.
+    """
 
     first_run: int
     n_runs: int
@@ -239,19 +261,25 @@ class Part:
     csv: str | None = None
     runs: Runs | None = None
     batches: list[tuple[int, BatchRollout]] | None = None
+    summary_rows: Any = None  # pyarrow.Table
+    runs_rows: Any = None  # pyarrow.Table
+    files: dict[str, dict] = field(default_factory=dict)
     first_break: str | None = None  # the first broken run's first broken limit, in words
 
 
-def run_part(kind: str, mapping, sweep: Sweep, first_run: int, wanted: Wanted) -> Part:
+def run_part(
+    kind: str, mapping, sweep: Sweep, first_run: int, wanted: Wanted, index: int = 0
+) -> Part:
     """A task of a generalize job: the rows (and trajectories) of one part of the runs.
 
     ``kind`` and ``mapping`` are the primitive as stored (rebuilt through the
-    registry), so a task is plain values.
+    registry), so a task is plain values. ``index``: the task's place in the job
+    (its part file is :func:`~dmpctl.io.parquet.part_name` of it).
     """
     from dmpctl import kinds
 
     prim = kinds.get(kind).primitive.from_mapping(mapping, where="primitive")
-    rolled: dict[int, BatchRollout] | None = {} if wanted.csv or wanted.arrays else None
+    rolled: dict[int, BatchRollout] | None = {} if wanted.rolling_out else None
     runs = summarize(prim, sweep, keep=rolled)
     out = Part(first_run, runs.n_runs, runs.broken, columns=tuple(runs.extra))
     if runs.broken:
@@ -259,23 +287,61 @@ def run_part(kind: str, mapping, sweep: Sweep, first_run: int, wanted: Wanted) -
     if wanted.summary:
         from dmpctl.io.trajcsv import summary_rows
 
-        out.summary = summary_rows(runs, first_run)
-    if wanted.csv or wanted.arrays:
-        import io
+        out.summary = summary_rows(runs, first_run, wanted.arrow_csv)
+    if wanted.summary_table is not None:
+        from dmpctl.io.parquet import summary_table
 
-        from dmpctl.io.trajcsv import write_runs_csv
-
-        text = io.StringIO() if wanted.csv else None
-        kept = [] if wanted.arrays else None
-        for lo, b in batches(prim, sweep, runs, rolled):
-            if text is not None:
-                write_runs_csv(text, b.traj, first_run + lo)
-            if kept is not None:
-                kept.append((first_run + lo, b))
-        out.csv = None if text is None else text.getvalue()
-        out.batches = kept
-        out.runs = runs if wanted.arrays else None
+        table = summary_table(wanted.summary_table, runs, first_run)
+        if wanted.summary_dir is None:
+            out.summary_rows = table
+        else:
+            with _part_writer(wanted.summary_dir, index, wanted.summary_table) as writer:
+                writer.write(table)
+                entry = writer.close()
+            out.files["summary"] = {**entry, "first_run": first_run, "runs": runs.n_runs}
+    if wanted.rolling_out:
+        _roll_out_part(prim, sweep, runs, rolled, wanted, out, index)
     return out
+
+
+def _roll_out_part(prim, sweep, runs, rolled, wanted: Wanted, out: Part, index: int) -> None:
+    import io
+
+    from dmpctl.io.parquet import runs_table
+    from dmpctl.io.trajcsv import write_runs_csv
+
+    text = io.StringIO() if wanted.csv else None
+    kept = [] if wanted.arrays else None
+    spec = wanted.runs_table
+    tables: list = []
+    with contextlib.ExitStack() as stack:
+        writer = None
+        if spec is not None and wanted.runs_dir is not None:
+            writer = stack.enter_context(_part_writer(wanted.runs_dir, index, spec))
+        for lo, b in batches(prim, sweep, runs, rolled):
+            run0 = out.first_run + lo
+            if text is not None:
+                write_runs_csv(text, b.traj, run0, wanted.arrow_csv)
+            if kept is not None:
+                kept.append((run0, b))
+            if spec is not None:
+                table = runs_table(spec, b.traj, run0)
+                writer.write(table) if writer is not None else tables.append(table)
+        if writer is not None:
+            out.files["runs"] = {**writer.close(), "first_run": out.first_run, "runs": out.n_runs}
+    out.csv = None if text is None else text.getvalue()
+    out.batches = kept
+    out.runs = runs if wanted.arrays else None
+    if spec is not None and writer is None:
+        import pyarrow as pa
+
+        out.runs_rows = pa.concat_tables(tables)
+
+
+def _part_writer(folder: str, index: int, spec: TableSpec):
+    from dmpctl.io.parquet import open_table, part_name
+
+    return open_table(os.path.join(folder, part_name(index)), spec)
 
 
 def _first_break(prim: Primitive, sweep: Sweep, runs: Runs, first_run: int) -> str:
@@ -287,25 +353,52 @@ def _first_break(prim: Primitive, sweep: Sweep, runs: Runs, first_run: int) -> s
     return f"run {first_run + i}: {describe(run_breaks(prim.point_names, sweep.limits, *args))}"
 
 
-#: ``Outputs.summary`` for standard output.
-STDOUT = "-"
-
 # -- the job ----------------------------------------------------------------------------------
 
 
 @dataclass(frozen=True)
 class Outputs:
-    """Where a job writes: ``summary`` (a CSV path or ``-``), ``trajectories`` (``.csv``
-    long format or ``.h5`` arrays, ``format`` says which), ``rrd`` (every run's path)."""
+    """Where a job writes.
+
+    summary : the per-run summary's path (``-``: standard output, CSV), as ``summary_format``
+    trajectories : every run's samples, as ``format``
+    format, summary_format : ``csv`` (long format), ``h5`` (arrays, trajectories only),
+        ``parquet`` (one file), ``parts`` (a folder of Parquet parts the tasks write)
+    rrd : every run's path, as a Rerun recording
+    """
 
     summary: str | None = None
     trajectories: str | None = None
     format: str | None = None
     rrd: str | None = None
+    summary_format: str = "csv"
 
     @property
     def writing_runs(self) -> bool:
         return bool(self.trajectories or self.rrd)
+
+    def wanted(self, prim: Primitive, name: str, columns: tuple[str, ...]) -> Wanted:
+        """What each task computes, returns or writes (``columns``: the summary's extra ones)."""
+        from dmpctl.io.parquet import primitive_metadata
+        from dmpctl.io.trajcsv import trajectory_header
+
+        summary_pq = self.summary is not None and self.summary_format in ("parquet", "parts")
+        runs_pq = self.format in ("parquet", "parts")
+        meta = primitive_metadata(name, prim) if summary_pq or runs_pq else {}
+        tables = {}
+        if summary_pq:
+            tables["summary_table"] = TableSpec.of("summary", summary_header(prim, columns), meta)
+        if runs_pq:
+            header = ["run", *trajectory_header(prim.names)]
+            tables["runs_table"] = TableSpec.of("runs", header, meta)
+        return Wanted(
+            summary=self.summary is not None and self.summary_format == "csv",
+            csv=self.format == "csv",
+            arrays=self.format == "h5" or bool(self.rrd),
+            summary_dir=self.summary if self.summary_format == "parts" else None,
+            runs_dir=self.trajectories if self.format == "parts" else None,
+            **tables,
+        )
 
 
 def generalize(
@@ -324,36 +417,25 @@ def generalize(
     ``runner`` (default: in this process) runs parts of ``part_size`` runs
     (default: :func:`dmpctl.parallel.runners.runs_per_task`); ``on_break`` is told the
     first broken run's first broken limit, in words (``run 3: panda_joint4 upper
-    position limit -0.0698: 0.12``).
+    position limit -0.0698: 0.12``). A folder output's parts are written by the
+    tasks, its manifest here once every part is done.
     """
-    from dmpctl.parallel.runners import SerialRunner, chunks, counting_progress, runs_per_task
+    from dmpctl.parallel.runners import SerialRunner, chunks, counting_progress
 
     runner = runner or SerialRunner()
-    R = sweep.n_runs
     if part_size is None:
-        step = prim.dt if sweep.dt is None else sweep.dt
-        if sweep.durations is None:  # the kind's own timing (a rhythmic one's cycles too)
-            longest = prim.movement_duration(RolloutRequest(options=sweep.options))
-        else:
-            longest = float(np.max(sweep.durations))
-        samples = int(round(longest / step)) + 1
-        if outputs.format == "h5" or outputs.rrd:  # these keep every run until the end
-            from dmpctl.core.caps import check_job
-
-            check_job(R, samples, prim.n_dims)
-        part_size = runs_per_task(
-            R, runner.nthreads, samples_per_run=samples, writing=outputs.writing_runs
-        )
+        part_size = _part_size(prim, sweep, outputs, runner.nthreads)
     elif part_size < 1:
         raise UsageError(f"part size must be at least 1, got {part_size}")
-    bounds = chunks(R, part_size)
-    wanted = Wanted(
-        summary=outputs.summary is not None,
-        csv=outputs.format == "csv",
-        arrays=outputs.format == "h5" or bool(outputs.rrd),
+    bounds = chunks(sweep.n_runs, part_size)
+    columns = summary_columns(prim, sweep) if outputs.summary is not None else ()
+    wanted = replace(
+        outputs.wanted(prim, name, columns), arrow_csv=_arrow_csv(prim, sweep, outputs)
     )
     mapping = prim.to_mapping()
-    tasks = ((prim.kind, mapping, sweep.part(lo, hi), lo, wanted) for lo, hi in bounds)
+    tasks = (
+        (prim.kind, mapping, sweep.part(lo, hi), lo, wanted, k) for k, (lo, hi) in enumerate(bounds)
+    )
 
     def describe(k: int) -> str:
         return f"runs {bounds[k][0]}-{bounds[k][1] - 1}"
@@ -362,7 +444,47 @@ def generalize(
     parts = (
         p for _, p in runner.map(run_part, tasks, ordered=True, on_done=on_done, describe=describe)
     )
-    return _write(prim, name, sweep, outputs, parts, on_break)
+    return _write(prim, name, sweep, outputs, (columns, wanted), parts, on_break)
+
+
+def _samples_per_run(prim: Primitive, sweep: Sweep) -> int:
+    """The samples of the longest run of ``sweep``."""
+    step = prim.dt if sweep.dt is None else sweep.dt
+    if sweep.durations is None:  # the kind's own timing (a rhythmic one's cycles too)
+        longest = prim.movement_duration(RolloutRequest(options=sweep.options))
+    else:
+        longest = float(np.max(sweep.durations))
+    return int(round(longest / step)) + 1
+
+
+def _arrow_csv(prim: Primitive, sweep: Sweep, outputs: Outputs) -> bool:
+    """Whether the job's CSV is large enough for Arrow's formatter (decided once per job)."""
+    from dmpctl.io.trajcsv import use_arrow
+
+    values = sweep.n_runs * (4 * len(prim.point_names) + 3)  # the summary's, about
+    if outputs.format == "csv":
+        values += sweep.n_runs * _samples_per_run(prim, sweep) * (1 + 3 * prim.n_dims)
+    return use_arrow(values)
+
+
+def _part_size(prim: Primitive, sweep: Sweep, outputs: Outputs, nthreads: int) -> int:
+    """Runs per task by default: bounded by the samples a task returns (or writes)."""
+    from dmpctl.parallel.runners import PART_SAMPLES_PER_TASK, SAMPLES_PER_TASK, runs_per_task
+
+    samples = _samples_per_run(prim, sweep)
+    if outputs.format == "h5" or outputs.rrd:  # these keep every run until the end
+        from dmpctl.core.caps import check_job
+
+        check_job(sweep.n_runs, samples, prim.n_dims)
+    # a task that writes its own part returns nothing big: only its memory bounds it
+    own = outputs.format == "parts" and not outputs.rrd
+    return runs_per_task(
+        sweep.n_runs,
+        nthreads,
+        samples_per_run=samples,
+        writing=outputs.writing_runs,
+        samples_per_task=PART_SAMPLES_PER_TASK if own else SAMPLES_PER_TASK,
+    )
 
 
 def summary_columns(prim: Primitive, sweep: Sweep) -> tuple[str, ...]:
@@ -370,90 +492,27 @@ def summary_columns(prim: Primitive, sweep: Sweep) -> tuple[str, ...]:
     return tuple(summarize(prim, sweep.part(0, 1)).extra)
 
 
-def _write(prim: Primitive, name: str, sweep: Sweep, outputs: Outputs, parts, on_break) -> int:
+def _write(
+    prim: Primitive, name: str, sweep: Sweep, outputs: Outputs, plan, parts, on_break
+) -> int:
     """Write the parts, in run order, to ``outputs``; the number of runs that broke a limit.
 
-    The summary's header goes out before the first part is computed, and on stdout
+    ``plan``: the summary's extra columns and the tasks' :class:`Wanted`. The
+    summary's header goes out before the first part is computed, and on stdout
     each part's rows as soon as it is done (``| head -1`` does not wait for the job).
     """
-    from dmpctl.io.writers import atomic_output
+    from dmpctl.jobs.sinks import Sinks
 
+    columns, wanted = plan
     broken = 0
-    paths: list | None = [] if outputs.rrd else None
     with contextlib.ExitStack() as stack:
-        summary_fh = csv_fh = h5 = None
-        if outputs.summary is not None:
-            columns = summary_columns(prim, sweep)
-            summary_fh = stack.enter_context(atomic_output(outputs.summary))
-            summary_fh.write(",".join(summary_header(prim, columns)) + "\n")
-            streaming = outputs.summary == STDOUT
-        if outputs.format == "csv":
-            from dmpctl.io.trajcsv import trajectory_header
-
-            csv_fh = stack.enter_context(atomic_output(outputs.trajectories))
-            csv_fh.write(",".join(["run"] + trajectory_header(prim.names)) + "\n")
-        elif outputs.format == "h5":
-            from dmpctl.io.batch_h5 import BatchH5Writer
-
-            h5 = BatchH5Writer(
-                outputs.trajectories, sweep.n_runs, prim.names, name, prim.point_names
-            )
+        sinks = Sinks.open(stack, prim, name, sweep, outputs, plan)
         for part in parts:
-            if summary_fh is not None:
-                if part.columns != columns:
-                    raise DmpctlError(f"runs {part.first_run}-: summary columns {part.columns}")
-                summary_fh.write(part.summary)
-                if streaming:
-                    summary_fh.flush()
-            if csv_fh is not None:
-                csv_fh.write(part.csv)
-            if part.batches is not None:
-                _keep(part, h5, paths)
+            if outputs.summary is not None and part.columns != columns:
+                raise DmpctlError(f"runs {part.first_run}-: summary columns {part.columns}")
+            sinks.add(part)
             if part.first_break is not None and not broken and on_break is not None:
                 on_break(part.first_break)
             broken += part.broken
-        if h5 is not None:
-            h5.close()
-        if outputs.rrd:
-            _write_rrd(outputs.rrd, paths, sweep.avoid, sweep.arm)
+        sinks.finish(outputs, wanted, sweep)
     return broken
-
-
-def _keep(part: Part, h5, paths: list | None) -> None:
-    runs = part.runs
-    for run0, b in part.batches:
-        for k in range(b.n_runs):
-            run = run0 + k
-            j = run - part.first_run
-            if h5 is not None:
-                tr = b.traj
-                h5.add(
-                    run,
-                    tr.t,
-                    tr.x[k],
-                    tr.v[k],
-                    tr.a[k],
-                    runs.start[j],
-                    runs.goal[j],
-                    float(runs.duration[j]),
-                )
-            if paths is not None:
-                pose = None if b.orientation is None else (b.path.x[k], b.orientation[k])
-                paths.append((b.path.run(k), pose))
-
-
-def _write_rrd(path: str, paths: list, avoid: Avoidance | None, arm) -> None:
-    from dmpctl.viz.rerun_log import write_rrd
-
-    poses = [p for _, p in paths] if paths and paths[0][1] is not None else None
-    obstacles = None if avoid is None else avoid.obstacles
-    note = write_rrd(
-        path,
-        [tr for tr, _ in paths],
-        poses=poses,
-        obstacles=None if obstacles is None else obstacles.centers,
-        obstacle_radii=None if obstacles is None else obstacles.radii,
-        robot=None if arm is None else (arm, [tr for tr, _ in paths]),
-    )
-    if note is not None:
-        warnings.warn(f"the recording holds {note}", DmpctlWarning, stacklevel=2)
