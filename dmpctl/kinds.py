@@ -21,6 +21,7 @@ PACKAGES = {
     "discrete": "dmpctl.core.discrete",
     "cartesian": "dmpctl.core.cartesian",
     "rhythmic": "dmpctl.core.rhythmic",
+    "parameterized": "dmpctl.core.parameterized",
 }
 NAMES = tuple(PACKAGES)
 DEFAULT = "discrete"

@@ -185,13 +185,28 @@ def learned(
     ``options`` replaces ``opts.record_options()`` in the provenance (callers
     that add options of their own, such as segmentation).
     """
+    options = opts.record_options() if options is None else options
+    prim = fit(demos, opts)
+    return as_learned(name, prim, demos, options, tags=tags, created=created, extra_meta=extra_meta)
+
+
+def as_learned(
+    name: str,
+    prim,
+    demos: Sequence[Demo],
+    options: Mapping[str, Any],
+    *,
+    tags=(),
+    created="",
+    extra_meta: Mapping[str, Any] | None = None,
+) -> Learned:
+    """Measure and wrap the primitive ``prim`` learned from ``demos`` with ``options``."""
     from dmpctl.catalog import provenance, record_from_primitive
 
-    prim = fit(demos, opts)
     with overflow_as_error(name):
         quality = fit_quality(prim, demos)
     meta = {
-        "provenance": provenance(demos, opts.record_options() if options is None else options),
+        "provenance": provenance(demos, options),
         "fit": quality,
         "tags": list(tags),
         "created": created,
@@ -207,14 +222,14 @@ def learned(
         "rmse": quality["rmse"],
         "max_error": quality["max_error"],
         "demos": len(demos),
-        **{k: v for k, v in listing.items() if k != "duration"},
+        **{k: v for k, v in listing.items() if k not in ("duration", "demos")},
         **{k: v for k, v in quality.items() if k.endswith("rmse") and k != "rmse"},
     }
     record = record_from_primitive(prim, meta=meta)
     from dmpctl.storage import default_index
 
-    index = {**default_index(record), **listing}
-    return Learned(name, prim, record, report, index)
+    index = {**default_index(record), "n_dims": prim.n_dims, "n_kernels": prim.n_kernels}
+    return Learned(name, prim, record, report, {**index, **listing})
 
 
 def learn_file(path: str, name: str, opts: LearnOptions, tags=(), created="") -> Learned:

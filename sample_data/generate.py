@@ -328,6 +328,61 @@ def make_noisy(out: str) -> None:
     )
 
 
+#: Shelf heights (m) of the repeated reaches, one demonstration each.
+SHELF_HEIGHTS = (0.15, 0.23, 0.31, 0.39, 0.47, 0.55, 0.63, 0.71)
+SHELF_START = np.array([0.30, -0.05, 0.10])
+SHELF_EDGE_X = 0.52  # the shelf's front edge, which the hand passes above
+
+
+def shelf_reach(h: float, rng: np.random.Generator, rate: int = RATE):
+    """A reach from the table onto a shelf at height ``h`` (m), as a person makes it.
+
+    The hand clears the shelf's front edge by 4 cm on the lowest shelf and by up
+    to 12 cm on the highest (it cannot be seen from below); the higher the shelf,
+    the more it rises first, close to the body, before it goes forward, the later
+    the arc peaks and the longer the reach takes. Via points jitter by 1 mm, the
+    duration by 20 ms. Returns ``t`` (n,) and ``y`` (n, 3): x forward, y left, z up.
+    """
+    r = (h - SHELF_HEIGHTS[0]) / (SHELF_HEIGHTS[-1] - SHELF_HEIGHTS[0])
+    goal = np.array([0.64, 0.02, h + 0.03])
+    top = h + 0.03 + 0.04 + 0.08 * r
+    z0 = SHELF_START[2]
+    via = np.array(
+        [
+            SHELF_START,
+            [0.37 - 0.05 * r, -0.03, z0 + (0.35 + 0.35 * r) * (top - z0)],
+            [SHELF_EDGE_X, 0.00, top],
+            goal,
+        ]
+    )
+    via[1:3] += rng.normal(0, 0.001, (2, 3))
+    s_via = [0.0, 0.35, 0.62 + 0.12 * r, 1.0]
+    path = CubicSpline(s_via, via, axis=0, bc_type="clamped")
+    duration = round(1.4 + 1.0 * r + rng.normal(0, 0.02), 2)
+    n = round(duration * rate)
+    t = np.arange(n + 1) / rate
+    return t, path(minjerk(t / duration))
+
+
+def make_shelf(out: str) -> list[str]:
+    """``shelf/reach_<k>.csv``: one reach per shelf height (:func:`shelf_reach`)."""
+    os.makedirs(os.path.join(out, "shelf"), exist_ok=True)
+    rng = rng_for(7)
+    files = []
+    for k, h in enumerate(SHELF_HEIGHTS, start=1):
+        t, y = shelf_reach(h, rng)
+        name = os.path.join("shelf", f"reach_{k}.csv")
+        write_csv(
+            os.path.join(out, name),
+            ["t", "x", "y", "z"],
+            [t, *(quant(y[:, d]) for d in range(3))],
+            f"reach from the table onto a shelf at height {h:.2f} m, demonstration {k}: "
+            "hand x (forward), y (left), z (up) in m; t in s",
+        )
+        files.append(name)
+    return files
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=os.path.dirname(os.path.abspath(__file__)))
@@ -339,6 +394,7 @@ def main(argv=None) -> None:
     make_wiping(args.out)
     make_pour(args.out)
     make_noisy(args.out)
+    make_shelf(args.out)
 
 
 if __name__ == "__main__":

@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1] / "dmpctl"
-KIND_NAMES = ("discrete", "rhythmic", "cartesian")
+KIND_NAMES = ("discrete", "rhythmic", "cartesian", "parameterized")
 
 
 def _module_name(path: Path) -> str:

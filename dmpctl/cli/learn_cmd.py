@@ -214,6 +214,32 @@ def learn_each_files(
     show_default=True,
     help="...for at least this many seconds (--segment auto).",
 )
+@click.option(
+    "--parameterized",
+    is_flag=True,
+    help="With --name: one DMP per demonstration, kept as one primitive parameterized by "
+    "each demonstration's query (Ude et al. 2010); rollouts to a new query regress weights, "
+    "duration, start and goal from them.",
+)
+@click.option(
+    "--query",
+    "query_dims",
+    metavar="DIM[,DIM...]",
+    help="--parameterized: the goal's dimensions that are the query [default: all].",
+)
+@click.option(
+    "--query-file",
+    type=click.Path(dir_okay=False),
+    help="--parameterized: a CSV of task parameters, a header of names and one row per "
+    "demonstration (in the order they are read), as the query instead of the goal.",
+)
+@click.option(
+    "--query-regression",
+    type=click.Choice(["gp", "lwr"]),
+    default="gp",
+    show_default=True,
+    help="--parameterized: Gaussian process regression or locally weighted regression.",
+)
 @click.option("--replace", is_flag=True, help="Replace primitives that already exist.")
 @cluster_options(f"--each on Dask: files per task [default: auto, at most {FILES_PER_TASK}].")
 @click.option(
@@ -246,6 +272,10 @@ def learn(
     segment,
     rest_speed,
     rest_time,
+    parameterized,
+    query_dims,
+    query_file,
+    query_regression,
     replace,
     workers,
     scheduler,
@@ -275,6 +305,7 @@ def learn(
       dmpctl learn sample_data/pour.csv --segment auto --name pour
       dmpctl learn sample_data/pour.csv --segment at=2.3,4.7 --name pour3
       dmpctl learn --each demos/*.mcap --workers 8 --keep-going
+      dmpctl learn sample_data/shelf/*.csv --name shelf_reach --parameterized --query z
 
     \b
     --each with --workers N (a local Dask cluster) or --scheduler ADDRESS
@@ -315,6 +346,7 @@ def learn(
         take=parse_take(take),
         read=read_options(kw),
     )
+    spec = _query_spec(parameterized, query_dims, query_file, query_regression, each, segment)
     if each:
         names = [Path(p).stem for p in demos]
         if "-" in demos:
@@ -338,7 +370,12 @@ def learn(
     pooled = read_files(demos, opts, progress.update)
     progress.close()
     created = created_timestamp()
-    if seg_spec is None:
+    if spec is not None:
+        from dmpctl.learn_parameterized import learned_parameterized
+
+        items = [learned_parameterized(name, pooled, opts, spec, tags=tags, created=created)]
+        segmented = None
+    elif seg_spec is None:
         items = [learned(name, pooled, opts, tags=tags, created=created)]
         segmented = None
     else:
@@ -358,6 +395,22 @@ def learn(
         )
         items = segmented.items
     _store(items, segmented, name, replace, as_json, library_path)
+
+
+def _query_spec(parameterized, dims, path, method, each, segment):
+    """The query of ``--parameterized`` (None without it); its options without it are refused."""
+    if not parameterized:
+        if dims is not None or path is not None or on_command_line("query_regression"):
+            raise UsageError("--query, --query-file and --query-regression go with --parameterized")
+        return None
+    if each or segment is not None:
+        raise UsageError("--parameterized needs --name NAME, not --each or --segment")
+    if dims is not None and path is not None:
+        raise UsageError("give --query or --query-file, not both")
+    from dmpctl.learn_parameterized import QuerySpec
+
+    names = None if dims is None else tuple(d.strip() for d in dims.split(",") if d.strip())
+    return QuerySpec(dims=names, file=path, method=method)
 
 
 def _store(items, segmented, name, replace, as_json, library_path) -> None:

@@ -24,11 +24,11 @@ def flag(name: str) -> str:
 
 def _kind_option(kinds_of: Sequence[str], opt) -> click.Option:
     label = "/".join(k.capitalize() for k in kinds_of)
-    metavar = {"quaternion": "W,X,Y,Z", "floats": "A[,A...]"}.get(opt.type)
+    metavar = {"quaternion": "W,X,Y,Z", "floats": "A[,A...]", "query": "K=V[,K=V...]"}.get(opt.type)
     kw: dict[str, Any] = {"help": f"{label}: {opt.help}.", "metavar": metavar}
     if opt.type == "float":
         kw["type"] = float
-    elif opt.type == "vector":
+    elif opt.type in ("vector", "query"):
         kw["multiple"] = True
     return click.option(flag(opt.name), opt.name, **kw)
 
@@ -84,6 +84,8 @@ def _option_value(prim, opt, text) -> Any:
         return text
     if opt.type == "vector":
         return parse_vector(text, prim.point_names, prim.goal, what)
+    if opt.type == "query":
+        return parse_vector(text, prim.query_names, prim.query, what)
     values = parse_floats(text, what)
     if opt.type == "quaternion" and len(values) != 4:
         raise UsageError(f"{what}: expected 4 values (w, x, y, z), got {len(values)}")

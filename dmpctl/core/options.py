@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 #: The types a rollout option can have.
-OPTION_TYPES = ("float", "floats", "vector", "quaternion")
+OPTION_TYPES = ("float", "floats", "vector", "quaternion", "query")
 
 
 @dataclass(frozen=True)
@@ -19,7 +19,8 @@ class RolloutOption:
 
     ``type`` is one of ``float`` (a number), ``floats`` (one value or one per
     point dimension), ``vector`` (a point, like a goal) or ``quaternion``
-    (w, x, y, z). ``help`` says what it does, without option syntax.
+    (w, x, y, z) or ``query`` (a task query: values in the primitive's
+    ``query_names``, defaults its ``query``). ``help`` says what it does, without option syntax.
     """
 
     name: str

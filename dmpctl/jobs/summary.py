@@ -113,7 +113,11 @@ def fill_peaks(runs: Runs, sel: np.ndarray, got: Mapping[str, np.ndarray]) -> No
 
 
 def fill_runs(runs: Runs, sel: np.ndarray, b: BatchRollout, clearance=None) -> None:
-    """Rows ``sel`` of ``runs`` from the batch ``b`` (one run per row of ``sel``)."""
+    """Rows ``sel`` of ``runs`` from the batch ``b`` (one run per row of ``sel``).
+
+    A batch whose runs last differently (a parameterized primitive's, by their
+    queries) gives each run's duration as ``info["movement_duration"]``.
+    """
     path = b.path
     runs.start[sel] = path.x[:, 0]
     runs.peak_vel[sel] = peak(np.abs(path.v), axis=1)
@@ -123,6 +127,8 @@ def fill_runs(runs: Runs, sel: np.ndarray, b: BatchRollout, clearance=None) -> N
     else:
         runs.final_error[sel] = np.abs(path.x[:, -1] - b.goals).max(axis=1)
     columns = dict(b.info)
+    if "movement_duration" in columns:  # a kind whose runs' durations differ by goal
+        runs.duration[sel] = columns.pop("movement_duration")
     if clearance is not None:
         columns["min_clearance"] = clearance
     for key, values in columns.items():
