@@ -4,7 +4,7 @@ SOURCE_DATE_EPOCH ?= 1765584000
 export SOURCE_DATE_EPOCH
 DMPCTL ?= dmpctl
 LIB ?= library/primitives.h5
-SAMPLES := $(wildcard sample_data/*.csv sample_data/*.mcap sample_data/strokes/*.csv)
+SAMPLES := $(wildcard sample_data/*.csv sample_data/*.mcap sample_data/strokes/*.csv sample_data/shelf/*.csv)
 
 .PHONY: library test lint
 
@@ -20,6 +20,7 @@ $(LIB): $(SAMPLES) Makefile
 	$(DMPCTL) learn --library $@.new sample_data/wiping.csv --kind rhythmic --name wiping --tag rhythmic
 	$(DMPCTL) learn --library $@.new sample_data/ee_pose_ros2.mcap --name ee_pose --tag pose
 	$(DMPCTL) learn --library $@.new sample_data/noisy_reach.csv --name noisy_reach --dt 0.01 --smooth 15 --tag tracker
+	$(DMPCTL) learn --library $@.new sample_data/shelf/reach_*.csv --name shelf_reach --parameterized --query z --tag reach
 	mv $@.new $@ && rm -f $@.new.lock
 
 test:

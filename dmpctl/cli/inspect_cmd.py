@@ -170,8 +170,8 @@ def describe_primitive(lib, name: str) -> dict:
     m = prim.to_mapping()
     info = {"name": name, "kind": record.kind}
     for key, value in m.items():
-        if key == "weights":
-            info["weights_shape"] = list(value.shape)
+        if key == "weights" or key.endswith("_weights"):  # a parameterized one's: dmp_weights
+            info[f"{key}_shape"] = list(value.shape)
             continue
         info[key] = value.tolist() if hasattr(value, "tolist") else value
     info.update({k: v for k, v in record.meta.items()})
@@ -181,7 +181,7 @@ def describe_primitive(lib, name: str) -> dict:
 def show_primitive(info: dict) -> None:
     skip = {"centers", "widths", "provenance"}
     for key, value in info.items():
-        if key in skip:
+        if key in skip or key.endswith(("_centers", "_widths")):
             continue
         click.echo(f"{key + ':':16s}{_shown(value)}")
     prov = info.get("provenance") or {}

@@ -63,6 +63,7 @@ class Prediction:
 
     weights (n, n_kernels, n_dims); tau, std, nearest (n,); x0, goal, v0 (n, n_dims);
     outside (n,) bool: some query dimension lies outside the demonstrated range.
+    (``std`` is NaN for a regression without variance: locally weighted.)
     """
 
     weights: np.ndarray
@@ -77,7 +78,7 @@ class Prediction:
     def info(self, i: int) -> dict[str, Any]:
         return {
             "nearest_demo_distance": float(self.nearest[i]),
-            "predicted_std": float(self.std[i]),
+            "predicted_std": None if np.isnan(self.std[i]) else float(self.std[i]),
             "outside_range": bool(self.outside[i]),
         }
 

@@ -177,9 +177,16 @@ class Posterior:
             std = sqrt(var(u*) - sigma^2 + r^T (H K^-1 H^T)^-1 r) / sqrt(c + sigma^2)
             r   = h(u*) - H K^-1 k(U, u*)
 
-        (locally weighted regression: NaN).
+        (locally weighted regression: NaN). Query by query, so that a query's numbers
+        do not depend on the others asked with it (matrix products of other shapes
+        round otherwise).
         """
-        u = self.data.standardize(np.asarray(queries, dtype=float))
+        q = np.atleast_2d(np.asarray(queries, dtype=float))
+        rows = [self._predict_one(q[i : i + 1]) for i in range(q.shape[0])]
+        return np.vstack([r[0] for r in rows]), np.concatenate([r[1] for r in rows])
+
+    def _predict_one(self, queries: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        u = self.data.standardize(queries)
         mean, std = self.residual_mean(u)
         design = self.data.design(u)
         out = design @ self.data.trend + mean
