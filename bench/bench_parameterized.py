@@ -20,7 +20,8 @@ demonstrations (per normalized time and dimension, min to max), over the extent.
 
 Usage: ``python bench/bench_parameterized.py [--kernels 50] | python bench/section.py
 parameterized "Parameterized primitives: leave-one-out (issue 21)" "python
-bench/bench_parameterized.py"``; ``--markdown`` prints only the README's table.
+bench/bench_parameterized.py --readme"``; ``--readme`` also puts the summary table into
+README.md between ``<!-- parameterized-loo:begin -->`` and ``<!-- parameterized-loo:end -->``.
 """
 
 from __future__ import annotations
@@ -127,15 +128,22 @@ def table(rows: list[dict]) -> str:
     return head + body
 
 
+def write_readme(text: str) -> None:
+    readme = Path(__file__).resolve().parents[1] / "README.md"
+    begin, end = "<!-- parameterized-loo:begin -->", "<!-- parameterized-loo:end -->"
+    doc = readme.read_text()
+    head, rest = doc.split(begin, 1)
+    readme.write_text(head + begin + "\n" + text + end + rest.split(end, 1)[1])
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--kernels", type=int, default=50)
-    ap.add_argument("--markdown", action="store_true", help="only the summary table")
+    ap.add_argument("--readme", action="store_true", help="also write the table into README.md")
     args = ap.parse_args(argv)
     rows = [leave_one_out(s, args.kernels) for s in all_sets()]
-    if args.markdown:
-        print(table(rows), end="")
-        return 0
+    if args.readme:
+        write_readme(table(rows))
     print(f"leave-one-out over 8 demonstrations per set, {args.kernels} kernels per dimension")
     print("RMSE on normalized time against the left-out demonstration (mean over the 8):\n")
     print(table(rows))

@@ -37,7 +37,9 @@ def load_target(lib, target: str):
     from dmpctl.tasks.taskfile import read_task_file
 
     if is_task_file(target):
-        task = read_task_file(target)
+        from dmpctl.tasks.pick import resolve_picks
+
+        task, _ = resolve_picks(lib, read_task_file(target))
         prims = load_primitives(lib, task)
         names = check_steps(task, prims)  # before anything is rolled out
         label = task.name or (

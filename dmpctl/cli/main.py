@@ -157,9 +157,11 @@ def _register() -> None:
         learn_cmd,
         library_cmds,
         rollout_cmd,
+        select_cmd,
     )
 
-    for mod in (learn_cmd, inspect_cmd, rollout_cmd, generalize_cmd, library_cmds, compose_cmd):
+    commands = (learn_cmd, inspect_cmd, rollout_cmd, generalize_cmd, library_cmds, compose_cmd)
+    for mod in (*commands, select_cmd):
         for command in mod.COMMANDS:
             cli.add_command(command)
 

@@ -336,6 +336,12 @@ class Kind:
         ``final_error``, the same bits as rolling every run out, or None when
         the request needs the rollout (``chunk``: runs computed at once).
         Without it, summaries roll out.
+    fit_score : callable(primitive, start, goal) -> dict or None, optional
+        How well the primitive fits a new start (or None) and goal (both
+        ``(n_points,)``), for ranking a library: ``score`` (0: as demonstrated,
+        larger: less known) and entries of the kind's own. Without it
+        (:func:`dmpctl.jobs.select.distance_score`): the distance from the
+        demonstrated start and goal over the movement's extent.
     """
 
     name: str
@@ -344,3 +350,4 @@ class Kind:
     settings: frozenset[str]
     matches: Any = None
     peaks: Any = None
+    fit_score: Any = None

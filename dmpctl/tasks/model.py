@@ -110,7 +110,7 @@ class Step:
     Parameters
     ----------
     primitive : str
-        Name of the primitive in the library.
+        Name of the primitive in the library ("" until ``pick`` is resolved).
     goal : GoalSpec
         Where the step goes (default: the learned goal).
     duration : float, optional
@@ -136,6 +136,10 @@ class Step:
         ...), in the order given. A value is a float (type ``float``, or ``floats``
         given as one number), a tuple of floats (``floats``, ``quaternion``) or,
         for a point (``vector``), a :class:`GoalSpec` of mode ``absolute``.
+    pick : str, optional
+        A tag instead of a primitive: the library's primitive with this tag that
+        fits the step's goal best (:func:`dmpctl.tasks.pick.resolve_picks`, when
+        the task is composed).
     """
 
     primitive: str
@@ -147,6 +151,7 @@ class Step:
     obstacles: tuple[tuple[float, ...], ...] = ()
     avoidance: str = "park"
     options: tuple[tuple[str, Any], ...] = ()
+    pick: str | None = None
 
     @property
     def goal_key(self) -> str:

@@ -242,8 +242,11 @@ def _plan(task: Task, i: int, prims: Mapping[str, Primitive], couplings) -> _Pla
         options=_options(step, prim),
         couplings=tuple(terms),
     )
+    # an absolute goal is known before the hand-over (a parameterized primitive's timing
+    # depends on it); the request's goal is set again when the step is rolled out
+    goal = _goal(step, prim, None) if step.goal.mode == "absolute" else None
     with _located(where):
-        duration = float(prim.movement_duration(request))
+        duration = float(prim.movement_duration(replace(request, goal=goal)))
     return _Plan(prim, request, duration)
 
 

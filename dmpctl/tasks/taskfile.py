@@ -10,7 +10,8 @@ The schema (``docs/compose.md``)::
                                 # (the first primitive's columns: a pose x, y, z, qw, qx, qy, qz)
 
     [[step]]
-    primitive = "pour.1"        # required
+    primitive = "pour.1"        # required: a name, or the best fit to the goal of a tag:
+    # primitive = { tag = "reach", pick = "nearest" }   (dmpctl.tasks.pick)
     goal = [0.3, 0.1, ...]      # absolute, every dimension in order, or
     # goal = {panda_joint1 = 0.3}   some dimensions (the others: the learned goal), or
     # relative = {panda_joint7 = 1.9}   offsets from where the step starts
@@ -58,6 +59,7 @@ STEP_KEYS = (
     "avoidance",
 )
 AVOIDANCE = ("park", "steering")
+PICK_KEYS = ("tag", "pick")
 TOP_KEYS = ("task", "step")
 
 
@@ -127,19 +129,35 @@ def parse_task(text: str, source: str = "") -> Task:
     return Task(steps=steps, name=name, blend=blend, dt=dt, start=start, source=source)
 
 
-def _step(raw: dict[str, Any], pre: str) -> Step:
-    _unknown(raw, STEP_KEYS + tuple(option_types()), f"{pre}unknown key")
-    prim = raw.get("primitive")
+def _primitive(prim: Any, pre: str) -> tuple[str, str | None]:
+    """``(name, None)`` of a primitive's name, ``("", tag)`` of ``{tag = T, pick = "nearest"}``."""
     if prim is None:
         raise DataError(f"{pre}'primitive' is missing (the name of a primitive in the library)")
+    if isinstance(prim, dict):
+        _unknown(prim, PICK_KEYS, f"{pre}primitive: unknown key")
+        tag, how = prim.get("tag"), prim.get("pick", "nearest")
+        if not isinstance(tag, str) or not tag:
+            raise DataError(f"{pre}primitive: tag must be a string, got {_show(tag)}")
+        if how != "nearest":
+            raise DataError(f"{pre}primitive: pick must be 'nearest', got {_show(how)}")
+        return "", tag
     if not isinstance(prim, str):
-        raise DataError(f"{pre}primitive must be a string, got {_show(prim)}")
+        raise DataError(
+            f'{pre}primitive must be a string or a table {{tag = ..., pick = "nearest"}}, '
+            f"got {_show(prim)}"
+        )
     from dmpctl.storage.names import check_name
 
     try:
         check_name(prim, DataError)
     except DataError as e:
         raise DataError(f"{pre}{e}") from None
+    return prim, None
+
+
+def _step(raw: dict[str, Any], pre: str) -> Step:
+    _unknown(raw, STEP_KEYS + tuple(option_types()), f"{pre}unknown key")
+    prim, pick = _primitive(raw.get("primitive"), pre)
     if "goal" in raw and "relative" in raw:
         raise DataError(f"{pre}give 'goal' (absolute) or 'relative' (offsets), not both")
     if "goal" in raw:
@@ -165,7 +183,10 @@ def _step(raw: dict[str, Any], pre: str) -> Step:
         )
     types = option_types()
     options = tuple((k, _option(types[k], v, f"{pre}{k}")) for k, v in raw.items() if k in types)
+    if pick is not None and goal.mode != "absolute":
+        raise DataError(f"{pre}a primitive picked by tag needs the step's goal")
     return Step(
+        pick=pick,
         primitive=prim,
         goal=goal,
         duration=duration,

@@ -20,6 +20,20 @@ def learn_kind(demos, settings) -> ParameterizedDMP:
     )
 
 
+def fit_score(prim: ParameterizedDMP, start, goal) -> dict:
+    """The regression's predicted std at the goal's query (LWR: the distance to the nearest
+    demonstration over the demonstrated queries' spread); the start is the rollout's."""
+    import numpy as np
+
+    p = prim.predict(prim.queries_of(np.asarray(goal, dtype=float)[None], {}))
+    info = p.info(0)
+    spread = float(np.linalg.norm(prim.queries.std(axis=0)))
+    score = info["predicted_std"]
+    if score is None:
+        score = info["nearest_demo_distance"] / spread
+    return {"score": float(score), **info}
+
+
 KIND = Kind(
     name="parameterized",
     primitive=ParameterizedDMP,
@@ -27,4 +41,5 @@ KIND = Kind(
     settings=frozenset(),
     matches=None,
     peaks=None,
+    fit_score=fit_score,
 )
