@@ -27,6 +27,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "sample_data"))
+sys.dont_write_bytecode = True  # no __pycache__ in sample_data/
 import generate  # noqa: E402  (the sample data's generator: the shelf reaches)
 
 RATE = 100

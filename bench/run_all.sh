@@ -13,3 +13,4 @@ $PY bench/bench_kinds.py
 $PY bench/bench_obstacles.py
 $PY bench/bench_placement.py
 $PY bench/bench_parallel.py
+$PY bench/bench_parameterized.py --readme | $PY bench/section.py parameterized "Parameterized primitives: leave-one-out (issue 21)" "$PY bench/bench_parameterized.py --readme"

@@ -36,7 +36,7 @@ def data_files() -> list[Path]:
 
 def test_total_size_is_small():
     files = data_files()
-    assert len(files) == 21
+    assert len(files) == 29  # 8 of them the shelf reaches (issue 21)
     assert sum(p.stat().st_size for p in files) < 5 * 2**20
 
 

@@ -28,8 +28,22 @@ SAMPLES = Path(__file__).resolve().parent.parent / "sample_data"
 SHELF = sorted((SAMPLES / "shelf").glob("reach_*.csv"))
 OPTS = LearnOptions(n_kernels=30)
 
-sys.path.insert(0, str(SAMPLES))
-import generate  # noqa: E402
+
+def _generator():
+    """sample_data/generate.py as a module (no __pycache__ written into sample_data/)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("shelf_generate", SAMPLES / "generate.py")
+    mod = importlib.util.module_from_spec(spec)
+    before, sys.dont_write_bytecode = sys.dont_write_bytecode, True
+    try:
+        spec.loader.exec_module(mod)
+    finally:
+        sys.dont_write_bytecode = before
+    return mod
+
+
+generate = _generator()
 
 
 @pytest.fixture(scope="module")
@@ -52,6 +66,7 @@ def test_the_sample_reaches_change_shape_with_the_shelf(shelf):
     # the arc over the edge rises more than the shelf: the higher the shelf, the more clearance
     clearance = [d.y[:, 2].max() - d.y[-1, 2] for d in shelf]
     assert len(shelf) == 8
+    assert [d.n_steps for d in shelf] == [144, 158, 171, 185, 196, 211, 223, 242]  # README
     assert np.all(np.diff(clearance) > 0.005)
     assert [round(float(d.y[-1, 2]), 2) for d in shelf] == [
         round(h + 0.03, 2) for h in generate.SHELF_HEIGHTS
