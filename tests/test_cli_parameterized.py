@@ -88,6 +88,16 @@ def test_generalize_over_shelves(shelf_lib):
     assert np.all(np.diff(durations) > 0)  # each run its own predicted duration
     assert max(float(row["final_error"]) for row in rows) < 1e-4
     assert [float(row["outside_range"]) for row in rows] == [0.0] * 6
+    assert r.stderr == ""
+    r = run("generalize", "reach", "--library", lib, "--goal-grid", "z=0:1:101", "--summary", "-")
+    assert r.exit_code == 0, r.stderr
+    rows = list(csv.DictReader(io.StringIO(r.stdout)))
+    flagged = sum(float(row["outside_range"]) for row in rows)
+    assert flagged == 44  # z < 0.18 or z > 0.74 (the demonstrated goals)
+    assert r.stderr == (  # once for the job, not per batch
+        "Warning: 44 of 101 runs lie outside the range the primitive was demonstrated for: "
+        "extrapolated (summary column outside_range)\n"
+    )
 
 
 def test_learn_refuses_bad_query_options(shelf_lib, tmp_path):

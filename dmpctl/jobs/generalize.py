@@ -222,6 +222,7 @@ class Part:
     n_runs: int
     broken: int
     columns: tuple[str, ...] = ()  # the summary's extra columns
+    outside: int = 0  # runs flagged outside_range (extrapolated) by their kind
     summary: str | None = None
     csv: str | None = None
     runs: Runs | None = None
@@ -239,7 +240,8 @@ def run_part(kind: str, mapping, sweep: Sweep, first_run: int, wanted: Wanted) -
     prim = kinds.get(kind).primitive.from_mapping(mapping, where="primitive")
     rolled: dict[int, BatchRollout] | None = {} if wanted.csv or wanted.arrays else None
     runs = summarize(prim, sweep, keep=rolled)
-    out = Part(first_run, runs.n_runs, runs.broken, columns=tuple(runs.extra))
+    outside = int(np.count_nonzero(runs.extra.get(OUTSIDE, np.zeros(0)) > 0))
+    out = Part(first_run, runs.n_runs, runs.broken, columns=tuple(runs.extra), outside=outside)
     if wanted.summary:
         from dmpctl.io.trajcsv import summary_rows
 
@@ -264,6 +266,8 @@ def run_part(kind: str, mapping, sweep: Sweep, first_run: int, wanted: Wanted) -
 
 #: ``Outputs.summary`` for standard output.
 STDOUT = "-"
+#: The summary column in which a kind flags runs outside what it was demonstrated for (1.0).
+OUTSIDE = "outside_range"
 
 # -- the job ----------------------------------------------------------------------------------
 
@@ -350,7 +354,7 @@ def _write(prim: Primitive, name: str, sweep: Sweep, outputs: Outputs, parts) ->
     """
     from dmpctl.io.writers import atomic_output
 
-    broken = 0
+    broken = outside = 0
     paths: list | None = [] if outputs.rrd else None
     with contextlib.ExitStack() as stack:
         summary_fh = csv_fh = h5 = None
@@ -382,10 +386,18 @@ def _write(prim: Primitive, name: str, sweep: Sweep, outputs: Outputs, parts) ->
             if part.batches is not None:
                 _keep(part, h5, paths)
             broken += part.broken
+            outside += part.outside
         if h5 is not None:
             h5.close()
         if outputs.rrd:
             _write_rrd(outputs.rrd, paths, sweep.avoid)
+    if outside:
+        warnings.warn(
+            f"{outside} of {sweep.n_runs} runs lie outside the range the primitive was "
+            f"demonstrated for: extrapolated (summary column {OUTSIDE})",
+            DmpctlWarning,
+            stacklevel=2,
+        )
     return broken
 
 

@@ -272,12 +272,12 @@ class ParameterizedDMP:
         """Many queries: one predicted DMP per run, all on one grid (runs rest at their goals).
 
         The grid spans the longest run; ``info`` holds per run ``movement_duration``
-        (seconds), ``nearest_demo_distance``, ``predicted_std`` and ``outside_range``.
+        (seconds), ``nearest_demo_distance``, ``predicted_std`` and ``outside_range``
+        (1.0: extrapolated; the caller warns once for a whole job, not per batch).
         """
         check_options(self, request.options)
         goals = None if request.goals is None else check_batch(request.goals, self.n_dims, "goals")
         p = self.predict(self.queries_of(goals, request.options))
-        self._warn_outside(p)
         n = p.tau.shape[0]
         if goals is None:
             goals = p.goal
