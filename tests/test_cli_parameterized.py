@@ -101,37 +101,23 @@ def test_generalize_over_shelves(shelf_lib):
 
 
 def test_learn_refuses_bad_query_options(shelf_lib, tmp_path):
-    lib, files = shelf_lib
-    r = run("learn", "--library", tmp_path / "x.h5", *files, "--name", "r", "--query", "z")
+    _, files = shelf_lib
+
+    def learn(*args):
+        return run("learn", "--library", tmp_path / "x.h5", *files, "--name", "r", *args)
+
+    r = learn("--query", "z")
     assert r.exit_code == 2
     assert "--query, --query-file and --query-regression go with --parameterized" in r.stderr
-    r = run(
-        "learn",
-        "--library",
-        tmp_path / "x.h5",
-        *files,
-        "--name",
-        "r",
-        "--parameterized",
-        "--query",
-        "w",
-    )
+    r = learn("--parameterized", "--query", "w")
     assert r.exit_code == 2 and "--query: unknown dimension 'w'" in r.stderr
     bad = tmp_path / "params.csv"
     bad.write_text("shelf\n0.1\nhigh\n")
-    r = run(
-        "learn",
-        "--library",
-        tmp_path / "x.h5",
-        *files,
-        "--name",
-        "r",
-        "--parameterized",
-        "--query-file",
-        bad,
-    )
+    r = learn("--parameterized", "--query-file", bad)
     assert r.exit_code == 1
     assert r.stderr == f"Error: {bad}: line 3: not a number in ['high']\n"
+    r = learn("--parameterized", "--each")
+    assert r.exit_code == 2
     assert not (tmp_path / "x.h5").exists()
 
 
