@@ -261,7 +261,8 @@ def test_bad_namespace_and_kind(tmp_path: Path) -> None:
     with pytest.raises(UsageError) as info:
         lib.names("dmp")
     assert (
-        str(info.value) == "unknown kind 'dmp' (known kinds: cartesian, discrete, rhythmic, task)"
+        str(info.value)
+        == "unknown kind 'dmp' (known kinds: cartesian, discrete, parameterized, rhythmic, task)"
     )
     with pytest.raises(UsageError) as info:
         lib.names("task", namespace="primitives")

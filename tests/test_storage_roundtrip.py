@@ -269,7 +269,7 @@ def test_record_refuses_unsupported_values(data: dict, message: str) -> None:
 
 def test_record_refusals_of_kind_and_meta() -> None:
     with pytest.raises(DataError, match=r"^unknown kind 'dmp' \(known kinds: cartesian, "
-                                        r"discrete, rhythmic, task\)$"):  # fmt: skip
+                                        r"discrete, parameterized, rhythmic, task\)$"):  # fmt: skip
         Record("dmp", {}, {})
     with pytest.raises(DataError, match=r"^meta\.fit\.rmse: nan is not allowed"):
         Record("discrete", {}, {"fit": {"rmse": math.nan}})

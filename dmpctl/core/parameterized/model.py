@@ -53,7 +53,7 @@ MAPPING_VERSION = 1
 PER_DEMO = ("weights", "x0", "goal", "v0", "tau")
 #: Where the query comes from: the goal's dimensions, or task parameters named per demo.
 SOURCES = ("goal", "parameters")
-#: A query this far past the demonstrated range (in standardized units) is only warned about.
+#: A query past the demonstrated range by more than this fraction of it is outside it.
 RANGE_TOLERANCE = 1e-9
 
 
@@ -107,10 +107,20 @@ class ParameterizedDMP:
     query_names: tuple[str, ...]
     source: str
     model: GaussianProcess | LocallyWeighted
-    _posterior: Posterior | None = field(default=None, repr=False, compare=False)
+    _posterior: Posterior | None = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         first = self.demos[0]
+        n_q = len(self.query_names)
+        if self.queries.shape != (len(self.demos), n_q):
+            raise DataError(
+                f"queries must have shape ({len(self.demos)}, {n_q}) (one per demonstration), "
+                f"got {self.queries.shape}"
+            )
+        if isinstance(self.model, GaussianProcess) and self.model.length_scales.shape != (n_q,):
+            raise DataError(f"gp_length_scales must have {n_q} entries, one per query dimension")
+        if self.source not in SOURCES:
+            raise DataError(f"unknown query source {self.source!r} (known: {', '.join(SOURCES)})")
         for i, d in enumerate(self.demos[1:], start=2):
             same = d.names == first.names and d.n_kernels == first.n_kernels
             same = same and np.array_equal(d.kernels.centers, first.kernels.centers)

@@ -140,8 +140,8 @@ class Posterior:
 
     data: Standardized
     model: GaussianProcess | LocallyWeighted
-    _factor: tuple | None = field(default=None, repr=False, compare=False)
-    _alpha: np.ndarray | None = field(default=None, repr=False, compare=False)
+    _factor: tuple | None = field(default=None, init=False, repr=False, compare=False)
+    _alpha: np.ndarray | None = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if isinstance(self.model, GaussianProcess):
