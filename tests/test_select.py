@@ -108,6 +108,14 @@ def test_a_task_step_picks_by_tag_when_composed(lib, tmp_path):
     # between the shelves: the parameterized reach; at the top shelf's goal: its own reach
     assert [s["primitive"] for s in out["steps"]] == ["shelf", "high"]
     assert out["final_error"] < 1e-3
+    saved = tmp_path / "saved.h5"
+    import shutil
+
+    shutil.copy(lib, saved)
+    r = run("compose", "--library", saved, task, "--save", "shelves")
+    assert r.exit_code == 0, r.stderr
+    r = run("inspect", "--library", saved, "shelves", "--json")
+    assert json.loads(r.stdout)["primitives"] == ["shelf", "high"]  # the names picked
 
 
 def test_a_pick_needs_an_absolute_goal_and_known_keys(tmp_path):
