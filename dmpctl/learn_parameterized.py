@@ -104,7 +104,8 @@ def fit_gaussian_process(u: np.ndarray, residual: np.ndarray):
     ``C * RBF(l per query dimension) + White``, maximum marginal likelihood (length
     scales from the demonstrations' median spacing up) with
     :data:`RESTARTS` seeded restarts (the same hyperparameters on every run).
-    Returns ``(GaussianProcess, the fitted GaussianProcessRegressor)``.
+    Returns ``(GaussianProcess, the fitted GaussianProcessRegressor)``; the
+    hyperparameters are kept to 6 significant digits.
     """
     from sklearn.gaussian_process import GaussianProcessRegressor
     from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
@@ -124,10 +125,13 @@ def fit_gaussian_process(u: np.ndarray, residual: np.ndarray):
         warnings.simplefilter("ignore")
         gpr.fit(u, residual)
     k = gpr.kernel_
+    # to 6 significant digits: finer than the optimizer's tolerance means, but coarse
+    # enough that a rebuild on another BLAS stores the same values (what is stored is
+    # what predicts: the rollout uses these numbers, not the optimizer's)
     model = GaussianProcess(
-        float(k.k1.k1.constant_value),
-        np.atleast_1d(np.asarray(k.k1.k2.length_scale, dtype=float)),
-        float(k.k2.noise_level),
+        float(f"{k.k1.k1.constant_value:.6g}"),
+        np.array([float(f"{v:.6g}") for v in np.atleast_1d(k.k1.k2.length_scale)]),
+        float(f"{k.k2.noise_level:.6g}"),
     )
     return model, gpr
 

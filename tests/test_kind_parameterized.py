@@ -106,9 +106,11 @@ def test_the_fitted_hyperparameters_are_sklearns(shelf):
     u = np.linspace(-1.5, 1.5, 7)[:, None]
     y = np.column_stack([np.sin(2 * u[:, 0]), np.cos(u[:, 0])]) + rng.normal(0, 0.01, (7, 2))
     model, gpr = fit_gaussian_process(u, y)
-    assert gpr.kernel_.k1.k1.constant_value == model.constant
-    assert gpr.kernel_.k2.noise_level == model.noise
-    assert np.array_equal(np.atleast_1d(gpr.kernel_.k1.k2.length_scale), model.length_scales)
+    assert gpr.kernel_.k1.k1.constant_value == pytest.approx(model.constant, rel=1e-5)
+    assert gpr.kernel_.k2.noise_level == pytest.approx(model.noise, rel=1e-5)
+    ls = np.atleast_1d(gpr.kernel_.k1.k2.length_scale)
+    np.testing.assert_allclose(ls, model.length_scales, rtol=1e-5)
+    assert model.constant == float(f"{model.constant:.6g}")  # stored to 6 digits
     assert model.noise < 0.01  # a smooth function, not noise
 
 
