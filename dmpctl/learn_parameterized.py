@@ -193,8 +193,14 @@ def fit_parameterized(demos: Sequence[Demo], opts: LearnOptions, spec: QuerySpec
         raise UsageError(
             f"a parameterized primitive needs at least 2 demonstrations, got {len(demos)}"
         )
+    from dmpctl.core.discrete.model import DMP
+    from dmpctl.learning import resolve_kind
+
+    kind = resolve_kind(demos, opts)
+    if kind != DMP.kind:
+        raise UsageError(f"parameterized primitives are made of discrete DMPs, not {kind} ones")
     names, queries, source = demo_queries(demos, spec)
-    one = replace(opts, kind="discrete")
+    one = replace(opts, kind=DMP.kind)
     dmps = tuple(fit([d], one) for d in demos)
     data = standardize(queries, outputs_of(dmps), names)
     measured = data.residual @ trajectory_measure(dmps)

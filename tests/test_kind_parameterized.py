@@ -240,3 +240,8 @@ def test_learning_a_parameterized_kind_through_the_registry_is_refused(shelf):
 
     with pytest.raises(UsageError, match="parameterized primitives are learned with"):
         fit(shelf, dataclasses.replace(OPTS, kind="parameterized"))
+
+
+def test_other_kinds_are_refused(shelf):
+    with pytest.raises(UsageError, match="made of discrete DMPs, not rhythmic ones"):
+        fit_parameterized(shelf, dataclasses.replace(OPTS, kind="rhythmic"), QuerySpec())
