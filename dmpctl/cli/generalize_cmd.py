@@ -17,6 +17,7 @@ from dmpctl.cli.options import (
     parse_floats,
 )
 from dmpctl.cli.outputs import STDOUT, guard_outputs
+from dmpctl.cli.robot_options import ROBOT_INPUTS, robot_options
 from dmpctl.cli.rollout_options import check_positive_options, kind_options, kind_values
 from dmpctl.core.defaults import RUNS_PER_TASK
 from dmpctl.errors import LimitsExceeded, UsageError
@@ -146,6 +147,7 @@ def sweep_points(prim, goals_path, goal_grid, starts_path, durations):
 )
 @obstacle_options
 @limit_options
+@robot_options
 @library_option
 @guard_outputs(
     {"output": "-o", "summary_path": "--summary", "rrd": "--rrd"},
@@ -153,6 +155,7 @@ def sweep_points(prim, goals_path, goal_grid, starts_path, durations):
         "goals_path": "the --goals file",
         "starts_path": "the --starts file",
         "obstacle_args.path": "the --obstacles file",
+        **ROBOT_INPUTS,
     },
 )
 def generalize(
@@ -171,6 +174,7 @@ def generalize(
     chunk_size,
     obstacle_args,
     limit_args,
+    robot_args,
     library_path,
     **kind_options,
 ):
@@ -179,7 +183,7 @@ def generalize(
     Runs are numbered duration by duration, goal by goal. Every kind: a
     rhythmic primitive's goals are the centres of its oscillation (its
     anchors), a pose's goals its positions. Exit code 3: some runs broke a
-    --max-vel/--max-acc limit (their within_limits is false).
+    --max-vel/--max-acc limit or one of the robot's (their within_limits is false).
 
     \b
     Examples:
@@ -188,6 +192,13 @@ def generalize(
       dmpctl generalize arm_reach --goals goals.csv --max-vel 1 --fit-limits -o runs.h5
       dmpctl generalize wiping --goal-grid x=0.3:0.5:5 --cycles 4 --summary -
       dmpctl generalize arm_reach --goal-grid panda_joint1=-1:1:1000000 --workers 8 --summary s.csv
+      dmpctl generalize reach --robot panda --goal-grid panda_joint1=-1:1:21 --rrd reach.rrd
+
+    \b
+    With a robot (--robot, or the one learn --robot stored) every joint is
+    checked against its URDF position and velocity limits too, and every
+    summary row gives the end effector's final pose (ee_x ... ee_qz, base
+    frame) and path length.
 
     \b
     With --workers N (a local Dask cluster) or --scheduler ADDRESS the runs
@@ -208,16 +219,19 @@ def generalize(
         raise UsageError("--fit-limits is not available with obstacles")
     prim = load_primitive(library_path, name)
     starts, goals, durs = sweep_points(prim, goals_path, goal_grid, starts_path, durations)
+    arm = robot_args.arm(library_path, name, prim.names)
+    limits = limit_args.limits(prim)
     sweep = Sweep(
         starts=starts,
         goals=goals,
         durations=durs,
-        limits=limit_args.limits(prim),
+        limits=limits if arm is None else arm.limits(limits),
         dt=dt,
         options=kind_values(prim, kind_options),
         fit_limits=limit_args.fit_limits,
         avoid=avoid,
         chunk=chunk,
+        arm=arm,
     )
     outputs = Outputs(
         summary=summary_path or (None if output or rrd == STDOUT else STDOUT),
@@ -225,18 +239,27 @@ def generalize(
         format=kind,
         rrd=rrd,
     )
-    broken = _run(run, prim, name, sweep, outputs, cluster, chunk_size)
+    first: list[str] = []
+    broken = _run(run, prim, name, sweep, outputs, cluster, chunk_size, first.append)
     if broken:
-        raise LimitsExceeded(f"{broken} of {sweep.n_runs} runs break a limit")
+        detail = f" (first: {first[0]})" if first else ""
+        raise LimitsExceeded(f"{broken} of {sweep.n_runs} runs break a limit{detail}")
 
 
-def _run(run, prim, name, sweep, outputs, cluster, chunk_size) -> int:
+def _run(run, prim, name, sweep, outputs, cluster, chunk_size, on_break) -> int:
     from dmpctl.parallel.runners import open_runner
 
     bar = Progress(sweep.n_runs, "rollouts", min_total=1000)
     with open_runner(cluster) as runner:
         broken = run(
-            prim, name, sweep, outputs, runner=runner, part_size=chunk_size, progress=bar.update
+            prim,
+            name,
+            sweep,
+            outputs,
+            runner=runner,
+            part_size=chunk_size,
+            progress=bar.update,
+            on_break=on_break,
         )
     bar.close()
     return broken
