@@ -50,7 +50,8 @@ OPTION_WORDS = (
 #: Library parameters that are options of the same name (``goal_quat`` -> ``--goal-quat``).
 OPTION_PARAMETERS = frozenset(
     "duration cycles anchor goal start v0 amplitude period goal_quat start_quat dt tau "
-    "placement formulation regression tolerance overlap alpha kernels topic max_points".split()
+    "placement formulation regression tolerance overlap alpha kernels topic max_points "
+    "query".split()
 )
 
 
@@ -160,9 +161,11 @@ def _register() -> None:
         learn_cmd,
         library_cmds,
         rollout_cmd,
+        select_cmd,
     )
 
-    for mod in (learn_cmd, inspect_cmd, rollout_cmd, generalize_cmd, library_cmds, compose_cmd):
+    commands = (learn_cmd, inspect_cmd, rollout_cmd, generalize_cmd, library_cmds, compose_cmd)
+    for mod in (*commands, select_cmd):
         for command in mod.COMMANDS:
             cli.add_command(command)
 

@@ -19,6 +19,7 @@ from __future__ import annotations
 import contextlib
 import math
 import os
+import warnings
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any
@@ -27,7 +28,7 @@ import numpy as np
 
 from dmpctl.core.batch import Limits
 from dmpctl.core.primitive import BatchRequest, BatchRollout, Primitive, RolloutRequest
-from dmpctl.errors import DataError, DmpctlError, UsageError
+from dmpctl.errors import DataError, DmpctlError, DmpctlWarning, UsageError
 from dmpctl.io.parquet import TableSpec
 from dmpctl.jobs.avoid import Avoidance
 from dmpctl.jobs.sinks import STDOUT  # noqa: F401  (``Outputs.summary`` for standard output)
@@ -257,6 +258,7 @@ class Part:
     n_runs: int
     broken: int
     columns: tuple[str, ...] = ()  # the summary's extra columns
+    outside: int = 0  # runs flagged outside_range (extrapolated) by their kind
     summary: str | None = None
     csv: str | None = None
     runs: Runs | None = None
@@ -281,7 +283,8 @@ def run_part(
     prim = kinds.get(kind).primitive.from_mapping(mapping, where="primitive")
     rolled: dict[int, BatchRollout] | None = {} if wanted.rolling_out else None
     runs = summarize(prim, sweep, keep=rolled)
-    out = Part(first_run, runs.n_runs, runs.broken, columns=tuple(runs.extra))
+    outside = int(np.count_nonzero(runs.extra.get(OUTSIDE, np.zeros(0)) > 0))
+    out = Part(first_run, runs.n_runs, runs.broken, columns=tuple(runs.extra), outside=outside)
     if runs.broken:
         out.first_break = _first_break(prim, sweep, runs, first_run)
     if wanted.summary:
@@ -352,6 +355,9 @@ def _first_break(prim: Primitive, sweep: Sweep, runs: Runs, first_run: int) -> s
     args = (runs.peak_vel[i], runs.peak_acc[i], *extremes)
     return f"run {first_run + i}: {describe(run_breaks(prim.point_names, sweep.limits, *args))}"
 
+
+#: The summary column in which a kind flags runs outside what it was demonstrated for (1.0).
+OUTSIDE = "outside_range"
 
 # -- the job ----------------------------------------------------------------------------------
 
@@ -504,7 +510,7 @@ def _write(
     from dmpctl.jobs.sinks import Sinks
 
     columns, wanted = plan
-    broken = 0
+    broken = outside = 0
     with contextlib.ExitStack() as stack:
         sinks = Sinks.open(stack, prim, name, sweep, outputs, plan)
         for part in parts:
@@ -514,5 +520,13 @@ def _write(
             if part.first_break is not None and not broken and on_break is not None:
                 on_break(part.first_break)
             broken += part.broken
+            outside += part.outside
         sinks.finish(outputs, wanted, sweep)
+    if outside:
+        warnings.warn(
+            f"{outside} of {sweep.n_runs} runs lie outside the range the primitive was "
+            f"demonstrated for: extrapolated (summary column {OUTSIDE})",
+            DmpctlWarning,
+            stacklevel=2,
+        )
     return broken
