@@ -22,6 +22,7 @@ from mcap_helpers import (  # noqa: F401,E501
 
 from dmpctl.errors import DataError, UsageError
 from dmpctl.io import read_demos
+from dmpctl.io.common import DataWarning
 from dmpctl.io.writers import JOINT_STATE_MSGDEF, POSE_STAMPED_MSGDEF
 
 # --- JointState ------------------------------------------------------------------------------
@@ -116,19 +117,24 @@ def test_big_endian_cdr(tmp_path, monkeypatch):
     np.testing.assert_array_equal(g.y, d.y)
 
 
-def test_missing_joint_names_error_names_the_time(tmp_path):
+def test_a_message_of_another_joint_set_is_left_out_with_a_warning(tmp_path):
     msgs = joint_messages(10)
     msgs[3] = (msgs[3][0], msgs[3][1], ["j1", "j2"], [1.0, 2.0])
     p = ros2_file(tmp_path / "a.mcap", msgs)
+    with pytest.warns(DataWarning) as w:
+        (d,) = read_demos(p)
+    assert str(w[0].message) == (
+        f"{p}:/joint_states: 2 joint sets on one topic; reading j1, j2, j3 (9 messages, "
+        "88.9 Hz), not j1, j2 (1 messages, -) (select them with joints)"
+    )
+    np.testing.assert_array_equal(d.y, np.delete(expected(10), 3, axis=0))
     with pytest.raises(
         DataError,
         match=exact(
-            f"{p}:/joint_states: message at t = 0.030 s (log time 1.030000000): "
-            "no joint 'j3' (message has: j1, j2)"
+            f"{p}:/joint_states: message at t = 0.000 s (log time 1.000000000): "
+            "no joint 'elbow' (messages have: j1, j2, j3)"
         ),
     ):
-        read_demos(p)
-    with pytest.raises(DataError, match=r"message at t = 0\.000 s .*no joint 'elbow'"):
         read_demos(p, joints=["j1", "elbow"])
 
 

@@ -72,7 +72,8 @@ def test_unreadable_type_is_named(tmp_path):
         match=exact(
             f"{p}:/chatter: cannot read message type 'std_msgs/msg/String' (ros2msg/cdr); "
             "readable: sensor_msgs/msg/JointState, geometry_msgs/msg/PoseStamped (cdr or json), "
-            "foxglove.JointStates, foxglove.PoseInFrame (protobuf or json)"
+            "foxglove.JointStates, foxglove.PoseInFrame, foxglove.PosesInFrame (protobuf or json); "
+            "TF frames: tf2_msgs/msg/TFMessage, foxglove.FrameTransform(s)"
         ),
     ):
         read_demos(p, topic="/chatter")
@@ -86,7 +87,9 @@ def test_no_readable_topic(tmp_path):
         match=exact(
             f"{p}: no topic of a readable type (sensor_msgs/msg/JointState, "
             "geometry_msgs/msg/PoseStamped (cdr or json), foxglove.JointStates, "
-            "foxglove.PoseInFrame (protobuf or json)); topics: /chatter (std_msgs/msg/String)"
+            "foxglove.PoseInFrame, foxglove.PosesInFrame (protobuf or json); TF frames: "
+            "tf2_msgs/msg/TFMessage, foxglove.FrameTransform(s)); topics: /chatter "
+            "(std_msgs/msg/String)"
         ),
     ):
         read_demos(p)

@@ -20,7 +20,9 @@ from dmpctl.core.lazy import lazy_exports
 _EXPORTS = {
     "readers": "read_demos detect_format",
     "csv": "read_csv",
-    "mcap": "read_mcap DEFAULT_SPLIT_GAP",
+    "mcap": "read_mcap",
+    "topics": "DEFAULT_SPLIT_GAP",
+    "rosbag": "read_bag is_bag",
     "inspect": "inspect_file",
     "preprocess": (
         "resample_uniform trim_rest smooth make_quaternions_continuous "

@@ -132,8 +132,9 @@ def _times_from_summary(data: bytes):
 
 
 def _inspect_mcap(data: bytes, name: str, topic: str | None) -> dict:
-    from dmpctl.io.mcap import channel_kind_of, scan, type_name
+    from dmpctl.io.mcap import scan
     from dmpctl.io.msgdecode import Factories, extract
+    from dmpctl.io.topics import channel_kind_of, type_name
 
     found = _times_from_summary(data)
     sc = None

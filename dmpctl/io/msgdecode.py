@@ -1,15 +1,23 @@
-"""Turn the messages of one MCAP channel into arrays: stamps and positions.
+"""Turn the messages of one channel (MCAP, ROS bag) into arrays: stamps and positions.
 
-Readable message types (``kind`` is ``joint`` or ``pose``):
+Readable message types (``kind`` is ``joint``, ``pose`` or ``tf``):
 
 =================================  ===========  =====================================
 schema name                        encoding     kind
 =================================  ===========  =====================================
-``sensor_msgs/msg/JointState``     cdr, json    joint (positions, selected by name)
-``geometry_msgs/msg/PoseStamped``  cdr, json    pose (x y z qw qx qy qz)
+``sensor_msgs/msg/JointState``     cdr, json,   joint (positions, selected by name)
+                                   ros1
+``geometry_msgs/msg/PoseStamped``  cdr, json,   pose (x y z qw qx qy qz)
+                                   ros1
 ``foxglove.JointStates``           protobuf,    joint (``joints[].name/.position``)
                                    json
 ``foxglove.PoseInFrame``           protobuf,    pose
+                                   json
+``foxglove.PosesInFrame``          protobuf,    pose (one pose a message)
+                                   json
+``tf2_msgs/msg/TFMessage``         cdr, json,   tf: a tree of frames, read as the pose
+                                   ros1         of one frame (:mod:`dmpctl.io.tf`)
+``foxglove.FrameTransform(s)``     protobuf,    tf
                                    json
 =================================  ===========  =====================================
 
@@ -20,7 +28,8 @@ per-message decoder costs about 15 us a message; anything else goes through the 
 factories of mcap-ros2 / mcap-protobuf, created fresh for every file (they cache decoders by
 schema id, which is per file).
 
-This module is imported only when an MCAP file is read.
+A ROS bag's messages are decoded by its own type store (:mod:`dmpctl.io.rosbag`).
+This module is imported only when a recording is read.
 """
 
 from __future__ import annotations
@@ -41,10 +50,19 @@ ROS2_TYPES = {
     "sensor_msgs/JointState": "joint",
     "geometry_msgs/msg/PoseStamped": "pose",
     "geometry_msgs/PoseStamped": "pose",
+    "tf2_msgs/msg/TFMessage": "tf",
+    "tf2_msgs/TFMessage": "tf",
 }
-PROTO_TYPES = {"foxglove.JointStates": "joint", "foxglove.PoseInFrame": "pose"}
+PROTO_TYPES = {
+    "foxglove.JointStates": "joint",
+    "foxglove.PoseInFrame": "pose",
+    "foxglove.PosesInFrame": "pose",
+    "foxglove.FrameTransform": "tf",
+    "foxglove.FrameTransforms": "tf",
+}
 READABLE = "sensor_msgs/msg/JointState, geometry_msgs/msg/PoseStamped (cdr or json), " + (
-    "foxglove.JointStates, foxglove.PoseInFrame (protobuf or json)"
+    "foxglove.JointStates, foxglove.PoseInFrame, foxglove.PosesInFrame (protobuf or json); "
+    "TF frames: tf2_msgs/msg/TFMessage, foxglove.FrameTransform(s)"
 )
 _FIELD_ERRORS = (KeyError, TypeError, ValueError, AttributeError, OverflowError, IndexError)
 _MAX_NS = 2**62  # stamps beyond this do not fit int64 arithmetic (and are garbage anyway)
@@ -53,13 +71,15 @@ MAX_LAYOUTS = 32
 
 
 def channel_kind(message_encoding: str, schema_name: str, schema_encoding: str) -> str | None:
-    """``joint``, ``pose`` or None (a type dmpctl cannot read)."""
+    """``joint``, ``pose``, ``tf`` (a tree of frames) or None (a type dmpctl cannot read)."""
     if message_encoding == "cdr" and schema_encoding == "ros2msg":
         return ROS2_TYPES.get(schema_name)
     if message_encoding == "protobuf" and schema_encoding == "protobuf":
         return PROTO_TYPES.get(schema_name)
     if message_encoding == "json":
         return ROS2_TYPES.get(schema_name) or PROTO_TYPES.get(schema_name)
+    if message_encoding == "ros1" and schema_encoding == "ros1msg":
+        return ROS2_TYPES.get(schema_name)
     return None
 
 
@@ -101,16 +121,26 @@ class Extracted:
 
     Attributes
     ----------
-    stamps : array of int64, shape (n_msgs,), or None
+    stamps : array of int64, shape (n_rows,), or None
         Header stamps in ns; None when the type or the messages carry none.
-    y : array, shape (n_msgs, n_dims)
+    y : array, shape (n_rows, n_dims)
     names : tuple of str
+    rows : array of int, shape (n_rows,)
+        The message each row comes from (messages of another joint set are left out).
+    present : array of bool, shape (n_rows, n_dims)
+        False where a message does not carry a joint (``y`` is NaN there).
+    publisher : array of int, shape (n_rows,)
+        The joint set (publisher) of each row.
     """
 
-    def __init__(self, stamps, y, names):
+    def __init__(self, stamps, y, names, rows=None, present=None, publisher=None):
         self.stamps = stamps
         self.y = y
         self.names = tuple(names)
+        n = y.shape[0]
+        self.rows = np.arange(n) if rows is None else rows
+        self.present = np.ones(y.shape, dtype=bool) if present is None else present
+        self.publisher = np.zeros(n, dtype=np.intp) if publisher is None else publisher
 
 
 # --- message-definition check: is this the standard layout the bulk decoder assumes? ------
@@ -305,41 +335,6 @@ class MessageContext:
         )
 
 
-class _JointMap:
-    """Maps each message's (names, positions) onto the selected joints, by name."""
-
-    def __init__(self, ctx: MessageContext, joints: tuple[str, ...] | None):
-        self.ctx = ctx
-        self.joints = joints
-        self._cache: dict[tuple[str, ...], np.ndarray] = {}
-
-    def index(self, names: tuple[str, ...], n_pos: int, i: int) -> np.ndarray:
-        idx = self._cache.get(names)
-        if idx is not None and n_pos >= len(names):
-            return idx
-        if self.joints is None:
-            if len(set(names)) != len(names):
-                dup = next(n for n in names if names.count(n) > 1)
-                self.ctx.fail(i, f"duplicate joint name {dup!r}")
-            if not names:
-                self.ctx.fail(i, "no joint names")
-            self.joints = names  # default: every joint of the first message, in its order
-        if n_pos < len(names):
-            self.ctx.fail(i, f"{len(names)} joint names but {n_pos} positions")
-        pos = {}
-        for k, n in enumerate(names):
-            if n in pos and n in self.joints:
-                self.ctx.fail(i, f"duplicate joint name {n!r}")
-            pos.setdefault(n, k)
-        missing = [j for j in self.joints if j not in pos]
-        if missing:
-            has = ", ".join(names) or "none"
-            self.ctx.fail(i, f"no joint {', '.join(repr(m) for m in missing)} (message has: {has})")
-        idx = np.array([pos[j] for j in self.joints], dtype=np.intp)
-        self._cache[names] = idx
-        return idx
-
-
 def extract(
     kind: str,
     message_encoding: str,
@@ -356,12 +351,13 @@ def extract(
     ----------
     kind : {'joint', 'pose'}
     message_encoding : str
-        ``cdr``, ``protobuf`` or ``json``.
-    schema : mcap Schema record
+        ``cdr``, ``protobuf``, ``json`` or ``ros1`` (a ROS 1 bag's messages).
+    schema : mcap Schema record (or a ROS bag's, :mod:`dmpctl.io.rosbag`)
     log_times : array of int64, shape (n_msgs,)
     datas : list of bytes, length n_msgs
     joints : tuple of str or None
-        Joints to select (joint kind); None: those of the first message.
+        Joints to select (joint kind); None: the most frequent joint set
+        (:func:`dmpctl.io.jointsets.select`).
     where : str
         ``file:topic`` for error messages.
     """
@@ -371,11 +367,29 @@ def extract(
         if kind == "joint":
             return _joint_cdr(datas, ctx, joints)
         return _pose_cdr(datas, ctx)
+    msgs = decode_all(message_encoding, schema, datas, ctx, factories)
+    get = _GETTERS[(kind, "json" if message_encoding == "json" else schema.name)]
+    if kind == "joint":
+        return _joint_groups(msgs, get, ctx, joints)
+    rows, stamps = [], []
+    for i, m in enumerate(msgs):
+        try:
+            values, stamp = get(m)
+            rows.append([float(v) for v in values])
+        except _FIELD_ERRORS as e:
+            ctx.fail(i, f"not a pose ({type(e).__name__}: {e})")
+        stamps.append(stamp)
+    y = np.array(rows, dtype=float).reshape(len(rows), 7)
+    return Extracted(_checked_stamps(stamps, ctx), y, ())
+
+
+def decode_all(message_encoding: str, schema, datas, ctx: MessageContext, factories) -> list:
+    """Every message of ``datas`` decoded (a JSON message must be an object)."""
     try:
         decode = factories.decoder(message_encoding, schema)
     except Exception as e:  # noqa: BLE001 - a corrupt schema can fail in any parser
         raise DataError(
-            printable(f"{where}: cannot parse the {schema.name} schema ({e})")
+            printable(f"{ctx.where}: cannot parse the {schema.name} schema ({e})")
         ) from None
     msgs = []
     for i, d in enumerate(datas):
@@ -387,58 +401,53 @@ def extract(
         for i, m in enumerate(msgs):
             if not isinstance(m, dict):
                 ctx.fail(i, f"JSON message is a {type(m).__name__}, not an object")
-    get = _GETTERS[(kind, "json" if message_encoding == "json" else schema.name)]
-    if kind == "joint":
-        jm = _JointMap(ctx, joints)
-        rows, stamps = [], []
-        for i, m in enumerate(msgs):
-            try:
-                names, positions, stamp = get(m)
-                names = tuple(str(n) for n in names)
-                positions = [float(p) for p in positions]
-            except _FIELD_ERRORS as e:
-                ctx.fail(i, f"not a joint state ({type(e).__name__}: {e})")
-            idx = jm.index(names, len(positions), i)
-            rows.append([positions[k] for k in idx])
-            stamps.append(stamp)
-        y = np.array(rows, dtype=float).reshape(len(rows), len(jm.joints or ()))
-        names_out = jm.joints or ()
-    else:
-        rows, stamps = [], []
-        for i, m in enumerate(msgs):
-            try:
-                values, stamp = get(m)
-                rows.append([float(v) for v in values])
-            except _FIELD_ERRORS as e:
-                ctx.fail(i, f"not a pose ({type(e).__name__}: {e})")
-            stamps.append(stamp)
-        y = np.array(rows, dtype=float).reshape(len(rows), 7)
-        names_out = ()
-    st = None
-    if not any(s is None for s in stamps):
-        if any(abs(s) >= _MAX_NS for s in stamps):
-            k = next(i for i, s in enumerate(stamps) if abs(s) >= _MAX_NS)
+    return msgs
+
+
+def _checked_stamps(stamps: list, ctx: MessageContext) -> np.ndarray | None:
+    """The stamps as int64 ns (None if a message has none); out-of-range ones refused."""
+    if any(s is None for s in stamps):
+        return None
+    if any(abs(s) >= _MAX_NS for s in stamps):
+        k = next(i for i, s in enumerate(stamps) if abs(s) >= _MAX_NS)
+        ctx.fail(k, "timestamp out of range")
+    return np.array(stamps, dtype=np.int64)
+
+
+def _joint_groups(msgs: list, get, ctx: MessageContext, joints) -> Extracted:
+    """Decoded joint messages grouped by their names, then the joints selected by name."""
+    from dmpctl.io.jointsets import Group, select
+
+    by_layout: dict[tuple, list] = {}
+    for i, m in enumerate(msgs):
+        try:
+            names, positions, stamp = get(m)
+            names = tuple(str(n) for n in names)
+            positions = [float(p) for p in positions]
+        except _FIELD_ERRORS as e:
+            ctx.fail(i, f"not a joint state ({type(e).__name__}: {e})")
+        by_layout.setdefault((names, len(positions)), []).append((i, positions, stamp))
+    groups = []
+    for (names, n_pos), items in by_layout.items():
+        rows = np.array([i for i, _, _ in items], dtype=np.intp)
+        values = np.array([p for _, p, _ in items], dtype=float).reshape(len(items), n_pos)
+        stamps = [s for _, _, s in items]
+        if any(s is not None and abs(s) >= _MAX_NS for s in stamps):
+            k = next(i for i, _, s in items if s is not None and abs(s) >= _MAX_NS)
             ctx.fail(k, "timestamp out of range")
-        st = np.array(stamps, dtype=np.int64)
-    return Extracted(st, y, names_out)
+        st = None if any(s is None for s in stamps) else np.array(stamps, dtype=np.int64)
+        groups.append(Group(rows, names, values, st))
+    return select(groups, joints, ctx)
 
 
 def _joint_cdr(datas, ctx: MessageContext, joints) -> Extracted:
-    jm = _JointMap(ctx, joints)
-    # the first message decides the default joint order
-    try:
-        _, _, npos, names0 = joint_layout(datas[0])
-    except (ValueError, struct.error, IndexError) as ex:
-        ctx.undecodable(0, str(ex))
-    jm.index(names0, npos, 0)
-    y = np.empty((len(datas), len(jm.joints)))
-    stamps = np.empty(len(datas), dtype=np.int64)
-    for rows, layout, values, sec, nsec in _bulk(datas, joint_layout, ctx.undecodable):
-        first = int(rows[np.argmin(ctx.log_times[rows])])
-        idx = jm.index(layout[3], layout[2], first)
-        y[rows] = values[:, idx]
-        stamps[rows] = _stamps_ns(sec, nsec)
-    return Extracted(stamps, y, jm.joints)
+    from dmpctl.io.jointsets import Group, select
+
+    groups = [
+        Group(rows, layout[3], values, _stamps_ns(sec, nsec))
+        for rows, layout, values, sec, nsec in _bulk(datas, joint_layout, ctx.undecodable)
+    ]
+    return select(groups, joints, ctx)
 
 
 def _pose_cdr(datas, ctx: MessageContext) -> Extracted:
@@ -476,6 +485,12 @@ def _pose_values(p) -> list:
     ]
 
 
+def _one_pose(poses):
+    if len(poses) != 1:
+        raise ValueError(f"holds {len(poses)} poses; a pose demonstration needs one a message")
+    return poses[0]
+
+
 def _proto_joints(m):
     for j in m.joints:
         if not j.HasField("position"):
@@ -503,7 +518,7 @@ def _json_stamp(m: dict) -> int | None:
 
 
 def _json_pose_values(m: dict) -> list:
-    p = m["pose"]
+    p = _one_pose(_json_list(m["poses"])) if "poses" in m else m["pose"]
     pos, q = p["position"], p["orientation"]
     vals = [pos["x"], pos["y"], pos["z"], q["w"], q["x"], q["y"], q["z"]]
     return [_json_number(v) for v in vals]
@@ -541,6 +556,10 @@ _GETTERS = {
     ("pose", "geometry_msgs/PoseStamped"): lambda m: (_pose_values(m.pose), _ros_stamp(m)),
     ("joint", "foxglove.JointStates"): _proto_joints,
     ("pose", "foxglove.PoseInFrame"): lambda m: (_pose_values(m.pose), _proto_stamp(m)),
+    ("pose", "foxglove.PosesInFrame"): lambda m: (
+        _pose_values(_one_pose(m.poses)),
+        _proto_stamp(m),
+    ),
     ("joint", "json"): _json_joints,
     ("pose", "json"): lambda m: (_json_pose_values(m), _json_stamp(m)),
 }
