@@ -70,7 +70,8 @@ def read_file(path, opts: LearnOptions) -> list[Demo]:
 def _read_file(path, opts: LearnOptions) -> list[Demo]:
     from dmpctl.io import prepare, read_demos
 
-    demos = read_demos(path, **opts.read)
+    # the step of the time base on which merged joint states and TF poses are sampled
+    demos = read_demos(path, **opts.read, dt=opts.dt)
     if opts.take is not None:
         bad = [k for k in opts.take if not 1 <= k <= len(demos)]
         if bad:

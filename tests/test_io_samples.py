@@ -31,7 +31,12 @@ def sample(name: str) -> str:
 
 
 def data_files() -> list[Path]:
-    return sorted(p for p in SAMPLES.rglob("*") if p.suffix in (".csv", ".mcap"))
+    """What generate.py writes (the bag folder is make_bag.py's: tests/test_io_rosbag.py)."""
+    return sorted(
+        p
+        for p in SAMPLES.rglob("*")
+        if p.suffix in (".csv", ".mcap") and "panda_bag" not in p.parts
+    )
 
 
 def test_total_size_is_small():

@@ -15,7 +15,7 @@ from dmpctl.cli.options import (
     open_library,
 )
 from dmpctl.cli.outputs import guard_outputs, shown
-from dmpctl.errors import UsageError
+from dmpctl.errors import DataError, DmpctlError, UsageError
 
 LIBRARY_SUFFIXES = (".h5", ".hdf5")
 
@@ -209,8 +209,20 @@ def show_file(path: str, topic, as_json: bool) -> None:
                     + ", ".join(
                         f"{k}={_fmt(v) if isinstance(v, float) else v}"
                         for k, v in t.items()
-                        if k not in ("topic", "type", "messages")
+                        if k not in ("topic", "type", "messages", "joint_sets")
                     )
+                )
+                for js in t.get("joint_sets", []):
+                    click.echo(
+                        f"  joint set {', '.join(js['joints'])}: {js['messages']} messages, "
+                        f"{_fmt(js['rate_hz'])} Hz"
+                    )
+        elif key == "tf":
+            for link in value:
+                kind = "static" if link["static"] else f"dynamic, {_fmt(link['rate_hz'])} Hz"
+                click.echo(
+                    f"tf {link['parent']} -> {link['child']}: {kind}, "
+                    f"{link['transforms']} transforms ({link['topic']})"
                 )
         elif key == "demos" and isinstance(value, list | dict):
             for i, d in enumerate(value if isinstance(value, list) else [value], 1):
@@ -268,8 +280,9 @@ def inspect(target, is_task, topic, plot_path, demo_path, as_json, library_path)
       dmpctl inspect sample_data/arm_reach_place.mcap
       dmpctl inspect arm_reach --plot arm.png --demo sample_data/arm_reach_place.csv
     """
-    is_file = target is not None and (target == "-" or os.path.isfile(target))
-    if target is not None and is_file and target.endswith(LIBRARY_SUFFIXES):
+    # a path is always a path (a file, or a ROS bag folder); a name only when none exists
+    is_file = target is not None and (target == "-" or os.path.exists(target))
+    if is_file and os.path.isfile(target) and target.endswith(LIBRARY_SUFFIXES):
         if plot_path:
             raise UsageError("--plot needs a primitive name")
         list_library(open_library(target), as_json)
@@ -285,6 +298,7 @@ def inspect(target, is_task, topic, plot_path, demo_path, as_json, library_path)
             raise UsageError("--plot needs a primitive name")
         list_library(lib, as_json)
         return
+    check_found(lib, target)
     if is_task or (not lib.exists(target) and lib.exists(target, namespace="tasks")):
         inspect_task(lib, target, plot_path, demo_path, as_json)
         return
@@ -303,6 +317,21 @@ def inspect(target, is_task, topic, plot_path, demo_path, as_json, library_path)
         echo_json(info)
     elif not plot_path:
         show_primitive(info)
+
+
+def check_found(lib, target: str) -> None:
+    """Fail, naming both places looked in, when ``target`` is neither a path nor stored."""
+    from dmpctl.storage import check_name
+
+    try:
+        check_name(target)
+    except UsageError as e:
+        raise DataError(f"{target}: no such file or folder, and not a library name ({e})") from None
+    if not (lib.exists(target) or lib.exists(target, namespace="tasks")):
+        try:
+            lib.get(target)  # its error names the library and close names
+        except DmpctlError as e:
+            raise DataError(f"{target}: no such file or folder, and {e}") from None
 
 
 def inspect_task(lib, name: str, plot_path, demo_path, as_json: bool) -> None:

@@ -36,6 +36,10 @@ OPTION_WORDS = (
     (re.compile(r": take (\d)"), r": --take \1"),
     (re.compile(r"^(workers|scheduler|segment) "), r"--\1 "),
     (re.compile(r"\brest_(speed|time)\b"), r"--rest-\1"),
+    # reading recordings: joint sets, TF frames
+    (re.compile(r"\(select them with joints\)"), "(select them with --joints)"),
+    (re.compile(r"\bwith frame and base\b"), "with --frame and --base"),
+    (re.compile(r"^base goes with frame\b"), "--base goes with --frame"),
     # a request's parameters, as the rollout options name them
     (
         re.compile(r"\bgive (\w+) or (\w+), not both"),

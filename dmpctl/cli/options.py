@@ -180,7 +180,20 @@ def reader_options(f):
         [
             click.option("--topic", help="MCAP topic to read (default: the only readable one)."),
             click.option("--columns", help="CSV columns to use as dimensions, comma-separated."),
-            click.option("--joints", help="Joint names to keep (JointState), comma-separated."),
+            click.option(
+                "--joints",
+                help="Joint names to keep (JointState), comma-separated, from whichever "
+                "publisher of the topic carries them.",
+            ),
+            click.option(
+                "--frame",
+                help="Read the pose of this TF frame (from /tf, /tf_static or "
+                "foxglove FrameTransforms): a Cartesian demonstration.",
+            ),
+            click.option(
+                "--base",
+                help="With --frame: the frame the pose is in [default: the root of the tree].",
+            ),
             click.option("--time-column", help="CSV time column [default: t, time or timestamp]."),
             click.option(
                 "--time-unit",
@@ -213,6 +226,8 @@ def read_options(kw: dict) -> dict:
         "topic": kw.pop("topic"),
         "columns": split(kw.pop("columns")),
         "joints": split(kw.pop("joints")),
+        "frame": kw.pop("frame"),
+        "base": kw.pop("base"),
         "time_column": kw.pop("time_column"),
         "time_unit": kw.pop("time_unit"),
         "time_source": kw.pop("time_source"),

@@ -21,7 +21,7 @@ _EXPORTS = {
     "readers": "read_demos detect_format",
     "csv": "read_csv",
     "mcap": "read_mcap",
-    "topics": "DEFAULT_SPLIT_GAP",
+    "recording": "DEFAULT_SPLIT_GAP",
     "rosbag": "read_bag is_bag",
     "inspect": "inspect_file",
     "preprocess": (

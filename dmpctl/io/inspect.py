@@ -48,12 +48,19 @@ def inspect_file(path: PathOrStream, *, fmt: str | None = None, topic: str | Non
         ``duration_s``
         and ``rate_hz`` (log times, from the summary and message indexes without decoding
         when the file has them), ``readable``, ``kind`` and, for joint topics, ``joints``
-        (decoded from the first message).
+        (the set read by default) and, when several publishers share the topic,
+        ``joint_sets`` (each set of joint names with its messages and rate); ``tf``: every
+        link of the TF tree (``parent``, ``child``, ``static``, ``transforms``,
+        ``rate_hz``, ``topic``). A ROS bag (folder, ``.db3``, ``.bag``): the same, plus
+        ``storage``, ``files``, ``compression`` and the bag's ``duration_s``.
     """
     from dmpctl.io.readers import FORMATS, detect_format
+    from dmpctl.io.rosbag import is_bag
 
     if fmt is not None and fmt not in FORMATS:
         raise UsageError(f"format must be one of {', '.join(FORMATS)}, got {fmt!r}")
+    if fmt == "rosbag" or (fmt is None and is_bag(path)):
+        return inspect_bag(path, topic)
     data, name = load_source(path)
     fmt = fmt or detect_format(path, data)
     base = {
@@ -131,107 +138,149 @@ def _times_from_summary(data: bytes):
     return reader, summary, {c: np.concatenate(v) if v else np.empty(0) for c, v in times.items()}
 
 
+def _detail(ch, schema) -> bool:
+    """Channels whose messages inspect decodes: joint states (their joint sets) and TF."""
+    from dmpctl.io.msgdecode import channel_kind
+
+    return schema is not None and channel_kind(
+        ch.message_encoding, schema.name, schema.encoding
+    ) in ("joint", "tf")
+
+
+def _topic_entries(rec, times: dict, topic: str | None) -> list[dict]:
+    """One entry per channel of ``rec`` (``times``: channel id -> log times, int64 ns)."""
+    from dmpctl.io.topics import channel_kind_of, type_name, wanted_topics
+
+    sc, wanted = rec.scan, wanted_topics(topic)
+    entries = []
+    for cid, ch in sorted(sc.channels.items(), key=lambda kv: kv[1].topic):
+        if wanted is not None and ch.topic not in wanted:
+            continue
+        lt = np.sort(np.asarray(times.get(cid, []), dtype=np.int64))
+        kind = channel_kind_of(sc.schemas, ch)
+        schema = sc.schemas.get(ch.schema_id)
+        entry = {
+            "topic": ch.topic,
+            "type": type_name(sc.schemas, ch),
+            "message_encoding": ch.message_encoding,
+            "schema_encoding": schema.encoding if schema else None,
+            "messages": int(lt.shape[0]) if lt.shape[0] else int(sc.counts.get(cid, 0)),
+            "readable": kind is not None,
+            "kind": kind,
+        }
+        if lt.shape[0]:
+            duration = (int(lt[-1]) - int(lt[0])) / 1e9
+            entry["start_ns"] = int(lt[0])
+            entry["duration_s"] = duration
+            entry["rate_hz"] = (lt.shape[0] - 1) / duration if duration > 0 else None
+        if kind == "joint" and sc.datas.get(cid):
+            entry.update(_joint_sets(rec, ch))
+        entries.append(entry)
+    if topic is not None and not entries:
+        listing = ", ".join(sorted({c.topic for c in sc.channels.values()})) or "none"
+        raise DataError(f"{rec.name}: no topic {topic!r}; topics: {listing}")
+    return entries
+
+
+def _joint_sets(rec, ch) -> dict:
+    """``joints`` (the set read by default) and ``joint_sets`` (each with its rate)."""
+    from dmpctl.io.jointsets import joint_sets
+    from dmpctl.io.msgdecode import joint_groups
+
+    sc = rec.scan
+    lt = np.array(sc.log_times[ch.id], dtype=np.int64)
+    schema = sc.schemas[ch.schema_id]
+    where = f"{rec.name}:{ch.topic}"
+    try:
+        groups, _ = joint_groups(
+            ch.message_encoding, schema, lt, sc.datas[ch.id], where, rec.factories
+        )
+    except DataError as e:
+        return {"joints_error": str(e)}
+    sets = joint_sets(groups, lt)
+    out = {"joints": list(sets[0].names)}
+    if len(sets) > 1:
+        out["joint_sets"] = [
+            {"joints": list(js.names), "messages": js.messages, "rate_hz": js.rate_hz}
+            for js in sets
+        ]
+    return out
+
+
+def _tf_tree(rec) -> dict:
+    from dmpctl.io.tf import tree
+
+    try:
+        links = tree(rec)
+    except DataError as e:
+        return {"tf_error": str(e)}
+    return {"tf": links} if links else {}
+
+
 def _inspect_mcap(data: bytes, name: str, topic: str | None) -> dict:
     from dmpctl.io.mcap import scan
-    from dmpctl.io.msgdecode import Factories, extract
-    from dmpctl.io.topics import channel_kind_of, type_name
+    from dmpctl.io.msgdecode import Factories
+    from dmpctl.io.recording import Recording
 
     found = _times_from_summary(data)
-    sc = None
+    # the contents are complete only once every chunk's CRC has been checked, as learning
+    # does; this scan also keeps the joint and TF messages inspect decodes
+    sc = scan(data, keep=_detail)
     if found is not None:
         reader, summary, times = found
-        channels, schemas = summary.channels, summary.schemas
+        sc.channels, sc.schemas = summary.channels, summary.schemas
         header = None
         try:
             header = reader.get_header()
         except Exception:  # noqa: BLE001 - the header is informative only
             pass
     else:
-        sc = scan(data, keep=lambda ch, schema: True)
-        if sc.bad_magic:
+        full = scan(data, keep=lambda ch, schema: True)
+        if full.bad_magic:
             raise DataError(f"{name}: not an MCAP file (bad magic)")
-        if sc.error and not sc.channels:
+        if full.error and not full.channels:
             raise DataError(
-                f"{name}: truncated or corrupt MCAP, nothing could be read ({sc.error})"
+                f"{name}: truncated or corrupt MCAP, nothing could be read ({full.error})"
             )
-        channels, schemas, header = sc.channels, sc.schemas, sc.header
-        times = {cid: np.array(v, dtype=np.int64) for cid, v in sc.log_times.items()}
-
-    topics = []
-    all_times = []
-    for cid, ch in sorted(channels.items(), key=lambda kv: kv[1].topic):
-        if topic is not None and ch.topic not in (topic, "/" + topic.lstrip("/")):
-            continue
-        lt = np.sort(times.get(cid, np.empty(0)).astype(np.int64))
-        kind = channel_kind_of(schemas, ch)
-        schema = schemas.get(ch.schema_id)
-        entry = {
-            "topic": ch.topic,
-            "type": type_name(schemas, ch),
-            "message_encoding": ch.message_encoding,
-            "schema_encoding": schema.encoding if schema else None,
-            "messages": int(lt.shape[0]),
-            "readable": kind is not None,
-            "kind": kind,
-        }
-        if lt.shape[0]:
-            all_times.append(lt)
-            duration = (int(lt[-1]) - int(lt[0])) / 1e9
-            entry["start_ns"] = int(lt[0])
-            entry["duration_s"] = duration
-            entry["rate_hz"] = (lt.shape[0] - 1) / duration if duration > 0 else None
-        if kind == "joint" and lt.shape[0]:
-            first = _first_message(data, reader if sc is None else None, sc, ch)
-            if first is not None:
-                try:
-                    ex = extract(
-                        kind,
-                        ch.message_encoding,
-                        schema,
-                        np.array([first[0]], dtype=np.int64),
-                        [first[1]],
-                        None,
-                        f"{name}:{ch.topic}",
-                        Factories(),
-                    )
-                    entry["joints"] = list(ex.names)
-                except DataError as e:
-                    entry["joints_error"] = str(e)
-        topics.append(entry)
-    if topic is not None and not topics:
-        listing = ", ".join(sorted({c.topic for c in channels.values()})) or "none"
-        raise DataError(f"{name}: no topic {topic!r}; topics: {listing}")
+        header = full.header
+        times = {cid: np.array(v, dtype=np.int64) for cid, v in full.log_times.items()}
+    rec = Recording(sc, name, "", "mcap", Factories())
+    topics = _topic_entries(rec, times, topic)
     out = {
-        "summary": sc is None,
-        # the summary lists the contents without reading them: complete only once every
-        # chunk's CRC has been checked, as learning does
-        "complete": (scan(data) if sc is None else sc).error is None,
+        "summary": found is not None,
+        "complete": sc.error is None,
         "profile": getattr(header, "profile", None),
         "library": getattr(header, "library", None),
         "messages": int(sum(t["messages"] for t in topics)),
         "topics": topics,
     }
+    _add_span(out, times)
+    if found is None and sc.error:
+        out["damage"] = sc.error
+    return {**out, **_tf_tree(rec)}
+
+
+def _add_span(out: dict, times: dict) -> None:
+    all_times = [np.asarray(v, dtype=np.int64) for v in times.values() if len(v)]
     if all_times:
         lt = np.concatenate(all_times)
         out["start_ns"] = int(lt.min())
         out["duration_s"] = (int(lt.max()) - int(lt.min())) / 1e9
-    if sc is not None and sc.error:
-        out["damage"] = sc.error
-    return out
 
 
-def _first_message(data, reader, sc, ch):
-    """(log_time, bytes) of the first message of channel ``ch``, or None."""
-    if sc is not None:
-        if sc.datas.get(ch.id):
-            return sc.log_times[ch.id][0], sc.datas[ch.id][0]
-        return None
-    from dmpctl.io.mcap import corruption_errors
+def inspect_bag(path, topic: str | None = None) -> dict:
+    """Summarize a ROS bag (:mod:`dmpctl.io.rosbag`) as :func:`inspect_file` does an MCAP
+    file, plus its ``storage``, ``files`` and ``compression``."""
+    from dmpctl.io.common import display_name
+    from dmpctl.io.recording import Recording
+    from dmpctl.io.rosbag import scan_bag
 
-    try:
-        for _, _, msg in reader.iter_messages(topics=[ch.topic]):
-            if msg.channel_id == ch.id:
-                return msg.log_time, msg.data
-    except corruption_errors():
-        return None
-    return None
+    name = display_name(path)
+    sc, info, decoders = scan_bag(path, keep=_detail, all_times=True)
+    fmt = "rosbag1" if info["storage"] == "rosbag1" else "rosbag2"
+    rec = Recording(sc, name, info["sha256"], fmt, decoders)
+    topics = _topic_entries(rec, sc.all_times, topic)
+    out = {"path": name, "format": fmt, **{k: v for k, v in info.items() if k != "sha256"}}
+    out["sha256"] = info["sha256"]
+    out["topics"] = topics
+    return {**out, **_tf_tree(rec)}

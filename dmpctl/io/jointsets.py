@@ -100,7 +100,7 @@ def select(groups: list[Group], joints: tuple[str, ...] | None, ctx):
     Rows follow the message order; a joint a message does not carry is NaN with
     ``present`` False; ``publisher`` numbers the joint set of each row.
     """
-    from dmpctl.io.msgdecode import Extracted
+    from dmpctl.io.series import Extracted
 
     for g in groups:
         _check_group(g, ctx, joints)
@@ -115,7 +115,7 @@ def select(groups: list[Group], joints: tuple[str, ...] | None, ctx):
                     f"{ctx.where}: {len(sets)} joint sets on one topic; reading "
                     f"{chosen.describe()}, not {others} (select them with joints)"
                 ),
-                stacklevel=8,  # the caller of read_demos
+                stacklevel=7,  # the caller of read_demos
             )
         groups = [g for g in groups if frozenset(g.names) == frozenset(joints)]
     else:
@@ -200,7 +200,7 @@ def merge(where: str, ns: np.ndarray, ex, request) -> tuple[np.ndarray, np.ndarr
 
 def _series(where: str, ns: np.ndarray, ex, j: int, dedupe: bool):
     """(times, values, gap threshold in ns) of joint ``j``, sorted, repeated times checked."""
-    from dmpctl.io.topics import sort_unique
+    from dmpctl.io.series import sort_unique
 
     have = ex.present[:, j]
     name = f"{where} (joint {ex.names[j]!r})"

@@ -66,6 +66,8 @@ class Scan:
     counts : dict of channel id -> number of messages read
     log_times, datas : dict of channel id -> list
         Only for the channels ``keep`` accepted.
+    all_times : dict of channel id -> list
+        Log times of every channel, when the reader was asked for them (a ROS bag's).
     error : str or None
         Why reading stopped early (None: the file was read to its footer).
     """
@@ -76,6 +78,7 @@ class Scan:
         self.counts: dict[int, int] = {}
         self.log_times: dict[int, list[int]] = {}
         self.datas: dict[int, list[bytes]] = {}
+        self.all_times: dict[int, list[int]] = {}
         self.error: str | None = None
         self.bad_magic = False
         self.header = None
@@ -277,7 +280,7 @@ def read_mcap(
         ``x y z qw qx qy qz`` for poses (``meta['kind']`` is ``joint`` or ``pose``).
     """
     from dmpctl.io.msgdecode import Factories
-    from dmpctl.io.topics import Recording, keep_channels, read_request, read_topic
+    from dmpctl.io.recording import Recording, keep_channels, read_recording, read_request
 
     request = read_request(
         topic=topic,
@@ -300,4 +303,4 @@ def read_mcap(
     if sc.bad_magic:
         raise DataError(f"{name}: not an MCAP file (bad magic)")
     rec = Recording(sc, name, sha256_of(_data), "mcap", Factories())
-    return read_topic(rec, request)
+    return read_recording(rec, request)

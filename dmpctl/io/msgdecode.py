@@ -44,6 +44,7 @@ import numpy as np
 
 from dmpctl.errors import DataError
 from dmpctl.io.common import fmt_ns, printable
+from dmpctl.io.series import Extracted
 
 ROS2_TYPES = {
     "sensor_msgs/msg/JointState": "joint",
@@ -114,33 +115,6 @@ class Factories:
         if dec is None:
             raise ValueError(f"no decoder for encoding {message_encoding!r}")
         return dec
-
-
-class Extracted:
-    """One channel as arrays, in file order.
-
-    Attributes
-    ----------
-    stamps : array of int64, shape (n_rows,), or None
-        Header stamps in ns; None when the type or the messages carry none.
-    y : array, shape (n_rows, n_dims)
-    names : tuple of str
-    rows : array of int, shape (n_rows,)
-        The message each row comes from (messages of another joint set are left out).
-    present : array of bool, shape (n_rows, n_dims)
-        False where a message does not carry a joint (``y`` is NaN there).
-    publisher : array of int, shape (n_rows,)
-        The joint set (publisher) of each row.
-    """
-
-    def __init__(self, stamps, y, names, rows=None, present=None, publisher=None):
-        self.stamps = stamps
-        self.y = y
-        self.names = tuple(names)
-        n = y.shape[0]
-        self.rows = np.arange(n) if rows is None else rows
-        self.present = np.ones(y.shape, dtype=bool) if present is None else present
-        self.publisher = np.zeros(n, dtype=np.intp) if publisher is None else publisher
 
 
 # --- message-definition check: is this the standard layout the bulk decoder assumes? ------
@@ -361,16 +335,16 @@ def extract(
     where : str
         ``file:topic`` for error messages.
     """
+    if kind == "joint":
+        from dmpctl.io.jointsets import select
+
+        groups, ctx = joint_groups(message_encoding, schema, log_times, datas, where, factories)
+        return select(groups, joints, ctx)
     ctx = MessageContext(where, log_times, schema.name)
-    text = schema.data.decode("utf-8", "replace")
-    if message_encoding == "cdr" and is_standard_definition(kind, text):
-        if kind == "joint":
-            return _joint_cdr(datas, ctx, joints)
+    if message_encoding == "cdr" and is_standard_definition(kind, _text(schema)):
         return _pose_cdr(datas, ctx)
     msgs = decode_all(message_encoding, schema, datas, ctx, factories)
     get = _GETTERS[(kind, "json" if message_encoding == "json" else schema.name)]
-    if kind == "joint":
-        return _joint_groups(msgs, get, ctx, joints)
     rows, stamps = [], []
     for i, m in enumerate(msgs):
         try:
@@ -414,10 +388,24 @@ def _checked_stamps(stamps: list, ctx: MessageContext) -> np.ndarray | None:
     return np.array(stamps, dtype=np.int64)
 
 
-def _joint_groups(msgs: list, get, ctx: MessageContext, joints) -> Extracted:
-    """Decoded joint messages grouped by their names, then the joints selected by name."""
-    from dmpctl.io.jointsets import Group, select
+def _text(schema) -> str:
+    return schema.data.decode("utf-8", "replace")
 
+
+def joint_groups(message_encoding: str, schema, log_times, datas, where: str, factories):
+    """The joint messages of one channel grouped by their names: (groups, context).
+
+    ``groups``: :class:`dmpctl.io.jointsets.Group` objects (bulk decoded for standard CDR).
+    """
+    from dmpctl.io.jointsets import Group
+
+    ctx = MessageContext(where, log_times, schema.name)
+    if message_encoding == "cdr" and is_standard_definition("joint", _text(schema)):
+        bulk = _bulk(datas, joint_layout, ctx.undecodable)
+        groups = [Group(r, lay[3], v, _stamps_ns(sec, ns)) for r, lay, v, sec, ns in bulk]
+        return groups, ctx
+    msgs = decode_all(message_encoding, schema, datas, ctx, factories)
+    get = _GETTERS[("joint", "json" if message_encoding == "json" else schema.name)]
     by_layout: dict[tuple, list] = {}
     for i, m in enumerate(msgs):
         try:
@@ -437,17 +425,7 @@ def _joint_groups(msgs: list, get, ctx: MessageContext, joints) -> Extracted:
             ctx.fail(k, "timestamp out of range")
         st = None if any(s is None for s in stamps) else np.array(stamps, dtype=np.int64)
         groups.append(Group(rows, names, values, st))
-    return select(groups, joints, ctx)
-
-
-def _joint_cdr(datas, ctx: MessageContext, joints) -> Extracted:
-    from dmpctl.io.jointsets import Group, select
-
-    groups = [
-        Group(rows, layout[3], values, _stamps_ns(sec, nsec))
-        for rows, layout, values, sec, nsec in _bulk(datas, joint_layout, ctx.undecodable)
-    ]
-    return select(groups, joints, ctx)
+    return groups, ctx
 
 
 def _pose_cdr(datas, ctx: MessageContext) -> Extracted:

@@ -8,8 +8,9 @@ from collections.abc import Sequence
 from dmpctl.core.demo import Demo
 from dmpctl.errors import UsageError
 from dmpctl.io.common import PathOrStream, display_name, load_source
+from dmpctl.io.rosbag import is_bag
 
-FORMATS = ("csv", "mcap")
+FORMATS = ("csv", "mcap", "rosbag")
 _EXTENSIONS = {".csv": "csv", ".tsv": "csv", ".txt": "csv", ".mcap": "mcap"}
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 
@@ -37,18 +38,23 @@ def read_demos(
     time_source: str = "header",
     split_gap: float | None = None,
     dedupe: bool = False,
+    frame: str | None = None,
+    base: str | None = None,
+    dt: float | None = None,
 ) -> list[Demo]:
-    """Read the demonstrations in a CSV or MCAP file.
+    """Read the demonstrations in a CSV or MCAP file or a ROS bag.
 
     Parameters
     ----------
     path : str, path-like or file object
         The file; ``-`` reads standard input (CSV unless it starts with the MCAP magic or
-        ``fmt='mcap'``); an open text stream is read as CSV.
-    fmt : {'csv', 'mcap'}, optional
-        Default: from the extension (``.csv``, ``.tsv``, ``.txt``, ``.mcap``), else sniffed.
-    topic, joints, time_source, split_gap
-        MCAP only; see :func:`dmpctl.io.mcap.read_mcap`.
+        ``fmt='mcap'``); an open text stream is read as CSV. A folder, a ``.db3`` or a
+        ``.bag`` file is a ROS bag (:mod:`dmpctl.io.rosbag`).
+    fmt : {'csv', 'mcap', 'rosbag'}, optional
+        Default: a ROS bag for a folder, ``.db3`` or ``.bag``; else from the extension
+        (``.csv``, ``.tsv``, ``.txt``, ``.mcap``), else sniffed.
+    topic, joints, time_source, split_gap, frame, base, dt
+        MCAP and ROS bags; see :func:`dmpctl.io.mcap.read_mcap`.
     columns, time_column, time_unit
         CSV only; see :func:`dmpctl.io.csv.read_csv`.
     dedupe : bool
@@ -70,21 +76,26 @@ def read_demos(
     """
     if fmt is not None and fmt not in FORMATS:
         raise UsageError(f"format must be one of {', '.join(FORMATS)}, got {fmt!r}")
+    recording = {
+        "topic": topic,
+        "joints": joints,
+        "frame": frame,
+        "base": base,
+        "time_source": time_source,
+        "split_gap": split_gap,
+        "dedupe": dedupe,
+        "dt": dt,
+    }
+    if fmt == "rosbag" or (fmt is None and is_bag(path)):
+        from dmpctl.io.rosbag import read_bag
+
+        return read_bag(path, **recording)
     data, name = load_source(path)
     fmt = fmt or detect_format(path, data)
     if fmt == "mcap":
         from dmpctl.io.mcap import read_mcap
 
-        return read_mcap(
-            path,
-            topic=topic,
-            joints=joints,
-            time_source=time_source,
-            split_gap=split_gap,
-            dedupe=dedupe,
-            _data=data,
-            _name=name,
-        )
+        return read_mcap(path, **recording, _data=data, _name=name)
     from dmpctl.io.csv import read_csv
 
     return read_csv(

@@ -2,10 +2,10 @@
 
 A reader turns its file into a :class:`~dmpctl.io.mcap.Scan` (an MCAP file: its record
 loop, :func:`dmpctl.io.mcap.scan`; a ROS bag: :func:`dmpctl.io.rosbag.scan_bag`) and hands
-it here as a :class:`Recording`. Everything after is one pipeline: the topic is chosen,
-its messages decoded (:mod:`dmpctl.io.msgdecode`), joint states of several publishers
-merged by joint name (:mod:`dmpctl.io.jointsets`) or a TF frame's pose composed
-(:mod:`dmpctl.io.tf`), sorted by time, split at gaps and returned as Demo objects.
+it here as a :class:`~dmpctl.io.recording.Recording`. Everything after is one pipeline: the
+topic is chosen, its messages decoded (:mod:`dmpctl.io.msgdecode`), joint states of
+several publishers merged by joint name (:mod:`dmpctl.io.jointsets`), sorted by time,
+split at gaps and returned as Demo objects (a TF frame's pose: :mod:`dmpctl.io.tf`).
 
 Times: the header stamp (``time_source='header'``, the default) when the type has one and it
 is not zero in every message, else the log time. Messages are sorted by that time (stable,
@@ -13,122 +13,28 @@ so file order breaks ties) and each demonstration's ``t`` starts at 0; its absol
 ``meta['t0_ns']`` (integer ns: float seconds since 1970 would lose precision).
 
 Several demonstrations in one recording: the topic is split wherever consecutive messages
-are more than ``split_gap`` seconds apart (default :data:`DEFAULT_SPLIT_GAP` = 1.0 s; longer
+are more than ``split_gap`` seconds apart (default
+:data:`dmpctl.io.recording.DEFAULT_SPLIT_GAP` = 1.0 s; longer
 than any pause inside a demonstration, shorter than the time to reset between two).
 ``split_gap=math.inf`` never splits.
 """
 
 from __future__ import annotations
 
-import math
 import warnings
-from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from dmpctl.core.demo import Demo
-from dmpctl.errors import DataError, UsageError
-from dmpctl.io.common import POSE_NAMES, POSE_UNITS, DataWarning, fmt_ns, printable
-
-#: Default gap (seconds) between messages that starts a new demonstration.
-DEFAULT_SPLIT_GAP = 1.0
-
-
-@dataclass(frozen=True)
-class ReadRequest:
-    """What to read from a recording (validated by :func:`read_request`).
-
-    ``joints``: the joints to keep, in this order (None: the most frequent joint set);
-    ``frame``/``base``: read the pose of TF frame ``frame`` in ``base`` instead of a topic;
-    ``dt``: the step of the common time base of merged joint states and TF poses (None:
-    the fastest selected joint publisher's stamps, the slowest moving TF link's stamps).
-    """
-
-    topic: str | None = None
-    joints: tuple[str, ...] | None = None
-    frame: str | None = None
-    base: str | None = None
-    time_source: str = "header"
-    split_gap: float = DEFAULT_SPLIT_GAP
-    dedupe: bool = False
-    dt: float | None = None
-
-
-def read_request(
-    *,
-    topic: str | None = None,
-    joints: Sequence[str] | str | None = None,
-    frame: str | None = None,
-    base: str | None = None,
-    time_source: str = "header",
-    split_gap: float | None = None,
-    dedupe: bool = False,
-    dt: float | None = None,
-) -> ReadRequest:
-    """A checked :class:`ReadRequest` (a comma-separated ``joints`` string is split)."""
-    if time_source not in ("header", "log"):
-        raise UsageError(f"time source must be 'header' or 'log', got {time_source!r}")
-    gap = DEFAULT_SPLIT_GAP if split_gap is None else float(split_gap)
-    if not gap > 0:
-        raise UsageError(f"split gap must be positive, got {split_gap!r}")
-    if dt is not None and not (math.isfinite(dt) and dt > 0):
-        raise UsageError(f"dt must be positive, got {dt!r}")
-    if isinstance(joints, str):
-        joints = [j.strip() for j in joints.split(",") if j.strip()]
-    if joints is not None:
-        joints = tuple(str(j) for j in joints)
-        if not joints:
-            raise UsageError("joints: select at least one joint")
-        if len(set(joints)) != len(joints):
-            raise UsageError("joints: a joint is selected twice")
-    if base is not None and frame is None:
-        raise UsageError("base goes with frame (the TF frame whose pose is read)")
-    if frame is not None and joints is not None:
-        raise UsageError("give joints or frame, not both")
-    frame = None if frame is None else frame.lstrip("/")
-    base = None if base is None else base.lstrip("/")
-    return ReadRequest(topic, joints, frame, base, time_source, gap, dedupe, dt)
-
-
-@dataclass(frozen=True)
-class Recording:
-    """A recording read into a scan: what the pipeline needs besides the request.
-
-    ``factories`` makes the message decoders (:class:`dmpctl.io.msgdecode.Factories`, or a
-    ROS bag's type store); ``meta`` is added to every demonstration's provenance.
-    """
-
-    scan: object  # dmpctl.io.mcap.Scan
-    name: str
-    sha256: str
-    format: str
-    factories: object
-    meta: dict = field(default_factory=dict)
+from dmpctl.errors import DataError
+from dmpctl.io.common import DataWarning, printable
+from dmpctl.io.series import choose_times, make_demos, sort_unique, split
 
 
 def wanted_topics(topic: str | None) -> set[str] | None:
     """The spellings of ``topic`` a channel may carry (the leading slash is optional)."""
     return None if topic is None else {topic, "/" + topic.lstrip("/")}
-
-
-def keep_channels(request: ReadRequest):
-    """Which channels' messages a scan keeps for ``request``: (channel, schema) -> bool."""
-    from dmpctl.io.msgdecode import channel_kind
-
-    wanted = wanted_topics(request.topic)
-
-    def keep(ch, schema) -> bool:
-        if schema is None:
-            return False
-        kind = channel_kind(ch.message_encoding, schema.name, schema.encoding)
-        if request.frame is not None:
-            return kind == "tf"
-        if wanted is not None and ch.topic not in wanted:
-            return False
-        return kind is not None
-
-    return keep
 
 
 def type_name(schemas: dict, channel) -> str:
@@ -197,7 +103,7 @@ def _select_topic(scan_, topic: str | None, name: str) -> str:
 class Topic:
     """The topic read from a scan: its channels, all of one readable message type."""
 
-    rec: Recording
+    rec: object  # dmpctl.io.recording.Recording
     topic: str
     channels: list
     kind: str  # 'joint' or 'pose'
@@ -222,7 +128,7 @@ class Topic:
         return np.array(log_times, dtype=np.int64), datas
 
 
-def open_topic(rec: Recording, topic: str | None) -> Topic:
+def open_topic(rec, topic: str | None) -> Topic:
     """The topic to read from ``rec``: as asked, or the only readable one; its type checked."""
     from dmpctl.io.msgdecode import READABLE
 
@@ -252,7 +158,7 @@ def open_topic(rec: Recording, topic: str | None) -> Topic:
     return Topic(rec, chosen, chans, kind)
 
 
-def warn_if_damaged(rec: Recording, topic: str, n: int) -> None:
+def warn_if_damaged(rec, topic: str, n: int) -> None:
     """A DataWarning when the messages are what a damaged file's complete chunks held."""
     if rec.scan.error:
         warnings.warn(
@@ -297,64 +203,7 @@ def _decode(top: Topic, joints: tuple[str, ...] | None):
     return lt, ex
 
 
-@dataclass(frozen=True)
-class Samples:
-    """The samples in time order, and where the demonstrations start and end."""
-
-    ns: np.ndarray  # int64 ns, shape (n_kept,)
-    y: np.ndarray  # shape (n_kept, n_dims)
-    time_source: str  # the one used: 'header' or 'log'
-    dropped: int  # repeated timestamps dropped
-    bounds: list[int]  # segment k is [bounds[k], bounds[k + 1])
-    gap: float
-
-
-def choose_times(lt: np.ndarray, stamps: np.ndarray | None, time_source: str):
-    """('header', stamps) when asked for and not all zero, else ('log', log times)."""
-    if time_source == "header" and stamps is not None and stamps.any():
-        return "header", stamps
-    return "log", lt
-
-
-def sort_unique(where: str, ns: np.ndarray, y: np.ndarray, used: str, dedupe: bool):
-    """Sort by time (stable); drop repeated times (``dedupe``) or refuse them."""
-    order = np.argsort(ns, kind="stable")
-    ns, y = ns[order], y[order]
-    rep = np.diff(ns) == 0
-    dropped = 0
-    if rep.any():
-        if not dedupe:
-            k = int(np.argmax(rep)) + 1
-            raise DataError(
-                f"{where}: repeated timestamp: two messages at {used} time "
-                f"{fmt_ns(ns[k])} s (dedupe=True keeps the first)"
-            )
-        keep_mask = np.concatenate([[True], ~rep])
-        dropped = int((~keep_mask).sum())
-        ns, y = ns[keep_mask], y[keep_mask]
-    return ns, y, dropped
-
-
-def split(where: str, ns: np.ndarray, y: np.ndarray, used: str, gap: float, dropped=0):
-    """:class:`Samples` split at gaps over ``gap`` s (segments of at least 5 samples)."""
-    cuts = np.flatnonzero(np.diff(ns) > gap * 1e9) + 1 if math.isfinite(gap) else []
-    bounds = [0, *(int(c) for c in cuts), ns.shape[0]]
-    n_seg = len(bounds) - 1
-    for k in range(n_seg):
-        n = bounds[k + 1] - bounds[k]
-        if n_seg > 1 and n < 5:
-            raise DataError(
-                f"{segment_source(where, k, n_seg)}: {n} messages between gaps over "
-                f"{gap:g} s; at least 5 are needed (a larger split_gap joins segments)"
-            )
-    return Samples(ns, y, used, dropped, bounds, gap)
-
-
-def segment_source(where: str, k: int, n_seg: int) -> str:
-    return where if n_seg == 1 else f"{where} (segment {k + 1} of {n_seg})"
-
-
-def _samples(top: Topic, lt: np.ndarray, ex, request: ReadRequest) -> Samples:
+def _samples(top: Topic, lt: np.ndarray, ex, request):
     """Times chosen, joints of several publishers merged, sorted, split at gaps."""
     used, ns = choose_times(lt, ex.stamps, request.time_source)
     if not ex.present.all():
@@ -366,34 +215,7 @@ def _samples(top: Topic, lt: np.ndarray, ex, request: ReadRequest) -> Samples:
     return split(top.where, ns, y, used, request.split_gap, dropped)
 
 
-def make_demos(where: str, kind: str, names, s: Samples, meta: dict) -> list[Demo]:
-    """One Demo per segment, ``t`` from 0 and the absolute start in ``meta['t0_ns']``."""
-    names = POSE_NAMES if kind == "pose" else tuple(names)
-    units = POSE_UNITS if kind == "pose" else ()
-    n_seg = len(s.bounds) - 1
-    demos = []
-    for k in range(n_seg):
-        a, b = s.bounds[k], s.bounds[k + 1]
-        t = (s.ns[a:b] - s.ns[a]) / 1e9  # exact: integer ns over 1e9
-        m = {
-            **meta,
-            "kind": kind,
-            "time_source": s.time_source,
-            "t0_ns": int(s.ns[a]),
-            "segment": k + 1,
-            "n_segments": n_seg,
-            "split_gap": s.gap,
-            "messages": b - a,
-        }
-        if kind == "joint":
-            m["joints"] = list(names)
-        if s.dropped:
-            m["dropped_repeats"] = s.dropped
-        demos.append(Demo(t, s.y[a:b], names, units, segment_source(where, k, n_seg), m))
-    return demos
-
-
-def recording_meta(rec: Recording) -> dict:
+def recording_meta(rec) -> dict:
     """The provenance every demonstration of ``rec`` carries."""
     meta = {"path": rec.name, "sha256": rec.sha256, "format": rec.format, **rec.meta}
     meta["recovered"] = rec.scan.error is not None
@@ -402,12 +224,8 @@ def recording_meta(rec: Recording) -> dict:
     return meta
 
 
-def read_topic(rec: Recording, request: ReadRequest) -> list[Demo]:
-    """The demonstrations ``request`` asks for in ``rec``: a topic, or a TF frame's pose."""
-    if request.frame is not None:
-        from dmpctl.io.tf import read_frame
-
-        return read_frame(rec, request)
+def read_topic(rec, request) -> list[Demo]:
+    """The demonstrations on the topic ``request`` asks for in ``rec``."""
     top = open_topic(rec, request.topic)
     lt, ex = _decode(top, request.joints)
     samples = _samples(top, lt, ex, request)
