@@ -29,7 +29,17 @@ def provenance(demos: Sequence, options: Mapping[str, Any]) -> dict:
     sources = []
     for d in demos:
         entry = {"source": d.source}
-        for key in ("path", "sha256", "topic", "columns", "type", "demo"):
+        for key in (
+            "path",
+            "sha256",
+            "topic",
+            "columns",
+            "type",
+            "demo",
+            "storage",
+            "frame",
+            "base",
+        ):
             if key in d.meta:
                 entry[key] = d.meta[key]
         sources.append(entry)

@@ -236,7 +236,7 @@ def test_bad_arguments(tmp_path):
     p = write(tmp_path, "t,x\n" + ROWS)
     with pytest.raises(UsageError, match="time unit must be one of s, ms, us, ns; got 'h'"):
         read_csv(p, time_unit="h")
-    with pytest.raises(UsageError, match="format must be one of csv, mcap, got 'xls'"):
+    with pytest.raises(UsageError, match="format must be one of csv, mcap, rosbag, got 'xls'"):
         read_demos(p, fmt="xls")
 
 

@@ -132,6 +132,7 @@ def test_a_bag_with_no_readable_topic(tmp_path):
 
 def test_a_folder_that_is_not_a_bag(tmp_path):
     (tmp_path / "notes").mkdir()
+    (tmp_path / "notes" / "run.mcap").write_bytes(b"")
     with pytest.raises(
         DataError,
         match=exact(f"{tmp_path / 'notes'}: a folder without metadata.yaml is not a rosbag2 bag"),

@@ -266,7 +266,10 @@ def learned_from(path: str, provenance: Mapping | None) -> list:
     """
     from dmpctl.learning import LearnOptions, read_file
 
-    demos = read_file(path, LearnOptions())
+    # a TF frame's pose is read from the file as it was learned, not its joint states
+    options = (provenance or {}).get("options", {})
+    read = {k: options[k] for k in ("frame", "base") if options.get(k)}
+    demos = read_file(path, LearnOptions(read=read))
     sources = (provenance or {}).get("sources", [])
     learned = {(s.get("sha256"), _place(s.get("source"), s.get("path"))) for s in sources}
     used = [d for d in demos if (d.meta.get("sha256"), _place(d.source, path)) in learned]

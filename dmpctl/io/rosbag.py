@@ -32,12 +32,17 @@ _ROS1_MAGIC = b"#ROSBAG V2.0"
 
 
 def is_bag(path) -> bool:
-    """Whether ``path`` names a ROS bag: a folder, a ``.db3`` or ``.bag`` file (or their magic)."""
+    """Whether ``path`` names a ROS bag: a folder with ``metadata.yaml`` (or storage files),
+    a ``.db3`` or ``.bag`` file (or a file with their magic)."""
     if not isinstance(path, str | os.PathLike) or os.fspath(path) == "-":
         return False
     p = os.fspath(path)
-    if os.path.isdir(p):
-        return True
+    if os.path.isdir(p):  # a bag folder, or one that lost its metadata
+        try:
+            names = os.listdir(p)
+        except OSError:
+            return False
+        return any(n == "metadata.yaml" or n.endswith((".db3", ".mcap")) for n in names)
     if os.path.splitext(p)[1].lower() in (".db3", ".bag"):
         return True
     try:
