@@ -16,9 +16,13 @@ TF = "tf2_msgs/msg/TFMessage"
 
 
 def typestore(ros1: bool = False):
-    from rosbags.typesys import Stores, get_typestore
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-    return get_typestore(Stores.ROS1_NOETIC if ros1 else Stores.ROS2_HUMBLE)
+    if not ros1:
+        return get_typestore(Stores.ROS2_HUMBLE)
+    ts = get_typestore(Stores.ROS1_NOETIC)  # which lacks tf2_msgs: its one-line definition
+    ts.register(get_types_from_msg("geometry_msgs/TransformStamped[] transforms", TF))
+    return ts
 
 
 def _header(ts, ns: int, frame: str = ""):

@@ -175,3 +175,25 @@ def test_the_sample_bag_holds_an_arm_a_gripper_and_a_tf_tree():
     links = {(lk["parent"], lk["child"]): lk for lk in info["tf"]}
     assert len(links) == 12 and links[("panda_link8", "panda_hand")]["static"] is True
     assert links[("panda_link0", "panda_link1")]["rate_hz"] == pytest.approx(100.0)
+
+
+def test_pose_stamped_in_a_bag(tmp_path):
+    ts = typestore()
+    T = ts.types
+    ns = T0 + 10_000_000 * np.arange(50)
+    want = np.column_stack([np.linspace(0, 1, 50), np.zeros(50), np.ones(50)])
+    msgs = []
+    for t, p in zip(ns, want, strict=True):
+        stamp = T["builtin_interfaces/msg/Time"](sec=int(t) // S, nanosec=int(t) % S)
+        pose = T["geometry_msgs/msg/Pose"](
+            position=T["geometry_msgs/msg/Point"](x=p[0], y=p[1], z=p[2]),
+            orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=1.0, z=0.0, w=0.0),
+        )
+        msg = T["geometry_msgs/msg/PoseStamped"](
+            header=T["std_msgs/msg/Header"](stamp=stamp, frame_id="base"), pose=pose
+        )
+        msgs.append(("/ee", "geometry_msgs/msg/PoseStamped", int(t), msg))
+    (d,) = read_demos(write_bag(tmp_path / "pose", msgs, storage="sqlite3"))
+    assert d.names == ("x", "y", "z", "qw", "qx", "qy", "qz") and d.meta["kind"] == "pose"
+    np.testing.assert_array_equal(d.y[:, :3], want)
+    np.testing.assert_array_equal(d.y[:, 3:], np.tile([0.0, 0.0, 1.0, 0.0], (50, 1)))

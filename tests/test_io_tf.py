@@ -282,3 +282,52 @@ def test_poses_in_frame_is_a_pose_source(tmp_path):
     assert d.meta["kind"] == "pose" and d.meta["message_type"] == "foxglove.PosesInFrame"
     with pytest.raises(DataError, match=r"not a pose \(ValueError: holds 2 poses; a pose"):
         read_demos(path, topic="/two")
+
+
+def test_tf_in_a_ros1_bag(tmp_path):
+    from bag_helpers import write_ros1_bag
+
+    bag = write_ros1_bag(tmp_path / "tree.bag", tree_messages(typestore(ros1=True)))
+    (d,) = read_demos(bag, frame="tool", base="world")
+    assert_poses(d.y, expected_poses("tool", "world", SLOW_NS))
+    assert d.meta["format"] == "rosbag1"
+
+
+def test_tf_as_json(tmp_path):
+    """JSON TFMessage (/tf) and foxglove.FrameTransform (/tf_static) in one MCAP file."""
+    from mcap_helpers import raw_file
+
+    def ros(parent, child, ns, pq):
+        return {
+            "header": {"stamp": {"sec": int(ns) // S, "nanosec": int(ns) % S}, "frame_id": parent},
+            "child_frame_id": child,
+            "transform": {
+                "translation": dict(zip("xyz", map(float, pq[:3]), strict=True)),
+                "rotation": dict(zip("wxyz", map(float, pq[3:]), strict=True)),
+            },
+        }
+
+    def fox(parent, child, ns, pq):
+        return {
+            "timestamp": {"sec": int(ns) // S, "nsec": int(ns) % S},
+            "parent_frame_id": parent,
+            "child_frame_id": child,
+            "translation": dict(zip("xyz", map(float, pq[:3]), strict=True)),
+            "rotation": dict(zip("wxyz", map(float, pq[3:]), strict=True)),
+        }
+
+    import json
+
+    msgs = [(1, T0, json.dumps(fox(p, c, T0, pq)).encode()) for p, c, pq in STATIC]
+    for ns in FAST_NS:
+        items = [ros("base", "arm", ns, base_arm((ns - T0) / S))]
+        if ns in SLOW_NS:
+            items.append(ros("world", "odom", ns, world_odom((ns - T0) / S)))
+        msgs.append((0, int(ns), json.dumps({"transforms": items}).encode()))
+    channels = [
+        ("/tf", TF, "jsonschema", "json", b"{}"),
+        ("/tf_static", "foxglove.FrameTransform", "jsonschema", "json", b"{}"),
+    ]
+    path = raw_file(tmp_path / "tf.mcap", channels, msgs)
+    (d,) = read_demos(path, frame="tool", base="world")
+    assert_poses(d.y, expected_poses("tool", "world", SLOW_NS))
