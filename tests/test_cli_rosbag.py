@@ -196,3 +196,25 @@ def test_a_path_is_always_a_path(tmp_path):
     assert r.stderr == f"Error: {tmp_path / 'arm'}: is a folder, not a file\n"
     r = run("learn", tmp_path / "nosuch", "--name", "y", "--library", lib)
     assert r.exit_code == 1 and r.stderr == f"Error: {tmp_path / 'nosuch'}: no such file\n"
+
+
+def test_the_readme_table_rows_on_sample_data_run(tmp_path):
+    """Every row of the README's input table whose example reads sample_data/ runs and gives
+    the kind the row names."""
+    import re
+
+    from cli_helpers import REPO
+
+    text = (REPO / "README.md").read_text()
+    section = text[text.index("## Readable inputs") : text.index("## Limits and safety")]
+    rows = [r for r in section.splitlines() if r.startswith("|") and "dmpctl learn sample_" in r]
+    assert len(rows) >= 7
+    for k, row in enumerate(rows):
+        cells = [c.strip() for c in row.strip("|").split("|")]
+        command = re.fullmatch(r"`dmpctl (learn .*)`", cells[-1])[1].split()
+        args = [*command[1:], "--library", tmp_path / f"{k}.h5", "--json"]
+        r = run("learn", *args)
+        assert r.exit_code == 0, (row, r.stderr)
+        (stored,) = json.loads(r.stdout)["stored"]
+        want = "cartesian" if cells[3].startswith("Cartesian") else "discrete"
+        assert stored["kind"] == want, row

@@ -270,7 +270,10 @@ def show_file(path: str, topic, as_json: bool) -> None:
     inputs={"target": "the file", "demo_path": "the --demo file"},
 )
 def inspect(target, is_task, topic, plot_path, demo_path, as_json, library_path):
-    """Show the library, one primitive or task, or a demonstration file.
+    """Show the library, one primitive or task, or a demonstration file or ROS bag.
+
+    \b
+    TARGET is read as a file or folder when one exists, else as a stored name.
 
     \b
     Examples:
@@ -278,6 +281,7 @@ def inspect(target, is_task, topic, plot_path, demo_path, as_json, library_path)
       dmpctl inspect arm_reach --json      # one primitive in full
       dmpctl inspect pour                  # one task (its steps)
       dmpctl inspect sample_data/arm_reach_place.mcap
+      dmpctl inspect sample_data/panda_bag   # a ROS bag: joint sets, TF tree
       dmpctl inspect arm_reach --plot arm.png --demo sample_data/arm_reach_place.csv
     """
     # a path is always a path (a file, or a ROS bag folder); a name only when none exists

@@ -244,7 +244,7 @@ def learn(
     library_path,
     **kw,
 ):
-    """Learn primitives from demonstration files (CSV or MCAP) and store them.
+    """Learn primitives from demonstration files (CSV, MCAP, ROS bags) and store them.
 
     \b
     With --name, one primitive is learned from all DEMOS together; with
@@ -264,6 +264,8 @@ def learn(
       dmpctl learn sample_data/pour.csv --segment auto --name pour
       dmpctl learn sample_data/pour.csv --segment at=2.3,4.7 --name pour3
       dmpctl learn --each demos/*.mcap --workers 8 --keep-going
+      dmpctl learn sample_data/panda_bag --name arm_bag          # a rosbag2 folder
+      dmpctl learn sample_data/panda_bag --frame panda_hand --base panda_link0 --name hand
 
     \b
     --each with --workers N (a local Dask cluster) or --scheduler ADDRESS
