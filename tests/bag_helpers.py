@@ -72,12 +72,17 @@ def write_bag(path, messages, storage: str = "mcap", compression: str | None = N
     if compression is not None:
         w.set_compression(CompressionMode[compression.upper()], CompressionFormat.ZSTD)
     with w:
-        conns = {}
-        for topic, msgtype, ns, msg in messages:
-            if topic not in conns:
-                conns[topic] = w.add_connection(topic, msgtype, typestore=ts)
-            w.write(conns[topic], ns, ts.serialize_cdr(msg, msgtype))
+        _write_all(w, ts, messages, ts.serialize_cdr)
     return str(path)
+
+
+def _write_all(writer, ts, messages, serialize) -> None:
+    """Every message through one connection per topic (either rosbags Writer)."""
+    conns = {}
+    for topic, msgtype, ns, msg in messages:
+        if topic not in conns:
+            conns[topic] = writer.add_connection(topic, msgtype, typestore=ts)
+        writer.write(conns[topic], ns, serialize(msg, msgtype))
 
 
 def write_split_bag(path, messages, at: int, storage: str = "mcap") -> str:
@@ -130,11 +135,7 @@ def write_ros1_bag(path, messages) -> str:
 
     ts = typestore(ros1=True)
     with Writer(Path(path)) as w:
-        conns = {}
-        for topic, msgtype, ns, msg in messages:
-            if topic not in conns:
-                conns[topic] = w.add_connection(topic, msgtype, typestore=ts)
-            w.write(conns[topic], ns, ts.serialize_ros1(msg, msgtype))
+        _write_all(w, ts, messages, ts.serialize_ros1)
     return str(path)
 
 

@@ -47,18 +47,25 @@ def check_arm(demo, ns, q):
     assert demo.meta["t0_ns"] == int(ns[0]) and demo.meta["kind"] == "joint"
 
 
-@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
-def test_a_bag_folder_and_its_lone_db3(tmp_path, storage):
+def written_and_read(path, **kw):
+    """A bag of arm_messages by rosbags' writer, read back exactly: (bag, demo)."""
     msgs, ns, q = arm_messages(typestore())
-    bag = write_bag(tmp_path / "run1", msgs, storage=storage)
+    bag = write_bag(path, msgs, **kw)
     (d,) = read_demos(bag)
     check_arm(d, ns, q)
+    return bag, d
+
+
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_a_bag_folder_and_its_lone_db3(tmp_path, storage):
+    bag, d = written_and_read(tmp_path / "run1", storage=storage)
     assert d.meta["format"] == "rosbag2" and d.meta["storage"] == storage
     assert d.meta["topic"] == "/joint_states" and d.source == f"{bag}:/joint_states"
     if storage == "sqlite3":
         (db3,) = Path(bag).glob("*.db3")
         (alone,) = read_demos(db3)
-        check_arm(alone, ns, q)
+        np.testing.assert_array_equal(alone.y, d.y)
+        np.testing.assert_array_equal(alone.t, d.t)
         assert alone.meta["storage"] == "sqlite3"
 
 
@@ -78,10 +85,7 @@ def test_a_bag_split_into_two_files_reads_as_one(tmp_path, storage):
 
 @pytest.mark.parametrize("mode", ["file", "message"])
 def test_a_compressed_bag(tmp_path, mode):
-    msgs, ns, q = arm_messages(typestore())
-    bag = write_bag(tmp_path / "zstd", msgs, compression=mode)
-    (d,) = read_demos(bag)
-    check_arm(d, ns, q)
+    bag, _ = written_and_read(tmp_path / "zstd", compression=mode)
     assert inspect_file(bag)["compression"] == f"zstd ({mode})"
 
 

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import struct
 import zlib
-from collections.abc import Sequence
 
 from dmpctl.core.demo import Demo
 from dmpctl.errors import DataError
@@ -236,16 +235,9 @@ def scan(data: bytes, keep=None) -> Scan:
 def read_mcap(
     path: PathOrStream,
     *,
-    topic: str | None = None,
-    joints: Sequence[str] | None = None,
-    frame: str | None = None,
-    base: str | None = None,
-    time_source: str = "header",
-    split_gap: float | None = None,
-    dedupe: bool = False,
-    dt: float | None = None,
     _data: bytes | None = None,
     _name: str | None = None,
+    **options,
 ) -> list[Demo]:
     """Read the demonstrations recorded on one topic of an MCAP file.
 
@@ -253,25 +245,9 @@ def read_mcap(
     ----------
     path : str, path-like or binary stream
         The file (``-``: standard input).
-    topic : str, optional
-        Topic to read; default: the only topic of a readable type.
-    joints : sequence of str, optional
-        Joint names to keep, in this order (joint topics), from whichever messages carry
-        them (several publishers on one topic are merged by joint name,
-        :mod:`dmpctl.io.jointsets`). Default: the joint set of the most frequent message
-        shape, in its first message's order.
-    frame, base : str, optional
-        Read the pose of TF frame ``frame`` in ``base`` (default: the root of its tree)
-        from the TF topics (:mod:`dmpctl.io.tf`) instead of a topic.
-    time_source : {'header', 'log'}
-        Header stamp (when there is one) or log time.
-    split_gap : float, optional
-        Start a new demonstration at a gap longer than this (seconds); default 1.0 s.
-    dedupe : bool
-        Drop messages whose time repeats the previous one (keeping the first) instead of
-        failing.
-    dt : float, optional
-        The step of the common time base of merged joints and TF poses.
+    **options
+        ``topic``, ``joints``, ``frame``, ``base``, ``time_source``, ``split_gap``,
+        ``dedupe``, ``dt``: see :func:`dmpctl.io.recording.read_request`.
 
     Returns
     -------
@@ -282,16 +258,7 @@ def read_mcap(
     from dmpctl.io.msgdecode import Factories
     from dmpctl.io.recording import Recording, keep_channels, read_recording, read_request
 
-    request = read_request(
-        topic=topic,
-        joints=joints,
-        frame=frame,
-        base=base,
-        time_source=time_source,
-        split_gap=split_gap,
-        dedupe=dedupe,
-        dt=dt,
-    )
+    request = read_request(**options)
     if _data is None:
         _data, _name = load_source(path)
     name = _name or "<stream>"

@@ -51,7 +51,31 @@ def read_request(
     dedupe: bool = False,
     dt: float | None = None,
 ) -> ReadRequest:
-    """A checked :class:`ReadRequest` (a comma-separated ``joints`` string is split)."""
+    """A checked :class:`ReadRequest`: the options of the MCAP and ROS bag readers.
+
+    Parameters
+    ----------
+    topic : str, optional
+        Topic to read; default: the only topic of a readable type.
+    joints : sequence of str or a comma-separated str, optional
+        Joint names to keep, in this order (joint topics), from whichever messages carry
+        them (several publishers on one topic are merged by joint name,
+        :mod:`dmpctl.io.jointsets`). Default: the joint set published most often, in its
+        first message's order.
+    frame, base : str, optional
+        Read the pose of TF frame ``frame`` in ``base`` (default: the root of its tree)
+        from the TF topics (:mod:`dmpctl.io.tf`) instead of a topic.
+    time_source : {'header', 'log'}
+        Header stamp (when there is one) or log time.
+    split_gap : float, optional
+        Start a new demonstration at a gap longer than this (seconds); default
+        :data:`DEFAULT_SPLIT_GAP`.
+    dedupe : bool
+        Drop messages whose time repeats the previous one (keeping the first) instead of
+        failing.
+    dt : float, optional
+        The step of the common time base of merged joint states and TF poses.
+    """
     if time_source not in ("header", "log"):
         raise UsageError(f"time source must be 'header' or 'log', got {time_source!r}")
     gap = DEFAULT_SPLIT_GAP if split_gap is None else float(split_gap)

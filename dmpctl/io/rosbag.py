@@ -222,35 +222,18 @@ def scan_bag(path, keep, all_times: bool = False):
     return sc, info, BagDecoders(typestore)
 
 
-def read_bag(
-    path,
-    *,
-    topic: str | None = None,
-    joints: Sequence[str] | None = None,
-    frame: str | None = None,
-    base: str | None = None,
-    time_source: str = "header",
-    split_gap: float | None = None,
-    dedupe: bool = False,
-    dt: float | None = None,
-) -> list[Demo]:
-    """Read the demonstrations in a ROS bag; the parameters are those of
-    :func:`dmpctl.io.mcap.read_mcap`. ``meta['format']`` is ``rosbag2`` or ``rosbag1`` and
-    ``meta['storage']`` the storage (``mcap``, ``sqlite3``, ``rosbag1``)."""
+def read_bag(path, **options) -> list[Demo]:
+    """Read the demonstrations in a ROS bag.
+
+    ``options`` are those of :func:`dmpctl.io.recording.read_request`.
+    ``meta['format']`` is ``rosbag2`` or ``rosbag1`` and ``meta['storage']`` the storage
+    (``mcap``, ``sqlite3``, ``rosbag1``).
+    """
     from dmpctl.io.recording import Recording, keep_channels, read_recording, read_request
 
     if not isinstance(path, str | os.PathLike):
         raise UsageError("a ROS bag is read from a path, not a stream")
-    request = read_request(
-        topic=topic,
-        joints=joints,
-        frame=frame,
-        base=base,
-        time_source=time_source,
-        split_gap=split_gap,
-        dedupe=dedupe,
-        dt=dt,
-    )
+    request = read_request(**options)
     sc, info, decoders = scan_bag(path, keep_channels(request))
     fmt = "rosbag1" if info["storage"] == "rosbag1" else "rosbag2"
     rec = Recording(
