@@ -51,8 +51,8 @@ STATIC = [
 ]
 
 
-def min_jerk(t: np.ndarray) -> np.ndarray:
-    s = np.clip(t / DURATION, 0.0, 1.0)
+def min_jerk(t: np.ndarray, duration: float = DURATION) -> np.ndarray:
+    s = np.clip(t / duration, 0.0, 1.0)
     return 10 * s**3 - 15 * s**4 + 6 * s**5
 
 
@@ -84,7 +84,7 @@ def finger_links(width: float) -> list[tuple[str, str, np.ndarray]]:
     return [("panda_hand", "panda_leftfinger", left), ("panda_hand", "panda_rightfinger", right)]
 
 
-def _messages(ts):
+def _messages(ts, duration: float = DURATION):
     """Every (topic, msgtype, log time ns, message), in time order."""
     from pytransform3d.transformations import pq_from_transform
 
@@ -127,14 +127,14 @@ def _messages(ts):
             tf(T0_NS, [(a, b, origin(x, r)) for a, b, x, r in STATIC]),
         )
     ]
-    for k in range(int(DURATION * 100) + 1):
+    for k in range(int(duration * 100) + 1):
         ns = T0_NS + k * 10_000_000
-        q = Q_START + (Q_GOAL - Q_START) * min_jerk(np.array(k / 100))
+        q = Q_START + (Q_GOAL - Q_START) * min_jerk(np.array(k / 100), duration)
         msgs.append(("/joint_states", "sensor_msgs/msg/JointState", ns, joint_state(ns, ARM, q)))
         msgs.append(("/tf", "tf2_msgs/msg/TFMessage", ns, tf(ns, arm_links(q))))
-    for k in range(int(DURATION * 30) + 1):
+    for k in range(int(duration * 30) + 1):
         ns = T0_NS + round(k * 1e9 / 30)
-        width = 0.04 - 0.03 * float(min_jerk(np.array(k / 30)))
+        width = 0.04 - 0.03 * float(min_jerk(np.array(k / 30), duration))
         msgs.append(
             (
                 "/joint_states",
@@ -147,17 +147,18 @@ def _messages(ts):
     return sorted(msgs, key=lambda m: m[2])
 
 
-def write(path: Path) -> None:
-    """Write the bag folder ``path`` (replaced if it exists)."""
+def write(path: Path, duration: float = DURATION, storage: str = "mcap") -> None:
+    """Write the bag folder ``path`` (replaced if it exists); ``storage``: mcap or sqlite3."""
     from rosbags.rosbag2 import StoragePlugin, Writer
     from rosbags.typesys import Stores, get_typestore
 
     ts = get_typestore(Stores.ROS2_HUMBLE)
     if path.exists():
         shutil.rmtree(path)
-    with Writer(path, version=8, storage_plugin=StoragePlugin.MCAP) as w:
+    plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
+    with Writer(path, version=8, storage_plugin=plugin) as w:
         conns = {}
-        for topic, msgtype, ns, msg in _messages(ts):
+        for topic, msgtype, ns, msg in _messages(ts, duration):
             if topic not in conns:
                 conns[topic] = w.add_connection(topic, msgtype, typestore=ts)
             w.write(conns[topic], ns, ts.serialize_cdr(msg, msgtype))

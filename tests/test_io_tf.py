@@ -331,3 +331,26 @@ def test_tf_as_json(tmp_path):
     path = raw_file(tmp_path / "tf.mcap", channels, msgs)
     (d,) = read_demos(path, frame="tool", base="world")
     assert_poses(d.y, expected_poses("tool", "world", SLOW_NS))
+
+
+def test_a_nan_transform_names_its_message(tmp_path):
+    ts = typestore()
+    good, bad = (0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0), (np.nan, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0)
+    msgs = [
+        (
+            "/tf",
+            TF,
+            T0 + k * 10**7,
+            tf_message(ts, [("a", "c", T0 + k * 10**7, bad if k == 2 else good)]),
+        )
+        for k in range(5)
+    ]
+    bag = write_bag(tmp_path / "nan", msgs)
+    with pytest.raises(
+        DataError,
+        match=exact(
+            f"{bag}:/tf: message at t = 0.020 s (log time 1700000000.020000000): "
+            "transform a -> c: a value is NaN or inf"
+        ),
+    ):
+        read_demos(bag, frame="c")

@@ -30,16 +30,24 @@ STATIC_SUFFIX = "tf_static"
 
 
 def _make_interpolator():
-    from pytransform3d.batch_rotations import quaternion_slerp_batch
-    from pytransform3d.trajectories import transforms_from_pqs
+    from pytransform3d.batch_rotations import (
+        axis_angles_from_quaternions,
+        batch_concatenate_quaternions,
+        batch_q_conj,
+        matrices_from_compact_axis_angles,
+        matrices_from_quaternions,
+    )
     from pytransform3d.transform_manager import TimeVaryingTransform
 
     class LinearSlerpTransform(TimeVaryingTransform):
         """A moving link: samples ``pqs`` (x y z qw qx qy qz) at increasing ``time``.
 
         Between samples k and k + 1, ``u = (t - t_k) / (t_{k+1} - t_k)``,
-        ``p(t) = (1 - u) p_k + u p_{k+1}`` and ``q(t) = slerp(q_k, q_{k+1}, u)`` (shortest
-        path). A time outside ``[time[0], time[-1]]`` is a ValueError: never extrapolated.
+        ``p(t) = (1 - u) p_k + u p_{k+1}`` and ``q(t) = slerp(q_k, q_{k+1}, u) =
+        q_k (q_k^-1 q_{k+1})^u`` on the shorter arc, for all query times at once with
+        pytransform3d's batch rotations (its ``quaternion_slerp_batch`` takes one pair of
+        samples a call). A time outside ``[time[0], time[-1]]`` is a ValueError: never
+        extrapolated.
         """
 
         def __init__(self, time: np.ndarray, pqs: np.ndarray):
@@ -54,13 +62,16 @@ def _make_interpolator():
             k = np.clip(np.searchsorted(self.time, t, side="right") - 1, 0, self.time.size - 2)
             u = (t - self.time[k]) / (self.time[k + 1] - self.time[k])
             p0, p1 = self._pqs[k], self._pqs[k + 1]
-            pos = (1.0 - u)[:, None] * p0[:, :3] + u[:, None] * p1[:, :3]
-            quat = np.empty((t.size, 4))
-            for kk in np.unique(k):
-                sel = k == kk
-                q0, q1 = self._pqs[kk, 3:], self._pqs[kk + 1, 3:]
-                quat[sel] = quaternion_slerp_batch(q0, q1, u[sel], shortest_path=True)
-            return transforms_from_pqs(np.hstack([pos, quat])).reshape(*shape, 4, 4)
+            q0, q1 = p0[:, 3:], p1[:, 3:]
+            q1 = np.where((np.sum(q0 * q1, axis=1) < 0)[:, None], -q1, q1)  # shorter arc
+            step = axis_angles_from_quaternions(batch_concatenate_quaternions(batch_q_conj(q0), q1))
+            compact = step[:, :3] * (u * step[:, 3])[:, None]
+            out = np.tile(np.eye(4), (t.size, 1, 1))
+            out[:, :3, :3] = matrices_from_quaternions(q0) @ matrices_from_compact_axis_angles(
+                compact
+            )
+            out[:, :3, 3] = (1.0 - u)[:, None] * p0[:, :3] + u[:, None] * p1[:, :3]
+            return out.reshape(*shape, 4, 4)
 
         def check_transforms(self):
             q = self._pqs[:, 3:]
@@ -168,7 +179,8 @@ def _is_static(topic: str) -> bool:
 
 
 def _raw_transforms(rec, channels, time_source: str) -> tuple[dict, bool]:
-    """(parent, child) -> [(ns, pq, static, topic)], and whether header stamps were used."""
+    """(parent, child) -> [(ns, pq, channel, message index)], and whether header stamps were
+    used (``pq``: a list of 7 floats, checked in :func:`_check_values`)."""
     from dmpctl.io.msgdecode import _FIELD_ERRORS, MessageContext, decode_all
     from dmpctl.io.topics import warn_if_damaged
 
@@ -186,16 +198,25 @@ def _raw_transforms(rec, channels, time_source: str) -> tuple[dict, bool]:
             except _FIELD_ERRORS as e:
                 ctx.fail(i, f"not a transform ({type(e).__name__}: {e})")
             for (parent, child, stamp, _), pq in zip(items, pqs, strict=True):
-                if not np.isfinite(pq).all():
-                    ctx.fail(i, f"transform {parent} -> {child}: a value is NaN or inf")
-                if np.linalg.norm(pq[3:]) < 1e-9:
-                    ctx.fail(i, f"transform {parent} -> {child}: the rotation quaternion is zero")
                 header = time_source == "header" and bool(stamp)
                 used_header |= header
                 key = (str(parent).lstrip("/"), str(child).lstrip("/"))
                 ns = int(stamp) if header else int(lt[i])
-                out.setdefault(key, []).append((ns, pq, _is_static(ch.topic), ch.topic))
+                out.setdefault(key, []).append((ns, pq, (ctx, ch), i))
     return out, used_header
+
+
+def _check_values(key: tuple[str, str], pq: np.ndarray, items: list) -> None:
+    """A NaN or inf value or a zero quaternion fails, naming the first message with one."""
+    bad_value = ~np.isfinite(pq).all(axis=1)
+    zero = np.linalg.norm(np.where(np.isfinite(pq), pq, 1.0)[:, 3:], axis=1) < 1e-9
+    for bad, text in (
+        (bad_value, "a value is NaN or inf"),
+        (zero, "the rotation quaternion is zero"),
+    ):
+        if bad.any():
+            _, _, (ctx, _), i = items[int(np.argmax(bad))]
+            ctx.fail(i, f"transform {key[0]} -> {key[1]}: {text}")
 
 
 def links_of(rec, channels, time_source: str = "header", dedupe: bool = False):
@@ -217,16 +238,18 @@ def links_of(rec, channels, time_source: str = "header", dedupe: bool = False):
                 f"{rec.name}: TF frame {child!r} has two parents, "
                 f"{links[child].parent!r} and {parent!r}"
             )
-        static = any(s for _, _, s, _ in items)
         ns = np.array([t for t, *_ in items], dtype=np.int64)
         pq = np.array([p for _, p, _, _ in items], dtype=float)
+        _check_values((parent, child), pq, items)
+        topic = items[0][2][1].topic
+        static = any(_is_static(ch.topic) for _, _, (_, ch), _ in items)
         if static:  # the latest value of a static link holds
             k = int(np.argmax(ns))
             ns, pq = ns[k : k + 1], pq[k : k + 1]
         else:
-            where = f"{rec.name}:{printable(items[0][3])} ({parent} -> {child})"
+            where = f"{rec.name}:{printable(topic)} ({parent} -> {child})"
             ns, pq, _ = sort_unique(where, ns, pq, "its", dedupe)
-        links[child] = Link(parent, child, static, items[0][3], ns, pq)
+        links[child] = Link(parent, child, static, topic, ns, pq)
     return links, "header" if used_header else "log"
 
 
