@@ -201,3 +201,17 @@ def test_pose_stamped_in_a_bag(tmp_path):
     assert d.names == ("x", "y", "z", "qw", "qx", "qy", "qz") and d.meta["kind"] == "pose"
     np.testing.assert_array_equal(d.y[:, :3], want)
     np.testing.assert_array_equal(d.y[:, 3:], np.tile([0.0, 0.0, 1.0, 0.0], (50, 1)))
+
+
+def test_a_sqlite3_bag_without_message_definitions(tmp_path):
+    """ROS 2 Humble's sqlite3 storage keeps no message definitions: the standard types'
+    definitions of rosbags' Humble type store decode it."""
+    import sqlite3
+
+    msgs, ns, q = arm_messages(typestore())
+    bag = write_bag(tmp_path / "humble", msgs, storage="sqlite3")
+    (db3,) = Path(bag).glob("*.db3")
+    with sqlite3.connect(db3) as db:
+        db.execute("DELETE FROM message_definitions")
+    (d,) = read_demos(bag)
+    check_arm(d, ns, q)

@@ -176,6 +176,7 @@ def scan_bag(path, keep, all_times: bool = False):
         ``messages``, ``sha256``.
     """
     from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
 
     from dmpctl.io.mcap import Scan
 
@@ -187,7 +188,8 @@ def scan_bag(path, keep, all_times: bool = False):
     info["sha256"] = _sha256(files, name)
     sc = Scan()
     try:
-        with AnyReader([p]) as reader:
+        # a Humble sqlite3 bag stores no message definitions: the standard ones decode it
+        with AnyReader([p], default_typestore=get_typestore(Stores.ROS2_HUMBLE)) as reader:
             ros2 = bool(reader.is2)
             chans = {}
             for k, conn in enumerate(reader.connections, 1):
