@@ -354,3 +354,17 @@ def test_a_nan_transform_names_its_message(tmp_path):
         ),
     ):
         read_demos(bag, frame="c")
+
+
+def test_the_bulk_cdr_decoder_and_the_type_stores_agree(tree_bag, monkeypatch):
+    import dmpctl.io.msgdecode as md
+
+    calls = []
+    bulk = md.tf_transforms
+    monkeypatch.setattr(md, "tf_transforms", lambda d: calls.append(1) or bulk(d))
+    (fast,) = read_demos(tree_bag, frame="tool", base="world")
+    assert len(calls) == len(SLOW_NS) + len(FAST_NS) + 1  # every message, /tf_static too
+    monkeypatch.setattr(md, "is_standard_definition", lambda kind, text: False)
+    (slow,) = read_demos(tree_bag, frame="tool", base="world")
+    np.testing.assert_array_equal(fast.y, slow.y)
+    np.testing.assert_array_equal(fast.t, slow.t)

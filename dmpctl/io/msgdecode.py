@@ -146,12 +146,29 @@ _STANDARD = {
         ],
     },
 }
+_STANDARD["tf"] = {
+    "": [("geometry_msgs/TransformStamped[]", "transforms")],
+    "geometry_msgs/TransformStamped": [
+        ("std_msgs/Header", "header"),
+        ("string", "child_frame_id"),
+        ("geometry_msgs/Transform", "transform"),
+    ],
+    "geometry_msgs/Transform": [
+        ("geometry_msgs/Vector3", "translation"),
+        ("geometry_msgs/Quaternion", "rotation"),
+    ],
+    "geometry_msgs/Vector3": [("float64", "x"), ("float64", "y"), ("float64", "z")],
+    "geometry_msgs/Quaternion": _STANDARD["pose"]["geometry_msgs/Quaternion"],
+}
 _SHORT = {
     "Header": "std_msgs/Header",
     "Time": "builtin_interfaces/Time",
     "Pose": "geometry_msgs/Pose",
     "Point": "geometry_msgs/Point",
     "Quaternion": "geometry_msgs/Quaternion",
+    "TransformStamped": "geometry_msgs/TransformStamped",
+    "Transform": "geometry_msgs/Transform",
+    "Vector3": "geometry_msgs/Vector3",
 }
 
 
@@ -222,6 +239,28 @@ def joint_layout(data: bytes) -> tuple[str, int, int, tuple[str, ...]]:
     if off + 8 * npos > len(data):
         raise ValueError("positions run past the end of the message")
     return e, off, npos, tuple(names)
+
+
+def tf_transforms(data: bytes) -> list[tuple]:
+    """The transforms of one CDR TFMessage with the standard definition:
+    [(parent, child, stamp ns, [x, y, z, qw, qx, qy, qz])], read with struct (rosbags' and
+    mcap-ros2's decoders build an object a field, ten times slower)."""
+    e = "<" if data[1] & 1 else ">"
+    (count,) = struct.unpack_from(e + "I", data, 4)
+    if 64 * count > len(data):
+        raise ValueError("transform count larger than the message")
+    off, out = 8, []
+    head, values = struct.Struct(e + "iI"), struct.Struct(e + "7d")
+    for _ in range(count):
+        off = _align(off, 4)
+        sec, nsec = head.unpack_from(data, off)
+        parent, off = _cdr_string(data, off + 8, e)
+        child, off = _cdr_string(data, off, e)
+        off = _align(off, 8)
+        x, y, z, qx, qy, qz, qw = values.unpack_from(data, off)
+        off += 56
+        out.append((parent, child, sec * 1_000_000_000 + nsec, [x, y, z, qw, qx, qy, qz]))
+    return out
 
 
 def pose_layout(data: bytes) -> tuple[str, int, int, tuple[str, ...]]:

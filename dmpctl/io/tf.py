@@ -181,7 +181,7 @@ def _is_static(topic: str) -> bool:
 def _raw_transforms(rec, channels, time_source: str) -> tuple[dict, bool]:
     """(parent, child) -> [(ns, pq, channel, message index)], and whether header stamps were
     used (``pq``: a list of 7 floats, checked in :func:`_check_values`)."""
-    from dmpctl.io.msgdecode import _FIELD_ERRORS, MessageContext, decode_all
+    from dmpctl.io.msgdecode import MessageContext
     from dmpctl.io.topics import warn_if_damaged
 
     sc, out, used_header = rec.scan, {}, False
@@ -191,19 +191,41 @@ def _raw_transforms(rec, channels, time_source: str) -> tuple[dict, bool]:
         datas = sc.datas.get(ch.id, [])
         warn_if_damaged(rec, ch.topic, len(datas))
         ctx = MessageContext(f"{rec.name}:{printable(ch.topic)}", lt, schema.name)
-        for i, m in enumerate(decode_all(ch.message_encoding, schema, datas, ctx, rec.factories)):
-            try:
-                items = transforms_of(schema.name, ch.message_encoding, m)
-                pqs = [[float(v) for v in pq] for *_, pq in items]
-            except _FIELD_ERRORS as e:
-                ctx.fail(i, f"not a transform ({type(e).__name__}: {e})")
-            for (parent, child, stamp, _), pq in zip(items, pqs, strict=True):
+        for i, items in enumerate(_decoded(rec, ch, schema, datas, ctx)):
+            for parent, child, stamp, pq in items:
                 header = time_source == "header" and bool(stamp)
                 used_header |= header
                 key = (str(parent).lstrip("/"), str(child).lstrip("/"))
                 ns = int(stamp) if header else int(lt[i])
                 out.setdefault(key, []).append((ns, pq, (ctx, ch), i))
     return out, used_header
+
+
+def _decoded(rec, ch, schema, datas: list[bytes], ctx):
+    """Each message's transforms: standard CDR TFMessages in bulk, others decoded."""
+    import struct
+
+    from dmpctl.io.msgdecode import (
+        _FIELD_ERRORS,
+        decode_all,
+        is_standard_definition,
+        tf_transforms,
+    )
+
+    text = schema.data.decode("utf-8", "replace")
+    if ch.message_encoding == "cdr" and is_standard_definition("tf", text):
+        for i, d in enumerate(datas):
+            try:
+                yield tf_transforms(d)
+            except (ValueError, struct.error, IndexError) as e:
+                ctx.undecodable(i, str(e))
+        return
+    for i, m in enumerate(decode_all(ch.message_encoding, schema, datas, ctx, rec.factories)):
+        try:
+            items = transforms_of(schema.name, ch.message_encoding, m)
+            yield [(p, c, s, [float(v) for v in pq]) for p, c, s, pq in items]
+        except _FIELD_ERRORS as e:
+            ctx.fail(i, f"not a transform ({type(e).__name__}: {e})")
 
 
 def _check_values(key: tuple[str, str], pq: np.ndarray, items: list) -> None:
