@@ -198,13 +198,14 @@ def test_a_path_is_always_a_path(tmp_path):
     assert r.exit_code == 1 and r.stderr == f"Error: {tmp_path / 'nosuch'}: no such file\n"
 
 
-def test_the_readme_table_rows_on_sample_data_run(tmp_path):
+def test_the_readme_table_rows_on_sample_data_run(tmp_path, monkeypatch):
     """Every row of the README's input table whose example reads sample_data/ runs and gives
     the kind the row names."""
     import re
 
     from cli_helpers import REPO
 
+    monkeypatch.chdir(REPO)  # the commands name sample_data/ from the repository root
     text = (REPO / "README.md").read_text()
     section = text[text.index("## Readable inputs") : text.index("## Limits and safety")]
     rows = [r for r in section.splitlines() if r.startswith("|") and "dmpctl learn sample_" in r]

@@ -65,7 +65,7 @@ READABLE = "sensor_msgs/msg/JointState, geometry_msgs/msg/PoseStamped (cdr or js
     "foxglove.JointStates, foxglove.PoseInFrame, foxglove.PosesInFrame (protobuf or json); "
     "TF frames: tf2_msgs/msg/TFMessage, foxglove.FrameTransform(s)"
 )
-_FIELD_ERRORS = (KeyError, TypeError, ValueError, AttributeError, OverflowError, IndexError)
+FIELD_ERRORS = (KeyError, TypeError, ValueError, AttributeError, OverflowError, IndexError)
 _MAX_NS = 2**62  # stamps beyond this do not fit int64 arithmetic (and are garbage anyway)
 #: Distinct byte layouts tried in bulk per message length before decoding one by one.
 MAX_LAYOUTS = 32
@@ -389,7 +389,7 @@ def extract(
         try:
             values, stamp = get(m)
             rows.append([float(v) for v in values])
-        except _FIELD_ERRORS as e:
+        except FIELD_ERRORS as e:
             ctx.fail(i, f"not a pose ({type(e).__name__}: {e})")
         stamps.append(stamp)
     y = np.array(rows, dtype=float).reshape(len(rows), 7)
@@ -451,7 +451,7 @@ def joint_groups(message_encoding: str, schema, log_times, datas, where: str, fa
             names, positions, stamp = get(m)
             names = tuple(str(n) for n in names)
             positions = [float(p) for p in positions]
-        except _FIELD_ERRORS as e:
+        except FIELD_ERRORS as e:
             ctx.fail(i, f"not a joint state ({type(e).__name__}: {e})")
         by_layout.setdefault((names, len(positions)), []).append((i, positions, stamp))
     groups = []
@@ -515,7 +515,7 @@ def _proto_joints(m):
     return [j.name for j in m.joints], [j.position for j in m.joints], _proto_stamp(m)
 
 
-def _json_stamp(m: dict) -> int | None:
+def json_stamp(m: dict) -> int | None:
     s = m.get("header", {}).get("stamp") if isinstance(m.get("header"), dict) else None
     if s is None:
         s = m.get("timestamp")
@@ -538,10 +538,10 @@ def _json_pose_values(m: dict) -> list:
     p = _one_pose(_json_list(m["poses"])) if "poses" in m else m["pose"]
     pos, q = p["position"], p["orientation"]
     vals = [pos["x"], pos["y"], pos["z"], q["w"], q["x"], q["y"], q["z"]]
-    return [_json_number(v) for v in vals]
+    return [json_number(v) for v in vals]
 
 
-def _json_number(v):
+def json_number(v):
     if isinstance(v, bool) or not isinstance(v, int | float):
         raise TypeError(f"{v!r} is not a number")
     return v
@@ -557,13 +557,13 @@ def _json_joints(m: dict):
     if "joints" in m:  # foxglove.JointStates shape
         js = _json_list(m["joints"])
         names = [j["name"] for j in js]
-        pos = [_json_number(j["position"]) for j in js]
+        pos = [json_number(j["position"]) for j in js]
     else:  # sensor_msgs/JointState shape
         names = _json_list(m["name"])
-        pos = [_json_number(p) for p in _json_list(m["position"])]
+        pos = [json_number(p) for p in _json_list(m["position"])]
     if not all(isinstance(n, str) for n in names):
         raise TypeError("joint names must be strings")
-    return names, pos, _json_stamp(m)
+    return names, pos, json_stamp(m)
 
 
 _GETTERS = {
@@ -578,5 +578,5 @@ _GETTERS = {
         _proto_stamp(m),
     ),
     ("joint", "json"): _json_joints,
-    ("pose", "json"): lambda m: (_json_pose_values(m), _json_stamp(m)),
+    ("pose", "json"): lambda m: (_json_pose_values(m), json_stamp(m)),
 }

@@ -133,7 +133,7 @@ def _fox_transform(t) -> tuple:
 
 
 def _json_transform(t: dict) -> tuple:
-    from dmpctl.io.msgdecode import _json_number, _json_stamp
+    from dmpctl.io.msgdecode import json_number, json_stamp
 
     if "transform" in t:  # geometry_msgs/TransformStamped
         parent, child = t["header"]["frame_id"], t["child_frame_id"]
@@ -144,7 +144,7 @@ def _json_transform(t: dict) -> tuple:
     if not (isinstance(parent, str) and isinstance(child, str)):
         raise TypeError("frame ids must be strings")
     values = [tr["x"], tr["y"], tr["z"], r["w"], r["x"], r["y"], r["z"]]
-    return parent, child, _json_stamp(t), [_json_number(v) for v in values]
+    return parent, child, json_stamp(t), [json_number(v) for v in values]
 
 
 def transforms_of(type_name: str, encoding: str, m) -> list[tuple]:
@@ -206,7 +206,7 @@ def _decoded(rec, ch, schema, datas: list[bytes], ctx):
     import struct
 
     from dmpctl.io.msgdecode import (
-        _FIELD_ERRORS,
+        FIELD_ERRORS,
         decode_all,
         is_standard_definition,
         tf_transforms,
@@ -224,7 +224,7 @@ def _decoded(rec, ch, schema, datas: list[bytes], ctx):
         try:
             items = transforms_of(schema.name, ch.message_encoding, m)
             yield [(p, c, s, [float(v) for v in pq]) for p, c, s, pq in items]
-        except _FIELD_ERRORS as e:
+        except FIELD_ERRORS as e:
             ctx.fail(i, f"not a transform ({type(e).__name__}: {e})")
 
 
