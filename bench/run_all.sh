@@ -13,3 +13,4 @@ $PY bench/bench_kinds.py
 $PY bench/bench_obstacles.py
 $PY bench/bench_placement.py
 $PY bench/bench_parallel.py
+$PY bench/bench_bags.py | $PY bench/section.py bags "ROS bags (issue 14)" "$PY bench/bench_bags.py"
