@@ -192,7 +192,7 @@ def _joint_sets(rec, ch) -> dict:
     schema = sc.schemas[ch.schema_id]
     where = f"{rec.name}:{ch.topic}"
     try:
-        groups, _ = joint_groups(
+        groups, _, _ = joint_groups(
             ch.message_encoding, schema, lt, sc.datas[ch.id], where, rec.factories
         )
     except DataError as e:

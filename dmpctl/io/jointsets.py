@@ -94,7 +94,7 @@ def _check_group(g: Group, ctx, selected: tuple[str, ...] | None) -> None:
         ctx.fail(i, f"duplicate joint name {dup[0]!r}")
 
 
-def select(groups: list[Group], joints: tuple[str, ...] | None, ctx):
+def select(groups: list[Group], joints: tuple[str, ...] | None, ctx, frame_id=None):
     """The selected joints of every message that carries any, as one Extracted.
 
     Rows follow the message order; a joint a message does not carry is NaN with
@@ -147,7 +147,8 @@ def select(groups: list[Group], joints: tuple[str, ...] | None, ctx):
     present = np.zeros(y.shape, dtype=bool)
     for g in groups:
         present[np.ix_(where_row[g.rows], [j for j, n in enumerate(joints) if n in g.names])] = 1
-    return Extracted(stamps if has_stamps else None, y, joints, rows, present, publisher)
+    st = stamps if has_stamps else None
+    return Extracted(st, y, joints, rows, present, publisher, frame_id)
 
 
 def merge(where: str, ns: np.ndarray, ex, request) -> tuple[np.ndarray, np.ndarray]:

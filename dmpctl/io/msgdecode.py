@@ -241,28 +241,6 @@ def joint_layout(data: bytes) -> tuple[str, int, int, tuple[str, ...]]:
     return e, off, npos, tuple(names)
 
 
-def tf_transforms(data: bytes) -> list[tuple]:
-    """The transforms of one CDR TFMessage with the standard definition:
-    [(parent, child, stamp ns, [x, y, z, qw, qx, qy, qz])], read with struct (rosbags' and
-    mcap-ros2's decoders build an object a field, ten times slower)."""
-    e = "<" if data[1] & 1 else ">"
-    (count,) = struct.unpack_from(e + "I", data, 4)
-    if 64 * count > len(data):
-        raise ValueError("transform count larger than the message")
-    off, out = 8, []
-    head, values = struct.Struct(e + "iI"), struct.Struct(e + "7d")
-    for _ in range(count):
-        off = _align(off, 4)
-        sec, nsec = head.unpack_from(data, off)
-        parent, off = _cdr_string(data, off + 8, e)
-        child, off = _cdr_string(data, off, e)
-        off = _align(off, 8)
-        x, y, z, qx, qy, qz, qw = values.unpack_from(data, off)
-        off += 56
-        out.append((parent, child, sec * 1_000_000_000 + nsec, [x, y, z, qw, qx, qy, qz]))
-    return out
-
-
 def pose_layout(data: bytes) -> tuple[str, int, int, tuple[str, ...]]:
     """(endianness, offset of the 7 pose values, 7, ()) of a CDR PoseStamped."""
     e = "<" if data[1] & 1 else ">"
@@ -377,8 +355,10 @@ def extract(
     if kind == "joint":
         from dmpctl.io.jointsets import select
 
-        groups, ctx = joint_groups(message_encoding, schema, log_times, datas, where, factories)
-        return select(groups, joints, ctx)
+        groups, ctx, frame = joint_groups(
+            message_encoding, schema, log_times, datas, where, factories
+        )
+        return select(groups, joints, ctx, frame)
     ctx = MessageContext(where, log_times, schema.name)
     if message_encoding == "cdr" and is_standard_definition(kind, _text(schema)):
         return _pose_cdr(datas, ctx)
@@ -393,7 +373,24 @@ def extract(
             ctx.fail(i, f"not a pose ({type(e).__name__}: {e})")
         stamps.append(stamp)
     y = np.array(rows, dtype=float).reshape(len(rows), 7)
-    return Extracted(_checked_stamps(stamps, ctx), y, ())
+    return Extracted(_checked_stamps(stamps, ctx), y, (), frame_id=_frame_id(msgs[0]))
+
+
+def _frame_id(m) -> str | None:
+    """The frame id of a decoded message: ``header.frame_id`` or ``frame_id`` (PoseInFrame)."""
+    header = m.get("header") if isinstance(m, dict) else getattr(m, "header", None)
+    holder = m if header is None else header
+    f = holder.get("frame_id") if isinstance(holder, dict) else getattr(holder, "frame_id", None)
+    return f if isinstance(f, str) and f else None
+
+
+def _cdr_frame_id(data: bytes) -> str | None:
+    """The ``header.frame_id`` of a CDR message whose first field is a std_msgs/Header."""
+    try:
+        frame, _ = _cdr_string(data, 12, "<" if data[1] & 1 else ">")
+    except (ValueError, struct.error, IndexError):  # UnicodeDecodeError is a ValueError
+        return None
+    return frame or None
 
 
 def decode_all(message_encoding: str, schema, datas, ctx: MessageContext, factories) -> list:
@@ -432,7 +429,8 @@ def _text(schema) -> str:
 
 
 def joint_groups(message_encoding: str, schema, log_times, datas, where: str, factories):
-    """The joint messages of one channel grouped by their names: (groups, context).
+    """The joint messages of one channel grouped by their names: (groups, context, the
+    first message's frame id).
 
     ``groups``: :class:`dmpctl.io.jointsets.Group` objects (bulk decoded for standard CDR).
     """
@@ -442,7 +440,7 @@ def joint_groups(message_encoding: str, schema, log_times, datas, where: str, fa
     if message_encoding == "cdr" and is_standard_definition("joint", _text(schema)):
         bulk = _bulk(datas, joint_layout, ctx.undecodable)
         groups = [Group(r, lay[3], v, _stamps_ns(sec, ns)) for r, lay, v, sec, ns in bulk]
-        return groups, ctx
+        return groups, ctx, _cdr_frame_id(datas[0])
     msgs = decode_all(message_encoding, schema, datas, ctx, factories)
     get = _GETTERS[("joint", "json" if message_encoding == "json" else schema.name)]
     by_layout: dict[tuple, list] = {}
@@ -464,7 +462,7 @@ def joint_groups(message_encoding: str, schema, log_times, datas, where: str, fa
             ctx.fail(k, "timestamp out of range")
         st = None if any(s is None for s in stamps) else np.array(stamps, dtype=np.int64)
         groups.append(Group(rows, names, values, st))
-    return groups, ctx
+    return groups, ctx, _frame_id(msgs[0])
 
 
 def _pose_cdr(datas, ctx: MessageContext) -> Extracted:
@@ -473,7 +471,7 @@ def _pose_cdr(datas, ctx: MessageContext) -> Extracted:
     for rows, _, values, sec, nsec in _bulk(datas, pose_layout, ctx.undecodable):
         y[rows] = values[:, [0, 1, 2, 6, 3, 4, 5]]  # x y z | qx qy qz qw -> qw first
         stamps[rows] = _stamps_ns(sec, nsec)
-    return Extracted(stamps, y, ())
+    return Extracted(stamps, y, (), frame_id=_cdr_frame_id(datas[0]))
 
 
 # --- field getters per (kind, type): return (names, positions, stamp) or (values, stamp) ----

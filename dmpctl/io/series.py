@@ -31,12 +31,15 @@ class Extracted:
         False where a message does not carry a joint (``y`` is NaN there).
     publisher : array of int, shape (n_rows,)
         The joint set (publisher) of each row.
+    frame_id : str or None
+        The first message's (in file order) frame id; None when it has none or it is empty.
     """
 
-    def __init__(self, stamps, y, names, rows=None, present=None, publisher=None):
+    def __init__(self, stamps, y, names, rows=None, present=None, publisher=None, frame_id=None):
         self.stamps = stamps
         self.y = y
         self.names = tuple(names)
+        self.frame_id = frame_id or None
         n = y.shape[0]
         self.rows = np.arange(n) if rows is None else rows
         self.present = np.ones(y.shape, dtype=bool) if present is None else present

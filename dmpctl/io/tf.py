@@ -201,16 +201,37 @@ def _raw_transforms(rec, channels, time_source: str) -> tuple[dict, bool]:
     return out, used_header
 
 
+def tf_transforms(data: bytes) -> list[tuple]:
+    """The transforms of one CDR TFMessage with the standard definition:
+    [(parent, child, stamp ns, [x, y, z, qw, qx, qy, qz])], read with struct (rosbags' and
+    mcap-ros2's decoders build an object a field, ten times slower)."""
+    import struct
+
+    from dmpctl.io.msgdecode import _align, _cdr_string
+
+    e = "<" if data[1] & 1 else ">"
+    (count,) = struct.unpack_from(e + "I", data, 4)
+    if 64 * count > len(data):
+        raise ValueError("transform count larger than the message")
+    off, out = 8, []
+    head, values = struct.Struct(e + "iI"), struct.Struct(e + "7d")
+    for _ in range(count):
+        off = _align(off, 4)
+        sec, nsec = head.unpack_from(data, off)
+        parent, off = _cdr_string(data, off + 8, e)
+        child, off = _cdr_string(data, off, e)
+        off = _align(off, 8)
+        x, y, z, qx, qy, qz, qw = values.unpack_from(data, off)
+        off += 56
+        out.append((parent, child, sec * 1_000_000_000 + nsec, [x, y, z, qw, qx, qy, qz]))
+    return out
+
+
 def _decoded(rec, ch, schema, datas: list[bytes], ctx):
     """Each message's transforms: standard CDR TFMessages in bulk, others decoded."""
     import struct
 
-    from dmpctl.io.msgdecode import (
-        FIELD_ERRORS,
-        decode_all,
-        is_standard_definition,
-        tf_transforms,
-    )
+    from dmpctl.io.msgdecode import FIELD_ERRORS, decode_all, is_standard_definition
 
     text = schema.data.decode("utf-8", "replace")
     if ch.message_encoding == "cdr" and is_standard_definition("tf", text):
@@ -366,6 +387,7 @@ def read_frame(rec, request):
         "message_type": ",".join(sorted({rec.scan.schemas[ch.schema_id].name for ch in channels})),
         "frame": request.frame,
         "base": base,
+        "frame_id": base,  # the pose is in the base frame
         "tf_chain": [f"{lk.parent} -> {lk.child}" for lk in from_base + from_frame[::-1]],
         "time_base": label,
     }

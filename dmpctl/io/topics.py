@@ -237,4 +237,6 @@ def read_topic(rec, request) -> list[Demo]:
         "message_encoding": ch.message_encoding,
         "schema_encoding": schema.encoding,
     }
+    if ex.frame_id is not None:  # the frame the messages were recorded in
+        meta["frame_id"] = ex.frame_id
     return make_demos(top.where, top.kind, ex.names, samples, meta)
