@@ -207,7 +207,8 @@ def test_the_readme_table_rows_on_sample_data_run(tmp_path, monkeypatch):
 
     monkeypatch.chdir(REPO)  # the commands name sample_data/ from the repository root
     text = (REPO / "README.md").read_text()
-    section = text[text.index("## Readable inputs") : text.index("## Limits and safety")]
+    start = text.index("## Readable inputs")
+    section = text[start : text.index("\n## ", start)]
     rows = [r for r in section.splitlines() if r.startswith("|") and "dmpctl learn sample_" in r]
     assert len(rows) >= 7
     for k, row in enumerate(rows):

@@ -7,14 +7,12 @@ import click
 from dmpctl.cli.options import (
     complete_primitives,
     echo_json,
-    json_option,
-    library_option,
     limit_options,
     load_primitive,
     obstacle_options,
     trajectory_output_options,
 )
-from dmpctl.cli.outputs import guard_outputs
+from dmpctl.cli.robot_options import robot_trajectory_outputs
 from dmpctl.cli.rollout_options import pop_kind_values, request_from, request_options
 from dmpctl.cli.ros_options import ros_output_options
 from dmpctl.errors import LimitsExceeded
@@ -27,13 +25,7 @@ from dmpctl.errors import LimitsExceeded
 @ros_output_options
 @obstacle_options
 @limit_options
-@json_option
-@library_option
-@guard_outputs(
-    {"output": "-o", "rrd": "--rrd"},
-    flags={"as_json": "--json"},
-    inputs={"demo_path": "the --demo file", "obstacle_args.path": "the --obstacles file"},
-)
+@robot_trajectory_outputs(**{"obstacle_args.path": "the --obstacles file"})
 def rollout(
     name,
     output,
@@ -42,6 +34,8 @@ def rollout(
     ros_args,
     obstacle_args,
     limit_args,
+    robot_args,
+    ee_csv,
     as_json,
     library_path,
     **kw,
@@ -50,7 +44,7 @@ def rollout(
 
     Without -o, --rrd or --json the trajectory goes to stdout as CSV (columns
     t, then <dim>, <dim>_vel, <dim>_acc per dimension). Exit code 3: the
-    rollout broke a --max-vel/--max-acc limit.
+    rollout broke a --max-vel/--max-acc limit (or a limit of its robot).
 
     \b
     Rhythmic primitives take --cycles or --duration, --amplitude, --anchor
@@ -76,6 +70,12 @@ def rollout(
       dmpctl rollout s_1 --obstacle 0.01,0.01,r=0.004 --json
       dmpctl rollout arm_reach -o reach.mcap --message joint-trajectory --stamp now
       dmpctl rollout arm_reach --goal panda_joint1=0.5 -o goal.yaml --max-points 50
+      dmpctl rollout reach --robot panda --json --rrd reach.rrd --ee-csv ee.csv
+
+    \b
+    With a robot (--robot, or the one learn --robot stored) every joint is
+    checked against its URDF position and velocity limits too, and --json
+    gives the end effector's final pose (ee_final) and path length.
     """
     from dmpctl.cli.outputs import output_kind, write_trajectory
     from dmpctl.cli.ros_options import recorded_origin
@@ -88,21 +88,30 @@ def rollout(
     limits = limit_args.limits(prim)
     avoid = obstacle_args.avoidance()
     request = request_from(prim, options=options, **kw)
-    done = roll(prim, request, limits=limits, fit_limits=limit_args.fit_limits, avoid=avoid)
+    arm = robot_args.arm(library_path, name, prim.names, ee_csv)
+    fit = limit_args.fit_limits
+    done = roll(prim, request, limits=limits, fit_limits=fit, avoid=avoid, arm=arm)
     if kind is None and not rrd and not as_json:
         kind, output = "csv", "-"
     if kind is not None:
         origin = recorded_origin(library_path, name) if ros.needs_origin(kind) else (None, None)
         write_trajectory(kind, output, done.rollout, ros, origin)
+    if ee_csv:
+        from dmpctl.robot.outputs import write_ee_csv
+
+        write_ee_csv(ee_csv, arm, done.rollout.path.t, done.rollout.path.x)
     if rrd:
-        _write_rrd(rrd, name, done.rollout, demo_path, avoid)
+        _write_rrd(rrd, name, done.rollout, demo_path, avoid, arm)
     if as_json:
         echo_json({"name": name, "kind": prim.kind, **done.summary})
     if not done.summary["within_limits"]:
-        raise LimitsExceeded(f"{name}: the rollout breaks a limit")
+        from dmpctl.jobs.breaks import describe
+
+        breaks = describe(done.summary["limits_broken"])
+        raise LimitsExceeded(f"{name}: the rollout breaks a limit ({breaks})")
 
 
-def _write_rrd(path, name, r, demo_path, avoid) -> None:
+def _write_rrd(path, name, r, demo_path, avoid, arm) -> None:
     from dmpctl.cli.outputs import load_demo
     from dmpctl.viz.rerun_log import write_rrd
 
@@ -115,6 +124,7 @@ def _write_rrd(path, name, r, demo_path, avoid) -> None:
         poses=None if r.orientation is None else [(r.path.x, r.orientation)],
         obstacles=None if obstacles is None else obstacles.centers,
         obstacle_radii=None if obstacles is None else obstacles.radii,
+        robot=None if arm is None else (arm, [r.path]),
     )
 
 

@@ -21,6 +21,7 @@ import math
 import warnings
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -37,6 +38,9 @@ from dmpctl.jobs.summary import (
     summary_header,
 )
 
+if TYPE_CHECKING:
+    from dmpctl.robot.arm import Arm
+
 
 @dataclass(frozen=True)
 class Sweep:
@@ -51,6 +55,9 @@ class Sweep:
     limits, fit_limits : judge every run against the limits; stretch those that break one
     avoid : obstacle avoidance (no fitting to limits with it: not an exact rescaling)
     chunk : runs integrated at once
+    arm : a robot (:class:`dmpctl.robot.arm.Arm`) whose joints the dimensions are: its
+        limits belong in ``limits`` (``arm.limits``); every run gets its end effector's
+        final pose and path length (``dmpctl.robot.arm.EE_COLUMNS``)
     """
 
     starts: np.ndarray | None
@@ -62,6 +69,7 @@ class Sweep:
     fit_limits: bool = False
     avoid: Avoidance | None = None
     chunk: int = 64
+    arm: Arm | None = None
 
     def __post_init__(self) -> None:
         if self.chunk < 1:
@@ -134,7 +142,9 @@ def summarize(
     """
     from dmpctl import kinds
 
-    fast = kinds.kind_of(prim).peaks
+    # position limits and a robot's end effector need every position: no fast path
+    rolled_out = sweep.limits.bounded or sweep.arm is not None
+    fast = None if rolled_out else kinds.kind_of(prim).peaks
     R = sweep.n_runs
     runs = empty_runs(R, len(prim.point_names))
     runs.goal[:] = sweep.goals
@@ -171,6 +181,9 @@ def _fill_rolled(prim: Primitive, sweep: Sweep, runs: Runs, sel, request: BatchR
     if sweep.avoid is not None:
         clearance = sweep.avoid.min_clearance(b.path.x, b.path.t)
     fill_runs(runs, sel, b, clearance)
+    if sweep.arm is not None:
+        for key, values in sweep.arm.columns(b.path.x).items():
+            runs.extra.setdefault(key, np.full(runs.n_runs, np.nan))[sel] = values
     return b
 
 
@@ -226,6 +239,7 @@ class Part:
     csv: str | None = None
     runs: Runs | None = None
     batches: list[tuple[int, BatchRollout]] | None = None
+    first_break: str | None = None  # the first broken run's first broken limit, in words
 
 
 def run_part(kind: str, mapping, sweep: Sweep, first_run: int, wanted: Wanted) -> Part:
@@ -240,6 +254,8 @@ def run_part(kind: str, mapping, sweep: Sweep, first_run: int, wanted: Wanted) -
     rolled: dict[int, BatchRollout] | None = {} if wanted.csv or wanted.arrays else None
     runs = summarize(prim, sweep, keep=rolled)
     out = Part(first_run, runs.n_runs, runs.broken, columns=tuple(runs.extra))
+    if runs.broken:
+        out.first_break = _first_break(prim, sweep, runs, first_run)
     if wanted.summary:
         from dmpctl.io.trajcsv import summary_rows
 
@@ -260,6 +276,15 @@ def run_part(kind: str, mapping, sweep: Sweep, first_run: int, wanted: Wanted) -
         out.batches = kept
         out.runs = runs if wanted.arrays else None
     return out
+
+
+def _first_break(prim: Primitive, sweep: Sweep, runs: Runs, first_run: int) -> str:
+    from dmpctl.jobs.breaks import describe, run_breaks
+
+    i = int(np.argmax(~runs.within_limits))
+    extremes = (None, None) if runs.pos_min is None else (runs.pos_min[i], runs.pos_max[i])
+    args = (runs.peak_vel[i], runs.peak_acc[i], *extremes)
+    return f"run {first_run + i}: {describe(run_breaks(prim.point_names, sweep.limits, *args))}"
 
 
 #: ``Outputs.summary`` for standard output.
@@ -292,11 +317,14 @@ def generalize(
     runner=None,
     part_size: int | None = None,
     progress: Callable[[int], None] | None = None,
+    on_break: Callable[[str], None] | None = None,
 ) -> int:
     """Run ``sweep`` and write ``outputs``; the number of runs that broke a limit.
 
     ``runner`` (default: in this process) runs parts of ``part_size`` runs
-    (default: :func:`dmpctl.parallel.runners.runs_per_task`).
+    (default: :func:`dmpctl.parallel.runners.runs_per_task`); ``on_break`` is told the
+    first broken run's first broken limit, in words (``run 3: panda_joint4 upper
+    position limit -0.0698: 0.12``).
     """
     from dmpctl.parallel.runners import SerialRunner, chunks, counting_progress, runs_per_task
 
@@ -334,7 +362,7 @@ def generalize(
     parts = (
         p for _, p in runner.map(run_part, tasks, ordered=True, on_done=on_done, describe=describe)
     )
-    return _write(prim, name, sweep, outputs, parts)
+    return _write(prim, name, sweep, outputs, parts, on_break)
 
 
 def summary_columns(prim: Primitive, sweep: Sweep) -> tuple[str, ...]:
@@ -342,7 +370,7 @@ def summary_columns(prim: Primitive, sweep: Sweep) -> tuple[str, ...]:
     return tuple(summarize(prim, sweep.part(0, 1)).extra)
 
 
-def _write(prim: Primitive, name: str, sweep: Sweep, outputs: Outputs, parts) -> int:
+def _write(prim: Primitive, name: str, sweep: Sweep, outputs: Outputs, parts, on_break) -> int:
     """Write the parts, in run order, to ``outputs``; the number of runs that broke a limit.
 
     The summary's header goes out before the first part is computed, and on stdout
@@ -381,11 +409,13 @@ def _write(prim: Primitive, name: str, sweep: Sweep, outputs: Outputs, parts) ->
                 csv_fh.write(part.csv)
             if part.batches is not None:
                 _keep(part, h5, paths)
+            if part.first_break is not None and not broken and on_break is not None:
+                on_break(part.first_break)
             broken += part.broken
         if h5 is not None:
             h5.close()
         if outputs.rrd:
-            _write_rrd(outputs.rrd, paths, sweep.avoid)
+            _write_rrd(outputs.rrd, paths, sweep.avoid, sweep.arm)
     return broken
 
 
@@ -412,7 +442,7 @@ def _keep(part: Part, h5, paths: list | None) -> None:
                 paths.append((b.path.run(k), pose))
 
 
-def _write_rrd(path: str, paths: list, avoid: Avoidance | None) -> None:
+def _write_rrd(path: str, paths: list, avoid: Avoidance | None, arm) -> None:
     from dmpctl.viz.rerun_log import write_rrd
 
     poses = [p for _, p in paths] if paths and paths[0][1] is not None else None
@@ -423,6 +453,7 @@ def _write_rrd(path: str, paths: list, avoid: Avoidance | None) -> None:
         poses=poses,
         obstacles=None if obstacles is None else obstacles.centers,
         obstacle_radii=None if obstacles is None else obstacles.radii,
+        robot=None if arm is None else (arm, [tr for tr, _ in paths]),
     )
     if note is not None:
         warnings.warn(f"the recording holds {note}", DmpctlWarning, stacklevel=2)
