@@ -21,3 +21,4 @@ $PY bench/bench_fleet.py | $PY bench/section.py fleet "Fleet-sized library (issu
 $PY bench/bench_ros_points.py
 $PY bench/bench_robot.py | $PY bench/section.py robot "Robot kinematics (issue 15)" "$PY bench/bench_robot.py"
 $PY bench/bench_parameterized.py --readme | $PY bench/section.py parameterized "Parameterized primitives: leave-one-out (issue 21)" "$PY bench/bench_parameterized.py --readme"
+$PY bench/bench_bags.py | $PY bench/section.py bags "ROS bags (issue 14)" "$PY bench/bench_bags.py"

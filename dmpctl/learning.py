@@ -72,7 +72,8 @@ def _read_file(path, opts: LearnOptions) -> list[Demo]:
     from dmpctl.io import read_demos
     from dmpctl.io.preprocess import dimension_warnings, prepare
 
-    demos = read_demos(path, **opts.read)
+    # the step of the time base on which merged joint states and TF poses are sampled
+    demos = read_demos(path, **opts.read, dt=opts.dt)
     if opts.take is not None:
         bad = [k for k in opts.take if not 1 <= k <= len(demos)]
         if bad:
