@@ -204,6 +204,32 @@ def learn_each_files(
     show_default=True,
     help="...for at least this many seconds (--segment auto).",
 )
+@click.option(
+    "--parameterized",
+    is_flag=True,
+    help="With --name: one DMP per demonstration, kept as one primitive parameterized by "
+    "each demonstration's query (Ude et al. 2010); rollouts to a new query regress weights, "
+    "duration, start and goal from them.",
+)
+@click.option(
+    "--query",
+    "query_dims",
+    metavar="DIM[,DIM...]",
+    help="--parameterized: the goal's dimensions that are the query [default: all].",
+)
+@click.option(
+    "--query-file",
+    type=click.Path(dir_okay=False),
+    help="--parameterized: a CSV of task parameters, a header of names and one row per "
+    "demonstration (in the order they are read), as the query instead of the goal.",
+)
+@click.option(
+    "--query-regression",
+    type=click.Choice(["gp", "lwr"]),
+    default="gp",
+    show_default=True,
+    help="--parameterized: Gaussian process regression or locally weighted regression.",
+)
 @click.option("--replace", is_flag=True, help="Replace primitives that already exist.")
 @learn_robot_option
 @cluster_options(f"--each on Dask: files per task [default: auto, at most {FILES_PER_TASK}].")
@@ -237,6 +263,10 @@ def learn(
     segment,
     rest_speed,
     rest_time,
+    parameterized,
+    query_dims,
+    query_file,
+    query_regression,
     replace,
     robot,
     workers,
@@ -247,7 +277,7 @@ def learn(
     library_path,
     **kw,
 ):
-    """Learn primitives from demonstration files (CSV or MCAP) and store them.
+    """Learn primitives from demonstration files (CSV, MCAP, ROS bags) and store them.
 
     \b
     With --name, one primitive is learned from all DEMOS together; with
@@ -267,7 +297,10 @@ def learn(
       dmpctl learn sample_data/pour.csv --segment auto --name pour
       dmpctl learn sample_data/pour.csv --segment at=2.3,4.7 --name pour3
       dmpctl learn --each demos/*.mcap --workers 8 --keep-going
+      dmpctl learn sample_data/shelf/*.csv --name shelf_reach --parameterized --query z
       dmpctl learn sample_data/arm_reach_place.mcap --take 1 --name reach --robot panda
+      dmpctl learn sample_data/panda_bag --name arm_bag          # a rosbag2 folder
+      dmpctl learn sample_data/panda_bag --frame panda_hand --base panda_link0 --name hand
 
     \b
     --each with --workers N (a local Dask cluster) or --scheduler ADDRESS
@@ -309,6 +342,7 @@ def learn(
         read=read_options(kw),
     )
     model = learn_robot(robot)  # a bad URDF is refused before any file is read
+    spec = _query_spec(parameterized, query_dims, query_file, query_regression, each, segment)
     if each:
         names = [Path(p).stem for p in demos]
         if "-" in demos:
@@ -332,7 +366,12 @@ def learn(
     pooled = read_files(demos, opts, progress.update)
     progress.close()
     created = created_timestamp()
-    if seg_spec is None:
+    if spec is not None:
+        from dmpctl.learn_parameterized import learned_parameterized
+
+        items = [learned_parameterized(name, pooled, opts, spec, tags=tags, created=created)]
+        segmented = None
+    elif seg_spec is None:
         items = [learned(name, pooled, opts, tags=tags, created=created)]
         segmented = None
     else:
@@ -352,6 +391,22 @@ def learn(
         )
         items = segmented.items
     _store(items, segmented, name, replace, as_json, library_path, model)
+
+
+def _query_spec(parameterized, dims, path, method, each, segment):
+    """The query of ``--parameterized`` (None without it); its options without it are refused."""
+    if not parameterized:
+        if dims is not None or path is not None or on_command_line("query_regression"):
+            raise UsageError("--query, --query-file and --query-regression go with --parameterized")
+        return None
+    if each or segment is not None:
+        raise UsageError("--parameterized needs --name NAME, not --each or --segment")
+    if dims is not None and path is not None:
+        raise UsageError("give --query or --query-file, not both")
+    from dmpctl.learn_parameterized import QuerySpec
+
+    names = None if dims is None else tuple(d.strip() for d in dims.split(",") if d.strip())
+    return QuerySpec(dims=names, file=path, method=method)
 
 
 def _with_robot(records: dict, model) -> dict:
