@@ -383,6 +383,7 @@ class ObstacleArgs:
     lam: float | None
     beta: float | None
     gamma: float | None
+    margin: float | None = None
 
     def avoidance(self):
         """The :class:`~dmpctl.jobs.avoid.Avoidance` they ask for, or None."""
@@ -397,7 +398,14 @@ class ObstacleArgs:
         if self.path:
             parts.append(read_obstacles_csv(self.path))
         obstacles = parts[0] if len(parts) == 1 else type(parts[0]).stack(parts)
-        return Avoidance(obstacles, self.method, lam=self.lam, beta=self.beta, gamma=self.gamma)
+        return Avoidance(
+            obstacles,
+            self.method,
+            lam=self.lam,
+            beta=self.beta,
+            gamma=self.gamma,
+            margin=self.margin,
+        )
 
 
 #: ``--obstacle``, ``--obstacles``, ``--avoidance`` and the field's parameters: the command
@@ -441,6 +449,12 @@ obstacle_options = grouped(
         ),
         click.option(
             "--gamma", type=float, help=f"Steering: gain gamma [default: {DEFAULT_GAMMA:g}]."
+        ),
+        click.option(
+            "--margin",
+            type=click.FloatRange(min=0, min_open=True),
+            help="With a robot (joint-space primitive): the links' obstacle margin in metres; "
+            "obstacles are in the robot's base frame [default: 0.1 of the robot's size].",
         ),
     ],
 )

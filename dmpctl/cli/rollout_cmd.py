@@ -78,7 +78,11 @@ def rollout(
     \b
     With a robot (--robot, or the one learn --robot stored) every joint is
     checked against its URDF position and velocity limits too, and --json
-    gives the end effector's final pose (ee_final) and path length.
+    gives the end effector's final pose (ee_final) and path length. With a
+    robot, --obstacle is in its base frame and the links avoid it (the end
+    effector kept on course in the null space of its Jacobian, Maciejewski
+    and Klein 1985): --json gives link_clearance (min, link, obstacle) and
+    ee_deviation; a run whose links enter an obstacle exits with code 3.
     """
     from dmpctl.cli.outputs import output_kind, write_trajectory
     from dmpctl.jobs.rollout import roll
@@ -104,6 +108,11 @@ def rollout(
         _write_rrd(rrd, name, done.rollout, demo_path, avoid, arm)
     if as_json:
         echo_json({"name": name, "kind": prim.kind, **done.summary})
+    if done.summary.get("collision"):
+        c = done.summary["link_clearance"]
+        raise LimitsExceeded(
+            f"{name}: link {c['link']} enters obstacle {c['obstacle']} (clearance {c['min']:.4g} m)"
+        )
     if not done.summary["within_limits"]:
         from dmpctl.jobs.breaks import describe
 

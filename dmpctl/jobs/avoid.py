@@ -17,7 +17,7 @@ class Avoidance:
     (park) is relative to the movement's size L, the field using ``lam L^2``
     (lambda has units of length squared), so that one default suits
     centimetre strokes and metre reaches; ``beta``, ``gamma``: None takes the
-    method's default.
+    method's default. ``margin`` (metres) is for a robot's links (:meth:`for_arm`).
     """
 
     obstacles: object
@@ -25,6 +25,14 @@ class Avoidance:
     lam: float | None = None
     beta: float | None = None
     gamma: float | None = None
+    margin: float | None = None
+
+    def for_arm(self, arm):
+        """The avoidance of ``arm``'s links (:class:`dmpctl.robot.avoid.ArmAvoidance`):
+        a joint-space primitive with a robot, the obstacles in its base frame."""
+        from dmpctl.robot.avoid import ArmAvoidance
+
+        return ArmAvoidance(arm, self.obstacles, margin=self.margin)
 
     def field_lambda(self, prim: Primitive) -> float | None:
         """The potential field's absolute lambda for ``prim`` (None for steering)."""

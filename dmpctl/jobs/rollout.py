@@ -49,6 +49,8 @@ def roll(
     limits = limits or limits_for(prim)
     if arm is not None:
         limits = arm.limits(limits)
+    if avoid is not None and arm is not None:
+        return _around_links(prim, request, limits, avoid.for_arm(arm))
     if avoid is not None:
         request = replace(request, couplings=request.couplings + avoid.terms(prim))
     rolled = _measured(prim, request, limits, avoid)
@@ -61,6 +63,17 @@ def roll(
     if arm is not None:
         rolled.summary.update(arm.summary(rolled.rollout.path.x, limits))
     return rolled
+
+
+def _around_links(prim, request: RolloutRequest, limits: Limits, avoid) -> Rolled:
+    """A joint-space rollout steered around obstacles by its robot's links
+    (:class:`dmpctl.robot.avoid.ArmAvoidance`), with the clearance summary."""
+    bare = prim.rollout(request).path.x
+    r = prim.rollout(replace(request, couplings=request.couplings + avoid.terms(prim)))
+    summary = rollout_summary(prim, r, limits)
+    summary.update(avoid.summary(r.path.x, bare))
+    summary.update(avoid.arm.summary(r.path.x, limits))
+    return Rolled(r, summary)
 
 
 def _measured(prim, request: RolloutRequest, limits: Limits, avoid: Avoidance | None) -> Rolled:

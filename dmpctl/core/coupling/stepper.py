@@ -42,6 +42,7 @@ from typing import Any
 import numpy as np
 
 from dmpctl.core.coupling import CouplingTerm, OneRun, bind, total_coupling
+from dmpctl.core.coupling.links import prepare
 from dmpctl.core.timegrid import check_grid, time_grid
 from dmpctl.core.trajectory import BatchTrajectory
 from dmpctl.core.validation import check_batch, check_positive
@@ -248,12 +249,22 @@ def rollout_coupled(
         t = time_grid(st.tau, dmp.dt if dt is None else check_positive(dt, "dt"), t_end)
     else:
         t = check_grid(grid)
+    st.couplings = prepare(st.couplings, lambda: _unperturbed(dmp, st, t))
     field = _one_run_field(st.couplings, dmp.n_dims) if st.n_runs == 1 else None
     if field is None:
         X, V, A = _vectorized(dmp, st, t)
     else:
         X, V, A = _plain_floats(dmp, st, t, field)
     return BatchTrajectory(t, X, V, A, dmp.names)
+
+
+def _unperturbed(dmp, st: DMPStepper, t: np.ndarray) -> tuple:
+    """The rollout without coupling terms at every RK4 stage time (``t`` halved):
+    times, x and v per second (see :func:`dmpctl.core.coupling.links.prepare`)."""
+    half = np.linspace(t[0], t[-1], 2 * t.shape[0] - 1)
+    bare = DMPStepper(dmp, x0=st.x0, goal=st.g, v0=st.v / st.tau, duration=st.tau)
+    X, V, _ = _vectorized(dmp, bare, half)
+    return half, X, V
 
 
 def _inputs(dmp, x0: np.ndarray, g: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:

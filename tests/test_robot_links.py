@@ -1,0 +1,133 @@
+"""Link obstacle avoidance on the shipped Panda (Maciejewski and Klein 1985)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+pytest.importorskip("pinocchio")
+
+from dmpctl.core.coupling.links import ee_jacobian  # noqa: E402
+from dmpctl.core.coupling.obstacles import Obstacles  # noqa: E402
+from dmpctl.core.primitive import RolloutRequest  # noqa: E402
+from dmpctl.robot.arm import arm_for  # noqa: E402
+from dmpctl.robot.avoid import ArmAvoidance  # noqa: E402
+from dmpctl.robot.kinematics import base_from_frame_pinocchio, jacobian  # noqa: E402
+from dmpctl.robot.links import arm_geometry, link_points  # noqa: E402
+from dmpctl.robot.model import load_robot, robot_from_urdf  # noqa: E402
+from tests.cli_helpers import REPO, run  # noqa: E402
+
+LIBRARY = REPO / "library" / "primitives.h5"
+
+JOINTS = [f"panda_joint{i}" for i in range(1, 8)]
+
+
+@pytest.fixture(scope="module")
+def arm():
+    return arm_for(load_robot("panda"), JOINTS)
+
+
+@pytest.fixture(scope="module")
+def reach():
+    from dmpctl.cli.options import load_primitive
+
+    return load_primitive(str(LIBRARY), "arm_reach")
+
+
+def test_frames_and_jacobian_match_pinocchio(arm):
+    geo = arm_geometry(arm)
+    q = np.random.default_rng(3).uniform(-1.5, 1.5, (4, 7))
+    fr = geo.frames(q)
+    ee = base_from_frame_pinocchio(arm.robot, JOINTS, arm.frame, q)
+    np.testing.assert_allclose(fr.ee_position, ee[:, :3, 3], atol=1e-12)
+    np.testing.assert_allclose(fr.ee_rotation, ee[:, :3, :3], atol=1e-12)
+    J = ee_jacobian(fr, geo)
+    for i in range(4):
+        np.testing.assert_allclose(J[i], jacobian(arm.robot, JOINTS, arm.frame, q[i]), atol=1e-12)
+    pts = link_points(arm)
+    first = pts.links.index("panda_link4")  # the link's origin: the first point along it
+    link4 = base_from_frame_pinocchio(arm.robot, JOINTS, "panda_link4", q)
+    np.testing.assert_allclose(fr.points[:, first], link4[:, :3, 3], atol=1e-12)
+
+
+URDF = """<robot name="two">
+  <link name="base"/>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="upper"/>
+    <axis xyz="0 0 1"/><limit lower="-3" upper="3" velocity="1" effort="1"/></joint>
+  <link name="upper">
+    <collision><origin xyz="0.25 0 0" rpy="0 1.5707963267948966 0"/>
+      <geometry><cylinder radius="0.05" length="0.5"/></geometry></collision>
+  </link>
+  <joint name="j2" type="revolute"><parent link="upper"/><child link="fore"/>
+    <origin xyz="0.5 0 0"/><axis xyz="0 0 1"/>
+    <limit lower="-3" upper="3" velocity="1" effort="1"/></joint>
+  <link name="fore">
+    <collision><origin xyz="0.2 0 0"/><geometry><sphere radius="0.08"/></geometry></collision>
+  </link>
+</robot>"""
+
+
+def test_control_points_from_collision_geometry():
+    robot = robot_from_urdf(URDF, "two.urdf")
+    arm = arm_for(robot, ["j1", "j2"])
+    pts = link_points(arm)
+    upper = np.array([n == "upper" for n in pts.links])
+    # the cylinder: its axis along x from 0 to 0.5, points at most its radius apart
+    xs = np.sort(pts.local[upper, 0])
+    np.testing.assert_allclose(xs[[0, -1]], [0.0, 0.5], atol=1e-12)
+    assert np.diff(xs).max() <= 0.05 + 1e-12
+    np.testing.assert_allclose(pts.local[upper, 1:], 0.0, atol=1e-12)
+    assert set(pts.radii[upper]) == {0.05}
+    fore = ~upper
+    np.testing.assert_allclose(pts.local[fore], [[0.2, 0.0, 0.0]])
+    assert pts.radii[fore].tolist() == [0.08]
+    # at j1 = pi/2, j2 = 0 the sphere is at (0, 0.7, 0)
+    fr = arm_geometry(arm).frames(np.array([[np.pi / 2, 0.0]]))
+    np.testing.assert_allclose(fr.points[0, fore][0], [0.0, 0.7, 0.0], atol=1e-12)
+
+
+def _elbow_scene(arm, reach, offset, radius=0.04, margin=0.06):
+    """An obstacle on the path of the elbow (panda_link4) half-way through arm_reach."""
+    x0 = reach.rollout(RolloutRequest()).path.x
+    far = ArmAvoidance(arm, Obstacles(np.array([[9.0, 9, 9]]), np.array([0.1])))
+    geo = far.geometry
+    elbow = list(geo.point_links).index(geo.link_names.index("panda_link4"))
+    center = geo.frames(x0[len(x0) // 2 : len(x0) // 2 + 1]).points[0, elbow] + offset
+    return x0, ArmAvoidance(arm, Obstacles(center[None], np.array([radius])), margin=margin)
+
+
+def test_elbow_clears_an_obstacle_on_its_path(arm, reach):
+    x0, avoid = _elbow_scene(arm, reach, np.array([0.0, 0.0, -0.03]))
+    before = avoid.summary(x0, x0)
+    assert before["link_clearance"]["min"] < 0 and before["collision"]
+    assert before["link_clearance"]["link"] in ("panda_link3", "panda_link4")
+    tool = np.linalg.norm(arm.poses(x0)[0] - avoid.term_obstacles.centers[0], axis=1) - 0.04
+    assert tool.min() > 0.1  # the tool passes well clear: only a link has to move
+    r = reach.rollout(RolloutRequest(couplings=avoid.terms()))
+    after = avoid.summary(r.path.x, x0)
+    assert after["link_clearance"]["min"] > 0 and not after["collision"]
+
+
+def test_an_obstacle_behind_the_arm_changes_nothing(arm, reach):
+    x0 = reach.rollout(RolloutRequest()).path.x
+    behind = ArmAvoidance(arm, Obstacles(np.array([[-0.6, 0.0, 0.4]]), np.array([0.1])))
+    assert behind.link_clearance(x0[None])[0][0] > behind.margin_used
+    r = reach.rollout(RolloutRequest(couplings=behind.terms()))
+    np.testing.assert_allclose(r.path.x, x0, atol=1e-6)
+    assert behind.ee_deviation(r.path.x[None], x0[None])[0] < 1e-6
+
+
+def test_cli_reports_link_clearance_and_exits_3_on_collision():
+    base = ("rollout", "arm_reach", "--robot", "panda", "--library", LIBRARY, "--json")
+    ok = run(*base, "--obstacle", "-0.6,0,0.4,r=0.1")
+    assert ok.exit_code == 0, ok.stderr
+    out = json.loads(ok.stdout)
+    assert set(out["link_clearance"]) == {"min", "link", "obstacle"}
+    assert out["link_clearance"]["obstacle"] == 0 and out["link_clearance"]["min"] > 0
+    assert out["ee_deviation"] < 1e-6 and out["collision"] is False
+    # a sphere around the shoulder: no motion leaves it
+    bad = run(*base, "--obstacle", "0,0,0.4,r=0.2")
+    assert bad.exit_code == 3, bad.stderr
+    assert "enters obstacle 0" in bad.stderr
