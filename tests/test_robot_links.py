@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -88,26 +89,30 @@ def test_control_points_from_collision_geometry():
     np.testing.assert_allclose(fr.points[0, fore][0], [0.0, 0.7, 0.0], atol=1e-12)
 
 
-def _elbow_scene(arm, reach, offset, radius=0.04, margin=0.06):
-    """An obstacle on the path of the elbow (panda_link4) half-way through arm_reach."""
-    x0 = reach.rollout(RolloutRequest()).path.x
-    far = ArmAvoidance(arm, Obstacles(np.array([[9.0, 9, 9]]), np.array([0.1])))
-    geo = far.geometry
-    elbow = list(geo.point_links).index(geo.link_names.index("panda_link4"))
-    center = geo.frames(x0[len(x0) // 2 : len(x0) // 2 + 1]).points[0, elbow] + offset
-    return x0, ArmAvoidance(arm, Obstacles(center[None], np.array([radius])), margin=margin)
+#: A reach of the shipped Panda whose elbow passes through a sphere (radius 4 cm) that
+#: its tool passes at more than 15 cm: the sphere is clear of the arm (by more than the
+#: margin, 6 cm) at the start and the goal.
+GOAL = np.array([0.044, -1.173, -0.097, -2.801, 0.394, 1.254, 1.052])
+SPHERE = Obstacles(np.array([[-0.155, -0.215, 0.557]]), np.array([0.04]))
 
 
-def test_elbow_clears_an_obstacle_on_its_path(arm, reach):
-    x0, avoid = _elbow_scene(arm, reach, np.array([0.0, 0.0, -0.03]))
+def test_elbow_clears_an_obstacle_on_its_path_with_the_tool_on_course(arm, reach):
+    request = RolloutRequest(goal=GOAL, t_end=6.0)  # 2 s past the movement: settled
+    x0 = reach.rollout(request).path.x
+    avoid = ArmAvoidance(arm, SPHERE, margin=0.06)
     before = avoid.summary(x0, x0)
-    assert before["link_clearance"]["min"] < 0 and before["collision"]
+    assert before["link_clearance"]["min"] < -0.01 and before["collision"]
     assert before["link_clearance"]["link"] in ("panda_link3", "panda_link4")
-    tool = np.linalg.norm(arm.poses(x0)[0] - avoid.term_obstacles.centers[0], axis=1) - 0.04
-    assert tool.min() > 0.1  # the tool passes well clear: only a link has to move
-    r = reach.rollout(RolloutRequest(couplings=avoid.terms()))
+    ends = avoid.clearances(x0[None, [0, -1]])[0].min(axis=(1, 2))
+    assert ends.min() > 0.06 + 0.03
+    tool = np.linalg.norm(arm.poses(x0)[0] - SPHERE.centers[0], axis=1) - 0.04
+    assert tool.min() > 0.15  # only a link has to move
+    r = reach.rollout(replace(request, couplings=avoid.terms()))
     after = avoid.summary(r.path.x, x0)
-    assert after["link_clearance"]["min"] > 0 and not after["collision"]
+    assert after["link_clearance"]["min"] > 0.03 and not after["collision"]
+    assert after["ee_deviation"] < 1e-3  # the tool's path within 1 mm
+    np.testing.assert_allclose(r.path.x[-1], GOAL, atol=1e-3)  # the goal reached
+    assert np.abs(r.path.x - x0).max() > 0.05  # the links did move
 
 
 def test_an_obstacle_behind_the_arm_changes_nothing(arm, reach):

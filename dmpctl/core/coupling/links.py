@@ -62,10 +62,10 @@ from dmpctl.errors import UsageError
 DEFAULT_DAMPING = 0.02
 DEFAULT_POINT_DAMPING = 0.1
 #: Natural frequencies (rad/s) of the repulsion's spring (w) and of the primary servo (k).
-DEFAULT_STIFFNESS = 30.0
+DEFAULT_STIFFNESS = 10.0
 DEFAULT_SERVO = 20.0
 #: The critical distance, as a fraction of the margin, below which the tool gives way.
-DEFAULT_CRITICAL = 0.5
+DEFAULT_CRITICAL = 0.25
 
 
 @dataclass(frozen=True)
