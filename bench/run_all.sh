@@ -9,8 +9,11 @@ $PY bench/bench_core.py
 $PY bench/bench_cli.py
 $PY bench/bench_io.py | $PY bench/section.py io "Demonstration reading (issue 3)" "$PY bench/bench_io.py"
 $PY bench/bench_library.py | $PY bench/section.py library "Library (issue 4)" "$PY bench/bench_library.py"
+$PY bench/bench_csv_exports.py | $PY bench/section.py csv_exports "CSV exports (issue 14)" "$PY bench/bench_csv_exports.py"
 $PY bench/bench_kinds.py
 $PY bench/bench_obstacles.py
 $PY bench/bench_placement.py
 $PY bench/bench_parallel.py
+$PY bench/bench_fleet.py | $PY bench/section.py fleet "Fleet-sized library (issue 20)" "$PY bench/bench_fleet.py"
+$PY bench/bench_ros_points.py
 $PY bench/bench_robot.py | $PY bench/section.py robot "Robot kinematics (issue 15)" "$PY bench/bench_robot.py"
