@@ -105,6 +105,13 @@ class ArmGeometry:
         return self.support.shape[1]
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a x b`` over the last axis (3) of broadcastable arrays (numpy's cross is slower)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
 def _motion(fr: ArmFrames, geo: ArmGeometry, p: np.ndarray, moved: np.ndarray) -> np.ndarray:
     """Positional Jacobians ``(..., n, 3)`` (one row per joint) of points ``p (R, ..., 3)``.
 
@@ -113,7 +120,7 @@ def _motion(fr: ArmFrames, geo: ArmGeometry, p: np.ndarray, moved: np.ndarray) -
     extra = p.ndim - 2
     axes = fr.axes.reshape(fr.axes.shape[:1] + (1,) * extra + fr.axes.shape[1:])
     origins = fr.origins.reshape(axes.shape)
-    rows = np.cross(axes, p[..., None, :] - origins)
+    rows = _cross(axes, p[..., None, :] - origins)
     if geo.prismatic.any():
         rows = np.where(geo.prismatic[:, None], axes, rows)
     return rows * moved[..., None]
@@ -138,6 +145,30 @@ def point_clearance(fr: ArmFrames, geo: ArmGeometry, obstacles: Obstacles) -> np
     diff = fr.points[:, :, None, :] - obstacles.centers[None, None]
     dist = np.sqrt((diff * diff).sum(axis=-1))
     return dist - obstacles.radii - geo.point_radii[:, None]
+
+
+def distance_jacobians(fr: ArmFrames, geo: ArmGeometry, obstacles: Obstacles, margin: float):
+    """The runs with a control point within ``margin`` of an obstacle (indices, (r,)), and
+    for them and every obstacle j the nearest point's distance ``d (r, k)`` and the rate of
+    that distance ``J_n,j = n_j^T J_c (r, k, n)``."""
+    d_all = point_clearance(fr, geo, obstacles)  # (R, m_points, k)
+    nearest = d_all.argmin(axis=1)  # (R, k)
+    d = np.take_along_axis(d_all, nearest[:, None], axis=1)[:, 0]
+    near = np.flatnonzero((d < margin).any(axis=1))
+    d, nearest = d[near], nearest[near]
+    p = np.take_along_axis(fr.points[near], nearest[..., None], axis=1)  # (r, k, 3)
+    normal = p - obstacles.centers[None]
+    normal /= np.maximum(np.linalg.norm(normal, axis=-1, keepdims=True), 1e-12)
+    sub = ArmFrames(p, fr.origins[near], fr.axes[near], fr.ee_position, fr.ee_rotation)
+    rows = _motion(sub, geo, p, geo.support[nearest])  # (r, k, n, 3)
+    return near, d, (rows * normal[:, :, None, :]).sum(axis=-1)
+
+
+def null_space_push(Jn: np.ndarray, N: np.ndarray, a: np.ndarray, mu: float) -> np.ndarray:
+    """``(J_n N)^+ a = N J_n^T a / (J_n N J_n^T + mu^2)`` per obstacle: (r, k, n) from
+    ``J_n (r, k, n)``, ``N (r, n, n)`` and ``a (r, k)``."""
+    r = Jn @ N  # N is symmetric
+    return r * (a / ((r * r).sum(axis=-1) + mu * mu))[..., None]
 
 
 @dataclass(frozen=True)
@@ -231,38 +262,33 @@ class LinkAvoidance:
         return acc * (tau * tau)
 
     def _secondary(self, fr, J, Jp, dq) -> tuple[np.ndarray, np.ndarray]:
-        """The obstacles' joint accelerations (R, n) and the hand-over h (R,)."""
-        geo, obs, m = self.geometry, self.obstacles, self.margin
+        """The obstacles' joint accelerations (R, n) and the hand-over h (R,); only the
+        runs with a point within the margin are evaluated (the others get 0)."""
+        m = self.margin
         R, n = dq.shape
-        d_all = point_clearance(fr, geo, obs)  # (R, m_points, k)
-        nearest = d_all.argmin(axis=1)  # (R, k)
-        d = np.take_along_axis(d_all, nearest[:, None], axis=1)[:, 0]
-        if not (d < m).any():
-            return np.zeros((R, n)), np.zeros(R)
-        p = np.take_along_axis(fr.points, nearest[..., None], axis=1)  # (R, k, 3)
-        normal = p - obs.centers[None]
-        normal /= np.maximum(np.linalg.norm(normal, axis=-1, keepdims=True), 1e-12)
-        rows = _motion(fr, geo, p, geo.support[nearest])  # (R, k, n, 3)
-        Jn = (rows * normal[:, :, None, :]).sum(axis=-1)  # (R, k, n)
+        acc, handover = np.zeros((R, n)), np.zeros(R)
+        near, d, Jn = distance_jacobians(fr, self.geometry, self.obstacles, m)
+        if near.size == 0:
+            return acc, handover
+        dq, J, Jp = dq[near], J[near], Jp[near]
         speed = (Jn * dq[:, None]).sum(axis=-1)
         w = self.stiffness
         inside = np.maximum(m - d, 0.0)
         a = w * w * inside + 2.0 * w * np.maximum(-speed, 0.0) * np.minimum(1.0, 4.0 * inside / m)
         N = np.eye(n) - Jp @ J
-        r = Jn @ N  # (R, k, n); N is symmetric
-        mu2 = self.point_damping * self.point_damping
-        null = r * (a / ((r * r).sum(axis=-1) + mu2))[..., None]
-        full = Jn * (a / ((Jn * Jn).sum(axis=-1) + mu2))[..., None]
+        null = null_space_push(Jn, N, a, self.point_damping)
+        full = Jn * (a / ((Jn * Jn).sum(axis=-1) + self.point_damping**2))[..., None]
         dc = self.critical * m
         h = np.clip((dc - d) / dc, 0.0, 1.0) if dc > 0 else np.zeros_like(d)
-        acc = ((1.0 - h)[..., None] * null + h[..., None] * full).sum(axis=1)
-        return acc, h.max(axis=1)
+        acc[near] = ((1.0 - h)[..., None] * null + h[..., None] * full).sum(axis=1)
+        handover[near] = h.max(axis=1)
+        return acc, handover
 
     def _servo(self, fr: ArmFrames, J: np.ndarray, dq: np.ndarray, t: float) -> np.ndarray:
         """The primary task's end-effector acceleration a_e (R, 6)."""
         p_r, R_r, v_r, w_r = self.reference.at(t)
         Rm = fr.ee_rotation
-        e_rot = 0.5 * np.cross(Rm.transpose(0, 2, 1), R_r.transpose(0, 2, 1)).sum(axis=1)
+        e_rot = 0.5 * _cross(Rm.transpose(0, 2, 1), R_r.transpose(0, 2, 1)).sum(axis=1)
         e = np.concatenate([p_r - fr.ee_position, e_rot], axis=1)
         de = np.concatenate([v_r, w_r], axis=1) - (J @ dq[..., None])[..., 0]
         k = self.servo
