@@ -92,3 +92,33 @@ def test_ik_with_an_obstacle_keeps_the_elbow_clear(arm):
     cleared = follow(arm, p, rotations(o), x0[0], avoid=avoid)
     assert avoid.link_clearance(cleared.q[None])[0][0] > 0
     assert cleared.position_error.max() < 1e-4 and cleared.rotation_error.max() < 1e-3
+
+
+def test_cli_rolls_a_cartesian_primitive_out_in_joint_space(tmp_path, arm):
+    import json
+
+    from tests.cli_helpers import run
+
+    goal_q = READY + np.array([0.5, 0.4, 0.1, 0.5, 0.2, -0.3, 0.2])
+    (p0, o0), (pg, og) = arm.poses(READY), arm.poses(goal_q)
+    csv = tmp_path / "joints.csv"
+    r = run(
+        "rollout", "ee_pose", "--robot", "panda", "--library", REPO / "library" / "primitives.h5",
+        "--start-joints", ",".join(f"{v:.17g}" for v in READY),
+        "--start", ",".join(f"{v:.17g}" for v in p0),
+        "--start-quat", ",".join(f"{v:.17g}" for v in o0),
+        "--goal", ",".join(f"{v:.17g}" for v in pg),
+        "--goal-quat", ",".join(f"{v:.17g}" for v in og),
+        "--duration", "7", "--json", "-o", csv,
+    )  # fmt: skip
+    assert r.exit_code == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["ik_error"]["ik_max_position_error"] < 1e-4
+    assert out["ik_error"]["ik_max_rotation_error"] < 1e-3
+    assert out["within_limits"] is True
+    import pandas as pd
+
+    table = pd.read_csv(csv)
+    assert list(table.columns[:2]) == ["t", "panda_joint1"] and set(JOINTS) <= set(table.columns)
+    q = table[JOINTS].to_numpy()
+    np.testing.assert_allclose(arm.poses(q[-1])[0], pg, atol=1e-4)

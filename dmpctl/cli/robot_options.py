@@ -33,6 +33,7 @@ class RobotArgs:
     robot: str | None
     ee_frame: str | None
     acc_limits: str | None
+    start_joints: str | None = None
 
     def arm(self, library_path, name: str | None, names, ee_csv: str | None = None):
         """The :class:`~dmpctl.robot.arm.Arm` of primitive ``name`` (dimensions ``names``):
@@ -61,6 +62,55 @@ class RobotArgs:
         acc = None if self.acc_limits is None else read_acceleration_limits(self.acc_limits)
         return arm_for(model, names, self.ee_frame, acc)
 
+    def pose_arm(self, names):
+        """With ``--robot`` and dimensions ``names`` that are not its joints (a Cartesian
+        primitive): the :class:`~dmpctl.robot.arm.Arm` of all the robot's joints that move
+        ``--ee-frame`` (default: the chain's tip), which executes the pose; else None."""
+        if self.robot is None:
+            return None
+        from dmpctl.robot.arm import arm_for
+        from dmpctl.robot.model import load_robot
+
+        model = load_robot(self.robot)
+        if set(names) <= set(model.joint_names):
+            return None
+        frame = self.ee_frame or model.chain_tip(model.joint_names)
+        chain = set(model.chain(frame))
+        joints = [j for j, link in model.joint_links if link in chain]
+        return arm_for(model, joints, frame)
+
+    def start(self, arm):
+        """``--start-joints`` for ``arm`` (values in its joint order, or name=value
+        pairs; joints not named at their neutral value), or None: the neutral pose."""
+        if self.start_joints is None:
+            return None
+        import numpy as np
+
+        from dmpctl.robot.ik import neutral
+
+        q = neutral(arm)
+        parts = [p.strip() for p in self.start_joints.split(",") if p.strip()]
+        try:
+            if all("=" in p for p in parts):
+                for p in parts:
+                    key, value = p.split("=", 1)
+                    if key not in arm.joints:
+                        raise UsageError(
+                            f"--start-joints: {key!r} is not a joint "
+                            f"(joints: {', '.join(arm.joints)})"
+                        )
+                    q[arm.joints.index(key)] = float(value)
+            elif len(parts) == len(arm.joints):
+                q = np.array([float(p) for p in parts])
+            else:
+                raise UsageError(
+                    f"--start-joints needs {len(arm.joints)} values or name=value pairs, "
+                    f"got {self.start_joints!r}"
+                )
+        except ValueError:
+            raise UsageError(f"--start-joints: not numbers: {self.start_joints!r}") from None
+        return q
+
 
 #: ``--robot``, ``--ee-frame``, ``--acc-limits``: the command gets ``robot_args``
 #: (RobotArgs); its files are ``robot_args.robot`` and ``robot_args.acc_limits``.
@@ -86,6 +136,12 @@ robot_options = grouped(
             shell_complete=complete_files,
             help="Joint acceleration limits from a MoveIt joint_limits.yaml "
             "(max_acceleration per joint; panda: Franka's), on top of --max-acc.",
+        ),
+        click.option(
+            "--start-joints",
+            metavar="Q1,..|NAME=Q,..",
+            help="A Cartesian primitive with --robot: the joints' start for the inverse "
+            "kinematics [default: the model's neutral pose].",
         ),
     ],
 )

@@ -95,10 +95,13 @@ def rollout(
     effector kept on course in the null space of its Jacobian, Maciejewski
     and Klein 1985): --json gives link_clearance (min, link, obstacle) and
     ee_deviation; a run whose links enter an obstacle exits with code 3.
+    A Cartesian primitive with --robot is executed by its joints (differential
+    inverse kinematics from --start-joints): the outputs are the joints', and
+    --json gives the IK's largest errors (ik_error) and the links' clearance.
     """
     from dmpctl.cli.outputs import output_kind, write_trajectory
     from dmpctl.cli.ros_options import recorded_origin
-    from dmpctl.jobs.rollout import roll
+    from dmpctl.jobs.rollout import roll, roll_in_joints
 
     kind = output_kind(output, ("csv", "mcap", "yaml"))
     ros = ros_args.for_output(kind)
@@ -107,9 +110,14 @@ def rollout(
     limits = limit_args.limits(prim)
     avoid = obstacle_args.avoidance()
     request = request_from(prim, options=options, **kw)
-    arm = robot_args.arm(library_path, name, prim.names, ee_csv)
+    pose_arm = robot_args.pose_arm(prim.names)
+    arm = pose_arm or robot_args.arm(library_path, name, prim.names, ee_csv)
     fit = limit_args.fit_limits
-    done = roll(prim, request, limits=limits, fit_limits=fit, avoid=avoid, arm=arm)
+    if pose_arm is None:
+        done = roll(prim, request, limits=limits, fit_limits=fit, avoid=avoid, arm=arm)
+    else:  # a pose executed by the robot's joints
+        done = roll(prim, request, limits=limits, fit_limits=fit)
+        done = roll_in_joints(done, pose_arm, robot_args.start(pose_arm), avoid)
     if kind is None and not rrd and not as_json:
         kind, output = "csv", "-"
     if kind is not None:

@@ -65,6 +65,16 @@ def roll(
     return rolled
 
 
+def roll_in_joints(rolled: Rolled, arm: Arm, q0=None, avoid: Avoidance | None = None) -> Rolled:
+    """A Cartesian rollout executed by ``arm``'s joints from ``q0`` (None: neutral), the
+    links clear of ``avoid``'s obstacles (:func:`dmpctl.robot.ik.in_joint_space`)."""
+    from dmpctl.robot.ik import in_joint_space
+
+    links = None if avoid is None else avoid.for_arm(arm)
+    joints, summary = in_joint_space(arm, rolled.rollout, q0, links)
+    return Rolled(joints, {**summary, "tool": rolled.summary})
+
+
 def _around_links(prim, request: RolloutRequest, limits: Limits, avoid) -> Rolled:
     """A joint-space rollout steered around obstacles by its robot's links
     (:class:`dmpctl.robot.avoid.ArmAvoidance`), with the clearance summary."""

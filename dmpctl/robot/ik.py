@@ -139,3 +139,43 @@ def rotations(quaternions: np.ndarray) -> np.ndarray:
         [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
     ]
     return np.stack([np.stack(r, axis=-1) for r in rows], axis=-2)
+
+
+def neutral(arm: Arm) -> np.ndarray:
+    """The model's neutral configuration of ``arm``'s joints (0, or the nearest limit)."""
+    from dmpctl.robot.kinematics import rest_value
+
+    return np.array([rest_value(arm.robot.joint(n)) for n in arm.joints])
+
+
+def in_joint_space(arm: Arm, rollout, q0: np.ndarray | None = None, avoid=None, limits=None):
+    """A Cartesian ``rollout`` (:class:`dmpctl.core.primitive.Rollout` with an orientation)
+    as a joint rollout of ``arm`` from ``q0`` (None: :func:`neutral`), and its summary:
+    the IK's errors, the arm's limits judged (``limits``: :class:`dmpctl.core.batch.Limits`
+    over the joints, the robot's added) and, with ``avoid``, the links' clearance.
+
+    Velocities and accelerations are central differences of the joint samples.
+    """
+    from dmpctl.core.batch import Limits
+    from dmpctl.core.primitive import Rollout
+    from dmpctl.core.trajectory import Trajectory
+
+    start = neutral(arm) if q0 is None else np.asarray(q0, dtype=float)
+    t = rollout.path.t
+    path = follow(arm, rollout.path.x, rotations(rollout.orientation), start, avoid)
+    dq = np.gradient(path.q, t, axis=0)
+    traj = Trajectory(t, path.q, dq, np.gradient(dq, t, axis=0), tuple(arm.joints))
+    joints = Rollout(traj, traj, goal=path.q[-1])
+    limits = arm.limits(limits or Limits.from_values(len(arm.joints)))
+    summary: dict = {"duration": float(t[-1]), "dt": float(t[1] - t[0]), "n_steps": len(t)}
+    summary["ik_error"] = path.summary()
+    summary.update(arm.judged(traj, limits))
+    if avoid is not None:
+        c, links, obstacle = avoid.link_clearance(path.q[None])
+        summary["link_clearance"] = {
+            "min": float(c[0]),
+            "link": links[0],
+            "obstacle": int(obstacle[0]),
+        }
+        summary["collision"] = bool(c[0] < 0)
+    return joints, summary
