@@ -136,3 +136,25 @@ def test_cli_reports_link_clearance_and_exits_3_on_collision():
     bad = run(*base, "--obstacle", "0,0,0.4,r=0.2")
     assert bad.exit_code == 3, bad.stderr
     assert "enters obstacle 0" in bad.stderr
+
+
+def test_generalize_rows_carry_link_clearance_and_a_collision_exits_3(tmp_path):
+    import pandas as pd
+
+    goals = tmp_path / "goals.csv"
+    names = ",".join(JOINTS)
+    goals.write_text(f"{names}\n" + ",".join(map(repr, GOAL.tolist())) + "\n")
+    summary = tmp_path / "runs.csv"
+    base = ("generalize", "arm_reach", "--robot", "panda", "--library", LIBRARY, "--goals", goals)
+    sphere = "-0.155,-0.215,0.557,r=0.04"
+    r = run(*base, f"--obstacle={sphere}", "--margin", "0.06", "--summary", summary)
+    assert r.exit_code == 0, r.stderr
+    row = pd.read_csv(summary).iloc[0]
+    assert row["link_clearance"] > 0.03 and row["link_clearance_link"] in (
+        "panda_link3",
+        "panda_link4",
+    )
+    assert row["ee_deviation"] < 1e-3 and bool(row["within_limits"])
+    bad = run(*base, "--obstacle=0,0,0.4,r=0.2", "--summary", tmp_path / "bad.csv")
+    assert bad.exit_code == 3, bad.stderr  # (pushed that hard, it breaks a joint limit as well)
+    assert "1 of 1 runs break a limit" in bad.stderr

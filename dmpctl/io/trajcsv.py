@@ -65,12 +65,17 @@ def summary_rows(runs, first_run: int = 0) -> str:
     parts = [runs.start, runs.goal, runs.duration, runs.final_error, runs.peak_vel]
     parts += [runs.peak_acc, *runs.extra.values()]
     cols = np.column_stack(parts)
-    r = repr
+    r = _cell
     held = runs.within_limits.tolist()
     return "".join(
         f"{i}," + ",".join(map(r, row)) + ("," + ("true" if h else "false")) + "\n"
         for i, (row, h) in enumerate(zip(cols.tolist(), held, strict=True), start=first_run)
     )
+
+
+def _cell(value) -> str:
+    """A summary cell: a number as its repr (round-trips), a name as it is."""
+    return value if isinstance(value, str) else repr(value)
 
 
 def write_runs_csv(stream: IO[str], batch, first_run: int) -> None:

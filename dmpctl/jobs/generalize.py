@@ -125,7 +125,15 @@ class Sweep:
 
 
 def _couplings(prim: Primitive, sweep: Sweep) -> tuple:
-    return () if sweep.avoid is None else sweep.avoid.terms(prim)
+    avoid = _avoidance(sweep)
+    return () if avoid is None else avoid.terms(prim)
+
+
+def _avoidance(sweep: Sweep):
+    """The sweep's avoidance: with a robot, of its links (obstacles in its base frame)."""
+    if sweep.avoid is not None and sweep.arm is not None:
+        return sweep.avoid.for_arm(sweep.arm)
+    return sweep.avoid
 
 
 def summarize(
@@ -178,7 +186,12 @@ def summarize(
 def _fill_rolled(prim: Primitive, sweep: Sweep, runs: Runs, sel, request: BatchRequest):
     b = prim.rollout_batch(request)
     clearance = None
-    if sweep.avoid is not None:
+    if sweep.avoid is not None and sweep.arm is not None:
+        bare = prim.rollout_batch(replace(request, couplings=())).path.x
+        for key, values in _avoidance(sweep).columns(b.path.x, bare).items():
+            default = np.full(runs.n_runs, "" if values.dtype == object else np.nan, values.dtype)
+            runs.extra.setdefault(key, default)[sel] = values
+    elif sweep.avoid is not None:
         clearance = sweep.avoid.min_clearance(b.path.x, b.path.t)
     fill_runs(runs, sel, b, clearance)
     if sweep.arm is not None:
@@ -256,6 +269,13 @@ def run_part(kind: str, mapping, sweep: Sweep, first_run: int, wanted: Wanted) -
     out = Part(first_run, runs.n_runs, runs.broken, columns=tuple(runs.extra))
     if runs.broken:
         out.first_break = _first_break(prim, sweep, runs, first_run)
+    if "link_clearance" in runs.extra:  # a run whose links enter an obstacle counts too
+        hit = runs.extra["link_clearance"] < 0
+        out.broken += int((hit & runs.within_limits).sum())
+        if hit.any() and out.first_break is None:
+            i = int(np.argmax(hit))
+            link = runs.extra["link_clearance_link"][i]
+            out.first_break = f"run {first_run + i}: link {link} enters an obstacle"
     if wanted.summary:
         from dmpctl.io.trajcsv import summary_rows
 

@@ -103,6 +103,18 @@ class ArmAvoidance:
         p0 = self.arm.poses(x_unperturbed)[0]
         return np.linalg.norm(p - p0, axis=-1).max(axis=-1)
 
+    def columns(self, x: np.ndarray, x_unperturbed: np.ndarray) -> dict[str, np.ndarray]:
+        """Summary columns of runs ``x (n_runs, n_steps, n_joints)``: ``link_clearance``,
+        ``link_clearance_link`` (names, dtype object), ``link_clearance_obstacle`` and
+        ``ee_deviation`` (from the unperturbed runs ``x_unperturbed``), each (n_runs,)."""
+        c, links, obstacle = self.link_clearance(x)
+        return {
+            "link_clearance": c,
+            "link_clearance_link": np.array(links, dtype=object),
+            "link_clearance_obstacle": obstacle.astype(float),
+            "ee_deviation": self.ee_deviation(x, x_unperturbed),
+        }
+
     def summary(self, x: np.ndarray, x_unperturbed: np.ndarray) -> dict:
         """``link_clearance`` ({min, link, obstacle}), ``ee_deviation``, ``collision`` and
         the avoidance's parameters, of one run ``x (n_steps, n_joints)``."""
