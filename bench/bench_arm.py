@@ -61,6 +61,7 @@ def main() -> int:
     side = np.cross(tool_path[len(tool_path) // 2 + 1] - mid, [0.0, 0.0, 1.0])
     tool = (mid + 0.02 * side / np.linalg.norm(side), 0.03)
     scenes = {"elbow": [ELBOW], "tool": [tool], "both": [ELBOW, tool]}
+    load = os.getloadavg()[0]
     print(f"{args.runs} runs of {bare.shape[1]} steps, 7 joints; os.cpu_count() = {os.cpu_count()}")
     print(f"{'scene':6s} {'method':6s} {'min link clearance m':>21s} {'colliding':>9s} "
           f"{'max EE deviation m':>19s} {'time s':>8s}")  # fmt: skip
@@ -89,6 +90,7 @@ def main() -> int:
         r = prim.rollout(one)
         times.append(time.perf_counter() - t0)
     print(f"one run, {r.path.t.shape[0]} steps, 3 obstacles (links): best of 3 {min(times):.3f} s")
+    print(f"load average (1 min) at the start {load:.2f}, at the end {os.getloadavg()[0]:.2f}")
     return 0
 
 
