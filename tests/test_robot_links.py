@@ -136,6 +136,9 @@ def test_cli_reports_link_clearance_and_exits_3_on_collision():
     bad = run(*base, "--obstacle", "0,0,0.4,r=0.2")
     assert bad.exit_code == 3, bad.stderr
     assert "enters obstacle 0" in bad.stderr
+    fit = run(*base, "--obstacle", "-0.6,0,0.4,r=0.1", "--fit-limits")
+    assert fit.exit_code == 2
+    assert fit.stderr == "Error: fitting to the limits is not available with a robot's obstacles\n"
 
 
 def test_generalize_rows_carry_link_clearance_and_a_collision_exits_3(tmp_path):

@@ -50,6 +50,8 @@ def roll(
     if arm is not None:
         limits = arm.limits(limits)
     if avoid is not None and arm is not None:
+        if fit_limits:
+            raise UsageError("fitting to the limits is not available with a robot's obstacles")
         return _around_links(prim, request, limits, avoid.for_arm(arm))
     if avoid is not None:
         request = replace(request, couplings=request.couplings + avoid.terms(prim))
