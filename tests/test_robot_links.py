@@ -161,3 +161,19 @@ def test_generalize_rows_carry_link_clearance_and_a_collision_exits_3(tmp_path):
     bad = run(*base, "--obstacle=0,0,0.4,r=0.2", "--summary", tmp_path / "bad.csv")
     assert bad.exit_code == 3, bad.stderr  # (pushed that hard, it breaks a joint limit as well)
     assert "1 of 1 runs break a limit" in bad.stderr
+
+
+def test_summary_rows_with_link_names_are_the_same_bytes_with_arrow():
+    from dmpctl.io.trajcsv import summary_rows
+    from dmpctl.jobs.summary import empty_runs
+
+    runs = empty_runs(3, 2)
+    for a in (runs.start, runs.goal, runs.peak_vel, runs.peak_acc):
+        a[:] = np.arange(6.0).reshape(3, 2) / 7
+    runs.duration[:] = 1.0
+    runs.final_error[:] = 0.1
+    runs.extra["link_clearance"] = np.array([0.1, -0.2, 1 / 3])
+    runs.extra["link_clearance_link"] = np.array(["panda_link3", "panda_link4", "x"], object)
+    plain = summary_rows(runs, 5, arrow=False)
+    assert plain == summary_rows(runs, 5, arrow=True)
+    assert plain.splitlines()[1].endswith(",-0.2,panda_link4,true")

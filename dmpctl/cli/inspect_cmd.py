@@ -15,7 +15,7 @@ from dmpctl.cli.options import (
     open_library,
 )
 from dmpctl.cli.outputs import guard_outputs, shown
-from dmpctl.errors import UsageError
+from dmpctl.errors import DataError, DmpctlError, UsageError
 
 LIBRARY_SUFFIXES = (".h5", ".hdf5")
 
@@ -25,18 +25,14 @@ def _fmt(v, spec: str = ".3g") -> str:
 
 
 def _table(rows: list[list[str]], header: list[str]) -> str:
-    widths = [
-        max(len(h), *(len(r[i]) for r in rows)) if rows else len(h) for i, h in enumerate(header)
-    ]
-    lines = ["  ".join(h.ljust(w) for h, w in zip(header, widths, strict=True)).rstrip()]
-    for r in rows:
-        lines.append("  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip())
-    return "\n".join(lines)
+    widths = [max(map(len, column)) for column in zip(header, *rows, strict=True)]
+    line = "  ".join(f"{{:<{w}}}" for w in widths).format  # one format call a row
+    return "\n".join(line(*r).rstrip() for r in [header, *rows])
 
 
 def list_library(lib, as_json: bool) -> None:
-    prims = lib.summaries(namespace="primitives")
-    tasks = lib.summaries(namespace="tasks")
+    listing = lib.listing()
+    prims, tasks = listing["primitives"], listing["tasks"]
     if as_json:
         echo_json({"library": str(lib.path), "primitives": prims, "tasks": tasks})
         return
@@ -170,8 +166,8 @@ def describe_primitive(lib, name: str) -> dict:
     m = prim.to_mapping()
     info = {"name": name, "kind": record.kind}
     for key, value in m.items():
-        if key == "weights":
-            info["weights_shape"] = list(value.shape)
+        if key == "weights" or key.endswith("_weights"):  # a parameterized one's: dmp_weights
+            info[f"{key}_shape"] = list(value.shape)
             continue
         info[key] = value.tolist() if hasattr(value, "tolist") else value
     info.update({k: v for k, v in record.meta.items()})
@@ -185,7 +181,7 @@ def describe_primitive(lib, name: str) -> dict:
 def show_primitive(info: dict) -> None:
     skip = {"centers", "widths", "provenance"}
     for key, value in info.items():
-        if key in skip:
+        if key in skip or key.endswith(("_centers", "_widths")):
             continue
         click.echo(f"{key + ':':16s}{_shown(value)}")
     prov = info.get("provenance") or {}
@@ -213,8 +209,20 @@ def show_file(path: str, topic, as_json: bool) -> None:
                     + ", ".join(
                         f"{k}={_fmt(v) if isinstance(v, float) else v}"
                         for k, v in t.items()
-                        if k not in ("topic", "type", "messages")
+                        if k not in ("topic", "type", "messages", "joint_sets")
                     )
+                )
+                for js in t.get("joint_sets", []):
+                    click.echo(
+                        f"  joint set {', '.join(js['joints'])}: {js['messages']} messages, "
+                        f"{_fmt(js['rate_hz'])} Hz"
+                    )
+        elif key == "tf":
+            for link in value:
+                kind = "static" if link["static"] else f"dynamic, {_fmt(link['rate_hz'])} Hz"
+                click.echo(
+                    f"tf {link['parent']} -> {link['child']}: {kind}, "
+                    f"{link['transforms']} transforms ({link['topic']})"
                 )
         elif key == "demos" and isinstance(value, list | dict):
             for i, d in enumerate(value if isinstance(value, list) else [value], 1):
@@ -262,7 +270,10 @@ def show_file(path: str, topic, as_json: bool) -> None:
     inputs={"target": "the file", "demo_path": "the --demo file"},
 )
 def inspect(target, is_task, topic, plot_path, demo_path, as_json, library_path):
-    """Show the library, one primitive or task, or a demonstration file.
+    """Show the library, one primitive or task, or a demonstration file or ROS bag.
+
+    \b
+    TARGET is read as a file or folder when one exists, else as a stored name.
 
     \b
     Examples:
@@ -270,10 +281,12 @@ def inspect(target, is_task, topic, plot_path, demo_path, as_json, library_path)
       dmpctl inspect arm_reach --json      # one primitive in full
       dmpctl inspect pour                  # one task (its steps)
       dmpctl inspect sample_data/arm_reach_place.mcap
+      dmpctl inspect sample_data/panda_bag   # a ROS bag: joint sets, TF tree
       dmpctl inspect arm_reach --plot arm.png --demo sample_data/arm_reach_place.csv
     """
-    is_file = target is not None and (target == "-" or os.path.isfile(target))
-    if target is not None and is_file and target.endswith(LIBRARY_SUFFIXES):
+    # a path is always a path (a file, or a ROS bag folder); a name only when none exists
+    is_file = target is not None and (target == "-" or os.path.exists(target))
+    if is_file and os.path.isfile(target) and target.endswith(LIBRARY_SUFFIXES):
         if plot_path:
             raise UsageError("--plot needs a primitive name")
         list_library(open_library(target), as_json)
@@ -289,6 +302,7 @@ def inspect(target, is_task, topic, plot_path, demo_path, as_json, library_path)
             raise UsageError("--plot needs a primitive name")
         list_library(lib, as_json)
         return
+    check_found(lib, target)
     if is_task or (not lib.exists(target) and lib.exists(target, namespace="tasks")):
         inspect_task(lib, target, plot_path, demo_path, as_json)
         return
@@ -307,6 +321,21 @@ def inspect(target, is_task, topic, plot_path, demo_path, as_json, library_path)
         echo_json(info)
     elif not plot_path:
         show_primitive(info)
+
+
+def check_found(lib, target: str) -> None:
+    """Fail, naming both places looked in, when ``target`` is neither a path nor stored."""
+    from dmpctl.storage import check_name
+
+    try:
+        check_name(target)
+    except UsageError as e:
+        raise DataError(f"{target}: no such file or folder, and not a library name ({e})") from None
+    if not (lib.exists(target) or lib.exists(target, namespace="tasks")):
+        try:
+            lib.get(target)  # its error names the library and close names
+        except DmpctlError as e:
+            raise DataError(f"{target}: no such file or folder, and {e}") from None
 
 
 def inspect_task(lib, name: str, plot_path, demo_path, as_json: bool) -> None:

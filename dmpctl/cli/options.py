@@ -217,7 +217,20 @@ def reader_options(f):
                 help="CSV columns to use as dimensions, comma-separated (a file without a "
                 "header row: the names of its columns, in order).",
             ),
-            click.option("--joints", help="Joint names to keep (JointState), comma-separated."),
+            click.option(
+                "--joints",
+                help="Joint names to keep (JointState), comma-separated, from whichever "
+                "publisher of the topic carries them.",
+            ),
+            click.option(
+                "--frame",
+                help="Read the pose of this TF frame (from /tf, /tf_static or "
+                "foxglove FrameTransforms): a Cartesian demonstration.",
+            ),
+            click.option(
+                "--base",
+                help="With --frame: the frame the pose is in [default: the root of the tree].",
+            ),
             click.option(
                 "--time-column",
                 help="CSV time column [default: t, time or timestamp; %time; sec + nanosec].",
@@ -250,6 +263,8 @@ def read_options(kw: dict) -> dict:
         "topic": kw.pop("topic"),
         "columns": split(kw.pop("columns")),
         "joints": split(kw.pop("joints")),
+        "frame": kw.pop("frame"),
+        "base": kw.pop("base"),
         "time_column": kw.pop("time_column"),
         "time_unit": kw.pop("time_unit"),
         "time_source": kw.pop("time_source"),
