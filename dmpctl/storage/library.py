@@ -12,7 +12,7 @@ sees a complete library. A folder's writes add a segment and replace its manifes
 from __future__ import annotations
 
 import os
-from collections.abc import Iterable, Iterator, Mapping
+from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -20,7 +20,7 @@ from typing import Any
 from dmpctl.errors import UsageError
 from dmpctl.storage.folder import is_folder_library
 from dmpctl.storage.names import check_name, check_namespace
-from dmpctl.storage.record import Record
+from dmpctl.storage.record import Index, Indexes, Record, Records
 from dmpctl.storage.transaction import EntryExistsError, Transaction, exists_error
 from dmpctl.storage.view import View
 
@@ -180,14 +180,7 @@ class Library:
 
     # -- writes ---------------------------------------------------------------------
 
-    def put(
-        self,
-        name: str,
-        record: Record,
-        *,
-        replace: bool = False,
-        index: Mapping[str, Any] | None = None,
-    ) -> None:
+    def put(self, name: str, record: Record, *, replace: bool = False, index: Index = None) -> None:
         """Store ``record`` as ``name`` in the namespace of its kind.
 
         Parameters
@@ -206,13 +199,7 @@ class Library:
         with self.transaction() as tx:
             tx.put(name, record, replace=replace, index=index)
 
-    def put_many(
-        self,
-        records: Mapping[str, Record],
-        *,
-        replace: bool = False,
-        index: Mapping[str, Mapping[str, Any]] | None = None,
-    ) -> None:
+    def put_many(self, records: Records, *, replace: bool = False, index: Indexes = None) -> None:
         """Store many records in ONE atomic write: all are committed, or none.
 
         ``index`` maps some or all names to their index (see :meth:`put`). If

@@ -22,6 +22,12 @@ SUMMARY_KEYS = ("n_dims", "n_kernels", "duration", "rmse", "tags", "created")
 _SUPPORTED = "float, int, bool, str, tuple of str, or a float64/int64 numpy array"
 
 
+#: An entry's listing fields as given to a write (None: the default, :func:`default_index`).
+Index = Mapping[str, Any] | None
+#: The listing fields of some of a batch's entries, by name.
+Indexes = Mapping[str, Mapping[str, Any]] | None
+
+
 @dataclass(frozen=True, eq=False)
 class Record:
     """One library entry (a primitive or a task) as plain values.
@@ -232,3 +238,7 @@ def identical(a: Record, b: Record) -> bool:
         elif x != y:
             return False
     return dumps(dict(a.meta)) == dumps(dict(b.meta))
+
+
+#: A batch of entries to write, by name.
+Records = Mapping[str, Record]

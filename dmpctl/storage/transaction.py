@@ -15,7 +15,7 @@ from dmpctl.errors import LibraryError, UsageError
 from dmpctl.io.atomic import PendingFile
 from dmpctl.storage import atomic
 from dmpctl.storage.names import NAMESPACES, check_name, check_namespace, list_names, not_found
-from dmpctl.storage.record import Record, check_index, default_index
+from dmpctl.storage.record import Index, Indexes, Record, Records, check_index, default_index
 from dmpctl.storage.view import View
 
 #: Compact (rewrite) the file at commit when this much of it is free space.
@@ -98,26 +98,13 @@ class Writes:
         finally:
             self._finish()
 
-    def put(
-        self,
-        name: str,
-        record: Record,
-        *,
-        replace: bool = False,
-        index: Mapping[str, Any] | None = None,
-    ) -> None:
+    def put(self, name: str, record: Record, *, replace: bool = False, index: Index = None) -> None:
         """Store ``record`` as ``name`` in its kind's namespace (see :meth:`Library.put`)."""
         self.put_many(
             {name: record}, replace=replace, index=None if index is None else {name: index}
         )
 
-    def put_many(
-        self,
-        records: Mapping[str, Record],
-        *,
-        replace: bool = False,
-        index: Mapping[str, Mapping[str, Any]] | None = None,
-    ) -> None:
+    def put_many(self, records: Records, *, replace: bool = False, index: Indexes = None) -> None:
         """Store several records (see :meth:`Library.put_many`)."""
         self._check_open()
         plan = check_records(records, index)
