@@ -332,40 +332,69 @@ def _plain_floats(dmp, st: DMPStepper, t: np.ndarray, field: OneRun):
     """
     n, tau, d = t.shape[0], st.tau, dmp.n_dims
     h = (t[1] - t[0]) / tau
-    K, D = float(dmp.K), float(dmp.D)
     inputs = _inputs(dmp, st.x0, st.g)
 
     def stages(u: np.ndarray) -> list:
         """Rows (F_0, F_1, F_2, t) at normalized times u."""
         return np.column_stack([_pad3(inputs(u)[:, 0]), u * tau]).tolist()
 
-    def f(stage: list, y: list) -> list:
-        """:func:`_acceleration` in floats, component by component."""
-        f0, f1, f2, time = stage
-        x0, x1, x2, v0, v1, v2 = y
-        p0, p1, p2 = field(y, time)
-        return [
-            v0,
-            v1,
-            v2,
-            f0 - K * x0 - D * v0 + p0,
-            f1 - K * x1 - D * v1 + p1,
-            f2 - K * x2 - D * v2 + p2,
-        ]
-
     ks = np.arange(n - 1)
-    mids, ends = stages((ks + 0.5) * h), stages((ks + 1) * h)
-    ys, dys = [], []
-
-    def record(y: list, dy: list) -> None:
-        ys.append(y)
-        dys.append(dy)
-
     y0 = _pad3(np.vstack([st.x, st.v])).ravel().tolist()
-    integrate(f, y0, stages(np.zeros(1))[0], zip(mids, ends, strict=True), h, record)
-    Y, dY = np.array(ys), np.array(dys)
+    rows = _rk4_floats(
+        field, float(dmp.K), float(dmp.D), h, y0, stages(np.zeros(1))[0],
+        stages((ks + 0.5) * h), stages((ks + 1) * h),
+    )  # fmt: skip
+    Y = np.array(rows)
     X = np.ascontiguousarray(Y[None, :, 0:d])
-    return X, Y[None, :, 3 : 3 + d] / tau, dY[None, :, 3 : 3 + d] / (tau * tau)
+    return X, Y[None, :, 3 : 3 + d] / tau, Y[None, :, 6 : 6 + d] / (tau * tau)
+
+
+def _rk4_floats(
+    field: OneRun, K: float, D: float, h: float, y: list, first: list, mids: list, ends: list
+) -> list[tuple]:
+    """:func:`integrate` with :func:`rk4_step` written out for ``y = (x0, x1, x2, v0, v1, v2)``.
+
+    ``dx/du = v``, ``dv/du = F - K x - D v + phi(x, v, t)`` at the stages ``(F_0, F_1, F_2,
+    t)``: the same operations in the same order as the generic step (so the same bits), with
+    no lists per stage. Returns a row ``(x, v, dv/du)`` (9 floats) per sample.
+    """
+
+    def acc(stage: list, y: tuple) -> tuple[float, float, float]:
+        f0, f1, f2, time = stage
+        p0, p1, p2 = field(y, time)
+        return (
+            f0 - K * y[0] - D * y[3] + p0,
+            f1 - K * y[1] - D * y[4] + p1,
+            f2 - K * y[2] - D * y[5] + p2,
+        )
+
+    hh, h6 = 0.5 * h, h / 6.0
+    x0, x1, x2, v0, v1, v2 = y
+    a0, a1, a2 = acc(first, (x0, x1, x2, v0, v1, v2))
+    out = [(x0, x1, x2, v0, v1, v2, a0, a1, a2)]
+    for mid, end in zip(mids, ends):  # noqa: B905  (same lengths; strict costs time)
+        b = (x0 + hh * v0, x1 + hh * v1, x2 + hh * v2, v0 + hh * a0, v1 + hh * a1, v2 + hh * a2)
+        b0, b1, b2 = acc(mid, b)
+        c = (
+            x0 + hh * b[3],
+            x1 + hh * b[4],
+            x2 + hh * b[5],
+            v0 + hh * b0,
+            v1 + hh * b1,
+            v2 + hh * b2,
+        )
+        c0, c1, c2 = acc(mid, c)
+        e = (x0 + h * c[3], x1 + h * c[4], x2 + h * c[5], v0 + h * c0, v1 + h * c1, v2 + h * c2)
+        e0, e1, e2 = acc(end, e)
+        x0 += h6 * (v0 + 2.0 * (b[3] + c[3]) + e[3])
+        x1 += h6 * (v1 + 2.0 * (b[4] + c[4]) + e[4])
+        x2 += h6 * (v2 + 2.0 * (b[5] + c[5]) + e[5])
+        v0 += h6 * (a0 + 2.0 * (b0 + c0) + e0)
+        v1 += h6 * (a1 + 2.0 * (b1 + c1) + e1)
+        v2 += h6 * (a2 + 2.0 * (b2 + c2) + e2)
+        a0, a1, a2 = acc(end, (x0, x1, x2, v0, v1, v2))
+        out.append((x0, x1, x2, v0, v1, v2, a0, a1, a2))
+    return out
 
 
 def _pad3(a: np.ndarray) -> np.ndarray:
