@@ -330,8 +330,10 @@ def _plain_floats(dmp, st: DMPStepper, t: np.ndarray, field: OneRun):
 
     The embedding keeps every added component exactly 0.
     """
-    n, tau, d = t.shape[0], st.tau, dmp.n_dims
-    h = (t[1] - t[0]) / tau
+    n, tau, d = t.shape[0], float(st.tau), dmp.n_dims
+    # Python floats throughout: a numpy scalar here would make every product of the loop a
+    # numpy scalar, several times slower than a float (the same IEEE arithmetic, same bits).
+    h = float(t[1] - t[0]) / tau
     inputs = _inputs(dmp, st.x0, st.g)
 
     def stages(u: np.ndarray) -> list:
