@@ -15,6 +15,7 @@ from dmpctl.cli.options import (
     trajectory_output_options,
 )
 from dmpctl.cli.outputs import guard_outputs
+from dmpctl.cli.robot_options import ROBOT_INPUTS, ee_csv_option, robot_options
 from dmpctl.cli.ros_options import ros_output_options
 
 TASKS = {"namespace": "tasks"}
@@ -69,15 +70,32 @@ def _file_source(path: str) -> dict:
 @click.option("--save", "save_name", metavar="NAME", help="Store the task in the library as NAME.")
 @click.option("--replace", is_flag=True, help="With --save: overwrite a stored task of that name.")
 @click.option("--tag", "tags", multiple=True, help="With --save: tag to store (repeatable).")
+@robot_options
+@ee_csv_option
 @json_option
 @library_option
 @guard_outputs(
-    {"output": "-o", "rrd": "--rrd"},
+    {"output": "-o", "rrd": "--rrd", "ee_csv": "--ee-csv"},
     flags={"as_json": "--json"},
-    inputs={"task": "the task file", "demo_path": "the --demo file"},
+    inputs={
+        "task": "the task file",
+        "demo_path": "the --demo file",
+        **ROBOT_INPUTS,
+    },
 )
 def compose(
-    task, output, rrd, demo_path, ros_args, save_name, replace, tags, as_json, library_path
+    task,
+    output,
+    rrd,
+    demo_path,
+    ros_args,
+    save_name,
+    replace,
+    tags,
+    as_json,
+    library_path,
+    robot_args,
+    ee_csv,
 ):
     """Roll a task out into one continuous trajectory.
 
@@ -95,6 +113,13 @@ def compose(
       dmpctl compose examples/pour_new_cup.toml --save pour_new_cup
       dmpctl compose pour --rrd pour.rrd --demo sample_data/pour.csv
       dmpctl compose pour -o pour.mcap --message joint-trajectory --stamp now
+      dmpctl compose pour --robot panda --json --rrd pour.rrd
+
+    \b
+    With a robot (--robot, or the one stored with the first step's
+    primitive) the composed trajectory is checked against its joints'
+    position and velocity limits (and --acc-limits); a broken one exits
+    with 3. --json then gives the end effector's final pose and path length.
     """
     from dmpctl.catalog import created_timestamp
     from dmpctl.cli.outputs import load_demo, output_kind
@@ -115,6 +140,12 @@ def compose(
     result = run_task(spec, prims)
     traj = result.trajectory
     summary = result.summary(save_name or label)
+    first = spec.steps[0].primitive if lib.exists(spec.steps[0].primitive) else None
+    arm = robot_args.arm(library_path, first, result.names, ee_csv)
+    if arm is not None:
+        from dmpctl.core.batch import Limits
+
+        summary.update(arm.judged(traj, arm.limits(Limits.from_values(len(result.names)))))
     if kind is None and not rrd and not as_json and save_name is None:
         kind, output = "csv", "-"
     if kind is not None:
@@ -130,7 +161,13 @@ def compose(
 
             o = np.array(obstacles)
             kw = {"obstacles": o[:, :-1], "obstacle_radii": o[:, -1]}
+        if arm is not None:
+            kw["robot"] = (arm, [traj])
         write_rrd(rrd, [traj], demo=demo, labels=[save_name or label], **kw)
+    if ee_csv:
+        from dmpctl.robot.outputs import write_ee_csv
+
+        write_ee_csv(ee_csv, arm, traj.t, traj.x)
     if save_name is not None:
         meta = task_meta(created=created_timestamp(), source=source, tags=tags)
         save_task(
@@ -156,6 +193,12 @@ def compose(
             f"acceleration {jumps['acceleration']:.3g}",
             err=True,
         )
+    if not summary.get("within_limits", True):
+        from dmpctl.errors import LimitsExceeded
+        from dmpctl.jobs.breaks import describe
+
+        breaks = describe(summary["limits_broken"])
+        raise LimitsExceeded(f"{label}: the task breaks a limit ({breaks})")
 
 
 def _write(kind: str, output: str, result, ros, lib, spec) -> None:
