@@ -244,7 +244,9 @@ def _bulk(datas: list[bytes], layout_fn, on_error) -> Iterable[tuple]:
         gi = np.flatnonzero(lengths == length)
         if length < 16:
             on_error(int(gi[0]), "message is too short")
-        buf = np.frombuffer(b"".join([datas[i] for i in gi]), np.uint8).reshape(gi.size, length)
+        # every message of one length (the usual case): the list as it is
+        group = datas if gi.size == len(datas) else [datas[i] for i in gi.tolist()]
+        buf = np.frombuffer(b"".join(group), np.uint8).reshape(gi.size, length)
         rest = np.arange(gi.size)
         tries = 0
         while rest.size:
@@ -260,10 +262,12 @@ def _bulk(datas: list[bytes], layout_fn, on_error) -> Iterable[tuple]:
             except (ValueError, struct.error, IndexError) as ex:
                 on_error(int(gi[r0]), str(ex))
             e, off, n = layout[0], layout[1], layout[2]
-            match = (buf[rest, 0:4] == buf[r0, 0:4]).all(axis=1)
-            match &= (buf[rest, 12:off] == buf[r0, 12:off]).all(axis=1)
+            # no copy of the rows while all are left (the usual case: one layout)
+            cur = buf if rest.size == gi.size else buf[rest]
+            match = (cur[:, 0:4] == buf[r0, 0:4]).all(axis=1)
+            match &= (cur[:, 12:off] == buf[r0, 12:off]).all(axis=1)
             rows = rest[match]
-            sub = buf[rows]
+            sub = cur if rows.size == cur.shape[0] else buf[rows]
             values = sub[:, off : off + 8 * n].copy().view(e + "f8")
             sec = sub[:, 4:8].copy().view(e + "i4")[:, 0]
             nsec = sub[:, 8:12].copy().view(e + "u4")[:, 0]
