@@ -1,0 +1,295 @@
+"""The missed speed targets of issue 20, old beside new in the same run.
+
+Usage::
+
+    python bench/bench_speed.py [--baseline REV] [--rounds N] [--quick]
+    python bench/bench_speed.py | python bench/section.py speed "Speed targets (issue 20)" \\
+        "python bench/bench_speed.py"
+
+The machine is shared, so absolute times drift with the load: every measurement runs in a
+child interpreter, alternately on the checkout's ``dmpctl`` ("new") and on ``dmpctl`` of the
+revision ``--baseline`` ("old", exported with ``git archive`` into a temporary folder), for
+``--rounds`` rounds; each cell keeps its lowest time over the rounds. The 1-minute load
+average is printed before and after. BLAS runs on one thread (as in bench_core.py).
+
+Measured, each the lowest of repeated calls after a warm-up, garbage collector off:
+
+* ``rollout``: one 1000-step 3-D rollout with 5 obstacles (the scene of bench_obstacles.py's
+  timings), park and steering, target <= 5 ms; beside it the floor of any integrator that
+  evaluates the field in Python (the 4000 field evaluations of one rollout alone) and the
+  fraction of samples where the field is exactly 0 (what a solver that skips the coupling
+  where it vanishes could skip).
+* ``learn``: ``learn(Demo(t, y), 50)`` on the six 1000 x 7 demos of bench/demos.py, the
+  median over them, target <= 0.5 ms.
+* ``each``: one 2,000-sample 7-joint JointState MCAP (100 Hz, zstd chunks) through what
+  ``learn --each`` does per file, stage by stage: open (the bytes), scan (the records),
+  decode (messages to a Demo), preprocess, fit, quality (reproduction errors), record (the
+  library record and listing), transfer (a worker's result pickled and unpickled), write
+  (the client's library write, per record of a batch of 20). Target <= 5 ms per file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import json
+import os
+import pickle
+import statistics
+import subprocess
+import sys
+import tarfile
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+#: The revision before issue 20's speed work.
+BASELINE = "1bd3556"
+BATCH = 20
+
+
+def timed(fn, budget: float, min_reps: int = 5, max_reps: int = 400) -> float:
+    """Lowest wall time of ``fn()`` in seconds over repeated calls after a warm-up, gc off.
+
+    The lowest, not the median: with 8 developers on 2 cores this process gets a fraction of
+    a core, and a median mostly measures the time slices of others.
+    """
+    fn()
+    times: list[float] = []
+    gc.disable()
+    try:
+        start = time.perf_counter()
+        while len(times) < min_reps or (
+            time.perf_counter() - start < budget and len(times) < max_reps
+        ):
+            t0 = time.perf_counter()
+            fn()
+            times.append(time.perf_counter() - t0)
+    finally:
+        gc.enable()
+    return min(times)
+
+
+# --- measurements (in the child) ---------------------------------------------------------------
+
+
+def measure_rollout(budget: float) -> dict:
+    sys.path.insert(0, str(HERE))
+    from bench_obstacles import rollout_avoiding, timing_scene
+
+    from dmpctl.core.coupling import bind
+    from dmpctl.core.coupling.avoidance import avoidance
+
+    _, _, dmp, obs, _, _ = timing_scene()
+    out = {}
+    for method in ("park", "steering"):
+        out[f"rollout {method}"] = timed(lambda m=method: rollout_avoiding(dmp, obs, m), budget)
+        tr = rollout_avoiding(dmp, obs, method)
+        (term,) = bind([avoidance(obs, method)], dmp.tau)
+        field = term.one_run(3)
+        states = np.hstack([tr.x[0], tr.v[0] * dmp.tau]).tolist()
+
+        def fields(field=field, states=states) -> None:
+            for y in states:  # 4 evaluations per step, as RK4 makes them
+                field(y, 0.0), field(y, 0.0), field(y, 0.0), field(y, 0.0)
+
+        out[f"field only {method}"] = timed(fields, budget) * (len(states) - 1) / len(states)
+        phi = term(tr.x[0], tr.v[0] * dmp.tau, 0.0)
+        out[f"zero fraction {method}"] = float(np.mean(~np.any(phi != 0.0, axis=1)))
+    return out
+
+
+def measure_learn(budget: float) -> dict:
+    sys.path.insert(0, str(HERE))
+    from demos import make_demos
+
+    import dmpctl
+
+    times = [
+        timed(lambda d=d: dmpctl.learn(dmpctl.Demo(d.t, d.y), 50), budget)
+        for d in make_demos()
+        if d.y.shape[1] == 7
+    ]
+    return {"learn": statistics.median(times)}
+
+
+def write_recording(path: str, n: int = 2000) -> None:
+    """A 7-joint JointState MCAP, 100 Hz (bench_io.py's recording, shorter)."""
+    sys.path.insert(0, str(HERE))
+    from bench_io import make_recording
+
+    make_recording(path, n)
+
+
+def measure_each(budget: float, path: str, folder: str) -> dict:
+    from dmpctl.catalog import provenance, record_from_primitive
+    from dmpctl.io import mcap
+    from dmpctl.io.common import load_source
+    from dmpctl.io.preprocess import dimension_warnings, prepare
+    from dmpctl.learning import LearnOptions, fit, fit_quality, learn_file
+    from dmpctl.parallel.each import _learn_files
+    from dmpctl.storage import Library, default_index
+
+    opts = LearnOptions()
+    data, name = load_source(path)
+    top = mcap._open_topic(data, name, None)
+    lt, ex = mcap._decode(top, None)
+    samples = mcap._samples(top, lt, ex, time_source="header", dedupe=False, gap=1.0)
+    demos = mcap._demos(top, ex, samples, mcap.sha256_of(data))
+    ready = [prepare(d, resample=False, dt=None, smooth_window=None, trim=False) for d in demos]
+    prim = fit(ready, opts)
+
+    def decode() -> None:
+        lt, ex = mcap._decode(top, None)
+        s = mcap._samples(top, lt, ex, time_source="header", dedupe=False, gap=1.0)
+        mcap._demos(top, ex, s, mcap.sha256_of(data))
+
+    def preprocess() -> None:
+        for d in demos:
+            dimension_warnings(prepare(d, resample=False, dt=None, smooth_window=None, trim=False))
+
+    def record() -> None:
+        meta = {"provenance": provenance(ready, opts.record_options()), "fit": {}}
+        rec = record_from_primitive(prim, meta=meta)
+        {**default_index(rec), **prim.listing()}
+
+    task = ([(0, path, "p")], opts, (), "", os.getcwd())
+    result = _learn_files(*task)
+    items = [learn_file(path, f"p{i}", opts) for i in range(BATCH)]
+    runs = iter(range(10**6))
+
+    def write() -> None:
+        lib = Library(Path(folder) / f"lib{next(runs)}.h5")
+        lib.put_many(
+            {it.name: it.record for it in items}, index={it.name: it.index for it in items}
+        )
+
+    out = {
+        "open": timed(lambda: load_source(path), budget),
+        "scan": timed(lambda: mcap._open_topic(data, name, None), budget),
+        "decode": timed(decode, budget),
+        "preprocess": timed(preprocess, budget),
+        "fit": timed(lambda: fit(ready, opts), budget),
+        "quality": timed(lambda: fit_quality(prim, ready), budget),
+        "record": timed(record, budget),
+        "transfer": timed(lambda: pickle.loads(pickle.dumps(result)), budget),
+        "write": timed(write, budget, 3, 20) / BATCH,
+        "learn_file": timed(lambda: learn_file(path, "p", opts), budget),
+    }
+    out["per file"] = out["learn_file"] + out["transfer"] + out["write"]
+    return out
+
+
+def child(args) -> int:
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(1), tempfile.TemporaryDirectory() as tmp:
+        path = os.path.join(tmp, "joint_states.mcap")
+        write_recording(path)
+        out = {}
+        if "rollout" in args.parts:
+            out.update(measure_rollout(args.budget))
+        if "learn" in args.parts:
+            out.update(measure_learn(args.budget))
+        if "each" in args.parts:
+            out.update(measure_each(args.budget, path, tmp))
+    print(json.dumps(out))
+    return 0
+
+
+# --- the parent: old and new, interleaved ------------------------------------------------------
+
+
+def export(rev: str, folder: str) -> str:
+    """``dmpctl`` of ``rev`` in ``folder`` (git archive)."""
+    tar = os.path.join(folder, "dmpctl.tar")
+    subprocess.run(
+        ["git", "-C", str(ROOT), "archive", "-o", tar, rev, "dmpctl"], check=True, text=True
+    )
+    with tarfile.open(tar) as t:
+        t.extractall(folder, filter="data")
+    return folder
+
+
+def run_child(tree: str, args) -> dict:
+    env = {**os.environ, "PYTHONPATH": tree, "OPENBLAS_NUM_THREADS": "1"}
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
+    cmd = [sys.executable, __file__, "--child", "--budget", str(args.budget)]
+    cmd += ["--parts", ",".join(args.parts)]
+    done = subprocess.run(cmd, env=env, check=True, capture_output=True, text=True)
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+TARGETS = {"rollout park": 5e-3, "rollout steering": 5e-3, "learn": 0.5e-3, "per file": 5e-3}
+EACH = ("open", "scan", "decode", "preprocess", "fit", "quality", "record", "transfer", "write")
+
+
+def report(old: dict, new: dict, args, loads: tuple[float, float], rev: str) -> str:
+    def ms(v: float) -> str:
+        return f"{v * 1e3:.3g}"
+
+    lines = [
+        f"Old: dmpctl at {rev}; new: this checkout. {args.rounds} rounds, old and new "
+        "alternating, each cell the lowest time of repeated calls over the rounds; 1-minute "
+        f"load average {loads[0]:.1f} before and {loads[1]:.1f} after, on a 2-core machine "
+        "shared with other developers: absolute times are inflated, compare the columns.",
+        "",
+        f"{'measurement':44s} {'target':>8s} {'old ms':>9s} {'new ms':>9s} {'old/new':>8s}",
+    ]
+    rows = [
+        ("rollout park", "one 1000-step 3-D rollout, 5 obstacles, park"),
+        ("field only park", "  the 4000 field evaluations alone, park"),
+        ("rollout steering", "one 1000-step 3-D rollout, 5 obstacles, steering"),
+        ("field only steering", "  the 4000 field evaluations alone, steering"),
+        ("learn", "learn 1000 x 7, 50 kernels (median of 6 demos)"),
+        *[(k, f"learn --each, 2,000 x 7 MCAP: {k}") for k in EACH],
+        ("learn_file", "  learn_file (open to record)"),
+        ("per file", "  per file: learn_file + transfer + write"),
+    ]
+    for key, label in rows:
+        if key not in new:
+            continue
+        target = f"<= {ms(TARGETS[key])}" if key in TARGETS else ""
+        lines.append(
+            f"{label:44s} {target:>8s} {ms(old[key]):>9s} {ms(new[key]):>9s} "
+            f"{old[key] / new[key]:>8.2f}"
+        )
+    for method in ("park", "steering"):
+        key = f"zero fraction {method}"
+        if key in new:
+            lines.append(f"samples where the {method} field is exactly 0: {new[key]:.1%}")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--baseline", default=BASELINE, help="git revision of the old column")
+    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--budget", type=float, default=0.5, help="seconds of repeats per timing")
+    ap.add_argument("--parts", default="rollout,learn,each")
+    ap.add_argument("--quick", action="store_true", help="1 round, short budgets")
+    ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    args.parts = args.parts.split(",")
+    if args.child:
+        return child(args)
+    if args.quick:
+        args.rounds, args.budget = 1, 0.1
+    before = os.getloadavg()[0]
+    best: dict[str, dict] = {"old": {}, "new": {}}
+    with tempfile.TemporaryDirectory() as tmp:
+        trees = {"old": export(args.baseline, tmp), "new": str(ROOT)}
+        for _ in range(args.rounds):
+            for which, tree in trees.items():
+                for k, v in run_child(tree, args).items():
+                    best[which][k] = min(v, best[which].get(k, v))
+    print(report(best["old"], best["new"], args, (before, os.getloadavg()[0]), args.baseline))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
