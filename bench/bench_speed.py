@@ -9,8 +9,9 @@ Usage::
 The machine is shared, so absolute times drift with the load: every measurement runs in a
 child interpreter, alternately on the checkout's ``dmpctl`` ("new") and on ``dmpctl`` of the
 revision ``--baseline`` ("old", exported with ``git archive`` into a temporary folder), for
-``--rounds`` rounds; each cell keeps its lowest time over the rounds. The 1-minute load
-average is printed before and after. BLAS runs on one thread (as in bench_core.py).
+``--rounds`` rounds; each cell keeps its lowest time over the rounds, of the wall clock and
+of the process's CPU time. The 1-minute load average is printed before and after. BLAS
+runs on one thread (as in bench_core.py).
 
 Measured, each the lowest of repeated calls after a warm-up, garbage collector off:
 
@@ -35,7 +36,6 @@ import gc
 import json
 import os
 import pickle
-import statistics
 import subprocess
 import sys
 import tarfile
@@ -52,26 +52,30 @@ BASELINE = "1bd3556"
 BATCH = 20
 
 
-def timed(fn, budget: float, min_reps: int = 5, max_reps: int = 400) -> float:
-    """Lowest wall time of ``fn()`` in seconds over repeated calls after a warm-up, gc off.
+def timed(fn, budget: float, min_reps: int = 5, max_reps: int = 400) -> np.ndarray:
+    """Lowest wall and CPU time of ``fn()`` in seconds over repeated calls, gc off: (2,).
 
-    The lowest, not the median: with 8 developers on 2 cores this process gets a fraction of
-    a core, and a median mostly measures the time slices of others.
+    After a warm-up call. The lowest, not the median: with 8 developers on 2 cores this
+    process gets a fraction of a core, and a median mostly measures the time slices of
+    others. The CPU time (``time.process_time``) leaves out the time the process waited
+    for a core, but not what others' use of the caches costs it.
     """
     fn()
-    times: list[float] = []
+    walls: list[float] = []
+    cpus: list[float] = []
     gc.disable()
     try:
         start = time.perf_counter()
-        while len(times) < min_reps or (
-            time.perf_counter() - start < budget and len(times) < max_reps
+        while len(walls) < min_reps or (
+            time.perf_counter() - start < budget and len(walls) < max_reps
         ):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             fn()
-            times.append(time.perf_counter() - t0)
+            walls.append(time.perf_counter() - t0)
+            cpus.append(time.process_time() - c0)
     finally:
         gc.enable()
-    return min(times)
+    return np.array([min(walls), min(cpus)])
 
 
 # --- measurements (in the child) ---------------------------------------------------------------
@@ -99,7 +103,7 @@ def measure_rollout(budget: float) -> dict:
 
         out[f"field only {method}"] = timed(fields, budget) * (len(states) - 1) / len(states)
         phi = term(tr.x[0], tr.v[0] * dmp.tau, 0.0)
-        out[f"zero fraction {method}"] = float(np.mean(~np.any(phi != 0.0, axis=1)))
+        out[f"zero fraction {method}"] = np.full(2, np.mean(~np.any(phi != 0.0, axis=1)))
     return out
 
 
@@ -114,7 +118,7 @@ def measure_learn(budget: float) -> dict:
         for d in make_demos()
         if d.y.shape[1] == 7
     ]
-    return {"learn": statistics.median(times)}
+    return {"learn": np.median(times, axis=0)}
 
 
 def write_recording(path: str, n: int = 2000) -> None:
@@ -197,7 +201,7 @@ def child(args) -> int:
             out.update(measure_learn(args.budget))
         if "each" in args.parts:
             out.update(measure_each(args.budget, path, tmp))
-    print(json.dumps(out))
+    print(json.dumps({k: v.tolist() for k, v in out.items()}))
     return 0
 
 
@@ -221,7 +225,7 @@ def run_child(tree: str, args) -> dict:
     cmd = [sys.executable, __file__, "--child", "--budget", str(args.budget)]
     cmd += ["--parts", ",".join(args.parts)]
     done = subprocess.run(cmd, env=env, check=True, capture_output=True, text=True)
-    return json.loads(done.stdout.strip().splitlines()[-1])
+    return {k: np.array(v) for k, v in json.loads(done.stdout.strip().splitlines()[-1]).items()}
 
 
 TARGETS = {"rollout park": 5e-3, "rollout steering": 5e-3, "learn": 0.5e-3, "per file": 5e-3}
@@ -238,7 +242,10 @@ def report(old: dict, new: dict, args, loads: tuple[float, float], rev: str) -> 
         f"load average {loads[0]:.1f} before and {loads[1]:.1f} after, on a 2-core machine "
         "shared with other developers: absolute times are inflated, compare the columns.",
         "",
-        f"{'measurement':44s} {'target':>8s} {'old ms':>9s} {'new ms':>9s} {'old/new':>8s}",
+        "wall: the lowest wall time; CPU: the lowest CPU time of the process (see timed()).",
+        "",
+        f"{'measurement':48s} {'target':>7s} {'wall ms':>17s} {'CPU ms':>17s} {'old/new':>7s}",
+        f"{'':48s} {'':>7s} {'old':>8s} {'new':>8s} {'old':>8s} {'new':>8s} {'CPU':>7s}",
     ]
     rows = [
         ("rollout park", "one 1000-step 3-D rollout, 5 obstacles, park"),
@@ -254,14 +261,15 @@ def report(old: dict, new: dict, args, loads: tuple[float, float], rev: str) -> 
         if key not in new:
             continue
         target = f"<= {ms(TARGETS[key])}" if key in TARGETS else ""
+        (ow, oc), (nw, nc) = old[key], new[key]
         lines.append(
-            f"{label:44s} {target:>8s} {ms(old[key]):>9s} {ms(new[key]):>9s} "
-            f"{old[key] / new[key]:>8.2f}"
+            f"{label:48s} {target:>7s} {ms(ow):>8s} {ms(nw):>8s} {ms(oc):>8s} {ms(nc):>8s} "
+            f"{oc / nc:>7.2f}"
         )
     for method in ("park", "steering"):
         key = f"zero fraction {method}"
         if key in new:
-            lines.append(f"samples where the {method} field is exactly 0: {new[key]:.1%}")
+            lines.append(f"samples where the {method} field is exactly 0: {new[key][0]:.1%}")
     return "\n".join(lines)
 
 
@@ -286,7 +294,7 @@ def main(argv=None) -> int:
         for _ in range(args.rounds):
             for which, tree in trees.items():
                 for k, v in run_child(tree, args).items():
-                    best[which][k] = min(v, best[which].get(k, v))
+                    best[which][k] = np.minimum(v, best[which].get(k, v))
     print(report(best["old"], best["new"], args, (before, os.getloadavg()[0]), args.baseline))
     return 0
 

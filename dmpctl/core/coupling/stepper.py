@@ -357,44 +357,57 @@ def _rk4_floats(
     """:func:`integrate` with :func:`rk4_step` written out for ``y = (x0, x1, x2, v0, v1, v2)``.
 
     ``dx/du = v``, ``dv/du = F - K x - D v + phi(x, v, t)`` at the stages ``(F_0, F_1, F_2,
-    t)``: the same operations in the same order as the generic step (so the same bits), with
-    no lists per stage. Returns a row ``(x, v, dv/du)`` (9 floats) per sample.
+    t)``: the same operations in the same order as the generic step (so the same bits), in
+    local floats (no lists, no calls but the field's). Returns a row ``(x, v, dv/du)`` (9
+    floats) per sample.
     """
-
-    def acc(stage: list, y: tuple) -> tuple[float, float, float]:
-        f0, f1, f2, time = stage
-        p0, p1, p2 = field(y, time)
-        return (
-            f0 - K * y[0] - D * y[3] + p0,
-            f1 - K * y[1] - D * y[4] + p1,
-            f2 - K * y[2] - D * y[5] + p2,
-        )
-
     hh, h6 = 0.5 * h, h / 6.0
     x0, x1, x2, v0, v1, v2 = y
-    a0, a1, a2 = acc(first, (x0, x1, x2, v0, v1, v2))
+    f0, f1, f2, time = first
+    p0, p1, p2 = field((x0, x1, x2, v0, v1, v2), time)
+    a0, a1, a2 = f0 - K * x0 - D * v0 + p0, f1 - K * x1 - D * v1 + p1, f2 - K * x2 - D * v2 + p2
     out = [(x0, x1, x2, v0, v1, v2, a0, a1, a2)]
-    for mid, end in zip(mids, ends):  # noqa: B905  (same lengths; strict costs time)
-        b = (x0 + hh * v0, x1 + hh * v1, x2 + hh * v2, v0 + hh * a0, v1 + hh * a1, v2 + hh * a2)
-        b0, b1, b2 = acc(mid, b)
-        c = (
-            x0 + hh * b[3],
-            x1 + hh * b[4],
-            x2 + hh * b[5],
-            v0 + hh * b0,
-            v1 + hh * b1,
-            v2 + hh * b2,
+    for (f0, f1, f2, time), (g0, g1, g2, end) in zip(mids, ends):  # noqa: B905 (same lengths)
+        # k2 at y + h/2 k1 (k1 = (v, a)); its x-part is the stage's v, (bv0, bv1, bv2)
+        bv0, bv1, bv2 = v0 + hh * a0, v1 + hh * a1, v2 + hh * a2
+        bx0, bx1, bx2 = x0 + hh * v0, x1 + hh * v1, x2 + hh * v2
+        p0, p1, p2 = field((bx0, bx1, bx2, bv0, bv1, bv2), time)
+        b0, b1, b2 = (
+            f0 - K * bx0 - D * bv0 + p0,
+            f1 - K * bx1 - D * bv1 + p1,
+            f2 - K * bx2 - D * bv2 + p2,
         )
-        c0, c1, c2 = acc(mid, c)
-        e = (x0 + h * c[3], x1 + h * c[4], x2 + h * c[5], v0 + h * c0, v1 + h * c1, v2 + h * c2)
-        e0, e1, e2 = acc(end, e)
-        x0 += h6 * (v0 + 2.0 * (b[3] + c[3]) + e[3])
-        x1 += h6 * (v1 + 2.0 * (b[4] + c[4]) + e[4])
-        x2 += h6 * (v2 + 2.0 * (b[5] + c[5]) + e[5])
+        # k3 at y + h/2 k2
+        cx0, cx1, cx2 = x0 + hh * bv0, x1 + hh * bv1, x2 + hh * bv2
+        cv0, cv1, cv2 = v0 + hh * b0, v1 + hh * b1, v2 + hh * b2
+        p0, p1, p2 = field((cx0, cx1, cx2, cv0, cv1, cv2), time)
+        c0, c1, c2 = (
+            f0 - K * cx0 - D * cv0 + p0,
+            f1 - K * cx1 - D * cv1 + p1,
+            f2 - K * cx2 - D * cv2 + p2,
+        )
+        # k4 at y + h k3
+        ex0, ex1, ex2 = x0 + h * cv0, x1 + h * cv1, x2 + h * cv2
+        ev0, ev1, ev2 = v0 + h * c0, v1 + h * c1, v2 + h * c2
+        p0, p1, p2 = field((ex0, ex1, ex2, ev0, ev1, ev2), end)
+        e0, e1, e2 = (
+            g0 - K * ex0 - D * ev0 + p0,
+            g1 - K * ex1 - D * ev1 + p1,
+            g2 - K * ex2 - D * ev2 + p2,
+        )
+        x0 += h6 * (v0 + 2.0 * (bv0 + cv0) + ev0)
+        x1 += h6 * (v1 + 2.0 * (bv1 + cv1) + ev1)
+        x2 += h6 * (v2 + 2.0 * (bv2 + cv2) + ev2)
         v0 += h6 * (a0 + 2.0 * (b0 + c0) + e0)
         v1 += h6 * (a1 + 2.0 * (b1 + c1) + e1)
         v2 += h6 * (a2 + 2.0 * (b2 + c2) + e2)
-        a0, a1, a2 = acc(end, (x0, x1, x2, v0, v1, v2))
+        # the sample's derivative, k1 of the next step
+        p0, p1, p2 = field((x0, x1, x2, v0, v1, v2), end)
+        a0, a1, a2 = (
+            g0 - K * x0 - D * v0 + p0,
+            g1 - K * x1 - D * v1 + p1,
+            g2 - K * x2 - D * v2 + p2,
+        )
         out.append((x0, x1, x2, v0, v1, v2, a0, a1, a2))
     return out
 
