@@ -79,8 +79,8 @@ class Kernels:
         e = diff * diff
         e *= -self.widths[None, :]
         e += self._nearest_exponent(s, c, h)[:, None]
-        np.maximum(e, -_CUT, out=e)
-        np.exp(e, out=e)
+        # exp() only above the floor (see features); the rest becomes 0 below as before.
+        np.exp(e, out=e, where=e > -_CUT)
         # Ratios at the floor become exactly 0, so that a far, narrow kernel
         # (large h) adds nothing to the derivative -2 h (s - c) psi either.
         e -= _EXP_CUT

@@ -36,7 +36,7 @@ alpha, system, forcing, kernels, weights, x0, goal, v0, tau, dt, names``).
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator, Sequence
-from itertools import count
+from itertools import chain, count
 from typing import Any
 
 import numpy as np
@@ -346,7 +346,7 @@ def _plain_floats(dmp, st: DMPStepper, t: np.ndarray, field: OneRun):
         field, float(dmp.K), float(dmp.D), h, y0, stages(np.zeros(1))[0],
         stages((ks + 0.5) * h), stages((ks + 1) * h),
     )  # fmt: skip
-    Y = np.array(rows)
+    Y = np.fromiter(chain.from_iterable(rows), float, count=9 * len(rows)).reshape(-1, 9)
     X = np.ascontiguousarray(Y[None, :, 0:d])
     return X, Y[None, :, 3 : 3 + d] / tau, Y[None, :, 6 : 6 + d] / (tau * tau)
 
@@ -414,4 +414,6 @@ def _rk4_floats(
 
 def _pad3(a: np.ndarray) -> np.ndarray:
     """Columns of ``a (m, d)``, d <= 3, padded with zeros to 3."""
-    return np.pad(a, ((0, 0), (0, 3 - a.shape[1])))
+    out = np.zeros((a.shape[0], 3))
+    out[:, : a.shape[1]] = a
+    return out
