@@ -39,16 +39,16 @@ def test_same_length_chunks_scan_as_the_record_loop(
 ):
     data = _write(tmp_path / "a.mcap", lengths, n_channels, chunk_size=2048)
     calls = []
-    real = mc._same_length_messages
+    real = mc.same_length_messages
 
     def spy(buf, off):
         out = real(buf, off)
         calls.append(out is not None)
         return out
 
-    monkeypatch.setattr(mc, "_same_length_messages", spy)
+    monkeypatch.setattr(mc, "same_length_messages", spy)
     got = mc.scan(data, keep=lambda ch, schema: ch.topic != "/c2")
-    monkeypatch.setattr(mc, "_same_length_messages", lambda buf, off: None)
+    monkeypatch.setattr(mc, "same_length_messages", lambda buf, off: None)
     want = mc.scan(data, keep=lambda ch, schema: ch.topic != "/c2")
     assert _as_lists(got) == _as_lists(want)
     assert sum(got.counts.values()) == 300 and got.error is None
@@ -56,12 +56,12 @@ def test_same_length_chunks_scan_as_the_record_loop(
     assert got.log_times[1][:2] == [S, S + n_channels * 10_000_000]
 
 
-def test_a_damaged_chunk_of_same_length_messages_stops_the_scan_as_before(tmp_path, monkeypatch):
+def test_a_damaged_chunk_ofsame_length_messages_stops_the_scan_as_before(tmp_path, monkeypatch):
     data = bytearray(_write(tmp_path / "a.mcap", (40,), 1, 2048, compression="NONE"))
     at = data.index(bytes((200 + j) % 256 for j in range(40)))  # message 200's payload
     data[at] ^= 0xFF
     got = mc.scan(bytes(data), keep=lambda ch, schema: True)
-    monkeypatch.setattr(mc, "_same_length_messages", lambda buf, off: None)
+    monkeypatch.setattr(mc, "same_length_messages", lambda buf, off: None)
     assert _as_lists(got) == _as_lists(mc.scan(bytes(data), keep=lambda ch, schema: True))
     assert got.error == "CRC mismatch in a chunk"
     assert 0 < sum(got.counts.values()) < 200
