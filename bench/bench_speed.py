@@ -267,9 +267,14 @@ def report(old: dict, new: dict, args, loads: tuple[float, float], rev: str) -> 
             f"{oc / nc:>7.2f}"
         )
     for method in ("park", "steering"):
-        key = f"zero fraction {method}"
+        key, field, whole = f"zero fraction {method}", f"field only {method}", f"rollout {method}"
         if key in new:
-            lines.append(f"samples where the {method} field is exactly 0: {new[key][0]:.1%}")
+            lines.append(
+                f"{method}: the field is exactly 0 at {new[key][0]:.1%} of the samples (what "
+                f"skipping the coupling where it vanishes could skip); its evaluations alone take "
+                f"{new[field][1] / new[whole][1]:.0%} of the new rollout's CPU time, a floor for "
+                "any integrator that evaluates it in Python"
+            )
     return "\n".join(lines)
 
 
