@@ -129,9 +129,38 @@ def write_recording(path: str, n: int = 2000) -> None:
     make_recording(path, n)
 
 
+def _mcap_stages(data: bytes, name: str):
+    """``scan()`` (the records, the topic's messages kept) and ``decode()`` (them to demos).
+
+    Through the internals of either layout of dmpctl.io: the old one (``_open_topic``,
+    ``_decode``, ...) or the one with :mod:`dmpctl.io.recording`.
+    """
+    from dmpctl.io import mcap
+
+    if hasattr(mcap, "_open_topic"):
+        top = mcap._open_topic(data, name, None)
+
+        def decode_old() -> list:
+            lt, ex = mcap._decode(top, None)
+            s = mcap._samples(top, lt, ex, time_source="header", dedupe=False, gap=1.0)
+            return mcap._demos(top, ex, s, mcap.sha256_of(data))
+
+        return (lambda: mcap._open_topic(data, name, None)), decode_old
+    from dmpctl.io.msgdecode import Factories
+    from dmpctl.io.recording import Recording, keep_channels, read_recording, read_request
+
+    request = read_request()
+    sc = mcap.scan(data, keep=keep_channels(request))
+
+    def decode_new() -> list:
+        rec = Recording(sc, name, mcap.sha256_of(data), "mcap", Factories())
+        return read_recording(rec, request)
+
+    return (lambda: mcap.scan(data, keep=keep_channels(request))), decode_new
+
+
 def measure_each(budget: float, path: str, folder: str) -> dict:
     from dmpctl.catalog import provenance, record_from_primitive
-    from dmpctl.io import mcap
     from dmpctl.io.common import load_source
     from dmpctl.io.preprocess import dimension_warnings, prepare
     from dmpctl.learning import LearnOptions, fit, fit_quality, learn_file
@@ -140,17 +169,10 @@ def measure_each(budget: float, path: str, folder: str) -> dict:
 
     opts = LearnOptions()
     data, name = load_source(path)
-    top = mcap._open_topic(data, name, None)
-    lt, ex = mcap._decode(top, None)
-    samples = mcap._samples(top, lt, ex, time_source="header", dedupe=False, gap=1.0)
-    demos = mcap._demos(top, ex, samples, mcap.sha256_of(data))
+    scan, decode = _mcap_stages(data, name)
+    demos = decode()
     ready = [prepare(d, resample=False, dt=None, smooth_window=None, trim=False) for d in demos]
     prim = fit(ready, opts)
-
-    def decode() -> None:
-        lt, ex = mcap._decode(top, None)
-        s = mcap._samples(top, lt, ex, time_source="header", dedupe=False, gap=1.0)
-        mcap._demos(top, ex, s, mcap.sha256_of(data))
 
     def preprocess() -> None:
         for d in demos:
@@ -174,7 +196,7 @@ def measure_each(budget: float, path: str, folder: str) -> dict:
 
     out = {
         "open": timed(lambda: load_source(path), budget),
-        "scan": timed(lambda: mcap._open_topic(data, name, None), budget),
+        "scan": timed(scan, budget),
         "decode": timed(decode, budget),
         "preprocess": timed(preprocess, budget),
         "fit": timed(lambda: fit(ready, opts), budget),
@@ -232,12 +254,20 @@ TARGETS = {"rollout park": 5e-3, "rollout steering": 5e-3, "learn": 0.5e-3, "per
 EACH = ("open", "scan", "decode", "preprocess", "fit", "quality", "record", "transfer", "write")
 
 
+def head() -> str:
+    """The checkout's commit, and whether its dmpctl has uncommitted changes."""
+    git = ["git", "-C", str(ROOT)]
+    rev = subprocess.run([*git, "rev-parse", "--short", "HEAD"], capture_output=True, text=True)
+    dirty = subprocess.run([*git, "diff", "--quiet", "HEAD", "--", "dmpctl"]).returncode
+    return rev.stdout.strip() + (", dmpctl modified" if dirty else "")
+
+
 def report(old: dict, new: dict, args, loads: tuple[float, float], rev: str) -> str:
     def ms(v: float) -> str:
         return f"{v * 1e3:.3g}"
 
     lines = [
-        f"Old: dmpctl at {rev}; new: this checkout. {args.rounds} rounds, old and new "
+        f"Old: dmpctl at {rev}; new: this checkout ({head()}). {args.rounds} rounds, old and new "
         "alternating, each cell the lowest time of repeated calls over the rounds; 1-minute "
         f"load average {loads[0]:.1f} before and {loads[1]:.1f} after, on a 2-core machine "
         "shared with other developers: absolute times are inflated, compare the columns.",
