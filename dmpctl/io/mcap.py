@@ -22,6 +22,7 @@ from dmpctl.io.common import (
     load_source,
     sha256_of,
 )
+from dmpctl.io.mcap_chunks import same_length_messages
 
 MAGIC = b"\x89MCAP0\r\n"
 
@@ -174,6 +175,13 @@ def scan(data: bytes, keep=None) -> Scan:
                 out.log_times[r.id], out.datas[r.id] = [], []
 
     def add_messages(msgs: list[tuple[int, int, bytes]]) -> None:
+        ids = {m[0] for m in msgs}
+        if len(ids) == 1 and (cid := ids.pop()) in out.channels:  # one channel: at once
+            out.counts[cid] += len(msgs)
+            if kept[cid]:
+                out.log_times[cid] += [m[1] for m in msgs]
+                out.datas[cid] += [m[2] for m in msgs]
+            return
         for cid, log_time, payload in msgs:
             if cid not in out.channels:
                 raise _Damage(f"message on unknown channel id {cid}")
@@ -194,6 +202,9 @@ def scan(data: bytes, keep=None) -> Scan:
             if end > n:
                 raise EOFError
             if op == Opcode.MESSAGE:
+                if not top and (rest := same_length_messages(buf, off)) is not None:
+                    msgs += rest  # the rest of the chunk, at once
+                    break
                 if length < 22:
                     raise _Damage("message record too short")
                 cid, _, log_time = msg_head(buf, body)

@@ -36,7 +36,7 @@ alpha, system, forcing, kernels, weights, x0, goal, v0, tau, dt, names``).
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator, Sequence
-from itertools import count
+from itertools import chain, count
 from typing import Any
 
 import numpy as np
@@ -342,44 +342,90 @@ def _plain_floats(dmp, st: DMPStepper, t: np.ndarray, field: OneRun):
 
     The embedding keeps every added component exactly 0.
     """
-    n, tau, d = t.shape[0], st.tau, dmp.n_dims
-    h = (t[1] - t[0]) / tau
-    K, D = float(dmp.K), float(dmp.D)
+    n, tau, d = t.shape[0], float(st.tau), dmp.n_dims
+    # Python floats throughout: a numpy scalar here would make every product of the loop a
+    # numpy scalar, several times slower than a float (the same IEEE arithmetic, same bits).
+    h = float(t[1] - t[0]) / tau
     inputs = _inputs(dmp, st.x0, st.g)
 
     def stages(u: np.ndarray) -> list:
         """Rows (F_0, F_1, F_2, t) at normalized times u."""
         return np.column_stack([_pad3(inputs(u)[:, 0]), u * tau]).tolist()
 
-    def f(stage: list, y: list) -> list:
-        """:func:`_acceleration` in floats, component by component."""
-        f0, f1, f2, time = stage
-        x0, x1, x2, v0, v1, v2 = y
-        p0, p1, p2 = field(y, time)
-        return [
-            v0,
-            v1,
-            v2,
-            f0 - K * x0 - D * v0 + p0,
-            f1 - K * x1 - D * v1 + p1,
-            f2 - K * x2 - D * v2 + p2,
-        ]
-
     ks = np.arange(n - 1)
-    mids, ends = stages((ks + 0.5) * h), stages((ks + 1) * h)
-    ys, dys = [], []
-
-    def record(y: list, dy: list) -> None:
-        ys.append(y)
-        dys.append(dy)
-
     y0 = _pad3(np.vstack([st.x, st.v])).ravel().tolist()
-    integrate(f, y0, stages(np.zeros(1))[0], zip(mids, ends, strict=True), h, record)
-    Y, dY = np.array(ys), np.array(dys)
+    rows = _rk4_floats(
+        field, float(dmp.K), float(dmp.D), h, y0, stages(np.zeros(1))[0],
+        stages((ks + 0.5) * h), stages((ks + 1) * h),
+    )  # fmt: skip
+    Y = np.fromiter(chain.from_iterable(rows), float, count=9 * len(rows)).reshape(-1, 9)
     X = np.ascontiguousarray(Y[None, :, 0:d])
-    return X, Y[None, :, 3 : 3 + d] / tau, dY[None, :, 3 : 3 + d] / (tau * tau)
+    return X, Y[None, :, 3 : 3 + d] / tau, Y[None, :, 6 : 6 + d] / (tau * tau)
+
+
+def _rk4_floats(
+    field: OneRun, K: float, D: float, h: float, y: list, first: list, mids: list, ends: list
+) -> list[tuple]:
+    """:func:`integrate` with :func:`rk4_step` written out for ``y = (x0, x1, x2, v0, v1, v2)``.
+
+    ``dx/du = v``, ``dv/du = F - K x - D v + phi(x, v, t)`` at the stages ``(F_0, F_1, F_2,
+    t)``: the same operations in the same order as the generic step (so the same bits), in
+    local floats (no lists, no calls but the field's). Returns a row ``(x, v, dv/du)`` (9
+    floats) per sample.
+    """
+    hh, h6 = 0.5 * h, h / 6.0
+    x0, x1, x2, v0, v1, v2 = y
+    f0, f1, f2, time = first
+    p0, p1, p2 = field((x0, x1, x2, v0, v1, v2), time)
+    a0, a1, a2 = f0 - K * x0 - D * v0 + p0, f1 - K * x1 - D * v1 + p1, f2 - K * x2 - D * v2 + p2
+    out = [(x0, x1, x2, v0, v1, v2, a0, a1, a2)]
+    for (f0, f1, f2, time), (g0, g1, g2, end) in zip(mids, ends):  # noqa: B905 (same lengths)
+        # k2 at y + h/2 k1 (k1 = (v, a)); its x-part is the stage's v, (bv0, bv1, bv2)
+        bv0, bv1, bv2 = v0 + hh * a0, v1 + hh * a1, v2 + hh * a2
+        bx0, bx1, bx2 = x0 + hh * v0, x1 + hh * v1, x2 + hh * v2
+        p0, p1, p2 = field((bx0, bx1, bx2, bv0, bv1, bv2), time)
+        b0, b1, b2 = (
+            f0 - K * bx0 - D * bv0 + p0,
+            f1 - K * bx1 - D * bv1 + p1,
+            f2 - K * bx2 - D * bv2 + p2,
+        )
+        # k3 at y + h/2 k2
+        cx0, cx1, cx2 = x0 + hh * bv0, x1 + hh * bv1, x2 + hh * bv2
+        cv0, cv1, cv2 = v0 + hh * b0, v1 + hh * b1, v2 + hh * b2
+        p0, p1, p2 = field((cx0, cx1, cx2, cv0, cv1, cv2), time)
+        c0, c1, c2 = (
+            f0 - K * cx0 - D * cv0 + p0,
+            f1 - K * cx1 - D * cv1 + p1,
+            f2 - K * cx2 - D * cv2 + p2,
+        )
+        # k4 at y + h k3
+        ex0, ex1, ex2 = x0 + h * cv0, x1 + h * cv1, x2 + h * cv2
+        ev0, ev1, ev2 = v0 + h * c0, v1 + h * c1, v2 + h * c2
+        p0, p1, p2 = field((ex0, ex1, ex2, ev0, ev1, ev2), end)
+        e0, e1, e2 = (
+            g0 - K * ex0 - D * ev0 + p0,
+            g1 - K * ex1 - D * ev1 + p1,
+            g2 - K * ex2 - D * ev2 + p2,
+        )
+        x0 += h6 * (v0 + 2.0 * (bv0 + cv0) + ev0)
+        x1 += h6 * (v1 + 2.0 * (bv1 + cv1) + ev1)
+        x2 += h6 * (v2 + 2.0 * (bv2 + cv2) + ev2)
+        v0 += h6 * (a0 + 2.0 * (b0 + c0) + e0)
+        v1 += h6 * (a1 + 2.0 * (b1 + c1) + e1)
+        v2 += h6 * (a2 + 2.0 * (b2 + c2) + e2)
+        # the sample's derivative, k1 of the next step
+        p0, p1, p2 = field((x0, x1, x2, v0, v1, v2), end)
+        a0, a1, a2 = (
+            g0 - K * x0 - D * v0 + p0,
+            g1 - K * x1 - D * v1 + p1,
+            g2 - K * x2 - D * v2 + p2,
+        )
+        out.append((x0, x1, x2, v0, v1, v2, a0, a1, a2))
+    return out
 
 
 def _pad3(a: np.ndarray) -> np.ndarray:
     """Columns of ``a (m, d)``, d <= 3, padded with zeros to 3."""
-    return np.pad(a, ((0, 0), (0, 3 - a.shape[1])))
+    out = np.zeros((a.shape[0], 3))
+    out[:, : a.shape[1]] = a
+    return out
