@@ -66,7 +66,9 @@ def end_rows(
     width = kernel_width_in_time(kernels, alpha)
     n = int(min(max(2001, np.ceil(4.0 / width) + 1), 200_001))
     h = 1.0 / (n - 1)
-    R = kr.compute(kernels, K, D, alpha, h, n, 1, gate)
+    # Only u = 1 is needed: decimated to its two ends, the responses are small enough to
+    # be cached, so fits with the same kernels (learn --each, kernel searches) reuse them.
+    R = kr.get(kernels, K, D, alpha, h, n, n - 1, gate)
     end_x, end_v = R.stacked[0, -1], R.stacked[1, -1]  # (N + 4,) at u = 1
     N = kernels.n_kernels
     system = get_formulation(formulation, K)
