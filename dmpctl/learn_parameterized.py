@@ -139,40 +139,51 @@ def fit_gaussian_process(u: np.ndarray, residual: np.ndarray):
 def trajectory_measure(dmps) -> np.ndarray:
     """``T`` (m, m'): residuals ``R`` (N, m) as the trajectory deviations they cause, ``R @ T``.
 
-    The regression's outputs are weights, a log duration, a start, a goal and a
-    start velocity; compared as they are, the weights of neighbouring kernels,
-    which vary from one demonstration to the next in opposite directions and
-    move the trajectory little, would drown the shape's trend with the query.
-    Positions are linear in the weights, ``x(t) = Phi(t) w`` (per dimension, at
-    fixed start and goal), so the weights count as ``|Phi w| / sqrt(n_samples)``
-    (through ``Phi = Q Rq``, ``Rq`` measures them), a log duration as the
-    movement's extent times it, the start and goal as they are, a start velocity
-    times the duration: each in metres (or the dimensions' unit) of trajectory.
-    ``Phi`` comes from rolling out the first demonstration's DMP with one
-    kernel's weight at a time (the discrete kind's own rollout).
+    The regression's outputs are weights, for gated DMPs the Pastor signal's
+    weights, a log duration, a start, a goal and a start velocity
+    (:func:`~dmpctl.core.parameterized.outputs_of`); compared as they are, the
+    weights of neighbouring kernels, which vary from one demonstration to the
+    next in opposite directions and move the trajectory little, would drown the
+    shape's trend with the query. Positions are linear in the weights,
+    ``x(t) = Phi(t) [w; w_p]`` (per dimension, at fixed start and goal), so the
+    weights count as ``|Phi [w; w_p]| / sqrt(n_samples)`` (through ``Phi = Q Rq``,
+    ``Rq`` measures them), a log duration as the movement's extent times it, the
+    start and goal as they are, a start velocity times the duration: each in
+    metres (or the dimensions' unit) of trajectory. ``Phi`` comes from rolling out
+    the first demonstration's DMP with one kernel's weight (or ``w_p``) at a time
+    (the discrete kind's own rollout).
     """
     from dmpctl.core.primitive import RolloutRequest
 
     d0 = dmps[0]
     nk, nd = d0.n_kernels, d0.n_dims
+    gated = d0.pastor_weights is not None
     tau = float(np.median([d.tau for d in dmps]))
     zero = np.zeros(nd)
-    base = replace(d0, weights=np.zeros((nk, nd)), x0=zero, goal=np.ones(nd), v0=zero)
+    base = replace(
+        d0,
+        weights=np.zeros((nk, nd)),
+        pastor_weights=zero if gated else None,
+        x0=zero,
+        goal=np.ones(nd),
+        v0=zero,
+    )
     request = RolloutRequest(duration=tau)
     x_rest = base.rollout(request).traj.x[:, 0]
-    phi = np.empty((x_rest.size, nk))
-    for k in range(nk):
-        w = np.zeros((nk, nd))
-        w[k] = 1.0
-        phi[:, k] = replace(base, weights=w).rollout(request).traj.x[:, 0] - x_rest
+    units = [replace(base, weights=np.eye(nk)[:, k : k + 1].repeat(nd, axis=1)) for k in range(nk)]
+    if gated:
+        units.append(replace(base, pastor_weights=np.ones(nd)))
+    phi = np.column_stack([u.rollout(request).traj.x[:, 0] - x_rest for u in units])
     rq = np.linalg.qr(phi, mode="r") / np.sqrt(phi.shape[0])
     extent = float(np.max([np.abs(d.goal - d.x0).max() for d in dmps]))
-    m = nk * nd + 1 + 3 * nd
+    lo = nk * nd + (nd if gated else 0)  # the log duration's column
+    m = lo + 1 + 3 * nd
     t = np.zeros((m, m))
-    for d in range(nd):  # weights (k, d) are stored k-major: column k * nd + d
+    for d in range(nd):  # weights (k, d) are stored k-major: column k * nd + d; w_p[d] after
         idx = np.arange(nk) * nd + d
+        if gated:
+            idx = np.append(idx, nk * nd + d)
         t[np.ix_(idx, idx)] = rq.T
-    lo = nk * nd
     t[lo, lo] = max(extent, 1e-12)
     t[lo + 1 : lo + 1 + 2 * nd, lo + 1 : lo + 1 + 2 * nd] = np.eye(2 * nd)
     t[lo + 1 + 2 * nd :, lo + 1 + 2 * nd :] = tau * np.eye(nd)

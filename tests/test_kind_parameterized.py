@@ -22,7 +22,7 @@ from dmpctl.learn_parameterized import (
     fit_parameterized,
     read_query_file,
 )
-from dmpctl.learning import LearnOptions
+from dmpctl.learning import LearnOptions, fit
 
 SAMPLES = Path(__file__).resolve().parent.parent / "sample_data"
 SHELF = sorted((SAMPLES / "shelf").glob("reach_*.csv"))
@@ -245,3 +245,65 @@ def test_learning_a_parameterized_kind_through_the_registry_is_refused(shelf):
 def test_other_kinds_are_refused(shelf):
     with pytest.raises(UsageError, match="made of discrete DMPs, not rhythmic ones"):
         fit_parameterized(shelf, dataclasses.replace(OPTS, kind="rhythmic"), QuerySpec())
+
+
+def test_each_demonstration_keeps_its_own_gated_fields(shelf, reach):
+    """Gated (version-2) DMPs: the Pastor weights grow with the shelf's height and are
+    stacked, stored and read back per demonstration, not taken from the first."""
+    own = [fit([d], dataclasses.replace(OPTS, kind="discrete")) for d in shelf]
+    wp = np.array([d.pastor_weights for d in reach.demos])
+    assert reach.gated and {d.gate for d in reach.demos} == {own[0].gate} != {"phase"}
+    assert np.array_equal(wp, np.array([d.pastor_weights for d in own]))
+    assert np.ptp(wp[:, 2]) > 0.5  # z: 0.08 to 0.67 over the shelves
+    m = reach.to_mapping()
+    assert m["version"] == 2 and m["dmp_pastor_weights"].shape == (8, 3)
+    assert m["dmp_dt"].shape == (8,)
+    back = ParameterizedDMP.from_mapping(m)
+    for a, b in zip(reach.demos, back.demos, strict=True):
+        assert np.array_equal(a.pastor_weights, b.pastor_weights) and a.tau == b.tau
+
+
+def test_the_predicted_dmp_has_the_regressed_pastor_weights(shelf, reach):
+    """At a demonstration's own query the predicted DMP is near that demonstration's DMP,
+    Pastor weights included (the regression's noise keeps it from being exact)."""
+    wp = np.array([d.pastor_weights for d in reach.demos])
+    for i, q in enumerate(reach.queries):
+        p = reach.predict(q)
+        assert np.abs(p.pastor_weights[0] - wp[i]).max() < 0.02 * np.ptp(wp[:, 2])
+        assert np.array_equal(reach.dmp(p).pastor_weights, p.pastor_weights[0])
+
+
+@pytest.mark.parametrize(
+    ("field", "value"),
+    [("gate", "linear"), ("alpha", 3.0), ("regression", "lwr"), ("units", ("m", "m", "mm"))],
+)
+def test_demonstrations_with_other_shared_fields_are_refused(reach, field, value):
+    demos = list(reach.demos)
+    demos[3] = dataclasses.replace(demos[3], **{field: value})
+    with pytest.raises(DataError, match=rf"demonstration 4 .* than the first \({field} differs\)"):
+        dataclasses.replace(reach, demos=tuple(demos))
+
+
+def test_a_gated_and_an_ungated_demonstration_are_refused(reach):
+    demos = list(reach.demos)
+    demos[1] = dataclasses.replace(demos[1], gate="phase", pastor_weights=None)
+    with pytest.raises(DataError, match=r"demonstration 2 .* \(gate differs\)"):
+        dataclasses.replace(reach, demos=tuple(demos))
+
+
+def test_a_version_1_mapping_is_refused(reach):
+    m = {**reach.to_mapping(), "version": 1}
+    with pytest.raises(
+        DataError, match="^lib: reach: unsupported parameterized primitive version 1"
+    ):
+        ParameterizedDMP.from_mapping(m, where="lib: reach")
+
+
+def test_the_rollout_step_is_the_median_sample_interval(reach):
+    demos = tuple(
+        dataclasses.replace(d, dt=0.01 * (1 + (i % 3))) for i, d in enumerate(reach.demos)
+    )
+    prim = dataclasses.replace(reach, demos=demos)
+    assert prim.dt == 0.02 and prim.dmp(prim.predict(prim.query)).dt == 0.02
+    back = ParameterizedDMP.from_mapping(prim.to_mapping())
+    assert [d.dt for d in back.demos] == [d.dt for d in demos]

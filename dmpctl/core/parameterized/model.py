@@ -2,11 +2,17 @@
 
 Ude, Gams, Asfour and Morimoto (2010), "Task-specific generalization of discrete
 and periodic dynamic movement primitives": every demonstration ``i`` has its own
-discrete DMP (weights ``w_i``, duration ``tau_i``, start ``x0_i``, goal ``g_i``,
-start velocity ``v0_i``) and the query ``q_i`` it was demonstrated for (its goal,
-or named task parameters). A new query ``q*`` gets parameters of its own::
+discrete DMP (weights ``w_i``, for a gated DMP the Pastor signal's weights ``w_p,i``,
+duration ``tau_i``, start ``x0_i``, goal ``g_i``, start velocity ``v0_i``) and the query
+``q_i`` it was demonstrated for (its goal, or named task parameters). A new query ``q*``
+gets parameters of its own::
 
-    (w*, log tau*, x0*, g*, v0*) = regression(q*)        (dmpctl.core.parameterized.regression)
+    (w*, w_p*, log tau*, x0*, g*, v0*) = regression(q*)   (dmpctl.core.parameterized.regression)
+
+Everything else in the demonstrations' DMPs (kernels, gains, alpha, gate, formulation,
+dimensions, units, regression) must be the same in all of them and is stored once;
+``dt``, the demonstration's sample interval, is stored per demonstration and the
+predicted DMP's is their median.
 
 and the DMP with them is rolled out through the discrete kind's own interface
 (:class:`dmpctl.core.discrete.model.DMP`): the shape follows the demonstrations
@@ -48,9 +54,12 @@ from dmpctl.core.trajectory import BatchTrajectory, Trajectory
 from dmpctl.core.validation import check_batch, check_vector, finite_rollout
 from dmpctl.errors import DataError, DmpctlWarning, UsageError
 
-MAPPING_VERSION = 1
-#: The discrete mapping's keys that differ per demonstration (stored with a leading demo axis).
-PER_DEMO = ("weights", "x0", "goal", "v0", "tau")
+#: Version 2 stacks ``pastor_weights`` and ``dt`` per demonstration (gated discrete DMPs);
+#: version 1 stored them once, from the first demonstration, and is refused (relearn).
+MAPPING_VERSION = 2
+#: The discrete mapping's keys that differ per demonstration (stored with a leading demo axis);
+#: ``pastor_weights`` only in gated (version-2) ones. All other keys must be equal in all demos.
+PER_DEMO = ("weights", "pastor_weights", "x0", "goal", "v0", "tau", "dt")
 #: Where the query comes from: the goal's dimensions, or task parameters named per demo.
 SOURCES = ("goal", "parameters")
 #: A query past the demonstrated range by more than this fraction of it is outside it.
@@ -61,12 +70,14 @@ RANGE_TOLERANCE = 1e-9
 class Prediction:
     """The regression at n queries: the DMPs' parameters and how far the queries are from data.
 
-    weights (n, n_kernels, n_dims); tau, std, nearest (n,); x0, goal, v0 (n, n_dims);
+    weights (n, n_kernels, n_dims); pastor_weights (n, n_dims), or None for ungated DMPs;
+    tau, std, nearest (n,); x0, goal, v0 (n, n_dims);
     outside (n,) bool: some query dimension lies outside the demonstrated range.
     (``std`` is NaN for a regression without variance: locally weighted.)
     """
 
     weights: np.ndarray
+    pastor_weights: np.ndarray | None
     tau: np.ndarray
     x0: np.ndarray
     goal: np.ndarray
@@ -90,7 +101,8 @@ class ParameterizedDMP:
     Parameters
     ----------
     demos : tuple of DMP, length N
-        One per demonstration, sharing kernels, gains, dimensions and timing step.
+        One per demonstration, sharing everything but :data:`PER_DEMO` (kernels, gains,
+        alpha, gate, formulation, dimensions, units, regression).
     queries : array, shape (N, n_query)
     query_names : tuple of str, length n_query
     source : {"goal", "parameters"}
@@ -121,22 +133,7 @@ class ParameterizedDMP:
             raise DataError(f"gp_length_scales must have {n_q} entries, one per query dimension")
         if self.source not in SOURCES:
             raise DataError(f"unknown query source {self.source!r} (known: {', '.join(SOURCES)})")
-        for i, d in enumerate(self.demos[1:], start=2):
-            same = d.names == first.names and d.n_kernels == first.n_kernels
-            same = same and np.array_equal(d.kernels.centers, first.kernels.centers)
-            same = same and np.array_equal(d.kernels.widths, first.kernels.widths)
-            same = same and (d.K, d.D, d.alpha, d.formulation) == (
-                first.K,
-                first.D,
-                first.alpha,
-                first.formulation,
-            )
-            if not same:
-                raise DataError(
-                    f"demonstration {i} has other dimensions, kernels or gains than the first: "
-                    "a parameterized primitive needs them shared (placement time or phase, "
-                    "one kernel count)"
-                )
+        check_shared(self.demos)
         if self.source == "goal":
             missing = [n for n in self.query_names if n not in first.names]
             if missing:
@@ -147,9 +144,17 @@ class ParameterizedDMP:
     # -- the regression -------------------------------------------------------------------
 
     @property
+    def gated(self) -> bool:
+        """Whether the DMPs are gated (version 2: they have ``pastor_weights``)."""
+        return self.demos[0].pastor_weights is not None
+
+    @property
     def blocks(self) -> tuple[int, ...]:
+        """The sizes of :func:`outputs_of`'s parts: weights, Pastor weights, log tau, x0,
+        goal, v0 (the Pastor weights' part is empty for ungated DMPs)."""
         d = self.demos[0]
-        return (d.n_kernels * d.n_dims, 1, d.n_dims, d.n_dims, d.n_dims)
+        n_p = d.n_dims if self.gated else 0
+        return (d.n_kernels * d.n_dims, n_p, 1, d.n_dims, d.n_dims, d.n_dims)
 
     @property
     def query_dims(self) -> np.ndarray:
@@ -168,7 +173,7 @@ class ParameterizedDMP:
         d = self.demos[0]
         nk, nd = d.n_kernels, d.n_dims
         parts = np.split(y, np.cumsum(self.blocks)[:-1], axis=1)
-        goal = parts[3]
+        goal = parts[4]
         if self.source == "goal":  # the goal is the query: reached as asked
             goal[:, self.query_dims] = q
         dist = np.linalg.norm(q[:, None, :] - self.queries[None], axis=2).min(axis=1)
@@ -177,20 +182,24 @@ class ParameterizedDMP:
         outside = ((q < lo - tol) | (q > hi + tol)).any(axis=1)
         return Prediction(
             weights=parts[0].reshape(-1, nk, nd),
-            tau=np.exp(parts[1][:, 0]),
-            x0=parts[2],
+            pastor_weights=parts[1] if self.gated else None,
+            tau=np.exp(parts[2][:, 0]),
+            x0=parts[3],
             goal=goal,
-            v0=parts[4],
+            v0=parts[5],
             std=std,
             nearest=dist,
             outside=outside,
         )
 
     def dmp(self, p: Prediction, i: int = 0) -> DMP:
-        """The discrete DMP of prediction ``i`` (the first demonstration's, new parameters)."""
+        """The discrete DMP of prediction ``i``: the demonstrations' shared fields, the
+        predicted parameters and the median sample interval."""
         return replace(
             self.demos[0],
             weights=p.weights[i],
+            pastor_weights=None if p.pastor_weights is None else p.pastor_weights[i],
+            dt=self.dt,
             x0=p.x0[i],
             goal=p.goal[i],
             v0=p.v0[i],
@@ -232,7 +241,8 @@ class ParameterizedDMP:
 
     @property
     def dt(self) -> float:
-        return self.demos[0].dt
+        """The median of the demonstrations' sample intervals (the default rollout step)."""
+        return float(np.median([d.dt for d in self.demos]))
 
     @property
     def x0(self) -> np.ndarray:
@@ -374,7 +384,7 @@ class ParameterizedDMP:
         else:
             out["lwr_bandwidth"] = float(self.model.bandwidth)
         for key, value in maps[0].items():
-            if key in PER_DEMO:
+            if key in PER_DEMO:  # check_shared: the other keys are equal in all demos
                 value = np.array([np.asarray(m[key], dtype=float) for m in maps])
             out[f"dmp_{key}"] = value
         return out
@@ -422,8 +432,42 @@ class ParameterizedDMP:
         )
 
 
+def check_shared(demos: tuple[DMP, ...]) -> None:
+    """DataError unless every stored key but :data:`PER_DEMO` is equal in all ``demos``.
+
+    Compared on the discrete kind's own mappings, so that a field the discrete DMP gains
+    later is refused until it is either shared or regressed here.
+    """
+    first = demos[0].to_mapping()
+    for i, d in enumerate(demos[1:], start=2):
+        m = d.to_mapping()
+        keys = sorted((set(first) | set(m)) - set(PER_DEMO))
+        for key in keys:
+            a, b = first.get(key), m.get(key)
+            same = a is not None and b is not None and np.shape(a) == np.shape(b)
+            if not (same and np.array_equal(np.asarray(a), np.asarray(b))):
+                raise DataError(
+                    f"demonstration {i} has other dimensions, kernels or gains than the first "
+                    f"({key} differs): a parameterized primitive needs them shared (placement "
+                    "time or phase, one kernel count, one gate)"
+                )
+
+
 def outputs_of(demos: tuple[DMP, ...]) -> np.ndarray:
-    """The regression's outputs (N, m): per demo its weights, log duration, x0, goal, v0."""
+    """The regression's outputs (N, m): per demo its weights, Pastor weights (gated DMPs
+    only), log duration, x0, goal, v0 (:attr:`ParameterizedDMP.blocks`)."""
     return np.array(
-        [np.concatenate([np.ravel(d.weights), [np.log(d.tau)], d.x0, d.goal, d.v0]) for d in demos]
+        [
+            np.concatenate(
+                [
+                    np.ravel(d.weights),
+                    [] if d.pastor_weights is None else d.pastor_weights,
+                    [np.log(d.tau)],
+                    d.x0,
+                    d.goal,
+                    d.v0,
+                ]
+            )
+            for d in demos
+        ]
     )
