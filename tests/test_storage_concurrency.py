@@ -43,7 +43,8 @@ from dmpctl.errors import LibraryError
 from dmpctl.storage import Library
 path, stop = sys.argv[1], sys.argv[2]
 lib, reads, last = Library(path), 0, 0
-while not os.path.exists(stop):
+while True:
+    done = os.path.exists(stop)  # touched once every writer has exited: one more read
     if not os.path.exists(path):
         continue
     rows = lib.summaries()
@@ -51,6 +52,8 @@ while not os.path.exists(stop):
     if rows:
         lib.get(rows[-1]["name"])
     last, reads = len(rows), reads + 1
+    if done:
+        break
 print(reads, last, flush=True)
 """
 
