@@ -3,7 +3,7 @@ import pytest
 from core_demos import smooth_demo
 
 import dmpctl
-from dmpctl.core.batch import Limits
+from dmpctl.core.batch import PEAK_RTOL, Limits
 from dmpctl.errors import DataError, UsageError
 from dmpctl.jobs.generalize import Sweep, summarize
 
@@ -39,15 +39,16 @@ def test_summary_matches_full_rollouts(dmp):
     starts = dmp.x0 + rng.normal(0, 0.1, (150, 3))
     s = summarize_batch(dmp, starts=starts, goals=goals, durations=1.5, chunk=64)
     b = dmpctl.rollout_batch(dmp, x0=starts, goals=goals, duration=1.5)
-    # Peaks are interpolated between samples: at least the sampled maximum, barely more.
+    # Peaks bound the continuous trajectory: at least the sampled maximum, barely more.
     for got, arr in ((s.peak_vel, b.v), (s.peak_acc, b.a)):
         sampled = np.abs(arr).max(axis=1)
         assert (got >= sampled).all()
         np.testing.assert_allclose(got, sampled, rtol=1e-2)
-    for i in (15, 16):  # and match the continuous peak of a 1e-5 s grid
+    for i in (15, 16):  # at least the peak of a 1e-5 s grid, and within PEAK_RTOL of it
         dense = dmpctl.rollout(dmp, x0=starts[i], goal=goals[i], duration=1.5, dt=1e-5)
-        np.testing.assert_allclose(s.peak_vel[i], np.abs(dense.v).max(axis=0), rtol=1e-5)
-        np.testing.assert_allclose(s.peak_acc[i], np.abs(dense.a).max(axis=0), rtol=2e-3)
+        for got, arr in ((s.peak_vel[i], dense.v), (s.peak_acc[i], dense.a)):
+            true = np.abs(arr).max(axis=0)
+            assert (got >= true).all() and (got <= true * (1 + PEAK_RTOL)).all()
     np.testing.assert_allclose(
         s.final_error, np.abs(b.x[:, -1] - goals).max(axis=1), rtol=0, atol=1e-12
     )

@@ -1,4 +1,9 @@
-"""Limits on velocity and acceleration, and peaks taken between samples.
+"""Limits on velocity and acceleration, and peaks of the continuous trajectory.
+
+A limit is checked against the peak of the continuous trajectory, not of its samples:
+:func:`envelope` bounds a signal between its samples, and the summaries evaluate a
+rollout on a grid fine enough that this bound lies within :data:`PEAK_RTOL` of the
+continuous peak (:func:`max_oversampling`, :meth:`Envelope.oversampling`).
 
 Temporal scaling: rolling out with duration ``k T`` instead of ``T`` (and the
 initial velocity scaled by 1/k) gives the same path with velocities scaled by
@@ -14,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dmpctl.core.caps import SAMPLES
 from dmpctl.errors import UsageError
 
 
@@ -57,23 +63,97 @@ class Limits:
         return ok_v & ok_a
 
 
-def peak(a: np.ndarray, axis: int = 0) -> np.ndarray:
-    """Peak of sampled non-negative values ``a`` along ``axis``, between samples.
+#: A peak is evaluated on a grid fine enough that its bound lies at most this fraction
+#: above the largest sample (:meth:`Envelope.oversampling`).
+PEAK_RTOL = 1e-3
 
-    A parabola through the largest sample and its two neighbours estimates the
-    continuous maximum, so that a limit checked here also holds on another
-    time grid (the sampled maximum alone can be low by ~(dt / T)^2).
+#: The finest evaluation grid is the output grid divided by this.
+MAX_OVERSAMPLING = 64
+
+
+@dataclass(frozen=True)
+class Envelope:
+    """Bounds of a sampled signal y(t) over its whole span, between the samples too.
+
+    ``lower``, ``upper`` (..., n_dims): ``lower <= y(t) <= upper`` for every t of the
+    span; ``slack`` (..., n_dims): how far they may lie outside the samples' own
+    extremes (the curvature term of :func:`envelope`).
     """
-    a = np.moveaxis(a, axis, -1)
-    n = a.shape[-1]
-    i = np.argmax(a, axis=-1)[..., None]
-    y0 = np.take_along_axis(a, i, -1)[..., 0]
+
+    lower: np.ndarray
+    upper: np.ndarray
+    slack: np.ndarray
+
+    @property
+    def peak(self) -> np.ndarray:
+        """The bound on ``sup |y(t)|`` (..., n_dims)."""
+        return np.maximum(self.upper, -self.lower) + 0.0  # no -0.0
+
+    def oversampling(self, rtol: float = PEAK_RTOL) -> np.ndarray:
+        """Per run (...,): the power of two m such that a grid m times finer brings the
+        slack within ``rtol`` of the peak (1: it is already), at most MAX_OVERSAMPLING.
+
+        The slack shrinks like the step squared. Dimensions at the level of rounding
+        (a peak below 1e-9 of the run's largest) are not considered.
+        """
+        p = self.peak
+        top = p.max(axis=-1, keepdims=True)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = np.where(p > 1e-9 * top, self.slack / p, 0.0).max(axis=-1)
+        need = np.sqrt(np.maximum(ratio, 0.0) / rtol)
+        with np.errstate(divide="ignore"):
+            m = np.exp2(np.ceil(np.log2(np.maximum(need, 1.0))))
+        return np.minimum(m, MAX_OVERSAMPLING).astype(int)
+
+
+def envelope(y: np.ndarray, axis: int = 0) -> Envelope:
+    """Bounds of ``y`` (samples along ``axis`` at a uniform step h) between its samples.
+
+    On the step from t_k to t_(k+1) the linear interpolant L of the samples is within
+    ``max(|y_k|, |y_(k+1)|)``, and for a twice differentiable y
+
+        |y(t) - L(t)| <= h^2 / 8 max |y''|  on that step.
+
+    ``h^2 y''`` is read from the second differences ``y_(j-1) - 2 y_j + y_(j+1)``
+    (``h^2 y''`` at a point within one step of node j) of the four nodes j = k-1 ... k+2
+    around the step, with a factor 2 for the change of y'' between them:
+
+        upper = max_k [ max(y_k, y_(k+1)) + c_k ],  c_k = 2 max_j |y_(j-1) - 2 y_j + y_(j+1)| / 8
+
+    and ``lower`` likewise. This bounds y wherever y'' changes by less than its own size
+    over two steps, which a grid that resolves the signal guarantees: the evaluation grid
+    is refined until the slack is small (:meth:`Envelope.oversampling`), so the bound then
+    lies within :data:`PEAK_RTOL` of the continuous extreme.
+    """
+    y = np.moveaxis(np.asarray(y, dtype=float), axis, -1)
+    n = y.shape[-1]
     if n < 3:
-        return y0
-    ym = np.take_along_axis(a, np.clip(i - 1, 0, n - 1), -1)[..., 0]
-    yp = np.take_along_axis(a, np.clip(i + 1, 0, n - 1), -1)[..., 0]
-    inner = (i[..., 0] > 0) & (i[..., 0] < n - 1)
-    curv = 2 * y0 - ym - yp
-    with np.errstate(divide="ignore", invalid="ignore"):
-        top = y0 + (yp - ym) ** 2 / (8 * curv)
-    return np.where(inner & (curv > 0), np.maximum(top, y0), y0)
+        hi, lo = y.max(axis=-1), y.min(axis=-1)
+        return Envelope(lo, hi, np.zeros_like(hi))
+    d2 = np.abs(y[..., :-2] - 2.0 * y[..., 1:-1] + y[..., 2:])  # nodes 1 .. n-2
+    # nodes 0 .. n-1 (the end nodes take their neighbour's), padded by one on each side
+    d = np.concatenate([d2[..., :1], d2[..., :1], d2, d2[..., -1:], d2[..., -1:]], axis=-1)
+    c = np.maximum(d[..., : n - 1], d[..., 1:n])
+    c = np.maximum(c, np.maximum(d[..., 2 : n + 1], d[..., 3:]))
+    c *= 0.25  # 2 / 8
+    hi = np.maximum(y[..., :-1], y[..., 1:]) + c
+    lo = np.minimum(y[..., :-1], y[..., 1:]) - c
+    sampled = np.maximum(y.max(axis=-1), -y.min(axis=-1))
+    upper, lower = hi.max(axis=-1), lo.min(axis=-1)
+    slack = np.maximum(upper, -lower) - sampled
+    return Envelope(lower, upper, slack)
+
+
+def max_oversampling(n_steps: int) -> int:
+    """The largest refinement (a power of two, at most :data:`MAX_OVERSAMPLING`) of a grid
+    of ``n_steps`` samples that stays within the samples cap (:data:`~dmpctl.core.caps.SAMPLES`)."""
+    room = SAMPLES.value() / max(int(n_steps), 2)
+    m = 1
+    while 2 * m <= min(room, MAX_OVERSAMPLING):
+        m *= 2
+    return m
+
+
+def peak(y: np.ndarray, axis: int = 0) -> np.ndarray:
+    """The bound on ``sup |y(t)|`` of samples ``y`` along ``axis`` (:func:`envelope`)."""
+    return envelope(y, axis).peak

@@ -331,9 +331,10 @@ class Kind:
         For ``kind = auto``: whether these demonstrations are this kind's
         (None: learned only when asked for).
     peaks : callable(primitive, BatchRequest, chunk) -> dict or None, optional
-        A fast path for summaries: per run ``start``, ``peak_vel``, ``peak_acc``
-        (over the point coordinates, :func:`dmpctl.core.batch.peak`) and
-        ``final_error``, the same bits as rolling every run out, or None when
+        A fast path for summaries: per run ``start``, ``vel``, ``acc`` (the
+        :func:`dmpctl.core.batch.envelope` of the velocity and acceleration over
+        the point coordinates) and ``final_error``, the same bits as rolling
+        every run out on the request's grid, or None when
         the request needs the rollout (``chunk``: runs computed at once).
         Without it, summaries roll out.
     """

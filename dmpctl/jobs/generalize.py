@@ -24,7 +24,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from dmpctl.core.batch import Limits
+from dmpctl.core.batch import Limits, envelope, max_oversampling
 from dmpctl.core.primitive import BatchRequest, BatchRollout, Primitive, RolloutRequest
 from dmpctl.errors import DataError, DmpctlError, DmpctlWarning, UsageError
 from dmpctl.jobs.avoid import Avoidance
@@ -34,6 +34,7 @@ from dmpctl.jobs.summary import (
     fill_peaks,
     fill_runs,
     fit_to_limits,
+    set_peaks,
     summary_header,
 )
 
@@ -145,33 +146,62 @@ def summarize(
         own = RolloutRequest(options=sweep.options)
         durations = np.full(R, prim.movement_duration(own))
     runs.duration[:] = durations
+    need = np.ones(R, dtype=int)  # per run: the refinement its peaks still need
     for T in np.unique(durations):
         idx = np.flatnonzero(durations == T)
         # the fast path shares one set of responses over the whole group, chunk by chunk
         got = None if fast is None else fast(prim, sweep.request(idx, couplings), sweep.chunk)
         if got is not None:
-            fill_peaks(runs, idx, got)
+            need[idx] = fill_peaks(runs, idx, got)
         for lo in range(0, idx.size if got is None else 0, sweep.chunk):
             sel = idx[lo : lo + sweep.chunk]
-            b = _fill_rolled(prim, sweep, runs, sel, sweep.request(sel, couplings))
+            b = prim.rollout_batch(sweep.request(sel, couplings))
+            clearance = None
+            if sweep.avoid is not None:
+                clearance = sweep.avoid.min_clearance(b.path.x, b.path.t)
+            need[sel] = fill_runs(runs, sel, b, clearance)
             if keep is not None and sel[-1] - sel[0] + 1 == sel.size:
                 keep[int(sel[0])] = b
         done += idx.size
         if progress is not None:
             progress(done)
+    _refine_peaks(prim, sweep, runs, durations, need, couplings)
     if sweep.starts is not None:  # as asked (the rollouts start there)
         runs.start[:] = sweep.starts
     fit_to_limits(runs, sweep.limits, sweep.fit_limits)
     return runs
 
 
-def _fill_rolled(prim: Primitive, sweep: Sweep, runs: Runs, sel, request: BatchRequest):
-    b = prim.rollout_batch(request)
-    clearance = None
-    if sweep.avoid is not None:
-        clearance = sweep.avoid.min_clearance(b.path.x, b.path.t)
-    fill_runs(runs, sel, b, clearance)
-    return b
+def _refine_peaks(prim: Primitive, sweep: Sweep, runs: Runs, durations, need, couplings) -> None:
+    """Peaks of the continuous trajectories: runs whose envelope's slack is too large
+    for their peak are evaluated again on a grid ``m`` times finer (m a power of two,
+    :meth:`~dmpctl.core.batch.Envelope.oversampling`), until it is small enough.
+
+    Each run's refinement depends on that run alone, so its numbers do not depend on
+    which runs share its batch; runs of one timing and one refinement share one.
+    """
+    from dmpctl import kinds
+
+    fast = kinds.kind_of(prim).peaks
+    base = prim.dt if sweep.dt is None else sweep.dt
+    cap = np.array([max_oversampling(int(T / base) + 1) for T in durations])
+    level = np.ones(runs.n_runs, dtype=int)  # the refinement the peaks were taken at
+    while True:
+        todo = (need > 1) & (level < cap)
+        if not todo.any():
+            return
+        level = np.where(todo, np.minimum(level * need, cap), level)
+        for T, m in sorted({(float(durations[i]), int(level[i])) for i in np.flatnonzero(todo)}):
+            idx = np.flatnonzero(todo & (durations == T) & (level == m))
+            dense = replace(sweep, dt=base / m)
+            got = None if fast is None else fast(prim, dense.request(idx, couplings), sweep.chunk)
+            if got is not None:
+                need[idx] = set_peaks(runs, idx, got["vel"], got["acc"])
+                continue
+            for lo in range(0, idx.size, sweep.chunk):
+                sel = idx[lo : lo + sweep.chunk]
+                path = prim.rollout_batch(dense.request(sel, couplings)).path
+                need[sel] = set_peaks(runs, sel, envelope(path.v, axis=1), envelope(path.a, axis=1))
 
 
 def batches(

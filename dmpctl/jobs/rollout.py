@@ -8,7 +8,7 @@ from dmpctl.core.batch import Limits
 from dmpctl.core.primitive import Primitive, Rollout, RolloutRequest
 from dmpctl.errors import UsageError
 from dmpctl.jobs.avoid import Avoidance
-from dmpctl.jobs.summary import rollout_summary, scale_for_limits
+from dmpctl.jobs.summary import continuous_peaks, rollout_summary, scale_for_limits
 
 
 @dataclass(frozen=True)
@@ -34,10 +34,11 @@ def roll(
 ) -> Rolled:
     """Roll ``prim`` out as ``request`` asks, around obstacles and within limits.
 
-    With ``fit_limits`` a rollout that breaks a limit is stretched in time to
-    the shortest timing within them (a given start velocity cannot be
-    stretched); with obstacles the stretched rollout is not an exact rescaling,
-    so its summary is measured again.
+    Limits are judged on the peaks of the continuous trajectory
+    (:func:`~dmpctl.jobs.summary.continuous_peaks`). With ``fit_limits`` a rollout
+    that breaks a limit is stretched in time to the shortest timing within them
+    (a given start velocity cannot be stretched); with obstacles the stretched
+    rollout is not an exact rescaling, so its summary is measured again.
     """
     limits = limits or limits_for(prim)
     if avoid is not None:
@@ -53,7 +54,8 @@ def roll(
 
 def _measured(prim, request: RolloutRequest, limits: Limits, avoid: Avoidance | None) -> Rolled:
     r = prim.rollout(request)
-    summary = rollout_summary(prim, r, limits)
+    pv, pa, _ = continuous_peaks(prim, request, r)
+    summary = rollout_summary(prim, r, limits, (pv, pa))
     if avoid is not None:
         summary["min_clearance"] = float(avoid.min_clearance(r.path.x[None], r.path.t)[0])
         summary.update(avoid.info(prim))

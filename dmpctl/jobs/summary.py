@@ -1,8 +1,12 @@
 """The one summarizer: what a rollout, or each of many, did against its goal and limits.
 
-Peaks are taken between samples (:func:`dmpctl.core.batch.peak`), over the
-point coordinates (``point_names``: a pose's position), so that a limit checked
-here also holds on another time grid.
+Peaks are those of the continuous trajectory, over the point coordinates
+(``point_names``: a pose's position), so that a limit checked here holds on any
+time grid: each is the bound of :func:`dmpctl.core.batch.envelope` between the
+samples, on a grid refined (by powers of two, the rollout evaluated again at
+``dt / m``) until that bound lies within :data:`~dmpctl.core.batch.PEAK_RTOL`
+of the largest sample (:func:`continuous_peaks`; for many runs
+:func:`dmpctl.jobs.generalize.summarize`, run by run).
 
 Temporal scaling: rolling out ``k`` times slower gives the same path with
 velocities scaled by ``1/k`` and accelerations by ``1/k^2`` (for every kind
@@ -15,12 +19,12 @@ searched::
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from dmpctl.core.batch import Limits, peak
-from dmpctl.core.primitive import BatchRollout, Primitive, Rollout
+from dmpctl.core.batch import Envelope, Limits, envelope, max_oversampling
+from dmpctl.core.primitive import BatchRollout, Primitive, Rollout, RolloutRequest
 
 #: Fitting to limits stretches 0.1% more than computed, so that the limits hold on
 #: any output grid, not just on the samples the peaks were taken from.
@@ -31,10 +35,45 @@ def _per_point(prim: Primitive, values) -> dict[str, float]:
     return dict(zip(prim.point_names, np.asarray(values, dtype=float).tolist(), strict=True))
 
 
-def rollout_summary(prim: Primitive, r: Rollout, limits: Limits) -> dict:
-    """The summary of one rollout (``rollout --json``): timing, start, goal, errors, peaks."""
+def finer(request: RolloutRequest, prim: Primitive, m: int) -> RolloutRequest:
+    """``request`` on a grid ``m`` times finer (its own grid, or its dt)."""
+    if request.grid is not None:
+        g = np.asarray(request.grid, dtype=float)
+        return replace(request, grid=np.arange((g.shape[0] - 1) * m + 1) * ((g[1] - g[0]) / m))
+    return replace(request, dt=(prim.dt if request.dt is None else request.dt) / m)
+
+
+def continuous_peaks(
+    prim: Primitive, request: RolloutRequest, r: Rollout
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """Peak |v| and |a| (n_points,) of the continuous trajectory of ``r``, and the
+    refinement m of ``request``'s grid they were taken on (``r`` is its rollout).
+
+    The rollout is evaluated again at ``dt / m`` while the envelope's slack exceeds
+    :data:`~dmpctl.core.batch.PEAK_RTOL` of the peak (and the samples cap allows).
+    """
+    ev, ea = envelope(r.path.v), envelope(r.path.a)
+    m, cap = 1, max_oversampling(r.path.n_steps)
+    while m < cap:
+        need = int(max(ev.oversampling(), ea.oversampling()))
+        if need <= 1:
+            break
+        m = min(m * need, cap)
+        path = prim.rollout(finer(request, prim, m)).path
+        ev, ea = envelope(path.v), envelope(path.a)
+    return ev.peak, ea.peak, m
+
+
+def rollout_summary(
+    prim: Primitive, r: Rollout, limits: Limits, peaks: tuple[np.ndarray, np.ndarray] | None = None
+) -> dict:
+    """The summary of one rollout (``rollout --json``): timing, start, goal, errors, peaks.
+
+    ``peaks``: peak |v| and |a| (:func:`continuous_peaks`); default: the bound
+    between ``r``'s own samples.
+    """
     path = r.path
-    pv, pa = peak(np.abs(path.v)), peak(np.abs(path.a))
+    pv, pa = peaks if peaks is not None else (envelope(path.v).peak, envelope(path.a).peak)
     out: dict = {
         "duration": float(path.t[-1]),
         "dt": float(path.t[1] - path.t[0]),
@@ -104,20 +143,26 @@ def empty_runs(n_runs: int, n_points: int) -> Runs:
     )
 
 
-def fill_peaks(runs: Runs, sel: np.ndarray, got: Mapping[str, np.ndarray]) -> None:
-    """Rows ``sel`` of ``runs`` from a kind's fast summary (``Kind.peaks``)."""
+def fill_peaks(runs: Runs, sel: np.ndarray, got: Mapping[str, np.ndarray]) -> np.ndarray:
+    """Rows ``sel`` of ``runs`` from a kind's fast summary (``Kind.peaks``); per run the
+    refinement its peaks still need (:meth:`~dmpctl.core.batch.Envelope.oversampling`)."""
     runs.start[sel] = got["start"]
-    runs.peak_vel[sel] = got["peak_vel"]
-    runs.peak_acc[sel] = got["peak_acc"]
     runs.final_error[sel] = got["final_error"]
+    return set_peaks(runs, sel, got["vel"], got["acc"])
 
 
-def fill_runs(runs: Runs, sel: np.ndarray, b: BatchRollout, clearance=None) -> None:
-    """Rows ``sel`` of ``runs`` from the batch ``b`` (one run per row of ``sel``)."""
+def set_peaks(runs: Runs, sel: np.ndarray, vel: Envelope, acc: Envelope) -> np.ndarray:
+    """Peaks of rows ``sel`` from the envelopes of their v and a; the refinement they need."""
+    runs.peak_vel[sel] = vel.peak
+    runs.peak_acc[sel] = acc.peak
+    return np.maximum(vel.oversampling(), acc.oversampling())
+
+
+def fill_runs(runs: Runs, sel: np.ndarray, b: BatchRollout, clearance=None) -> np.ndarray:
+    """Rows ``sel`` of ``runs`` from the batch ``b`` (one run per row of ``sel``); per run
+    the refinement its peaks still need."""
     path = b.path
     runs.start[sel] = path.x[:, 0]
-    runs.peak_vel[sel] = peak(np.abs(path.v), axis=1)
-    runs.peak_acc[sel] = peak(np.abs(path.a), axis=1)
     if b.goals is None:
         runs.final_error[sel] = np.nan
     else:
@@ -127,6 +172,7 @@ def fill_runs(runs: Runs, sel: np.ndarray, b: BatchRollout, clearance=None) -> N
         columns["min_clearance"] = clearance
     for key, values in columns.items():
         runs.extra.setdefault(key, np.full(runs.n_runs, np.nan))[sel] = values
+    return set_peaks(runs, sel, envelope(path.v, axis=1), envelope(path.a, axis=1))
 
 
 def fit_to_limits(runs: Runs, limits: Limits, fit: bool) -> None:

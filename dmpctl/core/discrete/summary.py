@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from dmpctl.core.batch import peak
+from dmpctl.core.batch import Envelope, envelope
 from dmpctl.core.discrete.rollout import responses
 from dmpctl.core.timegrid import time_grid
 from dmpctl.core.validation import check_batch
@@ -23,13 +23,13 @@ from dmpctl.errors import DataError, UsageError
 def batch_peaks(dmp, request, chunk: int = 64) -> dict | None:
     """The discrete kind's fast summary of a :class:`~dmpctl.core.primitive.BatchRequest`.
 
-    ``{"start", "peak_vel", "peak_acc", "final_error"}`` per run, without rolling
-    every position out: velocity and acceleration over time, the position only at
-    the end, with the arithmetic of :meth:`DMP.rollout_batch` (one set of responses
-    shared by every run, the same bits as rolling out and taking
-    :func:`~dmpctl.core.batch.peak`). None when the request needs a real rollout
-    (coupling terms, an end time past the movement). ``chunk``: runs at once
-    (memory: about chunk x n_steps x n_dims floats).
+    ``{"start", "vel", "acc", "final_error"}`` per run (``vel``, ``acc``: the
+    :func:`~dmpctl.core.batch.envelope` of each), without rolling every position
+    out: velocity and acceleration over time, the position only at the end, with
+    the arithmetic of :meth:`DMP.rollout_batch` (one set of responses shared by
+    every run, the same bits as rolling out and taking the envelopes). None when
+    the request needs a real rollout (coupling terms, an end time past the
+    movement). ``chunk``: runs at once (memory: about chunk x n_steps x n_dims floats).
     """
     if request.couplings or request.t_end is not None:
         return None
@@ -45,15 +45,16 @@ def batch_peaks(dmp, request, chunk: int = 64) -> dict | None:
     t = time_grid(T, dmp.dt if request.dt is None else float(request.dt))
     with np.errstate(over="ignore", invalid="ignore"):  # overflow: one error below
         out = _peaks(responses(dmp, float(T), t), starts, goals, dmp.v0 * (dmp.tau / T), chunk)
-    for key, quantity in (("peak_vel", "velocity"), ("peak_acc", "acceleration")):
-        _check_finite_peaks(out[key], quantity)
+    for key, quantity in (("vel", "velocity"), ("acc", "acceleration")):
+        _check_finite_peaks(out[key].peak, quantity)
     _check_finite_peaks(out["final_error"], "position")
     return out
 
 
 def _peaks(resp, starts: np.ndarray, goals: np.ndarray, v0: np.ndarray, chunk: int) -> dict:
     R, d = goals.shape
-    final, pv, pa = np.empty(R), np.empty((R, d)), np.empty((R, d))
+    final = np.empty(R)
+    bounds = {k: [np.empty((R, d)) for _ in range(3)] for k in (1, 2)}  # lower, upper, slack
     one_start = bool((starts == starts[0]).all())
     shared = [resp.constant(k, starts[0], v0) for k in (1, 2)] if one_start else None
     buf = np.empty((min(chunk, R), resp.goal.shape[1], d))
@@ -61,15 +62,17 @@ def _peaks(resp, starts: np.ndarray, goals: np.ndarray, v0: np.ndarray, chunk: i
         sel = slice(lo, min(R, lo + chunk))
         g, x0 = goals[sel][:, None, :], starts[sel][:, None, :]
         b = buf[: g.shape[0]]
-        for k, peaks in ((1, pv), (2, pa)):
+        for k in (1, 2):
             np.multiply(g, resp.goal[k], out=b)
             b += shared[k - 1] if one_start else resp.constant(k, x0, v0)
-            np.abs(b, out=b)
-            peaks[sel] = peak(b, axis=1)
+            e = envelope(b, axis=1)
+            for whole, part in zip(bounds[k], (e.lower, e.upper, e.slack), strict=True):
+                whole[sel] = part
         x_end = goals[sel] * resp.goal[0, -1]
         x_end += starts[sel] * resp.start[0, -1] + resp.free[0, -1] + v0 * resp.vel0[0, -1]
         final[sel] = np.abs(x_end - goals[sel]).max(axis=1)
-    return {"start": np.array(starts), "peak_vel": pv, "peak_acc": pa, "final_error": final}
+    vel, acc = (Envelope(*bounds[k]) for k in (1, 2))
+    return {"start": np.array(starts), "vel": vel, "acc": acc, "final_error": final}
 
 
 def _check_finite_peaks(a: np.ndarray, quantity: str) -> None:
