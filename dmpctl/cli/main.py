@@ -47,7 +47,7 @@ OPTION_WORDS = (
 #: Library parameters that are options of the same name (``goal_quat`` -> ``--goal-quat``).
 OPTION_PARAMETERS = frozenset(
     "duration cycles anchor goal start v0 amplitude period goal_quat start_quat dt tau "
-    "placement formulation regression tolerance overlap alpha kernels".split()
+    "placement formulation regression tolerance overlap alpha kernels hold".split()
 )
 
 

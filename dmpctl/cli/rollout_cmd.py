@@ -24,6 +24,13 @@ from dmpctl.errors import LimitsExceeded
 @click.command("rollout")
 @click.argument("name", shell_complete=complete_primitives)
 @request_options
+@click.option(
+    "--hold",
+    type=float,
+    default=0.0,
+    metavar="S",
+    help="Go on for S seconds after the movement's duration (at rest at the goal).",
+)
 @trajectory_output_options
 @obstacle_options
 @limit_options
@@ -50,6 +57,7 @@ def rollout(
     fit_limits,
     as_json,
     library_path,
+    hold,
     **kw,
 ):
     """Roll a primitive out to a new start, goal and duration.
@@ -73,6 +81,7 @@ def rollout(
       dmpctl rollout wiping --cycles 10 --amplitude 1.5 -o wipe.csv
       dmpctl rollout ee_pose --goal z=0.3 --goal-quat 0,1,0,0 -o pose.mcap
       dmpctl rollout s_1 --obstacle 0.01,0.01,r=0.004 --json
+      dmpctl rollout arm_reach --hold 2 -o reach.csv     # 2 s at rest after the reach
     """
     from dmpctl.cli.outputs import output_kind, write_trajectory
     from dmpctl.jobs.rollout import roll
@@ -83,7 +92,7 @@ def rollout(
     limits = limits_from(prim, max_vel, max_acc)
     avoid = avoidance_from(obstacle_specs, obstacles_path, avoidance, lam, beta, gamma)
     request = request_from(prim, options=options, **kw)
-    done = roll(prim, request, limits=limits, fit_limits=fit_limits, avoid=avoid)
+    done = roll(prim, request, limits=limits, fit_limits=fit_limits, avoid=avoid, hold=hold)
     if kind is None and not rrd and not as_json:
         kind, output = "csv", "-"
     if kind is not None:

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 
 from dmpctl.core.batch import Limits
+from dmpctl.core.caps import WAIT
 from dmpctl.core.primitive import Primitive, Rollout, RolloutRequest
 from dmpctl.errors import UsageError
 from dmpctl.jobs.avoid import Avoidance
@@ -31,6 +33,7 @@ def roll(
     limits: Limits | None = None,
     fit_limits: bool = False,
     avoid: Avoidance | None = None,
+    hold: float = 0.0,
 ) -> Rolled:
     """Roll ``prim`` out as ``request`` asks, around obstacles and within limits.
 
@@ -39,23 +42,40 @@ def roll(
     that breaks a limit is stretched in time to the shortest timing within them
     (a given start velocity cannot be stretched); with obstacles the stretched
     rollout is not an exact rescaling, so its summary is measured again.
+
+    ``hold``: seconds the rollout goes on after the movement's duration (as a task
+    step's hold: a discrete movement rests at its goal, a rhythmic one oscillates
+    on), after any stretch; the limits hold over the whole rollout, and the
+    summary's ``final_error`` is at its end.
     """
     limits = limits or limits_for(prim)
+    if not (math.isfinite(hold) and hold >= 0):
+        raise UsageError(f"hold must be zero or positive, got {hold!r}")
+    if hold and request.t_end is not None:
+        raise UsageError("give hold or t_end, not both")
     if avoid is not None:
         request = replace(request, couplings=request.couplings + avoid.terms(prim))
-    rolled = _measured(prim, request, limits, avoid)
+    rolled = _measured(prim, request, limits, avoid, hold)
     if fit_limits and limits.active and not rolled.summary["within_limits"]:
         if request.v0 is not None:
             raise UsageError("fitting to the limits cannot stretch a given start velocity")
         factor = scale_for_limits(limits, rolled.summary)
-        rolled = _measured(prim, request.stretched(factor), limits, avoid)
+        rolled = _measured(prim, request.stretched(factor), limits, avoid, hold)
     return rolled
 
 
-def _measured(prim, request: RolloutRequest, limits: Limits, avoid: Avoidance | None) -> Rolled:
+def _measured(
+    prim, request: RolloutRequest, limits: Limits, avoid: Avoidance | None, hold: float
+) -> Rolled:
+    T = float(prim.movement_duration(request))
+    if hold:
+        WAIT.check(hold, "hold", UsageError)
+        request = replace(request, t_end=T + hold)
     r = prim.rollout(request)
     pv, pa, _ = continuous_peaks(prim, request, r)
     summary = rollout_summary(prim, r, limits, (pv, pa))
+    if hold:  # the movement's duration, then the time at rest after it
+        summary = {**summary, "duration": T, "hold": float(r.path.t[-1]) - T}
     if avoid is not None:
         summary["min_clearance"] = float(avoid.min_clearance(r.path.x[None], r.path.t)[0])
         summary.update(avoid.info(prim))
