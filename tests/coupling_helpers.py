@@ -13,6 +13,10 @@ class NoOneRun:
 
     term: object
 
+    def for_primitive(self, prim) -> NoOneRun:
+        own = getattr(self.term, "for_primitive", None)
+        return NoOneRun(self.term if own is None else own(prim))
+
     def bind(self, tau: float) -> NoOneRun:
         return NoOneRun(bind([self.term], tau)[0])
 

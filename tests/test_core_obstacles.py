@@ -10,7 +10,7 @@ import pytest
 from coupling_helpers import NoOneRun
 
 import dmpctl
-from dmpctl.core.coupling.avoidance import avoidance
+from dmpctl.core.coupling.avoidance import avoidance, relative_lambda
 from dmpctl.core.coupling.obstacles import Obstacles, clearance, min_clearance
 from dmpctl.core.coupling.park import DEFAULT_BETA, DEFAULT_LAM, DynamicPotentialField
 from dmpctl.core.coupling.steering import SteeringAngle
@@ -377,9 +377,9 @@ def test_moving_obstacle_crossing_the_path(dmp2):
     # Moving obstacles need tau; the stepper binds the rollout's duration, unbound there is none.
     with pytest.raises(UsageError, match="moving obstacles need tau"):
         DynamicPotentialField(obs)(tr.x[0, :1], tr.v[0, :1] * dmp2.tau, 0.0)
-    bound = rollout_coupled(
-        dmp2, couplings=[DynamicPotentialField(obs, tau=dmp2.tau)], t_end=2 * dmp2.tau
-    )
+    # avoidance's default lambda is relative to the movement's size, as on the command line
+    field = DynamicPotentialField(obs, lam=relative_lambda(dmp2), tau=dmp2.tau)
+    bound = rollout_coupled(dmp2, couplings=[field], t_end=2 * dmp2.tau)
     assert np.array_equal(bound.x, tr.x)
 
 

@@ -16,6 +16,11 @@ to the rollout's time constant ``tau`` (seconds) once, before it integrates:
 by what that returns, and keeps a plain callable as it is. Obstacle fields use
 it: a moving obstacle's velocity is per second, ``v`` is ``tau dx/dt``.
 
+Scale. A term whose strength is relative to the movement (the potential field's
+default lambda, :class:`dmpctl.core.coupling.avoidance.RelativeField`) has a method
+``for_primitive(prim) -> CouplingTerm``, which the stepper calls with the primitive
+it rolls out before it binds the term to tau.
+
 One run. For a single run numpy's per-call overhead dominates the cost of a
 field, so a term may also offer ``one_run(n_dims) -> OneRun | None``: the same
 formula for one 3-D state in plain Python floats (a run of fewer dimensions
@@ -41,9 +46,16 @@ class OneRun(Protocol):
     def __call__(self, y: Sequence[float], t: float) -> tuple[float, float, float]: ...
 
 
-def bind(terms: Iterable[CouplingTerm], tau: float) -> tuple[CouplingTerm, ...]:
-    """The terms of a rollout with time constant ``tau`` seconds (see the module docstring)."""
-    return tuple(term.bind(tau) if hasattr(term, "bind") else term for term in terms)
+def bind(terms: Iterable[CouplingTerm], tau: float, prim=None) -> tuple[CouplingTerm, ...]:
+    """The terms of a rollout of ``prim`` with time constant ``tau`` seconds (see the
+    module docstring): each term's ``for_primitive(prim)`` first, where it has one and
+    ``prim`` is given, then its ``bind(tau)``."""
+    out = []
+    for term in terms:
+        if prim is not None and hasattr(term, "for_primitive"):
+            term = term.for_primitive(prim)
+        out.append(term.bind(tau) if hasattr(term, "bind") else term)
+    return tuple(out)
 
 
 def total_coupling(terms, x: np.ndarray, v: np.ndarray, t: float) -> np.ndarray | float:

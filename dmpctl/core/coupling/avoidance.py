@@ -20,11 +20,9 @@ Limitations
 
 from __future__ import annotations
 
-import numpy as np
-
 from dmpctl.core.coupling.park import DEFAULT_BETA, DEFAULT_LAM, DynamicPotentialField
+from dmpctl.core.coupling.scale import movement_size, relative_lambda  # noqa: F401 (public here)
 from dmpctl.core.coupling.steering import DEFAULT_GAMMA, DEFAULT_STEER_BETA, SteeringAngle
-from dmpctl.core.primitive import RolloutRequest
 from dmpctl.errors import UsageError
 
 METHODS = ("park", "steering")
@@ -47,8 +45,13 @@ def avoidance(
     lam, beta, gamma : float, optional
         The method's parameters; None takes its default. ``lam`` belongs to ``park`` and
         ``gamma`` to ``steering``; giving the other method's parameter is a UsageError.
+        A given ``lam`` is absolute (units of length squared); without it the field's
+        lambda is ``DEFAULT_LAM`` relative to the movement's size, ``DEFAULT_LAM L^2``
+        (``DynamicPotentialField(relative=True)``, :func:`relative_lambda`), as on the
+        command line.
 
-    The term needs no timing: a stepper binds it to the rollout's duration.
+    The term needs no timing: a stepper binds it to the rollout's duration (and a
+    relative field to the primitive it rolls out).
     """
     if method not in METHODS:
         raise UsageError(f"unknown avoidance method {method!r} (known: {', '.join(METHODS)})")
@@ -56,24 +59,9 @@ def avoidance(
     if value is not None:
         raise UsageError(f"{name} is a parameter of the {other} method, not of {method}")
     if method == "park":
-        lam, beta = (DEFAULT_LAM if lam is None else lam), (DEFAULT_BETA if beta is None else beta)
+        beta = DEFAULT_BETA if beta is None else beta
+        if lam is None:  # relative to the movement's size, bound by the stepper
+            return DynamicPotentialField(obstacles, lam=DEFAULT_LAM, beta=beta, relative=True)
         return DynamicPotentialField(obstacles, lam=lam, beta=beta)
     gamma = DEFAULT_GAMMA if gamma is None else gamma
     return SteeringAngle(obstacles, gamma=gamma, beta=DEFAULT_STEER_BETA if beta is None else beta)
-
-
-def movement_size(prim) -> float:
-    """Bounding-box diagonal of a primitive's learned movement (its default rollout), or 1.
-
-    ``prim`` is any :class:`dmpctl.core.primitive.Primitive`; the size is that of its
-    path (the point coordinates). lambda of the potential field has units of length^2;
-    the command line and task files give it relative to this size, so that one default
-    suits centimetre strokes and metre reaches alike (see :func:`relative_lambda`).
-    """
-    x = prim.rollout(RolloutRequest()).path.x
-    return float(np.linalg.norm(np.ptp(x, axis=0))) or 1.0
-
-
-def relative_lambda(prim, lam: float | None = None) -> float:
-    """``lam * L^2`` with L = :func:`movement_size` (``lam`` defaults to DEFAULT_LAM)."""
-    return (DEFAULT_LAM if lam is None else lam) * movement_size(prim) ** 2

@@ -34,6 +34,7 @@ import numpy as np
 
 from dmpctl.core.coupling import OneRun
 from dmpctl.core.coupling.obstacles import Obstacles, as_obstacles, positive
+from dmpctl.core.coupling.scale import movement_size
 from dmpctl.core.defaults import DEFAULT_BETA, DEFAULT_LAM  # noqa: F401  (public here too)
 from dmpctl.errors import UsageError
 
@@ -59,6 +60,10 @@ class DynamicPotentialField:
         sets it (:meth:`bind`).
     eps : float
         Distances to the surface are clipped at eps (units of the positions).
+    relative : bool
+        ``lam`` is relative to the movement's size L (:mod:`.scale`): the field of a
+        rollout of a primitive uses ``lam L^2``, fixed when a stepper binds it to the
+        primitive (:meth:`for_primitive`); until then it cannot be evaluated.
 
     Notes
     -----
@@ -116,6 +121,7 @@ class DynamicPotentialField:
     beta: float = DEFAULT_BETA
     tau: float | None = None
     eps: float = DEFAULT_EPS
+    relative: bool = False
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "obstacles", as_obstacles(self.obstacles))
@@ -133,8 +139,22 @@ class DynamicPotentialField:
         """The field of a rollout with time constant ``tau`` seconds."""
         return replace(self, tau=tau)
 
+    def for_primitive(self, prim) -> DynamicPotentialField:
+        """The field of a rollout of ``prim``: a relative lambda becomes ``lam L^2``."""
+        if not self.relative:
+            return self
+        return replace(self, lam=self.lam * movement_size(prim) ** 2, relative=False)
+
+    def _check_absolute(self) -> None:
+        if self.relative:
+            raise UsageError(
+                "lam is relative to a movement's size: roll the field out with a "
+                "primitive (for_primitive) or give an absolute lam"
+            )
+
     def _terms(self, x, v, t):
         """Slabs a, vr (see :meth:`Obstacles.slabs`) and r, ||v||, w, p, all (k, R)."""
+        self._check_absolute()
         a, vr = self.obstacles.slabs(x, v, t, self.tau)
         r2 = a[0] * a[0]
         av = a[0] * vr[0]
@@ -212,6 +232,7 @@ class DynamicPotentialField:
         obstacles not headed for (``v.a >= 0``) are skipped, which adds the same zeros.
         """
         self.obstacles.check_dims(n_dims)
+        self._check_absolute()
         if self.obstacles.moving:
             return None
         rows = self.obstacles.rows3()

@@ -28,7 +28,8 @@ Every integration of this module is that step.
   :mod:`dmpctl.core.coupling`) plain Python floats, where numpy's per-call
   overhead would dominate: the same stages and the same arithmetic.
 
-Coupling terms are bound to the rollout's ``tau`` once (:func:`dmpctl.core.coupling.bind`).
+Coupling terms are bound to the primitive and the rollout's ``tau`` once
+(:func:`dmpctl.core.coupling.bind`).
 ``dmp`` is a discrete DMP (:class:`dmpctl.core.discrete.model.DMP`: ``K, D,
 alpha, system, forcing, kernels, weights, x0, goal, v0, tau, dt, names``).
 """
@@ -151,7 +152,7 @@ class DMPStepper:
         self.g_target = goal.copy()
         self.s = np.ones(self.n_runs)
         self.u = 0.0
-        self.couplings = bind(couplings, self.tau)
+        self.couplings = bind(couplings, self.tau, dmp)
         self.goal_alpha = None if goal_alpha is None else check_positive(goal_alpha, "goal_alpha")
         self.phase_stop = None if phase_stop is None else float(phase_stop)
         self._system = dmp.system
