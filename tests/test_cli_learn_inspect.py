@@ -37,6 +37,7 @@ def test_learn_each_and_inspect_list(tmp_path):
         "dims",
         "kernels",
         "duration",
+        "period",
         "rmse",
         "tags",
         "created",

@@ -50,15 +50,15 @@ def list_library(lib, as_json: bool) -> None:
             _fmt(s["n_dims"], "d"),
             _fmt(s["n_kernels"], "d"),
             _fmt(s["duration"], ".3f"),
+            _fmt(s.get("period"), ".3f"),  # a rhythmic primitive's, besides its duration
             _fmt(s["rmse"]),
             ",".join(s["tags"] or []),
             s["created"] or "-",
         ]
         for s in prims
     ]
-    click.echo(
-        _table(rows, ["name", "kind", "dims", "kernels", "duration", "rmse", "tags", "created"])
-    )
+    header = ["name", "kind", "dims", "kernels", "duration", "period", "rmse", "tags", "created"]
+    click.echo(_table(rows, header))
     if tasks:
         click.echo("")
         rows = [
@@ -174,6 +174,8 @@ def describe_primitive(lib, name: str) -> dict:
             info["weights_shape"] = list(value.shape)
             continue
         info[key] = value.tolist() if hasattr(value, "tolist") else value
+    # what the listing shows and the mapping may not hold (a rhythmic one's duration)
+    info.update({k: v for k, v in prim.listing().items() if k not in info})
     info.update({k: v for k, v in record.meta.items()})
     return info
 

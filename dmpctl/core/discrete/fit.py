@@ -79,21 +79,36 @@ def fit_samples(demo: Demo, formulation: str, K: float, D: float, alpha: float) 
     return FitSample(s, f, x0, g, xd[0].copy(), T, dt)
 
 
+#: The ijspeert formulation warns where a goal change moves the rollout more than this
+#: many times as far (max |x - x0| over |g - x0| in the demonstration).
+IJSPEERT_GAIN = 10.0
+
+
 def _warn_ijspeert(demo: Demo) -> None:
-    """The ijspeert forcing term is scaled by (g - x0): warn where that is ~0."""
+    """The ijspeert forcing term is scaled by (g - x0): warn where a goal change is amplified.
+
+    The demonstrated motion of a dimension is ``x0 + (g - x0) shape(t)``, so a goal moved
+    by dg moves the rollout by up to ``dg max|x - x0| / |g - x0|``: more than 10 times dg
+    is warned about (a dimension that ends where it started cannot be moved at all).
+    """
     delta = np.abs(demo.y[-1] - demo.y[0])
+    reach = np.abs(demo.y - demo.y[0]).max(axis=0)
     extent = np.ptp(demo.y, axis=0)
-    for name, dl, ex in zip(demo.names, delta, extent, strict=True):
-        if ex > 0 and dl < 0.01 * ex:
-            where = f"{demo.source}: " if demo.source else ""
-            warnings.warn(
-                f"{where}dimension {name!r}: start and goal nearly coincide "
-                f"(g - x0 = {dl:.3g}, {100 * dl / ex:.2g}% of its extent); the ijspeert forcing "
-                "term is scaled by g - x0, so this dimension cannot be reproduced or "
-                "generalized (use the pastor formulation)",
-                DmpctlWarning,
-                stacklevel=3,
-            )
+    for name, dl, far, ex in zip(demo.names, delta, reach, extent, strict=True):
+        if not (ex > 0 and far > IJSPEERT_GAIN * dl):
+            continue
+        if dl <= 1e-12 * ex:
+            effect = "so this dimension cannot be reproduced or generalized"
+        else:
+            effect = f"so a change of goal moves this dimension up to {far / dl:.3g} times as far"
+        where = f"{demo.source}: " if demo.source else ""
+        warnings.warn(
+            f"{where}dimension {name!r}: start and goal nearly coincide "
+            f"(g - x0 = {dl:.3g}, {100 * dl / ex:.3g}% of its extent); the ijspeert forcing "
+            f"term is scaled by g - x0, {effect} (use the pastor formulation)",
+            DmpctlWarning,
+            stacklevel=3,
+        )
 
 
 def learn(
