@@ -10,7 +10,7 @@ from dmpctl.core.demo import Demo
 from dmpctl.core.discrete.fit import learn
 from dmpctl.core.discrete.rollout import rollout
 from dmpctl.errors import DataError
-from dmpctl.tasks.blend import smoothstep
+from dmpctl.tasks.blend import correction
 from dmpctl.tasks.model import GoalSpec, Step, Task
 from dmpctl.tasks.sequence import compose
 
@@ -46,13 +46,28 @@ def fd_consistency(t, x, v):
     return np.abs(d - v[1:-1])
 
 
-def test_smoothstep_and_its_derivatives():
-    r = np.linspace(0, 1, 2001)
-    w, dw, ddw = smoothstep(r)
-    assert w[0] == 0 and w[-1] == 1 and dw[0] == dw[-1] == 0 and ddw[0] == ddw[-1] == 0
-    assert np.all(np.diff(w) >= 0)
-    np.testing.assert_allclose(np.gradient(w, r)[1:-1], dw[1:-1], atol=1e-5)
-    np.testing.assert_allclose(np.gradient(dw, r)[1:-1], ddw[1:-1], atol=5e-5)
+def test_the_hand_over_correction_and_its_derivatives():
+    da, dj = np.array([1.0, 0.0, -2.0]), np.array([0.0, 50.0, 10.0])
+    B, Bj, n = 0.2, np.array([0.2, 0.05, 0.1]), 4001
+    c = correction(da, dj, B, Bj, n)
+    t = np.linspace(0, B, n)
+    # c and c' vanish at both ends, c'' starts at -da; everything vanishes at B
+    np.testing.assert_allclose(c[:, 0], [[0, 0, 0], [0, 0, 0], -da], atol=1e-12)
+    np.testing.assert_allclose(c[:, -1], 0.0, atol=1e-12)
+    # the jerk at the start is -dj, and 0 at the end (c'' differentiated numerically)
+    jerk0 = (-3 * c[2, 0] + 4 * c[2, 1] - c[2, 2]) / (2 * (t[1] - t[0]))
+    np.testing.assert_allclose(jerk0, -dj, rtol=1e-3, atol=1e-3)
+    jerk_end = (3 * c[2, -1] - 4 * c[2, -2] + c[2, -3]) / (2 * (t[1] - t[0]))
+    assert np.abs(jerk_end).max() < 1e-5 * np.abs(np.diff(c[2], axis=0) / (t[1] - t[0])).max()
+    # c' and c'' are the derivatives of c
+    np.testing.assert_allclose(np.gradient(c[0], t, axis=0)[1:-1], c[1, 1:-1], atol=1e-6)
+    np.testing.assert_allclose(np.gradient(c[1], t, axis=0)[1:-1], c[2, 1:-1], atol=1e-4)
+    # the acceleration added: -da at the start, at most 0.72 |da| the other way, and for a
+    # jerk jump 0.0405 |dj| Bj
+    a_only = correction(np.array([1.0]), np.array([0.0]), B, np.array([B]), n)[2, :, 0]
+    assert a_only.min() == -1.0 and 0.71 < a_only.max() < 0.72
+    j_only = correction(np.array([0.0]), np.array([1.0]), B, np.array([0.1]), n)[2, :, 0]
+    assert 0.04 * 0.1 < np.abs(j_only).max() < 0.0405 * 0.1
 
 
 def test_each_step_starts_where_the_previous_ended(prims):

@@ -31,7 +31,7 @@ _EXPORTS = {
     "taskfile": "read_task_file parse_task",
     "sequence": "compose",
     "result": "Composition",
-    "blend": "smoothstep",
+    "blend": "correction",
     "segment": "segment_auto segment_at Segmentation",
     "store": "load_primitives load_stored_task save_task describe_task",
 }

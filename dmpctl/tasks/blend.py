@@ -1,22 +1,32 @@
-"""The hand-over between two steps of a task: at once, or cross-faded over a window.
+"""The hand-over between two steps of a task: at once, or smoothed over a window.
 
 States are stacked as ``(3, n, n_dims)``: position, velocity (per s), acceleration
 (per s^2) at n samples of step ``h``.
 
-Without blending the new step takes over at its first sample. With a window of
-``nb`` samples (``B = nb h`` seconds) the two rollouts are cross-faded with the
-quintic smoothstep ``w(r) = 10 r^3 - 15 r^4 + 6 r^5`` (w, w' and w'' are 0 at
-r = 0 and w = 1, w' = w'' = 0 at r = 1)::
+Both ways the new step's rollout starts from the previous step's state at the
+hand-over (position and velocity): its own transformation system moves on from
+there, with its own shape and timing. Without blending the acceleration jumps there
+by the difference of the two systems' accelerations, ``da = a_new(0) - a_old(0)``,
+and the jerk by ``dj``.
 
-    x = (1 - w) x_old + w x_new
-    v = (1 - w) v_old + w v_new + w' (x_new - x_old)
-    a = (1 - w) a_old + w a_new + 2 w' (v_new - v_old) + w'' (x_new - x_old)
+With a window of ``nb`` samples (``B = nb h`` seconds) those jumps are spread over
+the window: the written trajectory is the new rollout plus a correction ``c(t)``::
 
-so that the written v and a are the exact derivatives of the written x.
+    x = x_new + c,    v = v_new + c',    a = a_new + c''
 
-Orientation. The cross-fade ``p`` of two unit quaternions is not unit; it is
-renormalized, ``q = p / n`` with ``n = |p|``, and its derivatives follow from
-``q n = p``::
+``c`` is the degree-7 polynomial with ``c(0) = c'(0) = 0``, ``c''(0) = -da``,
+``c'''(0) = -dj`` and ``c = c' = c'' = c''' = 0`` at ``t = B`` (:func:`correction`),
+so position, velocity, acceleration and jerk are continuous at both ends of the
+window (the jerks are read from the samples, to O(h^2)) and the written v and a are
+the exact derivatives of the written x. The acceleration added is what the jumps
+give, not what the steps' distance gives: ``c''`` is ``-da`` at the hand-over and at
+most ``0.72 |da|`` the other way later in the window, plus ``0.04 |dj| B``. (A
+cross-fade of the two rollouts, ``(1 - w) x_old + w x_new``, adds
+``w'' (x_new - x_old) + 2 w' (v_new - v_old)`` instead: it compresses the new step's
+start into the window, which doubled the peak acceleration of the pouring example.)
+
+Orientation. ``p = q_new + c`` of a unit quaternion is not unit; it is renormalized,
+``q = p / n`` with ``n = |p|``, and its derivatives follow from ``q n = p``::
 
     n'  = q . p'                       q'  = (p' - q n') / n
     n'' = (|p'|^2 + p . p'' - n'^2) / n    q'' = (p'' - 2 q' n' - q n'') / n
@@ -27,6 +37,8 @@ renormalized, ``q = p / n`` with ``n = |p|``, and its derivatives follow from
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
+from math import factorial
 
 import numpy as np
 
@@ -40,39 +52,83 @@ class Jumps:
     acceleration: float
 
 
-def smoothstep(r: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Quintic smoothstep ``w(r)`` and its first two derivatives in r, for r in [0, 1]."""
-    r = np.clip(r, 0.0, 1.0)
-    w = r * r * r * (10.0 + r * (-15.0 + 6.0 * r))
-    dw = 30.0 * r * r * (1.0 - r) ** 2
-    ddw = 60.0 * r * (1.0 - r) * (1.0 - 2.0 * r)
-    return w, dw, ddw
-
-
 def jumps(*pairs: tuple[np.ndarray, np.ndarray]) -> Jumps:
     """The largest jumps between the states of each pair ``(a, b)``, each (3, n_dims)."""
     return Jumps(*(max(float(np.abs(a[k] - b[k]).max()) for a, b in pairs) for k in range(3)))
 
 
-def crossfade(old: np.ndarray, new: np.ndarray, h: float, quat: slice | None) -> np.ndarray:
-    """The cross-fade (3, nb + 1, n_dims) of ``old`` into ``new``, both (3, nb + 1, n_dims).
-
-    ``quat`` selects the four columns (w, x, y, z) of a unit quaternion, renormalized
-    after the cross-fade (module docstring); None if there is none.
-    """
-    nb = old.shape[1] - 1
-    B = nb * h
-    w, dw, ddw = smoothstep(np.arange(nb + 1) / nb)
-    w, dw, ddw = w[:, None], (dw / B)[:, None], (ddw / (B * B))[:, None]
-    (Xp, Vp, Ap), (Xn, Vn, An) = old, new
-    dx, dv = Xn - Xp, Vn - Vp
-    out = np.empty_like(new)
-    out[0] = (1.0 - w) * Xp + w * Xn
-    out[1] = (1.0 - w) * Vp + w * Vn + dw * dx
-    out[2] = (1.0 - w) * Ap + w * An + 2.0 * dw * dv + ddw * dx
-    if quat is not None:
-        out[:, :, quat] = renormalized(out[:, :, quat])
+@lru_cache(maxsize=1)
+def correction_basis() -> np.ndarray:
+    """Coefficients (2, 8) in r of the two degree-7 polynomials on [0, 1] that vanish with
+    their first three derivatives at r = 1, and at r = 0 but for ``P_a''(0) = 1`` (row 0)
+    and ``P_j'''(0) = 1`` (row 1)."""
+    M = np.zeros((8, 8))
+    for d in range(4):
+        M[d, d] = factorial(d)  # the d-th derivative at r = 0
+        M[4 + d] = [factorial(i) / factorial(i - d) if i >= d else 0.0 for i in range(8)]
+    rhs = np.zeros((8, 2))
+    rhs[2, 0] = rhs[3, 1] = 1.0
+    out = np.linalg.solve(M, rhs).T
+    out.setflags(write=False)
     return out
+
+
+def correction(da: np.ndarray, dj: np.ndarray, B: float, Bj: np.ndarray, n: int) -> np.ndarray:
+    """``c, c', c''`` (3, n, n_dims) at ``t = B k / (n - 1)``, k = 0 .. n - 1: what takes
+    an acceleration jump ``da`` out of a hand-over over the window ``[0, B]``, and a jerk
+    jump ``dj`` over ``[0, Bj]`` (``da``, ``dj``, ``Bj <= B``: (n_dims,); module docstring)."""
+    t = np.linspace(0.0, B, n)[:, None]
+    out = np.zeros((3, n, da.shape[0]))
+    rows = correction_basis()
+    # (polynomial, jump, window, the derivative it sets): c = jump span^order P(t / span)
+    parts = ((rows[0], -da, np.full_like(Bj, B), 2), (rows[1], -dj, Bj, 3))
+    for row, jump, span, order in parts:
+        r = np.minimum(t / span, 1.0)  # the polynomial is 0 with 3 derivatives at r = 1
+        poly = np.polynomial.Polynomial(row)
+        for k in range(3):  # d^k/dt^k = span^-k d^k/dr^k
+            out[k] += np.where(r < 1.0, poly.deriv(k)(r), 0.0) * (jump * span ** (order - k))
+    return out
+
+
+def jerk(a: np.ndarray, h: float) -> np.ndarray:
+    """The jerk at the first of the samples ``a`` (at least 3, n_dims) of step h, to O(h^2)."""
+    return (-3.0 * a[0] + 4.0 * a[1] - a[2]) / (2.0 * h)
+
+
+#: The windows a jerk jump may be taken out over, as fractions of the blend (and at least
+#: two samples). Jerk continuity costs acceleration (``max |c''| = 0.0405 |dj| Bj``), or
+#: saves it where the new step starts harder than the old one moves: per dimension the
+#: window with the smallest peak acceleration in the blend window is taken (the longest
+#: among equals).
+JERK_WINDOWS = (1.0, 0.5, 0.25, 0.125, 0.0)
+
+
+def smoothed(old: np.ndarray, new: np.ndarray, h: float, quat: slice | None) -> np.ndarray:
+    """The hand-over into ``new`` from ``old``, smoothed over the window (module docstring).
+
+    ``old``, ``new`` (3, nb + 1, n_dims), nb >= 2: the two rollouts from the hand-over
+    on; the result has the same shape. ``quat`` selects the four columns (w, x, y, z) of
+    a unit quaternion, renormalized after the correction; None if there is none.
+    """
+    nb = new.shape[1] - 1
+    B = nb * h
+    da = new[2, 0] - old[2, 0]
+    dj = jerk(new[2], h) - jerk(old[2], h)
+    best, top = None, None
+    for f in JERK_WINDOWS:
+        Bj = np.full_like(da, max(f * B, min(2 * h, B)))
+        out = new + correction(da, dj, B, Bj, nb + 1)
+        peak = np.abs(out[2]).max(axis=0)
+        if best is None:
+            best, top = out, peak
+            continue
+        better = peak < top * (1 - 1e-3)  # clearly better: a shorter window
+        best[:, :, better] = out[:, :, better]
+        top = np.where(better, peak, top)
+    best[:, 0] = old[:, 0]  # what the correction gives there, without the rounding
+    if quat is not None:
+        best[:, :, quat] = renormalized(best[:, :, quat])
+    return best
 
 
 def renormalized(p: np.ndarray) -> np.ndarray:

@@ -58,7 +58,7 @@ from dmpctl.core.caps import check_samples
 from dmpctl.core.primitive import Primitive, Rollout, RolloutRequest, State
 from dmpctl.core.trajectory import Trajectory
 from dmpctl.errors import DataError, UsageError
-from dmpctl.tasks.blend import crossfade, jumps
+from dmpctl.tasks.blend import jumps, smoothed
 from dmpctl.tasks.model import GoalSpec, Step, Task
 from dmpctl.tasks.result import Boundary, Composition, StepResult
 
@@ -337,14 +337,15 @@ def _hand_over(
     quat: slice | None,
     i: int,
 ) -> Boundary:
-    """Write step ``i``'s states ``new`` from sample ``lo`` on, cross-faded from ``old``
-    (the previous step's states from ``lo``); the boundary and its jumps."""
+    """Write step ``i``'s states ``new`` from sample ``lo`` on, smoothed from ``old``
+    (the previous step's states from ``lo``) over the blend window; the boundary and its
+    jumps."""
     m, nb = new.shape[1], lay.nb
     if nb == 0:
         out[:, lo : lo + m] = new
         j = jumps((new[:, 0], old[:, 0]))
     else:
-        mixed = crossfade(old, new[:, : nb + 1], lay.h, quat)
+        mixed = smoothed(old, new[:, : nb + 1], lay.h, quat)
         out[:, lo : lo + nb + 1] = mixed
         out[:, lo + nb + 1 : lo + m] = new[:, nb + 1 :]
         j = jumps((mixed[:, 0], old[:, 0]), (mixed[:, -1], new[:, nb]))  # both edges
