@@ -15,6 +15,7 @@ therefore computed, not searched::
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -106,7 +107,7 @@ class Envelope:
         return np.minimum(m, MAX_OVERSAMPLING).astype(int)
 
 
-def envelope(y: np.ndarray, axis: int = 0) -> Envelope:
+def envelope(y: np.ndarray, axis: int = 0, breaks: Sequence[int] = ()) -> Envelope:
     """Bounds of ``y`` (samples along ``axis`` at a uniform step h) between its samples.
 
     On the step from t_k to t_(k+1) the linear interpolant L of the samples is within
@@ -124,8 +125,31 @@ def envelope(y: np.ndarray, axis: int = 0) -> Envelope:
     over two steps, which a grid that resolves the signal guarantees: the evaluation grid
     is refined until the slack is small (:meth:`Envelope.oversampling`), so the bound then
     lies within :data:`PEAK_RTOL` of the continuous extreme.
+
+    ``breaks``: sample indices b where y may jump between samples b - 1 and b (a task's
+    hand-overs). Each piece between breaks is bounded on its own, and the piece before
+    a break up to the break's instant, its value there extrapolated from its last two
+    samples.
     """
     y = np.moveaxis(np.asarray(y, dtype=float), axis, -1)
+    n = y.shape[-1]
+    cuts = sorted({int(b) for b in breaks if 0 < int(b) < n})
+    if not cuts:
+        return _envelope(y)
+    pieces = []
+    for lo, hi in zip([0, *cuts], [*cuts, n], strict=True):
+        part = y[..., lo:hi]
+        if hi < n and part.shape[-1] >= 2:  # its own value at the break's instant
+            part = np.concatenate([part, 2.0 * part[..., -1:] - part[..., -2:-1]], axis=-1)
+        pieces.append(_envelope(part))
+    lower = np.min([p.lower for p in pieces], axis=0)
+    upper = np.max([p.upper for p in pieces], axis=0)
+    sampled = np.maximum(y.max(axis=-1), -y.min(axis=-1))
+    return Envelope(lower, upper, np.maximum(upper, -lower) - sampled)
+
+
+def _envelope(y: np.ndarray) -> Envelope:
+    """:func:`envelope` of samples along the last axis, without breaks."""
     n = y.shape[-1]
     if n < 3:
         hi, lo = y.max(axis=-1), y.min(axis=-1)

@@ -17,7 +17,7 @@ the window: the written trajectory is the new rollout plus a correction ``c(t)``
 ``c`` is the degree-7 polynomial with ``c(0) = c'(0) = 0``, ``c''(0) = -da``,
 ``c'''(0) = -dj`` and ``c = c' = c'' = c''' = 0`` at ``t = B`` (:func:`correction`),
 so position, velocity, acceleration and jerk are continuous at both ends of the
-window (the jerks are read from the samples, to O(h^2)) and the written v and a are
+window (the jerks are read from the samples, to O(h^3)) and the written v and a are
 the exact derivatives of the written x. The acceleration added is what the jumps
 give, not what the steps' distance gives: ``c''`` is ``-da`` at the hand-over and at
 most ``0.72 |da|`` the other way later in the window, plus ``0.04 |dj| B``. (A
@@ -91,32 +91,38 @@ def correction(da: np.ndarray, dj: np.ndarray, B: float, Bj: np.ndarray, n: int)
 
 
 def jerk(a: np.ndarray, h: float) -> np.ndarray:
-    """The jerk at the first of the samples ``a`` (at least 3, n_dims) of step h, to O(h^2)."""
-    return (-3.0 * a[0] + 4.0 * a[1] - a[2]) / (2.0 * h)
+    """The jerk at the first of the samples ``a`` (at least 4, n_dims) of step h, to O(h^3)."""
+    return (-11.0 * a[0] + 18.0 * a[1] - 9.0 * a[2] + 2.0 * a[3]) / (6.0 * h)
 
 
-#: The windows a jerk jump may be taken out over, as fractions of the blend (and at least
-#: two samples). Jerk continuity costs acceleration (``max |c''| = 0.0405 |dj| Bj``), or
-#: saves it where the new step starts harder than the old one moves: per dimension the
-#: window with the smallest peak acceleration in the blend window is taken (the longest
-#: among equals).
-JERK_WINDOWS = (1.0, 0.5, 0.25, 0.125, 0.0)
+#: The windows a jerk jump may be taken out over, as fractions of the blend. Jerk
+#: continuity costs acceleration (``max |c''| = 0.0405 |dj| Bj``), or saves it where the
+#: new step starts harder than the old one moves: per dimension the window with the
+#: smallest peak acceleration in the blend window is taken (the longest among equals).
+#: Fractions, not samples: the hand-over is the same on any grid.
+JERK_WINDOWS = (1.0, 0.5, 0.25, 0.125, 0.0625)
 
 
-def smoothed(old: np.ndarray, new: np.ndarray, h: float, quat: slice | None) -> np.ndarray:
+def smoothed(
+    old: np.ndarray, new: np.ndarray, h: float, quat: slice | None, new_jerk=None
+) -> np.ndarray:
     """The hand-over into ``new`` from ``old``, smoothed over the window (module docstring).
 
-    ``old``, ``new`` (3, nb + 1, n_dims), nb >= 2: the two rollouts from the hand-over
+    ``old``, ``new`` (3, nb + 1, n_dims), nb >= 1: the two rollouts from the hand-over
     on; the result has the same shape. ``quat`` selects the four columns (w, x, y, z) of
     a unit quaternion, renormalized after the correction; None if there is none.
+    ``new_jerk`` (n_dims,): the new rollout's jerk at its start (default: read from its
+    samples), which a new movement's start changes faster than an output grid resolves.
     """
     nb = new.shape[1] - 1
     B = nb * h
     da = new[2, 0] - old[2, 0]
-    dj = jerk(new[2], h) - jerk(old[2], h)
+    dj = np.zeros_like(da)  # a window of fewer than 3 steps takes out the acceleration only
+    if nb >= 3:
+        dj = (jerk(new[2], h) if new_jerk is None else new_jerk) - jerk(old[2], h)
     best, top = None, None
     for f in JERK_WINDOWS:
-        Bj = np.full_like(da, max(f * B, min(2 * h, B)))
+        Bj = np.full_like(da, f * B)
         out = new + correction(da, dj, B, Bj, nb + 1)
         peak = np.abs(out[2]).max(axis=0)
         if best is None:

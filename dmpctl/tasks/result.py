@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
+from dmpctl.core.batch import Envelope, envelope, max_oversampling
 from dmpctl.core.trajectory import Trajectory
 
 
@@ -94,6 +95,10 @@ class Composition:
     blend: float
     dt: float
     point_names: tuple[str, ...] = ()
+    #: the samples where each step's rollout starts (the acceleration may jump there)
+    starts: tuple[int, ...] = ()
+    #: the same task composed on a grid m times finer (for the peaks), or None
+    refined: Callable[[int], Composition] | None = field(default=None, repr=False, compare=False)
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -113,13 +118,31 @@ class Composition:
             "acceleration": max((x.jump_acc for x in b), default=0.0),
         }
 
+    def envelopes(self) -> tuple[Envelope, Envelope]:
+        """The envelopes of v and a (n_dims,) between the samples, each step's rollout on
+        its own up to the hand-over (:func:`dmpctl.core.batch.envelope`)."""
+        traj = self.trajectory
+        return envelope(traj.v, breaks=self.starts), envelope(traj.a, breaks=self.starts)
+
+    def continuous_peaks(self) -> tuple[np.ndarray, np.ndarray]:
+        """Peak |v| and |a| (n_dims,) of the continuous trajectory: the task composed
+        again on grids refined until the envelopes are within
+        :data:`~dmpctl.core.batch.PEAK_RTOL` of the samples (as a rollout's peaks)."""
+        ev, ea = self.envelopes()
+        m, cap = 1, max_oversampling(self.trajectory.n_steps)
+        while self.refined is not None and m < cap:
+            need = int(max(ev.oversampling(), ea.oversampling()))
+            if need <= 1:
+                break
+            m = min(m * need, cap)
+            ev, ea = self.refined(m).envelopes()
+        return ev.peak, ea.peak
+
     def summary(self, name: str | None = None) -> dict[str, Any]:
         """A JSON-ready summary (like ``dmpctl rollout --json``, plus steps and boundaries).
 
         ``goal`` and ``final_error`` are the last step's (None after a rhythmic one).
         """
-        from dmpctl.core.batch import peak
-
         traj, names, points = self.trajectory, self.names, self.points
         last = self.steps[-1]
         goal = final = None
@@ -127,6 +150,7 @@ class Composition:
             end = traj.x[-1, [names.index(p) for p in points]]
             goal = dict(zip(points, last.goal.tolist(), strict=True))
             final = float(np.abs(end - last.goal).max())
+        pv, pa = self.continuous_peaks()
         return {
             "task": name,
             "duration": float(traj.t[-1]),
@@ -137,8 +161,8 @@ class Composition:
             "end": dict(zip(names, traj.x[-1].tolist(), strict=True)),
             "goal": goal,
             "final_error": final,
-            "peak_vel": dict(zip(names, peak(np.abs(traj.v)).tolist(), strict=True)),
-            "peak_acc": dict(zip(names, peak(np.abs(traj.a)).tolist(), strict=True)),
+            "peak_vel": dict(zip(names, pv.tolist(), strict=True)),
+            "peak_acc": dict(zip(names, pa.tolist(), strict=True)),
             "steps": [s.to_json(names, points) for s in self.steps],
             "boundaries": [b.to_json() for b in self.boundaries],
             "max_jump": self.max_jumps(),

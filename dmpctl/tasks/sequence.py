@@ -58,7 +58,7 @@ from dmpctl.core.caps import check_samples
 from dmpctl.core.primitive import Primitive, Rollout, RolloutRequest, State
 from dmpctl.core.trajectory import Trajectory
 from dmpctl.errors import DataError, UsageError
-from dmpctl.tasks.blend import jumps, smoothed
+from dmpctl.tasks.blend import jerk, jumps, smoothed
 from dmpctl.tasks.model import GoalSpec, Step, Task
 from dmpctl.tasks.result import Boundary, Composition, StepResult
 
@@ -135,12 +135,25 @@ class _Layout:
     last: tuple[int, ...]
     nb: int
 
+    def refined(self, m: int) -> _Layout:
+        """The same layout on a grid ``m`` times finer (the same hand-over instants)."""
+        if m == 1:
+            return self
+        return _Layout(
+            self.h / m,
+            (self.n - 1) * m + 1,
+            tuple(k * m for k in self.first),
+            tuple(k * m for k in self.last),
+            self.nb * m,
+        )
+
 
 def compose(
     task: Task,
     prims: Mapping[str, Primitive],
     *,
     couplings: CouplingFactory | None = None,
+    oversampling: int = 1,
 ) -> Composition:
     """Roll ``task`` out with the primitives ``prims`` (name -> primitive) into one trajectory.
 
@@ -153,6 +166,10 @@ def compose(
         ``couplings(step, point_names, where) -> terms`` for steps with obstacles (the
         terms are added to the transformation system, :mod:`dmpctl.core.coupling`).
         Default: :func:`obstacle_couplings`.
+    oversampling : int
+        Sample the task on a grid this many times finer than ``dt`` (the same layout:
+        hand-overs, holds and blends at the same instants). The composition's peaks
+        (:meth:`Composition.continuous_peaks`) compose it again so.
 
     Returns
     -------
@@ -169,7 +186,7 @@ def compose(
     task = task.resolved(names, points)
     plans = [_plan(task, i, prims, couplings) for i in range(len(task.steps))]
     dt = task.dt if task.dt is not None else min(p.prim.dt for p in plans)
-    lay = _layout(task, [p.duration for p in plans], dt)
+    lay = _layout(task, [p.duration for p in plans], dt).refined(oversampling)
     cols = [names.index(p) for p in points]
     out = np.empty((3, lay.n, len(names)))
     results: list[StepResult] = []
@@ -187,7 +204,8 @@ def compose(
             r = plan.prim.rollout(replace(plan.request, state=state, goal=goal, grid=grid))
         quat = r.orientation_columns
         seg = np.stack([r.traj.x, r.traj.v, r.traj.a])
-        if prev is not None and quat is not None and np.dot(seg[0, 0, quat], state.x[quat]) < 0:
+        flip = prev is not None and quat is not None and np.dot(seg[0, 0, quat], state.x[quat]) < 0
+        if flip:
             seg[:, :, quat] *= -1.0  # the same orientations, on the hand-over's sign
         if prev is None:
             out[:, :lo] = 0.0
@@ -196,7 +214,12 @@ def compose(
         else:
             j0 = lo - lay.first[i - 1]
             old = prev[2][:, j0 : j0 + lay.nb + 1]
-            bounds.append(_hand_over(out, lo, old, seg, lay, quat, i))
+            start_jerk = None
+            if lay.nb:
+                start_jerk = _start_jerk(plan, replace(plan.request, state=state, goal=goal), lay)
+                if flip:
+                    start_jerk[quat] *= -1.0
+            bounds.append(_hand_over(out, lo, old, seg, lay, quat, i, start_jerk))
         hand = (lay.first[i + 1] if i + 1 < len(plans) else lay.n - 1) - lo
         results.append(_result(step, i, plan, r, lo, hand, lay.h))
         prev = (plan.prim, Trajectory(grid, seg[0], seg[1], seg[2], names), seg)
@@ -206,7 +229,13 @@ def compose(
         for s, r in zip(task.steps, results, strict=True)
     ]
     nb_time = float(lay.nb * lay.h)
-    return Composition(traj, tuple(results), tuple(bounds), nb_time, float(lay.h), points)
+
+    def refined(m: int) -> Composition:
+        return compose(task, prims, couplings=couplings, oversampling=oversampling * m)
+
+    return Composition(
+        traj, tuple(results), tuple(bounds), nb_time, float(lay.h), points, lay.first, refined
+    )
 
 
 @contextmanager
@@ -328,6 +357,14 @@ def _goal(step: Step, prim: Primitive, x0: np.ndarray | None) -> np.ndarray | No
     return x0 + np.nan_to_num(values, nan=0.0)
 
 
+def _start_jerk(plan: _Plan, request: RolloutRequest, lay: _Layout) -> np.ndarray:
+    """The jerk (n_dims,) of a step's rollout at its start, from a rollout of its first
+    ``3 delta`` seconds (``delta`` a thousandth of the blend): the same on any grid."""
+    delta = 1e-3 * lay.nb * lay.h
+    a = plan.prim.rollout(replace(request, grid=np.arange(4) * delta)).traj.a
+    return jerk(a, delta)
+
+
 def _hand_over(
     out: np.ndarray,
     lo: int,
@@ -336,6 +373,7 @@ def _hand_over(
     lay: _Layout,
     quat: slice | None,
     i: int,
+    start_jerk: np.ndarray | None = None,
 ) -> Boundary:
     """Write step ``i``'s states ``new`` from sample ``lo`` on, smoothed from ``old``
     (the previous step's states from ``lo``) over the blend window; the boundary and its
@@ -345,7 +383,7 @@ def _hand_over(
         out[:, lo : lo + m] = new
         j = jumps((new[:, 0], old[:, 0]))
     else:
-        mixed = smoothed(old, new[:, : nb + 1], lay.h, quat)
+        mixed = smoothed(old, new[:, : nb + 1], lay.h, quat, start_jerk)
         out[:, lo : lo + nb + 1] = mixed
         out[:, lo + nb + 1 : lo + m] = new[:, nb + 1 :]
         j = jumps((mixed[:, 0], old[:, 0]), (mixed[:, -1], new[:, nb]))  # both edges
