@@ -80,8 +80,8 @@ def compose(task, output, rrd, demo_path, save_name, replace, tags, as_json, lib
     TASK is a task file (TOML, - for stdin) or the name of a task stored in the
     library (with --save, or by learn --segment). Each step starts from the
     state (position and velocity) where the previous one handed over; with
-    [task] blend = B the steps are cross-faded over B seconds, so velocity and
-    acceleration are continuous too. Without -o, --rrd, --json or --save the
+    [task] blend = B the hand-over's acceleration and jerk jumps are spread over
+    B seconds, so acceleration and jerk are continuous too. Without -o, --rrd, --json or --save the
     trajectory goes to stdout as CSV (t, then <dim>, <dim>_vel, <dim>_acc).
     --json prints a summary with the largest jumps at each hand-over.
 

@@ -16,7 +16,7 @@ Entry points (imported lazily, so ``import dmpctl.tasks`` costs nothing)::
 
 Modules: :mod:`~dmpctl.tasks.model` (``Task``, ``Step``, ``GoalSpec``, records),
 :mod:`~dmpctl.tasks.taskfile` (TOML), :mod:`~dmpctl.tasks.sequence` (``compose``),
-:mod:`~dmpctl.tasks.blend` (hand-over and cross-fade), :mod:`~dmpctl.tasks.result`
+:mod:`~dmpctl.tasks.blend` (hand-over and blending), :mod:`~dmpctl.tasks.result`
 (``Composition``), :mod:`~dmpctl.tasks.segment`, :mod:`~dmpctl.tasks.store` (the library).
 The task file format and the record layout are in ``docs/compose.md``.
 """

@@ -175,7 +175,7 @@ class Task:
     name : str, optional
         A label (the task file's ``[task] name``; a stored task is named by its entry).
     blend : float
-        Seconds during which consecutive steps are cross-faded (0: hand over at once).
+        Seconds over which a hand-over's acceleration and jerk jumps are spread (0: none).
     dt : float, optional
         Output time step; default the smallest learned dt of the steps' primitives.
     start : GoalSpec, optional

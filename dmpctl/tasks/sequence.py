@@ -35,9 +35,9 @@ Hand-over, per kind (the kinds implement it; nothing here asks which kind a step
 
 Without blending, sample ``t_k`` belongs to the new step: position and velocity
 are continuous, the acceleration jumps by the difference of the two systems'
-accelerations. With ``blend = B > 0`` the two rollouts are cross-faded over
-``[t_k, t_k + B]`` (:mod:`dmpctl.tasks.blend`: position, velocity and
-acceleration continuous; a pose's quaternion renormalized). The jumps reported
+accelerations. With ``blend = B > 0`` those jumps (and the jerk's) are spread
+over ``[t_k, t_k + B]`` (:mod:`dmpctl.tasks.blend`: position, velocity,
+acceleration and jerk continuous; a pose's quaternion renormalized). The jumps reported
 per boundary are measured between the one-sided states at the hand-over (and,
 with blending, at both edges of the window).
 

@@ -4,7 +4,7 @@ The schema (``docs/compose.md``)::
 
     [task]                      # optional
     name = "pour_new_cup"       # a label
-    blend = 0.1                 # seconds of cross-fade between consecutive steps (0)
+    blend = 0.1                 # seconds of blending at each hand-over (0)
     dt = 0.01                   # output step (default: the primitives' smallest dt)
     start = [0.0, -0.785, ...]  # or {panda_joint1 = 0.1}; default: the learned start
                                 # (the first primitive's columns: a pose x, y, z, qw, qx, qy, qz)
