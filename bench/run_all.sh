@@ -13,3 +13,5 @@ $PY bench/bench_kinds.py
 $PY bench/bench_obstacles.py
 $PY bench/bench_placement.py
 $PY bench/bench_parallel.py
+$PY bench/bench_limits.py | $PY bench/section.py limits "Limits in continuous time (issue 17)" "$PY bench/bench_limits.py"
+$PY bench/bench_compose.py | $PY bench/section.py compose "Tasks: hand-overs and blending (issue 17)" "$PY bench/bench_compose.py"

@@ -135,7 +135,8 @@ def test_rollout_limits_exit_code_and_fit(built_library):
     )
     assert r.exit_code == 0
     s = json.loads(r.stdout)
-    assert s["within_limits"] and s["duration"] == pytest.approx(2 * base["duration"], rel=2e-3)
+    # twice as slow, and FIT_MARGIN (2e-3) more
+    assert s["within_limits"] and s["duration"] == pytest.approx(2 * base["duration"], rel=5e-3)
 
 
 def test_generalize_goal_grid_summary(built_library):

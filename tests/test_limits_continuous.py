@@ -126,6 +126,7 @@ def test_hold_after_fitting_and_bad_holds():
     held = np.array(list(csv.reader(io.StringIO(r.stdout)))[1:], dtype=float)
     dt = fitted[1, 0]  # the hold is rounded to the grid
     assert held[-1, 0] == pytest.approx(fitted[-1, 0] + 1.0, abs=0.5 * dt)
-    assert np.array_equal(held[: fitted.shape[0]], fitted)  # the same movement, then the hold
+    # the same movement (to rounding: the exact rollout sums in blocks), then the hold
+    np.testing.assert_allclose(held[: fitted.shape[0]], fitted, rtol=0, atol=1e-9)
     r = run("rollout", "--library", SHIPPED, "arm_reach", "--hold", -1)
     assert r.exit_code == 2 and r.stderr == "Error: --hold must be zero or positive, got -1.0\n"

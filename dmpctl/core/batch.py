@@ -66,7 +66,7 @@ class Limits:
 
 #: A peak is evaluated on a grid fine enough that its bound lies at most this fraction
 #: above the largest sample (:meth:`Envelope.oversampling`).
-PEAK_RTOL = 1e-3
+PEAK_RTOL = 2e-3
 
 #: The finest evaluation grid is the output grid divided by this.
 MAX_OVERSAMPLING = 64
@@ -131,41 +131,81 @@ def envelope(y: np.ndarray, axis: int = 0, breaks: Sequence[int] = ()) -> Envelo
     a break up to the break's instant, its value there extrapolated from its last two
     samples.
     """
-    y = np.moveaxis(np.asarray(y, dtype=float), axis, -1)
-    n = y.shape[-1]
+    y = np.asarray(y, dtype=float)
+    axis = axis % y.ndim
+    n = y.shape[axis]
     cuts = sorted({int(b) for b in breaks if 0 < int(b) < n})
     if not cuts:
-        return _envelope(y)
+        return _envelope(y, axis)
     pieces = []
     for lo, hi in zip([0, *cuts], [*cuts, n], strict=True):
-        part = y[..., lo:hi]
-        if hi < n and part.shape[-1] >= 2:  # its own value at the break's instant
-            part = np.concatenate([part, 2.0 * part[..., -1:] - part[..., -2:-1]], axis=-1)
-        pieces.append(_envelope(part))
+        part = _along(y, axis, lo, hi)
+        if hi < n and hi - lo >= 2:  # its own value at the break's instant
+            last, before = _along(y, axis, hi - 1, hi), _along(y, axis, hi - 2, hi - 1)
+            part = np.concatenate([part, 2.0 * last - before], axis=axis)
+        pieces.append(_envelope(part, axis))
     lower = np.min([p.lower for p in pieces], axis=0)
     upper = np.max([p.upper for p in pieces], axis=0)
-    sampled = np.maximum(y.max(axis=-1), -y.min(axis=-1))
+    sampled = np.maximum(y.max(axis=axis), -y.min(axis=axis))
     return Envelope(lower, upper, np.maximum(upper, -lower) - sampled)
 
 
-def _envelope(y: np.ndarray) -> Envelope:
-    """:func:`envelope` of samples along the last axis, without breaks."""
+def _along(y: np.ndarray, axis: int, lo: int | None, hi: int | None) -> np.ndarray:
+    """``y[lo:hi]`` along ``axis`` (a view)."""
+    index = [slice(None)] * y.ndim
+    index[axis] = slice(lo, hi)
+    return y[tuple(index)]
+
+
+def _envelope(y: np.ndarray, axis: int) -> Envelope:
+    """:func:`envelope` of samples along ``axis``, without breaks."""
+    # along the last axis of a contiguous copy: reductions along another are slow
+    return _envelope_last(np.ascontiguousarray(np.moveaxis(y, axis, -1)))
+
+
+def _envelope_last(y: np.ndarray) -> Envelope:
+    """:func:`envelope` along the last axis of a C-contiguous ``y``."""
     n = y.shape[-1]
+    hi, lo = y.max(axis=-1), y.min(axis=-1)
+    sampled = np.maximum(hi, -lo)
     if n < 3:
-        hi, lo = y.max(axis=-1), y.min(axis=-1)
         return Envelope(lo, hi, np.zeros_like(hi))
-    d2 = np.abs(y[..., :-2] - 2.0 * y[..., 1:-1] + y[..., 2:])  # nodes 1 .. n-2
-    # nodes 0 .. n-1 (the end nodes take their neighbour's), padded by one on each side
-    d = np.concatenate([d2[..., :1], d2[..., :1], d2, d2[..., -1:], d2[..., -1:]], axis=-1)
-    c = np.maximum(d[..., : n - 1], d[..., 1:n])
-    c = np.maximum(c, np.maximum(d[..., 2 : n + 1], d[..., 3:]))
-    c *= 0.25  # 2 / 8
-    hi = np.maximum(y[..., :-1], y[..., 1:]) + c
-    lo = np.minimum(y[..., :-1], y[..., 1:]) - c
-    sampled = np.maximum(y.max(axis=-1), -y.min(axis=-1))
-    upper, lower = hi.max(axis=-1), lo.min(axis=-1)
-    slack = np.maximum(upper, -lower) - sampled
-    return Envelope(lower, upper, slack)
+    # |second differences| at nodes 1 .. n-2
+    d2 = y[..., :-2] - y[..., 1:-1]
+    d2 -= y[..., 1:-1]
+    d2 += y[..., 2:]
+    np.abs(d2, out=d2)
+    # The whole series' largest curvature term bounds every step's: where it is small
+    # already (the usual case on a fine grid) that bound is the answer; the others are
+    # bounded step by step.
+    c_all = 0.25 * d2.max(axis=-1)
+    upper, lower = hi + c_all, lo - c_all
+    rows = np.flatnonzero(~(c_all <= PEAK_RTOL * sampled))
+    if rows.size:
+        y2, d = y.reshape(-1, n)[rows], d2.reshape(-1, n - 2)[rows]
+        up, lw = upper.reshape(-1), lower.reshape(-1)
+        up[rows] = _steps_bound(np.maximum(y2[:, :-1], y2[:, 1:]), d, hi.reshape(-1)[rows])
+        lw[rows] = -_steps_bound(-np.minimum(y2[:, :-1], y2[:, 1:]), d, -lo.reshape(-1)[rows])
+    return Envelope(lower, upper, np.maximum(upper, -lower) - sampled)
+
+
+def _steps_bound(top: np.ndarray, d: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """``max_k (top_k + c_k)`` per row: ``top`` (rows, n - 1) the larger sample of each
+    step, ``d`` (rows, n - 2) the |second differences| at nodes 1 .. n-2, ``hi`` (rows,)
+    the largest sample, ``c_k`` a quarter of the largest |second difference| of the four
+    nodes k-1 .. k+2 (the end nodes taking their neighbour's).
+
+    Only steps with ``top_k >= hi - max c`` can exceed ``hi``; the others are skipped.
+    """
+    c_max = 0.25 * d.max(axis=1)
+    r, k = np.nonzero(top >= (hi - c_max)[:, None])
+    last = d.shape[1] - 1
+    c = d[r, np.clip(k - 2, 0, last)]
+    for off in (-1, 0, 1):
+        np.maximum(c, d[r, np.clip(k + off, 0, last)], out=c)
+    out = hi.copy()
+    np.maximum.at(out, r, top[r, k] + 0.25 * c)
+    return out
 
 
 def max_oversampling(n_steps: int) -> int:

@@ -23,12 +23,13 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from dmpctl.core.batch import Envelope, Limits, envelope, max_oversampling
+from dmpctl.core.batch import PEAK_RTOL, Envelope, Limits, envelope, max_oversampling
 from dmpctl.core.primitive import BatchRollout, Primitive, Rollout, RolloutRequest
 
-#: Fitting to limits stretches 0.1% more than computed, so that the limits hold on
-#: any output grid, not just on the samples the peaks were taken from.
-FIT_MARGIN = 1e-3
+#: Fitting to limits stretches this much more than computed: the peaks of the stretched
+#: rollout, measured again, may lie up to PEAK_RTOL higher relative to the continuous
+#: ones than those it was stretched by (velocities scale with 1 / k).
+FIT_MARGIN = PEAK_RTOL
 
 
 def _per_point(prim: Primitive, values) -> dict[str, float]:

@@ -52,20 +52,23 @@ def batch_peaks(dmp, request, chunk: int = 64) -> dict | None:
 
 
 def _peaks(resp, starts: np.ndarray, goals: np.ndarray, v0: np.ndarray, chunk: int) -> dict:
+    """Time is the last axis here (runs, dims, steps), so that the envelopes' passes and
+    reductions run along contiguous memory; the sums are those of ``rollout_batch``."""
     R, d = goals.shape
     final = np.empty(R)
     bounds = {k: [np.empty((R, d)) for _ in range(3)] for k in (1, 2)}  # lower, upper, slack
     one_start = bool((starts == starts[0]).all())
-    shared = [resp.constant(k, starts[0], v0) for k in (1, 2)] if one_start else None
-    buf = np.empty((min(chunk, R), resp.goal.shape[1], d))
+    goal_t = {k: np.ascontiguousarray(resp.goal[k].T) for k in (1, 2)}  # (d, n)
+    shared = {k: np.ascontiguousarray(resp.constant(k, starts[0], v0).T) for k in (1, 2)}
+    buf = np.empty((min(chunk, R), d, resp.goal.shape[1]))
     for lo in range(0, R, chunk):
         sel = slice(lo, min(R, lo + chunk))
-        g, x0 = goals[sel][:, None, :], starts[sel][:, None, :]
+        g, x0 = goals[sel][:, :, None], starts[sel][:, None, :]
         b = buf[: g.shape[0]]
         for k in (1, 2):
-            np.multiply(g, resp.goal[k], out=b)
-            b += shared[k - 1] if one_start else resp.constant(k, x0, v0)
-            e = envelope(b, axis=1)
+            np.multiply(g, goal_t[k], out=b)
+            b += shared[k] if one_start else np.swapaxes(resp.constant(k, x0, v0), 1, 2)
+            e = envelope(b, axis=2)
             for whole, part in zip(bounds[k], (e.lower, e.upper, e.slack), strict=True):
                 whole[sel] = part
         x_end = goals[sel] * resp.goal[0, -1]
