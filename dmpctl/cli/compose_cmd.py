@@ -8,13 +8,12 @@ import click
 
 from dmpctl.cli.options import (
     echo_json,
-    json_option,
-    library_option,
     name_completer,
     open_library,
     trajectory_output_options,
 )
-from dmpctl.cli.outputs import guard_outputs
+from dmpctl.cli.robot_options import robot_trajectory_outputs
+from dmpctl.cli.ros_options import ros_output_options
 
 TASKS = {"namespace": "tasks"}
 
@@ -64,17 +63,25 @@ def _file_source(path: str) -> dict:
 @click.command("compose")
 @click.argument("task", shell_complete=name_completer("tasks", files=True))
 @trajectory_output_options
+@ros_output_options
 @click.option("--save", "save_name", metavar="NAME", help="Store the task in the library as NAME.")
 @click.option("--replace", is_flag=True, help="With --save: overwrite a stored task of that name.")
 @click.option("--tag", "tags", multiple=True, help="With --save: tag to store (repeatable).")
-@json_option
-@library_option
-@guard_outputs(
-    {"output": "-o", "rrd": "--rrd"},
-    flags={"as_json": "--json"},
-    inputs={"task": "the task file", "demo_path": "the --demo file"},
-)
-def compose(task, output, rrd, demo_path, save_name, replace, tags, as_json, library_path):
+@robot_trajectory_outputs(task="the task file")
+def compose(
+    task,
+    output,
+    rrd,
+    demo_path,
+    ros_args,
+    save_name,
+    replace,
+    tags,
+    as_json,
+    library_path,
+    robot_args,
+    ee_csv,
+):
     """Roll a task out into one continuous trajectory.
 
     TASK is a task file (TOML, - for stdin) or the name of a task stored in the
@@ -90,6 +97,14 @@ def compose(task, output, rrd, demo_path, save_name, replace, tags, as_json, lib
       dmpctl compose examples/pour_new_cup.toml -o pour.csv --json
       dmpctl compose examples/pour_new_cup.toml --save pour_new_cup
       dmpctl compose pour --rrd pour.rrd --demo sample_data/pour.csv
+      dmpctl compose pour -o pour.mcap --message joint-trajectory --stamp now
+      dmpctl compose pour --robot panda --json --rrd pour.rrd
+
+    \b
+    With a robot (--robot, or the one stored with the first step's
+    primitive) the composed trajectory is checked against its joints'
+    position and velocity limits (and --acc-limits); a broken one exits
+    with 3. --json then gives the end effector's final pose and path length.
     """
     from dmpctl.catalog import created_timestamp
     from dmpctl.cli.outputs import load_demo, output_kind
@@ -97,7 +112,8 @@ def compose(task, output, rrd, demo_path, save_name, replace, tags, as_json, lib
     from dmpctl.tasks.sequence import compose as run_task
     from dmpctl.tasks.store import save_task, task_meta
 
-    kind = output_kind(output, ("csv", "mcap"))
+    kind = output_kind(output, ("csv", "mcap", "yaml"))
+    ros = ros_args.for_output(kind)
     lib = open_library(library_path)
     if save_name is not None and not replace and lib.exists(check_name(save_name), **TASKS):
         from dmpctl.storage import EntryExistsError
@@ -109,18 +125,16 @@ def compose(task, output, rrd, demo_path, save_name, replace, tags, as_json, lib
     result = run_task(spec, prims)
     traj = result.trajectory
     summary = result.summary(save_name or label)
+    first = spec.steps[0].primitive if lib.exists(spec.steps[0].primitive) else None
+    arm = robot_args.arm(library_path, first, result.names, ee_csv)
+    if arm is not None:
+        from dmpctl.core.batch import Limits
+
+        summary.update(arm.judged(traj, arm.limits(Limits.from_values(len(result.names)))))
     if kind is None and not rrd and not as_json and save_name is None:
         kind, output = "csv", "-"
-    if kind == "csv":
-        from dmpctl.io.trajcsv import write_trajectory_csv
-        from dmpctl.io.writers import atomic_output
-
-        with atomic_output(output) as fh:
-            write_trajectory_csv(fh, traj)
-    elif kind == "mcap":
-        from dmpctl.io.writers import write_joint_state_mcap
-
-        write_joint_state_mcap(output, traj.t, traj.x, traj.v, names)
+    if kind is not None:
+        _write(kind, output, result, ros, lib, spec)
     if rrd:
         from dmpctl.viz.rerun_log import write_rrd
 
@@ -132,7 +146,13 @@ def compose(task, output, rrd, demo_path, save_name, replace, tags, as_json, lib
 
             o = np.array(obstacles)
             kw = {"obstacles": o[:, :-1], "obstacle_radii": o[:, -1]}
+        if arm is not None:
+            kw["robot"] = (arm, [traj])
         write_rrd(rrd, [traj], demo=demo, labels=[save_name or label], **kw)
+    if ee_csv:
+        from dmpctl.robot.outputs import write_ee_csv
+
+        write_ee_csv(ee_csv, arm, traj.t, traj.x)
     if save_name is not None:
         meta = task_meta(created=created_timestamp(), source=source, tags=tags)
         save_task(
@@ -158,6 +178,28 @@ def compose(task, output, rrd, demo_path, save_name, replace, tags, as_json, lib
             f"acceleration {jumps['acceleration']:.3g}",
             err=True,
         )
+    if not summary.get("within_limits", True):
+        from dmpctl.errors import LimitsExceeded
+        from dmpctl.jobs.breaks import describe
+
+        breaks = describe(summary["limits_broken"])
+        raise LimitsExceeded(f"{label}: the task breaks a limit ({breaks})")
+
+
+def _write(kind: str, output: str, result, ros, lib, spec) -> None:
+    """The composed trajectory to ``output``; the first step's recording gives the defaults."""
+    from dmpctl.catalog import recorded_origin
+    from dmpctl.cli.outputs import write_trajectory
+    from dmpctl.core.primitive import Rollout
+    from dmpctl.errors import UsageError
+
+    trajectory = kind == "yaml" or ros.message == "joint-trajectory"
+    if trajectory and result.points != result.names:
+        raise UsageError("a pose task's trajectory is not a joint trajectory: write it as .csv")
+    origin = (None, None)
+    if ros.needs_origin(kind):
+        origin = recorded_origin(lib.get(spec.steps[0].primitive).meta)
+    write_trajectory(kind, output, Rollout(result.trajectory, result.trajectory), ros, origin)
 
 
 COMMANDS = [compose]

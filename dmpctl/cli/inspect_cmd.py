@@ -177,6 +177,10 @@ def describe_primitive(lib, name: str) -> dict:
     # what the listing shows and the mapping may not hold (a rhythmic one's duration)
     info.update({k: v for k, v in prim.listing().items() if k not in info})
     info.update({k: v for k, v in record.meta.items()})
+    if isinstance(info.get("robot"), dict):  # the URDF text is for export, not for listing
+        from dmpctl.robot.store import listed
+
+        info["robot"] = listed(info["robot"])
     return info
 
 

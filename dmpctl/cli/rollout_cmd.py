@@ -7,15 +7,14 @@ import click
 from dmpctl.cli.options import (
     complete_primitives,
     echo_json,
-    json_option,
-    library_option,
     limit_options,
     load_primitive,
     obstacle_options,
     trajectory_output_options,
 )
-from dmpctl.cli.outputs import guard_outputs
+from dmpctl.cli.robot_options import robot_trajectory_outputs
 from dmpctl.cli.rollout_options import pop_kind_values, request_from, request_options
+from dmpctl.cli.ros_options import ros_output_options
 from dmpctl.errors import LimitsExceeded
 
 
@@ -30,22 +29,20 @@ from dmpctl.errors import LimitsExceeded
     help="Go on for S seconds after the movement's duration (at rest at the goal).",
 )
 @trajectory_output_options
+@ros_output_options
 @obstacle_options
 @limit_options
-@json_option
-@library_option
-@guard_outputs(
-    {"output": "-o", "rrd": "--rrd"},
-    flags={"as_json": "--json"},
-    inputs={"demo_path": "the --demo file", "obstacle_args.path": "the --obstacles file"},
-)
+@robot_trajectory_outputs(**{"obstacle_args.path": "the --obstacles file"})
 def rollout(
     name,
     output,
     rrd,
     demo_path,
+    ros_args,
     obstacle_args,
     limit_args,
+    robot_args,
+    ee_csv,
     as_json,
     library_path,
     hold,
@@ -55,7 +52,7 @@ def rollout(
 
     Without -o, --rrd or --json the trajectory goes to stdout as CSV (columns
     t, then <dim>, <dim>_vel, <dim>_acc per dimension). Exit code 3: the
-    rollout broke a --max-vel/--max-acc limit.
+    rollout broke a --max-vel/--max-acc limit (or a limit of its robot).
 
     \b
     Rhythmic primitives take --cycles or --duration, --amplitude, --anchor
@@ -63,6 +60,13 @@ def rollout(
     Cartesian ones a position --goal x,y,z and --goal-quat w,x,y,z, and write
     PoseStamped to .mcap. Limits apply to the position of a pose. Obstacles are
     for discrete primitives (joint or task space).
+
+    \b
+    For a robot: -o traj.mcap --message joint-trajectory writes one
+    trajectory_msgs/JointTrajectory, -o goal.yaml a FollowJointTrajectory goal
+    (ros2 action send_goal /<controller>/follow_joint_trajectory
+    control_msgs/action/FollowJointTrajectory "$(cat goal.yaml)"); --topic,
+    --frame and --stamp set up the .mcap (default: the recording's frame and start).
 
     \b
     Examples:
@@ -73,32 +77,50 @@ def rollout(
       dmpctl rollout ee_pose --goal z=0.3 --goal-quat 0,1,0,0 -o pose.mcap
       dmpctl rollout s_1 --obstacle 0.01,0.01,r=0.004 --json
       dmpctl rollout arm_reach --hold 2 -o reach.csv     # 2 s at rest after the reach
+      dmpctl rollout arm_reach -o reach.mcap --message joint-trajectory --stamp now
+      dmpctl rollout arm_reach --goal panda_joint1=0.5 -o goal.yaml --max-points 50
+      dmpctl rollout reach --robot panda --json --rrd reach.rrd --ee-csv ee.csv
+
+    \b
+    With a robot (--robot, or the one learn --robot stored) every joint is
+    checked against its URDF position and velocity limits too, and --json
+    gives the end effector's final pose (ee_final) and path length.
     """
     from dmpctl.cli.outputs import output_kind, write_trajectory
+    from dmpctl.cli.ros_options import recorded_origin
     from dmpctl.jobs.rollout import roll
 
-    kind = output_kind(output, ("csv", "mcap"))
+    kind = output_kind(output, ("csv", "mcap", "yaml"))
+    ros = ros_args.for_output(kind)
     options = pop_kind_values(kw)
     prim = load_primitive(library_path, name)
     limits = limit_args.limits(prim)
     avoid = obstacle_args.avoidance()
     request = request_from(prim, options=options, **kw)
-    done = roll(
-        prim, request, limits=limits, fit_limits=limit_args.fit_limits, avoid=avoid, hold=hold
-    )
+    arm = robot_args.arm(library_path, name, prim.names, ee_csv)
+    fit = limit_args.fit_limits
+    done = roll(prim, request, limits=limits, fit_limits=fit, avoid=avoid, arm=arm, hold=hold)
     if kind is None and not rrd and not as_json:
         kind, output = "csv", "-"
     if kind is not None:
-        write_trajectory(kind, output, done.rollout)
+        origin = recorded_origin(library_path, name) if ros.needs_origin(kind) else (None, None)
+        write_trajectory(kind, output, done.rollout, ros, origin)
+    if ee_csv:
+        from dmpctl.robot.outputs import write_ee_csv
+
+        write_ee_csv(ee_csv, arm, done.rollout.path.t, done.rollout.path.x)
     if rrd:
-        _write_rrd(rrd, name, done.rollout, demo_path, avoid)
+        _write_rrd(rrd, name, done.rollout, demo_path, avoid, arm)
     if as_json:
         echo_json({"name": name, "kind": prim.kind, **done.summary})
     if not done.summary["within_limits"]:
-        raise LimitsExceeded(f"{name}: the rollout breaks a limit")
+        from dmpctl.jobs.breaks import describe
+
+        breaks = describe(done.summary["limits_broken"])
+        raise LimitsExceeded(f"{name}: the rollout breaks a limit ({breaks})")
 
 
-def _write_rrd(path, name, r, demo_path, avoid) -> None:
+def _write_rrd(path, name, r, demo_path, avoid, arm) -> None:
     from dmpctl.cli.outputs import load_demo
     from dmpctl.viz.rerun_log import write_rrd
 
@@ -111,6 +133,7 @@ def _write_rrd(path, name, r, demo_path, avoid) -> None:
         poses=None if r.orientation is None else [(r.path.x, r.orientation)],
         obstacles=None if obstacles is None else obstacles.centers,
         obstacle_radii=None if obstacles is None else obstacles.radii,
+        robot=None if arm is None else (arm, [r.path]),
     )
 
 

@@ -11,6 +11,9 @@ initial velocity scaled by 1/k) gives the same path with velocities scaled by
 therefore computed, not searched::
 
     k = max(1, max_d |v_d| / v_max_d, sqrt(max_d |a_d| / a_max_d))
+
+Position limits (``lower``, ``upper``: a robot's joint range) do not scale with
+time: a run that leaves them cannot be fitted, only reported.
 """
 
 from __future__ import annotations
@@ -23,13 +26,21 @@ import numpy as np
 from dmpctl.core.caps import SAMPLES
 from dmpctl.errors import UsageError
 
+#: A peak may pass a velocity or acceleration limit by this fraction (rounding), a
+#: position a position limit by this much.
+RTOL = 1e-9
+ATOL = 1e-12
+
 
 @dataclass(frozen=True)
 class Limits:
-    """Velocity and acceleration limits per dimension (inf where unlimited)."""
+    """Velocity and acceleration limits per dimension (inf where unlimited), and
+    position limits ``lower``, ``upper`` per dimension (None: none)."""
 
     max_vel: np.ndarray
     max_acc: np.ndarray
+    lower: np.ndarray | None = None
+    upper: np.ndarray | None = None
 
     @classmethod
     def from_values(cls, n_dims: int, max_vel=None, max_acc=None) -> Limits:
@@ -51,17 +62,47 @@ class Limits:
     def active(self) -> bool:
         return bool(np.isfinite(self.max_vel).any() or np.isfinite(self.max_acc).any())
 
+    @property
+    def bounded(self) -> bool:
+        """Whether positions are limited (runs must then be rolled out to be judged)."""
+        return self.lower is not None or self.upper is not None
+
+    def broken(
+        self,
+        peak_vel: np.ndarray,
+        peak_acc: np.ndarray,
+        pos_min: np.ndarray | None = None,
+        pos_max: np.ndarray | None = None,
+    ) -> dict[str, np.ndarray]:
+        """Which limit each dimension breaks: ``velocity``, ``acceleration`` (and, given the
+        extreme positions, ``lower``, ``upper``), each a bool array of the peaks' shape
+        (..., n_dims). The one judgement :meth:`held` and :meth:`positions_held` use."""
+        out = {
+            "velocity": peak_vel > self.max_vel * (1 + RTOL),
+            "acceleration": peak_acc > self.max_acc * (1 + RTOL),
+        }
+        if pos_min is not None and self.lower is not None:
+            out["lower"] = pos_min < self.lower - ATOL
+        if pos_max is not None and self.upper is not None:
+            out["upper"] = pos_max > self.upper + ATOL
+        return out
+
+    def positions_held(self, pos_min: np.ndarray, pos_max: np.ndarray) -> np.ndarray:
+        """Whether each run stays within the position limits; extremes are (n_runs, n_dims)."""
+        zero = np.zeros_like(pos_min)
+        bad = self.broken(zero, zero, pos_min, pos_max)
+        return ~(bad.get("lower", False) | bad.get("upper", False)).any(axis=-1)
+
     def scale_needed(self, peak_vel: np.ndarray, peak_acc: np.ndarray) -> np.ndarray:
         """Smallest time-scaling factor k >= 1 per run; peaks are (n_runs, n_dims)."""
         kv = (peak_vel / self.max_vel).max(axis=-1)
         ka = np.sqrt((peak_acc / self.max_acc).max(axis=-1))
         return np.maximum(1.0, np.maximum(kv, ka))
 
-    def held(self, peak_vel: np.ndarray, peak_acc: np.ndarray, rtol: float = 1e-9) -> np.ndarray:
+    def held(self, peak_vel: np.ndarray, peak_acc: np.ndarray) -> np.ndarray:
         """Whether each run (n_runs,) stays within both limits."""
-        ok_v = (peak_vel <= self.max_vel * (1 + rtol)).all(axis=-1)
-        ok_a = (peak_acc <= self.max_acc * (1 + rtol)).all(axis=-1)
-        return ok_v & ok_a
+        bad = self.broken(peak_vel, peak_acc)
+        return ~(bad["velocity"] | bad["acceleration"]).any(axis=-1)
 
 
 #: A peak is evaluated on a grid fine enough that its bound lies at most this fraction
@@ -107,7 +148,9 @@ class Envelope:
         return np.minimum(m, MAX_OVERSAMPLING).astype(int)
 
 
-def envelope(y: np.ndarray, axis: int = 0, breaks: Sequence[int] = ()) -> Envelope:
+def envelope(
+    y: np.ndarray, axis: int = 0, breaks: Sequence[int] = (), tol: float = PEAK_RTOL
+) -> Envelope:
     """Bounds of ``y`` (samples along ``axis`` at a uniform step h) between its samples.
 
     On the step from t_k to t_(k+1) the linear interpolant L of the samples is within
@@ -126,6 +169,10 @@ def envelope(y: np.ndarray, axis: int = 0, breaks: Sequence[int] = ()) -> Envelo
     is refined until the slack is small (:meth:`Envelope.oversampling`), so the bound then
     lies within :data:`PEAK_RTOL` of the continuous extreme.
 
+    ``tol``: where the series' largest curvature term is within ``tol`` of its largest
+    |sample| that term bounds every step (cheaper, and within ``tol``); 0 always bounds
+    step by step (positions, whose size says nothing about their range).
+
     ``breaks``: sample indices b where y may jump between samples b - 1 and b (a task's
     hand-overs). Each piece between breaks is bounded on its own, and the piece before
     a break up to the break's instant, its value there extrapolated from its last two
@@ -136,14 +183,14 @@ def envelope(y: np.ndarray, axis: int = 0, breaks: Sequence[int] = ()) -> Envelo
     n = y.shape[axis]
     cuts = sorted({int(b) for b in breaks if 0 < int(b) < n})
     if not cuts:
-        return _envelope(y, axis)
+        return _envelope(y, axis, tol)
     pieces = []
     for lo, hi in zip([0, *cuts], [*cuts, n], strict=True):
         part = _along(y, axis, lo, hi)
         if hi < n and hi - lo >= 2:  # its own value at the break's instant
             last, before = _along(y, axis, hi - 1, hi), _along(y, axis, hi - 2, hi - 1)
             part = np.concatenate([part, 2.0 * last - before], axis=axis)
-        pieces.append(_envelope(part, axis))
+        pieces.append(_envelope(part, axis, tol))
     lower = np.min([p.lower for p in pieces], axis=0)
     upper = np.max([p.upper for p in pieces], axis=0)
     sampled = np.maximum(y.max(axis=axis), -y.min(axis=axis))
@@ -157,13 +204,13 @@ def _along(y: np.ndarray, axis: int, lo: int | None, hi: int | None) -> np.ndarr
     return y[tuple(index)]
 
 
-def _envelope(y: np.ndarray, axis: int) -> Envelope:
+def _envelope(y: np.ndarray, axis: int, tol: float) -> Envelope:
     """:func:`envelope` of samples along ``axis``, without breaks."""
     # along the last axis of a contiguous copy: reductions along another are slow
-    return _envelope_last(np.ascontiguousarray(np.moveaxis(y, axis, -1)))
+    return _envelope_last(np.ascontiguousarray(np.moveaxis(y, axis, -1)), tol)
 
 
-def _envelope_last(y: np.ndarray) -> Envelope:
+def _envelope_last(y: np.ndarray, tol: float) -> Envelope:
     """:func:`envelope` along the last axis of a C-contiguous ``y``."""
     n = y.shape[-1]
     hi, lo = y.max(axis=-1), y.min(axis=-1)
@@ -180,7 +227,7 @@ def _envelope_last(y: np.ndarray) -> Envelope:
     # bounded step by step.
     c_all = 0.25 * d2.max(axis=-1)
     upper, lower = hi + c_all, lo - c_all
-    rows = np.flatnonzero(~(c_all <= PEAK_RTOL * sampled))
+    rows = np.flatnonzero(~(c_all <= tol * sampled))
     if rows.size:
         y2, d = y.reshape(-1, n)[rows], d2.reshape(-1, n - 2)[rows]
         up, lw = upper.reshape(-1), lower.reshape(-1)
