@@ -34,7 +34,19 @@ def provenance(demos: Sequence, options: Mapping[str, Any]) -> dict:
     sources = []
     for d in demos:
         entry = {"source": d.source}
-        for key in ("path", "sha256", "topic", "columns", "type", "demo", "time_unit", "frame_id"):
+        for key in (
+            "path",
+            "sha256",
+            "topic",
+            "columns",
+            "type",
+            "demo",
+            "time_unit",
+            "frame_id",
+            "storage",
+            "frame",
+            "base",
+        ):
             if key in d.meta:
                 entry[key] = d.meta[key]
         if "t0_ns" in d.meta and d.n_steps:

@@ -62,10 +62,14 @@ def test_rollout_fit_limits_holds_at_dt_over_50(shipped, name):
 
 
 def test_rollout_judges_the_continuous_peak(shipped):
-    # pour.5's samples peak at 7.98 rad/s^2, its continuous trajectory at 8.07
+    # a limit between pour.5's sampled peak acceleration and its continuous one
     prim = load_primitive(shipped, "pour.5")
     true = dense_peak_acc(prim, prim.duration)
-    r = run("rollout", "--library", SHIPPED, "pour.5", "--max-acc", 0.5 * (true + 7.98), "--json")
+    sampled = float(np.abs(prim.rollout(RolloutRequest()).path.a).max())
+    assert sampled < true
+    r = run(
+        "rollout", "--library", SHIPPED, "pour.5", "--max-acc", 0.5 * (true + sampled), "--json"
+    )
     assert r.exit_code == 3
     s = json.loads(r.stdout)
     assert true <= max(s["peak_acc"].values()) <= true * (1 + PEAK_RTOL)
@@ -119,14 +123,19 @@ def test_rollout_hold_goes_on_at_rest(shipped):
     assert s["n_steps"] == data.shape[0]
 
 
-def test_hold_after_fitting_and_bad_holds():
-    r = run("rollout", "--library", SHIPPED, "pour.5", "--max-acc", 2, "--fit-limits")
-    fitted = np.array(list(csv.reader(io.StringIO(r.stdout)))[1:], dtype=float)
-    r = run("rollout", "--library", SHIPPED, "pour.5", "--max-acc", 2, "--fit-limits", "--hold", 1)
-    held = np.array(list(csv.reader(io.StringIO(r.stdout)))[1:], dtype=float)
-    dt = fitted[1, 0]  # the hold is rounded to the grid
-    assert held[-1, 0] == pytest.approx(fitted[-1, 0] + 1.0, abs=0.5 * dt)
-    # the same movement (to rounding: the exact rollout sums in blocks), then the hold
-    np.testing.assert_allclose(held[: fitted.shape[0]], fitted, rtol=0, atol=1e-9)
+def test_hold_after_fitting_and_bad_holds(shipped):
+    args = ("rollout", "--library", SHIPPED, "pour.5", "--max-acc", 2, "--fit-limits")
+    held = json.loads(run(*args, "--hold", 1, "--json").stdout)
+    dt = held["dt"]  # the hold is rounded to the grid
+    assert held["hold"] == pytest.approx(1.0, abs=0.5 * dt)
+    assert (
+        held["within_limits"]
+        and held["n_steps"] == int(round(held["duration"] / dt + 1.0 / dt)) + 1
+    )
+    # the fitted movement, then the hold: within the limit over the whole rollout at dt/50
+    prim = load_primitive(shipped, "pour.5")
+    k = held["duration"] / prim.duration
+    request = RolloutRequest(time_scale=k, t_end=held["duration"] + 1.0, dt=prim.dt / 50)
+    assert np.abs(prim.rollout(request).path.a).max() <= 2.0
     r = run("rollout", "--library", SHIPPED, "arm_reach", "--hold", -1)
     assert r.exit_code == 2 and r.stderr == "Error: --hold must be zero or positive, got -1.0\n"

@@ -36,6 +36,10 @@ OPTION_WORDS = (
     (re.compile(r": take (\d)"), r": --take \1"),
     (re.compile(r"^(workers|scheduler|segment) "), r"--\1 "),
     (re.compile(r"\brest_(speed|time)\b"), r"--rest-\1"),
+    # reading recordings: joint sets, TF frames
+    (re.compile(r"\(select them with joints\)"), "(select them with --joints)"),
+    (re.compile(r"\bwith frame and base\b"), "with --frame and --base"),
+    (re.compile(r"^base goes with frame\b"), "--base goes with --frame"),
     # a request's parameters, as the rollout options name them
     (
         re.compile(r"\bgive (\w+) or (\w+), not both"),
@@ -50,7 +54,8 @@ OPTION_WORDS = (
 #: Library parameters that are options of the same name (``goal_quat`` -> ``--goal-quat``).
 OPTION_PARAMETERS = frozenset(
     "duration cycles anchor goal start v0 amplitude period goal_quat start_quat dt tau "
-    "placement formulation regression tolerance overlap alpha kernels topic max_points hold".split()
+    "placement formulation regression tolerance overlap alpha kernels topic max_points "
+    "query hold".split()
 )
 
 
@@ -160,9 +165,11 @@ def _register() -> None:
         learn_cmd,
         library_cmds,
         rollout_cmd,
+        select_cmd,
     )
 
-    for mod in (learn_cmd, inspect_cmd, rollout_cmd, generalize_cmd, library_cmds, compose_cmd):
+    commands = (learn_cmd, inspect_cmd, rollout_cmd, generalize_cmd, library_cmds, compose_cmd)
+    for mod in (*commands, select_cmd):
         for command in mod.COMMANDS:
             cli.add_command(command)
 

@@ -217,7 +217,20 @@ def reader_options(f):
                 help="CSV columns to use as dimensions, comma-separated (a file without a "
                 "header row: the names of its columns, in order).",
             ),
-            click.option("--joints", help="Joint names to keep (JointState), comma-separated."),
+            click.option(
+                "--joints",
+                help="Joint names to keep (JointState), comma-separated, from whichever "
+                "publisher of the topic carries them.",
+            ),
+            click.option(
+                "--frame",
+                help="Read the pose of this TF frame (from /tf, /tf_static or "
+                "foxglove FrameTransforms): a Cartesian demonstration.",
+            ),
+            click.option(
+                "--base",
+                help="With --frame: the frame the pose is in [default: the root of the tree].",
+            ),
             click.option(
                 "--time-column",
                 help="CSV time column [default: t, time or timestamp; %time; sec + nanosec].",
@@ -250,6 +263,8 @@ def read_options(kw: dict) -> dict:
         "topic": kw.pop("topic"),
         "columns": split(kw.pop("columns")),
         "joints": split(kw.pop("joints")),
+        "frame": kw.pop("frame"),
+        "base": kw.pop("base"),
         "time_column": kw.pop("time_column"),
         "time_unit": kw.pop("time_unit"),
         "time_source": kw.pop("time_source"),
@@ -391,6 +406,7 @@ class ObstacleArgs:
     lam: float | None
     beta: float | None
     gamma: float | None
+    margin: float | None = None
 
     def avoidance(self):
         """The :class:`~dmpctl.jobs.avoid.Avoidance` they ask for, or None."""
@@ -405,7 +421,14 @@ class ObstacleArgs:
         if self.path:
             parts.append(read_obstacles_csv(self.path))
         obstacles = parts[0] if len(parts) == 1 else type(parts[0]).stack(parts)
-        return Avoidance(obstacles, self.method, lam=self.lam, beta=self.beta, gamma=self.gamma)
+        return Avoidance(
+            obstacles,
+            self.method,
+            lam=self.lam,
+            beta=self.beta,
+            gamma=self.gamma,
+            margin=self.margin,
+        )
 
 
 #: ``--obstacle``, ``--obstacles``, ``--avoidance`` and the field's parameters: the command
@@ -449,6 +472,12 @@ obstacle_options = grouped(
         ),
         click.option(
             "--gamma", type=float, help=f"Steering: gain gamma [default: {DEFAULT_GAMMA:g}]."
+        ),
+        click.option(
+            "--margin",
+            type=click.FloatRange(min=0, min_open=True),
+            help="With a robot (joint-space primitive): the links' obstacle margin in metres; "
+            "obstacles are in the robot's base frame [default: 0.1 of the robot's size].",
         ),
     ],
 )

@@ -62,6 +62,10 @@ def roll(
         raise UsageError("give hold or t_end, not both")
     if arm is not None:
         limits = arm.limits(limits)
+    if avoid is not None and arm is not None:
+        if fit_limits:
+            raise UsageError("fitting to the limits is not available with a robot's obstacles")
+        return _around_links(prim, request, limits, avoid.for_arm(arm))
     if avoid is not None:
         request = replace(request, couplings=request.couplings + avoid.terms(prim))
     rolled = _measured(prim, request, limits, avoid, hold)
@@ -74,6 +78,27 @@ def roll(
     if arm is not None:
         rolled.summary.update(arm.summary(rolled.rollout.path.x, limits))
     return rolled
+
+
+def roll_in_joints(rolled: Rolled, arm: Arm, q0=None, avoid: Avoidance | None = None) -> Rolled:
+    """A Cartesian rollout executed by ``arm``'s joints from ``q0`` (None: neutral), the
+    links clear of ``avoid``'s obstacles (:func:`dmpctl.robot.ik.in_joint_space`)."""
+    from dmpctl.robot.ik import in_joint_space
+
+    links = None if avoid is None else avoid.for_arm(arm)
+    joints, summary = in_joint_space(arm, rolled.rollout, q0, links)
+    return Rolled(joints, {**summary, "tool": rolled.summary})
+
+
+def _around_links(prim, request: RolloutRequest, limits: Limits, avoid) -> Rolled:
+    """A joint-space rollout steered around obstacles by its robot's links
+    (:class:`dmpctl.robot.avoid.ArmAvoidance`), with the clearance summary."""
+    bare = prim.rollout(request).path.x
+    r = prim.rollout(replace(request, couplings=request.couplings + avoid.terms(prim)))
+    summary = rollout_summary(prim, r, limits)
+    summary.update(avoid.summary(r.path.x, bare))
+    summary.update(avoid.arm.summary(r.path.x, limits))
+    return Rolled(r, summary)
 
 
 def _measured(

@@ -173,7 +173,11 @@ def set_peaks(runs: Runs, sel: np.ndarray, vel: Envelope, acc: Envelope) -> np.n
 
 def fill_runs(runs: Runs, sel: np.ndarray, b: BatchRollout, clearance=None) -> np.ndarray:
     """Rows ``sel`` of ``runs`` from the batch ``b`` (one run per row of ``sel``); per run
-    the refinement its peaks still need."""
+    the refinement its peaks still need.
+
+    A batch whose runs last differently (a parameterized primitive's, by their
+    queries) gives each run's duration as ``info["movement_duration"]``.
+    """
     path = b.path
     runs.start[sel] = path.x[:, 0]
     if runs.pos_min is None:
@@ -187,6 +191,8 @@ def fill_runs(runs: Runs, sel: np.ndarray, b: BatchRollout, clearance=None) -> n
     else:
         runs.final_error[sel] = np.abs(path.x[:, -1] - b.goals).max(axis=1)
     columns = dict(b.info)
+    if "movement_duration" in columns:  # a kind whose runs' durations differ by goal
+        runs.duration[sel] = columns.pop("movement_duration")
     if clearance is not None:
         columns["min_clearance"] = clearance
     for key, values in columns.items():

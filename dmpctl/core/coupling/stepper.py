@@ -43,6 +43,7 @@ from typing import Any
 import numpy as np
 
 from dmpctl.core.coupling import CouplingTerm, OneRun, bind, total_coupling
+from dmpctl.core.coupling.links import prepare
 from dmpctl.core.timegrid import check_grid, time_grid
 from dmpctl.core.trajectory import BatchTrajectory
 from dmpctl.core.validation import check_batch, check_positive
@@ -185,7 +186,8 @@ class DMPStepper:
         """``d(x, v, s, g)/du`` at normalized time u; err2 the squared tracking error."""
         dmp = self.dmp
         x, v, s, g = y
-        F = self._system.input(s[:, None], dmp.kernels.forcing(s, dmp.weights), self.x0, g)
+        z, f = dmp.drive(s)  # the gate stops with the phase
+        F = self._system.input(z[:, None], f, self.x0, g)
         dv = _acceleration(F, x, v, dmp.K, dmp.D, self.couplings, u * self.tau)
         ds = -dmp.alpha * s
         if self.phase_stop is not None:
@@ -249,6 +251,7 @@ def rollout_coupled(
         t = time_grid(st.tau, dmp.dt if dt is None else check_positive(dt, "dt"), t_end)
     else:
         t = check_grid(grid)
+    st.couplings = prepare(st.couplings, lambda: _unperturbed(dmp, st, t))
     field = _one_run_field(st.couplings, dmp.n_dims) if st.n_runs == 1 else None
     if field is None:
         X, V, A = _vectorized(dmp, st, t)
@@ -257,12 +260,21 @@ def rollout_coupled(
     return BatchTrajectory(t, X, V, A, dmp.names)
 
 
+def _unperturbed(dmp, st: DMPStepper, t: np.ndarray) -> tuple:
+    """The rollout without coupling terms at every RK4 stage time (``t`` halved):
+    times, x and v per second (see :func:`dmpctl.core.coupling.links.prepare`)."""
+    half = np.linspace(t[0], t[-1], 2 * t.shape[0] - 1)
+    bare = DMPStepper(dmp, x0=st.x0, goal=st.g, v0=st.v / st.tau, duration=st.tau)
+    X, V, _ = _vectorized(dmp, bare, half)
+    return half, X, V
+
+
 def _inputs(dmp, x0: np.ndarray, g: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
     """``F(u) (len(u), n_runs, n_dims)`` at normalized times u, phase ``exp(-alpha u)``."""
 
     def inputs(u: np.ndarray) -> np.ndarray:
-        s = np.exp(-dmp.alpha * u)
-        return dmp.system.input(s[:, None, None], dmp.forcing(s)[:, None, :], x0, g)
+        z, f = dmp.drive(np.exp(-dmp.alpha * u))
+        return dmp.system.input(z[:, None, None], f[:, None, :], x0, g)
 
     return inputs
 
