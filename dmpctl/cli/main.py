@@ -55,7 +55,7 @@ OPTION_WORDS = (
 OPTION_PARAMETERS = frozenset(
     "duration cycles anchor goal start v0 amplitude period goal_quat start_quat dt tau "
     "placement formulation regression tolerance overlap alpha kernels topic max_points "
-    "query".split()
+    "query hold".split()
 )
 
 

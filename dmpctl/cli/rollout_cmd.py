@@ -21,6 +21,13 @@ from dmpctl.errors import LimitsExceeded
 @click.command("rollout")
 @click.argument("name", shell_complete=complete_primitives)
 @request_options
+@click.option(
+    "--hold",
+    type=float,
+    default=0.0,
+    metavar="S",
+    help="Go on for S seconds after the movement's duration (at rest at the goal).",
+)
 @trajectory_output_options
 @ros_output_options
 @obstacle_options
@@ -38,6 +45,7 @@ def rollout(
     ee_csv,
     as_json,
     library_path,
+    hold,
     **kw,
 ):
     """Roll a primitive out to a new start, goal and duration.
@@ -68,6 +76,7 @@ def rollout(
       dmpctl rollout wiping --cycles 10 --amplitude 1.5 -o wipe.csv
       dmpctl rollout ee_pose --goal z=0.3 --goal-quat 0,1,0,0 -o pose.mcap
       dmpctl rollout s_1 --obstacle 0.01,0.01,r=0.004 --json
+      dmpctl rollout arm_reach --hold 2 -o reach.csv     # 2 s at rest after the reach
       dmpctl rollout arm_reach -o reach.mcap --message joint-trajectory --stamp now
       dmpctl rollout arm_reach --goal panda_joint1=0.5 -o goal.yaml --max-points 50
       dmpctl rollout reach --robot panda --json --rrd reach.rrd --ee-csv ee.csv
@@ -99,9 +108,9 @@ def rollout(
     arm = pose_arm or robot_args.arm(library_path, name, prim.names, ee_csv)
     fit = limit_args.fit_limits
     if pose_arm is None:
-        done = roll(prim, request, limits=limits, fit_limits=fit, avoid=avoid, arm=arm)
+        done = roll(prim, request, limits=limits, fit_limits=fit, avoid=avoid, arm=arm, hold=hold)
     else:  # a pose executed by the robot's joints
-        done = roll(prim, request, limits=limits, fit_limits=fit)
+        done = roll(prim, request, limits=limits, fit_limits=fit, hold=hold)
         done = roll_in_joints(done, pose_arm, robot_args.start(pose_arm), avoid)
     if kind is None and not rrd and not as_json:
         kind, output = "csv", "-"
