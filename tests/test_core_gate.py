@@ -10,7 +10,7 @@ from cli_helpers import SAMPLES
 from core_demos import smooth_demo
 
 import dmpctl
-from dmpctl.core.batch import peak
+from dmpctl.core.batch import envelope, peak
 from dmpctl.core.defaults import DEFAULT_GATE
 from dmpctl.core.discrete.fit import fit_samples
 from dmpctl.core.discrete.model import DMP
@@ -100,8 +100,10 @@ def test_the_fast_summary_is_the_batch_rollout():
     req = BatchRequest(goals=goals)
     fast = batch_peaks(dmp, req)
     full = dmp.rollout_batch(req).traj
-    assert np.array_equal(fast["peak_acc"], peak(np.abs(full.a), axis=1))
-    assert np.array_equal(fast["peak_vel"], peak(np.abs(full.v), axis=1))
+    for key, series in (("acc", full.a), ("vel", full.v)):  # bounds between the samples
+        rolled = envelope(np.ascontiguousarray(np.swapaxes(series, 1, 2)), axis=2)
+        np.testing.assert_allclose(fast[key].peak, rolled.peak, rtol=1e-12)
+        assert (fast[key].peak >= peak(np.abs(series), axis=1)).all()
     assert np.array_equal(fast["final_error"], np.abs(full.x[:, -1] - goals).max(axis=1))
 
 
