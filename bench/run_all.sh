@@ -22,3 +22,5 @@ $PY bench/bench_ros_points.py
 $PY bench/bench_robot.py | $PY bench/section.py robot "Robot kinematics (issue 15)" "$PY bench/bench_robot.py"
 $PY bench/bench_parameterized.py --readme | $PY bench/section.py parameterized "Parameterized primitives: leave-one-out (issue 21)" "$PY bench/bench_parameterized.py --readme"
 $PY bench/bench_bags.py | $PY bench/section.py bags "ROS bags (issue 14)" "$PY bench/bench_bags.py"
+$PY bench/bench_limits.py | $PY bench/section.py limits "Limits in continuous time (issue 17)" "$PY bench/bench_limits.py"
+$PY bench/bench_compose.py | $PY bench/section.py compose "Tasks: hand-overs and blending (issue 17)" "$PY bench/bench_compose.py"

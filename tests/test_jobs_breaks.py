@@ -27,8 +27,9 @@ def test_a_path_over_its_upper_limit_and_its_velocity_limit():
         ("j1", "velocity", 0.5),
     ]
     up, vel = breaks
-    assert abs(up["value"] - 1.0) < 1e-9 and abs(up["t"] - math.pi / 2) < 2e-3
-    assert abs(vel["value"] - 1.0) < 1e-9 and vel["t"] in (0.0, t[-1])
+    # the values bound the continuous extremes (1.0) from above, by h^2 / 4 max |x''| here
+    assert 1.0 <= up["value"] < 1.0 + 3e-6 and abs(up["t"] - math.pi / 2) < 2e-3
+    assert 1.0 <= vel["value"] < 1.0 + 3e-6 and vel["t"] in (0.0, t[-1])
     assert describe(breaks) == "j1 upper position limit 0.9: 1 at t = 1.571 s, and 1 more"
     held = limits.held(np.array([[1.0, 0.1]]), np.array([[0.0, 0.0]]))
     assert held.tolist() == [False]

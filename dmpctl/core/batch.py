@@ -1,4 +1,9 @@
-"""Limits on velocity and acceleration, and peaks taken between samples.
+"""Limits on velocity and acceleration, and peaks of the continuous trajectory.
+
+A limit is checked against the peak of the continuous trajectory, not of its samples:
+:func:`envelope` bounds a signal between its samples, and the summaries evaluate a
+rollout on a grid fine enough that this bound lies within :data:`PEAK_RTOL` of the
+continuous peak (:func:`max_oversampling`, :meth:`Envelope.oversampling`).
 
 Temporal scaling: rolling out with duration ``k T`` instead of ``T`` (and the
 initial velocity scaled by 1/k) gives the same path with velocities scaled by
@@ -13,10 +18,12 @@ time: a run that leaves them cannot be fitted, only reported.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
+from dmpctl.core.caps import SAMPLES
 from dmpctl.errors import UsageError
 
 #: A peak may pass a velocity or acceleration limit by this fraction (rounding), a
@@ -98,23 +105,166 @@ class Limits:
         return ~(bad["velocity"] | bad["acceleration"]).any(axis=-1)
 
 
-def peak(a: np.ndarray, axis: int = 0) -> np.ndarray:
-    """Peak of sampled non-negative values ``a`` along ``axis``, between samples.
+#: A peak is evaluated on a grid fine enough that its bound lies at most this fraction
+#: above the largest sample (:meth:`Envelope.oversampling`).
+PEAK_RTOL = 2e-3
 
-    A parabola through the largest sample and its two neighbours estimates the
-    continuous maximum, so that a limit checked here also holds on another
-    time grid (the sampled maximum alone can be low by ~(dt / T)^2).
+#: The finest evaluation grid is the output grid divided by this.
+MAX_OVERSAMPLING = 64
+
+
+@dataclass(frozen=True)
+class Envelope:
+    """Bounds of a sampled signal y(t) over its whole span, between the samples too.
+
+    ``lower``, ``upper`` (..., n_dims): ``lower <= y(t) <= upper`` for every t of the
+    span; ``slack`` (..., n_dims): how far they may lie outside the samples' own
+    extremes (the curvature term of :func:`envelope`).
     """
-    a = np.moveaxis(a, axis, -1)
-    n = a.shape[-1]
-    i = np.argmax(a, axis=-1)[..., None]
-    y0 = np.take_along_axis(a, i, -1)[..., 0]
+
+    lower: np.ndarray
+    upper: np.ndarray
+    slack: np.ndarray
+
+    @property
+    def peak(self) -> np.ndarray:
+        """The bound on ``sup |y(t)|`` (..., n_dims)."""
+        return np.maximum(self.upper, -self.lower) + 0.0  # no -0.0
+
+    def oversampling(self, rtol: float = PEAK_RTOL) -> np.ndarray:
+        """Per run (...,): the power of two m such that a grid m times finer brings the
+        slack within ``rtol`` of the peak (1: it is already), at most MAX_OVERSAMPLING.
+
+        The slack shrinks like the step squared. Dimensions at the level of rounding
+        (a peak below 1e-9 of the run's largest) are not considered.
+        """
+        p = self.peak
+        top = p.max(axis=-1, keepdims=True)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = np.where(p > 1e-9 * top, self.slack / p, 0.0).max(axis=-1)
+        need = np.sqrt(np.maximum(ratio, 0.0) / rtol)
+        with np.errstate(divide="ignore"):
+            m = np.exp2(np.ceil(np.log2(np.maximum(need, 1.0))))
+        return np.minimum(m, MAX_OVERSAMPLING).astype(int)
+
+
+def envelope(
+    y: np.ndarray, axis: int = 0, breaks: Sequence[int] = (), tol: float = PEAK_RTOL
+) -> Envelope:
+    """Bounds of ``y`` (samples along ``axis`` at a uniform step h) between its samples.
+
+    On the step from t_k to t_(k+1) the linear interpolant L of the samples is within
+    ``max(|y_k|, |y_(k+1)|)``, and for a twice differentiable y
+
+        |y(t) - L(t)| <= h^2 / 8 max |y''|  on that step.
+
+    ``h^2 y''`` is read from the second differences ``y_(j-1) - 2 y_j + y_(j+1)``
+    (``h^2 y''`` at a point within one step of node j) of the four nodes j = k-1 ... k+2
+    around the step, with a factor 2 for the change of y'' between them:
+
+        upper = max_k [ max(y_k, y_(k+1)) + c_k ],  c_k = 2 max_j |y_(j-1) - 2 y_j + y_(j+1)| / 8
+
+    and ``lower`` likewise. This bounds y wherever y'' changes by less than its own size
+    over two steps, which a grid that resolves the signal guarantees: the evaluation grid
+    is refined until the slack is small (:meth:`Envelope.oversampling`), so the bound then
+    lies within :data:`PEAK_RTOL` of the continuous extreme.
+
+    ``tol``: where the series' largest curvature term is within ``tol`` of its largest
+    |sample| that term bounds every step (cheaper, and within ``tol``); 0 always bounds
+    step by step (positions, whose size says nothing about their range).
+
+    ``breaks``: sample indices b where y may jump between samples b - 1 and b (a task's
+    hand-overs). Each piece between breaks is bounded on its own, and the piece before
+    a break up to the break's instant, its value there extrapolated from its last two
+    samples.
+    """
+    y = np.asarray(y, dtype=float)
+    axis = axis % y.ndim
+    n = y.shape[axis]
+    cuts = sorted({int(b) for b in breaks if 0 < int(b) < n})
+    if not cuts:
+        return _envelope(y, axis, tol)
+    pieces = []
+    for lo, hi in zip([0, *cuts], [*cuts, n], strict=True):
+        part = _along(y, axis, lo, hi)
+        if hi < n and hi - lo >= 2:  # its own value at the break's instant
+            last, before = _along(y, axis, hi - 1, hi), _along(y, axis, hi - 2, hi - 1)
+            part = np.concatenate([part, 2.0 * last - before], axis=axis)
+        pieces.append(_envelope(part, axis, tol))
+    lower = np.min([p.lower for p in pieces], axis=0)
+    upper = np.max([p.upper for p in pieces], axis=0)
+    sampled = np.maximum(y.max(axis=axis), -y.min(axis=axis))
+    return Envelope(lower, upper, np.maximum(upper, -lower) - sampled)
+
+
+def _along(y: np.ndarray, axis: int, lo: int | None, hi: int | None) -> np.ndarray:
+    """``y[lo:hi]`` along ``axis`` (a view)."""
+    index = [slice(None)] * y.ndim
+    index[axis] = slice(lo, hi)
+    return y[tuple(index)]
+
+
+def _envelope(y: np.ndarray, axis: int, tol: float) -> Envelope:
+    """:func:`envelope` of samples along ``axis``, without breaks."""
+    # along the last axis of a contiguous copy: reductions along another are slow
+    return _envelope_last(np.ascontiguousarray(np.moveaxis(y, axis, -1)), tol)
+
+
+def _envelope_last(y: np.ndarray, tol: float) -> Envelope:
+    """:func:`envelope` along the last axis of a C-contiguous ``y``."""
+    n = y.shape[-1]
+    hi, lo = y.max(axis=-1), y.min(axis=-1)
+    sampled = np.maximum(hi, -lo)
     if n < 3:
-        return y0
-    ym = np.take_along_axis(a, np.clip(i - 1, 0, n - 1), -1)[..., 0]
-    yp = np.take_along_axis(a, np.clip(i + 1, 0, n - 1), -1)[..., 0]
-    inner = (i[..., 0] > 0) & (i[..., 0] < n - 1)
-    curv = 2 * y0 - ym - yp
-    with np.errstate(divide="ignore", invalid="ignore"):
-        top = y0 + (yp - ym) ** 2 / (8 * curv)
-    return np.where(inner & (curv > 0), np.maximum(top, y0), y0)
+        return Envelope(lo, hi, np.zeros_like(hi))
+    # |second differences| at nodes 1 .. n-2
+    d2 = y[..., :-2] - y[..., 1:-1]
+    d2 -= y[..., 1:-1]
+    d2 += y[..., 2:]
+    np.abs(d2, out=d2)
+    # The whole series' largest curvature term bounds every step's: where it is small
+    # already (the usual case on a fine grid) that bound is the answer; the others are
+    # bounded step by step.
+    c_all = 0.25 * d2.max(axis=-1)
+    upper, lower = hi + c_all, lo - c_all
+    rows = np.flatnonzero(~(c_all <= tol * sampled))
+    if rows.size:
+        y2, d = y.reshape(-1, n)[rows], d2.reshape(-1, n - 2)[rows]
+        up, lw = upper.reshape(-1), lower.reshape(-1)
+        up[rows] = _steps_bound(np.maximum(y2[:, :-1], y2[:, 1:]), d, hi.reshape(-1)[rows])
+        lw[rows] = -_steps_bound(-np.minimum(y2[:, :-1], y2[:, 1:]), d, -lo.reshape(-1)[rows])
+    return Envelope(lower, upper, np.maximum(upper, -lower) - sampled)
+
+
+def _steps_bound(top: np.ndarray, d: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """``max_k (top_k + c_k)`` per row: ``top`` (rows, n - 1) the larger sample of each
+    step, ``d`` (rows, n - 2) the |second differences| at nodes 1 .. n-2, ``hi`` (rows,)
+    the largest sample, ``c_k`` a quarter of the largest |second difference| of the four
+    nodes k-1 .. k+2 (the end nodes taking their neighbour's).
+
+    Only steps with ``top_k >= hi - max c`` can exceed ``hi``; the others are skipped.
+    """
+    c_max = 0.25 * d.max(axis=1)
+    r, k = np.nonzero(top >= (hi - c_max)[:, None])
+    last = d.shape[1] - 1
+    c = d[r, np.clip(k - 2, 0, last)]
+    for off in (-1, 0, 1):
+        np.maximum(c, d[r, np.clip(k + off, 0, last)], out=c)
+    out = hi.copy()
+    np.maximum.at(out, r, top[r, k] + 0.25 * c)
+    return out
+
+
+def max_oversampling(n_steps: int) -> int:
+    """The largest refinement (a power of two, at most :data:`MAX_OVERSAMPLING`) of a grid
+    of ``n_steps`` samples that stays within the samples cap (:data:`~dmpctl.core.caps.SAMPLES`)."""
+    room = SAMPLES.value() / max(int(n_steps), 2)
+    m = 1
+    while 2 * m <= min(room, MAX_OVERSAMPLING):
+        m *= 2
+    return m
+
+
+def peak(y: np.ndarray, axis: int = 0) -> np.ndarray:
+    """The bound on ``sup |y(t)|`` of samples ``y`` along ``axis`` (:func:`envelope`)."""
+    return envelope(y, axis).peak

@@ -98,16 +98,33 @@ def summary_rows(runs, first_run: int = 0, arrow: bool | None = None) -> str:
 
         from dmpctl.io.reprfmt import csv_block, repr_strings
 
-        columns = [repr_strings(cols[:, j]) for j in range(cols.shape[1])]
+        columns = [_strings(cols[:, j], repr_strings) for j in range(cols.shape[1])]
         columns.append(pc.if_else(pa.array(held), "true", "false"))
         return csv_block(columns, _numbers(first_run, runs.n_runs, 1))
-    r = repr
+    r = _cell
     return "".join(
         f"{i}," + ",".join(map(r, row)) + ("," + ("true" if h else "false")) + "\n"
         for i, (row, h) in enumerate(
             zip(cols.tolist(), held.tolist(), strict=True), start=first_run
         )
     )
+
+
+def _cell(value) -> str:
+    """A summary cell: a number as its repr (round-trips), a name as it is."""
+    return value if isinstance(value, str) else repr(value)
+
+
+def _strings(column: np.ndarray, repr_strings):
+    """A summary column as Arrow strings: names as they are, numbers as their repr (a
+    column of dtype object holds either: a link's names, or numbers stacked with them)."""
+    import pyarrow as pa
+
+    if column.dtype != object:
+        return repr_strings(column)
+    if all(isinstance(v, str) for v in column):
+        return pa.array(list(column), pa.string())
+    return repr_strings(column.astype(float))
 
 
 def _numbers(first: int, n: int, repeat: int):

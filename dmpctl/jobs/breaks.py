@@ -11,25 +11,35 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from dmpctl.core.batch import Limits, peak
+from dmpctl.core.batch import Limits, envelope
 
 
 def extremes(x: np.ndarray, axis: int = 0) -> tuple[np.ndarray, np.ndarray]:
-    """Smallest and largest position along ``axis``, between samples (as :func:`peak`)."""
-    return -peak(-x, axis=axis), peak(x, axis=axis)
+    """Smallest and largest position along ``axis``, between samples too
+    (:func:`dmpctl.core.batch.envelope`)."""
+    e = envelope(x, axis=axis, tol=0.0)
+    return e.lower, e.upper
 
 
 def broken_limits(
-    names: Sequence[str], limits: Limits, t: np.ndarray, x: np.ndarray, v: np.ndarray, a: np.ndarray
+    names: Sequence[str],
+    limits: Limits,
+    t: np.ndarray,
+    x: np.ndarray,
+    v: np.ndarray,
+    a: np.ndarray,
+    peaks: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> list[dict]:
     """Every limit the path ``x``, ``v``, ``a`` (n, d) at times ``t`` breaks, position first.
 
     Each: ``{"dimension", "limit", "bound", "value", "t"}``, ``limit`` one of
     ``lower``, ``upper`` (position), ``velocity``, ``acceleration``; ``t`` the
-    sample at which the value is reached.
+    sample at which the value is reached. ``peaks``: the peak |v| and |a| the summary
+    judged (default: the bounds between these samples).
     """
     lo, hi = extremes(x)
-    out = run_breaks(names, limits, peak(np.abs(v)), peak(np.abs(a)), lo, hi)
+    pv, pa = peaks if peaks is not None else (envelope(v).peak, envelope(a).peak)
+    out = run_breaks(names, limits, pv, pa, lo, hi)
     series = {"lower": -x, "upper": x, "velocity": np.abs(v), "acceleration": np.abs(a)}
     for b in out:
         k = int(np.argmax(series[b["limit"]][:, list(names).index(b["dimension"])]))

@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 from dmpctl.core.batch import Limits
+from dmpctl.core.caps import WAIT
 from dmpctl.core.primitive import Primitive, Rollout, RolloutRequest
 from dmpctl.errors import UsageError
 from dmpctl.jobs.avoid import Avoidance
-from dmpctl.jobs.summary import rollout_summary, scale_for_limits
+from dmpctl.jobs.summary import continuous_peaks, rollout_summary, scale_for_limits
 
 if TYPE_CHECKING:
     from dmpctl.robot.arm import Arm
@@ -35,37 +37,82 @@ def roll(
     limits: Limits | None = None,
     fit_limits: bool = False,
     avoid: Avoidance | None = None,
+    hold: float = 0.0,
     arm: Arm | None = None,
 ) -> Rolled:
     """Roll ``prim`` out as ``request`` asks, around obstacles and within limits.
 
-    With ``fit_limits`` a rollout that breaks a limit is stretched in time to
-    the shortest timing within them (a given start velocity cannot be
-    stretched); with obstacles the stretched rollout is not an exact rescaling,
-    so its summary is measured again. With a robot ``arm`` its joint limits are
-    added to ``limits`` (a position limit cannot be fitted) and the summary gives
-    the end effector's final pose and path length.
+    Limits are judged on the peaks of the continuous trajectory
+    (:func:`~dmpctl.jobs.summary.continuous_peaks`). With ``fit_limits`` a rollout
+    that breaks a limit is stretched in time to the shortest timing within them
+    (a given start velocity cannot be stretched); with obstacles the stretched
+    rollout is not an exact rescaling, so its summary is measured again. With a robot
+    ``arm`` its joint limits are added to ``limits`` (a position limit cannot be
+    fitted) and the summary gives the end effector's final pose and path length.
+
+    ``hold``: seconds the rollout goes on after the movement's duration (as a task
+    step's hold: a discrete movement rests at its goal, a rhythmic one oscillates
+    on), after any stretch; the limits hold over the whole rollout, and the
+    summary's ``final_error`` is at its end.
     """
     limits = limits or limits_for(prim)
+    if not (math.isfinite(hold) and hold >= 0):
+        raise UsageError(f"hold must be zero or positive, got {hold!r}")
+    if hold and request.t_end is not None:
+        raise UsageError("give hold or t_end, not both")
     if arm is not None:
         limits = arm.limits(limits)
+    if avoid is not None and arm is not None:
+        if fit_limits:
+            raise UsageError("fitting to the limits is not available with a robot's obstacles")
+        return _around_links(prim, request, limits, avoid.for_arm(arm))
     if avoid is not None:
         request = replace(request, couplings=request.couplings + avoid.terms(prim))
-    rolled = _measured(prim, request, limits, avoid)
+    rolled = _measured(prim, request, limits, avoid, hold)
     broken = {b["limit"] for b in rolled.summary.get("limits_broken", ())}
     if fit_limits and limits.active and broken & {"velocity", "acceleration"}:
         if request.v0 is not None:
             raise UsageError("fitting to the limits cannot stretch a given start velocity")
         factor = scale_for_limits(limits, rolled.summary)
-        rolled = _measured(prim, request.stretched(factor), limits, avoid)
+        rolled = _measured(prim, request.stretched(factor), limits, avoid, hold)
     if arm is not None:
         rolled.summary.update(arm.summary(rolled.rollout.path.x, limits))
     return rolled
 
 
-def _measured(prim, request: RolloutRequest, limits: Limits, avoid: Avoidance | None) -> Rolled:
-    r = prim.rollout(request)
+def roll_in_joints(rolled: Rolled, arm: Arm, q0=None, avoid: Avoidance | None = None) -> Rolled:
+    """A Cartesian rollout executed by ``arm``'s joints from ``q0`` (None: neutral), the
+    links clear of ``avoid``'s obstacles (:func:`dmpctl.robot.ik.in_joint_space`)."""
+    from dmpctl.robot.ik import in_joint_space
+
+    links = None if avoid is None else avoid.for_arm(arm)
+    joints, summary = in_joint_space(arm, rolled.rollout, q0, links)
+    return Rolled(joints, {**summary, "tool": rolled.summary})
+
+
+def _around_links(prim, request: RolloutRequest, limits: Limits, avoid) -> Rolled:
+    """A joint-space rollout steered around obstacles by its robot's links
+    (:class:`dmpctl.robot.avoid.ArmAvoidance`), with the clearance summary."""
+    bare = prim.rollout(request).path.x
+    r = prim.rollout(replace(request, couplings=request.couplings + avoid.terms(prim)))
     summary = rollout_summary(prim, r, limits)
+    summary.update(avoid.summary(r.path.x, bare))
+    summary.update(avoid.arm.summary(r.path.x, limits))
+    return Rolled(r, summary)
+
+
+def _measured(
+    prim, request: RolloutRequest, limits: Limits, avoid: Avoidance | None, hold: float
+) -> Rolled:
+    T = float(prim.movement_duration(request))
+    if hold:
+        WAIT.check(hold, "hold", UsageError)
+        request = replace(request, t_end=T + hold)
+    r = prim.rollout(request)
+    pv, pa, _ = continuous_peaks(prim, request, r)
+    summary = rollout_summary(prim, r, limits, (pv, pa))
+    if hold:  # the movement's duration, then the time at rest after it
+        summary = {**summary, "duration": T, "hold": float(r.path.t[-1]) - T}
     if avoid is not None:
         summary["min_clearance"] = float(avoid.min_clearance(r.path.x[None], r.path.t)[0])
         summary.update(avoid.info(prim))

@@ -16,7 +16,7 @@ Entry points (imported lazily, so ``import dmpctl.tasks`` costs nothing)::
 
 Modules: :mod:`~dmpctl.tasks.model` (``Task``, ``Step``, ``GoalSpec``, records),
 :mod:`~dmpctl.tasks.taskfile` (TOML), :mod:`~dmpctl.tasks.sequence` (``compose``),
-:mod:`~dmpctl.tasks.blend` (hand-over and cross-fade), :mod:`~dmpctl.tasks.result`
+:mod:`~dmpctl.tasks.blend` (hand-over and blending), :mod:`~dmpctl.tasks.result`
 (``Composition``), :mod:`~dmpctl.tasks.segment`, :mod:`~dmpctl.tasks.store` (the library).
 The task file format and the record layout are in ``docs/compose.md``.
 """
@@ -31,7 +31,7 @@ _EXPORTS = {
     "taskfile": "read_task_file parse_task",
     "sequence": "compose",
     "result": "Composition",
-    "blend": "smoothstep",
+    "blend": "correction",
     "segment": "segment_auto segment_at Segmentation",
     "store": "load_primitives load_stored_task save_task describe_task",
 }
