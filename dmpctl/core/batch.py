@@ -111,6 +111,10 @@ PEAK_RTOL = 2e-3
 
 #: The finest evaluation grid is the output grid divided by this.
 MAX_OVERSAMPLING = 64
+#: ... and of a rollout with coupling terms (obstacles), each of whose steps evaluates the
+#: coupling (an arm's kinematics): beyond it the envelope's bound itself is used, which
+#: lies above the continuous peak by at most its slack (a conservative judgement).
+MAX_COUPLED_OVERSAMPLING = 4
 
 
 @dataclass(frozen=True)
@@ -255,12 +259,14 @@ def _steps_bound(top: np.ndarray, d: np.ndarray, hi: np.ndarray) -> np.ndarray:
     return out
 
 
-def max_oversampling(n_steps: int) -> int:
-    """The largest refinement (a power of two, at most :data:`MAX_OVERSAMPLING`) of a grid
-    of ``n_steps`` samples that stays within the samples cap (:data:`~dmpctl.core.caps.SAMPLES`)."""
+def max_oversampling(n_steps: int, coupled: bool = False) -> int:
+    """The largest refinement (a power of two, at most :data:`MAX_OVERSAMPLING`, or
+    :data:`MAX_COUPLED_OVERSAMPLING` for a rollout with coupling terms) of a grid of
+    ``n_steps`` samples that stays within the samples cap (:data:`~dmpctl.core.caps.SAMPLES`)."""
     room = SAMPLES.value() / max(int(n_steps), 2)
+    most = MAX_COUPLED_OVERSAMPLING if coupled else MAX_OVERSAMPLING
     m = 1
-    while 2 * m <= min(room, MAX_OVERSAMPLING):
+    while 2 * m <= min(room, most):
         m *= 2
     return m
 

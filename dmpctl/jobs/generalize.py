@@ -219,7 +219,8 @@ def _refine_peaks(prim: Primitive, sweep: Sweep, runs: Runs, durations, need, co
 
     fast = kinds.kind_of(prim).peaks
     base = prim.dt if sweep.dt is None else sweep.dt
-    cap = np.array([max_oversampling(int(T / base) + 1) for T in durations])
+    coupled = bool(couplings)
+    cap = np.array([max_oversampling(int(T / base) + 1, coupled) for T in durations])
     level = np.ones(runs.n_runs, dtype=int)  # the refinement the peaks were taken at
     while True:
         todo = (need > 1) & (level < cap)

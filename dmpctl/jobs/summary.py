@@ -55,7 +55,7 @@ def continuous_peaks(
     :data:`~dmpctl.core.batch.PEAK_RTOL` of the peak (and the samples cap allows).
     """
     ev, ea = envelope(r.path.v), envelope(r.path.a)
-    m, cap = 1, max_oversampling(r.path.n_steps)
+    m, cap = 1, max_oversampling(r.path.n_steps, coupled=bool(request.couplings))
     while m < cap:
         need = int(max(ev.oversampling(), ea.oversampling()))
         if need <= 1:
