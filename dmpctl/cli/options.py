@@ -421,14 +421,8 @@ class ObstacleArgs:
         if self.path:
             parts.append(read_obstacles_csv(self.path))
         obstacles = parts[0] if len(parts) == 1 else type(parts[0]).stack(parts)
-        return Avoidance(
-            obstacles,
-            self.method,
-            lam=self.lam,
-            beta=self.beta,
-            gamma=self.gamma,
-            margin=self.margin,
-        )
+        given = ("lam", "beta", "gamma", "margin")
+        return Avoidance(obstacles, self.method, **{k: getattr(self, k) for k in given})
 
 
 #: ``--obstacle``, ``--obstacles``, ``--avoidance`` and the field's parameters: the command

@@ -51,32 +51,29 @@ class Cap:
             raise error(f"{what}: {_count(n)} {self.unit}, more than the cap of {cap}{how}")
 
 
-SAMPLES = Cap("samples per rollout", "samples", 1_000_000, "DMPCTL_MAX_SAMPLES")
-DEMO_SAMPLES = Cap(
-    "samples of a resampled demonstration", "samples", 10_000_000, "DMPCTL_MAX_DEMO_SAMPLES"
+def cap(name: str, unit: str, default: int, key: str | None = None) -> Cap:
+    """A :class:`Cap`; ``key`` names its environment variable, ``DMPCTL_MAX_<key>``."""
+    return Cap(name, unit, default, None if key is None else f"DMPCTL_MAX_{key}")
+
+
+SAMPLES = cap("samples per rollout", "samples", 1_000_000, "SAMPLES")
+DEMO_SAMPLES = cap("samples of a resampled demonstration", "samples", 10_000_000, "DEMO_SAMPLES")
+JOB_VALUES = cap(
+    "values per generalize job (steps x runs x dimensions)", "values", 200_000_000, "JOB_VALUES"
 )
-JOB_VALUES = Cap(
-    "values per generalize job (steps x runs x dimensions)",
-    "values",
-    200_000_000,
-    "DMPCTL_MAX_JOB_VALUES",
+GOALS = cap("goals in a goal grid", "goals", 10_000_000, "GOALS")
+KERNELS = cap("kernels of a primitive", "kernels", 1000, "KERNELS")
+REGRESSION = cap(
+    "kernels x demonstration samples (the regression matrix)", "values", 100_000_000, "REGRESSION"
 )
-GOALS = Cap("goals in a goal grid", "goals", 10_000_000, "DMPCTL_MAX_GOALS")
-KERNELS = Cap("kernels of a primitive", "kernels", 1000, "DMPCTL_MAX_KERNELS")
-REGRESSION = Cap(
-    "kernels x demonstration samples (the regression matrix)",
-    "values",
-    100_000_000,
-    "DMPCTL_MAX_REGRESSION",
-)
-WAIT = Cap("seconds of a task step's wait, hold or duration", "s", 3600, "DMPCTL_MAX_WAIT")
-NESTING = Cap("nesting depth of a JSON or TOML document", "levels", 64)
+WAIT = cap("seconds of a task step's wait, hold or duration", "s", 3600, "WAIT")
+NESTING = cap("nesting depth of a JSON or TOML document", "levels", 64)
 # A library or an imported JSON document from elsewhere (2^24 float64: 128 MiB;
 # a primitive holds a few hundred; HDF5's own rank limit, H5S_MAX_RANK).
-ARRAY_ELEMENTS = Cap(
-    "elements of one stored or imported array", "elements", 1 << 24, "DMPCTL_MAX_ARRAY_ELEMENTS"
+ARRAY_ELEMENTS = cap(
+    "elements of one stored or imported array", "elements", 1 << 24, "ARRAY_ELEMENTS"
 )
-ARRAY_RANK = Cap("dimensions (rank) of one stored or imported array", "dimensions", 32)
+ARRAY_RANK = cap("dimensions (rank) of one stored or imported array", "dimensions", 32)
 
 #: Every cap, in the order of the documentation's table.
 CAPS = (

@@ -32,6 +32,7 @@ import numpy as np
 
 from dmpctl.core.discrete.model import DMP
 from dmpctl.core.mapping import MappingReader
+from dmpctl.core.options import RolloutOption
 from dmpctl.core.parameterized.options import ROLLOUT_OPTIONS
 from dmpctl.core.parameterized.regression import (
     METHODS,
@@ -44,13 +45,10 @@ from dmpctl.core.primitive import (
     BatchRequest,
     BatchRollout,
     Rollout,
-    RolloutOption,
     RolloutRequest,
-    State,
     check_options,
-    state_at,
 )
-from dmpctl.core.trajectory import BatchTrajectory, Trajectory
+from dmpctl.core.trajectory import BatchTrajectory
 from dmpctl.core.validation import check_batch, check_vector, finite_rollout
 from dmpctl.errors import DataError, DmpctlWarning, UsageError
 
@@ -338,8 +336,8 @@ class ParameterizedDMP:
         }
         return BatchRollout(traj, path=traj, goals=np.array(goals, dtype=float), info=info)
 
-    def handover(self, traj: Trajectory, k: int) -> State:
-        return state_at(traj, k)
+    #: Where a task's next step starts: as after a discrete primitive (the state at sample k).
+    handover = DMP.handover
 
     def quality(self, demo) -> dict[str, float]:
         """The reproduction error of ``demo`` by the DMP predicted for its query.
