@@ -16,10 +16,10 @@ runs on one thread (as in bench_core.py).
 Measured, each the lowest of repeated calls after a warm-up, garbage collector off:
 
 * ``rollout``: one 1000-step 3-D rollout with 5 obstacles (the scene of bench_obstacles.py's
-  timings), park and steering, target <= 5 ms; beside it the floor of any integrator that
-  evaluates the field in Python (the 4000 field evaluations of one rollout alone) and the
-  fraction of samples where the field is exactly 0 (what a solver that skips the coupling
-  where it vanishes could skip).
+  timings), park and steering, target <= 5 ms (compiled since issue 20's numba step: the
+  process's first call loads the machine code from numba's cache, or compiles it; the
+  warm-up call of ``timed`` takes that), and the fraction of samples where the field is
+  exactly 0.
 * ``learn``: ``learn(Demo(t, y), 50)`` on the six 1000 x 7 demos of bench/demos.py, the
   median over them, target <= 0.5 ms.
 * ``each``: one 2,000-sample 7-joint JointState MCAP (100 Hz, zstd chunks) through what
@@ -93,15 +93,7 @@ def measure_rollout(budget: float) -> dict:
     for method in ("park", "steering"):
         out[f"rollout {method}"] = timed(lambda m=method: rollout_avoiding(dmp, obs, m), budget)
         tr = rollout_avoiding(dmp, obs, method)
-        (term,) = bind([avoidance(obs, method)], dmp.tau)
-        field = term.one_run(3)
-        states = np.hstack([tr.x[0], tr.v[0] * dmp.tau]).tolist()
-
-        def fields(field=field, states=states) -> None:
-            for y in states:  # 4 evaluations per step, as RK4 makes them
-                field(y, 0.0), field(y, 0.0), field(y, 0.0), field(y, 0.0)
-
-        out[f"field only {method}"] = timed(fields, budget) * (len(states) - 1) / len(states)
+        (term,) = bind([avoidance(obs, method)], dmp.tau, dmp)
         phi = term(tr.x[0], tr.v[0] * dmp.tau, 0.0)
         out[f"zero fraction {method}"] = np.full(2, np.mean(~np.any(phi != 0.0, axis=1)))
     return out
@@ -279,9 +271,7 @@ def report(old: dict, new: dict, args, loads: tuple[float, float], rev: str) -> 
     ]
     rows = [
         ("rollout park", "one 1000-step 3-D rollout, 5 obstacles, park"),
-        ("field only park", "  the 4000 field evaluations alone, park"),
         ("rollout steering", "one 1000-step 3-D rollout, 5 obstacles, steering"),
-        ("field only steering", "  the 4000 field evaluations alone, steering"),
         ("learn", "learn 1000 x 7, 50 kernels (median of 6 demos)"),
         *[(k, f"learn --each, 2,000 x 7 MCAP: {k}") for k in EACH],
         ("learn_file", "  learn_file (open to record)"),
@@ -297,14 +287,9 @@ def report(old: dict, new: dict, args, loads: tuple[float, float], rev: str) -> 
             f"{oc / nc:>7.2f}"
         )
     for method in ("park", "steering"):
-        key, field, whole = f"zero fraction {method}", f"field only {method}", f"rollout {method}"
+        key = f"zero fraction {method}"
         if key in new:
-            lines.append(
-                f"{method}: the field is exactly 0 at {new[key][0]:.1%} of the samples (what "
-                f"skipping the coupling where it vanishes could skip); its evaluations alone take "
-                f"{new[field][1] / new[whole][1]:.0%} of the new rollout's CPU time, a floor for "
-                "any integrator that evaluates it in Python"
-            )
+            lines.append(f"{method}: the field is exactly 0 at {new[key][0]:.1%} of the samples")
     return "\n".join(lines)
 
 

@@ -1,4 +1,4 @@
-"""Helpers for the coupling tests: a term that takes the stepper's vectorized path."""
+"""Helpers for the coupling tests: a term that takes the stepper's numpy path."""
 
 from __future__ import annotations
 
@@ -8,17 +8,18 @@ from dmpctl.core.coupling import bind
 
 
 @dataclass(frozen=True)
-class NoOneRun:
-    """``term`` without its one-run evaluation: the stepper's vectorized path, one run too."""
+class Uncompiled:
+    """``term`` without ``compiled()``: the stepper integrates it in numpy, calling
+    ``term(x, v, t)`` at every stage (the compiled kernel, run by run)."""
 
     term: object
 
-    def for_primitive(self, prim) -> NoOneRun:
+    def for_primitive(self, prim) -> Uncompiled:
         own = getattr(self.term, "for_primitive", None)
-        return NoOneRun(self.term if own is None else own(prim))
+        return Uncompiled(self.term if own is None else own(prim))
 
-    def bind(self, tau: float) -> NoOneRun:
-        return NoOneRun(bind([self.term], tau)[0])
+    def bind(self, tau: float) -> Uncompiled:
+        return Uncompiled(bind([self.term], tau)[0])
 
     def __call__(self, x, v, t):
         return self.term(x, v, t)

@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from coupling_helpers import NoOneRun
+from coupling_helpers import Uncompiled
 
 import dmpctl
 from dmpctl.core.coupling.avoidance import avoidance, relative_lambda
@@ -294,9 +294,9 @@ def test_obstacles_behind_the_motion_change_nothing(straight2, dmp3):
         coupled = rollout_coupled(dmp, couplings=[field], **kw)
         for a, b in ((plain.x, coupled.x), (plain.v, coupled.v), (plain.a, coupled.a)):
             assert np.array_equal(a, b)
-        fast = rollout_avoiding(dmp, obs, **kw)  # the plain-float path of a single run
-        assert np.abs(fast.x - plain.x).max() <= 1e-12
-        vectorized = rollout_coupled(dmp, couplings=[NoOneRun(field)], **kw)
+        fast = rollout_avoiding(dmp, obs, **kw)  # the compiled path
+        assert np.array_equal(fast.x, plain.x)
+        vectorized = rollout_coupled(dmp, couplings=[Uncompiled(field)], **kw)
         for a, b in ((plain.x, vectorized.x), (plain.v, vectorized.v), (plain.a, vectorized.a)):
             assert np.array_equal(a, b)
 
@@ -408,29 +408,29 @@ def test_batch_across_runs_equals_single_runs(dmp3, method, moving):
     goals = dmp3.goal + rng.uniform(-0.2, 0.2, (6, 3)) * ext
     starts = dmp3.x0 + rng.uniform(-0.05, 0.05, (6, 3))
     batch = rollout_avoiding(dmp3, obs, method, x0=starts, goals=goals)
-    term = NoOneRun(avoidance(obs, method))
+    term = Uncompiled(avoidance(obs, method))
     for i in range(6):
         # The vectorized path: a run's bits do not depend on the other runs of the batch.
         generic = rollout_coupled(dmp3, x0=starts[i], goals=goals[i], couplings=[term])
         for a, b in ((batch.x, generic.x), (batch.v, generic.v), (batch.a, generic.a)):
             assert np.array_equal(a[i], b[0])
-        # rollout_avoiding's plain-float path for one run (static obstacles) agrees to rounding.
+        # The compiled path for one run gives the same bits.
         single = rollout_avoiding(dmp3, obs, method, x0=starts[i], goals=goals[i])
-        assert np.abs(batch.x[i] - single.x[0]).max() <= 1e-12 * ext
-        assert np.abs(batch.a[i] - single.a[0]).max() <= 1e-9 * np.abs(single.a).max()
+        assert np.array_equal(batch.x[i], single.x[0])
+        assert np.array_equal(batch.a[i], single.a[0])
 
 
-def test_plain_float_path_matches_the_vectorized_one(dmp2, dmp3):
+def test_compiled_path_matches_the_numpy_one(dmp2, dmp3):
     for dmp in (dmp2, dmp3):
         _, center, _ = _passing_point(dmp)
         obs = Obstacles([center, center + 0.05], [0.02, 0.1])
         for method in ("park", "steering"):
             fast = rollout_avoiding(dmp, obs, method, duration=1.3, dt=0.004, t_end=2.0)
-            term = NoOneRun(avoidance(obs, method))
+            term = Uncompiled(avoidance(obs, method))
             slow = rollout_coupled(dmp, duration=1.3, dt=0.004, t_end=2.0, couplings=[term])
             assert fast.t.shape == slow.t.shape and np.array_equal(fast.t, slow.t)
             for a, b in ((fast.x, slow.x), (fast.v, slow.v), (fast.a, slow.a)):
-                assert np.abs(a - b).max() <= 1e-11 * np.abs(b).max()
+                assert np.array_equal(a, b)
 
 
 def test_rollout_coupled_matches_the_stepper(dmp3):

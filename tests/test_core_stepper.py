@@ -1,4 +1,4 @@
-"""The RK4 stepper: one scheme, its plain-float single run, and how terms get their tau."""
+"""The RK4 stepper: one scheme, compiled or in numpy, and how terms get their tau."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from coupling_helpers import NoOneRun
+from coupling_helpers import Uncompiled
 
 import dmpctl
 from dmpctl.core.coupling import bind
@@ -58,45 +58,51 @@ def test_rk4_step_is_fourth_order_on_components_of_any_kind():
     assert 14 < errors[0] / errors[1] < 18  # 2^4 = 16
 
 
-def test_one_run_field_gives_the_vectorized_bits():
+def test_a_runs_field_does_not_depend_on_the_batch():
+    """The kernels loop over runs: a state's phi is the same alone and among 300."""
     rng = np.random.default_rng(0)
     for d in (2, 3):
         obs = Obstacles(rng.normal(size=(4, d)), rng.uniform(0.0, 0.3, 4))
         x = rng.normal(size=(300, d))
         v = rng.normal(size=(300, d)) * rng.choice([0.0, 1.0], (300, 1), p=[0.1, 0.9])
-        x[:5] = obs.centers[0] if d == 2 else x[:5]  # at a center, where the fields are 0
-        pad = np.zeros((300, 3 - d))
-        y = np.hstack([x, pad, v, pad]).tolist()
+        x[:5] = obs.centers[0]  # at a center, where that obstacle's field is 0
         for term in (
             DynamicPotentialField(obs),
             DynamicPotentialField(obs, beta=2.7),
             DynamicPotentialField(obs, beta=1.0),
             SteeringAngle(obs),
         ):
-            one = term.one_run(d)
-            scalar = np.array([one(yi, 0.0) for yi in y])
-            assert np.array_equal(scalar[:, :d], term(x, v, 0.0)), (d, term)
-            assert not scalar[:, d:].any()
+            batch = term(x, v, 0.0)
+            assert batch.shape == (300, d) and np.isfinite(batch).all()
+            assert batch[5:].any()
+            alone = dataclasses.replace(term, obstacles=Obstacles(obs.centers[:1]))
+            assert not alone(x[:5], v[:5], 0.0).any()
+            for i in (5, 77, 299):
+                assert np.array_equal(term(x[i : i + 1], v[i : i + 1], 0.0)[0], batch[i])
 
 
-def test_one_run_field_refuses_other_dimensions_and_moving_obstacles():
-    obs = Obstacles([[0.0, 0.0]], [0.1], [[0.5, 0.0]])
-    assert DynamicPotentialField(obs).one_run(2) is None
-    assert SteeringAngle(obs).one_run(2) is None
+def test_compiled_terms_refuse_other_dimensions_and_untimed_moving_obstacles():
+    moving = Obstacles([[0.0, 0.0]], [0.1], [[0.5, 0.0]])
+    for term in (DynamicPotentialField(moving), SteeringAngle(moving)):
+        with pytest.raises(UsageError, match="moving obstacles need tau"):
+            term.compiled(2)
+        assert 1.5 in term.bind(1.5).compiled(2).params  # its tau
     static = DynamicPotentialField(Obstacles([[0.0, 0.0]]))
     with pytest.raises(UsageError, match="obstacles have 2 dimensions, the motion has 3"):
-        static.one_run(3)
+        static.compiled(3)
+    with pytest.raises(UsageError, match="obstacles have 2 dimensions, the motion has 3"):
+        static(np.zeros((1, 3)), np.ones((1, 3)), 0.0)
 
 
 @pytest.mark.parametrize("method", ["park", "steering"])
-def test_a_single_run_in_floats_equals_the_vectorized_path(reach, method):
+def test_the_compiled_rollout_equals_the_numpy_path(reach, method):
     if method == "steering" and reach.n_dims == 1:
         pytest.skip("the steering angle needs 2-D or 3-D")
     obs = _scene(reach)
     term = avoidance(obs, method)
     kw = {"x0": reach.x0 + 0.01, "v0": np.zeros(reach.n_dims), "t_end": 1.7, "duration": 1.2}
     fast = rollout_coupled(reach, couplings=[term], **kw)
-    slow = rollout_coupled(reach, couplings=[NoOneRun(term)], **kw)
+    slow = rollout_coupled(reach, couplings=[Uncompiled(term)], **kw)
     assert np.array_equal(fast.t, slow.t)
     for a, b in ((fast.x, slow.x), (fast.v, slow.v), (fast.a, slow.a)):
         assert a.shape == b.shape and a.flags.c_contiguous
@@ -104,7 +110,7 @@ def test_a_single_run_in_floats_equals_the_vectorized_path(reach, method):
     assert (rollout_coupled(reach, **kw).x != fast.x).any()  # the field did act
 
 
-def test_several_terms_and_none_in_floats_equal_the_vectorized_path(reach):
+def test_several_terms_compiled_equal_the_numpy_path(reach):
     obs = _scene(reach)
     terms = [avoidance(obs, "park", lam=0.5)]
     if reach.n_dims > 1:
@@ -112,7 +118,7 @@ def test_several_terms_and_none_in_floats_equal_the_vectorized_path(reach):
     for couplings in ([], terms):
         fast = rollout_coupled(reach, couplings=couplings)
         zero = [lambda x, v, t: np.zeros_like(x)]  # adds exact zeros, vectorized
-        slow = rollout_coupled(reach, couplings=[NoOneRun(t) for t in couplings] or zero)
+        slow = rollout_coupled(reach, couplings=[Uncompiled(t) for t in couplings] or zero)
         for a, b in ((fast.x, slow.x), (fast.v, slow.v), (fast.a, slow.a)):
             assert np.array_equal(a, b)
 
@@ -156,7 +162,7 @@ def test_a_given_grid_is_the_grid_of_dt_and_t_end():
     obs = _scene(dmp)
     couplings = [avoidance(obs, "park")]
     ref = rollout_coupled(dmp, couplings=couplings, dt=0.004, t_end=1.5)
-    for runs in (1, 3):  # in floats and vectorized
+    for runs in (1, 3):
         goals = np.tile(dmp.goal, (runs, 1))
         on = rollout_coupled(dmp, goals=goals, couplings=couplings, grid=ref.t)
         assert np.array_equal(on.t, ref.t) and np.array_equal(on.x[-1], ref.x[0])

@@ -21,29 +21,80 @@ default lambda, :class:`dmpctl.core.coupling.avoidance.RelativeField`) has a met
 ``for_primitive(prim) -> CouplingTerm``, which the stepper calls with the primitive
 it rolls out before it binds the term to tau.
 
-One run. For a single run numpy's per-call overhead dominates the cost of a
-field, so a term may also offer ``one_run(n_dims) -> OneRun | None``: the same
-formula for one 3-D state in plain Python floats (a run of fewer dimensions
-is embedded with zeros), or None where it has none. The stepper integrates a
-single run in floats when every term offers one (:mod:`.stepper`).
+Compiled. A term may also offer ``compiled(n_dims)``: its parameters as arrays for
+the compiled rollout (:mod:`.compiled`), a :class:`PointTerm` for a field on the point
+the primitive moves (:mod:`.park`, :mod:`.steering`; evaluated by :mod:`.kernels`).
+The stepper integrates a whole rollout compiled when every term offers one; the terms'
+``__call__`` runs the same kernels, so the online stepper computes the same field.
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
+
+from dmpctl.core.coupling.obstacles import PARK, STEERING  # noqa: F401 (public here)
+from dmpctl.errors import UsageError
 
 
 class CouplingTerm(Protocol):
     def __call__(self, x: np.ndarray, v: np.ndarray, t: float) -> np.ndarray: ...
 
 
-class OneRun(Protocol):
-    """A term at one state ``y = (x0, x1, x2, v0, v1, v2)`` (floats), time t: phi (3 floats)."""
+@dataclass(frozen=True)
+class PointTerm:
+    """One point-field term for the compiled path: kind (:data:`PARK` or
+    :data:`STEERING`), params (4,) (:func:`.kernels.point_fields`), centers and velocities
+    (k, n_dims), radii (k,)."""
 
-    def __call__(self, y: Sequence[float], t: float) -> tuple[float, float, float]: ...
+    kind: int
+    params: tuple[float, float, float, float]
+    centers: np.ndarray
+    velocities: np.ndarray
+    radii: np.ndarray
+
+
+def point_table(terms: Sequence[PointTerm], n_dims: int) -> tuple:
+    """The table :func:`.kernels.point_fields` takes, for ``terms`` (possibly none)."""
+    sizes = [t.centers.shape[0] for t in terms]
+    starts = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+
+    def stacked(parts: list, shape: tuple) -> np.ndarray:
+        return np.ascontiguousarray(np.concatenate(parts) if parts else np.zeros(shape))
+
+    return (
+        starts,
+        np.array([t.kind for t in terms], dtype=np.int64),
+        np.array([t.params for t in terms], dtype=float).reshape(len(terms), 4),
+        stacked([t.centers for t in terms], (0, n_dims)),
+        stacked([t.velocities for t in terms], (0, n_dims)),
+        stacked([t.radii for t in terms], (0,)),
+    )
+
+
+def point_field(term: PointTerm, x: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
+    """phi (R, n_dims) of ``term`` at positions and scaled velocities ``x, v (R, n_dims)``,
+    time ``t`` seconds: the compiled kernel (:func:`.kernels.point_fields`), run by run."""
+    from dmpctl.core.coupling.kernels import point_fields_batch
+
+    x, v = states(x, v, term.centers.shape[1])
+    return point_fields_batch(x, v, float(t), point_table([term], x.shape[1]))
+
+
+def states(x, v, n_dims: int) -> tuple[np.ndarray, np.ndarray]:
+    """``x, v`` as C-contiguous float arrays (R, n_dims); UsageError for other shapes."""
+    x = np.ascontiguousarray(x, dtype=float)
+    v = np.ascontiguousarray(v, dtype=float)
+    if x.ndim != 2 or v.shape != x.shape:
+        raise UsageError(
+            f"x and v must both have shape (n_runs, n_dims), got {x.shape} and {v.shape}"
+        )
+    if x.shape[1] != n_dims:
+        raise UsageError(f"obstacles have {n_dims} dimensions, the motion has {x.shape[1]}")
+    return x, v
 
 
 def bind(terms: Iterable[CouplingTerm], tau: float, prim=None) -> tuple[CouplingTerm, ...]:

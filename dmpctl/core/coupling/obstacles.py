@@ -18,6 +18,10 @@ import numpy as np
 from dmpctl.core.validation import check_parameter
 from dmpctl.errors import DataError, UsageError
 
+#: Kinds of point fields around obstacles (:class:`dmpctl.core.coupling.PointTerm`): the
+#: potential field (:mod:`.park`) and the steering angle (:mod:`.steering`).
+PARK, STEERING = 0, 1
+
 
 def _readonly(a: np.ndarray) -> np.ndarray:
     a = np.array(a, dtype=float, copy=True)
@@ -48,8 +52,6 @@ class Obstacles:
     centers: np.ndarray
     radii: np.ndarray | None = None
     velocities: np.ndarray | None = None
-    _cT: np.ndarray = field(init=False, repr=False, compare=False)
-    _wT: np.ndarray = field(init=False, repr=False, compare=False)
     _moving: bool = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -87,9 +89,6 @@ class Obstacles:
         object.__setattr__(self, "centers", _readonly(c))
         object.__setattr__(self, "radii", _readonly(r))
         object.__setattr__(self, "velocities", _readonly(w))
-        # Component-major copies for the fields: (n_dims, k, 1).
-        object.__setattr__(self, "_cT", _readonly(c.T[:, :, None]))
-        object.__setattr__(self, "_wT", _readonly(w.T[:, :, None]))
         object.__setattr__(self, "_moving", bool(np.any(w)))
 
     @property
@@ -129,37 +128,17 @@ class Obstacles:
             np.concatenate([p.velocities for p in parts]),
         )
 
-    def rows3(self) -> list[tuple[float, float, float, float]]:
-        """``(c_x, c_y, c_z, R)`` of each obstacle in plain floats, padded with zeros to 3-D."""
-        c = np.pad(self.centers, ((0, 0), (0, max(0, 3 - self.n_dims))))
-        return [(*ctr, r) for ctr, r in zip(c.tolist(), self.radii.tolist(), strict=True)]
-
-    def slabs(self, x: np.ndarray, v: np.ndarray, t: float, tau: float | None):
-        """Per-dimension slabs of ``a = x - o(t)`` (k, R) and of the relative velocity.
-
-        ``x, v (R, n_dims)``: positions and scaled velocities. The velocity slabs are
-        (R,) for static obstacles and (k, R) for moving ones (``v - tau w``).
-        """
-        x = np.asarray(x, dtype=float)
-        v = np.asarray(v, dtype=float)
-        if x.ndim != 2 or v.shape != x.shape:
-            raise UsageError(
-                f"x and v must both have shape (n_runs, n_dims), got {x.shape} and {v.shape}"
-            )
-        d = self.n_dims
-        if x.shape[1] != d:
-            self.check_dims(x.shape[1])
-        xT, vT, cT = x.T, v.T, self._cT
-        if not self._moving:
-            return [xT[i] - cT[i] for i in range(d)], [vT[i] for i in range(d)]
-        if tau is None:
+    def tau_for(self, tau: float | None) -> float:
+        """The ``tau`` a field compares the obstacles' velocities with: ``tau`` (seconds),
+        or 0.0 for static obstacles without one; UsageError for moving ones without."""
+        if tau is not None:
+            return float(tau)
+        if self._moving:
             raise UsageError(
                 "moving obstacles need tau (the rollout's duration in seconds) to compare "
                 "their velocity with the scaled velocity v = tau dx/dt"
             )
-        wT = self._wT
-        a = [xT[i] - (cT[i] + wT[i] * t) for i in range(d)]
-        return a, [vT[i] - tau * wT[i] for i in range(d)]
+        return 0.0
 
 
 def _check_finite_rows(a: np.ndarray, what: str) -> None:

@@ -25,14 +25,11 @@ a primitive's movement.
 
 from __future__ import annotations
 
-import math
-from collections.abc import Sequence
 from dataclasses import dataclass, replace
-from functools import partial
 
 import numpy as np
 
-from dmpctl.core.coupling import OneRun
+from dmpctl.core.coupling import PARK, PointTerm, point_field, states
 from dmpctl.core.coupling.obstacles import Obstacles, as_obstacles, positive
 from dmpctl.core.coupling.scale import movement_size
 from dmpctl.core.defaults import DEFAULT_BETA, DEFAULT_LAM  # noqa: F401  (public here too)
@@ -96,7 +93,7 @@ class DynamicPotentialField:
     multiplies ``-cos theta`` (> 0 on the active region), never ``cos theta``: a non-integer
     ``beta`` never takes a power of a negative number. It is implemented as
     ``phi = q beta v / r + q w ||v|| (beta / r + 1 / p) a / r`` with
-    ``q = lambda w^(beta-1) / p``.
+    ``q = lambda w^(beta-1) / p``, compiled (:mod:`dmpctl.core.coupling.kernels`).
 
     Singular points, all finite:
 
@@ -152,29 +149,14 @@ class DynamicPotentialField:
                 "primitive (for_primitive) or give an absolute lam"
             )
 
-    def _terms(self, x, v, t):
-        """Slabs a, vr (see :meth:`Obstacles.slabs`) and r, ||v||, w, p, all (k, R)."""
+    def compiled(self, n_dims: int | None = None) -> PointTerm:
+        """The field's parameters for the compiled kernel (:func:`.kernels.park_at`)."""
         self._check_absolute()
-        a, vr = self.obstacles.slabs(x, v, t, self.tau)
-        r2 = a[0] * a[0]
-        av = a[0] * vr[0]
-        vn2 = vr[0] * vr[0]
-        for i in range(1, len(a)):
-            r2 += a[i] * a[i]
-            av += a[i] * vr[i]
-            vn2 = vn2 + vr[i] * vr[i]
-        r = np.sqrt(r2, out=r2)
-        vn = np.sqrt(vn2)
-        # w = -cos theta on the active region (v.a < 0), else 0. Where r ||v|| = 0,
-        # v.a = 0 as well, and w = 0 / 1.
-        den = r * vn
-        den += den == 0.0
-        np.negative(av, out=av)
-        np.maximum(av, 0.0, out=av)
-        w = np.divide(av, den, out=av)
-        p = r - self.obstacles.radii[:, None]
-        np.maximum(p, self.eps, out=p)
-        return a, vr, r, vn, w, p
+        obs = self.obstacles
+        if n_dims is not None:
+            obs.check_dims(n_dims)
+        params = (self.lam, self.beta, self.eps, obs.tau_for(self.tau))
+        return PointTerm(PARK, params, obs.centers, obs.velocities, obs.radii)
 
     def potential(self, x: np.ndarray, v: np.ndarray, t: float = 0.0) -> np.ndarray:
         """``U(x, v)`` summed over the obstacles, shape (n_runs,).
@@ -186,85 +168,17 @@ class DynamicPotentialField:
         t : float
             Time in seconds (for moving obstacles).
         """
-        _, _, _, vn, w, p = self._terms(x, v, t)
-        return (self.lam * w**self.beta * vn / p).sum(axis=0)
+        from dmpctl.core.coupling.kernels import park_potential
+
+        term = self.compiled()
+        x, v = states(x, v, self.obstacles.n_dims)
+        return park_potential(x, v, float(t), term.centers, term.velocities, term.radii,
+                              *term.params)  # fmt: skip
 
     def __call__(self, x: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
         """The coupling term ``phi = -grad_x U`` (n_runs, n_dims), summed over the obstacles.
 
-        At positions and scaled velocities ``x, v (n_runs, n_dims)``, time ``t`` seconds.
+        At positions and scaled velocities ``x, v (n_runs, n_dims)``, time ``t`` seconds;
+        computed by the compiled kernel :func:`dmpctl.core.coupling.kernels.park_at`.
         """
-        a, vr, r, vn, w, p = self._terms(x, v, t)
-        beta = self.beta
-        # q = lambda w^(beta-1) / p (w = 0 off the active region, and beta - 1 >= 0)
-        if beta == 2.0:
-            q = w * self.lam
-        elif beta == 1.0:
-            q = (w > 0.0) * self.lam
-        else:
-            q = w ** (beta - 1.0)
-            q *= self.lam
-        q /= p
-        rc = np.maximum(r, self.eps)
-        cv = q * beta
-        cv /= rc  # coefficient of vr: q beta / r
-        ca = q / p
-        ca += cv
-        ca *= w
-        ca *= vn
-        r[r == 0.0] = 1.0
-        ca /= r  # coefficient of a: q w ||v|| (beta / r + 1 / p) / r
-        d = len(a)
-        out = np.empty((x.shape[0], d))
-        static = vr[0].ndim == 1
-        if static:
-            cvs = cv.sum(axis=0)
-        for i in range(d):
-            col = (ca * a[i]).sum(axis=0)
-            col += cvs * vr[i] if static else (cv * vr[i]).sum(axis=0)
-            out[:, i] = col
-        return out
-
-    def one_run(self, n_dims: int) -> OneRun | None:
-        """:meth:`__call__` at one state in plain floats (static obstacles; None if any moves).
-
-        The same operations in the same order, on ``y = (x0, x1, x2, v0, v1, v2)``; the
-        obstacles not headed for (``v.a >= 0``) are skipped, which adds the same zeros.
-        """
-        self.obstacles.check_dims(n_dims)
-        self._check_absolute()
-        if self.obstacles.moving:
-            return None
-        rows = self.obstacles.rows3()
-        lam, beta, eps = self.lam, self.beta, self.eps
-        bm1 = beta - 1.0
-        sqrt = math.sqrt
-        # numpy takes w ** 0.5 as sqrt(w) (correctly rounded, unlike pow): so does this.
-        power = sqrt if bm1 == 0.5 else partial(pow, exp=bm1)
-
-        def phi(y: Sequence[float], t: float) -> tuple[float, float, float]:
-            x0, x1, x2, v0, v1, v2 = y
-            vn = sqrt(v0 * v0 + v1 * v1 + v2 * v2)
-            s0 = s1 = s2 = cvs = 0.0
-            for c0, c1, c2, rad in rows:
-                a0 = x0 - c0
-                a1 = x1 - c1
-                a2 = x2 - c2
-                av = a0 * v0 + a1 * v1 + a2 * v2
-                if av >= 0.0:
-                    continue
-                r = sqrt(a0 * a0 + a1 * a1 + a2 * a2)
-                w = -av / (r * vn)
-                p = r - rad
-                if p < eps:
-                    p = eps
-                q = power(w) * lam / p
-                cv = q * beta / (r if r > eps else eps)
-                ca = (q / p + cv) * w * vn / r
-                s0 += ca * a0
-                s1 += ca * a1
-                s2 += ca * a2
-                cvs += cv
-            return s0 + cvs * v0, s1 + cvs * v1, s2 + cvs * v2
-
-        return phi
+        return point_field(self.compiled(), x, v, t)

@@ -10,13 +10,11 @@ about ``(o_j - x) x v`` (see :class:`SteeringAngle`). It is scale-free (linear i
 
 from __future__ import annotations
 
-import math
-from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
 
-from dmpctl.core.coupling import OneRun
+from dmpctl.core.coupling import STEERING, PointTerm, point_field
 from dmpctl.core.coupling.obstacles import Obstacles, as_obstacles, positive
 from dmpctl.core.defaults import DEFAULT_GAMMA, DEFAULT_STEER_BETA  # noqa: F401
 from dmpctl.errors import UsageError
@@ -88,91 +86,18 @@ class SteeringAngle:
         """The term of a rollout with time constant ``tau`` seconds."""
         return replace(self, tau=tau)
 
+    def compiled(self, n_dims: int | None = None) -> PointTerm:
+        """The term's parameters for the compiled kernel (:func:`.kernels.steering_at`)."""
+        obs = self.obstacles
+        if n_dims is not None:
+            obs.check_dims(n_dims)
+        params = (self.gamma, self.beta, obs.tau_for(self.tau), 0.0)
+        return PointTerm(STEERING, params, obs.centers, obs.velocities, obs.radii)
+
     def __call__(self, x: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
         """The coupling term ``phi = gamma sum_j R_j v phi_j exp(-beta phi_j)`` (n_runs, n_dims).
 
-        At positions and scaled velocities ``x, v (n_runs, n_dims)``, time ``t`` seconds.
+        At positions and scaled velocities ``x, v (n_runs, n_dims)``, time ``t`` seconds;
+        computed by the compiled kernel :func:`dmpctl.core.coupling.kernels.steering_at`.
         """
-        a, vr = self.obstacles.slabs(x, v, t, self.tau)
-        # With b = o - x = -a: b.v = -(a.v) and b x v = -(a x v), so that
-        # R v = r^ x v = ((b x v) x v) / ||b x v|| = -((a x v) x v) / ||a x v||.
-        av = a[0] * vr[0]
-        for i in range(1, len(a)):
-            av += a[i] * vr[i]
-        if len(a) == 2:
-            z = a[0] * vr[1] - a[1] * vr[0]  # planar a x v; b x v = -z
-            cross_n = np.abs(z)
-            ang = np.arctan2(cross_n, -av)
-            m = np.exp(-self.beta * ang)
-            m *= ang
-            m *= self.gamma
-            m *= np.sign(z)  # sign(b x v) (-v_2, v_1) = sign(z) (v_2, -v_1)
-            out = np.empty((x.shape[0], 2))
-            out[:, 0] = (m * vr[1]).sum(axis=0)
-            out[:, 1] = -(m * vr[0]).sum(axis=0)
-            return out
-        c0 = a[1] * vr[2] - a[2] * vr[1]
-        c1 = a[2] * vr[0] - a[0] * vr[2]
-        c2 = a[0] * vr[1] - a[1] * vr[0]
-        cross_n = np.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
-        ang = np.arctan2(cross_n, -av)
-        m = np.exp(-self.beta * ang)
-        m *= ang
-        m *= -self.gamma
-        m /= np.where(cross_n > 0.0, cross_n, np.inf)  # 0 where b x v = 0
-        out = np.empty((x.shape[0], 3))
-        out[:, 0] = (m * (c1 * vr[2] - c2 * vr[1])).sum(axis=0)
-        out[:, 1] = (m * (c2 * vr[0] - c0 * vr[2])).sum(axis=0)
-        out[:, 2] = (m * (c0 * vr[1] - c1 * vr[0])).sum(axis=0)
-        return out
-
-    def one_run(self, n_dims: int) -> OneRun | None:
-        """:meth:`__call__` at one state in plain floats (None if an obstacle moves).
-
-        The same operations in the same order, on ``y = (x0, x1, x2, v0, v1, v2)`` (z = 0
-        for a 2-D run, which gets the planar formula); the obstacles where ``b x v = 0``
-        are skipped, which adds the same zeros.
-        """
-        self.obstacles.check_dims(n_dims)
-        if self.obstacles.moving:
-            return None
-        rows = self.obstacles.rows3()
-        gamma, nbeta, ngamma = self.gamma, -self.beta, -self.gamma
-        sqrt, atan2, exp = math.sqrt, math.atan2, math.exp
-
-        def planar(y: Sequence[float], t: float) -> tuple[float, float, float]:
-            x0, x1, _, v0, v1, _ = y
-            s0 = s1 = 0.0
-            for o0, o1, _, _ in rows:
-                a0 = x0 - o0
-                a1 = x1 - o1
-                z = a0 * v1 - a1 * v0
-                if z == 0.0:
-                    continue
-                ang = atan2(abs(z), -(a0 * v0 + a1 * v1))
-                m = math.copysign(exp(nbeta * ang) * ang * gamma, z)
-                s0 += m * v1
-                s1 += m * v0
-            return s0, -s1, 0.0
-
-        def spatial(y: Sequence[float], t: float) -> tuple[float, float, float]:
-            x0, x1, x2, v0, v1, v2 = y
-            s0 = s1 = s2 = 0.0
-            for o0, o1, o2, _ in rows:
-                a0 = x0 - o0
-                a1 = x1 - o1
-                a2 = x2 - o2
-                c0 = a1 * v2 - a2 * v1
-                c1 = a2 * v0 - a0 * v2
-                c2 = a0 * v1 - a1 * v0
-                cross_n = sqrt(c0 * c0 + c1 * c1 + c2 * c2)
-                if cross_n == 0.0:
-                    continue
-                ang = atan2(cross_n, -(a0 * v0 + a1 * v1 + a2 * v2))
-                m = exp(nbeta * ang) * ang * ngamma / cross_n
-                s0 += m * (c1 * v2 - c2 * v1)
-                s1 += m * (c2 * v0 - c0 * v2)
-                s2 += m * (c0 * v1 - c1 * v0)
-            return s0, s1, s2
-
-        return planar if n_dims == 2 else spatial
+        return point_field(self.compiled(), x, v, t)

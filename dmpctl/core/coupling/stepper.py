@@ -22,11 +22,12 @@ Every integration of this module is that step.
 * :func:`rollout_coupled`, a whole rollout to fixed goals, on ``y = (x, v)``:
   the phase is ``exp(-alpha u)``, so the input ``F(u)`` is exact at the stage
   times, and :func:`integrate` reuses each sample's derivative as the next
-  step's ``k1`` (it is also the sample's acceleration). The system is
-  vectorized across runs (numpy; the terms' ``__call__``), or for a single run
-  of at most 3 dimensions whose terms all offer ``one_run`` (see
-  :mod:`dmpctl.core.coupling`) plain Python floats, where numpy's per-call
-  overhead would dominate: the same stages and the same arithmetic.
+  step's ``k1`` (it is also the sample's acceleration). When every term offers
+  ``compiled()`` (see :mod:`dmpctl.core.coupling`) the whole loop runs compiled
+  (:func:`dmpctl.core.coupling.compiled.rk4_runs`, numba): the same stages and the
+  same arithmetic, the terms' kernels called at each stage. Otherwise (any plain
+  callable) it is vectorized across runs in numpy, the terms' ``__call__`` at each
+  stage.
 
 Coupling terms are bound to the primitive and the rollout's ``tau`` once
 (:func:`dmpctl.core.coupling.bind`).
@@ -37,12 +38,12 @@ alpha, system, forcing, kernels, weights, x0, goal, v0, tau, dt, names``).
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator, Sequence
-from itertools import chain, count
+from itertools import count
 from typing import Any
 
 import numpy as np
 
-from dmpctl.core.coupling import CouplingTerm, OneRun, bind, total_coupling
+from dmpctl.core.coupling import CouplingTerm, bind, point_table, total_coupling
 from dmpctl.core.coupling.links import prepare
 from dmpctl.core.timegrid import check_grid, time_grid
 from dmpctl.core.trajectory import BatchTrajectory
@@ -241,8 +242,8 @@ def rollout_coupled(
     (defaults as in :class:`DMPStepper`); ``duration`` is tau in seconds, ``dt`` the
     output step (default the learned one), ``t_end`` the end of the grid (default
     the duration); or ``grid``, uniform times from 0 (a task's shared grid), in place
-    of ``dt`` and ``t_end``. The loop runs over time steps only (:func:`integrate`), all
-    runs at once; a single run in plain floats where its terms allow (module docstring).
+    of ``dt`` and ``t_end``. Compiled where every term allows, else vectorized across
+    runs in numpy (module docstring).
 
     Returns a BatchTrajectory (x, v, a of shape (n_runs, n_steps, n_dims)).
     """
@@ -252,11 +253,11 @@ def rollout_coupled(
     else:
         t = check_grid(grid)
     st.couplings = prepare(st.couplings, lambda: _unperturbed(dmp, st, t))
-    field = _one_run_field(st.couplings, dmp.n_dims) if st.n_runs == 1 else None
-    if field is None:
+    specs = _compiled_specs(st.couplings, dmp.n_dims)
+    if specs is None:
         X, V, A = _vectorized(dmp, st, t)
     else:
-        X, V, A = _plain_floats(dmp, st, t, field)
+        X, V, A = _compiled(dmp, st, t, specs)
     return BatchTrajectory(t, X, V, A, dmp.names)
 
 
@@ -312,121 +313,39 @@ def _vectorized(dmp, st: DMPStepper, t: np.ndarray):
     return X, V, A
 
 
-def _one_run_field(terms: Sequence[CouplingTerm], n_dims: int) -> OneRun | None:
-    """The sum of the terms' one-run evaluations, or None if a term has none."""
-    if n_dims > 3:
-        return None
-    fields = []
+def _compiled_specs(terms: Sequence[CouplingTerm], n_dims: int) -> list | None:
+    """Each term's ``compiled(n_dims)``, or None if a term has none (a plain callable)."""
+    specs = []
     for term in terms:
-        one_run = getattr(term, "one_run", None)
-        field = None if one_run is None else one_run(n_dims)
-        if field is None:
+        compiled = getattr(term, "compiled", None)
+        if compiled is None:
             return None
-        fields.append(field)
-    if len(fields) == 1:
-        return fields[0]
-
-    def total(y: Sequence[float], time: float) -> tuple[float, float, float]:
-        p0 = p1 = p2 = 0.0
-        for field in fields:
-            q0, q1, q2 = field(y, time)
-            p0 += q0
-            p1 += q1
-            p2 += q2
-        return p0, p1, p2
-
-    return total
+        specs.append(compiled(n_dims))
+    return specs
 
 
-def _plain_floats(dmp, st: DMPStepper, t: np.ndarray, field: OneRun):
-    """:func:`_vectorized` for one run in Python floats, embedded in 3-D (z = 0 for 2-D).
+def _compiled(dmp, st: DMPStepper, t: np.ndarray, specs: list):
+    """:func:`_vectorized` in one compiled loop, ``_BLOCK`` runs at a time (the inputs of
+    a block at every stage, (n_steps, runs, n_dims), are computed in numpy first)."""
+    from dmpctl.core.coupling.compiled import rk4_runs
 
-    The embedding keeps every added component exactly 0.
-    """
-    n, tau, d = t.shape[0], float(st.tau), dmp.n_dims
-    # Python floats throughout: a numpy scalar here would make every product of the loop a
-    # numpy scalar, several times slower than a float (the same IEEE arithmetic, same bits).
+    n, tau = t.shape[0], float(st.tau)
+    R, d = st.x0.shape
     h = float(t[1] - t[0]) / tau
-    inputs = _inputs(dmp, st.x0, st.g)
-
-    def stages(u: np.ndarray) -> list:
-        """Rows (F_0, F_1, F_2, t) at normalized times u."""
-        return np.column_stack([_pad3(inputs(u)[:, 0]), u * tau]).tolist()
-
+    table = point_table(specs, d)
     ks = np.arange(n - 1)
-    y0 = _pad3(np.vstack([st.x, st.v])).ravel().tolist()
-    rows = _rk4_floats(
-        field, float(dmp.K), float(dmp.D), h, y0, stages(np.zeros(1))[0],
-        stages((ks + 0.5) * h), stages((ks + 1) * h),
-    )  # fmt: skip
-    Y = np.fromiter(chain.from_iterable(rows), float, count=9 * len(rows)).reshape(-1, 9)
-    X = np.ascontiguousarray(Y[None, :, 0:d])
-    return X, Y[None, :, 3 : 3 + d] / tau, Y[None, :, 6 : 6 + d] / (tau * tau)
-
-
-def _rk4_floats(
-    field: OneRun, K: float, D: float, h: float, y: list, first: list, mids: list, ends: list
-) -> list[tuple]:
-    """:func:`integrate` with :func:`rk4_step` written out for ``y = (x0, x1, x2, v0, v1, v2)``.
-
-    ``dx/du = v``, ``dv/du = F - K x - D v + phi(x, v, t)`` at the stages ``(F_0, F_1, F_2,
-    t)``: the same operations in the same order as the generic step (so the same bits), in
-    local floats (no lists, no calls but the field's). Returns a row ``(x, v, dv/du)`` (9
-    floats) per sample.
-    """
-    hh, h6 = 0.5 * h, h / 6.0
-    x0, x1, x2, v0, v1, v2 = y
-    f0, f1, f2, time = first
-    p0, p1, p2 = field((x0, x1, x2, v0, v1, v2), time)
-    a0, a1, a2 = f0 - K * x0 - D * v0 + p0, f1 - K * x1 - D * v1 + p1, f2 - K * x2 - D * v2 + p2
-    out = [(x0, x1, x2, v0, v1, v2, a0, a1, a2)]
-    for (f0, f1, f2, time), (g0, g1, g2, end) in zip(mids, ends):  # noqa: B905 (same lengths)
-        # k2 at y + h/2 k1 (k1 = (v, a)); its x-part is the stage's v, (bv0, bv1, bv2)
-        bv0, bv1, bv2 = v0 + hh * a0, v1 + hh * a1, v2 + hh * a2
-        bx0, bx1, bx2 = x0 + hh * v0, x1 + hh * v1, x2 + hh * v2
-        p0, p1, p2 = field((bx0, bx1, bx2, bv0, bv1, bv2), time)
-        b0, b1, b2 = (
-            f0 - K * bx0 - D * bv0 + p0,
-            f1 - K * bx1 - D * bv1 + p1,
-            f2 - K * bx2 - D * bv2 + p2,
+    X, V, A = (np.empty((R, n, d)) for _ in range(3))
+    x, v, g = (np.broadcast_to(a, (R, d)) for a in (st.x, st.v, st.g))
+    for lo in range(0, R, _BLOCK):
+        sl = slice(lo, min(lo + _BLOCK, R))
+        inputs = _inputs(dmp, st.x0[sl], g[sl])
+        F0, Fmid, Fend = (
+            np.ascontiguousarray(inputs(u)) for u in (np.zeros(1), (ks + 0.5) * h, (ks + 1) * h)
         )
-        # k3 at y + h/2 k2
-        cx0, cx1, cx2 = x0 + hh * bv0, x1 + hh * bv1, x2 + hh * bv2
-        cv0, cv1, cv2 = v0 + hh * b0, v1 + hh * b1, v2 + hh * b2
-        p0, p1, p2 = field((cx0, cx1, cx2, cv0, cv1, cv2), time)
-        c0, c1, c2 = (
-            f0 - K * cx0 - D * cv0 + p0,
-            f1 - K * cx1 - D * cv1 + p1,
-            f2 - K * cx2 - D * cv2 + p2,
-        )
-        # k4 at y + h k3
-        ex0, ex1, ex2 = x0 + h * cv0, x1 + h * cv1, x2 + h * cv2
-        ev0, ev1, ev2 = v0 + h * c0, v1 + h * c1, v2 + h * c2
-        p0, p1, p2 = field((ex0, ex1, ex2, ev0, ev1, ev2), end)
-        e0, e1, e2 = (
-            g0 - K * ex0 - D * ev0 + p0,
-            g1 - K * ex1 - D * ev1 + p1,
-            g2 - K * ex2 - D * ev2 + p2,
-        )
-        x0 += h6 * (v0 + 2.0 * (bv0 + cv0) + ev0)
-        x1 += h6 * (v1 + 2.0 * (bv1 + cv1) + ev1)
-        x2 += h6 * (v2 + 2.0 * (bv2 + cv2) + ev2)
-        v0 += h6 * (a0 + 2.0 * (b0 + c0) + e0)
-        v1 += h6 * (a1 + 2.0 * (b1 + c1) + e1)
-        v2 += h6 * (a2 + 2.0 * (b2 + c2) + e2)
-        # the sample's derivative, k1 of the next step
-        p0, p1, p2 = field((x0, x1, x2, v0, v1, v2), end)
-        a0, a1, a2 = (
-            g0 - K * x0 - D * v0 + p0,
-            g1 - K * x1 - D * v1 + p1,
-            g2 - K * x2 - D * v2 + p2,
-        )
-        out.append((x0, x1, x2, v0, v1, v2, a0, a1, a2))
-    return out
-
-
-def _pad3(a: np.ndarray) -> np.ndarray:
-    """Columns of ``a (m, d)``, d <= 3, padded with zeros to 3."""
-    out = np.zeros((a.shape[0], 3))
-    out[:, : a.shape[1]] = a
-    return out
+        rk4_runs(
+            F0[0], Fmid, Fend, np.ascontiguousarray(x[sl]), np.ascontiguousarray(v[sl]),
+            float(dmp.K), float(dmp.D), h, tau, table, X[sl], V[sl], A[sl],
+        )  # fmt: skip
+    V /= tau
+    A /= tau * tau
+    return X, V, A
