@@ -10,7 +10,6 @@ import pytest
 
 pytest.importorskip("pinocchio")
 
-from dmpctl.core.coupling.links import ee_jacobian  # noqa: E402
 from dmpctl.core.coupling.obstacles import Obstacles  # noqa: E402
 from dmpctl.core.primitive import RolloutRequest  # noqa: E402
 from dmpctl.robot.arm import arm_for  # noqa: E402
@@ -40,11 +39,10 @@ def reach():
 def test_frames_and_jacobian_match_pinocchio(arm):
     geo = arm_geometry(arm)
     q = np.random.default_rng(3).uniform(-1.5, 1.5, (4, 7))
-    fr = geo.frames(q)
+    fr, J = geo.ee_jacobian(q)
     ee = base_from_frame_pinocchio(arm.robot, JOINTS, arm.frame, q)
     np.testing.assert_allclose(fr.ee_position, ee[:, :3, 3], atol=1e-12)
     np.testing.assert_allclose(fr.ee_rotation, ee[:, :3, :3], atol=1e-12)
-    J = ee_jacobian(fr, geo)
     for i in range(4):
         np.testing.assert_allclose(J[i], jacobian(arm.robot, JOINTS, arm.frame, q[i]), atol=1e-12)
     pts = link_points(arm)

@@ -20,7 +20,7 @@ from functools import cached_property
 
 import numpy as np
 
-from dmpctl.core.coupling.links import ArmGeometry, LinkAvoidance, ToolField, point_clearance
+from dmpctl.core.coupling.links import ArmGeometry, LinkAvoidance, ToolField
 from dmpctl.robot.arm import Arm
 
 #: What :attr:`ArmAvoidance.mode` may be: link avoidance, the end-effector-only baseline.
@@ -69,9 +69,7 @@ class ArmAvoidance:
         """(n_runs, n_steps, m_points, k) distances of the points' spheres to the surfaces
         for configurations ``x (n_runs, n_steps, n_joints)``."""
         R, n, d = x.shape
-        fr = self.geometry.frames(x.reshape(-1, d))
-        obstacles = self.term_obstacles
-        c = point_clearance(fr, self.geometry, obstacles)
+        c = self.geometry.clearances(x.reshape(-1, d), self.term_obstacles)
         return c.reshape(R, n, *c.shape[1:])
 
     @cached_property

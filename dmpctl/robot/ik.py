@@ -28,12 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dmpctl.core.coupling.links import (
-    damped_pinv,
-    distance_jacobians,
-    ee_jacobian,
-    null_space_push,
-)
+from dmpctl.core.coupling.links import damped_pinv
 from dmpctl.robot.arm import Arm
 
 #: Damping lambda, joint-limit gain alpha, obstacle gain beta (per iteration).
@@ -100,12 +95,11 @@ def follow(
     pos_err, rot_err = np.empty(n), np.empty(n)
     for k in range(n):
         for _ in range(ITERATIONS * (50 if k == 0 else 1)):
-            fr = geo.frames(q[None])
+            fr, J = geo.ee_jacobian(q[None])
             e = _pose_error(fr, positions[k], rotations[k])
-            J = ee_jacobian(fr, geo)
             Jp = damped_pinv(J, DAMPING)[0]
             N = np.eye(q.shape[0]) - Jp @ J[0]
-            clear = np.zeros(q.shape[0]) if avoid is None else _clear(fr, geo, avoid, N)
+            clear = np.zeros(q.shape[0]) if avoid is None else _clear(q, geo, avoid, N)
             if np.abs(e).max() < TOLERANCE and not clear.any():
                 break
             z = -LIMIT_GAIN * 2.0 * (q - mid) / (span * span)
@@ -118,14 +112,9 @@ def follow(
     return JointPath(out, pos_err, rot_err)
 
 
-def _clear(fr, geo, avoid, N: np.ndarray) -> np.ndarray:
+def _clear(q: np.ndarray, geo, avoid, N: np.ndarray) -> np.ndarray:
     """The null-space step that moves the links out of the obstacles' margins (n,)."""
-    m = avoid.margin_used
-    near, d, Jn = distance_jacobians(fr, geo, avoid.term_obstacles, m)
-    if near.size == 0:
-        return np.zeros(N.shape[0])
-    push = OBSTACLE_GAIN * np.maximum(m - d, 0.0)
-    return null_space_push(Jn, N[None], push, 0.05).sum(axis=1)[0]
+    return geo.clearing_step(q, N, avoid.term_obstacles, avoid.margin_used, OBSTACLE_GAIN, 0.05)
 
 
 def rotations(quaternions: np.ndarray) -> np.ndarray:

@@ -14,8 +14,10 @@ moves (from the first driven joint to the end-effector frame):
   has to cover its thickness).
 
 :func:`arm_geometry` gives :class:`dmpctl.core.coupling.links.ArmGeometry`: the points'
-layout and a vectorized evaluator of the joints' origins and axes, the points and the end
-effector's pose, a product along the tree (Pinocchio's joint placements):
+layout and the chain as arrays (fixed joint transforms, axes, types, points per link) for
+the compiled kinematics (:mod:`dmpctl.core.coupling.armkernels`) of the joints' origins
+and axes, the points and the end effector's pose, a product along the tree (Pinocchio's
+joint placements):
 
     base_from_joint_j(q) = base_from_joint_parent(j) P_j M_j(q_j)
 
@@ -32,7 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dmpctl.core.coupling.links import ArmFrames, ArmGeometry
+from dmpctl.core.coupling.links import ArmGeometry
 from dmpctl.robot.arm import Arm
 from dmpctl.robot.kinematics import pin_model, rest_value, z_to
 from dmpctl.robot.model import pinocchio
@@ -136,7 +138,7 @@ def link_points(arm: Arm) -> LinkPoints:
 
 
 def arm_geometry(arm: Arm) -> ArmGeometry:
-    """The :class:`ArmGeometry` of ``arm``: its control points and a vectorized evaluator."""
+    """The :class:`ArmGeometry` of ``arm``: its control points and its chain as arrays."""
     model = pin_model(arm.robot)
     pts = link_points(arm)
     frame = model.frames[model.getFrameId(arm.frame, pinocchio().FrameType.BODY)]
@@ -144,91 +146,49 @@ def arm_geometry(arm: Arm) -> ArmGeometry:
     support = np.array([[k in model.supports[j] for k in ids] for j in pts.joints.tolist()], bool)
     support = support.reshape(len(pts.joints), len(ids))
     ee_support = np.array([k in model.supports[frame.parentJoint] for k in ids], bool)
-    prismatic = np.array([arm.robot.joint(n).type == "prismatic" for n in arm.joints], bool)
+    joints = [arm.robot.joint(n) for n in arm.joints]
+    prismatic = np.array([j.type == "prismatic" for j in joints], bool)
     names = tuple(dict.fromkeys(pts.links))
     link_index = np.array([names.index(n) for n in pts.links], int)
-    evaluator = _Evaluator.build(arm, model, pts, frame, ids)
-    return ArmGeometry(evaluator, pts.radii, link_index, names, support, ee_support, prismatic)
+    lower, upper = (np.array([getattr(j, s) for j in joints], float) for s in ("lower", "upper"))
+    return ArmGeometry(
+        _chain(arm, model, pts, frame, ids), pts.radii, link_index, names, support, ee_support,
+        prismatic, lower, upper,
+    )  # fmt: skip
 
 
-@dataclass(frozen=True)
-class _Evaluator:
-    """``q (R, n) -> ArmFrames`` (module docstring), in the form of
-    :mod:`dmpctl.robot.kinematics`: each joint's frame turned by ``A_j`` (z to its axis), so
-    that its motion mixes two columns (or adds along the third), and constants
-    ``C_j = A_parent^T P_j A_j`` between them, applied to the poses' stacked top rows.
-
-    Per joint of the model (1 ...): parent, C_j (4, 4), prismatic, column in q (-1: held at
-    ``rest``); the driven joints' ids; per joint carrying points, the points' indices and
-    ``A_j^T [p; 1]`` (4, m_j); the end effector's joint and ``A_j^T F`` (4, 4).
-    """
-
-    parents: tuple[int, ...]
-    constants: tuple[np.ndarray, ...]
-    prismatic: tuple[bool, ...]
-    columns: tuple[int, ...]
-    rest: tuple[float, ...]
-    driven: tuple[int, ...]
-    point_groups: tuple[tuple[int, np.ndarray, np.ndarray], ...]
-    ee: tuple[int, np.ndarray]
-
-    @classmethod
-    def build(cls, arm: Arm, model, pts: LinkPoints, frame, ids: list[int]) -> _Evaluator:
-        rob = arm.robot
-        joints = [rob.joint(model.names[j]) for j in range(1, model.njoints)]
-        aligned = [np.eye(4)] + [z_to(np.array(j.axis, float)) for j in joints]
-        constants = tuple(
-            aligned[model.parents[j]].T @ model.jointPlacements[j].homogeneous @ aligned[j]
-            for j in range(1, model.njoints)
-        )
-        groups = []
-        for j in sorted(set(pts.joints.tolist())):
-            sel = np.flatnonzero(pts.joints == j)
-            local = np.vstack([pts.local[sel].T, np.ones(sel.shape[0])])
-            groups.append((j, sel, aligned[j].T @ local))
-        return cls(
-            parents=tuple(int(p) for p in model.parents[1:]),
-            constants=constants,
-            prismatic=tuple(j.type == "prismatic" for j in joints),
-            columns=tuple(arm.joints.index(j.name) if j.name in arm.joints else -1 for j in joints),
-            rest=tuple(rest_value(j) for j in joints),
-            driven=tuple(ids),
-            point_groups=tuple(groups),
-            ee=(frame.parentJoint, aligned[frame.parentJoint].T @ frame.placement.homogeneous),
-        )
-
-    def __call__(self, q: np.ndarray) -> ArmFrames:
-        q = np.asarray(q, dtype=float)
-        R = q.shape[0]
-        moved = [np.tile(np.eye(4)[:3], (R, 1)).reshape(R, 3, 4)]
-        before = [moved[0]]
-        for i, parent in enumerate(self.parents):
-            col = self.columns[i]
-            qi = q[:, col] if col >= 0 else np.full(R, self.rest[i])
-            T = (moved[parent].reshape(-1, 4) @ self.constants[i]).reshape(R, 3, 4)
-            before.append(T)
-            T = T.copy()
-            if self.prismatic[i]:
-                T[:, :, 3] += qi[:, None] * T[:, :, 2]
-            else:
-                c, s = np.cos(qi)[:, None], np.sin(qi)[:, None]
-                x, y = T[:, :, 0].copy(), T[:, :, 1]
-                T[:, :, 0] = c * x + s * y
-                T[:, :, 1] = c * y - s * x
-            moved.append(T)
-        m = sum(sel.shape[0] for _, sel, _ in self.point_groups)
-        points = np.empty((R, m, 3))
-        for j, sel, local in self.point_groups:
-            points[:, sel] = (moved[j].reshape(-1, 4) @ local).reshape(R, 3, -1).transpose(0, 2, 1)
-        j, G = self.ee
-        E = (moved[j].reshape(-1, 4) @ G).reshape(R, 3, 4)
-        return ArmFrames(
-            points,
-            np.stack([before[k][:, :, 3] for k in self.driven], axis=1),
-            np.stack([before[k][:, :, 2] for k in self.driven], axis=1),
-            E[:, :, 3],
-            E[:, :, :3],
-        )
+def _chain(arm: Arm, model, pts: LinkPoints, frame, ids: list[int]) -> tuple:
+    """The chain of :mod:`dmpctl.core.coupling.armkernels` (module docstring), in the form
+    of :mod:`dmpctl.robot.kinematics`: each joint's frame turned by ``A_j`` (z to its axis)
+    so that its motion mixes two columns (or adds along the third), and constants
+    ``C_j = A_parent^T P_j A_j`` between them; a point ``p`` of joint j's frame is carried
+    as ``A_j^T [p; 1]``, the end-effector frame ``F`` as ``A_j^T F``."""
+    rob = arm.robot
+    joints = [rob.joint(model.names[j]) for j in range(1, model.njoints)]
+    aligned = [np.eye(4)] + [z_to(np.array(j.axis, float)) for j in joints]
+    constants = [
+        aligned[model.parents[j]].T @ model.jointPlacements[j].homogeneous @ aligned[j]
+        for j in range(1, model.njoints)
+    ]
+    local = np.vstack([pts.local.T, np.ones(pts.local.shape[0])])  # (4, m)
+    point_local = np.array(
+        [aligned[j].T @ local[:, i] for i, j in enumerate(pts.joints.tolist())]
+    ).reshape(-1, 4)
+    ee = frame.parentJoint
+    return (
+        np.array([int(p) for p in model.parents[1:]], np.int64),
+        np.array(constants, float).reshape(-1, 4, 4),
+        np.array([j.type == "prismatic" for j in joints], bool),
+        np.array(
+            [arm.joints.index(j.name) if j.name in arm.joints else -1 for j in joints], np.int64
+        ),  # fmt: skip
+        np.array([rest_value(j) for j in joints], float),
+        np.array(ids, np.int64),
+        np.array(pts.joints, np.int64),
+        point_local,
+        np.array([ee], np.int64),
+        aligned[ee].T @ frame.placement.homogeneous,
+    )
 
 
 def robot_size(arm: Arm) -> float:

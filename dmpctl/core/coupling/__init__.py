@@ -81,7 +81,16 @@ def point_field(term: PointTerm, x: np.ndarray, v: np.ndarray, t: float) -> np.n
     from dmpctl.core.coupling.kernels import point_fields_batch
 
     x, v = states(x, v, term.centers.shape[1])
-    return point_fields_batch(x, v, float(t), point_table([term], x.shape[1]))
+    return point_fields_batch(x, v, float(t), kernel_arrays(point_table([term], x.shape[1])))
+
+
+def kernel_arrays(tree):
+    """``tree`` (arrays in nested tuples) with every array C-contiguous and writable: one
+    type per dtype and rank for the compiled kernels (a read-only array would be another
+    type, and another compilation)."""
+    if isinstance(tree, tuple):
+        return tuple(kernel_arrays(a) for a in tree)
+    return np.require(tree, requirements=["C", "W"])
 
 
 def states(x, v, n_dims: int) -> tuple[np.ndarray, np.ndarray]:

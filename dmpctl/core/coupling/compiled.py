@@ -26,50 +26,56 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from dmpctl.core.coupling.armkernels import arm_field, workspace
 from dmpctl.core.coupling.kernels import point_fields
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _acceleration(F, x, v, K, D, t, table, phi, out) -> None:
-    """``out = F - K x - D v + phi(x, v, t)`` (the order of the numpy path)."""
+def _acceleration(F, x, v, K, D, t, table, arm, ws, run, phi, out) -> None:
+    """``out = F - K x - D v + phi(x, v, t)`` (the order of the numpy path); ``phi`` the
+    point fields of ``table`` and then the arm term of ``arm`` (run ``run``)."""
     phi[:] = 0.0
     point_fields(x, v, t, table, phi)
+    arm_field(x, v, t, run, arm, ws, phi)
     for i in range(x.shape[0]):
         out[i] = F[i] - K * x[i] - D * v[i] + phi[i]
 
 
 @numba.njit(cache=True, error_model="numpy")
-def rk4_runs(F0, Fmid, Fend, X0, V0, K, D, h, tau, table, X, V, A) -> None:
+def rk4_runs(F0, Fmid, Fend, X0, V0, K, D, h, tau, table, arm, first, X, V, A) -> None:
     """Fill ``X, V, A (R, n, d)`` (x, scaled v, dv/du) from ``X0, V0 (R, d)``.
 
     ``F0 (R, d)``, ``Fmid, Fend (n - 1, R, d)``: the inputs at ``u = 0``, ``(k + 1/2) h``
-    and ``(k + 1) h``; ``h`` the step in normalized time, ``tau`` seconds.
+    and ``(k + 1) h``; ``h`` the step in normalized time, ``tau`` seconds; ``table`` the
+    point fields (:func:`.kernels.point_fields`), ``arm`` the arm term
+    (:func:`.armkernels.arm_field`), whose run ``first + r`` row ``r`` is.
     """
     R, n, d = X.shape
     hh, h6 = 0.5 * h, h / 6.0
     work = np.empty((11, d))  # the stages' states and derivatives
     phi, a, b, c, e, bx, bv = work[0], work[1], work[2], work[3], work[4], work[5], work[6]
     cx, cv, ex, ev = work[7], work[8], work[9], work[10]
+    ws = workspace(arm)
     for r in range(R):
-        x, v = X0[r].copy(), V0[r].copy()
-        _acceleration(F0[r], x, v, K, D, 0.0, table, phi, a)
+        x, v, run = X0[r].copy(), V0[r].copy(), first + r
+        _acceleration(F0[r], x, v, K, D, 0.0, table, arm, ws, run, phi, a)
         X[r, 0], V[r, 0], A[r, 0] = x, v, a
         for k in range(n - 1):
             tm, te = (k + 0.5) * h * tau, (k + 1) * h * tau
             for i in range(d):
                 bx[i] = x[i] + hh * v[i]
                 bv[i] = v[i] + hh * a[i]
-            _acceleration(Fmid[k, r], bx, bv, K, D, tm, table, phi, b)
+            _acceleration(Fmid[k, r], bx, bv, K, D, tm, table, arm, ws, run, phi, b)
             for i in range(d):
                 cx[i] = x[i] + hh * bv[i]
                 cv[i] = v[i] + hh * b[i]
-            _acceleration(Fmid[k, r], cx, cv, K, D, tm, table, phi, c)
+            _acceleration(Fmid[k, r], cx, cv, K, D, tm, table, arm, ws, run, phi, c)
             for i in range(d):
                 ex[i] = x[i] + h * cv[i]
                 ev[i] = v[i] + h * c[i]
-            _acceleration(Fend[k, r], ex, ev, K, D, te, table, phi, e)
+            _acceleration(Fend[k, r], ex, ev, K, D, te, table, arm, ws, run, phi, e)
             for i in range(d):
                 x[i] = x[i] + h6 * (v[i] + 2.0 * (bv[i] + cv[i]) + ev[i])
                 v[i] = v[i] + h6 * (a[i] + 2.0 * (b[i] + c[i]) + e[i])
-            _acceleration(Fend[k, r], x, v, K, D, te, table, phi, a)
+            _acceleration(Fend[k, r], x, v, K, D, te, table, arm, ws, run, phi, a)
             X[r, k + 1], V[r, k + 1], A[r, k + 1] = x, v, a

@@ -39,9 +39,16 @@ with, at the configuration ``q`` and joint velocity ``dq = v / tau``:
   of the rotations), ``de = [dp_r - J_p dq; w_r - J_w dq]``. The null-space push alone
   keeps the tool on course only to first order: the self-motion manifold is curved.
 
-Only the kinematics is needed, as arrays: :class:`ArmGeometry` carries a vectorized
-evaluator ``frames(q) -> ArmFrames`` built outside core (:mod:`dmpctl.robot.links`) and the
-static layout (which joints move which point). Everything is batched over runs.
+* Joint limits (where the robot has them): a repulsion inside a band ``b`` near each
+  limit, ``g = w_l^2 (d_lo - d_hi)`` plus an approach damper (depths ``d_lo = max(lo + b -
+  q, 0)``, ``d_hi = max(q - hi + b, 0)``), projected on the null space: ``+ N g``, so
+  that the tool's course is kept (:func:`dmpctl.core.coupling.armkernels._limits`).
+
+Only the kinematics is needed, as arrays: :class:`ArmGeometry` carries the chain (fixed
+joint transforms, axes, types, control points per link) built outside core
+(:mod:`dmpctl.robot.links`) and the static layout (which joints move which point). The
+math is compiled (:mod:`.armkernels`, numba), evaluated run by run: the terms' ``__call__``
+and the compiled rollout (:mod:`.compiled`) run the same kernels.
 
 :class:`ToolField` is the end-effector-only baseline: the dynamic potential field of Park
 et al. (:mod:`.park`) on the tool point, mapped to the joints by ``J_p^+``.
@@ -49,11 +56,11 @@ et al. (:mod:`.park`) on the tool point, mapped to the joints by ``J_p^+``.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
 
+from dmpctl.core.coupling import kernel_arrays
 from dmpctl.core.coupling.obstacles import Obstacles, as_obstacles, positive
 from dmpctl.errors import UsageError
 
@@ -66,6 +73,13 @@ DEFAULT_STIFFNESS = 10.0
 DEFAULT_SERVO = 20.0
 #: The critical distance, as a fraction of the margin, below which the tool gives way.
 DEFAULT_CRITICAL = 0.25
+#: The joint-limit band, as a fraction of each joint's range, and its spring (rad/s).
+DEFAULT_LIMIT_BAND = 0.05
+DEFAULT_LIMIT_STIFFNESS = 20.0
+#: Indices of the parameter vector of an arm term (:mod:`.armkernels`).
+_MARGIN, _STIFF, _SERVO, _DAMP, _PDAMP, _CRIT, _TAU, _REF_DT, _HAS_REF, _LIMIT_W = range(10)
+_LAM, _BETA, _EPS, _KIND = 10, 11, 12, 13
+LINKS, TOOL = 1.0, 2.0
 
 
 @dataclass(frozen=True)
@@ -85,96 +99,88 @@ class ArmFrames:
 
 @dataclass(frozen=True)
 class ArmGeometry:
-    """A vectorized kinematics evaluator and the layout of its control points.
+    """An arm's kinematic chain as arrays and the layout of its control points.
 
-    frames : ``q (R, n) -> ArmFrames``; point_radii (m,); point_links (m,) the index in
-    ``link_names`` of each point's link; support (m, n) bool: joint k moves point i;
-    ee_support (n,) bool: joint k moves the end effector; prismatic (n,) bool.
+    chain : the tuple of :mod:`.armkernels` (parents, constants, prismatic, columns, rest,
+    driven, point_joints, point_local, ee_joint, ee_local); point_radii (m,); point_links
+    (m,) the index in ``link_names`` of each point's link; support (m, n) bool: joint k
+    moves point i; ee_support (n,) bool: joint k moves the end effector; prismatic (n,)
+    bool; lower, upper (n,): the joints' position limits (+-inf: none).
     """
 
-    frames: Callable[[np.ndarray], ArmFrames]
+    chain: tuple
     point_radii: np.ndarray
     point_links: np.ndarray
     link_names: tuple[str, ...]
     support: np.ndarray
     ee_support: np.ndarray
     prismatic: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
 
     @property
     def n_joints(self) -> int:
         return self.support.shape[1]
 
+    @property
+    def layout(self) -> tuple:
+        return self.point_radii, self.support, self.ee_support, self.prismatic
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``a x b`` over the last axis (3) of broadcastable arrays (numpy's cross is slower)."""
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+    def frames(self, q: np.ndarray) -> ArmFrames:
+        """The kinematics at configurations ``q (R, n)``."""
+        from dmpctl.core.coupling.armkernels import frames_batch
+
+        origins, axes, points, ee = frames_batch(self.chain, _rows(q))
+        return ArmFrames(points, origins, axes, ee[:, :, 3], ee[:, :, :3])
+
+    def ee_jacobian(self, q: np.ndarray) -> tuple[ArmFrames, np.ndarray]:
+        """The kinematics and the end effector's Jacobians (R, 6, n) (linear and angular
+        velocity, base-frame axes) at ``q (R, n)``."""
+        from dmpctl.core.coupling.armkernels import ee_jacobians_batch
+
+        q = _rows(q)
+        origins, axes, points, ee, J = ee_jacobians_batch(
+            self.chain, self.ee_support, self.prismatic, q
+        )
+        return ArmFrames(points, origins, axes, ee[:, :, 3], ee[:, :, :3]), J
+
+    def clearances(self, q: np.ndarray, obstacles: Obstacles) -> np.ndarray:
+        """(R, m, k) distance of every control point's sphere to every obstacle's surface."""
+        from dmpctl.core.coupling.armkernels import point_distances_batch
+
+        return point_distances_batch(
+            self.chain, _rows(q), self.point_radii, obstacles.centers, obstacles.radii
+        )
+
+    def clearing_step(self, q, N, obstacles: Obstacles, margin: float, gain: float, mu: float):
+        """:func:`dmpctl.core.coupling.armkernels.clearing_step` at ``q (n,)``: (n,)."""
+        from dmpctl.core.coupling.armkernels import clearing_step
+
+        c, r = obstacles.centers, obstacles.radii
+        q = np.ascontiguousarray(q, dtype=float)
+        N = np.ascontiguousarray(N, dtype=float)
+        return clearing_step(self.chain, self.layout, c, r, q, N, margin, gain, mu)
 
 
-def _motion(fr: ArmFrames, geo: ArmGeometry, p: np.ndarray, moved: np.ndarray) -> np.ndarray:
-    """Positional Jacobians ``(..., n, 3)`` (one row per joint) of points ``p (R, ..., 3)``.
-
-    ``moved (R or 1, ..., n)`` masks the joints that move each point.
-    """
-    extra = p.ndim - 2
-    axes = fr.axes.reshape(fr.axes.shape[:1] + (1,) * extra + fr.axes.shape[1:])
-    origins = fr.origins.reshape(axes.shape)
-    rows = _cross(axes, p[..., None, :] - origins)
-    if geo.prismatic.any():
-        rows = np.where(geo.prismatic[:, None], axes, rows)
-    return rows * moved[..., None]
-
-
-def ee_jacobian(fr: ArmFrames, geo: ArmGeometry) -> np.ndarray:
-    """(R, 6, n) Jacobian of the end effector's linear and angular velocity."""
-    lin = _motion(fr, geo, fr.ee_position, geo.ee_support[None])
-    ang = fr.axes * (geo.ee_support & ~geo.prismatic)[None, :, None]
-    return np.concatenate([lin, ang], axis=2).transpose(0, 2, 1)
+def _rows(q) -> np.ndarray:
+    q = np.ascontiguousarray(q, dtype=float)
+    if q.ndim != 2:
+        raise UsageError(f"joint configurations must have shape (n_runs, n_joints), got {q.shape}")
+    return q
 
 
 def damped_pinv(J: np.ndarray, damping: float) -> np.ndarray:
     """``J^T (J J^T + damping^2 I)^-1`` of Jacobians ``J (R, r, n)``: (R, n, r)."""
-    JJ = J @ J.transpose(0, 2, 1)
-    JJ += damping * damping * np.eye(J.shape[1])
-    return np.linalg.solve(JJ, J).transpose(0, 2, 1)
+    from dmpctl.core.coupling.armkernels import damped_pinv_batch
 
-
-def point_clearance(fr: ArmFrames, geo: ArmGeometry, obstacles: Obstacles) -> np.ndarray:
-    """(R, m, k) distance of every control point's sphere to every obstacle's surface."""
-    diff = fr.points[:, :, None, :] - obstacles.centers[None, None]
-    dist = np.sqrt((diff * diff).sum(axis=-1))
-    return dist - obstacles.radii - geo.point_radii[:, None]
-
-
-def distance_jacobians(fr: ArmFrames, geo: ArmGeometry, obstacles: Obstacles, margin: float):
-    """The runs with a control point within ``margin`` of an obstacle (indices, (r,)), and
-    for them and every obstacle j the nearest point's distance ``d (r, k)`` and the rate of
-    that distance ``J_n,j = n_j^T J_c (r, k, n)``."""
-    d_all = point_clearance(fr, geo, obstacles)  # (R, m_points, k)
-    nearest = d_all.argmin(axis=1)  # (R, k)
-    d = np.take_along_axis(d_all, nearest[:, None], axis=1)[:, 0]
-    near = np.flatnonzero((d < margin).any(axis=1))
-    d, nearest = d[near], nearest[near]
-    p = np.take_along_axis(fr.points[near], nearest[..., None], axis=1)  # (r, k, 3)
-    normal = p - obstacles.centers[None]
-    normal /= np.maximum(np.linalg.norm(normal, axis=-1, keepdims=True), 1e-12)
-    sub = ArmFrames(p, fr.origins[near], fr.axes[near], fr.ee_position, fr.ee_rotation)
-    rows = _motion(sub, geo, p, geo.support[nearest])  # (r, k, n, 3)
-    return near, d, (rows * normal[:, :, None, :]).sum(axis=-1)
-
-
-def null_space_push(Jn: np.ndarray, N: np.ndarray, a: np.ndarray, mu: float) -> np.ndarray:
-    """``(J_n N)^+ a = N J_n^T a / (J_n N J_n^T + mu^2)`` per obstacle: (r, k, n) from
-    ``J_n (r, k, n)``, ``N (r, n, n)`` and ``a (r, k)``."""
-    r = Jn @ N  # N is symmetric
-    return r * (a / ((r * r).sum(axis=-1) + mu * mu))[..., None]
+    return damped_pinv_batch(np.ascontiguousarray(J, dtype=float), float(damping))
 
 
 @dataclass(frozen=True)
 class EEReference:
     """The unperturbed end-effector path on a uniform grid ``t (n_t,)`` from 0: positions
-    (R, n_t, 3), rotations (R, n_t, 3, 3), linear and angular velocities (R, n_t, 3)."""
+    (R, n_t, 3), rotations (R, n_t, 3, 3), linear and angular velocities (R, n_t, 3);
+    read linearly between samples, held past the end."""
 
     t: np.ndarray
     position: np.ndarray
@@ -182,18 +188,23 @@ class EEReference:
     velocity: np.ndarray
     omega: np.ndarray
 
-    def at(self, t: float) -> tuple[np.ndarray, ...]:
-        """The four at time ``t`` seconds (linear in t between samples, held past the end)."""
-        dt = self.t[1] - self.t[0]
-        s = min(max(t / dt, 0.0), self.t.shape[0] - 1.0)
-        i = min(int(s), self.t.shape[0] - 2)
-        w = s - i
-        if w < 1e-9:
-            return tuple(a[:, i] for a in self._arrays())
-        return tuple((1.0 - w) * a[:, i] + w * a[:, i + 1] for a in self._arrays())
-
-    def _arrays(self):
+    @property
+    def arrays(self) -> tuple:
         return self.position, self.rotation, self.velocity, self.omega
+
+
+def _no_reference() -> tuple:
+    return np.zeros((1, 2, 3)), np.zeros((1, 2, 3, 3)), np.zeros((1, 2, 3)), np.zeros((1, 2, 3))
+
+
+def no_arm(n_dims: int) -> tuple:
+    """An arm tuple of the right types with no arm term (kind 0) for ``n_dims`` joints."""
+    i, f, b = np.zeros(0, np.int64), np.zeros(0), np.zeros(0, bool)
+    chain = (i, np.zeros((0, 4, 4)), b, i, f, i, i, np.zeros((0, 4)), np.zeros(1, np.int64),
+             np.zeros((4, 4)))  # fmt: skip
+    layout = (f, np.zeros((0, n_dims), bool), np.zeros(n_dims, bool), np.zeros(n_dims, bool))
+    lim = np.zeros(n_dims)
+    return (chain, layout, (np.zeros((0, 3)), f), np.zeros(14), _no_reference(), (lim, lim, lim))
 
 
 @dataclass(frozen=True)
@@ -202,7 +213,8 @@ class LinkAvoidance:
 
     geometry : ArmGeometry; obstacles : Obstacles in 3-D (the robot's base frame);
     margin : m > 0, metres; stiffness : w; servo : k; damping : lambda; point_damping : mu;
-    critical : d_c / m in [0, 1); tau : set by the stepper (:meth:`bind`);
+    critical : d_c / m in [0, 1); limit_band : b as a fraction of each joint's range (0:
+    no joint-limit term), limit_stiffness : w_l; tau : set by the stepper (:meth:`bind`);
     reference : the unperturbed path (:meth:`with_unperturbed`), None: no primary servo.
     """
 
@@ -214,6 +226,8 @@ class LinkAvoidance:
     damping: float = DEFAULT_DAMPING
     point_damping: float = DEFAULT_POINT_DAMPING
     critical: float = DEFAULT_CRITICAL
+    limit_band: float = DEFAULT_LIMIT_BAND
+    limit_stiffness: float = DEFAULT_LIMIT_STIFFNESS
     tau: float | None = None
     reference: EEReference | None = None
 
@@ -223,10 +237,13 @@ class LinkAvoidance:
         if obstacles.moving:
             raise UsageError("link avoidance takes static obstacles only")
         object.__setattr__(self, "obstacles", obstacles)
-        for name in ("margin", "stiffness", "servo", "damping", "point_damping"):
+        positives = ("margin", "stiffness", "servo", "damping", "point_damping", "limit_stiffness")
+        for name in positives:
             object.__setattr__(self, name, positive(getattr(self, name), name))
         if not 0.0 <= self.critical < 1.0:
             raise UsageError(f"critical must be in [0, 1), got {self.critical!r}")
+        if not 0.0 <= self.limit_band < 0.5:
+            raise UsageError(f"limit_band must be in [0, 0.5), got {self.limit_band!r}")
 
     def bind(self, tau: float) -> LinkAvoidance:
         return replace(self, tau=positive(tau, "tau"))
@@ -235,71 +252,56 @@ class LinkAvoidance:
         """The term holding the tool on the path of joint rollouts ``q, dq (R, n_t, n)``
         (per second) sampled at ``t (n_t,)``."""
         R, n_t, n = q.shape
-        fr = self.geometry.frames(q.reshape(-1, n))
-        J = ee_jacobian(fr, self.geometry)
+        fr, J = self.geometry.ee_jacobian(q.reshape(-1, n))
         twist = (J @ dq.reshape(-1, n, 1))[..., 0].reshape(R, n_t, 6)
         ref = EEReference(
             np.asarray(t, dtype=float),
             fr.ee_position.reshape(R, n_t, 3),
-            fr.ee_rotation.reshape(R, n_t, 3, 3),
-            twist[..., :3],
-            twist[..., 3:],
+            np.ascontiguousarray(fr.ee_rotation.reshape(R, n_t, 3, 3)),
+            np.ascontiguousarray(twist[..., :3]),
+            np.ascontiguousarray(twist[..., 3:]),
         )
         return replace(self, reference=ref)
 
-    def __call__(self, x: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
-        """phi (R, n) at joint positions ``x`` and scaled velocities ``v`` (R, n)."""
+    def compiled(self, n_dims: int | None = None) -> tuple:
+        """The arm tuple of :mod:`.armkernels` (chain, layout, obstacles, parameters,
+        reference, limits) for the compiled kernels."""
         if self.tau is None:
             raise UsageError("link avoidance needs tau: bind it to the rollout first")
-        geo, tau = self.geometry, self.tau
-        dq = v / tau
-        fr = geo.frames(x)
-        J = ee_jacobian(fr, geo)
-        Jp = damped_pinv(J, self.damping)
-        acc, handover = self._secondary(fr, J, Jp, dq)
-        if self.reference is not None:
-            acc += (1.0 - handover)[:, None] * (Jp @ self._servo(fr, J, dq, t)[..., None])[..., 0]
-        return acc * (tau * tau)
+        geo, ref = self.geometry, self.reference
+        params = np.zeros(14)
+        params[[_MARGIN, _STIFF, _SERVO, _DAMP, _PDAMP, _CRIT, _TAU, _LIMIT_W, _KIND]] = (
+            self.margin, self.stiffness, self.servo, self.damping, self.point_damping,
+            self.critical, self.tau, self.limit_stiffness, LINKS,
+        )  # fmt: skip
+        if ref is not None:
+            params[_REF_DT], params[_HAS_REF] = ref.t[1] - ref.t[0], 1.0
+        arrays = _no_reference() if ref is None else ref.arrays
+        span = geo.upper - geo.lower
+        band = np.where(np.isfinite(span), self.limit_band * span, 0.0)
+        obstacles = (self.obstacles.centers, self.obstacles.radii)
+        return (geo.chain, geo.layout, obstacles, params, arrays, (geo.lower, geo.upper, band))
 
-    def _secondary(self, fr, J, Jp, dq) -> tuple[np.ndarray, np.ndarray]:
-        """The obstacles' joint accelerations (R, n) and the hand-over h (R,); only the
-        runs with a point within the margin are evaluated (the others get 0)."""
-        m = self.margin
-        R, n = dq.shape
-        acc, handover = np.zeros((R, n)), np.zeros(R)
-        near, d, Jn = distance_jacobians(fr, self.geometry, self.obstacles, m)
-        if near.size == 0:
-            return acc, handover
-        dq, J, Jp = dq[near], J[near], Jp[near]
-        speed = (Jn * dq[:, None]).sum(axis=-1)
-        w = self.stiffness
-        inside = np.maximum(m - d, 0.0)
-        a = w * w * inside + 2.0 * w * np.maximum(-speed, 0.0) * np.minimum(1.0, 4.0 * inside / m)
-        N = np.eye(n) - Jp @ J
-        null = null_space_push(Jn, N, a, self.point_damping)
-        full = Jn * (a / ((Jn * Jn).sum(axis=-1) + self.point_damping**2))[..., None]
-        dc = self.critical * m
-        h = np.clip((dc - d) / dc, 0.0, 1.0) if dc > 0 else np.zeros_like(d)
-        acc[near] = ((1.0 - h)[..., None] * null + h[..., None] * full).sum(axis=1)
-        handover[near] = h.max(axis=1)
-        return acc, handover
+    def __call__(self, x: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
+        """phi (R, n) at joint positions ``x`` and scaled velocities ``v`` (R, n): the
+        compiled kernel :func:`dmpctl.core.coupling.armkernels.links_at`, run r with the
+        reference's run r."""
+        return _arm_call(self.compiled(), x, v, t)
 
-    def _servo(self, fr: ArmFrames, J: np.ndarray, dq: np.ndarray, t: float) -> np.ndarray:
-        """The primary task's end-effector acceleration a_e (R, 6)."""
-        p_r, R_r, v_r, w_r = self.reference.at(t)
-        Rm = fr.ee_rotation
-        e_rot = 0.5 * _cross(Rm.transpose(0, 2, 1), R_r.transpose(0, 2, 1)).sum(axis=1)
-        e = np.concatenate([p_r - fr.ee_position, e_rot], axis=1)
-        de = np.concatenate([v_r, w_r], axis=1) - (J @ dq[..., None])[..., 0]
-        k = self.servo
-        return k * k * e + 2.0 * k * de
+
+def _arm_call(arm: tuple, x, v, t: float) -> np.ndarray:
+    from dmpctl.core.coupling.armkernels import arm_field_batch
+
+    x, v = _rows(x), _rows(v)
+    return arm_field_batch(x, v, float(t), kernel_arrays(arm))
 
 
 @dataclass(frozen=True)
 class ToolField:
     """End-effector-only avoidance: ``phi = J_p^+ phi_park(p, tau dp/dt)``, the Park field
-    (:class:`dmpctl.core.coupling.park.DynamicPotentialField` ``field``, in metres) on the
-    tool point ``p`` mapped to the joints by the damped inverse of its positional Jacobian."""
+    (:class:`dmpctl.core.coupling.park.DynamicPotentialField` ``field``, in metres, static
+    obstacles) on the tool point ``p`` mapped to the joints by the damped inverse of its
+    positional Jacobian (:func:`dmpctl.core.coupling.armkernels.tool_at`)."""
 
     geometry: ArmGeometry
     field: object
@@ -309,14 +311,23 @@ class ToolField:
     def bind(self, tau: float) -> ToolField:
         return replace(self, field=self.field.bind(tau), tau=tau)
 
+    def compiled(self, n_dims: int | None = None) -> tuple:
+        """The arm tuple of :mod:`.armkernels` for :func:`.armkernels.tool_at`."""
+        geo, point = self.geometry, self.field.compiled(3)
+        if point.velocities.any():
+            raise UsageError("the tool field takes static obstacles only")
+        params = np.zeros(14)
+        lam, beta, eps, tau = point.params
+        params[[_DAMP, _TAU, _LAM, _BETA, _EPS, _KIND]] = (self.damping, tau, lam, beta, eps, TOOL)
+        obstacles = (point.centers, point.radii)
+        limits = (geo.lower, geo.upper, np.zeros_like(geo.lower))
+        return (geo.chain, geo.layout, obstacles, params, _no_reference(), limits)
+
     def __call__(self, x: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
-        fr = self.geometry.frames(x)
-        Jp = ee_jacobian(fr, self.geometry)[:, :3]
-        phi = self.field(fr.ee_position, (Jp @ v[..., None])[..., 0], t)
-        return (damped_pinv(Jp, self.damping) @ phi[..., None])[..., 0]
+        return _arm_call(self.compiled(), x, v, t)
 
 
-def prepare(terms: tuple, unperturbed: Callable[[], tuple]) -> tuple:
+def prepare(terms: tuple, unperturbed) -> tuple:
     """``terms`` with the unperturbed rollout given to those that ask for it
     (``with_unperturbed(t, q, dq)``); ``unperturbed()`` computes it, once, if needed."""
     if not any(hasattr(term, "with_unperturbed") for term in terms):

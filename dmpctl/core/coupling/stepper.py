@@ -43,8 +43,15 @@ from typing import Any
 
 import numpy as np
 
-from dmpctl.core.coupling import CouplingTerm, bind, point_table, total_coupling
-from dmpctl.core.coupling.links import prepare
+from dmpctl.core.coupling import (
+    CouplingTerm,
+    PointTerm,
+    bind,
+    kernel_arrays,
+    point_table,
+    total_coupling,
+)
+from dmpctl.core.coupling.links import no_arm, prepare
 from dmpctl.core.timegrid import check_grid, time_grid
 from dmpctl.core.trajectory import BatchTrajectory
 from dmpctl.core.validation import check_batch, check_positive
@@ -266,7 +273,7 @@ def _unperturbed(dmp, st: DMPStepper, t: np.ndarray) -> tuple:
     times, x and v per second (see :func:`dmpctl.core.coupling.links.prepare`)."""
     half = np.linspace(t[0], t[-1], 2 * t.shape[0] - 1)
     bare = DMPStepper(dmp, x0=st.x0, goal=st.g, v0=st.v / st.tau, duration=st.tau)
-    X, V, _ = _vectorized(dmp, bare, half)
+    X, V, _ = _compiled(dmp, bare, half, _compiled_specs((), dmp.n_dims))
     return half, X, V
 
 
@@ -313,18 +320,24 @@ def _vectorized(dmp, st: DMPStepper, t: np.ndarray):
     return X, V, A
 
 
-def _compiled_specs(terms: Sequence[CouplingTerm], n_dims: int) -> list | None:
-    """Each term's ``compiled(n_dims)``, or None if a term has none (a plain callable)."""
-    specs = []
+def _compiled_specs(terms: Sequence[CouplingTerm], n_dims: int) -> tuple | None:
+    """The terms' ``compiled(n_dims)`` as the point-field table and the arm tuple of
+    :func:`dmpctl.core.coupling.compiled.rk4_runs`, or None if a term has none (a plain
+    callable) or there are several arm terms."""
+    points, arms = [], []
     for term in terms:
         compiled = getattr(term, "compiled", None)
         if compiled is None:
             return None
-        specs.append(compiled(n_dims))
-    return specs
+        spec = compiled(n_dims)
+        (points if isinstance(spec, PointTerm) else arms).append(spec)
+    if len(arms) > 1:
+        return None
+    arm = arms[0] if arms else no_arm(n_dims)
+    return kernel_arrays((point_table(points, n_dims), arm))
 
 
-def _compiled(dmp, st: DMPStepper, t: np.ndarray, specs: list):
+def _compiled(dmp, st: DMPStepper, t: np.ndarray, specs: tuple):
     """:func:`_vectorized` in one compiled loop, ``_BLOCK`` runs at a time (the inputs of
     a block at every stage, (n_steps, runs, n_dims), are computed in numpy first)."""
     from dmpctl.core.coupling.compiled import rk4_runs
@@ -332,7 +345,7 @@ def _compiled(dmp, st: DMPStepper, t: np.ndarray, specs: list):
     n, tau = t.shape[0], float(st.tau)
     R, d = st.x0.shape
     h = float(t[1] - t[0]) / tau
-    table = point_table(specs, d)
+    table, arm = specs
     ks = np.arange(n - 1)
     X, V, A = (np.empty((R, n, d)) for _ in range(3))
     x, v, g = (np.broadcast_to(a, (R, d)) for a in (st.x, st.v, st.g))
@@ -344,7 +357,7 @@ def _compiled(dmp, st: DMPStepper, t: np.ndarray, specs: list):
         )
         rk4_runs(
             F0[0], Fmid, Fend, np.ascontiguousarray(x[sl]), np.ascontiguousarray(v[sl]),
-            float(dmp.K), float(dmp.D), h, tau, table, X[sl], V[sl], A[sl],
+            float(dmp.K), float(dmp.D), h, tau, table, arm, lo, X[sl], V[sl], A[sl],
         )  # fmt: skip
     V /= tau
     A /= tau * tau

@@ -1,0 +1,448 @@
+r"""The arm's kinematics and the link-avoidance term, compiled (numba), one run at a time.
+
+These kernels ARE :class:`dmpctl.core.coupling.links.LinkAvoidance` (its docstring has the
+equations, Maciejewski and Klein 1985) and the arm's forward kinematics: the term's
+``__call__`` loops them over runs and the compiled rollout (:mod:`.compiled`) calls them at
+every RK4 stage. Imported only where they are evaluated.
+
+The kinematics (``chain``, built from a URDF outside core: :mod:`dmpctl.robot.links`) is a
+product along the tree, each joint's frame turned so that its axis is z::
+
+    T_j = T_parent(j) C_j M_j(q_j)       (3 x 4 top rows; T_0 = [I 0])
+
+``M_j`` a rotation about z (columns x, y mixed: ``x' = c x + s y``, ``y' = c y - s x``) or
+a translation along it (``t' = t + q z``). A joint's origin and axis are columns 3 and 2 of
+``T_parent C_j`` (before its own motion); a control point is ``T_j [p; 1]``, the end
+effector ``T_j G``. ``chain = (parents (nj,), constants (nj, 4, 4), prismatic (nj,),
+columns (nj,) the joint's index in q or -1 (held at rest), rest (nj,), driven (n,) the
+driven joints' model ids, point_joints (m,), point_local (m, 4), ee_joint (1,),
+ee_local (4, 4))``; model ids count from 1 (0 is the base).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from dmpctl.core.coupling.kernels import park_at
+
+
+@numba.njit(cache=True, error_model="numpy")
+def frames(chain, q, before, origins, axes, points, ee):
+    """The kinematics at ``q (n,)``: ``origins, axes (n, 3)``, ``points (m, 3)`` and
+    ``ee (3, 4)`` (rotation, position), with ``before (nj + 1, 2, 3, 4)`` as work space
+    (the frames before and after each joint's motion)."""
+    parents, constants, prismatic, columns, rest, driven, pjoints, plocal, ee_joint, G = chain
+    before[0, 0] = 0.0
+    for i in range(3):
+        before[0, 0, i, i] = 1.0
+    before[0, 1] = before[0, 0]
+    for j in range(parents.shape[0]):
+        M, C, B, T = before[parents[j], 1], constants[j], before[j + 1, 0], before[j + 1, 1]
+        for r in range(3):
+            for c in range(4):
+                B[r, c] = (M[r, 0] * C[0, c] + M[r, 1] * C[1, c] + M[r, 2] * C[2, c]
+                           + M[r, 3] * C[3, c])  # fmt: skip
+        T[:] = B
+        qj = q[columns[j]] if columns[j] >= 0 else rest[j]
+        if prismatic[j]:
+            for r in range(3):
+                T[r, 3] = B[r, 3] + qj * B[r, 2]
+        else:
+            cq, sq = math.cos(qj), math.sin(qj)
+            for r in range(3):
+                T[r, 0] = cq * B[r, 0] + sq * B[r, 1]
+                T[r, 1] = cq * B[r, 1] - sq * B[r, 0]
+    for k in range(driven.shape[0]):
+        for r in range(3):
+            origins[k, r] = before[driven[k], 0, r, 3]
+            axes[k, r] = before[driven[k], 0, r, 2]
+    for i in range(pjoints.shape[0]):
+        T, p = before[pjoints[i], 1], plocal[i]
+        for r in range(3):
+            points[i, r] = T[r, 0] * p[0] + T[r, 1] * p[1] + T[r, 2] * p[2] + T[r, 3] * p[3]
+    T = before[ee_joint[0], 1]
+    for r in range(3):
+        for c in range(4):
+            ee[r, c] = T[r, 0] * G[0, c] + T[r, 1] * G[1, c] + T[r, 2] * G[2, c] + T[r, 3] * G[3, c]
+
+
+@numba.njit(cache=True, error_model="numpy")
+def frames_batch(chain, q):
+    """:func:`frames` of ``q (R, n)``: origins, axes (R, n, 3), points (R, m, 3), ee (R, 3, 4)."""
+    R, n = q.shape
+    m = chain[6].shape[0]
+    before = np.empty((chain[0].shape[0] + 1, 2, 3, 4))
+    origins, axes = np.empty((R, n, 3)), np.empty((R, n, 3))
+    points, ee = np.empty((R, m, 3)), np.empty((R, 3, 4))
+    for r in range(R):
+        frames(chain, q[r], before, origins[r], axes[r], points[r], ee[r])
+    return origins, axes, points, ee
+
+
+@numba.njit(cache=True, error_model="numpy")
+def motion_row(axis, origin, point, prismatic: bool, out) -> None:
+    """A joint's contribution to a point's velocity: ``u`` (prismatic) or ``u x (p - o)``."""
+    if prismatic:
+        out[:] = axis
+        return
+    d0, d1, d2 = point[0] - origin[0], point[1] - origin[1], point[2] - origin[2]
+    out[0] = axis[1] * d2 - axis[2] * d1
+    out[1] = axis[2] * d0 - axis[0] * d2
+    out[2] = axis[0] * d1 - axis[1] * d0
+
+
+@numba.njit(cache=True, error_model="numpy")
+def ee_jacobian(origins, axes, ee, ee_support, prismatic, J) -> None:
+    """``J (6, n)``: the end effector's linear (rows 0-2) and angular (3-5) velocity."""
+    row = np.empty(3)
+    p = ee[:, 3]
+    for k in range(origins.shape[0]):
+        if ee_support[k]:
+            motion_row(axes[k], origins[k], p, prismatic[k], row)
+        else:
+            row[:] = 0.0
+        for i in range(3):
+            J[i, k] = row[i]
+            J[3 + i, k] = axes[k, i] if ee_support[k] and not prismatic[k] else 0.0
+
+
+@numba.njit(cache=True, error_model="numpy")
+def damped_pinv(J, damping: float, out) -> None:
+    """``out (n, r) = J^T (J J^T + damping^2 I)^-1`` of ``J (r, n)`` (Cholesky: the matrix
+    is symmetric positive definite for ``damping > 0``)."""
+    r, n = J.shape
+    L = np.zeros((r, r))
+    for i in range(r):
+        for j in range(i + 1):
+            s = 0.0
+            for k in range(n):
+                s += J[i, k] * J[j, k]
+            if i == j:
+                s += damping * damping
+            for k in range(j):
+                s -= L[i, k] * L[j, k]
+            L[i, j] = math.sqrt(s) if i == j else s / L[j, j]
+    y = np.empty(r)
+    for c in range(n):  # column c of J: solve L L^T x = J[:, c]; x is row c of out
+        for i in range(r):
+            s = J[i, c]
+            for k in range(i):
+                s -= L[i, k] * y[k]
+            y[i] = s / L[i, i]
+        for i in range(r - 1, -1, -1):
+            s = y[i]
+            for k in range(i + 1, r):
+                s -= L[k, i] * out[c, k]
+            out[c, i] = s / L[i, i]
+
+
+@numba.njit(cache=True, error_model="numpy")
+def point_distances(points, point_radii, centers, radii, out) -> None:
+    """``out (m, k)``: every control point's sphere to every obstacle's surface."""
+    for i in range(points.shape[0]):
+        for j in range(centers.shape[0]):
+            d0 = points[i, 0] - centers[j, 0]
+            d1 = points[i, 1] - centers[j, 1]
+            d2 = points[i, 2] - centers[j, 2]
+            out[i, j] = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - radii[j] - point_radii[i]
+
+
+@numba.njit(cache=True, error_model="numpy")
+def point_distances_batch(chain, q, point_radii, centers, radii):
+    """:func:`point_distances` at every configuration ``q (R, n)``: (R, m, k)."""
+    _, _, points, _ = frames_batch(chain, q)
+    out = np.empty((q.shape[0], points.shape[1], centers.shape[0]))
+    for r in range(q.shape[0]):
+        point_distances(points[r], point_radii, centers, radii, out[r])
+    return out
+
+
+@numba.njit(cache=True, error_model="numpy")
+def workspace(arm):
+    """Work arrays for :func:`links_at` of ``arm`` (see :func:`links_at`)."""
+    chain, obstacles = arm[0], arm[2]
+    nj, n, m, k = chain[0].shape[0], chain[5].shape[0], chain[6].shape[0], obstacles[0].shape[0]
+    mats = (np.empty((nj + 1, 2, 3, 4)), np.empty((n, 3)), np.empty((n, 3)), np.empty((m, 3)))
+    more = (np.empty((3, 4)), np.empty((6, n)), np.empty((n, 6)), np.empty((n, n)))
+    return mats + more + (np.empty((m, k)), np.empty(n), np.empty(n), np.empty(6), np.empty(3))
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _null_projector(Jp, J, N) -> None:
+    """``N = I - J^+ J``."""
+    n = N.shape[0]
+    for i in range(n):
+        for j in range(n):
+            s = 0.0
+            for c in range(J.shape[0]):
+                s += Jp[i, c] * J[c, j]
+            N[i, j] = (1.0 if i == j else 0.0) - s
+
+
+@numba.njit(cache=True, error_model="numpy")
+def distance_rate(layout, origins, axes, points, dist, center, j: int, row, Jn) -> float:
+    """The nearest control point's distance ``d`` to obstacle ``j`` (returned) and the rate
+    of that distance ``J_n = n^T J_c`` into ``Jn (n,)``, ``n`` the outward normal."""
+    _, support, _, prismatic = layout
+    i = np.argmin(dist[:, j])
+    n0, n1, n2 = points[i, 0] - center[0], points[i, 1] - center[1], points[i, 2] - center[2]
+    length = max(math.sqrt(n0 * n0 + n1 * n1 + n2 * n2), 1e-12)
+    n0, n1, n2 = n0 / length, n1 / length, n2 / length
+    for k in range(Jn.shape[0]):
+        if support[i, k]:
+            motion_row(axes[k], origins[k], points[i], prismatic[k], row)
+            Jn[k] = row[0] * n0 + row[1] * n1 + row[2] * n2
+        else:
+            Jn[k] = 0.0
+    return dist[i, j]
+
+
+@numba.njit(cache=True, error_model="numpy")
+def null_push(Jn, N, a: float, mu: float, gain: float, rN, out) -> None:
+    """Add ``gain (J_n N)^+ a = gain N J_n^T a / (J_n N J_n^T + mu^2)`` to ``out (n,)``
+    (``N`` symmetric; ``rN (n,)`` work space)."""
+    n = Jn.shape[0]
+    s_null = 0.0
+    for c in range(n):
+        s = 0.0
+        for k in range(n):
+            s += Jn[k] * N[k, c]
+        rN[c] = s
+        s_null += s * s
+    g = a / (s_null + mu * mu)
+    for c in range(n):
+        out[c] += gain * (rN[c] * g)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _obstacles(arm, ws, dq, acc) -> float:
+    """Add the obstacles' joint accelerations (the secondary task) to ``acc (n,)``;
+    returns the hand-over ``h = max_j h_j`` (0 when no point is within the margin)."""
+    layout, (centers, radii), params = arm[1], arm[2], arm[3]
+    margin, w, mu, crit = params[0], params[1], params[4], params[5]
+    _, origins, axes, points, _, _, _, N, dist, Jn, rN, _, row = ws
+    point_distances(points, layout[0], centers, radii, dist)
+    if not np.any(dist < margin):
+        return 0.0
+    n, handover, dc = dq.shape[0], 0.0, crit * margin
+    for j in range(centers.shape[0]):
+        d = distance_rate(layout, origins, axes, points, dist, centers[j], j, row, Jn)
+        inside = max(margin - d, 0.0)
+        if inside == 0.0:
+            continue  # a = 0: nothing to add, and h = 0 (d >= margin > d_c)
+        speed = 0.0
+        for k in range(n):
+            speed += Jn[k] * dq[k]
+        a = w * w * inside + 2.0 * w * max(-speed, 0.0) * min(1.0, 4.0 * inside / margin)
+        h = min(max((dc - d) / dc, 0.0), 1.0) if dc > 0 else 0.0
+        handover = max(handover, h)
+        null_push(Jn, N, a, mu, 1.0 - h, rN, acc)
+        s_full = 0.0
+        for c in range(n):
+            s_full += Jn[c] * Jn[c]
+        g_full = a / (s_full + mu * mu)
+        for c in range(n):
+            acc[c] += h * (Jn[c] * g_full)
+    return handover
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _reference(ref, run: int, t: float, dt: float, e, de) -> None:
+    """The unperturbed pose and twist at time ``t`` (linear between samples, held past the
+    end): ``e = [p_r; R_r (flattened)]`` (12,), ``de = [v_r; w_r]`` (6,)."""
+    position, rotation, velocity, omega = ref
+    n_t = position.shape[1]
+    s = min(max(t / dt, 0.0), n_t - 1.0)
+    i = min(int(s), n_t - 2)
+    f = s - i
+    lo, hi = (1.0, 0.0) if f < 1e-9 else (1.0 - f, f)
+    j = i if f < 1e-9 else i + 1
+    for c in range(3):
+        e[c] = lo * position[run, i, c] + hi * position[run, j, c] if hi else position[run, i, c]
+        de[c] = lo * velocity[run, i, c] + hi * velocity[run, j, c] if hi else velocity[run, i, c]
+        de[3 + c] = lo * omega[run, i, c] + hi * omega[run, j, c] if hi else omega[run, i, c]
+        for r in range(3):
+            a, b = rotation[run, i, c, r], rotation[run, j, c, r]
+            e[3 + 3 * c + r] = lo * a + hi * b if hi else a
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _servo(arm, ws, dq, run: int, t: float, gain: float, acc) -> None:
+    """Add ``gain J^+ a_e`` (the primary task, closed-loop IK on the reference) to ``acc``."""
+    params, ref = arm[3], arm[4]
+    k = params[2]
+    _, _, _, _, ee, J, Jp, _, _, _, _, _, _ = ws
+    ref_e, de = np.empty(12), np.empty(6)
+    _reference(ref, run, t, params[7], ref_e, de)
+    err = np.empty(6)
+    for c in range(3):
+        err[c] = ref_e[c] - ee[c, 3]
+    # e_rot = 1/2 sum_i r_i x r_ref,i (r_i the rotations' columns)
+    for c in range(3):
+        err[3 + c] = 0.0
+    for i in range(3):
+        a0, a1, a2 = ee[0, i], ee[1, i], ee[2, i]
+        b0, b1, b2 = ref_e[3 + i], ref_e[6 + i], ref_e[9 + i]
+        err[3] += a1 * b2 - a2 * b1
+        err[4] += a2 * b0 - a0 * b2
+        err[5] += a0 * b1 - a1 * b0
+    for c in range(3):
+        err[3 + c] *= 0.5
+    for i in range(6):
+        s = 0.0
+        for kk in range(dq.shape[0]):
+            s += J[i, kk] * dq[kk]
+        de[i] = k * k * err[i] + 2.0 * k * (de[i] - s)
+    for c in range(dq.shape[0]):
+        s = 0.0
+        for i in range(6):
+            s += Jp[c, i] * de[i]
+        acc[c] += gain * s
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _limits(arm, q, dq, N, acc) -> None:
+    """Add ``N g`` to ``acc``: the joint-limit repulsion ``g`` projected on the null space.
+
+    Per joint with a band ``b > 0`` inside its limits ``[lo, hi]``, depths
+    ``d_lo = max(lo + b - q, 0)`` and ``d_hi = max(q - hi + b, 0)``::
+
+        g = w_l^2 (d_lo - d_hi) + 2 w_l (max(-dq, 0) min(1, 4 d_lo / b)
+                                        - max(dq, 0) min(1, 4 d_hi / b))
+
+    (the obstacles' spring and approach damper, in joint space).
+    """
+    lower, upper, band = arm[5]
+    wl = arm[3][9]
+    n = q.shape[0]
+    g = np.zeros(n)
+    active = False
+    for k in range(n):
+        b = band[k]
+        if b <= 0.0:
+            continue
+        d_lo, d_hi = max(lower[k] + b - q[k], 0.0), max(q[k] - upper[k] + b, 0.0)
+        if d_lo == 0.0 and d_hi == 0.0:
+            continue
+        active = True
+        damp = max(-dq[k], 0.0) * min(1.0, 4.0 * d_lo / b) - max(dq[k], 0.0) * min(
+            1.0, 4.0 * d_hi / b
+        )
+        g[k] = wl * wl * (d_lo - d_hi) + 2.0 * wl * damp
+    if not active:
+        return
+    for i in range(n):
+        s = 0.0
+        for k in range(n):
+            s += N[i, k] * g[k]
+        acc[i] += s
+
+
+@numba.njit(cache=True, error_model="numpy")
+def links_at(x, v, t, run: int, arm, ws, out) -> None:
+    """Add the link-avoidance term ``phi (n,)`` at joints ``x`` and scaled velocities ``v``
+    (n,), time ``t`` seconds, of run ``run`` (its reference), to ``out`` (the equations of
+    :class:`dmpctl.core.coupling.links.LinkAvoidance`)."""
+    chain, (_, _, ee_support, prismatic), params = arm[0], arm[1], arm[3]
+    before, origins, axes, points, ee, J, Jp, N = ws[:8]
+    tau = params[6]
+    n = x.shape[0]
+    dq = np.empty(n)
+    for k in range(n):
+        dq[k] = v[k] / tau
+    frames(chain, x, before, origins, axes, points, ee)
+    ee_jacobian(origins, axes, ee, ee_support, prismatic, J)
+    damped_pinv(J, params[3], Jp)
+    _null_projector(Jp, J, N)
+    acc = np.zeros(n)
+    handover = _obstacles(arm, ws, dq, acc)
+    if params[8] > 0.0:
+        _servo(arm, ws, dq, run, t, 1.0 - handover, acc)
+    _limits(arm, x, dq, N, acc)
+    for k in range(n):
+        out[k] += acc[k] * (tau * tau)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def tool_at(x, v, t, arm, ws, out) -> None:
+    """Add the end-effector-only term ``J_p^+ phi_park(p, J_p v)`` to ``out (n,)``
+    (:class:`dmpctl.core.coupling.links.ToolField`: the Park field on the tool point ``p``,
+    ``J_p`` its positional Jacobian, damped)."""
+    chain, (_, _, ee_support, prismatic), (centers, radii), params = arm[0], arm[1], arm[2], arm[3]
+    before, origins, axes, points, ee, J = ws[0], ws[1], ws[2], ws[3], ws[4], ws[5]
+    n = x.shape[0]
+    frames(chain, x, before, origins, axes, points, ee)
+    ee_jacobian(origins, axes, ee, ee_support, prismatic, J)
+    Jpos = J[:3].copy()
+    p, pv = ee[:, 3].copy(), np.zeros(3)
+    for i in range(3):
+        for k in range(n):
+            pv[i] += Jpos[i, k] * v[k]
+    phi = np.zeros(3)
+    lam, beta, eps, tau = params[10], params[11], params[12], params[6]
+    park_at(p, pv, t, centers, np.zeros_like(centers), radii, lam, beta, eps, tau, phi)
+    pinv = np.empty((n, 3))
+    damped_pinv(Jpos, params[3], pinv)
+    for k in range(n):
+        out[k] += pinv[k, 0] * phi[0] + pinv[k, 1] * phi[1] + pinv[k, 2] * phi[2]
+
+
+@numba.njit(cache=True, error_model="numpy")
+def arm_field(x, v, t, run: int, arm, ws, out) -> None:
+    """Add the arm term of ``arm`` (kind ``params[13]``: 0 none, 1 links, 2 tool) to ``out``."""
+    kind = arm[3][13]
+    if kind == 1.0:
+        links_at(x, v, t, run, arm, ws, out)
+    elif kind == 2.0:
+        tool_at(x, v, t, arm, ws, out)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def arm_field_batch(x, v, t, arm):
+    """:func:`arm_field` at each of R states ``x, v (R, n)`` (run r, reference r): (R, n)."""
+    out = np.zeros(x.shape)
+    ws = workspace(arm)
+    for r in range(x.shape[0]):
+        arm_field(x[r], v[r], t, r, arm, ws, out[r])
+    return out
+
+
+@numba.njit(cache=True, error_model="numpy")
+def clearing_step(chain, layout, centers, radii, q, N, margin, gain, mu):
+    """``sum_j (J_n,j N)^+ gain max(m - d_j, 0)`` (n,) at ``q (n,)``: the null-space step
+    that moves every control point within the margin ``m`` out (:mod:`dmpctl.robot.ik`)."""
+    n, m, k = q.shape[0], chain[6].shape[0], centers.shape[0]
+    before = np.empty((chain[0].shape[0] + 1, 2, 3, 4))
+    origins, axes, points = np.empty((n, 3)), np.empty((n, 3)), np.empty((m, 3))
+    ee = np.empty((3, 4))
+    frames(chain, q, before, origins, axes, points, ee)
+    dist = np.empty((m, k))
+    point_distances(points, layout[0], centers, radii, dist)
+    out, row, Jn, rN = np.zeros(n), np.empty(3), np.empty(n), np.empty(n)
+    for j in range(k):
+        d = distance_rate(layout, origins, axes, points, dist, centers[j], j, row, Jn)
+        if d < margin:
+            null_push(Jn, N, gain * (margin - d), mu, 1.0, rN, out)
+    return out
+
+
+@numba.njit(cache=True, error_model="numpy")
+def ee_jacobians_batch(chain, ee_support, prismatic, q):
+    """:func:`frames_batch` at ``q (R, n)`` and the end effector's Jacobians ``J (R, 6, n)``."""
+    origins, axes, points, ee = frames_batch(chain, q)
+    J = np.empty((q.shape[0], 6, q.shape[1]))
+    for r in range(q.shape[0]):
+        ee_jacobian(origins[r], axes[r], ee[r], ee_support, prismatic, J[r])
+    return origins, axes, points, ee, J
+
+
+@numba.njit(cache=True, error_model="numpy")
+def damped_pinv_batch(J, damping):
+    """:func:`damped_pinv` of each ``J (R, r, n)``: (R, n, r)."""
+    out = np.empty((J.shape[0], J.shape[2], J.shape[1]))
+    for i in range(J.shape[0]):
+        damped_pinv(J[i], damping, out[i])
+    return out
