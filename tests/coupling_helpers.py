@@ -21,5 +21,11 @@ class Uncompiled:
     def bind(self, tau: float) -> Uncompiled:
         return Uncompiled(bind([self.term], tau)[0])
 
+    def __getattr__(self, name: str):
+        # The unperturbed reference of a link-avoidance term, kept uncompiled.
+        if name == "with_unperturbed" and hasattr(self.term, name):
+            return lambda *args: Uncompiled(self.term.with_unperturbed(*args))
+        raise AttributeError(name)
+
     def __call__(self, x, v, t):
         return self.term(x, v, t)

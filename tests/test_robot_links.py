@@ -175,3 +175,54 @@ def test_summary_rows_with_link_names_are_the_same_bytes_with_arrow():
     plain = summary_rows(runs, 5, arrow=False)
     assert plain == summary_rows(runs, 5, arrow=True)
     assert plain.splitlines()[1].endswith(",-0.2,panda_link4,true")
+
+
+def test_the_compiled_link_rollout_equals_the_numpy_loop_and_the_stepper(arm, reach):
+    """The compiled RK4 loop, the numpy loop over the term's ``__call__`` (the same
+    kernels) and DMPStepper.step give the same rollout."""
+    from coupling_helpers import Uncompiled
+
+    from dmpctl.core.coupling import bind
+    from dmpctl.core.coupling.stepper import DMPStepper, rollout_coupled
+
+    dmp = reach  # a discrete DMP
+    (term,) = ArmAvoidance(arm, SPHERE, margin=0.06).terms()
+    kw = {"goals": GOAL, "dt": 0.01}
+    fast = rollout_coupled(dmp, couplings=[term], **kw)
+    slow = rollout_coupled(dmp, couplings=[Uncompiled(term)], **kw)
+    for a, b in ((fast.x, slow.x), (fast.v, slow.v), (fast.a, slow.a)):
+        assert np.array_equal(a, b)
+    # The stepper with the same reference (its phase is an RK4 prediction, not exact).
+    bare = rollout_coupled(dmp, goals=GOAL, dt=0.005)
+    (bound,) = bind([term], dmp.tau, dmp)
+    held = bound.with_unperturbed(bare.t, bare.x, bare.v)
+    st = DMPStepper(dmp, goal=GOAL, couplings=[held])
+    xs = [st.x[0].copy()]
+    for _ in range(fast.t.shape[0] - 1):
+        st.step(0.01)
+        xs.append(st.x[0].copy())
+    assert np.abs(np.array(xs) - fast.x[0]).max() < 1e-6
+    assert np.abs(fast.x[0] - bare.x[0, ::2]).max() > 0.05  # the links did move
+
+
+def test_joint_limits_are_kept_in_the_null_space(arm, reach):
+    """Joint 6 shifted to 3 cm above its lower limit: avoiding the elbow's sphere without
+    the limit term drives it below the limit; with it the joint stays inside, the links
+    clear and the goal is reached (the tool gives way: one redundant joint for two tasks)."""
+    k, lower = 5, arm.robot.joint("panda_joint6").lower
+    x0 = reach.rollout(RolloutRequest(goal=GOAL)).path.x
+    shift = np.eye(7)[k] * (lower + 0.03 - x0[:, k].min())
+    request = RolloutRequest(start=x0[0] + shift, goal=GOAL + shift, t_end=6.0)
+    (term,) = ArmAvoidance(arm, SPHERE, margin=0.06).terms()
+    assert term.limit_band > 0
+    free = reach.rollout(replace(request, couplings=(replace(term, limit_band=0.0),))).path.x
+    kept = reach.rollout(replace(request, couplings=(term,))).path.x
+    assert free[:, k].min() < lower - 0.005
+    assert kept[:, k].min() > lower + 0.01
+    limits = [arm.robot.joint(n) for n in JOINTS]
+    assert all(
+        ((kept[:, i] > j.lower) & (kept[:, i] < j.upper)).all() for i, j in enumerate(limits)
+    )
+    avoid = ArmAvoidance(arm, SPHERE, margin=0.06)
+    assert avoid.link_clearance(kept[None])[0][0] > 0
+    np.testing.assert_allclose(kept[-1], GOAL + shift, atol=1e-3)

@@ -305,21 +305,19 @@ def _servo(arm, ws, dq, run: int, t: float, gain: float, acc) -> None:
 
 @numba.njit(cache=True, error_model="numpy")
 def _limits(arm, q, dq, N, acc) -> None:
-    """Add ``N g`` to ``acc``: the joint-limit repulsion ``g`` projected on the null space.
-
-    Per joint with a band ``b > 0`` inside its limits ``[lo, hi]``, depths
-    ``d_lo = max(lo + b - q, 0)`` and ``d_hi = max(q - hi + b, 0)``::
+    """Add the joint limits' secondary tasks to ``acc``: per joint k inside a band ``b > 0``
+    at its limits ``[lo, hi]``, depths ``d_lo = max(lo + b - q, 0)``, ``d_hi = max(q - hi +
+    b, 0)`` and the wanted joint acceleration (the obstacles' spring and approach damper)::
 
         g = w_l^2 (d_lo - d_hi) + 2 w_l (max(-dq, 0) min(1, 4 d_lo / b)
-                                        - max(dq, 0) min(1, 4 d_hi / b))
+                                        - max(dq, 0) min(1, 4 d_hi / b)),
 
-    (the obstacles' spring and approach damper, in joint space).
-    """
+    reached in the null space as for an obstacle: ``(e_k^T N)^+ g = N e_k g / (N_kk +
+    mu^2)`` (:func:`null_push` with ``J_n = e_k``), so the tool's course is kept."""
     lower, upper, band = arm[5]
-    wl = arm[3][9]
+    wl, mu = arm[3][9], arm[3][4]
     n = q.shape[0]
-    g = np.zeros(n)
-    active = False
+    e, rN = np.zeros(n), np.empty(n)
     for k in range(n):
         b = band[k]
         if b <= 0.0:
@@ -327,18 +325,11 @@ def _limits(arm, q, dq, N, acc) -> None:
         d_lo, d_hi = max(lower[k] + b - q[k], 0.0), max(q[k] - upper[k] + b, 0.0)
         if d_lo == 0.0 and d_hi == 0.0:
             continue
-        active = True
-        damp = max(-dq[k], 0.0) * min(1.0, 4.0 * d_lo / b) - max(dq[k], 0.0) * min(
-            1.0, 4.0 * d_hi / b
-        )
-        g[k] = wl * wl * (d_lo - d_hi) + 2.0 * wl * damp
-    if not active:
-        return
-    for i in range(n):
-        s = 0.0
-        for k in range(n):
-            s += N[i, k] * g[k]
-        acc[i] += s
+        fade_lo, fade_hi = min(1.0, 4.0 * d_lo / b), min(1.0, 4.0 * d_hi / b)
+        damp = max(-dq[k], 0.0) * fade_lo - max(dq[k], 0.0) * fade_hi
+        e[k] = 1.0
+        null_push(e, N, wl * wl * (d_lo - d_hi) + 2.0 * wl * damp, mu, 1.0, rN, acc)
+        e[k] = 0.0
 
 
 @numba.njit(cache=True, error_model="numpy")

@@ -39,10 +39,13 @@ with, at the configuration ``q`` and joint velocity ``dq = v / tau``:
   of the rotations), ``de = [dp_r - J_p dq; w_r - J_w dq]``. The null-space push alone
   keeps the tool on course only to first order: the self-motion manifold is curved.
 
-* Joint limits (where the robot has them): a repulsion inside a band ``b`` near each
-  limit, ``g = w_l^2 (d_lo - d_hi)`` plus an approach damper (depths ``d_lo = max(lo + b -
-  q, 0)``, ``d_hi = max(q - hi + b, 0)``), projected on the null space: ``+ N g``, so
-  that the tool's course is kept (:func:`dmpctl.core.coupling.armkernels._limits`).
+* Joint limits (where the robot has them): a repulsion inside a band ``b`` (a fraction
+  of the joint's range) at each limit, the wanted joint acceleration ``g = w_l^2 (d_lo -
+  d_hi)`` plus an approach damper (depths ``d_lo = max(lo + b - q, 0)``, ``d_hi = max(q -
+  hi + b, 0)``), reached in the null space like an obstacle's push: ``(e_k^T N)^+ g``
+  (:func:`dmpctl.core.coupling.armkernels._limits`). Where a limit and an obstacle both
+  need the null space (the Panda has one redundant joint) the hand-over above lets the
+  tool give way.
 
 Only the kinematics is needed, as arrays: :class:`ArmGeometry` carries the chain (fixed
 joint transforms, axes, types, control points per link) built outside core
@@ -74,8 +77,8 @@ DEFAULT_SERVO = 20.0
 #: The critical distance, as a fraction of the margin, below which the tool gives way.
 DEFAULT_CRITICAL = 0.25
 #: The joint-limit band, as a fraction of each joint's range, and its spring (rad/s).
-DEFAULT_LIMIT_BAND = 0.05
-DEFAULT_LIMIT_STIFFNESS = 20.0
+DEFAULT_LIMIT_BAND = 0.03
+DEFAULT_LIMIT_STIFFNESS = 10.0
 #: Indices of the parameter vector of an arm term (:mod:`.armkernels`).
 _MARGIN, _STIFF, _SERVO, _DAMP, _PDAMP, _CRIT, _TAU, _REF_DT, _HAS_REF, _LIMIT_W = range(10)
 _LAM, _BETA, _EPS, _KIND = 10, 11, 12, 13
