@@ -306,3 +306,35 @@ def test_columns_selecting_nothing_names_the_file_and_the_option(tmp_path):
         f"Error: {demo}: --columns selects no column (name at least one)\n",
     )
     assert not (tmp_path / "lib.h5").exists()
+
+
+def test_inspect_reads_a_csv_as_learn_does(tmp_path):
+    """``inspect`` takes the CSV layout options: a headerless export is described."""
+    t = np.arange(30) * 0.01
+    rows = "".join(f"{a:.2f},{np.sin(a):.6f},{np.cos(a):.6f}\n" for a in t)
+    path = tmp_path / "echo.csv"
+    path.write_text(rows)
+    r = run("inspect", path)
+    assert r.exit_code == 1
+    assert "no header row" in r.stderr and "--columns" in r.stderr
+    r = run("inspect", path, "--columns", "t,x,y", "--json")
+    assert r.exit_code == 0, r.stderr
+    info = json.loads(r.stdout)
+    assert info["dimensions"] == ["x", "y"] and info["samples"] == 30
+    assert info["duration_s"] == pytest.approx(0.29)
+    # a time column in ms, read as ms: the duration in seconds
+    ms = tmp_path / "ms.csv"
+    ms.write_text("stamp,x\n" + "".join(f"{10 * i},{i * i}\n" for i in range(30)))
+    r = run("inspect", ms, "--time-column", "stamp", "--time-unit", "ms", "--json")
+    assert r.exit_code == 0, r.stderr
+    assert json.loads(r.stdout)["duration_s"] == pytest.approx(0.29)
+
+
+def test_csv_layout_options_are_refused_elsewhere(built_library):
+    mcap = SAMPLES / "arm_reach_place.mcap"
+    r = run("inspect", mcap, "--columns", "a", "--time-unit", "ms")
+    assert r.exit_code == 2
+    assert r.stderr == f"Error: {mcap}: --columns and --time-unit describe a CSV file, not mcap\n"
+    r = run("inspect", "arm_reach", "--time-unit", "ms", "--library", built_library)
+    assert r.exit_code == 2
+    assert r.stderr == "Error: --columns, --time-column and --time-unit describe a CSV file\n"

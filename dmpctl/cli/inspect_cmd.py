@@ -8,6 +8,8 @@ import click
 
 from dmpctl.cli.options import (
     complete_files,
+    csv_layout,
+    csv_layout_options,
     echo_json,
     json_option,
     library_option,
@@ -196,10 +198,10 @@ def show_primitive(info: dict) -> None:
         click.echo(f"{'options:':16s}{opts}")
 
 
-def show_file(path: str, topic, as_json: bool) -> None:
+def show_file(path: str, topic, as_json: bool, layout: dict) -> None:
     from dmpctl.io import inspect_file
 
-    info = inspect_file(path, topic=topic)
+    info = inspect_file(path, topic=topic, **layout)
     if as_json:
         echo_json(info)
         return
@@ -250,6 +252,7 @@ def show_file(path: str, topic, as_json: bool) -> None:
     help="TARGET is a task (needed only when a primitive has the same name).",
 )
 @click.option("--topic", help="MCAP topic to describe in detail.")
+@csv_layout_options
 @click.option(
     "--plot",
     "plot_path",
@@ -271,7 +274,7 @@ def show_file(path: str, topic, as_json: bool) -> None:
     flags={"as_json": "--json"},
     inputs={"target": "the file", "demo_path": "the --demo file"},
 )
-def inspect(target, is_task, topic, plot_path, demo_path, as_json, library_path):
+def inspect(target, is_task, topic, plot_path, demo_path, as_json, library_path, **layout_kw):
     """Show the library, one primitive or task, or a demonstration file or ROS bag.
 
     \b
@@ -284,8 +287,10 @@ def inspect(target, is_task, topic, plot_path, demo_path, as_json, library_path)
       dmpctl inspect pour                  # one task (its steps)
       dmpctl inspect sample_data/arm_reach_place.mcap
       dmpctl inspect sample_data/panda_bag   # a ROS bag: joint sets, TF tree
+      dmpctl inspect echo.csv --columns t,x,y    # a CSV without a header row
       dmpctl inspect arm_reach --plot arm.png --demo sample_data/arm_reach_place.csv
     """
+    layout = csv_layout(layout_kw)
     # a path is always a path (a file, or a ROS bag folder); a name only when none exists
     is_file = target is not None and (target == "-" or os.path.exists(target))
     if is_file and os.path.isfile(target) and target.endswith(LIBRARY_SUFFIXES):
@@ -296,8 +301,10 @@ def inspect(target, is_task, topic, plot_path, demo_path, as_json, library_path)
     if is_file:
         if plot_path:
             raise UsageError("--plot needs a primitive name, not a file")
-        show_file(target, topic, as_json)
+        show_file(target, topic, as_json, layout)
         return
+    if any(v is not None for v in layout.values()):
+        raise UsageError("--columns, --time-column and --time-unit describe a CSV file")
     lib = open_library(library_path)
     if target is None:
         if plot_path:

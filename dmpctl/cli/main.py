@@ -50,6 +50,10 @@ OPTION_WORDS = (
     (re.compile(r"\b(columns|time_column|time_unit)=(?=\w)"), lambda m: _flag(m[1]) + " "),
     (re.compile(r"\b(time_column|time_unit)\b"), lambda m: _flag(m[1])),
     (re.compile(r"\bcolumns(?= selects no column)"), "--columns"),
+    (
+        re.compile(r"\b(columns|time_column|time_unit)(?= and | describe a CSV)"),
+        lambda m: _flag(m[1]),
+    ),
 )
 
 #: Library parameters that are options of the same name (``goal_quat`` -> ``--goal-quat``).

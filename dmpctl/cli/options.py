@@ -206,17 +206,33 @@ limit_options = grouped(
 )
 
 
+#: How a CSV file is laid out (``learn``, ``inspect``): its columns, time column and unit.
+_CSV_LAYOUT = [
+    click.option(
+        "--columns",
+        help="CSV columns to use as dimensions, comma-separated (a file without a "
+        "header row: the names of its columns, in order).",
+    ),
+    click.option(
+        "--time-column",
+        help="CSV time column [default: t, time or timestamp; %time; sec + nanosec].",
+    ),
+    click.option(  # no default: the reader detects ms, us, ns (and says so)
+        "--time-unit",
+        type=click.Choice(["s", "ms", "us", "ns"]),
+        help="Unit of the CSV time column [default: s, or ms, us, ns when the values "
+        "are epochs in that unit or make no sense in seconds; a note says so].",
+    ),
+]
+
+
 def reader_options(f):
     """Options of the demonstration readers (``learn``, ``inspect``, ``--demo``)."""
     return _apply(
         f,
         [
             click.option("--topic", help="MCAP topic to read (default: the only readable one)."),
-            click.option(
-                "--columns",
-                help="CSV columns to use as dimensions, comma-separated (a file without a "
-                "header row: the names of its columns, in order).",
-            ),
+            *_CSV_LAYOUT,
             click.option(
                 "--joints",
                 help="Joint names to keep (JointState), comma-separated, from whichever "
@@ -230,16 +246,6 @@ def reader_options(f):
             click.option(
                 "--base",
                 help="With --frame: the frame the pose is in [default: the root of the tree].",
-            ),
-            click.option(
-                "--time-column",
-                help="CSV time column [default: t, time or timestamp; %time; sec + nanosec].",
-            ),
-            click.option(  # no default: the reader detects ms, us, ns (and says so)
-                "--time-unit",
-                type=click.Choice(["s", "ms", "us", "ns"]),
-                help="Unit of the CSV time column [default: s, or ms, us, ns when the values "
-                "are epochs in that unit or make no sense in seconds; a note says so].",
             ),
             choice_option(
                 "--time-source",
@@ -256,17 +262,33 @@ def reader_options(f):
     )
 
 
-def read_options(kw: dict) -> dict:
-    """The keyword arguments of :func:`dmpctl.io.read_demos` from the reader options."""
-    split = lambda s: [p.strip() for p in s.split(",") if p.strip()] if s else None  # noqa: E731
+def csv_layout_options(f):
+    """``--columns``, ``--time-column``, ``--time-unit`` alone (``inspect`` of a CSV file)."""
+    return _apply(f, _CSV_LAYOUT)
+
+
+def _names(text: str | None) -> list[str] | None:
+    """A comma-separated list of names, or None."""
+    return [p.strip() for p in text.split(",") if p.strip()] if text else None
+
+
+def csv_layout(kw: dict) -> dict:
+    """The keyword arguments of :func:`dmpctl.io.csv.read_csv` from the layout options."""
     return {
-        "topic": kw.pop("topic"),
-        "columns": split(kw.pop("columns")),
-        "joints": split(kw.pop("joints")),
-        "frame": kw.pop("frame"),
-        "base": kw.pop("base"),
+        "columns": _names(kw.pop("columns")),
         "time_column": kw.pop("time_column"),
         "time_unit": kw.pop("time_unit"),
+    }
+
+
+def read_options(kw: dict) -> dict:
+    """The keyword arguments of :func:`dmpctl.io.read_demos` from the reader options."""
+    return {
+        "topic": kw.pop("topic"),
+        **csv_layout(kw),
+        "joints": _names(kw.pop("joints")),
+        "frame": kw.pop("frame"),
+        "base": kw.pop("base"),
         "time_source": kw.pop("time_source"),
         "split_gap": kw.pop("split_gap"),
         "dedupe": kw.pop("dedupe"),

@@ -28,7 +28,9 @@ def _timing(t: np.ndarray) -> dict:
     return out
 
 
-def inspect_file(path: PathOrStream, *, fmt: str | None = None, topic: str | None = None) -> dict:
+def inspect_file(
+    path: PathOrStream, *, fmt: str | None = None, topic: str | None = None, **layout
+) -> dict:
     """Summarize a CSV or MCAP demonstration file as a JSON-serializable dict.
 
     Parameters
@@ -38,6 +40,9 @@ def inspect_file(path: PathOrStream, *, fmt: str | None = None, topic: str | Non
         Default: from the extension, else sniffed.
     topic : str, optional
         MCAP: describe this topic only.
+    **layout
+        CSV: ``columns``, ``time_column``, ``time_unit``, read as :func:`dmpctl.io.csv.
+        read_csv` reads them (a file without a header row needs ``columns``).
 
     Returns
     -------
@@ -70,17 +75,21 @@ def inspect_file(path: PathOrStream, *, fmt: str | None = None, topic: str | Non
         "sha256": sha256_of(data),
     }
     if fmt == "csv":
-        return {**base, **_inspect_csv(data, name)}
+        return {**base, **_inspect_csv(data, name, layout)}
+    if any(v is not None for v in layout.values()):
+        given = " and ".join(k for k, v in layout.items() if v is not None)
+        raise UsageError(f"{name}: {given} describe a CSV file, not {fmt}")
     if isinstance(data, str):
         raise DataError(f"{name}: an MCAP file must be read as bytes, not text")
     return {**base, **_inspect_mcap(data, name, topic)}
 
 
-def _inspect_csv(data, name: str) -> dict:
+def _inspect_csv(data, name: str, layout: dict) -> dict:
     from dmpctl.io.csv import decode_text, parse_table, read_csv
 
-    table = parse_table(decode_text(data, name), name)
-    demos = read_csv(name, _data=data, _name=name)
+    demos = read_csv(name, **layout, _data=data, _name=name)
+    # a file without a header row is named by ``columns``, as read_csv reads it
+    table = parse_table(decode_text(data, name), name, names=layout.get("columns"))
     t_all = np.concatenate([d.t for d in demos])
     per = []
     for d in demos:
