@@ -369,3 +369,44 @@ def test_the_bulk_cdr_decoder_and_the_type_stores_agree(tree_bag, monkeypatch):
     (slow,) = read_demos(tree_bag, frame="tool", base="world")
     np.testing.assert_array_equal(fast.y, slow.y)
     np.testing.assert_array_equal(fast.t, slow.t)
+
+
+def _tree_without(drop_fast=(), drop_slow=()) -> list:
+    """The tree's messages with the transforms of the links at these stamps left out."""
+    ts = typestore()
+    static = [(p, c, T0, pq) for p, c, pq in STATIC]
+    msgs = [("/tf_static", TF, T0, tf_message(ts, static))]
+    drop = {("world", "odom"): set(drop_slow), ("base", "arm"): set(drop_fast)}
+    for (parent, child), (stamps, f) in DYNAMIC.items():
+        for ns in (int(n) for n in stamps if int(n) not in drop[parent, child]):
+            pq = f((ns - T0) / S)
+            msgs.append(("/tf", TF, ns, tf_message(ts, [(parent, child, ns, pq)])))
+    return sorted(msgs, key=lambda m: m[2])
+
+
+def test_a_gap_in_a_fast_link_is_an_error_not_an_interpolation(tmp_path):
+    # base -> arm silent from 0.50 s to 1.00 s while world -> odom (the time base) goes on
+    gap = {int(ns) for ns in FAST_NS if 0.5 < (ns - T0) / S < 1.0}
+    bag = write_bag(tmp_path / "gap", _tree_without(gap))
+    want = (
+        f"{bag}:world->tool: TF link base -> arm has no samples from t = 0.500 s to "
+        "t = 1.000 s, where the chain's time base has"
+    )
+    with pytest.raises(DataError, match=exact(want)):
+        read_demos(bag, frame="tool", base="world")
+    with pytest.raises(DataError, match=exact(want)):
+        read_demos(bag, frame="tool", base="world", dt=0.025)
+    # a few missing transforms (under 5 median intervals) are interpolated as before
+    few = {int(FAST_NS[k]) for k in (51, 52, 53)}
+    (d,) = read_demos(write_bag(tmp_path / "few", _tree_without(few)), frame="tool", base="world")
+    assert d.n_steps == 41
+
+
+def test_dt_grid_does_not_bridge_a_recording_gap(tmp_path):
+    # the whole recording pauses from 0.75 to 1.85 s (over the 1 s split gap): two demos
+    pause = {int(ns) for ns in FAST_NS if 0.75 < (ns - T0) / S < 1.85}
+    slow = {int(ns) for ns in SLOW_NS if 0.75 < (ns - T0) / S < 1.85}
+    bag = write_bag(tmp_path / "pause", _tree_without(pause, slow))
+    demos = read_demos(bag, frame="tool", base="world", dt=0.025)
+    assert len(demos) == 2
+    assert [d.n_steps for d in demos] == [31, 7]  # 0 .. 0.75 s and 1.85 .. 2.0 s at 25 ms

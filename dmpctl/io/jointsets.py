@@ -28,6 +28,7 @@ from dmpctl.io.common import DataWarning
 
 #: A joint's samples further apart than this many of its median intervals are a gap.
 GAP_FACTOR = 5.0
+OTHER_JOINTS = "the other selected joints have"
 
 
 @dataclass(frozen=True)
@@ -167,6 +168,7 @@ def merge(where: str, ns: np.ndarray, ex, request) -> tuple[np.ndarray, np.ndarr
     y : array, shape (n_steps, n_joints)
     """
     from dmpctl.errors import DataError
+    from dmpctl.io.series import check_cover
 
     t0 = int(ns.min())
     series = [_series(where, ns, ex, j, request.dedupe) for j in range(len(ex.names))]
@@ -182,7 +184,7 @@ def merge(where: str, ns: np.ndarray, ex, request) -> tuple[np.ndarray, np.ndarr
         cols = []
         for name, (t, v, thr) in zip(ex.names, series, strict=True):
             inside = (t >= lo - thr) & (t <= hi + thr)
-            _check_cover(where, name, t[inside], seg, thr, t0)
+            check_cover(where, f"joint {name!r}", t[inside], seg, thr, t0, OTHER_JOINTS)
             cols.append((t[inside], v[inside]))
         lo = max(lo, max(int(t[0]) for t, _ in cols))
         hi = min(hi, min(int(t[-1]) for t, _ in cols))
@@ -208,26 +210,3 @@ def _series(where: str, ns: np.ndarray, ex, j: int, dedupe: bool):
     t, v, _ = sort_unique(name, ns[have], ex.y[have, j], "its", dedupe)
     med = float(np.median(np.diff(t))) if t.size > 1 else 0.0
     return t, v, GAP_FACTOR * med
-
-
-def _check_cover(where: str, name: str, t: np.ndarray, base: np.ndarray, thr: float, t0: int):
-    """Fail where joint ``name`` (samples ``t``) has no sample near base times ``base``."""
-    from dmpctl.errors import DataError
-
-    def fail(a: int, b: int):
-        raise DataError(
-            f"{where}: joint {name!r} has no samples from t = {(a - t0) / 1e9:.3f} s to "
-            f"t = {(b - t0) / 1e9:.3f} s, where the other selected joints have"
-        )
-
-    if t.size == 0:
-        fail(int(base[0]), int(base[-1]))
-    if t[0] > base[0] + thr:
-        fail(int(base[0]), int(t[0]))
-    if t[-1] < base[-1] - thr:
-        fail(int(t[-1]), int(base[-1]))
-    gaps = np.flatnonzero(np.diff(t) > thr)
-    for k in gaps:
-        a, b = int(t[k]), int(t[k + 1])
-        if ((base > a + thr) & (base < b - thr)).any():
-            fail(a, b)

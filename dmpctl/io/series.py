@@ -99,6 +99,34 @@ def split(where: str, ns: np.ndarray, y: np.ndarray, used: str, gap: float, drop
     return Samples(ns, y, used, dropped, bounds, gap)
 
 
+def check_cover(
+    where: str, what: str, t: np.ndarray, base: np.ndarray, thr: float, t0: int, others: str
+) -> None:
+    """Fail where ``what`` (samples ``t``, int64 ns) has none near the base times ``base``.
+
+    A run of ``base`` times farther than ``thr`` ns from any sample of ``t`` is an error
+    naming the gap in seconds from ``t0``: interpolating across it would invent a movement.
+    ``others`` ends the message: who has samples there.
+    """
+
+    def fail(a: int, b: int):
+        raise DataError(
+            f"{where}: {what} has no samples from t = {(a - t0) / 1e9:.3f} s to "
+            f"t = {(b - t0) / 1e9:.3f} s, where {others}"
+        )
+
+    if t.size == 0:
+        fail(int(base[0]), int(base[-1]))
+    if t[0] > base[0] + thr:
+        fail(int(base[0]), int(t[0]))
+    if t[-1] < base[-1] - thr:
+        fail(int(t[-1]), int(base[-1]))
+    for k in np.flatnonzero(np.diff(t) > thr):
+        a, b = int(t[k]), int(t[k + 1])
+        if ((base > a + thr) & (base < b - thr)).any():
+            fail(a, b)
+
+
 def segment_source(where: str, k: int, n_seg: int) -> str:
     return where if n_seg == 1 else f"{where} (segment {k + 1} of {n_seg})"
 

@@ -325,24 +325,42 @@ def chain(links: dict[str, Link], frame: str, base: str | None, name: str):
     return base, to_common(up_base), to_common(up_frame)
 
 
-def _time_base(moving: list[Link], dt: float | None, where: str) -> tuple[np.ndarray, str]:
-    """The sample times (int64 ns) and what they are (a link, or the dt grid)."""
+def _time_base(moving: list[Link], dt: float | None, gap: float, where: str):
+    """The sample times (int64 ns) and what they are (a link, or the dt grid).
+
+    The slowest moving link's stamps where every moving link is published, or a grid of
+    step ``dt`` over each stretch of them without a gap over ``gap`` s. Each moving link
+    must cover the times (:func:`~dmpctl.io.series.check_cover`, gaps of more than
+    :data:`~dmpctl.io.jointsets.GAP_FACTOR` of its median interval).
+    """
+    from dmpctl.io.jointsets import GAP_FACTOR
+    from dmpctl.io.series import check_cover
+
     lo = max(int(lk.ns[0]) for lk in moving)
     hi = min(int(lk.ns[-1]) for lk in moving)
     if lo >= hi:
         raise DataError(f"{where}: the moving links of the chain are never published together")
-    if dt is not None:
-        step = round(dt * 1e9)
-        return lo + step * np.arange((hi - lo) // step + 1, dtype=np.int64), f"dt {dt:g} s"
     slowest = min(moving, key=lambda lk: lk.rate_hz or np.inf)
     ns = slowest.ns[(slowest.ns >= lo) & (slowest.ns <= hi)]
-    return ns, f"{slowest.parent} -> {slowest.child}"
+    stretches = np.split(ns, np.flatnonzero(np.diff(ns) > gap * 1e9) + 1)
+    for lk in moving:
+        thr = GAP_FACTOR * float(np.median(np.diff(lk.ns)))
+        for seg in stretches:
+            inside = lk.ns[(lk.ns >= seg[0] - thr) & (lk.ns <= seg[-1] + thr)]
+            what = f"TF link {lk.parent} -> {lk.child}"
+            check_cover(where, what, inside, seg, thr, int(ns[0]), "the chain's time base has")
+    if dt is None:
+        return ns, f"{slowest.parent} -> {slowest.child}"
+    step = round(dt * 1e9)
+    grids = [a[0] + step * np.arange((a[-1] - a[0]) // step + 1, dtype=np.int64) for a in stretches]
+    return np.concatenate(grids), f"dt {dt:g} s"
 
 
-def frame_poses(links: list[Link], frame: str, base: str, dt: float | None, where: str):
+def frame_poses(links: list[Link], frame: str, base: str, request, where: str):
     """``base_T_frame`` at the chain's sample times: (ns shape (n,), pq shape (n, 7), label).
 
-    ``links``: the chain's links (from :func:`chain`); composed by pytransform3d.
+    ``links``: the chain's links (from :func:`chain`); composed by pytransform3d. The times
+    (:func:`_time_base`) from ``request.dt`` and ``request.split_gap``.
     """
     from pytransform3d.trajectories import pqs_from_transforms
     from pytransform3d.transform_manager import StaticTransform, TemporalTransformManager
@@ -351,7 +369,7 @@ def frame_poses(links: list[Link], frame: str, base: str, dt: float | None, wher
     moving = [lk for lk in links if lk.moving]
     if not moving:
         raise DataError(f"{where}: nothing moves: every link from {base} to {frame} is static")
-    ns, label = _time_base(moving, dt, where)
+    ns, label = _time_base(moving, request.dt, request.split_gap, where)
     t0 = int(ns[0])
     interpolator = _make_interpolator()
     tm = TemporalTransformManager()
@@ -379,7 +397,7 @@ def read_frame(rec, request):
     links, used = links_of(rec, channels, request.time_source, request.dedupe)
     base, from_base, from_frame = chain(links, request.frame, request.base, rec.name)
     where = f"{rec.name}:{base}->{request.frame}"
-    ns, pq, label = frame_poses(from_base + from_frame, request.frame, base, request.dt, where)
+    ns, pq, label = frame_poses(from_base + from_frame, request.frame, base, request, where)
     samples = split(where, ns, pq, used, request.split_gap)
     meta = {
         **recording_meta(rec),
