@@ -17,8 +17,11 @@ Methods: ``none`` (the unperturbed rollout), ``tool`` (the Park field on the too
 through the Jacobian's damped inverse, :class:`dmpctl.core.coupling.links.ToolField`)
 and ``links`` (:class:`dmpctl.core.coupling.links.LinkAvoidance`, margin 6 cm). Per scene
 and method: the smallest link clearance over the runs, the runs that collide, the
-largest end-effector deviation from the unperturbed path, and the time of the batch.
-Then the time of one run of 1000 steps (dt 4 ms) with three obstacles.
+largest end-effector deviation from the unperturbed path, and the time of the batch (wall
+and the process's CPU time: on a shared machine the wall clock also counts the time slices
+of others). Then the time of one run of 1000 steps (dt 4 ms) with three obstacles, the
+best of 5. The rollouts are compiled (numba, dmpctl.core.coupling.compiled): a warm-up
+rollout first loads (or compiles) the machine code, outside the timings.
 """
 
 from __future__ import annotations
@@ -63,33 +66,38 @@ def main() -> int:
     scenes = {"elbow": [ELBOW], "tool": [tool], "both": [ELBOW, tool]}
     load = os.getloadavg()[0]
     print(f"{args.runs} runs of {bare.shape[1]} steps, 7 joints; os.cpu_count() = {os.cpu_count()}")
+    warm = ArmAvoidance(arm, Obstacles(np.array([ELBOW[0]]), np.array([ELBOW[1]])), margin=0.06)
+    for mode in ("tool", "links"):
+        prim.rollout(RolloutRequest(goal=GOAL, couplings=replace(warm, mode=mode).terms()))
     print(f"{'scene':6s} {'method':6s} {'min link clearance m':>21s} {'colliding':>9s} "
-          f"{'max EE deviation m':>19s} {'time s':>8s}")  # fmt: skip
+          f"{'max EE deviation m':>19s} {'wall s':>8s} {'CPU s':>8s}")  # fmt: skip
     for scene, spheres in scenes.items():
         obstacles = Obstacles(np.array([c for c, _ in spheres]), np.array([r for _, r in spheres]))
         for method in ("none", "tool", "links"):
             avoid = ArmAvoidance(arm, obstacles, margin=0.06, mode=method)
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             if method == "none":
                 x = bare
             else:
                 x = prim.rollout_batch(replace(request, couplings=avoid.terms())).path.x
-            elapsed = time.perf_counter() - t0
+            elapsed, cpu = time.perf_counter() - t0, time.process_time() - c0
             c = avoid.link_clearance(x)[0]
             dev = avoid.ee_deviation(x, bare)
             print(f"{scene:6s} {method:6s} {c.min():21.4f} {int((c < 0).sum()):9d} "
-                  f"{dev.max():19.5f} {elapsed:8.2f}")  # fmt: skip
+                  f"{dev.max():19.5f} {elapsed:8.2f} {cpu:8.2f}")  # fmt: skip
     three = Obstacles(
         np.array([ELBOW[0], tool[0], [0.6, 0.4, 0.9]]), np.array([ELBOW[1], tool[1], 0.05])
     )
     avoid = ArmAvoidance(arm, three, margin=0.06)
     one = RolloutRequest(goal=GOAL, dt=0.004, couplings=avoid.terms())
-    times = []
-    for _ in range(3):
-        t0 = time.perf_counter()
+    walls, cpus = [], []
+    for _ in range(5):
+        t0, c0 = time.perf_counter(), time.process_time()
         r = prim.rollout(one)
-        times.append(time.perf_counter() - t0)
-    print(f"one run, {r.path.t.shape[0]} steps, 3 obstacles (links): best of 3 {min(times):.3f} s")
+        walls.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
+    print(f"one run, {r.path.t.shape[0]} steps, 3 obstacles (links): best of 5 "
+          f"{min(walls) * 1e3:.1f} ms wall, {min(cpus) * 1e3:.1f} ms CPU")  # fmt: skip
     print(f"load average (1 min) at the start {load:.2f}, at the end {os.getloadavg()[0]:.2f}")
     return 0
 

@@ -162,12 +162,15 @@ def point_distances_batch(chain, q, point_radii, centers, radii):
 
 @numba.njit(cache=True, error_model="numpy")
 def workspace(arm):
-    """Work arrays for :func:`links_at` of ``arm`` (see :func:`links_at`)."""
+    """Work arrays for :func:`links_at` of ``arm``: the frames (before/after each joint),
+    origins, axes, points, ee; J, J^+, N; distances (m, k); four (n,) vectors, one (3,) row;
+    dq and acc (n,)."""
     chain, obstacles = arm[0], arm[2]
     nj, n, m, k = chain[0].shape[0], chain[5].shape[0], chain[6].shape[0], obstacles[0].shape[0]
     mats = (np.empty((nj + 1, 2, 3, 4)), np.empty((n, 3)), np.empty((n, 3)), np.empty((m, 3)))
     more = (np.empty((3, 4)), np.empty((6, n)), np.empty((n, 6)), np.empty((n, n)))
-    return mats + more + (np.empty((m, k)), np.empty(n), np.empty(n), np.empty(6), np.empty(3))
+    return mats + more + (np.empty((m, k)), np.empty(n), np.empty(n), np.empty(n), np.empty(3),
+                          np.empty(n), np.empty(n))  # fmt: skip
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -220,13 +223,16 @@ def null_push(Jn, N, a: float, mu: float, gain: float, rN, out) -> None:
 @numba.njit(cache=True, error_model="numpy")
 def _obstacles(arm, ws, dq, acc) -> float:
     """Add the obstacles' joint accelerations (the secondary task) to ``acc (n,)``;
-    returns the hand-over ``h = max_j h_j`` (0 when no point is within the margin)."""
+    returns the hand-over ``h = max_j h_j``, or -1 when no point is within the margin
+    (then ``N = I - J^+ J`` in ``ws`` is not computed)."""
     layout, (centers, radii), params = arm[1], arm[2], arm[3]
     margin, w, mu, crit = params[0], params[1], params[4], params[5]
-    _, origins, axes, points, _, _, _, N, dist, Jn, rN, _, row = ws
+    origins, axes, points, J, Jp, N, dist = ws[1], ws[2], ws[3], ws[5], ws[6], ws[7], ws[8]
+    Jn, rN, row = ws[9], ws[10], ws[12]
     point_distances(points, layout[0], centers, radii, dist)
     if not np.any(dist < margin):
-        return 0.0
+        return -1.0  # no point within the margin (and N not needed)
+    _null_projector(Jp, J, N)
     n, handover, dc = dq.shape[0], 0.0, crit * margin
     for j in range(centers.shape[0]):
         d = distance_rate(layout, origins, axes, points, dist, centers[j], j, row, Jn)
@@ -274,7 +280,7 @@ def _servo(arm, ws, dq, run: int, t: float, gain: float, acc) -> None:
     """Add ``gain J^+ a_e`` (the primary task, closed-loop IK on the reference) to ``acc``."""
     params, ref = arm[3], arm[4]
     k = params[2]
-    _, _, _, _, ee, J, Jp, _, _, _, _, _, _ = ws
+    ee, J, Jp = ws[4], ws[5], ws[6]
     ref_e, de = np.empty(12), np.empty(6)
     _reference(ref, run, t, params[7], ref_e, de)
     err = np.empty(6)
@@ -304,7 +310,7 @@ def _servo(arm, ws, dq, run: int, t: float, gain: float, acc) -> None:
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _limits(arm, q, dq, N, acc) -> None:
+def _limits(arm, ws, q, dq, have_n: bool, acc) -> None:
     """Add the joint limits' secondary tasks to ``acc``: per joint k inside a band ``b > 0``
     at its limits ``[lo, hi]``, depths ``d_lo = max(lo + b - q, 0)``, ``d_hi = max(q - hi +
     b, 0)`` and the wanted joint acceleration (the obstacles' spring and approach damper)::
@@ -316,8 +322,8 @@ def _limits(arm, q, dq, N, acc) -> None:
     mu^2)`` (:func:`null_push` with ``J_n = e_k``), so the tool's course is kept."""
     lower, upper, band = arm[5]
     wl, mu = arm[3][9], arm[3][4]
+    J, Jp, N, e, work = ws[5], ws[6], ws[7], ws[9], ws[11]
     n = q.shape[0]
-    e, rN = np.zeros(n), np.empty(n)
     for k in range(n):
         b = band[k]
         if b <= 0.0:
@@ -325,11 +331,14 @@ def _limits(arm, q, dq, N, acc) -> None:
         d_lo, d_hi = max(lower[k] + b - q[k], 0.0), max(q[k] - upper[k] + b, 0.0)
         if d_lo == 0.0 and d_hi == 0.0:
             continue
+        if not have_n:
+            _null_projector(Jp, J, N)
+            have_n = True
         fade_lo, fade_hi = min(1.0, 4.0 * d_lo / b), min(1.0, 4.0 * d_hi / b)
         damp = max(-dq[k], 0.0) * fade_lo - max(dq[k], 0.0) * fade_hi
+        e[:] = 0.0
         e[k] = 1.0
-        null_push(e, N, wl * wl * (d_lo - d_hi) + 2.0 * wl * damp, mu, 1.0, rN, acc)
-        e[k] = 0.0
+        null_push(e, N, wl * wl * (d_lo - d_hi) + 2.0 * wl * damp, mu, 1.0, work, acc)
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -341,18 +350,18 @@ def links_at(x, v, t, run: int, arm, ws, out) -> None:
     before, origins, axes, points, ee, J, Jp, N = ws[:8]
     tau = params[6]
     n = x.shape[0]
-    dq = np.empty(n)
+    dq, acc = ws[13], ws[14]
     for k in range(n):
         dq[k] = v[k] / tau
+        acc[k] = 0.0
     frames(chain, x, before, origins, axes, points, ee)
     ee_jacobian(origins, axes, ee, ee_support, prismatic, J)
     damped_pinv(J, params[3], Jp)
-    _null_projector(Jp, J, N)
-    acc = np.zeros(n)
     handover = _obstacles(arm, ws, dq, acc)
+    have_n = handover >= 0.0
     if params[8] > 0.0:
-        _servo(arm, ws, dq, run, t, 1.0 - handover, acc)
-    _limits(arm, x, dq, N, acc)
+        _servo(arm, ws, dq, run, t, 1.0 - max(handover, 0.0), acc)
+    _limits(arm, ws, x, dq, have_n, acc)
     for k in range(n):
         out[k] += acc[k] * (tau * tau)
 
