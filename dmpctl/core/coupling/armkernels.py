@@ -26,7 +26,7 @@ import math
 import numba
 import numpy as np
 
-from dmpctl.core.coupling.kernels import park_at
+from dmpctl.core.coupling.kernels import HERE, flush_stale, park_at
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -446,3 +446,6 @@ def damped_pinv_batch(J, damping):
     for i in range(J.shape[0]):
         damped_pinv(J[i], damping, out[i])
     return out
+
+
+flush_stale(globals(), tuple(HERE / name for name in ("kernels.py", "armkernels.py")))

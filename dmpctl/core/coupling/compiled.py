@@ -27,7 +27,7 @@ import numba
 import numpy as np
 
 from dmpctl.core.coupling.armkernels import arm_field, workspace
-from dmpctl.core.coupling.kernels import point_fields
+from dmpctl.core.coupling.kernels import HERE, flush_stale, point_fields
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -79,3 +79,6 @@ def rk4_runs(F0, Fmid, Fend, X0, V0, K, D, h, tau, table, arm, first, X, V, A) -
                 v[i] = v[i] + h6 * (a[i] + 2.0 * (b[i] + c[i]) + e[i])
             _acceleration(Fend[k, r], x, v, K, D, te, table, arm, ws, run, phi, a)
             X[r, k + 1], V[r, k + 1], A[r, k + 1] = x, v, a
+
+
+flush_stale(globals(), tuple(HERE / n for n in ("kernels.py", "armkernels.py", "compiled.py")))

@@ -31,10 +31,13 @@ the order written, so the batched call and the compiled rollout give the same bi
 
 from __future__ import annotations
 
+import hashlib
 import math
+from pathlib import Path
 
 import numba
 import numpy as np
+from numba.core.registry import CPUDispatcher
 
 from dmpctl.core.coupling.obstacles import PARK
 
@@ -179,3 +182,35 @@ def point_fields_batch(x, v, t, table):
     for n in range(x.shape[0]):
         point_fields(x[n], v[n], t, table, out[n])
     return out
+
+
+def flush_stale(namespace: dict, sources: tuple[Path, ...]) -> None:
+    """Drop the cached machine code of the kernels in ``namespace`` (a module's globals)
+    when one of the files ``sources`` changed since it was cached.
+
+    numba stamps a cache with the source file of its own function only, not with the
+    kernels of other files it compiled in: an edited ``kernels.py`` would otherwise leave
+    the compiled loop of ``compiled.py`` with the old field. The stamp, a hash of the
+    sources, is kept beside the cache (``<module>.sources``).
+    """
+    digest = hashlib.sha256(b"".join(Path(p).read_bytes() for p in sources)).hexdigest()
+    kernels = [f for f in namespace.values() if isinstance(f, CPUDispatcher) and f._cache]
+    if not kernels:
+        return
+    stamp = Path(kernels[0]._cache._cache_path) / f"{namespace['__name__']}.sources"
+    try:
+        if stamp.read_text() == digest:
+            return
+    except OSError:
+        pass
+    for f in kernels:
+        f._cache.flush()
+    try:
+        stamp.parent.mkdir(parents=True, exist_ok=True)
+        stamp.write_text(digest)
+    except OSError:  # a cache we cannot write: numba recompiles in each process anyway
+        pass
+
+
+#: The kernel modules' files, for :func:`flush_stale`.
+HERE = Path(__file__).parent
