@@ -93,7 +93,10 @@ def measure_rollout(budget: float) -> dict:
     for method in ("park", "steering"):
         out[f"rollout {method}"] = timed(lambda m=method: rollout_avoiding(dmp, obs, m), budget)
         tr = rollout_avoiding(dmp, obs, method)
-        (term,) = bind([avoidance(obs, method)], dmp.tau, dmp)
+        try:
+            (term,) = bind([avoidance(obs, method)], dmp.tau, dmp)
+        except TypeError:  # the baseline's bind takes no primitive
+            (term,) = bind([avoidance(obs, method)], dmp.tau)
         phi = term(tr.x[0], tr.v[0] * dmp.tau, 0.0)
         out[f"zero fraction {method}"] = np.full(2, np.mean(~np.any(phi != 0.0, axis=1)))
     return out

@@ -230,7 +230,7 @@ def _obstacles(arm, ws, dq, acc) -> float:
     origins, axes, points, J, Jp, N, dist = ws[1], ws[2], ws[3], ws[5], ws[6], ws[7], ws[8]
     Jn, rN, row = ws[9], ws[10], ws[12]
     point_distances(points, layout[0], centers, radii, dist)
-    if not np.any(dist < margin):
+    if dist.size == 0 or dist.min() >= margin:
         return -1.0  # no point within the margin (and N not needed)
     _null_projector(Jp, J, N)
     n, handover, dc = dq.shape[0], 0.0, crit * margin
@@ -383,7 +383,8 @@ def tool_at(x, v, t, arm, ws, out) -> None:
             pv[i] += Jpos[i, k] * v[k]
     phi = np.zeros(3)
     lam, beta, eps, tau = params[10], params[11], params[12], params[6]
-    park_at(p, pv, t, centers, np.zeros_like(centers), radii, lam, beta, eps, tau, phi)
+    work = np.empty((4, 3))
+    park_at(p, pv, t, centers, np.zeros_like(centers), radii, lam, beta, eps, tau, work, phi)
     pinv = np.empty((n, 3))
     damped_pinv(Jpos, params[3], pinv)
     for k in range(n):

@@ -35,7 +35,7 @@ def _acceleration(F, x, v, K, D, t, table, arm, ws, run, phi, out) -> None:
     """``out = F - K x - D v + phi(x, v, t)`` (the order of the numpy path); ``phi`` the
     point fields of ``table`` and then the arm term of ``arm`` (run ``run``)."""
     phi[:] = 0.0
-    point_fields(x, v, t, table, phi)
+    point_fields(x, v, t, table, ws[-1], phi)
     arm_field(x, v, t, run, arm, ws, phi)
     for i in range(x.shape[0]):
         out[i] = F[i] - K * x[i] - D * v[i] + phi[i]
@@ -55,7 +55,7 @@ def rk4_runs(F0, Fmid, Fend, X0, V0, K, D, h, tau, table, arm, first, X, V, A) -
     work = np.empty((11, d))  # the stages' states and derivatives
     phi, a, b, c, e, bx, bv = work[0], work[1], work[2], work[3], work[4], work[5], work[6]
     cx, cv, ex, ev = work[7], work[8], work[9], work[10]
-    ws = workspace(arm)
+    ws = workspace(arm) + (np.empty((5, d)),)  # the arm's, then the point fields'
     for r in range(R):
         x, v, run = X0[r].copy(), V0[r].copy(), first + r
         _acceleration(F0[r], x, v, K, D, 0.0, table, arm, ws, run, phi, a)

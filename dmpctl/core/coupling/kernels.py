@@ -77,16 +77,20 @@ def _power(w: float, e: float) -> float:
 
 
 @numba.njit(cache=True, error_model="numpy")
-def park_at(x, v, t, centers, velocities, radii, lam, beta, eps, tau, out) -> None:
+def park_at(x, v, t, centers, velocities, radii, lam, beta, eps, tau, work, out) -> None:
     """Add Park's ``phi`` of every obstacle at one state ``x, v (d,)`` to ``out (d,)``.
 
     Summed as ``sum_j ca_j a_j + sum_j cv_j vr_j``; for static obstacles (``vr = v``) the
-    second sum is ``(sum_j cv_j) v``.
+    second sum is ``(sum_j cv_j) v``. ``work (4, d)``: space for a, vr and the two sums.
     """
     d = x.shape[0]
-    a, vr = np.empty(d), np.empty(d)
-    sa, sv = np.zeros(d), np.zeros(d)
-    static = not np.any(velocities != 0.0)
+    a, vr, sa, sv = work[0], work[1], work[2], work[3]
+    sa[:] = 0.0
+    sv[:] = 0.0
+    static = True
+    for j in range(velocities.shape[0]):
+        for i in range(d):
+            static = static and velocities[j, i] == 0.0
     cvs = 0.0
     for j in range(centers.shape[0]):
         _relative(x, v, t, centers[j], velocities[j], tau, a, vr)
@@ -120,11 +124,11 @@ def park_potential(x, v, t, centers, velocities, radii, lam, beta, eps, tau):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def steering_at(x, v, t, centers, velocities, gamma, beta, tau, out) -> None:
-    """Add the steering angle's ``phi`` of every obstacle at one state (d = 2 or 3)."""
+def steering_at(x, v, t, centers, velocities, gamma, beta, tau, work, out) -> None:
+    """Add the steering angle's ``phi`` of every obstacle at one state (d = 2 or 3);
+    ``work (2, d)``: space for a and vr."""
     d = x.shape[0]
-    a = np.empty(d)
-    vr = np.empty(d)
+    a, vr = work[0], work[1]
     for j in range(centers.shape[0]):
         _relative(x, v, t, centers[j], velocities[j], tau, a, vr)
         av = a[0] * vr[0]
@@ -153,24 +157,26 @@ def steering_at(x, v, t, centers, velocities, gamma, beta, tau, out) -> None:
 
 
 @numba.njit(cache=True, error_model="numpy")
-def point_fields(x, v, t, table, out) -> None:
+def point_fields(x, v, t, table, work, out) -> None:
     """Add the terms of a point-field ``table`` at one state ``x, v (d,)`` to ``out (d,)``.
 
     ``table = (starts (n_terms + 1,), kinds (n_terms,), params (n_terms, 4), centers (k, d),
     velocities (k, d), radii (k,))``: term ``i`` has the obstacles ``starts[i]:starts[i+1]``;
     its params are ``lam, beta, eps, tau`` (PARK) or ``gamma, beta, tau, 0`` (STEERING).
     Each term is summed on its own, then added to ``out`` (the order of a sum of terms).
+    ``work (5, d)``: scratch space.
     """
     starts, kinds, params, centers, velocities, radii = table
-    one = np.zeros(x.shape[0])
+    one = work[4]
     for i in range(kinds.shape[0]):
         lo, hi = starts[i], starts[i + 1]
         one[:] = 0.0
         p0, p1, p2, p3 = params[i, 0], params[i, 1], params[i, 2], params[i, 3]
         if kinds[i] == PARK:
-            park_at(x, v, t, centers[lo:hi], velocities[lo:hi], radii[lo:hi], p0, p1, p2, p3, one)
+            c, w, r = centers[lo:hi], velocities[lo:hi], radii[lo:hi]
+            park_at(x, v, t, c, w, r, p0, p1, p2, p3, work, one)
         else:
-            steering_at(x, v, t, centers[lo:hi], velocities[lo:hi], p0, p1, p2, one)
+            steering_at(x, v, t, centers[lo:hi], velocities[lo:hi], p0, p1, p2, work, one)
         for k in range(x.shape[0]):
             out[k] += one[k]
 
@@ -179,8 +185,9 @@ def point_fields(x, v, t, table, out) -> None:
 def point_fields_batch(x, v, t, table):
     """:func:`point_fields` at each of R states ``x, v (R, d)``: phi (R, d)."""
     out = np.zeros(x.shape)
+    work = np.empty((5, x.shape[1]))
     for n in range(x.shape[0]):
-        point_fields(x[n], v[n], t, table, out[n])
+        point_fields(x[n], v[n], t, table, work, out[n])
     return out
 
 
