@@ -49,3 +49,26 @@ def test_a_changed_source_flushes_the_cached_kernels(tmp_path):
         assert _hits(src) == 1
     finally:
         sys.modules.pop("jit_probe", None)
+
+
+def test_numba_is_imported_only_for_coupled_rollouts():
+    """``import dmpctl``, the CLI's modules and rollouts without coupling terms leave numba
+    out (it costs a fraction of a second to import); a rollout with an obstacle loads it."""
+    import subprocess
+
+    code = """
+import sys
+import numpy as np
+import dmpctl, dmpctl.cli.main
+from dmpctl.core.coupling.stepper import rollout_coupled
+from dmpctl.core.coupling.avoidance import avoidance
+t = np.linspace(0.0, 1.0, 200)
+dmp = dmpctl.learn(dmpctl.Demo(t, np.stack([t, t * t], 1)), 10)
+dmpctl.rollout(dmp)
+rollout_coupled(dmp)
+print("numba" in sys.modules)
+rollout_coupled(dmp, couplings=[avoidance([[0.5, 0.3]], "park")])
+print("numba" in sys.modules)
+"""
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert done.stdout.split() == ["False", "True"]

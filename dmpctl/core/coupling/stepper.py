@@ -260,7 +260,8 @@ def rollout_coupled(
     else:
         t = check_grid(grid)
     st.couplings = prepare(st.couplings, lambda: _unperturbed(dmp, st, t))
-    specs = _compiled_specs(st.couplings, dmp.n_dims)
+    # No terms: numpy (the same bits), so that numba is not imported for a plain rollout.
+    specs = _compiled_specs(st.couplings, dmp.n_dims) if st.couplings else None
     if specs is None:
         X, V, A = _vectorized(dmp, st, t)
     else:
