@@ -33,40 +33,46 @@ from dmpctl.core.coupling.kernels import HERE, flush_stale, park_at
 def frames(chain, q, before, origins, axes, points, ee):
     """The kinematics at ``q (n,)``: ``origins, axes (n, 3)``, ``points (m, 3)`` and
     ``ee (3, 4)`` (rotation, position), with ``before (nj + 1, 2, 3, 4)`` as work space
-    (the frames before and after each joint's motion)."""
+    (the frames before and after each joint's motion). Indexed in place, without views
+    (each view costs a reference count in the loop)."""
     parents, constants, prismatic, columns, rest, driven, pjoints, plocal, ee_joint, G = chain
-    before[0, 0] = 0.0
+    before[0] = 0.0
     for i in range(3):
-        before[0, 0, i, i] = 1.0
-    before[0, 1] = before[0, 0]
+        before[0, 0, i, i] = before[0, 1, i, i] = 1.0
     for j in range(parents.shape[0]):
-        M, C, B, T = before[parents[j], 1], constants[j], before[j + 1, 0], before[j + 1, 1]
+        pj = parents[j]
         for r in range(3):
             for c in range(4):
-                B[r, c] = (M[r, 0] * C[0, c] + M[r, 1] * C[1, c] + M[r, 2] * C[2, c]
-                           + M[r, 3] * C[3, c])  # fmt: skip
-        T[:] = B
+                b = (before[pj, 1, r, 0] * constants[j, 0, c]
+                     + before[pj, 1, r, 1] * constants[j, 1, c]
+                     + before[pj, 1, r, 2] * constants[j, 2, c]
+                     + before[pj, 1, r, 3] * constants[j, 3, c])  # fmt: skip
+                before[j + 1, 0, r, c] = before[j + 1, 1, r, c] = b
         qj = q[columns[j]] if columns[j] >= 0 else rest[j]
         if prismatic[j]:
             for r in range(3):
-                T[r, 3] = B[r, 3] + qj * B[r, 2]
+                before[j + 1, 1, r, 3] = before[j + 1, 0, r, 3] + qj * before[j + 1, 0, r, 2]
         else:
             cq, sq = math.cos(qj), math.sin(qj)
             for r in range(3):
-                T[r, 0] = cq * B[r, 0] + sq * B[r, 1]
-                T[r, 1] = cq * B[r, 1] - sq * B[r, 0]
+                x, y = before[j + 1, 0, r, 0], before[j + 1, 0, r, 1]
+                before[j + 1, 1, r, 0] = cq * x + sq * y
+                before[j + 1, 1, r, 1] = cq * y - sq * x
     for k in range(driven.shape[0]):
         for r in range(3):
             origins[k, r] = before[driven[k], 0, r, 3]
             axes[k, r] = before[driven[k], 0, r, 2]
     for i in range(pjoints.shape[0]):
-        T, p = before[pjoints[i], 1], plocal[i]
+        pi = pjoints[i]
         for r in range(3):
-            points[i, r] = T[r, 0] * p[0] + T[r, 1] * p[1] + T[r, 2] * p[2] + T[r, 3] * p[3]
-    T = before[ee_joint[0], 1]
+            points[i, r] = (before[pi, 1, r, 0] * plocal[i, 0] + before[pi, 1, r, 1] * plocal[i, 1]
+                            + before[pi, 1, r, 2] * plocal[i, 2]
+                            + before[pi, 1, r, 3] * plocal[i, 3])  # fmt: skip
+    e = ee_joint[0]
     for r in range(3):
         for c in range(4):
-            ee[r, c] = T[r, 0] * G[0, c] + T[r, 1] * G[1, c] + T[r, 2] * G[2, c] + T[r, 3] * G[3, c]
+            ee[r, c] = (before[e, 1, r, 0] * G[0, c] + before[e, 1, r, 1] * G[1, c]
+                        + before[e, 1, r, 2] * G[2, c] + before[e, 1, r, 3] * G[3, c])  # fmt: skip
 
 
 @numba.njit(cache=True, error_model="numpy")
