@@ -45,8 +45,16 @@ MANIFEST = "_manifest.json"
 MANIFEST_FORMAT = "dmpctl-parquet-parts"
 #: Rows per row group (the last of a file fewer): ~48 MB of a 7-D long table.
 ROW_GROUP_ROWS = 1 << 18
-#: Compression of every column (measured in bench/bench_outputs.py).
+#: Compression of a column that it shrinks (measured in bench/bench_outputs.py).
 COMPRESSION = "snappy"
+#: A column is compressed if :data:`COMPRESSION` shrinks a sample of it below this
+#: fraction: random floats do not shrink, and compressing them costs a quarter of
+#: the writer's time; a column a sweep leaves the same in every run shrinks 5x.
+COMPRESSED_BELOW = 0.875
+#: Values of a column sampled for the choice: a few blocks of snappy's 64 KiB.
+SAMPLE_VALUES = 1 << 13
+#: Values the writer encodes at a time (pyarrow's 1024 costs ~20% more, measured).
+WRITE_BATCH_SIZE = 1 << 16
 
 
 def part_name(index: int) -> str:
@@ -141,16 +149,40 @@ def summary_table(spec: TableSpec, runs, first_run: int):
     return pa.Table.from_arrays(cols, schema=spec.schema())
 
 
+def column_codecs(table) -> dict[str, str]:
+    """Per column, :data:`COMPRESSION` if it shrinks a sample of the column enough, else none.
+
+    The sample: :data:`SAMPLE_VALUES` values at the start, the middle and the end
+    of ``table`` (the file's first row group, so the choice depends on the rows
+    only). A column of random floats stays uncompressed; ``run``, ``t`` and the
+    columns a sweep repeats run after run are compressed.
+    """
+    import pyarrow as pa
+
+    n = table.num_rows
+    starts = sorted({0, max(0, n // 2 - SAMPLE_VALUES // 2), max(0, n - SAMPLE_VALUES)})
+    codecs = {}
+    for name, column in zip(table.column_names, table.columns, strict=True):
+        raw = packed = 0
+        for s in starts:
+            block = np.ascontiguousarray(column.slice(s, SAMPLE_VALUES).to_numpy())
+            raw += block.nbytes
+            packed += pa.compress(block.view(np.uint8), codec=COMPRESSION).size
+        shrinks = raw > 0 and packed < COMPRESSED_BELOW * raw
+        codecs[name] = COMPRESSION if shrinks else "none"
+    return codecs
+
+
 class TableWriter:
     """Rows of one table into one Parquet file, replacing ``path`` only on :meth:`close`.
 
     Row groups of exactly :data:`ROW_GROUP_ROWS` rows (the last fewer), whatever
-    the tables given to :meth:`write`. :meth:`abort` deletes the temporary file.
+    the tables given to :meth:`write`; each column compressed or not as
+    :func:`column_codecs` of the first row group says. :meth:`abort` deletes the
+    temporary file.
     """
 
     def __init__(self, path: str, spec: TableSpec) -> None:
-        import pyarrow.parquet as pq
-
         from dmpctl.io.atomic import PendingFile
 
         self.path = path
@@ -160,12 +192,18 @@ class TableWriter:
         self._pending = PendingFile(path)
         self._held: list = []
         self._held_rows = 0
+        self._writer = None  # opened on the first row group, which decides the codecs
+
+    def _open(self, first) -> None:
+        import pyarrow.parquet as pq
+
         self._writer = pq.ParquetWriter(
             str(self._pending.path),
             self._schema,
-            compression=COMPRESSION,
+            compression=column_codecs(first),
             use_dictionary=["run"],
             write_statistics=["run"],
+            write_batch_size=WRITE_BATCH_SIZE,
         )
 
     def write(self, table) -> None:
@@ -182,9 +220,13 @@ class TableWriter:
         import pyarrow as pa
 
         if not self._held:
+            if last and self._writer is None:
+                self._open(self._schema.empty_table())
             return
         held = pa.concat_tables(self._held)
         full = held.num_rows if last else held.num_rows - held.num_rows % ROW_GROUP_ROWS
+        if self._writer is None:
+            self._open(held.slice(0, min(held.num_rows, ROW_GROUP_ROWS)))
         if full:
             self._writer.write_table(held.slice(0, full), row_group_size=ROW_GROUP_ROWS)
         rest = held.slice(full)
@@ -205,8 +247,9 @@ class TableWriter:
 
     def abort(self) -> None:
         """Delete the temporary file (nothing once :meth:`close` renamed it)."""
-        with contextlib.suppress(Exception):
-            self._writer.close()
+        if self._writer is not None:
+            with contextlib.suppress(Exception):
+                self._writer.close()
         self._pending.discard()
 
 
