@@ -1,4 +1,5 @@
-"""The fast CSV formatter gives exactly the bytes of ``repr``, and of the writers before it.
+"""The fast CSV formatters (compiled, Arrow) give exactly the bytes of ``repr``, and of the
+writers before them.
 
 The oracle is Python's ``repr`` itself and a copy of the writers as they were
 before the fast path (``_old_*`` below, from trajcsv.py at commit 8f84a8e).
@@ -53,10 +54,10 @@ def _old_summary_rows(runs, first_run=0):
     )
 
 
-@pytest.fixture(params=["arrow", "repr"])
+@pytest.fixture(params=["fast", "repr"])
 def path(request, monkeypatch):
-    """Both paths of the writers: Arrow for every block, or repr for every block."""
-    monkeypatch.setattr(trajcsv, "ARROW_MIN_VALUES", 0 if request.param == "arrow" else 2**62)
+    """Both paths of the writers: compiled (or Arrow) for every block, or repr for every block."""
+    monkeypatch.setattr(trajcsv, "FAST_MIN_VALUES", 0 if request.param == "fast" else 2**62)
     return request.param
 
 
@@ -89,6 +90,44 @@ def test_repr_strings_is_repr():
     want = [repr(v) for v in x.tolist()]
     bad = [(g, w) for g, w in zip(got, want, strict=True) if g != w]
     assert bad == [] and len(got) > 400_000
+
+
+def test_compiled_rows_are_repr():
+    from dmpctl.io.shortest import csv_rows
+
+    x = hard_values(np.random.default_rng(12))
+    got = csv_rows(x.reshape(-1, 1)).decode("ascii").split("\n")
+    want = [repr(v) for v in x.tolist()]
+    assert got[-1] == ""  # every line ends with a newline
+    bad = [(g, w) for g, w in zip(got[:-1], want, strict=True) if g != w]
+    assert bad == [] and len(want) > 400_000
+
+
+def test_compiled_rows_put_the_integers_first():
+    from dmpctl.io.shortest import csv_rows
+
+    first = np.array([0, -7, 2**63 - 1, -(2**63) + 1, 10**8, 99999999])
+    rows = np.array([[0.5, -1e-05], [1e16, -0.0], [np.nan, -np.inf], [5e-324, 1.0]] * 3)[:6]
+    want = "".join(
+        f"{i},{a!r},{b!r}\n" for i, (a, b) in zip(first.tolist(), rows.tolist(), strict=True)
+    )
+    assert csv_rows(rows, first).decode("ascii") == want
+    assert csv_rows(np.empty((0, 3))) == b""
+    with pytest.raises(ValueError, match=r"first: \(2,\) for 6 rows"):
+        csv_rows(rows, first[:2])
+
+
+def test_a_file_gets_the_rows_after_its_text(tmp_path, monkeypatch):
+    # write_block writes to the file's binary buffer: what the text layer held comes first
+    monkeypatch.setattr(trajcsv, "BLOCK_ROWS", 7)  # several blocks
+    rows = np.random.default_rng(2).normal(size=(30, 3))
+    with open(tmp_path / "r.csv", "w") as fh:
+        fh.write("a,b,c\n")
+        trajcsv.write_block(fh, rows, np.arange(30))
+        fh.write("end\n")
+    old = io.StringIO()
+    _old_write_rows(old, rows, prefix=[str(i) for i in range(30)])
+    assert (tmp_path / "r.csv").read_text() == "a,b,c\n" + old.getvalue() + "end\n"
 
 
 def _batch(t, x, v, a):
@@ -144,8 +183,8 @@ def test_summary_rows_are_the_old_bytes(path):
 
 
 def test_generalize_csv_is_the_old_formatting_of_the_h5_arrays(library, tmp_path, monkeypatch):
-    # the command's long CSV (Arrow path) against the old writer fed the HDF5 output's arrays
-    monkeypatch.setattr(trajcsv, "ARROW_MIN_VALUES", 0)
+    # the command's long CSV (compiled) against the old writer fed the HDF5 output's arrays
+    monkeypatch.setattr(trajcsv, "FAST_MIN_VALUES", 0)
     args = ["generalize", "--library", library, "s_1", "--goal-grid", "x=-0.1:0.3:9"]
     args += ["--durations", "1,2.5"]
     assert run(*args, "-o", tmp_path / "r.csv").exit_code == 0

@@ -1,9 +1,10 @@
 """Trajectories and per-run tables as CSV, and goal/start tables in.
 
 Numbers are written with Python's shortest round-trip ``repr``: full float
-precision, and the same input always gives the same bytes. Large blocks are
-formatted column by column in C++ (:mod:`dmpctl.io.reprfmt`): the same bytes
-as ``repr``, several times faster.
+precision, and the same input always gives the same bytes. Large blocks of
+numbers are formatted by a compiled kernel (:mod:`dmpctl.io.shortest`), large
+summaries (which may hold names) column by column in C++ (:mod:`dmpctl.io.reprfmt`):
+the same bytes as ``repr``, several times faster.
 """
 
 from __future__ import annotations
@@ -37,30 +38,51 @@ def trajectory_columns(t, x, v, a) -> np.ndarray:
     return out
 
 
-#: Values from which a block is formatted by Arrow (:mod:`dmpctl.io.reprfmt`), not
-#: by ``repr`` one at a time: below it, importing and starting pyarrow.compute
-#: (0.3-1 s here) costs more than Arrow saves (~0.1 vs ~0.2-0.8 us a value,
-#: bench/bench_outputs.py). Both give the same bytes.
-ARROW_MIN_VALUES = 1 << 18
+#: Values from which a block is formatted by the compiled kernel (:mod:`dmpctl.io.shortest`)
+#: or Arrow (:mod:`dmpctl.io.reprfmt`), not by ``repr`` one at a time: below it,
+#: importing numba or pyarrow.compute (0.3-1 s here) costs more than they save
+#: (~0.06 and ~0.13 vs ~0.2-0.8 us a value, bench/bench_outputs.py). All give the same bytes.
+FAST_MIN_VALUES = 1 << 18
+#: Rows formatted at a time by the compiled kernel (bounds its buffer: ~25 bytes a value).
+BLOCK_ROWS = 1 << 16
 
 
-def use_arrow(n_values: int) -> bool:
-    """Whether a job that writes ``n_values`` numbers formats them with Arrow."""
-    return n_values >= ARROW_MIN_VALUES
+def use_fast(n_values: int) -> bool:
+    """Whether a job that writes ``n_values`` numbers formats them compiled (or with Arrow)."""
+    return n_values >= FAST_MIN_VALUES
+
+
+def write_block(stream: IO[str], rows: np.ndarray, first: np.ndarray | None = None) -> None:
+    """CSV lines of the float rows ``rows`` (n_rows, n_cols), compiled, ``first[i]`` (int) first.
+
+    The bytes go to ``stream``'s binary buffer when it has one (after what it
+    holds), else as text.
+    """
+    from dmpctl.io.shortest import csv_rows
+
+    binary = getattr(stream, "buffer", None)
+    if binary is not None:
+        stream.flush()
+    for lo in range(0, rows.shape[0], BLOCK_ROWS):
+        part = None if first is None else first[lo : lo + BLOCK_ROWS]
+        data = csv_rows(rows[lo : lo + BLOCK_ROWS], part)
+        binary.write(data) if binary is not None else stream.write(data.decode("ascii"))
 
 
 def write_rows(stream: IO[str], rows: np.ndarray, prefix: Sequence[str] | None = None) -> None:
     """Write a 2-D float array as CSV lines (``prefix[i]`` is prepended to row i)."""
     if rows.shape[0] == 0:
         return
-    if use_arrow(rows.size):
+    if use_fast(rows.size) and prefix is None:
+        write_block(stream, rows)
+        return
+    if use_fast(rows.size):  # names first: Arrow joins the columns
         import pyarrow as pa
 
         from dmpctl.io.reprfmt import csv_block, repr_strings
 
         columns = [repr_strings(rows[:, j]) for j in range(rows.shape[1])]
-        first = None if prefix is None else pa.array(list(prefix), pa.string())
-        stream.write(csv_block(columns, first))
+        stream.write(csv_block(columns, pa.array(list(prefix), pa.string())))
         return
     r = repr
     if prefix is None:
@@ -92,7 +114,7 @@ def summary_rows(runs, first_run: int = 0, arrow: bool | None = None) -> str:
     parts += [runs.peak_acc, *runs.extra.values()]
     cols = np.column_stack(parts)
     held = np.asarray(runs.within_limits, dtype=bool)
-    if runs.n_runs and (use_arrow(cols.size) if arrow is None else arrow):
+    if runs.n_runs and (use_fast(cols.size) if arrow is None else arrow):
         import pyarrow as pa
         import pyarrow.compute as pc
 
@@ -136,44 +158,27 @@ def _numbers(first: int, n: int, repeat: int):
     return pc.cast(pa.array(numbers), pa.string())
 
 
-def write_runs_csv(stream: IO[str], batch, first_run: int, arrow: bool | None = None) -> None:
+def write_runs_csv(stream: IO[str], batch, first_run: int, fast: bool | None = None) -> None:
     """Every run of ``batch`` (a BatchTrajectory) as long-format rows, from run ``first_run``.
 
-    Rows ``run, t, <dim>, <dim>_vel, <dim>_acc ...``, run by run; a column the
-    same in every run of the batch (``t``) is formatted once. ``arrow``: format
-    with Arrow (None: if this batch is large), the same bytes.
+    Rows ``run, t, <dim>, <dim>_vel, <dim>_acc ...``, run by run. ``fast``: format
+    with the compiled kernel (None: if this batch is large), the same bytes.
     """
     R, n, d = batch.x.shape
     if R == 0 or n == 0:
         return
-    if not (use_arrow(R * n * (1 + 3 * d)) if arrow is None else arrow):
+    if not (use_fast(R * n * (1 + 3 * d)) if fast is None else fast):
         for k in range(R):
             rows = trajectory_columns(batch.t, batch.x[k], batch.v[k], batch.a[k])
             write_rows(stream, rows, prefix=[str(first_run + k)] * rows.shape[0])
         return
-    from dmpctl.io.reprfmt import csv_block
-
-    columns = [_run_major(np.broadcast_to(batch.t, (R, n)))]
-    for j in range(d):
-        for values in (batch.x, batch.v, batch.a):
-            columns.append(_run_major(values[:, :, j]))
-    stream.write(csv_block(columns, _numbers(first_run, R, n)))
-
-
-def _run_major(values: np.ndarray):
-    """The strings of ``values`` (n_runs, n_steps), run by run.
-
-    A column the same in every run (bit for bit: ``t``, a dimension a sweep does
-    not move) is formatted once.
-    """
-    import pyarrow as pa
-
-    from dmpctl.io.reprfmt import repr_strings
-
-    bits = values.view(np.int64)
-    if values.shape[0] > 1 and (bits == bits[:1]).all():
-        return pa.concat_arrays([repr_strings(values[0])] * values.shape[0])
-    return repr_strings(values.reshape(-1))
+    rows = np.empty((R, n, 1 + 3 * d))
+    rows[:, :, 0] = batch.t
+    rows[:, :, 1::3] = batch.x
+    rows[:, :, 2::3] = batch.v
+    rows[:, :, 3::3] = batch.a
+    runs = np.repeat(np.arange(first_run, first_run + R, dtype=np.int64), n)
+    write_block(stream, rows.reshape(R * n, -1), runs)
 
 
 def read_points(path: str, names: Sequence[str], base: np.ndarray, what: str) -> np.ndarray:

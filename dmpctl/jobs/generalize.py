@@ -279,7 +279,7 @@ class Wanted:
     arrays : the rolled-out batches (HDF5, Rerun)
     summary_table, runs_table : the Parquet tables (:class:`~dmpctl.io.parquet.TableSpec`),
         returned, or written by the task as its part file in ``summary_dir``/``runs_dir``
-    arrow_csv : format the CSV with Arrow (the job is large; the same bytes as ``repr``)
+    fast_csv : format the CSV compiled or with Arrow (the job is large; the same bytes as ``repr``)
     """
 
     summary: bool = False
@@ -289,7 +289,7 @@ class Wanted:
     runs_table: TableSpec | None = None
     summary_dir: str | None = None
     runs_dir: str | None = None
-    arrow_csv: bool | None = None
+    fast_csv: bool | None = None
 
     @property
     def rolling_out(self) -> bool:
@@ -347,7 +347,7 @@ def run_part(
     if wanted.summary:
         from dmpctl.io.trajcsv import summary_rows
 
-        out.summary = summary_rows(runs, first_run, wanted.arrow_csv)
+        out.summary = summary_rows(runs, first_run, wanted.fast_csv)
     if wanted.summary_table is not None:
         from dmpctl.io.parquet import summary_table
 
@@ -381,7 +381,7 @@ def _roll_out_part(prim, sweep, runs, rolled, wanted: Wanted, out: Part, index: 
         for lo, b in batches(prim, sweep, runs, rolled):
             run0 = out.first_run + lo
             if text is not None:
-                write_runs_csv(text, b.traj, run0, wanted.arrow_csv)
+                write_runs_csv(text, b.traj, run0, wanted.fast_csv)
             if kept is not None:
                 kept.append((run0, b))
             if spec is not None:
@@ -492,9 +492,7 @@ def generalize(
         raise UsageError(f"part size must be at least 1, got {part_size}")
     bounds = chunks(sweep.n_runs, part_size)
     columns = summary_columns(prim, sweep) if outputs.summary is not None else ()
-    wanted = replace(
-        outputs.wanted(prim, name, columns), arrow_csv=_arrow_csv(prim, sweep, outputs)
-    )
+    wanted = replace(outputs.wanted(prim, name, columns), fast_csv=_fast_csv(prim, sweep, outputs))
     mapping = prim.to_mapping()
     tasks = (
         (prim.kind, mapping, sweep.part(lo, hi), lo, wanted, k) for k, (lo, hi) in enumerate(bounds)
@@ -520,14 +518,14 @@ def _samples_per_run(prim: Primitive, sweep: Sweep) -> int:
     return int(round(longest / step)) + 1
 
 
-def _arrow_csv(prim: Primitive, sweep: Sweep, outputs: Outputs) -> bool:
-    """Whether the job's CSV is large enough for Arrow's formatter (decided once per job)."""
-    from dmpctl.io.trajcsv import use_arrow
+def _fast_csv(prim: Primitive, sweep: Sweep, outputs: Outputs) -> bool:
+    """Whether the job's CSV is large enough for the fast formatters (decided once per job)."""
+    from dmpctl.io.trajcsv import use_fast
 
     values = sweep.n_runs * (4 * len(prim.point_names) + 3)  # the summary's, about
     if outputs.format == "csv":
         values += sweep.n_runs * _samples_per_run(prim, sweep) * (1 + 3 * prim.n_dims)
-    return use_arrow(values)
+    return use_fast(values)
 
 
 def _part_size(prim: Primitive, sweep: Sweep, outputs: Outputs, nthreads: int) -> int:
