@@ -12,7 +12,7 @@ the interval of decimals that round to ``x`` is ``[4 m2 - 1 - s, 4 m2 + 2] *
 2**(e2 - 2)`` (``s`` 1 but at a power of two, where the gap below is half), scaled
 by ``10**-q`` through 125-bit tables of ``5**q`` and ``2**k / 5**q``
 (:func:`pow5_tables`), and digits are removed while both ends differ; ties
-round to even. 128-bit products are emulated with 64-bit halves.
+round to even. The 128-bit products are LLVM's (:func:`mul_shift`).
 
 :func:`csv_rows` writes whole blocks of rows (an optional integer first column,
 then the floats, comma separated, one line per row) into one byte buffer:
@@ -28,6 +28,7 @@ disk): import it inside the functions that need it, never at ``import dmpctl``.
 from __future__ import annotations
 
 import numba
+import numba.extending
 import numpy as np
 
 #: Bits of the table entries (Ryu's ``DOUBLE_POW5_BITCOUNT``, ``..._INV_BITCOUNT``).
@@ -63,34 +64,33 @@ def pow5_tables() -> tuple[np.ndarray, np.ndarray]:
 
 jit = numba.njit(cache=True, nogil=True)
 u64 = np.uint64
-_M32, _S32 = u64(0xFFFFFFFF), u64(32)
 _MANTISSA = u64((1 << 52) - 1)
 _POW5, _POW5_INV = pow5_tables()
 _PAIRS = np.frombuffer("".join(f"{i:02d}" for i in range(100)).encode(), dtype=np.uint8)
+_POW10 = np.array([10**k for k in range(20)], np.uint64)
 _NAN, _INF, _ZERO = (np.frombuffer(s, np.uint8) for s in (b"nan", b"inf", b"0.0"))
 
 
-@jit
-def mul_shift(m, lo, hi, j):
-    """``(m * (hi * 2**64 + lo)) >> j`` for ``m`` < 2**55 and 64 < ``j`` < 128."""
-    m_lo, m_hi = m & _M32, m >> _S32
-    # (m * lo) >> 64
-    b_lo, b_hi = lo & _M32, lo >> _S32
-    mid = m_hi * b_lo + ((m_lo * b_lo) >> _S32)
-    mid2 = m_lo * b_hi + (mid & _M32)
-    high0 = m_hi * b_hi + (mid >> _S32) + (mid2 >> _S32)
-    # m * hi as (low1, high1)
-    c_lo, c_hi = hi & _M32, hi >> _S32
-    p00 = m_lo * c_lo
-    mid = m_hi * c_lo + (p00 >> _S32)
-    mid2 = m_lo * c_hi + (mid & _M32)
-    high1 = m_hi * c_hi + (mid >> _S32) + (mid2 >> _S32)
-    low1 = (mid2 << _S32) | (p00 & _M32)
-    total = high0 + low1
-    if total < high0:
-        high1 += u64(1)
-    dist = u64(j - 64)
-    return (high1 << (u64(64) - dist)) | (total >> dist)
+@numba.extending.intrinsic
+def mul_shift(typingctx, m, lo, hi, j):
+    """``(m * (hi * 2**64 + lo)) >> j`` for ``m`` < 2**55 and 64 <= ``j`` < 128, in 128 bits.
+
+    Ryu's ``mulShift64``: ``((m * lo) >> 64) + m * hi``, shifted by ``j - 64``
+    (LLVM's i128 multiply: two hardware multiplications).
+    """
+    from llvmlite import ir
+
+    def codegen(context, builder, signature, args):
+        i128, i64 = ir.IntType(128), ir.IntType(64)
+        m, lo, hi, j = args
+        m = builder.zext(m, i128)
+        low = builder.lshr(builder.mul(m, builder.zext(lo, i128)), ir.Constant(i128, 64))
+        total = builder.add(low, builder.mul(m, builder.zext(hi, i128)))
+        shift = builder.zext(builder.sub(j, ir.Constant(j.type, 64)), i128)
+        return builder.trunc(builder.lshr(total, shift), i64)
+
+    sig = numba.types.uint64(numba.types.uint64, numba.types.uint64, numba.types.uint64, j)
+    return sig, codegen
 
 
 @jit
@@ -249,10 +249,8 @@ def put_digits(buf, pos, digits, n):
 def n_digits(v):
     """Decimal digits of ``v`` (as Ryu's ``decimalLength17``: long ones first)."""
     n = 20
-    p = u64(10_000_000_000_000_000_000)
-    while n > 1 and v < p:
+    while n > 1 and v < _POW10[n - 1]:
         n -= 1
-        p //= u64(10)
     return n
 
 
