@@ -89,6 +89,12 @@ def cpu_since(before: tuple[float, dict[int, float]]) -> float:
     return total - t0 + sum(v - live0.get(pid, 0.0) for pid, v in live.items())
 
 
+def self_cpu() -> float:
+    """CPU seconds of this process: with a :class:`Cluster` running, its scheduler's."""
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime
+
+
 def wait_quiet(max_busy: float, timeout: float) -> dict:
     """Wait until other processes use < max_busy of the CPUs; the load when it started."""
     n = os.cpu_count() or 1
@@ -111,7 +117,7 @@ def timed(cmd: list[str], args, env: dict | None = None, fresh: Path | None = No
         if fresh is not None:
             fresh.unlink(missing_ok=True)
         quiet = wait_quiet(args.max_busy, args.wait)
-        c0, b0 = our_cpu(), cpu_busy()
+        c0, b0, s0 = our_cpu(), cpu_busy(), self_cpu()
         r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
         t0 = time.perf_counter()
         p = subprocess.run(cmd, capture_output=True, text=True, env=env, check=False)
@@ -119,11 +125,14 @@ def timed(cmd: list[str], args, env: dict | None = None, fresh: Path | None = No
         r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
         # the command and what it reaped (not a --scheduler cluster's workers): the client
         client = r1.ru_utime + r1.ru_stime - r0.ru_utime - r0.ru_stime
+        sched = self_cpu() - s0  # this process idles meanwhile: the scheduler's threads
         ours, total = cpu_since(c0), cpu_busy() - b0
         if p.returncode != 0:
             raise RuntimeError(f"{' '.join(cmd[:4])} ... failed ({p.returncode}): {p.stderr}")
         foreign = max(0.0, total - ours)
         out = {"wall": wall, "cpu": ours, "client_cpu": client, "foreign": foreign, **quiet}
+        out["sched_cpu"] = sched
+        out["workers_cpu"] = max(0.0, ours - client - sched)
         out["attempts"] = attempt + 1
         if foreign <= args.max_foreign * max(total, 1e-9) or attempt == args.retries:
             return out
@@ -461,59 +470,93 @@ def same_dataset(a: Path, b: Path) -> bool:
     return ds.dataset(a).to_table().equals(ds.dataset(b).to_table())
 
 
+#: Others' CPU time, as a fraction of the run's, beyond which a wall-time fit is not shown.
+FOREIGN_LIMIT = 0.10
+
+
 def parquet_main(args) -> int:
-    """``--summary DIR/`` over grid x grid goals and ``-o DIR/`` over out_grid^2 goals:
-    serially, and through --scheduler on clusters of 1 and 2 workers (the model's fit)."""
+    """``--summary DIR/`` over grid x grid goals, ``-o DIR/`` over out_grid^2 goals and
+    ``learn --each`` over ``files`` files into a folder library: serially, and through
+    --scheduler on clusters of 1 and 2 workers (the model's fit), each also with a tiny
+    input on 2 workers (the client's start-up)."""
     exe = dmpctl_exe()
     env = {**os.environ, "SOURCE_DATE_EPOCH": EPOCH}
     env.pop("DASK_SCHEDULER_ADDRESS", None)
     lib = str(REPO / "library" / "primitives.h5")
     args.data.mkdir(parents=True, exist_ok=True)
+    files = write_reaches(args.data / f"reaches-{args.samples}", args.files, args.samples)
     saved = args.data / "bench_parallel_parquet.json"
     res: dict = json.loads(saved.read_text()) if args.resume and saved.exists() else {}
     res.setdefault("load_start", os.getloadavg()[0])
-    jobs = {
-        "summary": (args.grid, "--summary"),
-        "runs": (args.out_grid, "-o"),
-    }
+    sizes = {"summary": args.grid, "runs": args.out_grid, "learn": args.files}
 
-    def command(job: str, out: Path, *extra) -> list[str]:
-        n, option = jobs[job]
-        grid = [f"panda_joint1=-0.5:0.5:{n}", f"panda_joint2=-0.5:0.5:{n}"]
+    def command(job: str, out: Path, size: int, *extra) -> list[str]:
+        if job == "learn":
+            return [exe, "learn", "--each", *files[:size], "--library", f"{out}/", *extra]
+        grid = [f"panda_joint1=-0.5:0.5:{size}", f"panda_joint2=-0.5:0.5:{size}"]
         cmd = [exe, "generalize", "--library", lib, "arm_reach"]
+        option = "--summary" if job == "summary" else "-o"
         return cmd + ["--goal-grid", grid[0], "--goal-grid", grid[1], option, f"{out}/", *extra]
+
+    def same(job: str, a: Path, b: Path) -> bool:
+        return same_library(a, b) if job == "learn" else same_dataset(a, b)
 
     with tempfile.TemporaryDirectory(dir=args.data) as tmp:
         tmp = Path(tmp)
-        for job in jobs:  # the serial folders are the reference of every comparison
+        for job, size in sizes.items():  # the serial outputs are the reference of every comparison
             print(f"{job} serial ...", file=sys.stderr)
-            t = timed(command(job, tmp / f"{job}_serial"), args, env)
+            t = timed(command(job, tmp / f"{job}_serial", size), args, env)
             res.setdefault(f"{job}_serial", t)
         for n in (1, 2):
-            if all(f"{job}_d{n}" in res for job in jobs):
+            if all(f"{job}_d{n}" in res for job in sizes):
                 continue
             with Cluster(n) as c:
-                warm = [exe, "generalize", "--library", lib, "arm_reach", "--goal-grid"]
-                warm += ["panda_joint1=0:1:8", "-o", f"{tmp / 'warm'}/", "--scheduler", c.address]
-                subprocess.run(warm, check=True, capture_output=True, env=env)
-                for job in jobs:
+                for job in sizes:  # untimed: the workers import what the tasks need
+                    warm = command(job, tmp / "warm", 2 if job != "learn" else 4)
+                    subprocess.run(
+                        [*warm, "--scheduler", c.address], check=True, env=env, capture_output=True
+                    )
+                    shutil.rmtree(tmp / "warm")
+                for job, size in sizes.items():
                     print(f"{job} on {n} worker(s) ...", file=sys.stderr)
                     out = tmp / f"{job}_d{n}"
                     res[f"{job}_d{n}"] = timed(
-                        command(job, out, "--scheduler", c.address), args, env
+                        command(job, out, size, "--scheduler", c.address), args, env
                     )
-                    res[f"{job}_d{n}_same"] = same_dataset(tmp / f"{job}_serial", out)
-                    res[f"{job}_d{n}_parts"] = len(list(out.glob("part-*.parquet")))
+                    res[f"{job}_d{n}_same"] = same(job, tmp / f"{job}_serial", out)
+                    res[f"{job}_d{n}_parts"] = len(list(out.glob("*-*.*")))
                     res[f"{job}_d{n}_bytes"] = sum(p.stat().st_size for p in out.iterdir())
                     shutil.rmtree(out)
+                    if n == 2:  # the same command on a tiny input: the client's start-up
+                        tiny = command(job, tmp / "tiny", 2 if job != "learn" else 4)
+                        res[f"{job}_start"] = timed([*tiny, "--scheduler", c.address], args, env)
+                        shutil.rmtree(tmp / "tiny")
             saved.write_text(json.dumps(res, indent=1, default=str))
     res["load_end"] = os.getloadavg()[0]
-    res["args"] = {"goals": args.grid**2, "out_goals": args.out_grid**2}
+    res["args"] = {"goals": args.grid**2, "out_goals": args.out_grid**2, "files": args.files}
     section = render_parquet(res)
     print(section)
     if not args.no_write:
         write_section(args.out, section, (PQ_BEGIN, PQ_END))
     return 0
+
+
+def cpu_model(r: dict, job: str) -> dict:
+    """The client's share from CPU times: ``B = client + scheduler`` and ``W = workers``
+    on 2 workers; ``T(N) = B + W / N`` (a quiet machine's wall time, waits aside)."""
+    d2, start = r[f"{job}_d2"], r[f"{job}_start"]
+    B = d2["client_cpu"] + d2["sched_cpu"]
+    W = d2["workers_cpu"]
+    serial = r[f"{job}_serial"]["client_cpu"]
+    t32 = B + W / 32
+    return {
+        "B": B,
+        "W": W,
+        "start": start["client_cpu"] + start["sched_cpu"],
+        "t32": t32,
+        "speedup32": serial / t32,
+        "serial": serial,
+    }
 
 
 def render_parquet(r: dict) -> str:
@@ -524,34 +567,65 @@ def render_parquet(r: dict) -> str:
         f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, 2 cores; load average "
         f"{r['load_start']:.2f} at the start, {r['load_end']:.2f} at the end. `generalize "
         "arm_reach` (7-D, 401 steps) over a grid of goals, each task writing its own part "
-        "into the output folder and the client only the manifest: serially (the same parts, "
-        "written in this process), and through `--scheduler` on a running cluster of 1 and "
-        "of 2 workers. The model `T(N) = B + W / N` fitted to the two cluster timings; "
-        "`client CPU`: the CPU time of the `dmpctl` command itself on 2 workers (start-up, "
-        "goals, sending the tasks, the manifest), the part of B that is work rather than "
-        "waiting; `outputs` compares the rows of the folder with the serial one's "
-        "(pyarrow.dataset); `others' CPU`: what other processes took during the serial, "
-        "1-worker and 2-worker runs (B and W are only meaningful when these are small).",
+        "into the output folder and the client only the manifest, and `learn --each` into "
+        "a folder library (the workers return the records, the client writes them): "
+        "serially, and through `--scheduler` on a running cluster of 1 and of 2 workers "
+        "(started by the benchmark: its scheduler runs in the benchmark's process).",
         "",
-        "| job | serial | T(1 worker) | T(2 workers) | speed-up (2) | B | W | T(32) | "
-        "speed-up (32) | client CPU (2 workers) | outputs | others' CPU |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "**The client's share, from CPU times** (2 workers): `client` is the CPU time of the "
+        "`dmpctl` command, `scheduler` that of the benchmark's process meanwhile (the "
+        "scheduler's threads: an upper bound of the client's part, as it includes the "
+        "workers' heart-beats), B their sum; `start-up` is the same for the same command on "
+        "a tiny input (2 x 2 goals, 4 files): interpreter, imports (`import distributed` "
+        "alone is most of it), connecting; W is the workers' CPU time. `T(32) = B + W / 32` "
+        "and its speed-up over the serial run's CPU time predict a quiet cluster of 32 "
+        "workers (waits aside).",
+        "",
+        "| job | serial CPU | client | scheduler | B | start-up | B - start-up | W | "
+        "T(32) | speed-up (32) | outputs |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
-    for job, label in (
+    jobs = (
         ("summary", f"`--summary DIR/`, {a['goals']:,} goals"),
         ("runs", f"`-o DIR/`, {a['out_goals']:,} goals x 401 samples"),
-    ):
-        s, t1, t2 = (r[f"{job}_{k}"]["wall"] for k in ("serial", "d1", "d2"))
+        ("learn", f"`learn --each`, {a['files']:,} files, `--library DIR/`"),
+    )
+    for job, label in jobs:
+        m, d2 = cpu_model(r, job), r[f"{job}_d2"]
+        same = r[f"{job}_d1_same"] and r[f"{job}_d2_same"]
+        size = f"{r[f'{job}_d2_parts']} files, {r[f'{job}_d2_bytes'] / 1e6:.0f} MB"
+        lines.append(
+            f"| {label} ({size}) | {m['serial']:.1f} s | {d2['client_cpu']:.2f} s | "
+            f"{d2['sched_cpu']:.2f} s | {m['B']:.2f} s | {m['start']:.2f} s | "
+            f"{m['B'] - m['start']:.2f} s | {m['W']:.1f} s | {m['t32']:.2f} s | "
+            f"{m['speedup32']:.1f}x | {'identical' if same else '**differ**'} |"
+        )
+    lines += [
+        "",
+        "**Wall times** and the fit of `T(N) = B + W / N` to the 1- and 2-worker runs; "
+        "`others' CPU`: what other processes took during the serial, 1-worker and 2-worker "
+        f"runs. Where it exceeds {FOREIGN_LIMIT:.0%} of a run's CPU time the fit measures the "
+        "machine's load, not dmpctl, and is not shown.",
+        "",
+        "| job | serial | T(1 worker) | T(2 workers) | speed-up (2) | B | W | T(32) | "
+        "speed-up (32) | others' CPU |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for job, label in jobs:
+        runs = [r[f"{job}_{k}"] for k in ("serial", "d1", "d2")]
+        s, t1, t2 = (x["wall"] for x in runs)
+        loaded = any(x["foreign"] > FOREIGN_LIMIT * (x["cpu"] + x["foreign"]) for x in runs)
         m = model(t1, t2, 0, 0.0)
         t32 = m["B"] + m["W"] / 32
-        same = r[f"{job}_d1_same"] and r[f"{job}_d2_same"]
-        foreign = ", ".join(f"{r[f'{job}_{k}']['foreign']:.1f}" for k in ("serial", "d1", "d2"))
+        fit = (
+            "- (load) | - | - | -"
+            if loaded
+            else f"{m['B']:.2f} s | {m['W']:.1f} s | {t32:.2f} s | {s / t32:.1f}x"
+        )
+        foreign = ", ".join(f"{x['foreign']:.1f}" for x in runs)
         lines.append(
-            f"| {label} ({r[f'{job}_d2_parts']} parts, {r[f'{job}_d2_bytes'] / 1e6:.0f} MB) | "
-            f"{s:.1f} s | {t1:.1f} s | {t2:.1f} s | {s / t2:.2f}x | {m['B']:.2f} s | "
-            f"{m['W']:.1f} s | {t32:.2f} s | {s / t32:.1f}x | "
-            f"{r[f'{job}_d2'].get('client_cpu', float('nan')):.2f} s | "
-            f"{'identical' if same else '**differ**'} | {foreign} s |"
+            f"| {label} | {s:.1f} s | {t1:.1f} s | {t2:.1f} s | {s / t2:.2f}x | {fit} | "
+            f"{foreign} s |"
         )
     lines += ["", PQ_END]
     return "\n".join(lines) + "\n"
