@@ -361,11 +361,23 @@ def csv_rows(values: np.ndarray, first: np.ndarray | None = None) -> bytes:
     first : (n_rows,) int64 put first on each line (a run number), or None.
     """
     values = np.ascontiguousarray(values, dtype=np.float64)
+    buf = np.empty(buffer_size(*values.shape), np.uint8)
+    return buf[: csv_rows_into(buf, values, first)].tobytes()
+
+
+def buffer_size(n_rows: int, n_cols: int) -> int:
+    """Bytes that :func:`csv_rows_into` may write for a block of ``n_rows`` x ``n_cols``."""
+    return n_rows * (n_cols * VALUE_BYTES + INT_BYTES + 1)
+
+
+def csv_rows_into(buf: np.ndarray, values: np.ndarray, first: np.ndarray | None = None) -> int:
+    """:func:`csv_rows` into ``buf`` (uint8, at least :func:`buffer_size`); the bytes written."""
+    values = np.ascontiguousarray(values, dtype=np.float64)
     n_rows, n_cols = values.shape
     with_first = first is not None
     first = np.ascontiguousarray(np.zeros(0) if first is None else first, dtype=np.int64)
     if with_first and first.shape != (n_rows,):
         raise ValueError(f"first: {first.shape} for {n_rows} rows")
-    buf = np.empty(n_rows * (n_cols * VALUE_BYTES + INT_BYTES + 1), np.uint8)
-    end = rows(values.view(np.uint64), first, with_first, buf)
-    return buf[:end].tobytes()
+    if buf.dtype != np.uint8 or buf.size < buffer_size(n_rows, n_cols):
+        raise ValueError(f"buf: {buf.size} bytes of {buf.dtype}, {n_rows} x {n_cols} values")
+    return rows(values.view(np.uint64), first, with_first, buf)

@@ -9,6 +9,7 @@ the same bytes as ``repr``, several times faster.
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Sequence
 from typing import IO
 
@@ -43,8 +44,9 @@ def trajectory_columns(t, x, v, a) -> np.ndarray:
 #: importing numba or pyarrow.compute (0.3-1 s here) costs more than they save
 #: (~0.06 and ~0.13 vs ~0.2-0.8 us a value, bench/bench_outputs.py). All give the same bytes.
 FAST_MIN_VALUES = 1 << 18
-#: Rows formatted at a time by the compiled kernel (bounds its buffer: ~25 bytes a value).
-BLOCK_ROWS = 1 << 16
+#: Rows formatted at a time by the compiled kernel (bounds its buffer: ~25 bytes a value,
+#: 9 MB for the 22 columns of a 7-D arm).
+BLOCK_ROWS = 1 << 14
 
 
 def use_fast(n_values: int) -> bool:
@@ -58,15 +60,28 @@ def write_block(stream: IO[str], rows: np.ndarray, first: np.ndarray | None = No
     The bytes go to ``stream``'s binary buffer when it has one (after what it
     holds), else as text.
     """
-    from dmpctl.io.shortest import csv_rows
+    from dmpctl.io.shortest import buffer_size, csv_rows_into
 
     binary = getattr(stream, "buffer", None)
     if binary is not None:
         stream.flush()
+    buf = _buffer(buffer_size(min(rows.shape[0], BLOCK_ROWS), rows.shape[1]))
     for lo in range(0, rows.shape[0], BLOCK_ROWS):
         part = None if first is None else first[lo : lo + BLOCK_ROWS]
-        data = csv_rows(rows[lo : lo + BLOCK_ROWS], part)
-        binary.write(data) if binary is not None else stream.write(data.decode("ascii"))
+        text = memoryview(buf)[: csv_rows_into(buf, rows[lo : lo + BLOCK_ROWS], part)]
+        binary.write(text) if binary is not None else stream.write(str(text, "ascii"))
+
+
+_BUFFERS = threading.local()
+
+
+def _buffer(size: int) -> np.ndarray:
+    """This thread's formatting buffer, of at least ``size`` bytes: kept between blocks,
+    since a fresh one costs its page faults (a tenth of the formatting, measured)."""
+    buf = getattr(_BUFFERS, "buf", None)
+    if buf is None or buf.size < size:
+        buf = _BUFFERS.buf = np.empty(size, np.uint8)
+    return buf
 
 
 def write_rows(stream: IO[str], rows: np.ndarray, prefix: Sequence[str] | None = None) -> None:
