@@ -48,7 +48,7 @@ ROW_GROUP_ROWS = 1 << 18
 #: Compression of a column that it shrinks (measured in bench/bench_outputs.py).
 COMPRESSION = "snappy"
 #: A column is compressed if :data:`COMPRESSION` shrinks a sample of it below this
-#: fraction: random floats do not shrink, and compressing them costs a quarter of
+#: fraction: random floats do not shrink, and compressing them costs a third of
 #: the writer's time; a column a sweep leaves the same in every run shrinks 5x.
 COMPRESSED_BELOW = 0.875
 #: Values of a column sampled for the choice: a few blocks of snappy's 64 KiB.
