@@ -212,3 +212,29 @@ def test_a_pose_summary_keeps_its_own_columns(pose_library, tmp_path):
     pd.testing.assert_frame_equal(from_pq, from_csv, check_exact=True)
     meta = json.loads(pq.read_schema(tmp_path / "s.parquet").metadata[b"dmpctl"])
     assert meta["kind"] == "cartesian" and meta["point_names"] == ["x", "y", "z"]
+
+
+def test_only_the_columns_that_shrink_are_compressed(tmp_path):
+    # run, t and a column the same in every run shrink under snappy; random floats do not
+    from dmpctl.io.parquet import TableSpec, open_table
+
+    rng = np.random.default_rng(4)
+    runs, steps = 300, 401
+    same = np.sin(np.linspace(0, 3, steps))
+    cols = {
+        "run": np.repeat(np.arange(runs, dtype=np.int64), steps),
+        "t": np.tile(np.linspace(0.0, 4.0, steps), runs),
+        "x": np.tile(same, runs),
+        "y": rng.normal(size=runs * steps),
+    }
+    spec = TableSpec.of("runs", list(cols), {"primitive": "p"})
+    with open_table(str(tmp_path / "r.parquet"), spec) as w:
+        for lo in range(0, runs * steps, 50_000):  # written in pieces, as parts arrive
+            w.write(pa.table({k: v[lo : lo + 50_000] for k, v in cols.items()}, spec.schema()))
+        w.close()
+    meta = pq.read_metadata(tmp_path / "r.parquet")
+    for g in range(meta.num_row_groups):
+        codecs = [meta.row_group(g).column(j).compression for j in range(4)]
+        assert codecs == ["SNAPPY", "SNAPPY", "SNAPPY", "UNCOMPRESSED"]
+    back = pd.read_parquet(tmp_path / "r.parquet")
+    pd.testing.assert_frame_equal(back, pd.DataFrame(cols), check_exact=True)
