@@ -503,10 +503,15 @@ def parquet_main(args) -> int:
 
     with tempfile.TemporaryDirectory(dir=args.data) as tmp:
         tmp = Path(tmp)
+        done = all(f"{job}_d{n}" in res for job in sizes for n in (1, 2))
         for job, size in sizes.items():  # the serial outputs are the reference of every comparison
-            print(f"{job} serial ...", file=sys.stderr)
-            t = timed(command(job, tmp / f"{job}_serial", size), args, env)
-            res.setdefault(f"{job}_serial", t)
+            if not done:
+                print(f"{job} serial ...", file=sys.stderr)
+                t = timed(command(job, tmp / f"{job}_serial", size), args, env)
+                res.setdefault(f"{job}_serial", t)
+        if "sched_idle" not in res:
+            with Cluster(2) as c:
+                res["sched_idle"] = idle_scheduler(IDLE_SECONDS)
         for n in (1, 2):
             if all(f"{job}_d{n}" in res for job in sizes):
                 continue
@@ -541,18 +546,35 @@ def parquet_main(args) -> int:
     return 0
 
 
+#: Seconds over which the CPU time of an idle scheduler (2 workers) is measured.
+IDLE_SECONDS = 10.0
+
+
+def idle_scheduler(seconds: float) -> float:
+    """CPU seconds per second that this process (a :class:`Cluster`'s scheduler) takes idle:
+    heart-beats and monitors, paid whatever the client does, as long as the job runs."""
+    s0, t0 = self_cpu(), time.perf_counter()
+    time.sleep(seconds)
+    return (self_cpu() - s0) / (time.perf_counter() - t0)
+
+
+def sched_share(run: dict, idle: float) -> float:
+    """The scheduler's CPU time during ``run`` beyond what it takes idle meanwhile."""
+    return max(0.0, run["sched_cpu"] - idle * run["wall"])
+
+
 def cpu_model(r: dict, job: str) -> dict:
-    """The client's share from CPU times: ``B = client + scheduler`` and ``W = workers``
-    on 2 workers; ``T(N) = B + W / N`` (a quiet machine's wall time, waits aside)."""
+    """The client's share from CPU times: ``B = client + the scheduler's work beyond idle``
+    and ``W = workers`` on 2 workers; ``T(N) = B + W / N`` (a quiet machine, waits aside)."""
     d2, start = r[f"{job}_d2"], r[f"{job}_start"]
-    B = d2["client_cpu"] + d2["sched_cpu"]
+    B = d2["client_cpu"] + sched_share(d2, r["sched_idle"])
     W = d2["workers_cpu"]
     serial = r[f"{job}_serial"]["client_cpu"]
     t32 = B + W / 32
     return {
         "B": B,
         "W": W,
-        "start": start["client_cpu"] + start["sched_cpu"],
+        "start": start["client_cpu"] + sched_share(start, r["sched_idle"]),
         "t32": t32,
         "speedup32": serial / t32,
         "serial": serial,
@@ -573,17 +595,19 @@ def render_parquet(r: dict) -> str:
         "(started by the benchmark: its scheduler runs in the benchmark's process).",
         "",
         "**The client's share, from CPU times** (2 workers): `client` is the CPU time of the "
-        "`dmpctl` command, `scheduler` that of the benchmark's process meanwhile (the "
-        "scheduler's threads: an upper bound of the client's part, as it includes the "
-        "workers' heart-beats), B their sum; `start-up` is the same for the same command on "
-        "a tiny input (2 x 2 goals, 4 files): interpreter, imports (`import distributed` "
-        "alone is most of it), connecting; W is the workers' CPU time. `T(32) = B + W / 32` "
-        "and its speed-up over the serial run's CPU time predict a quiet cluster of 32 "
-        "workers (waits aside).",
+        "`dmpctl` command; `scheduler` that of the benchmark's process meanwhile (the "
+        "scheduler's threads), and `beyond idle` what is left of it after what the idle "
+        f"scheduler takes anyway ({r['sched_idle'] * 1e3:.0f} ms a second, measured over "
+        f"{IDLE_SECONDS:.0f} s: heart-beats and monitors, for as long as a job runs); B is "
+        "`client` + `beyond idle`. `start-up` is B of the same command on a tiny input "
+        "(2 x 2 goals, 4 files): interpreter, imports (`import distributed` alone is most "
+        "of it), connecting. W is the workers' CPU time. `T(32) = B + W / 32` and its "
+        "speed-up over the serial run's CPU time predict a quiet cluster of 32 workers "
+        "(waits aside).",
         "",
-        "| job | serial CPU | client | scheduler | B | start-up | B - start-up | W | "
-        "T(32) | speed-up (32) | outputs |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| job | serial CPU | client | scheduler | beyond idle | B | start-up | "
+        "B - start-up | W | T(32) | speed-up (32) | outputs |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     jobs = (
         ("summary", f"`--summary DIR/`, {a['goals']:,} goals"),
@@ -596,7 +620,8 @@ def render_parquet(r: dict) -> str:
         size = f"{r[f'{job}_d2_parts']} files, {r[f'{job}_d2_bytes'] / 1e6:.0f} MB"
         lines.append(
             f"| {label} ({size}) | {m['serial']:.1f} s | {d2['client_cpu']:.2f} s | "
-            f"{d2['sched_cpu']:.2f} s | {m['B']:.2f} s | {m['start']:.2f} s | "
+            f"{d2['sched_cpu']:.2f} s | {sched_share(d2, r['sched_idle']):.2f} s | "
+            f"{m['B']:.2f} s | {m['start']:.2f} s | "
             f"{m['B'] - m['start']:.2f} s | {m['W']:.1f} s | {m['t32']:.2f} s | "
             f"{m['speedup32']:.1f}x | {'identical' if same else '**differ**'} |"
         )
