@@ -585,7 +585,7 @@ def render_parquet(r: dict) -> str:
     a = r["args"]
     lines = [PQ_BEGIN, "### Folder outputs: the workers write Parquet parts (issue 20)", ""]
     lines += [
-        f"Produced by `python bench/bench_parallel.py --parquet` on "
+        f"Produced by `python bench/bench_parallel.py --parquet --files {a['files']}` on "
         f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, 2 cores; load average "
         f"{r['load_start']:.2f} at the start, {r['load_end']:.2f} at the end. `generalize "
         "arm_reach` (7-D, 401 steps) over a grid of goals, each task writing its own part "
