@@ -25,9 +25,24 @@ from __future__ import annotations
 
 import numba
 import numpy as np
+from numba.core import types
+from numba.extending import overload
 
 from dmpctl.core.coupling.armkernels import arm_field, workspace
 from dmpctl.core.coupling.kernels import HERE, flush_stale, point_fields
+
+
+def arm_workspace(arm) -> tuple:
+    """:func:`.armkernels.workspace` of ``arm``, or ``()`` for no arm (None)."""
+    return () if arm is None else workspace(arm)
+
+
+@overload(arm_workspace)
+def _arm_workspace(arm):
+    # chosen by type when compiling: for None the arm's kernels are never compiled
+    if isinstance(arm, types.NoneType):
+        return lambda arm: ()
+    return lambda arm: workspace(arm)
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -36,7 +51,8 @@ def _acceleration(F, x, v, K, D, t, table, arm, ws, run, phi, out) -> None:
     point fields of ``table`` and then the arm term of ``arm`` (run ``run``)."""
     phi[:] = 0.0
     point_fields(x, v, t, table, ws[-1], phi)
-    arm_field(x, v, t, run, arm, ws, phi)
+    if arm is not None:  # pruned when compiled for None: the arm's kernels are left out
+        arm_field(x, v, t, run, arm, ws, phi)
     for i in range(x.shape[0]):
         out[i] = F[i] - K * x[i] - D * v[i] + phi[i]
 
@@ -48,14 +64,15 @@ def rk4_runs(F0, Fmid, Fend, X0, V0, K, D, h, tau, table, arm, first, X, V, A) -
     ``F0 (R, d)``, ``Fmid, Fend (n - 1, R, d)``: the inputs at ``u = 0``, ``(k + 1/2) h``
     and ``(k + 1) h``; ``h`` the step in normalized time, ``tau`` seconds; ``table`` the
     point fields (:func:`.kernels.point_fields`), ``arm`` the arm term
-    (:func:`.armkernels.arm_field`), whose run ``first + r`` row ``r`` is.
+    (:func:`.armkernels.arm_field`, or None: then the loop is compiled without it), whose
+    run ``first + r`` row ``r`` is.
     """
     R, n, d = X.shape
     hh, h6 = 0.5 * h, h / 6.0
     work = np.empty((11, d))  # the stages' states and derivatives
     phi, a, b, c, e, bx, bv = work[0], work[1], work[2], work[3], work[4], work[5], work[6]
     cx, cv, ex, ev = work[7], work[8], work[9], work[10]
-    ws = workspace(arm) + (np.empty((5, d)),)  # the arm's, then the point fields'
+    ws = arm_workspace(arm) + (np.empty((5, d)),)  # the arm's, then the point fields'
     for r in range(R):
         x, v, run = X0[r].copy(), V0[r].copy(), first + r
         _acceleration(F0[r], x, v, K, D, 0.0, table, arm, ws, run, phi, a)

@@ -200,16 +200,6 @@ def _no_reference() -> tuple:
     return np.zeros((1, 2, 3)), np.zeros((1, 2, 3, 3)), np.zeros((1, 2, 3)), np.zeros((1, 2, 3))
 
 
-def no_arm(n_dims: int) -> tuple:
-    """An arm tuple of the right types with no arm term (kind 0) for ``n_dims`` joints."""
-    i, f, b = np.zeros(0, np.int64), np.zeros(0), np.zeros(0, bool)
-    chain = (i, np.zeros((0, 4, 4)), b, i, f, i, i, np.zeros((0, 4)), np.zeros(1, np.int64),
-             np.zeros((4, 4)))  # fmt: skip
-    layout = (f, np.zeros((0, n_dims), bool), np.zeros(n_dims, bool), np.zeros(n_dims, bool))
-    lim = np.zeros(n_dims)
-    return (chain, layout, (np.zeros((0, 3)), f), np.zeros(14), _no_reference(), (lim, lim, lim))
-
-
 @dataclass(frozen=True)
 class LinkAvoidance:
     """The coupling term of the module docstring (parameters as named there).

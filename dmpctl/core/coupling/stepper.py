@@ -51,7 +51,7 @@ from dmpctl.core.coupling import (
     point_table,
     total_coupling,
 )
-from dmpctl.core.coupling.links import no_arm, prepare
+from dmpctl.core.coupling.links import prepare
 from dmpctl.core.timegrid import check_grid, time_grid
 from dmpctl.core.trajectory import BatchTrajectory
 from dmpctl.core.validation import check_batch, check_positive
@@ -334,8 +334,9 @@ def _compiled_specs(terms: Sequence[CouplingTerm], n_dims: int) -> tuple | None:
         (points if isinstance(spec, PointTerm) else arms).append(spec)
     if len(arms) > 1:
         return None
-    arm = arms[0] if arms else no_arm(n_dims)
-    return kernel_arrays((point_table(points, n_dims), arm))
+    # no arm: None, for which the loop is compiled without the arm's kernels (seconds less)
+    arm = kernel_arrays(arms[0]) if arms else None
+    return kernel_arrays(point_table(points, n_dims)), arm
 
 
 def _compiled(dmp, st: DMPStepper, t: np.ndarray, specs: tuple):
