@@ -6,6 +6,7 @@ import os
 
 import click
 
+from dmpctl.cli.listing import PRIMITIVE_HEADER, fmt, primitive_columns, text_table
 from dmpctl.cli.options import (
     complete_files,
     echo_json,
@@ -20,41 +21,28 @@ from dmpctl.errors import DataError, DmpctlError, UsageError
 LIBRARY_SUFFIXES = (".h5", ".hdf5")
 
 
-def _fmt(v, spec: str = ".3g") -> str:
-    return "-" if v is None else format(v, spec)
+_fmt = fmt
 
 
 def _table(rows: list[list[str]], header: list[str]) -> str:
-    widths = [max(map(len, column)) for column in zip(header, *rows, strict=True)]
-    line = "  ".join(f"{{:<{w}}}" for w in widths).format  # one format call a row
-    return "\n".join(line(*r).rstrip() for r in [header, *rows])
+    return text_table(list(zip(*rows, strict=True)) if rows else [[] for _ in header], header)
 
 
 def list_library(lib, as_json: bool) -> None:
-    listing = lib.listing()
-    prims, tasks = listing["primitives"], listing["tasks"]
     if as_json:
-        echo_json({"library": str(lib.path), "primitives": prims, "tasks": tasks})
+        listing = lib.listing()
+        echo_json({"library": str(lib.path), **listing})
         return
-    if not prims and not tasks:
+    from dmpctl.storage.columns import entries
+    from dmpctl.storage.view import summary_row
+
+    columns = lib.listing_columns()  # no per-entry JSON: a fleet's library lists fast
+    prims = columns["primitives"]
+    tasks = [summary_row(n, e) for n, e in entries(columns["tasks"]).items()]
+    if not len(prims) and not tasks:
         click.echo(f"{lib.path}: empty library", err=True)
         return
-    rows = [
-        [
-            s["name"],
-            str(s["kind"]),
-            _fmt(s["n_dims"], "d"),
-            _fmt(s["n_kernels"], "d"),
-            _fmt(s["duration"], ".3f"),
-            _fmt(s.get("period"), ".3f"),  # a rhythmic primitive's, besides its duration
-            _fmt(s["rmse"]),
-            ",".join(s["tags"] or []),
-            s["created"] or "-",
-        ]
-        for s in prims
-    ]
-    header = ["name", "kind", "dims", "kernels", "duration", "period", "rmse", "tags", "created"]
-    click.echo(_table(rows, header))
+    click.echo(text_table(primitive_columns(prims), PRIMITIVE_HEADER))
     if tasks:
         click.echo("")
         rows = [

@@ -32,7 +32,7 @@ from typing import Any
 from dmpctl.errors import LibraryError
 from dmpctl.storage.names import NAMESPACES, check_name, check_namespace, not_found
 from dmpctl.storage.record import Record
-from dmpctl.storage.view import View
+from dmpctl.storage.view import View, resolve_namespace, summary_row
 
 MANIFEST = "manifest.json"
 FORMAT = "dmpctl-library-folder"
@@ -112,15 +112,66 @@ def read_removed(f, shown: object) -> dict[str, set[str]]:
 
 
 class Segment(View):
-    """One open segment: a :class:`View` of its file and the names it removes."""
+    """One open segment: a :class:`View` of its file, the names it removes, its listing.
 
-    def __init__(self, f, shown: object) -> None:
-        super().__init__(f, None, shown)
-        self.removed = read_removed(f, shown)
+    Its format is checked when it is first consulted, not when it is opened: a lookup
+    that a newer segment decides never reads the older ones.
+    """
+
+    def __init__(self, f, shown: object, *, new: bool = False) -> None:
+        super().__init__(f, {ns: {} for ns in NAMESPACES} if new else None, shown)
+        empty: dict[str, set[str]] = {ns: set() for ns in NAMESPACES}
+        self._removed: dict[str, set[str]] | None = empty if new else None
+        self._tables: dict[str, Any] = {}
+        self._new = new
+
+    def _check(self) -> None:
+        if self._removed is None:
+            from dmpctl.storage import codec
+
+            codec.check_format(self._f, f"{self._shown}/{os.path.basename(self._f.filename)}")
+            self._removed = read_removed(self._f, self._shown)
+
+    @property
+    def removed(self) -> dict[str, set[str]]:
+        self._check()
+        return self._removed
+
+    @property
+    def _index(self) -> dict[str, dict[str, dict]]:
+        self._check()
+        return super()._index
+
+    def _has(self, name: str, namespace: str) -> bool:
+        self._check()
+        return super()._has(name, namespace)
+
+    def summary(self, name: str, *, namespace: str = "primitives") -> dict[str, Any]:
+        """The entry's listing row, from its own group (not the segment's whole index)."""
+        if self._loaded is not None:
+            return super().summary(name, namespace=namespace)
+        record, index = self.read_entry(name, namespace)
+        return summary_row(name, {**index, "kind": record.kind})
 
     def decides(self, name: str, namespace: str) -> bool:
         """Whether this segment stores or removes ``name`` (so older ones do not matter)."""
         return name in self.removed[namespace] or self._has(name, namespace)
+
+    def table(self, namespace: str):
+        """The listing rows of ``namespace`` (:mod:`~dmpctl.storage.columns`): the stored
+        ``/listing`` if it is there and current, else made from the JSON index."""
+        from dmpctl.storage import codec, columns
+
+        if self._new:  # being written: its entries change
+            return columns.to_table(self._index[namespace])
+        if namespace not in self._tables:
+            self._check()
+            with codec.damage_as_library_error(self._shown):
+                stored = columns.read_listing(self._f, namespace)
+            if stored is None:
+                stored = columns.to_table(self._index[namespace])
+            self._tables[namespace] = stored
+        return self._tables[namespace]
 
 
 class FolderView(View):
@@ -129,13 +180,40 @@ class FolderView(View):
     def __init__(self, segments: list[Segment], shown: Path) -> None:
         super().__init__(None, None, shown)
         self._segments = segments
+        self._forget()
+
+    def _forget(self) -> None:
+        """Drop what was derived from the segments (a transaction changed them)."""
         self._merged: dict[str, dict[str, dict]] | None = None
+        self._listing: dict[str, Any] = {}
+
+    def table(self, namespace: str):
+        """The live entries' listing rows of ``namespace``, sorted by name."""
+        from dmpctl.storage.columns import merged
+
+        if namespace not in self._listing:
+            segments = self._segments
+            self._listing[namespace] = merged(
+                [seg.table(namespace) for seg in segments],
+                [seg.removed[namespace] for seg in segments],
+            )
+        return self._listing[namespace]
 
     @property
     def _index(self) -> dict[str, dict[str, dict]]:
         if self._merged is None:
-            self._merged = merged_index(self._segments)
+            from dmpctl.storage.columns import entries
+
+            self._merged = {ns: entries(self.table(ns)) for ns in NAMESPACES}
         return self._merged
+
+    def names(self, kind: str | None = None, *, namespace: str | None = None) -> list[str]:
+        from dmpctl.storage.columns import names
+
+        table = self.table(resolve_namespace(kind, namespace))
+        if kind is not None:
+            table = table[table["kind"] == kind.encode()]
+        return names(table)
 
     def _owner(self, name: str, namespace: str) -> Segment | None:
         check_name(name)
@@ -145,32 +223,23 @@ class FolderView(View):
                 return None if name in seg.removed[namespace] else seg
         return None
 
+    def _missing(self, name: str, namespace: str):
+        return not_found(name, namespace, self._shown, self.names(namespace=namespace))
+
     def exists(self, name: str, *, namespace: str = "primitives") -> bool:
         return self._owner(name, namespace) is not None
 
     def summary(self, name: str, *, namespace: str = "primitives") -> dict[str, Any]:
         seg = self._owner(name, namespace)
         if seg is None:
-            raise not_found(name, namespace, self._shown, self._index[namespace])
+            raise self._missing(name, namespace)
         return seg.summary(name, namespace=namespace)
 
     def read_entry(self, name: str, namespace: str) -> tuple[Record, dict]:
         seg = self._owner(name, namespace)
         if seg is None:
-            raise not_found(name, namespace, self._shown, self._index[namespace])
+            raise self._missing(name, namespace)
         return seg.read_entry(name, namespace)
-
-
-def merged_index(segments: list[Segment]) -> dict[str, dict[str, dict]]:
-    """``{namespace: {name: index}}`` of the live entries, oldest segment first."""
-    out: dict[str, dict[str, dict]] = {ns: {} for ns in NAMESPACES}
-    for seg in segments:
-        for ns in NAMESPACES:
-            entries = out[ns]
-            for name in seg.removed[ns]:
-                entries.pop(name, None)
-            entries.update(seg._index[ns])
-    return out
 
 
 def open_segments(folder: Path, names: list[str], shown: object, stack: ExitStack) -> list:
@@ -179,9 +248,8 @@ def open_segments(folder: Path, names: list[str], shown: object, stack: ExitStac
 
     with ExitStack() as opened:  # closes what was opened if one fails
         segments = []
-        for name in names:
+        for name in names:  # opened now (a snapshot), checked when first consulted
             f = opened.enter_context(codec.open_file(folder / name, "r", f"{shown}/{name}"))
-            codec.check_format(f, f"{shown}/{name}")
             segments.append(Segment(f, shown))
         stack.enter_context(opened.pop_all())
     return segments

@@ -21,6 +21,7 @@ from pathlib import Path
 
 from dmpctl.errors import LibraryError, UsageError
 from dmpctl.storage import atomic
+from dmpctl.storage.columns import write_listing
 from dmpctl.storage.folder import (
     MANIFEST,
     REMOVED_ATTR,
@@ -33,7 +34,7 @@ from dmpctl.storage.folder import (
     segment_name,
     write_manifest,
 )
-from dmpctl.storage.names import NAMESPACES, check_name, check_namespace, not_found
+from dmpctl.storage.names import NAMESPACES, check_name, check_namespace
 from dmpctl.storage.record import dumps
 from dmpctl.storage.transaction import Writes, exists_error, leave_writer
 
@@ -138,11 +139,10 @@ class FolderTransaction(Writes, FolderView):
         if self._new is None:
             self._new_name = segment_name(self._next)
             f = self._stack.enter_context(codec.create_file(self._real / self._new_name))
-            self._new = Segment(f, self.path)
-            self._new._loaded = {ns: {} for ns in NAMESPACES}
+            self._new = Segment(f, self.path, new=True)
             self._segments = [*self._segments, self._new]
         self._dirty = True
-        self._merged = None
+        self._forget()
         return self._new
 
     def compact(self) -> None:
@@ -171,7 +171,7 @@ class FolderTransaction(Writes, FolderView):
         names = list(dict.fromkeys(names))
         for name in names:
             if not self.exists(check_name(name), namespace=namespace):
-                raise not_found(name, namespace, self.path, self._index[namespace])
+                raise self._missing(name, namespace)
         seg = self._changing()
         for name in names:
             if name in seg._loaded[namespace]:
@@ -198,6 +198,7 @@ def _seal(seg: Segment) -> None:
 
     f = seg._f
     codec.write_index(f, seg._loaded)
+    write_listing(f, seg._loaded)
     removed = {ns: sorted(seg.removed[ns]) for ns in NAMESPACES}
     f.attrs[REMOVED_ATTR] = codec.fixed_str(dumps(removed))
     path = f.filename
@@ -256,6 +257,7 @@ def merge_segments(
                         seg._f.copy(seg._f[ns][name], dst[ns], name=name)
                         index[ns][name] = seg._index[ns][name]
                 codec.write_index(dst, index)
+                write_listing(dst, index)
                 kept = {} if drop_removed else {ns: sorted(removed[ns]) for ns in NAMESPACES}
                 dst.attrs[REMOVED_ATTR] = codec.fixed_str(dumps(kept))
             _fsync(path)

@@ -139,6 +139,16 @@ class Library:
         with self._reading() as view:
             return {ns: view.summaries(namespace=ns) for ns in NAMESPACES}
 
+    def listing_columns(self) -> dict[str, Any]:
+        """The listing of every namespace as columns, from one read: ``{namespace: rows}``,
+        each a structured numpy array sorted by name (:mod:`dmpctl.storage.columns`;
+        ``columns.entries(rows)`` gives the index entries). A folder library's segments
+        store them, so this reads no per-entry JSON."""
+        from dmpctl.storage.names import NAMESPACES
+
+        with self._reading() as view:
+            return {ns: view.table(ns) for ns in NAMESPACES}
+
     def summary(self, name: str, *, namespace: str = "primitives") -> dict[str, Any]:
         """The listing row of one entry."""
         _check_args([name], namespace)

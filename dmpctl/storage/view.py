@@ -60,6 +60,12 @@ class View:
                 f"{self._shown}: not a dmpctl library (corrupt HDF5 file: {exc})"
             ) from None
 
+    def table(self, namespace: str):
+        """The listing of ``namespace`` as columns (:func:`dmpctl.storage.columns.to_table`)."""
+        from dmpctl.storage.columns import to_table
+
+        return to_table(self._index[check_namespace(namespace)])
+
     def names(self, kind: str | None = None, *, namespace: str | None = None) -> list[str]:
         """Sorted names of the entries of ``namespace`` (or of ``kind``)."""
         entries = self._index[resolve_namespace(kind, namespace)]

@@ -1,0 +1,155 @@
+"""The columnar listing of folder libraries (docs/library-format.md, "The listing as columns")."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+from cli_helpers import REPO, run
+from storage_helpers import sample_record
+
+from dmpctl.errors import LibraryError
+from dmpctl.storage import Library
+from dmpctl.storage.columns import NO_INT, entries, merged, to_table
+from dmpctl.storage.folder import MANIFEST
+
+SHIPPED = REPO / "library" / "primitives.h5"
+
+#: Index entries the typed columns cannot all hold: each must come back key for key.
+ODD_ENTRIES = {
+    "plain": {"kind": "discrete", "n_dims": 7, "n_kernels": 50, "duration": 2.0, "rmse": 1e-3,
+              "tags": ["a", "b"], "created": "2026-01-01T00:00:00Z"},
+    "bare": {"kind": "discrete"},
+    "int_duration": {"kind": "discrete", "duration": 2, "rmse": 0},
+    "float_dims": {"kind": "discrete", "n_dims": 7.0, "n_kernels": True},
+    "huge": {"kind": "discrete", "n_dims": NO_INT, "n_kernels": 2**62},
+    "empty_created": {"kind": "discrete", "created": "", "tags": []},
+    "odd_tags": {"kind": "discrete", "tags": "x", "created": None},
+    "unicode": {"kind": "rhythmic", "period": -0.0, "created": "2026-01-01 \u00e9t\u00e9",
+                "tags": ["\u00e9"]},
+    "more": {"kind": "discrete", "n_steps": 3, "primitives": ["a", "b"], "blend": {"x": [1]}},
+}  # fmt: skip
+
+
+def test_columns_give_back_every_index_entry_key_for_key() -> None:
+    table = to_table(ODD_ENTRIES)
+    assert table["name"].tolist() == sorted(n.encode() for n in ODD_ENTRIES)
+    back = entries(table)
+    assert back == ODD_ENTRIES
+    for name, entry in ODD_ENTRIES.items():  # types too (2 is not 2.0, True is not 1)
+        assert [type(v) for v in back[name].values()] == [type(entry[k]) for k in back[name]]
+    assert str(back["unicode"]["period"]) == "-0.0"
+
+
+def test_merged_applies_removals_and_newest_wins() -> None:
+    old = to_table({"a": {"kind": "discrete", "n_dims": 1}, "b": {"kind": "discrete"}})
+    mid = to_table({"a": {"kind": "discrete", "n_dims": 2}, "c": {"kind": "discrete"}})
+    new = to_table({"b": {"kind": "discrete", "n_dims": 3}})
+    rows = merged([old, mid, new], [set(), {"b"}, {"a"}])
+    assert entries(rows) == {"b": {"kind": "discrete", "n_dims": 3}, "c": {"kind": "discrete"}}
+    rows = merged([old, mid], [set(), {"b", "zz_never_stored"}])
+    assert entries(rows) == {"a": {"kind": "discrete", "n_dims": 2}, "c": {"kind": "discrete"}}
+    assert len(merged([], [])) == 0
+
+
+def _index(name: str, **more) -> dict:
+    """``ODD_ENTRIES[name]`` as a write's index (the library fills in ``kind``)."""
+    return {k: v for k, v in ODD_ENTRIES[name].items() if k != "kind"} | more
+
+
+def _folder(tmp_path: Path) -> Library:
+    lib = Library(f"{tmp_path / 'fleet'}/")
+    lib.put_many({f"p{i:03d}": sample_record(i, n_kernels=3, n_dims=2) for i in range(20)})
+    lib.put("rhythm", sample_record(99, n_kernels=3, n_dims=2), index=_index("unicode"))
+    return lib
+
+
+def test_segments_store_the_listing_h5py_reads(tmp_path: Path) -> None:
+    """Read with plain h5py (not dmpctl's reader): the listing equals the JSON index."""
+    lib = _folder(tmp_path)
+    for name in json.loads((lib.path / MANIFEST).read_text())["segments"]:
+        with h5py.File(lib.path / name, "r") as f:
+            index = json.loads(f["index"][()].decode().split("\0")[0])
+            rows = f["listing/primitives"][()]
+            assert [n.decode() for n in rows["name"]] == sorted(index["primitives"])
+            assert entries(rows) == index["primitives"]
+            assert len(f["listing/tasks"]) == 0
+
+
+def test_the_listing_is_read_from_the_columns_and_equals_a_library_file(tmp_path: Path) -> None:
+    lib = _folder(tmp_path)
+    file_lib = Library(tmp_path / "lib.h5")
+    lib.copy_to(file_lib)
+    lib.remove("p003")
+    file_lib.remove("p003")
+    assert lib.summaries() == file_lib.summaries()
+    assert lib.names() == file_lib.names()
+    cols = lib.listing_columns()["primitives"]
+    assert entries(cols) == entries(file_lib.listing_columns()["primitives"])
+    kernels = cols["n_kernels"][cols["name"] != b"rhythm"]
+    assert cols["n_kernels"].dtype == np.int64 and (kernels == 3).all()
+
+
+def _strip_listing(path: Path) -> None:
+    """What an older dmpctl's segment looks like: no /listing."""
+    with h5py.File(path, "r+") as f:
+        del f["listing"]
+
+
+def test_segments_without_a_listing_read_as_before(tmp_path: Path) -> None:
+    lib = _folder(tmp_path)
+    expected = run("inspect", "--library", lib.path).output
+    for seg in json.loads((lib.path / MANIFEST).read_text())["segments"]:
+        _strip_listing(lib.path / seg)
+    assert run("inspect", "--library", lib.path).output == expected
+    lib.compact()  # converts: the merged segment has its listing again
+    (seg,) = json.loads((lib.path / MANIFEST).read_text())["segments"]
+    with h5py.File(lib.path / seg, "r") as f:
+        assert len(f["listing/primitives"]) == 21
+    assert run("inspect", "--library", lib.path).output == expected
+
+
+def test_a_stale_listing_is_ignored(tmp_path: Path) -> None:
+    """A listing whose row count differs from the entries (another tool edited the segment)
+    is not used: the JSON index, itself checked against the groups, decides."""
+    lib = _folder(tmp_path)
+    seg = json.loads((lib.path / MANIFEST).read_text())["segments"][0]
+    with h5py.File(lib.path / seg, "r+") as f:
+        rows = f["listing/primitives"][()]
+        del f["listing/primitives"]
+        f["listing/primitives"] = rows[:5]
+    assert lib.names() == sorted([*(f"p{i:03d}" for i in range(20)), "rhythm"])
+
+
+def test_inspect_of_a_folder_prints_what_the_library_file_prints(tmp_path: Path) -> None:
+    fleet = f"{tmp_path / 'fleet'}/"
+    assert run("cp", "--all", "--to", fleet, "--library", SHIPPED).exit_code == 0
+    Library(fleet).put("odd", sample_record(5), index=_index("more", n_dims=7.0))
+    Library(SHIPPED).copy_to(tmp_path / "lib.h5")
+    Library(tmp_path / "lib.h5").put("odd", sample_record(5), index=_index("more", n_dims=7.0))
+    from_folder = run("inspect", "--library", fleet)
+    from_file = run("inspect", "--library", tmp_path / "lib.h5")
+    assert from_folder.exit_code == from_file.exit_code == 0
+    assert from_folder.output == from_file.output
+    lines = from_folder.output.splitlines()
+    assert any(line.startswith("arm_reach ") for line in lines)
+    (odd,) = [line for line in lines if line.startswith("odd ")]
+    assert odd.split()[:3] == ["odd", "discrete", "7.0"]  # another tool's float, shown as is
+
+
+def test_a_lookup_reads_only_the_segments_that_decide_it(tmp_path: Path) -> None:
+    """An entry in the newest segment is found without checking the older ones."""
+    lib = Library(f"{tmp_path / 'fleet'}/")
+    lib.put_many({f"a{i}": sample_record(i, n_kernels=3, n_dims=2) for i in range(40)})
+    lib.put("new", sample_record(1, n_kernels=3, n_dims=2))
+    first = json.loads((lib.path / MANIFEST).read_text())["segments"][0]
+    with h5py.File(lib.path / first, "r+") as f:
+        f.attrs["format_version"] = np.int64(99)
+    assert lib.get("new").data["K"] == 156.25
+    with pytest.raises(LibraryError, match="library format version 99 is not supported"):
+        lib.get("a1")
+    with pytest.raises(LibraryError, match="library format version 99 is not supported"):
+        lib.names()
