@@ -6,24 +6,35 @@ Run from the repository root::
     python bench/bench_fleet.py --sizes 1000 1000000 --segment 25000
 
 Every entry is the shipped library's ``arm_reach`` (7 joints, 50 kernels), stored
-under its own name, so every entry rolls out. A library file is built by
-``Library.put_many`` (the library file's writes copy the whole file, so only the
-smaller sizes are built). A folder library is built the way a fleet's would end up:
-segments of ``--segment`` entries (what merging leaves below its size cap, see
-:data:`dmpctl.storage.folder_tx.MAX_MERGE_BYTES`); the first is written by
-``put_many``, the others are copies of it whose entries are renamed (HDF5 link
-moves), which is what lets this script reach 10^6 entries in minutes.
+under its own name, so every entry rolls out; its meta differs per entry (fit RMSE,
+duration in the index, creation time), as a fleet's would, so the listing's columns
+are not one repeated value. A library file is built by ``Library.put_many`` (the
+library file's writes copy the whole file, so only the smaller sizes are built). A
+folder library is built the way a fleet's would end up: segments of ``--segment``
+entries (what merging leaves below its size cap, see
+:data:`dmpctl.storage.folder_tx.MAX_MERGE_BYTES`), each with its JSON index and its
+listing columns as a merge writes them; the first is written by ``put_many``, the
+others are copies of it whose entries are renamed (HDF5 link moves), which is what
+lets this script reach 10^6 entries in minutes (the copies repeat the first segment's
+25,000 distinct index values).
 
-Measured per size, each from a fresh process where the CLI is meant: ``dmpctl inspect``
-(the listing), adding one primitive (``Library.put``, median of 3), ``dmpctl
-rollout`` of one primitive (start to end), and bytes on disk per primitive.
-Prints Markdown on stdout.
+Measured per size, each from a fresh process where the CLI is meant, as an installed
+dmpctl runs (bytecode cached: ``PYTHONDONTWRITEBYTECODE`` unset, the cache in a temp
+folder; one warm-up run): ``dmpctl inspect`` (the listing), the same on the folder's
+segments without their listing columns (how an older dmpctl wrote them; up to
+``--old-max`` entries), adding one primitive (``Library.put``, median of 3),
+``dmpctl rollout`` of an entry of the oldest segment (every segment is consulted;
+start to end), and bytes on disk per primitive. Two references put the rollout's time
+in its place: the same rollout from the shipped 3-primitive library file, and
+``python -c "import numpy, h5py, click"`` (the interpreter's start-up and the imports
+no dmpctl command that reads a library avoids). Prints Markdown on stdout.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import resource
 import shutil
 import statistics
 import subprocess
@@ -36,14 +47,25 @@ REPO = Path(__file__).resolve().parents[1]
 SHIPPED = REPO / "library" / "primitives.h5"
 
 
-def fresh(cmd: list[str], repeat: int = 3) -> float:
-    """Median wall seconds of a fresh process running ``cmd`` (stdout discarded)."""
-    times = []
-    for _ in range(repeat):
+def installed_env(cache: str) -> dict[str, str]:
+    """The environment of an installed dmpctl: bytecode cached (in ``cache``)."""
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    return {**env, "PYTHONPYCACHEPREFIX": cache}
+
+
+def fresh(cmd: list[str], env: dict[str, str], repeat: int = 3) -> tuple[float, float]:
+    """Median wall and CPU seconds of a fresh process running ``cmd`` (stdout discarded),
+    after one warm-up run."""
+    walls, cpus = [], []
+    for i in range(repeat + 1):
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
         start = time.perf_counter()
-        subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
+        subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, env=env)
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        if i:
+            walls.append(time.perf_counter() - start)
+            cpus.append(after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime)
+    return statistics.median(walls), statistics.median(cpus)
 
 
 def add_one(lib, record, tag: str, repeat: int = 3) -> float:
@@ -57,7 +79,7 @@ def add_one(lib, record, tag: str, repeat: int = 3) -> float:
 
 def renamed_copy(source: Path, target: Path, prefix: str) -> None:
     """A copy of segment ``source`` whose entries ``p...`` are named ``<prefix>...``."""
-    from dmpctl.storage import codec
+    from dmpctl.storage import codec, columns
 
     shutil.copyfile(source, target)
     with codec.open_file(target, "r+", target) as f:
@@ -68,16 +90,35 @@ def renamed_copy(source: Path, target: Path, prefix: str) -> None:
             new = prefix + name[1:]
             group.move(name, new)
             renamed[new] = entry
-        codec.write_index(f, {**index, "primitives": renamed})
+        index = {**index, "primitives": renamed}
+        codec.write_index(f, index)
+        del f[columns.LISTING]
+        columns.write_listing(f, index)
+
+
+def fleet_records(record, count: int) -> dict:
+    """``count`` entries of ``record``'s data, each with its own fit RMSE and creation time."""
+    from dmpctl.storage import Record
+
+    out = {}
+    for i in range(count):
+        meta = dict(record.meta)
+        meta["fit"] = {**meta.get("fit", {}), "rmse": 1e-5 * (1 + i % 9973) / 7}
+        day, hour, minute, second = 1 + i // 86400 % 28, i // 3600 % 24, i // 60 % 60, i % 60
+        meta["created"] = f"2026-12-{day:02d}T{hour:02d}:{minute:02d}:{second:02d}Z"
+        out[f"p{i:07d}"] = Record(record.kind, record.data, meta)
+    return out
 
 
 def build_folder(folder: Path, record, size: int, segment: int) -> None:
-    from dmpctl.storage import Library
+    from dmpctl.storage import Library, codec, columns
     from dmpctl.storage.folder import segment_name, write_manifest
 
     folder.mkdir()
     base = folder / "base.h5"
-    Library(base).put_many({f"p{i:07d}": record for i in range(min(size, segment))})
+    Library(base).put_many(fleet_records(record, min(size, segment)))
+    with codec.open_file(base, "r+", base) as f:  # what a segment written by a merge holds
+        columns.write_listing(f, codec.load_index(f, base))
     names = []
     for k in range(-(-size // segment)):
         name = segment_name(k + 1)
@@ -90,20 +131,34 @@ def build_folder(folder: Path, record, size: int, segment: int) -> None:
     write_manifest(folder, names, len(names) + 1)
 
 
-def measure(path: str, record, tag: str, first: str) -> dict[str, float]:
+def strip_listing(folder: Path) -> None:
+    """Delete every segment's listing columns: the segments an older dmpctl wrote."""
+    import h5py
+
+    for seg in folder.glob("seg-*.h5"):
+        with h5py.File(seg, "r+") as f:
+            del f["listing"]
+
+
+def measure(path: str, record, tag: str, env: dict[str, str], old: bool) -> dict:
+    """The row of one library: the fresh-process commands, adding one, bytes."""
     from dmpctl.storage import Library
 
     lib = Library(path)
-    env_cmd = [sys.executable, "-m", "dmpctl.cli.main"]
-    listing = fresh([*env_cmd, "inspect", "--library", path])
-    rollout = fresh([*env_cmd, "rollout", first, "--library", path])
-    add = add_one(lib, record, tag)
-    size = (
-        sum(p.stat().st_size for p in Path(path).iterdir())
-        if lib.is_folder
-        else os.path.getsize(path)
-    )
-    return {"inspect": listing, "add": add, "rollout": rollout, "bytes": size}
+    cli = [sys.executable, "-m", "dmpctl.cli.main"]
+    out = {"inspect": fresh([*cli, "inspect", "--library", path], env)}
+    out["rollout"] = fresh([*cli, "rollout", "p0000000", "--library", path], env)
+    out["add"] = add_one(lib, record, tag)
+    files = list(Path(path).iterdir()) if lib.is_folder else [Path(path)]
+    out["bytes"] = sum(p.stat().st_size for p in files)
+    if old:
+        strip_listing(Path(path))
+        out["old"] = fresh([*cli, "inspect", "--library", path], env)
+    return out
+
+
+def cell(times: tuple[float, float] | None) -> str:
+    return "-" if times is None else f"{times[0]:.2f} s ({times[1]:.2f})"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -111,33 +166,50 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--sizes", type=int, nargs="+", default=[1000, 10_000, 100_000])
     parser.add_argument("--file-max", type=int, default=10_000, help="largest library file")
     parser.add_argument("--segment", type=int, default=25_000, help="entries per segment")
+    parser.add_argument(
+        "--old-max", type=int, default=100_000, help="largest folder listed without columns"
+    )
     args = parser.parse_args(argv)
 
     from dmpctl.storage import Library
 
     record = Library(SHIPPED).get("arm_reach")
-    rows = []
+    rows, built = [], {}
     with tempfile.TemporaryDirectory(prefix="bench_fleet_") as tmp:
+        env = installed_env(f"{tmp}/pycache")
+        floor = fresh([sys.executable, "-c", "import numpy, h5py, click"], env)
+        shipped = fresh(
+            [sys.executable, "-m", "dmpctl.cli.main", "rollout", "arm_reach", "--library",
+             str(SHIPPED)],
+            env,
+        )  # fmt: skip
         for size in sorted(args.sizes):
             if size <= args.file_max:
                 path = Path(tmp) / f"file{size}.h5"
-                Library(path).put_many({f"p{i:07d}": record for i in range(size)})
-                rows.append(("file", size, measure(str(path), record, "f", "p0000000")))
+                Library(path).put_many(fleet_records(record, size))
+                rows.append(("file", size, measure(str(path), record, "f", env, False)))
                 path.unlink()
             folder = Path(tmp) / f"folder{size}"
+            start = time.perf_counter()
             build_folder(folder, record, size, args.segment)
-            rows.append(("folder", size, measure(f"{folder}/", record, "d", "p0000000")))
+            built[size] = time.perf_counter() - start
+            old = size <= args.old_max
+            rows.append(("folder", size, measure(f"{folder}/", record, "d", env, old)))
             shutil.rmtree(folder)
     print(f"Machine: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f} at the end.\n")
-    print(f"Folder libraries in segments of {args.segment:,} entries.\n")
-    columns = ["library", "primitives", "`dmpctl inspect`", "add one (`put`)"]
-    columns += ["`dmpctl rollout`", "bytes per primitive"]
+    print(f"Folder libraries in segments of {args.segment:,} entries; built in ", end="")
+    print(", ".join(f"{t:.0f} s ({n:,})" for n, t in built.items()) + ".")
+    print("Fresh processes: wall seconds, median of 3 (CPU seconds of the process).\n")
+    print(f"Reference: `python -c 'import numpy, h5py, click'` {cell(floor)}; ", end="")
+    print(f"`dmpctl rollout arm_reach` from the shipped 3-primitive file {cell(shipped)}.\n")
+    columns = ["library", "primitives", "`dmpctl inspect`", "inspect, segments without columns"]
+    columns += ["add one (`put`)", "`dmpctl rollout` (oldest segment)", "bytes per primitive"]
     print("| " + " | ".join(columns) + " |")
-    print("|---|---|---|---|---|---|")
+    print("|" + "---|" * len(columns))
     for kind, size, m in rows:
         print(
-            f"| {kind} | {size:,} | {m['inspect']:.2f} s | {m['add'] * 1e3:.0f} ms "
-            f"| {m['rollout']:.2f} s | {m['bytes'] / (size + 3):,.0f} |"
+            f"| {kind} | {size:,} | {cell(m['inspect'])} | {cell(m.get('old'))} "
+            f"| {m['add'] * 1e3:.0f} ms | {cell(m['rollout'])} | {m['bytes'] / (size + 3):,.0f} |"
         )
     return 0
 
