@@ -31,14 +31,13 @@ import numpy as np
 
 from dmpctl.errors import DmpctlError, LibraryError
 from dmpctl.storage.checks import Refused, check_attribute, check_dataset, check_link
+from dmpctl.storage.h5write import write_entry
 from dmpctl.storage.names import KINDS, NAMESPACES, RESERVED_KEYS
 from dmpctl.storage.record import Record, dumps
 
 FORMAT_NAME = "dmpctl-library"
 FORMAT_VERSION = 1
 INDEX_PATH = "index"
-# Arrays up to this size live in the object header (one read, covered by its checksum).
-COMPACT_MAX_BYTES = 16384
 # v110 gives metadata checksums and persistent free-space tracking; HDF5 >= 1.10 reads it.
 LIBVER = ("v110", "v110")
 # Persistent free-space tracking lets replaced entries' space be reused by
@@ -215,32 +214,6 @@ def create_entry_group(parent, name: str):
     # Attributes too large for the header still go dense automatically.
     gcpl.set_attr_phase_change(64, 48)
     return h5py.Group(h5py.h5g.create(parent.id, name.encode(), gcpl=gcpl))
-
-
-def write_entry(group, record: Record, index: dict) -> None:
-    """Store ``record`` (and its summary ``index``) in the empty group ``group``."""
-    h5py = h5py_module()
-    attrs = group.attrs
-    attrs["kind"] = fixed_str(record.kind)
-    attrs["meta"] = fixed_str(dumps(dict(record.meta)))
-    attrs["index"] = fixed_str(dumps(index))
-    for key, value in record.data.items():
-        if isinstance(value, np.ndarray):
-            dcpl = None
-            if value.nbytes <= COMPACT_MAX_BYTES and value.ndim > 0:
-                dcpl = h5py.h5p.create(h5py.h5p.DATASET_CREATE)
-                dcpl.set_layout(h5py.h5d.COMPACT)
-            group.create_dataset(key, data=value, dcpl=dcpl)
-        elif isinstance(value, bool):
-            attrs[key] = np.bool_(value)
-        elif isinstance(value, int):
-            attrs[key] = np.int64(value)
-        elif isinstance(value, float):
-            attrs[key] = np.float64(value)
-        elif isinstance(value, str):
-            attrs[key] = fixed_str(value)
-        else:  # tuple of str (Record validated it)
-            attrs.create(key, _fixed_strs(value))
 
 
 def write_entries(f, plan, index: dict[str, dict[str, dict]]) -> None:
