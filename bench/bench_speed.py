@@ -93,7 +93,10 @@ def measure_rollout(budget: float) -> dict:
     for method in ("park", "steering"):
         out[f"rollout {method}"] = timed(lambda m=method: rollout_avoiding(dmp, obs, m), budget)
         tr = rollout_avoiding(dmp, obs, method)
-        (term,) = bind([avoidance(obs, method)], dmp.tau)
+        field_term = avoidance(obs, method)
+        if hasattr(field_term, "for_primitive"):  # a relative lambda: the rollout's own field
+            field_term = field_term.for_primitive(dmp)
+        (term,) = bind([field_term], dmp.tau)
         field = term.one_run(3)
         states = np.hstack([tr.x[0], tr.v[0] * dmp.tau]).tolist()
 
