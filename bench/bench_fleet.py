@@ -20,11 +20,12 @@ lets this script reach 10^6 entries in minutes (the copies repeat the first segm
 
 Measured per size, each from a fresh process where the CLI is meant, as an installed
 dmpctl runs (bytecode cached: ``PYTHONDONTWRITEBYTECODE`` unset, the cache in a temp
-folder; one warm-up run): ``dmpctl inspect`` (the listing), the same on the folder's
-segments without their listing columns (how an older dmpctl wrote them; up to
-``--old-max`` entries), adding one primitive (``Library.put``, median of 3),
-``dmpctl rollout`` of an entry of the oldest segment (every segment is consulted;
-start to end), and bytes on disk per primitive. Two references put the rollout's time
+folder; one warm-up run): ``dmpctl inspect`` (the listing), ``dmpctl rollout`` of an
+entry of the oldest segment (start to end; the manifest's name ranges spare it the
+other segments), adding one primitive (``Library.put``, median of 3), bytes on disk per
+primitive, and, up to ``--old-max`` entries, the listing and the rollout of the folder
+as an older dmpctl wrote it (no listing columns, no name ranges: every segment's JSON
+index parsed, every segment consulted). Two references put the rollout's time
 in its place: the same rollout from the shipped 3-primitive library file, and
 ``python -c "import numpy, h5py, click"`` (the interpreter's start-up and the imports
 no dmpctl command that reads a library avoids). Prints Markdown on stdout.
@@ -33,6 +34,7 @@ no dmpctl command that reads a library avoids). Prints Markdown on stdout.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import resource
 import shutil
@@ -112,14 +114,14 @@ def fleet_records(record, count: int) -> dict:
 
 def build_folder(folder: Path, record, size: int, segment: int) -> None:
     from dmpctl.storage import Library, codec, columns
-    from dmpctl.storage.folder import segment_name, write_manifest
+    from dmpctl.storage.folder import segment_name, span, write_manifest
 
     folder.mkdir()
     base = folder / "base.h5"
     Library(base).put_many(fleet_records(record, min(size, segment)))
     with codec.open_file(base, "r+", base) as f:  # what a segment written by a merge holds
         columns.write_listing(f, codec.load_index(f, base))
-    names = []
+    names, ranges = [], {}
     for k in range(-(-size // segment)):
         name = segment_name(k + 1)
         if k == 0:
@@ -127,17 +129,26 @@ def build_folder(folder: Path, record, size: int, segment: int) -> None:
         else:
             renamed_copy(folder / names[0], folder / name, f"s{k:03d}_")
         names.append(name)
+        with codec.open_file(folder / name, "r", name) as f:  # the range a write records
+            ranges[name] = {"primitives": span(f["primitives"]), "tasks": None}
     os.unlink(folder / "base.h5.lock")
-    write_manifest(folder, names, len(names) + 1)
+    write_manifest(folder, names, len(names) + 1, ranges)
 
 
-def strip_listing(folder: Path) -> None:
-    """Delete every segment's listing columns: the segments an older dmpctl wrote."""
+def as_older(folder: Path) -> None:
+    """The folder as an older dmpctl wrote it: segments without their listing columns, a
+    manifest without name ranges."""
     import h5py
+
+    from dmpctl.storage.folder import MANIFEST, RANGES
 
     for seg in folder.glob("seg-*.h5"):
         with h5py.File(seg, "r+") as f:
-            del f["listing"]
+            if "listing" in f:
+                del f["listing"]
+    manifest = json.loads((folder / MANIFEST).read_text())
+    manifest.pop(RANGES, None)
+    (folder / MANIFEST).write_text(json.dumps(manifest))
 
 
 def measure(path: str, record, tag: str, env: dict[str, str], old: bool) -> dict:
@@ -152,8 +163,9 @@ def measure(path: str, record, tag: str, env: dict[str, str], old: bool) -> dict
     files = list(Path(path).iterdir()) if lib.is_folder else [Path(path)]
     out["bytes"] = sum(p.stat().st_size for p in files)
     if old:
-        strip_listing(Path(path))
-        out["old"] = fresh([*cli, "inspect", "--library", path], env)
+        as_older(Path(path))
+        out["old inspect"] = fresh([*cli, "inspect", "--library", path], env)
+        out["old rollout"] = fresh([*cli, "rollout", "p0000000", "--library", path], env)
     return out
 
 
@@ -202,14 +214,15 @@ def main(argv: list[str] | None = None) -> int:
     print("Fresh processes: wall seconds, median of 3 (CPU seconds of the process).\n")
     print(f"Reference: `python -c 'import numpy, h5py, click'` {cell(floor)}; ", end="")
     print(f"`dmpctl rollout arm_reach` from the shipped 3-primitive file {cell(shipped)}.\n")
-    columns = ["library", "primitives", "`dmpctl inspect`", "inspect, segments without columns"]
-    columns += ["add one (`put`)", "`dmpctl rollout` (oldest segment)", "bytes per primitive"]
+    columns = ["library", "primitives", "`dmpctl inspect`", "`dmpctl rollout` (oldest segment)"]
+    columns += ["add one (`put`)", "bytes per primitive", "older folder: inspect", "rollout"]
     print("| " + " | ".join(columns) + " |")
     print("|" + "---|" * len(columns))
     for kind, size, m in rows:
         print(
-            f"| {kind} | {size:,} | {cell(m['inspect'])} | {cell(m.get('old'))} "
-            f"| {m['add'] * 1e3:.0f} ms | {cell(m['rollout'])} | {m['bytes'] / (size + 3):,.0f} |"
+            f"| {kind} | {size:,} | {cell(m['inspect'])} | {cell(m['rollout'])} "
+            f"| {m['add'] * 1e3:.0f} ms | {m['bytes'] / (size + 3):,.0f} "
+            f"| {cell(m.get('old inspect'))} | {cell(m.get('old rollout'))} |"
         )
     return 0
 

@@ -1,4 +1,5 @@
-"""The columnar listing of folder libraries (docs/library-format.md, "The listing as columns")."""
+"""Folder libraries at fleet size: the listing as columns, name ranges in the manifest
+(docs/library-format.md, "The listing as columns", "Name ranges")."""
 
 from __future__ import annotations
 
@@ -153,3 +154,75 @@ def test_a_lookup_reads_only_the_segments_that_decide_it(tmp_path: Path) -> None
         lib.get("a1")
     with pytest.raises(LibraryError, match="library format version 99 is not supported"):
         lib.names()
+
+
+def _manifest(lib: Library) -> dict:
+    return json.loads((lib.path / MANIFEST).read_text())
+
+
+def _spoil(path: Path) -> None:
+    with h5py.File(path, "r+") as f:
+        f.attrs["format_version"] = np.int64(99)
+
+
+def test_the_manifest_ranges_spare_a_lookup_the_segments_outside_them(tmp_path: Path) -> None:
+    lib = Library(f"{tmp_path / 'fleet'}/")
+    lib.put_many({f"a{i:02d}": sample_record(i, n_kernels=3, n_dims=2) for i in range(40)})
+    lib.put_many({f"b{i:02d}": sample_record(i, n_kernels=3, n_dims=2) for i in range(3)})
+    old, new = _manifest(lib)["segments"]
+    assert _manifest(lib)["ranges"] == {
+        old: {"primitives": ["a00", "a39"], "tasks": None},
+        new: {"primitives": ["b00", "b02"], "tasks": None},
+    }
+    _spoil(lib.path / new)  # outside the range of "a07": never read for it
+    assert lib.get("a07").data["K"] == 156.25
+    assert lib.exists("a99") is False  # inside the old range only
+    with pytest.raises(LibraryError, match="library format version 99"):
+        lib.get("b01")
+
+
+def test_ranges_follow_removals_and_merges(tmp_path: Path) -> None:
+    """A segment that removes a name covers it; merges carry their ranges."""
+    lib = Library(f"{tmp_path / 'fleet'}/")
+    lib.put_many({f"n{i:02d}": sample_record(i, n_kernels=3, n_dims=2) for i in range(40)})
+    lib.remove("n00")  # a small segment after a large one: not merged
+    manifest = _manifest(lib)
+    assert set(manifest["ranges"]) == set(manifest["segments"])
+    assert manifest["ranges"][manifest["segments"][-1]]["primitives"] == ["n00", "n00"]
+    assert not lib.exists("n00") and lib.exists("n01")
+    lib.compact()
+    (seg,) = _manifest(lib)["segments"]
+    assert _manifest(lib)["ranges"] == {seg: {"primitives": ["n01", "n39"], "tasks": None}}
+    assert lib.names() == [f"n{i:02d}" for i in range(1, 40)]
+
+
+def test_a_manifest_without_ranges_reads_as_before(tmp_path: Path) -> None:
+    """An older dmpctl's manifest has no ranges: every segment is consulted; the next
+    write gives its own segment a range and keeps the others unknown."""
+    lib = Library(f"{tmp_path / 'fleet'}/")
+    lib.put_many({f"a{i}": sample_record(i, n_kernels=3, n_dims=2) for i in range(30)})
+    manifest = _manifest(lib)
+    del manifest["ranges"]
+    (lib.path / MANIFEST).write_text(json.dumps(manifest))
+    assert lib.names() == sorted(f"a{i}" for i in range(30))
+    assert lib.get("a3").data["K"] == 156.25
+    lib.put("z", sample_record(1, n_kernels=3, n_dims=2))
+    after = _manifest(lib)
+    assert list(after["ranges"]) == [after["segments"][-1]]
+    _spoil(lib.path / after["segments"][0])  # no range: it must be read, and is
+    with pytest.raises(LibraryError, match="library format version 99"):
+        lib.get("a3")
+
+
+@pytest.mark.parametrize(
+    "ranges",
+    [[], {"seg-0000000001.h5": {"primitives": ["a"]}}, {"x": {"primitives": None, "tasks": 3}}],
+)
+def test_malformed_ranges_are_one_error(tmp_path: Path, ranges) -> None:
+    lib = Library(f"{tmp_path / 'fleet'}/")
+    lib.put("a", sample_record(1, n_kernels=3, n_dims=2))
+    manifest = _manifest(lib) | {"ranges": ranges}
+    (lib.path / MANIFEST).write_text(json.dumps(manifest))
+    with pytest.raises(LibraryError) as info:
+        lib.names()
+    assert str(info.value) == f"{lib.path}: manifest.json is malformed (ranges)"

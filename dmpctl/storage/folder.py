@@ -24,7 +24,7 @@ from __future__ import annotations
 import json
 import os
 import re
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from contextlib import ExitStack, contextmanager
 from pathlib import Path
 from typing import Any
@@ -40,6 +40,8 @@ FORMAT_VERSION = 1
 SEGMENT_NAME = re.compile(r"seg-\d{10}\.h5")
 #: The root attribute of a segment naming what it removes from older segments.
 REMOVED_ATTR = "removed"
+#: The manifest's optional key: each segment's first and last name (stored or removed).
+RANGES = "ranges"
 # A reader whose segments a writer merged away between reading the manifest and
 # opening them reads the new manifest: a few tries, then the error.
 OPEN_TRIES = 5
@@ -92,7 +94,29 @@ def read_manifest(folder: Path, shown: object) -> dict[str, Any] | None:
         or isinstance(nxt, bool)
     ):
         raise LibraryError(f"{shown}: {MANIFEST} is malformed (segments or next)")
+    if not _good_ranges(manifest.get(RANGES, {})):
+        raise LibraryError(f"{shown}: {MANIFEST} is malformed ({RANGES})")
     return manifest
+
+
+def _good_ranges(ranges: object) -> bool:
+    """``{segment: {namespace: [first, last] or None}}``, every namespace given."""
+
+    def good(span: object) -> bool:
+        return span is None or (
+            isinstance(span, list) and len(span) == 2 and all(isinstance(n, str) for n in span)
+        )
+
+    return isinstance(ranges, dict) and all(
+        isinstance(r, dict) and set(r) == set(NAMESPACES) and all(map(good, r.values()))
+        for r in ranges.values()
+    )
+
+
+def span(names: Iterable[str]) -> list[str] | None:
+    """``[first, last]`` of ``names`` in sorted order (None: there are none)."""
+    names = list(names)
+    return [min(names), max(names)] if names else None
 
 
 def read_removed(f, shown: object) -> dict[str, set[str]]:
@@ -118,8 +142,9 @@ class Segment(View):
     that a newer segment decides never reads the older ones.
     """
 
-    def __init__(self, f, shown: object, *, new: bool = False) -> None:
+    def __init__(self, f, shown: object, *, new: bool = False, names=None) -> None:
         super().__init__(f, {ns: {} for ns in NAMESPACES} if new else None, shown)
+        self.span: dict[str, list[str] | None] | None = names  # the manifest's range
         empty: dict[str, set[str]] = {ns: set() for ns in NAMESPACES}
         self._removed: dict[str, set[str]] | None = empty if new else None
         self._tables: dict[str, Any] = {}
@@ -155,6 +180,10 @@ class Segment(View):
 
     def decides(self, name: str, namespace: str) -> bool:
         """Whether this segment stores or removes ``name`` (so older ones do not matter)."""
+        if self.span is not None:  # its range in the manifest: outside, not read at all
+            first_last = self.span[namespace]
+            if first_last is None or not first_last[0] <= name <= first_last[1]:
+                return False
         return name in self.removed[namespace] or self._has(name, namespace)
 
     def table(self, namespace: str):
@@ -242,15 +271,18 @@ class FolderView(View):
         return seg.read_entry(name, namespace)
 
 
-def open_segments(folder: Path, names: list[str], shown: object, stack: ExitStack) -> list:
-    """The segments ``names`` of ``folder``, open read-only and checked, closed with ``stack``."""
+def open_segments(
+    folder: Path, names: list[str], shown: object, stack: ExitStack, ranges: Mapping = {}
+) -> list:
+    """The segments ``names`` of ``folder``, open read-only, closed with ``stack``; each
+    is checked when first consulted, and knows its range (``ranges``) if given."""
     from dmpctl.storage import codec
 
     with ExitStack() as opened:  # closes what was opened if one fails
         segments = []
-        for name in names:  # opened now (a snapshot), checked when first consulted
+        for name in names:  # opened now: a snapshot, whatever merges do meanwhile
             f = opened.enter_context(codec.open_file(folder / name, "r", f"{shown}/{name}"))
-            segments.append(Segment(f, shown))
+            segments.append(Segment(f, shown, names=ranges.get(name)))
         stack.enter_context(opened.pop_all())
     return segments
 
@@ -261,7 +293,8 @@ def open_current(folder: Path, shown: object, stack: ExitStack) -> tuple[dict | 
         manifest = read_manifest(folder, shown)
         names = [] if manifest is None else manifest["segments"]
         try:
-            return manifest, open_segments(folder, names, shown, stack)
+            ranges = {} if manifest is None else manifest.get(RANGES, {})
+            return manifest, open_segments(folder, names, shown, stack, ranges)
         except LibraryError:
             if attempt + 1 < OPEN_TRIES and not all((folder / n).exists() for n in names):
                 continue  # merged away after the manifest was read: read the new one
@@ -281,16 +314,19 @@ def reading(folder: Path, shown: Path) -> Iterator[FolderView]:
         yield FolderView(segments, shown)
 
 
-def write_manifest(folder: Path, segments: list[str], nxt: int) -> None:
-    """Atomically replace the manifest (temp file, fsync, rename, fsync of the folder)."""
+def write_manifest(folder: Path, segments: list[str], nxt: int, ranges: Mapping = {}) -> None:
+    """Atomically replace the manifest (temp file, fsync, rename, fsync of the folder);
+    ``ranges``: the known ranges of some segments (:data:`RANGES`)."""
     from dmpctl.storage.atomic import new_temp
 
+    manifest = {"format": FORMAT, "format_version": FORMAT_VERSION, "next": nxt}
+    manifest["segments"] = segments
+    known = {seg: ranges[seg] for seg in segments if seg in ranges}
+    if known:
+        manifest[RANGES] = known
     pending = new_temp(folder / MANIFEST, shown=folder)
     try:
-        text = json.dumps(
-            {"format": FORMAT, "format_version": FORMAT_VERSION, "next": nxt, "segments": segments},
-            indent=1,
-        )
+        text = json.dumps(manifest, indent=1)
         with open(pending.path, "w", encoding="utf-8") as fh:
             fh.write(text + "\n")
     except BaseException:

@@ -24,6 +24,7 @@ from dmpctl.storage import atomic
 from dmpctl.storage.columns import write_listing
 from dmpctl.storage.folder import (
     MANIFEST,
+    RANGES,
     REMOVED_ATTR,
     SEGMENT_NAME,
     FolderView,
@@ -32,6 +33,7 @@ from dmpctl.storage.folder import (
     open_current,
     read_manifest,
     segment_name,
+    span,
     write_manifest,
 )
 from dmpctl.storage.names import NAMESPACES, check_name, check_namespace
@@ -89,8 +91,10 @@ class FolderTransaction(Writes, FolderView):
         atomic.clean_stale_temps(folder / MANIFEST)
         atomic.clean_stale_temps(folder / MERGING)
         manifest, self._segments = open_current(folder, self.path, self._stack)
+        self._ranges: dict = {}  # the manifest's ranges of segments (folder.RANGES)
         if manifest is not None:
             self._live, self._next = list(manifest["segments"]), manifest["next"]
+            self._ranges = dict(manifest.get(RANGES, {}))
         _delete(folder, _debris(folder, self._live))
 
     def __exit__(self, exc_type, exc, tb) -> None:
@@ -112,8 +116,9 @@ class FolderTransaction(Writes, FolderView):
         if not (self._dirty or self._merge_all):
             return
         folder, live = self._real, list(self._live)
+        ranges = dict(self._ranges)
         if self._new is not None:
-            _seal(self._new)
+            ranges[self._new_name] = _seal(self._new)
             live.append(self._new_name)
         self._stack.close()  # every segment is re-opened read-only for a merge
         self._new = None
@@ -123,11 +128,13 @@ class FolderTransaction(Writes, FolderView):
         if self._merge_all:  # asked for: done now, under the lock
             merged = segment_name(nxt)
             nxt += 1
-            merge_segments(folder, live, folder / merged, drop_removed=True, shown=self.path)
+            ranges[merged] = merge_segments(
+                folder, live, folder / merged, drop_removed=True, shown=self.path
+            )
             old, live = live, [merged]
         elif start < len(live) - 1:
             self._due = live[start:]  # merged after the lock is released
-        write_manifest(folder, live, nxt)
+        write_manifest(folder, live, nxt, ranges)
         _delete(folder, old)
 
     # -- changes --------------------------------------------------------------------
@@ -192,8 +199,13 @@ class FolderTransaction(Writes, FolderView):
         self.remove_many([old], namespace=namespace)
 
 
-def _seal(seg: Segment) -> None:
-    """Write a new segment's index and removals, close and fsync it."""
+def _spans(stored: dict[str, Iterable[str]], removed: dict[str, Iterable[str]]) -> dict:
+    """A segment's range in the manifest: first and last name it stores or removes."""
+    return {ns: span([*stored[ns], *removed[ns]]) for ns in NAMESPACES}
+
+
+def _seal(seg: Segment) -> dict:
+    """Write a new segment's index and removals, close and fsync it; return its range."""
     from dmpctl.storage import codec
 
     f = seg._f
@@ -204,6 +216,7 @@ def _seal(seg: Segment) -> None:
     path = f.filename
     f.close()
     _fsync(path)
+    return _spans(seg._loaded, removed)
 
 
 def _merge_start(folder: Path, live: list[str], merge_all: bool) -> int:
@@ -225,8 +238,9 @@ def _merge_start(folder: Path, live: list[str], merge_all: bool) -> int:
 
 def merge_segments(
     folder: Path, names: list[str], path: Path, *, drop_removed: bool, shown
-) -> None:
-    """Write the segment file ``path`` holding what ``names`` (oldest first) hold together.
+) -> dict:
+    """Write the segment file ``path`` holding what ``names`` (oldest first) hold together;
+    return its range (for the manifest).
 
     With ``drop_removed`` (the oldest segment is among them) removals are applied and
     forgotten; otherwise the merged segment keeps removing them from older segments.
@@ -261,6 +275,7 @@ def merge_segments(
                 kept = {} if drop_removed else {ns: sorted(removed[ns]) for ns in NAMESPACES}
                 dst.attrs[REMOVED_ATTR] = codec.fixed_str(dumps(kept))
             _fsync(path)
+            return _spans(index, {ns: kept.get(ns, []) for ns in NAMESPACES})
         except BaseException:
             with contextlib.suppress(OSError):
                 os.unlink(path)
@@ -279,7 +294,9 @@ def merge_later(folder: Path, names: list[str], shown, timeout: float) -> None:
         first = _position(folder, names, shown)
         if first is None:
             return
-        merge_segments(folder, names, pending.path, drop_removed=first == 0, shown=shown)
+        merged_range = merge_segments(
+            folder, names, pending.path, drop_removed=first == 0, shown=shown
+        )
         lock = atomic.FileLock(folder / MANIFEST, timeout, shown=shown)
         lock.acquire()
         try:
@@ -290,7 +307,8 @@ def merge_later(folder: Path, names: list[str], shown, timeout: float) -> None:
             live, merged = manifest["segments"], segment_name(manifest["next"])
             os.replace(pending.path, folder / merged)
             live = [*live[:first], merged, *live[first + len(names) :]]
-            write_manifest(folder, live, manifest["next"] + 1)
+            ranges = {**manifest.get(RANGES, {}), merged: merged_range}
+            write_manifest(folder, live, manifest["next"] + 1, ranges)
         finally:
             lock.release()
         _delete(folder, names)
