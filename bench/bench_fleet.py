@@ -224,7 +224,44 @@ def main(argv: list[str] | None = None) -> int:
             f"| {m['add'] * 1e3:.0f} ms | {m['bytes'] / (size + 3):,.0f} "
             f"| {cell(m.get('old inspect'))} | {cell(m.get('old rollout'))} |"
         )
+    print("\n" + verdict(rows, floor))
     return 0
+
+
+TARGETS = {"inspect": 1.0, "rollout": 0.3, "add": 0.2}  # seconds, at 10^5 (issue 20)
+
+
+def verdict(rows: list, floor: tuple[float, float]) -> str:
+    """Where the library file stops serving, and the targets at 10^5, from the rows."""
+    lines = []
+    files = [(size, m["add"]) for kind, size, m in rows if kind == "file"]
+    slow = [(size, add) for size, add in files if add > TARGETS["add"]]
+    if slow:
+        size, add = slow[0]
+        fast = [n for n, a in files if n < size]
+        where = f"between {fast[-1]:,} and {size:,}" if fast else f"by {size:,}"
+        lines.append(
+            f"The library file stops serving writes {where} primitives (the sizes measured): "
+            f"at {size:,} adding one takes "
+            f"{add * 1e3:.0f} ms (target {TARGETS['add'] * 1e3:.0f} ms), because every write "
+            "copies the file; beyond it, a folder library (`--library fleet/`; `dmpctl cp --all "
+            "--to fleet/` converts), whose writes cost what they add."
+        )
+    for kind, size, m in rows:
+        if kind == "folder" and size == 100_000:
+            for key in ("inspect", "rollout", "add"):
+                wall = m[key] if key == "add" else m[key][0]
+                cpu = "" if key == "add" else f", CPU {m[key][1]:.2f} s"
+                ok = "met" if wall <= TARGETS[key] else "missed"
+                lines.append(
+                    f"At 100,000 primitives `{key}`: {wall:.2f} s wall{cpu} "
+                    f"(target {TARGETS[key]} s: {ok})."
+                )
+    lines.append(
+        f"The interpreter's start-up and the imports alone (`import numpy, h5py, click`) take "
+        f"{floor[0]:.2f} s wall, {floor[1]:.2f} s CPU in this run."
+    )
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":
