@@ -226,3 +226,30 @@ def test_malformed_ranges_are_one_error(tmp_path: Path, ranges) -> None:
     with pytest.raises(LibraryError) as info:
         lib.names()
     assert str(info.value) == f"{lib.path}: manifest.json is malformed (ranges)"
+
+
+@pytest.mark.parametrize(
+    "more",
+    [
+        {},  # ASCII: joined by numpy
+        {"accent": {"kind": "discrete", "tags": ["\u00e9t\u00e9"]}},  # row by row
+        {"spaced": {"kind": "discrete", "created": "2026-01-01 "}},  # rstrip decides
+        {"tabbed": {"kind": "discrete", "created": "x\t"}},
+    ],
+)
+def test_the_table_equals_the_row_by_row_table(more: dict, monkeypatch) -> None:
+    """``primitive_table`` prints what formatting every row's summary prints."""
+    from dmpctl.cli import listing
+    from dmpctl.cli.listing import PRIMITIVE_HEADER, primitive_cells, primitive_table, text_table
+    from dmpctl.storage.view import summary_row
+
+    if not more:  # all ASCII: the numpy join, never the row-by-row table
+        monkeypatch.setattr(listing, "_decoded_table", None)
+
+    given = {k: v for k, v in ODD_ENTRIES.items() if k != "unicode"} | more
+    given |= {f"p{i}": {"kind": "discrete", "n_dims": i % 3, "rmse": i / 7} for i in range(30)}
+    rows = [primitive_cells(summary_row(n, e)) for n, e in sorted(given.items())]
+    expected = text_table([list(c) for c in zip(*rows, strict=True)], PRIMITIVE_HEADER)
+    assert primitive_table(to_table(given)) == expected
+    monkeypatch.undo()
+    assert primitive_table(to_table({})) == text_table([[]] * 9, PRIMITIVE_HEADER)

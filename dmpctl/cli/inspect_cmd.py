@@ -6,7 +6,7 @@ import os
 
 import click
 
-from dmpctl.cli.listing import PRIMITIVE_HEADER, fmt, primitive_columns, text_table
+from dmpctl.cli.listing import fmt, primitive_table, text_table
 from dmpctl.cli.options import (
     complete_files,
     csv_layout,
@@ -44,7 +44,7 @@ def list_library(lib, as_json: bool) -> None:
     if not len(prims) and not tasks:
         click.echo(f"{lib.path}: empty library", err=True)
         return
-    click.echo(text_table(primitive_columns(prims), PRIMITIVE_HEADER))
+    click.echo(primitive_table(prims))
     if tasks:
         click.echo("")
         rows = [
