@@ -24,7 +24,7 @@ from __future__ import annotations
 import json
 import os
 import re
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from contextlib import ExitStack, contextmanager
 from pathlib import Path
 from typing import Any
@@ -32,7 +32,7 @@ from typing import Any
 from dmpctl.errors import LibraryError
 from dmpctl.storage.names import NAMESPACES, check_name, check_namespace, not_found
 from dmpctl.storage.record import Record
-from dmpctl.storage.view import View
+from dmpctl.storage.view import View, resolve_namespace, summary_row
 
 MANIFEST = "manifest.json"
 FORMAT = "dmpctl-library-folder"
@@ -40,6 +40,8 @@ FORMAT_VERSION = 1
 SEGMENT_NAME = re.compile(r"seg-\d{10}\.h5")
 #: The root attribute of a segment naming what it removes from older segments.
 REMOVED_ATTR = "removed"
+#: The manifest's optional key: each segment's first and last name (stored or removed).
+RANGES = "ranges"
 # A reader whose segments a writer merged away between reading the manifest and
 # opening them reads the new manifest: a few tries, then the error.
 OPEN_TRIES = 5
@@ -92,7 +94,29 @@ def read_manifest(folder: Path, shown: object) -> dict[str, Any] | None:
         or isinstance(nxt, bool)
     ):
         raise LibraryError(f"{shown}: {MANIFEST} is malformed (segments or next)")
+    if not _good_ranges(manifest.get(RANGES, {})):
+        raise LibraryError(f"{shown}: {MANIFEST} is malformed ({RANGES})")
     return manifest
+
+
+def _good_ranges(ranges: object) -> bool:
+    """``{segment: {namespace: [first, last] or None}}``, every namespace given."""
+
+    def good(span: object) -> bool:
+        return span is None or (
+            isinstance(span, list) and len(span) == 2 and all(isinstance(n, str) for n in span)
+        )
+
+    return isinstance(ranges, dict) and all(
+        isinstance(r, dict) and set(r) == set(NAMESPACES) and all(map(good, r.values()))
+        for r in ranges.values()
+    )
+
+
+def span(names: Iterable[str]) -> list[str] | None:
+    """``[first, last]`` of ``names`` in sorted order (None: there are none)."""
+    names = list(names)
+    return [min(names), max(names)] if names else None
 
 
 def read_removed(f, shown: object) -> dict[str, set[str]]:
@@ -112,15 +136,71 @@ def read_removed(f, shown: object) -> dict[str, set[str]]:
 
 
 class Segment(View):
-    """One open segment: a :class:`View` of its file and the names it removes."""
+    """One open segment: a :class:`View` of its file, the names it removes, its listing.
 
-    def __init__(self, f, shown: object) -> None:
-        super().__init__(f, None, shown)
-        self.removed = read_removed(f, shown)
+    Its format is checked when it is first consulted, not when it is opened: a lookup
+    that a newer segment decides never reads the older ones.
+    """
+
+    def __init__(self, f, shown: object, *, new: bool = False, names=None) -> None:
+        super().__init__(f, {ns: {} for ns in NAMESPACES} if new else None, shown)
+        self.span: dict[str, list[str] | None] | None = names  # the manifest's range
+        empty: dict[str, set[str]] = {ns: set() for ns in NAMESPACES}
+        self._removed: dict[str, set[str]] | None = empty if new else None
+        self._tables: dict[str, Any] = {}
+        self._new = new
+
+    def _check(self) -> None:
+        if self._removed is None:
+            from dmpctl.storage import codec
+
+            codec.check_format(self._f, f"{self._shown}/{os.path.basename(self._f.filename)}")
+            self._removed = read_removed(self._f, self._shown)
+
+    @property
+    def removed(self) -> dict[str, set[str]]:
+        self._check()
+        return self._removed
+
+    @property
+    def _index(self) -> dict[str, dict[str, dict]]:
+        self._check()
+        return super()._index
+
+    def _has(self, name: str, namespace: str) -> bool:
+        self._check()
+        return super()._has(name, namespace)
+
+    def summary(self, name: str, *, namespace: str = "primitives") -> dict[str, Any]:
+        """The entry's listing row, from its own group (not the segment's whole index)."""
+        if self._loaded is not None:
+            return super().summary(name, namespace=namespace)
+        record, index = self.read_entry(name, namespace)
+        return summary_row(name, {**index, "kind": record.kind})
 
     def decides(self, name: str, namespace: str) -> bool:
         """Whether this segment stores or removes ``name`` (so older ones do not matter)."""
+        if self.span is not None:  # its range in the manifest: outside, not read at all
+            first_last = self.span[namespace]
+            if first_last is None or not first_last[0] <= name <= first_last[1]:
+                return False
         return name in self.removed[namespace] or self._has(name, namespace)
+
+    def table(self, namespace: str):
+        """The listing rows of ``namespace`` (:mod:`~dmpctl.storage.columns`): the stored
+        ``/listing`` if it is there and current, else made from the JSON index."""
+        from dmpctl.storage import codec, columns
+
+        if self._new:  # being written: its entries change
+            return columns.to_table(self._index[namespace])
+        if namespace not in self._tables:
+            self._check()
+            with codec.damage_as_library_error(self._shown):
+                stored = columns.read_listing(self._f, namespace)
+            if stored is None:
+                stored = columns.to_table(self._index[namespace])
+            self._tables[namespace] = stored
+        return self._tables[namespace]
 
 
 class FolderView(View):
@@ -129,13 +209,40 @@ class FolderView(View):
     def __init__(self, segments: list[Segment], shown: Path) -> None:
         super().__init__(None, None, shown)
         self._segments = segments
+        self._forget()
+
+    def _forget(self) -> None:
+        """Drop what was derived from the segments (a transaction changed them)."""
         self._merged: dict[str, dict[str, dict]] | None = None
+        self._listing: dict[str, Any] = {}
+
+    def table(self, namespace: str):
+        """The live entries' listing rows of ``namespace``, sorted by name."""
+        from dmpctl.storage.columns import merged
+
+        if namespace not in self._listing:
+            segments = self._segments
+            self._listing[namespace] = merged(
+                [seg.table(namespace) for seg in segments],
+                [seg.removed[namespace] for seg in segments],
+            )
+        return self._listing[namespace]
 
     @property
     def _index(self) -> dict[str, dict[str, dict]]:
         if self._merged is None:
-            self._merged = merged_index(self._segments)
+            from dmpctl.storage.columns import entries
+
+            self._merged = {ns: entries(self.table(ns)) for ns in NAMESPACES}
         return self._merged
+
+    def names(self, kind: str | None = None, *, namespace: str | None = None) -> list[str]:
+        from dmpctl.storage.columns import names
+
+        table = self.table(resolve_namespace(kind, namespace))
+        if kind is not None:
+            table = table[table["kind"] == kind.encode()]
+        return names(table)
 
     def _owner(self, name: str, namespace: str) -> Segment | None:
         check_name(name)
@@ -145,44 +252,37 @@ class FolderView(View):
                 return None if name in seg.removed[namespace] else seg
         return None
 
+    def _missing(self, name: str, namespace: str):
+        return not_found(name, namespace, self._shown, self.names(namespace=namespace))
+
     def exists(self, name: str, *, namespace: str = "primitives") -> bool:
         return self._owner(name, namespace) is not None
 
     def summary(self, name: str, *, namespace: str = "primitives") -> dict[str, Any]:
         seg = self._owner(name, namespace)
         if seg is None:
-            raise not_found(name, namespace, self._shown, self._index[namespace])
+            raise self._missing(name, namespace)
         return seg.summary(name, namespace=namespace)
 
     def read_entry(self, name: str, namespace: str) -> tuple[Record, dict]:
         seg = self._owner(name, namespace)
         if seg is None:
-            raise not_found(name, namespace, self._shown, self._index[namespace])
+            raise self._missing(name, namespace)
         return seg.read_entry(name, namespace)
 
 
-def merged_index(segments: list[Segment]) -> dict[str, dict[str, dict]]:
-    """``{namespace: {name: index}}`` of the live entries, oldest segment first."""
-    out: dict[str, dict[str, dict]] = {ns: {} for ns in NAMESPACES}
-    for seg in segments:
-        for ns in NAMESPACES:
-            entries = out[ns]
-            for name in seg.removed[ns]:
-                entries.pop(name, None)
-            entries.update(seg._index[ns])
-    return out
-
-
-def open_segments(folder: Path, names: list[str], shown: object, stack: ExitStack) -> list:
-    """The segments ``names`` of ``folder``, open read-only and checked, closed with ``stack``."""
+def open_segments(
+    folder: Path, names: list[str], shown: object, stack: ExitStack, ranges: Mapping = {}
+) -> list:
+    """The segments ``names`` of ``folder``, open read-only, closed with ``stack``; each
+    is checked when first consulted, and knows its range (``ranges``) if given."""
     from dmpctl.storage import codec
 
     with ExitStack() as opened:  # closes what was opened if one fails
         segments = []
-        for name in names:
+        for name in names:  # opened now: a snapshot, whatever merges do meanwhile
             f = opened.enter_context(codec.open_file(folder / name, "r", f"{shown}/{name}"))
-            codec.check_format(f, f"{shown}/{name}")
-            segments.append(Segment(f, shown))
+            segments.append(Segment(f, shown, names=ranges.get(name)))
         stack.enter_context(opened.pop_all())
     return segments
 
@@ -193,7 +293,8 @@ def open_current(folder: Path, shown: object, stack: ExitStack) -> tuple[dict | 
         manifest = read_manifest(folder, shown)
         names = [] if manifest is None else manifest["segments"]
         try:
-            return manifest, open_segments(folder, names, shown, stack)
+            ranges = {} if manifest is None else manifest.get(RANGES, {})
+            return manifest, open_segments(folder, names, shown, stack, ranges)
         except LibraryError:
             if attempt + 1 < OPEN_TRIES and not all((folder / n).exists() for n in names):
                 continue  # merged away after the manifest was read: read the new one
@@ -213,16 +314,19 @@ def reading(folder: Path, shown: Path) -> Iterator[FolderView]:
         yield FolderView(segments, shown)
 
 
-def write_manifest(folder: Path, segments: list[str], nxt: int) -> None:
-    """Atomically replace the manifest (temp file, fsync, rename, fsync of the folder)."""
+def write_manifest(folder: Path, segments: list[str], nxt: int, ranges: Mapping = {}) -> None:
+    """Atomically replace the manifest (temp file, fsync, rename, fsync of the folder);
+    ``ranges``: the known ranges of some segments (:data:`RANGES`)."""
     from dmpctl.storage.atomic import new_temp
 
+    manifest = {"format": FORMAT, "format_version": FORMAT_VERSION, "next": nxt}
+    manifest["segments"] = segments
+    known = {seg: ranges[seg] for seg in segments if seg in ranges}
+    if known:
+        manifest[RANGES] = known
     pending = new_temp(folder / MANIFEST, shown=folder)
     try:
-        text = json.dumps(
-            {"format": FORMAT, "format_version": FORMAT_VERSION, "next": nxt, "segments": segments},
-            indent=1,
-        )
+        text = json.dumps(manifest, indent=1)
         with open(pending.path, "w", encoding="utf-8") as fh:
             fh.write(text + "\n")
     except BaseException:
