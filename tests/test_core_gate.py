@@ -30,10 +30,13 @@ def _fixtures():
     return mod
 
 
-def test_version_1_primitives_roll_out_bit_for_bit_as_before():
+@pytest.mark.parametrize("version", [1, 2])
+def test_stored_primitives_roll_out_bit_for_bit_as_before(version):
+    """Exports of the shipped library in mapping versions 1 (ungated) and 2 (linear_fast,
+    before the tail signals), rolled out by today's code: the same bits as by their own."""
     fx = _fixtures()
-    want = json.loads((DATA / "v1_rollouts.json").read_text())
-    got = {k: fx.digest(v) for k, v in fx.rollouts().items()}
+    want = json.loads((DATA / f"v{version}_rollouts.json").read_text())
+    got = {k: fx.digest(v) for k, v in fx.rollouts(version).items()}
     assert sorted(got) == sorted(want)
     for key in want:
         assert got[key] == want[key], key
