@@ -156,13 +156,12 @@ def trajectory_measure(dmps) -> np.ndarray:
     from dmpctl.core.primitive import RolloutRequest
 
     d0 = dmps[0]
-    nk, nd = d0.n_kernels, d0.n_dims
+    nk, nd = d0.basis_weights.shape  # the kernels', then the tail signals'
     gated = d0.pastor_weights is not None
     tau = float(np.median([d.tau for d in dmps]))
     zero = np.zeros(nd)
     base = replace(
-        d0,
-        weights=np.zeros((nk, nd)),
+        d0.with_basis_weights(np.zeros((nk, nd))),
         pastor_weights=zero if gated else None,
         x0=zero,
         goal=np.ones(nd),
@@ -170,7 +169,8 @@ def trajectory_measure(dmps) -> np.ndarray:
     )
     request = RolloutRequest(duration=tau)
     x_rest = base.rollout(request).traj.x[:, 0]
-    units = [replace(base, weights=np.eye(nk)[:, k : k + 1].repeat(nd, axis=1)) for k in range(nk)]
+    eye = np.eye(nk)
+    units = [base.with_basis_weights(eye[:, k : k + 1].repeat(nd, axis=1)) for k in range(nk)]
     if gated:
         units.append(replace(base, pastor_weights=np.ones(nd)))
     phi = np.column_stack([u.rollout(request).traj.x[:, 0] - x_rest for u in units])

@@ -128,19 +128,30 @@ def test_a_grid_off_the_kink_at_T_is_still_exact():
 def test_mapping_versions():
     dmp = dmpctl.learn(DEMOS["smooth-2d"], 20)
     m = dmp.to_mapping()
-    assert m["version"] == 2 and m["gate"] == DEFAULT_GATE and m["pastor_weights"].shape == (2,)
+    assert m["version"] == 3 and m["gate"] == DEFAULT_GATE == "linear_tail"
+    assert m["pastor_weights"].shape == (2,) and m["tail_weights"].shape == (2, 2)
     back = DMP.from_mapping(m)
     assert np.array_equal(dmpctl.rollout(back).x, dmpctl.rollout(dmp).x)
-    for key in ("gate", "pastor_weights"):
+    for key in ("gate", "pastor_weights", "tail_weights"):
         bad = {k: v for k, v in m.items() if k != key}
         with pytest.raises(DataError, match=f"^p: discrete primitive is missing {key}$"):
             DMP.from_mapping(bad, "p")
-    with pytest.raises(DataError, match=r"^p: unknown gate 'phase' \(known: linear, "):
-        DMP.from_mapping({**m, "gate": "phase"}, "p")  # version 2 is always gated
+    with pytest.raises(DataError, match=r"^p: unknown gate 'linear_fast' \(known: linear_tail\)$"):
+        DMP.from_mapping({**m, "gate": "linear_fast"}, "p")  # version 3 has tails
     with pytest.raises(DataError, match=r"^p: pastor_weights must have shape \(2,\), got \(3,\)$"):
         DMP.from_mapping({**m, "pastor_weights": np.zeros(3)}, "p")
-    with pytest.raises(DataError, match="^p: unsupported discrete primitive version 3$"):
-        DMP.from_mapping({**m, "version": 3}, "p")
+    with pytest.raises(DataError, match=r"^p: tail_weights must have shape \(2, 2\), got \(3, 2\)"):
+        DMP.from_mapping({**m, "tail_weights": np.zeros((3, 2))}, "p")
+    with pytest.raises(DataError, match="^p: unsupported discrete primitive version 4$"):
+        DMP.from_mapping({**m, "version": 4}, "p")
+    # Version 2: gated without tails, written back as version 2 without tail_weights.
+    v2 = dmpctl.learn(DEMOS["smooth-2d"], 20, gate="linear_fast").to_mapping()
+    assert v2["version"] == 2 and "tail_weights" not in v2
+    assert DMP.from_mapping(v2).tail_weights is None
+    with pytest.raises(DataError, match=r"^p: unknown gate 'phase' \(known: linear, "):
+        DMP.from_mapping({**v2, "gate": "phase"}, "p")  # version 2 is always gated
+    with pytest.raises(DataError, match=r"^p: unknown gate 'linear_tail' \(known: linear, "):
+        DMP.from_mapping({**v2, "gate": "linear_tail"}, "p")  # and has no tails
     # A version-1 primitive is written back as version 1, without the new keys.
     old = dmpctl.learn(DEMOS["smooth-2d"], 20, gate="phase", alpha=15.0).to_mapping()
     assert old["version"] == 1 and "gate" not in old and "pastor_weights" not in old

@@ -28,16 +28,23 @@ def reference_rk45(dmp: DMP, x0, goal, duration, t):
     """Independent reference: the ODE of the review's equations, solved to 1e-12.
 
     With the gates of dmpctl.core.gating: the Pastor signal p and
-    ``f = q sum w psi / sum psi + w_p p``; solved in pieces at u = 1, where q has a kink.
+    ``f = q (sum w psi / sum psi + sum_j c_j u^k_j) + w_p p``, the powers k_j of the gate's
+    tail signals written out here; solved in pieces at u = 1, where q has a kink.
     """
     sysf = dmp.system
+    powers = {"linear_tail": (8, 16)}.get(dmp.gate, ())
 
     def rhs(time, z):
         d = dmp.n_dims
         x, v = z[:d], z[d:]
-        sig = gate_signals(dmp.gate, dmp.alpha, np.array([time / duration]))
+        u = time / duration
+        sig = gate_signals(dmp.gate, dmp.alpha, np.array([u]))
         psi = dmp.kernels.activations(sig.s)[0]
-        f = sig.q[0] * (psi @ dmp.weights) / psi.sum() + sig.p[0] * dmp.pastor_weights
+        r = (psi @ dmp.weights) / psi.sum()
+        tails = () if dmp.tail_weights is None else dmp.tail_weights
+        for k, c in zip(powers, tails, strict=True):
+            r = r + c * min(u, 1.0) ** k
+        f = sig.q[0] * r + sig.p[0] * dmp.pastor_weights
         inp = sysf.input(sig.p[0], f, x0, goal)
         tau_vdot = dmp.K * (goal - x) - dmp.D * v + (inp - dmp.K * goal)
         return np.concatenate([v / duration, tau_vdot / duration])

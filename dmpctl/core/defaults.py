@@ -21,9 +21,10 @@ DEFAULT_RIDGE = 1e-9
 #: needed alpha = 15 for the forcing and Pastor terms to have died out by tau (its
 #: primitives store their own alpha); with gates that reach 0 at tau the phase only places
 #: the kernels, and a slow one fits better. linear_fast: the Pastor signal decays fastest,
-#: so a new goal is reached soonest.
+#: so a new goal is reached soonest; linear_tail: the same with tail signals, which follow
+#: the deceleration into the goal (mapping version 3).
 DEFAULT_ALPHA = 2.0
-DEFAULT_GATE = "linear_fast"
+DEFAULT_GATE = "linear_tail"
 
 #: Default stiffness (D = 2 sqrt(K) = 40), stiffer than the discrete default 156.25. It does
 #: not change reproduction (the forcing term compensates), but the transformation system

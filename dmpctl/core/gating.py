@@ -5,7 +5,8 @@ Pastor term through a signal p(u) and the forcing term through a gate q(u), ``u 
 
     pastor:   tau dv/dt = K (g - x) - D v - K (g - x0) p(u) + K f
     ijspeert: tau dv/dt = K (g - x) - D v + (g - x0) f
-    f = q(u) sum_i w_i psi_i(s) / sum_i psi_i(s),      s = exp(-alpha u)
+    f = q(u) (sum_i w_i psi_i(s) / sum_i psi_i(s) + sum_j c_j u^k_j) + w_p p(u),
+    s = exp(-alpha u)
 
 The kernels psi_i sit on the phase s; p and q say when the two terms act (a gate's
 name in :data:`GATES`):
@@ -25,6 +26,18 @@ name in :data:`GATES`):
   can be chosen for what a new goal does: the sooner p has decayed, the sooner the
   system is at a new goal (the lag of the critically damped spring behind
   ``g - (g - x0) p``).
+
+Tail signals (mapping version 3, ``linear_tail``): ``q u^k_j`` with their own weights
+c_j. A movement that comes to rest ends with a forcing target ``f ~ sigma (1 - u)``, but
+before that its deceleration into the goal often changes faster than the kernels can
+follow: ``f / q`` rises steeply over the last tenth (for bench/demos.py's reaches from
+-1.4 to 7.6 within u = 0.9..1). The kernels' normalized mean cannot follow that at 10
+kernels, and the rows that make the reproduction end at rest at its goal
+(:mod:`dmpctl.core.discrete.endpoint`) then pull the whole end of the fit (reproduction
+RMSE 5x that of the ungated alpha = 4.6 form at 10 kernels). Powers of u are 0 for most
+of the movement and steep at its end, and they add to the mean rather than compete in
+its normalization: with ``k = 8, 16`` the median RMSE at 10 kernels is 0.2x the
+reference's (two more kernels instead: 2.2x; bench/bench_fidelity.py).
 
 q has a kink at u = 1: the exact rollout (:mod:`dmpctl.core.discrete.rollout`) takes its
 one-sided derivatives where u = 1 is a grid node and splits the step across it where it is
@@ -50,11 +63,13 @@ from dmpctl.errors import UsageError
 @dataclass(frozen=True)
 class Gate:
     """A gate's parameters: ``p = exp(-rate u) smoothstep(u / end)`` (rate None: alpha,
-    the kernels' phase) and whether the forcing gate q is ``1 - u`` (else s, ungated)."""
+    the kernels' phase), whether the forcing gate q is ``1 - u`` (else s, ungated) and the
+    powers k_j of its tail signals ``q u^k_j`` (m,)."""
 
     pastor_rate: float | None
     pastor_end: float
     linear: bool
+    tails: tuple[float, ...] = ()
 
 
 #: The stored gates (``phase`` only in version-1 mappings, which have no ``gate`` key).
@@ -64,6 +79,7 @@ GATES: dict[str, Gate] = {
     "linear_half": Gate(0.0, 0.5, True),
     "linear_phase": Gate(None, 1.0, True),
     "linear_fast": Gate(15.0, 1.0, True),
+    "linear_tail": Gate(15.0, 1.0, True, (8.0, 16.0)),
 }
 
 
@@ -71,9 +87,21 @@ GATES: dict[str, Gate] = {
 class Signals:
     """``s``, the Pastor signal p and the forcing gate q with their u-derivatives.
 
+        Tail signals (mapping version 3, ``linear_tail``): ``q u^k_j`` with their own weights
+    c_j. A movement that comes to rest ends with a forcing target ``f ~ sigma (1 - u)``, but
+    before that its deceleration into the goal often changes faster than the kernels can
+    follow: ``f / q`` rises steeply over the last tenth (for bench/demos.py's reaches from
+    -1.4 to 7.6 within u = 0.9..1). The kernels' normalized mean cannot follow that at 10
+    kernels, and the rows that make the reproduction end at rest at its goal
+    (:mod:`dmpctl.core.discrete.endpoint`) then pull the whole end of the fit (reproduction
+    RMSE 5x that of the ungated alpha = 4.6 form at 10 kernels). Powers of u are 0 for most
+    of the movement and steep at its end, and they add to the mean rather than compete in
+    its normalization: with ``k = 8, 16`` the median RMSE at 10 kernels is 0.2x the
+    reference's (two more kernels instead: 2.2x; bench/bench_fidelity.py).
+
     q has a kink at u = 1: ``dq`` is its derivative from the right (what a step starting
-    there sees), ``dq_left`` from the left (what a step ending there sees). A grid node
-    within 1e-9 of u = 1 is taken to be u = 1.
+        there sees), ``dq_left`` from the left (what a step ending there sees). A grid node
+        within 1e-9 of u = 1 is taken to be u = 1.
     """
 
     s: np.ndarray
@@ -120,7 +148,20 @@ def gates_of_phase(gate: str, alpha: float, s: np.ndarray) -> tuple[np.ndarray, 
     """p and q at phases ``s`` (of a phase that may have been stopped)."""
     if not GATES[gate].linear:
         return s, s
-    with np.errstate(divide="ignore"):
-        u = -np.log(s) / alpha
-    sig = gate_signals(gate, alpha, u)
+    sig = gate_signals(gate, alpha, time_of_phase(alpha, s))
     return sig.p, sig.q
+
+
+def time_of_phase(alpha: float, s: np.ndarray) -> np.ndarray:
+    """``u = -ln(s) / alpha`` (inf at s = 0)."""
+    with np.errstate(divide="ignore"):
+        return -np.log(s) / alpha
+
+
+def tail_signals(gate: str, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``u^k_j`` and their u-derivatives, (n, m) each, for the gate's tail powers (m may
+    be 0); constant from u = 1 on, where q is 0."""
+    k = np.asarray(GATES[gate].tails, dtype=float)
+    w = np.minimum(np.asarray(u, dtype=float), 1.0)[:, None]
+    values = w**k
+    return values, np.where(w < 1.0, k * w ** (k - 1.0), 0.0)

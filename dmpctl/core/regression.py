@@ -38,13 +38,21 @@ def densify(
     criterion approximates the integral of the error, not just its samples.
     """
     u = -np.log(s) / alpha
-    spacing = float(np.diff(u).max())
-    if spacing <= width:
+    if float(np.diff(u).max()) <= width:
         return s, f_target
+    ud, fd = densify_time(u, f_target, width)
+    return np.exp(-alpha * ud), fd
+
+
+def densify_time(
+    u: np.ndarray, f_target: np.ndarray, width: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`densify` in normalized time: ``u (n,)`` to a uniform grid four points per
+    ``width`` (at least n points), ``f_target (n, d)`` interpolated linearly onto it."""
     m = min(int(np.ceil(4.0 / width)) + 1, 200_000)
     ud = np.linspace(0.0, float(u[-1]), max(m, u.shape[0]))
     fd = np.stack([np.interp(ud, u, col) for col in f_target.T], axis=1)
-    return np.exp(-alpha * ud), fd
+    return ud, fd
 
 
 class NormalizedGram:

@@ -21,12 +21,14 @@ from dmpctl.core.cartesian.coordinates import (
     POSITION_NAMES,
     rotation_state,
 )
-from dmpctl.core.discrete.model import DMP, read_gate
+from dmpctl.core.discrete.model import DMP, mapping_version, read_gate, read_tail_weights
 from dmpctl.core.formulation import FORMULATIONS
 from dmpctl.core.mapping import MappingReader
 
-#: As the discrete kind's: version 2 has the gated forcing term (``gate``), version 1 not.
-MAPPING_VERSION = 2
+#: As the discrete kind's (:func:`~dmpctl.core.discrete.model.mapping_version`): version 3
+#: has tail signals (``tail_weights``), version 2 the gated forcing term (``gate``), version
+#: 1 neither.
+MAPPING_VERSION = 3
 #: The keys a stored Cartesian primitive must have (``version``, ``placement`` and
 #: ``regression`` have defaults).
 REQUIRED = (
@@ -115,6 +117,7 @@ class CartesianModel:
             d,
             weights=d.weights[:, :3],
             pastor_weights=None if d.pastor_weights is None else d.pastor_weights[:3],
+            tail_weights=None if d.tail_weights is None else d.tail_weights[:, :3],
             x0=d.x0[:3],
             goal=d.goal[:3],
             v0=d.v0[:3],
@@ -131,7 +134,7 @@ class CartesianModel:
         """
         d = self.dmp
         out = {
-            "version": 1 if d.gate == "phase" else MAPPING_VERSION,
+            "version": mapping_version(d.gate),
             "formulation": d.formulation,
             "weights": np.array(d.weights, dtype=float),
             "centers": np.array(d.kernels.centers, dtype=float),
@@ -155,6 +158,8 @@ class CartesianModel:
         if d.gate != "phase":
             out["gate"] = d.gate
             out["pastor_weights"] = np.array(d.pastor_weights, dtype=float)
+        if d.tail_weights is not None:
+            out["tail_weights"] = np.array(d.tail_weights, dtype=float)
         return out
 
     @classmethod
@@ -195,6 +200,7 @@ class CartesianModel:
             regression=r.text("regression", default="ridge"),
             gate=gate,
             pastor_weights=wp,
+            tail_weights=read_tail_weights(r, gate, 6),
         )
         return cls(dmp, q0, q_goal, omega0, units)
 

@@ -90,4 +90,8 @@ def relative_dmp(dmp, S: np.ndarray):
     wp = dmp.pastor_weights
     if wp is not None:
         wp = np.concatenate([wp[:3], S @ wp[3:]])
-    return replace(dmp, weights=w, pastor_weights=wp)
+    wt = dmp.tail_weights
+    if wt is not None:
+        wt = np.array(wt)
+        wt[:, 3:] = wt[:, 3:] @ S.T
+    return replace(dmp, weights=w, pastor_weights=wp, tail_weights=wt)

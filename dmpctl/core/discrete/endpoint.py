@@ -3,33 +3,41 @@
 A rollout without coupling terms is linear in the weights
 (:mod:`dmpctl.core.discrete.responses`): at the end of the movement, u = 1,
 
-    x(1) = base_x + sum_i w_i gain R_i(1),     v(1) = base_v + sum_i w_i gain dR_i(1)
+    x(1) = base_x + gain sum_i w_i R_i(1),     v(1) = base_v + gain sum_i w_i dR_i(1)
 
-where ``R_i`` is the response to the regressor ``phi_i = q psi_i / sum psi``, ``gain``
-the forcing term's coefficient in the formulation (K for ``pastor``, ``g - x0`` for
-``ijspeert``) and ``base`` the response to the rest of the input (the goal and Pastor
-terms, the start and the initial velocity). Fitting the forcing target alone leaves the
-reproduction's end state a little off, set by how well the kernels follow the target's
-last samples (the demonstration's deceleration into its goal); with a gate that switches
-the forcing term off at u = 1 a velocity left at tau carries the rollout past the goal and
-back (the Pastor signal's own weight w_p has its response ``R_p`` in the last column of
-the rows). For each demonstration that ends at rest (slower than :data:`REST_FRACTION` of
-its peak speed at its last sample, where finite differences leave some of the
-deceleration), two rows per dimension, ``x(1) = g`` and ``v(1) = 0``, weighted by
-:data:`END_WEIGHT` against the samples, are added to the least-squares problem, so that
-the rollout comes to rest at the goal at tau and stays there. A movement cut while still
-moving gets none: a forcing term that is 0 at tau cannot end it moving, and holding its
-end state costs its fit far more than it gains (measured: 1.2e-4 against 3.8e-6 rad).
+where ``R_i`` is the response to the regressor ``phi_i`` (the kernels' ``q psi_i / sum
+psi``, the tail signals' ``q u^k``, the Pastor signal p), ``gain`` the forcing term's
+coefficient in the formulation (K for ``pastor``, ``g - x0`` for ``ijspeert``) and
+``base`` the response to the rest of the input (the goal and Pastor terms, the start and
+the initial velocity). Fitting the forcing target alone leaves the reproduction's end
+state a little off, set by how well the regressors follow the target's last samples (the
+demonstration's deceleration into its goal); with a gate that switches the forcing term
+off at u = 1 a velocity left at tau carries the rollout past the goal and back. For each
+demonstration that ends at rest (slower than :data:`REST_FRACTION` of its peak speed at
+its last sample, where finite differences leave some of the deceleration), two rows per
+dimension, ``x(1) = g`` and ``v(1) = 0``, weighted by :data:`END_WEIGHT` against the
+samples, are added to the least-squares problem, so that the rollout comes to rest at the
+goal at tau and stays there. A movement cut while still moving gets none: a forcing term
+that is 0 at tau cannot end it moving, and holding its end state costs its fit far more
+than it gains (measured: 1.2e-4 against 3.8e-6 rad).
+
+The end state is a fixed linear functional of the input on the grid (:func:`end_weights`):
+the exact rollout (:mod:`dmpctl.core.lti`) steps ``z_{k+1} = Phi z_k + G (F_k, F'_k,
+F_{k+1}, F'_{k+1})``, so ``z(1) = Phi^{n-1} z_0 + sum_j (a_j F_j + b_j F'_j)``. With the
+derivatives F'_j as second-order differences of the values, ``z(1) = Phi^{n-1} z_0 + C F``
+for weights ``C (2, n)`` that depend only on K, D and n: the rows are one small product
+with the regressors the fit evaluates anyway, no responses to integrate. (The differences
+change the end state by ``O(h^4 F''')``: the derivatives' weights of neighbouring steps
+cancel to ``O(h^3)``; bench/bench_fidelity.py measures the end at 1e-9 of the extent.)
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from functools import lru_cache
 
 import numpy as np
 
-from dmpctl.core.basis import Kernels, kernel_width_in_time
-from dmpctl.core.discrete import responses as kr
+from dmpctl.core import lti
 from dmpctl.core.formulation import formulation as get_formulation
 
 #: Weight of an end-state row against one sample row of the forcing target (squared:
@@ -46,43 +54,59 @@ def ends_at_rest(v: np.ndarray) -> bool:
     return bool(speed[-1] <= REST_FRACTION * speed.max())
 
 
-def end_rows(
-    kernels: Kernels,
-    samples: Sequence,
-    *,
-    formulation: str,
-    K: float,
-    D: float,
-    alpha: float,
-    gate: str,
-) -> tuple[np.ndarray, np.ndarray] | None:
-    """``A (2 m, N + 1)`` and targets ``B (2 m, d)`` for the m of ``samples``
-    (:class:`~dmpctl.core.discrete.fit.FitSample`) that end at rest, in units of the
-    forcing target, unweighted: ``A w = B`` is their reproduction ending at ``(g, 0)``;
-    None if none does."""
-    samples = [x for x in samples if x.at_rest]
-    if not samples:
-        return None
-    width = kernel_width_in_time(kernels, alpha)
-    n = int(min(max(2001, np.ceil(4.0 / width) + 1), 200_001))
+@lru_cache(maxsize=64)
+def end_weights(K: float, D: float, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """``C (2, n)`` and ``Phi^{n-1} (2, 2)``: ``(x(1), dx/du(1)) = Phi^{n-1} z_0 + C F`` for
+    an input sampled at ``u_j = j / (n - 1)`` (module docstring); read-only, ``n >= 3``."""
     h = 1.0 / (n - 1)
-    # Only u = 1 is needed: decimated to its two ends, the responses are small enough to
-    # be cached, so fits with the same kernels (learn --each, kernel searches) reuse them.
-    R = kr.get(kernels, K, D, alpha, h, n, n - 1, gate)
-    end_x, end_v = R.stacked[0, -1], R.stacked[1, -1]  # (N + 4,) at u = 1
-    N = kernels.n_kernels
+    G = lti.hermite_step(K, D, h)  # (2, 4): F_k, F'_k, F_{k+1}, F'_{k+1}
+    P = lti.matrix_powers(K, D, h, n - 1)[0]  # Phi^j, j = 0..n-1
+    # Step k is propagated by Phi^(n-2-k) to the end: node j gets G0, G1 through step j
+    # (j <= n-2) and G2, G3 through step j-1 (j >= 1).
+    a = np.zeros((n, 2))
+    b = np.zeros((n, 2))
+    a[:-1] += P[n - 2 :: -1] @ G[:, 0]
+    b[:-1] += P[n - 2 :: -1] @ G[:, 1]
+    a[1:] += P[n - 2 :: -1] @ G[:, 2]
+    b[1:] += P[n - 2 :: -1] @ G[:, 3]
+    # F'_j: central differences inside, second-order one-sided ones at the ends.
+    b /= 2.0 * h
+    C = a.copy()
+    C[2:] += b[1:-1]
+    C[:-2] -= b[1:-1]
+    C[:3] += b[0, None] * np.array([[-3.0], [4.0], [-1.0]])
+    C[-3:] += b[-1, None] * np.array([[1.0], [-4.0], [3.0]])
+    C = np.ascontiguousarray(C.T)
+    end = np.array(P[n - 1])
+    C.setflags(write=False)
+    end.setflags(write=False)
+    return C, end
+
+
+def end_rows(
+    phi: np.ndarray, p: np.ndarray, x, *, formulation: str, K: float, D: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """``A (2, c)`` and targets ``B (2, d)``, unweighted, for the demonstration ``x`` (a
+    :class:`~dmpctl.core.discrete.fit.FitSample` that ends at rest), in units of the
+    forcing target: ``A w = B`` is its reproduction ending at ``(g, 0)``.
+
+    ``phi (n, c)``: the regressors (their columns in the fit's order) and ``p (n,)`` the
+    Pastor signal, on the uniform grid ``u_j = j / (n - 1)``, fine enough for the exact
+    rollout's steps (a quarter of the narrowest kernel's width).
+    """
+    C, end = end_weights(float(K), float(D), phi.shape[0])
+    A = C @ phi
+    one, pastor = C.sum(axis=1), C @ p  # the responses to 1 and p at u = 1
     system = get_formulation(formulation, K)
     (a1, a_s, a_f), (b1, b_s, b_f), (c1, c_s, c_f) = system.goal, system.start, system.free
-    rows, targets = [], []
-    for x in samples:
-        g, x0, v0 = x.goal, x.x0, x.tau * x.v0
-        gain = g * a_f + x0 * b_f + c_f
-        # Where the forcing term drives nothing its targets are 0 (Formulation.forcing_target).
-        ok = np.any(x.f_target != 0.0, axis=0) & (gain != 0.0)
-        safe = np.where(ok, gain, 1.0)
-        for end, goal in ((end_x, g), (end_v, np.zeros_like(g))):
-            base = (g * a1 + x0 * b1 + c1) * end[N] + (g * a_s + x0 * b_s + c_s) * end[N + 1]
-            base = base + x0 * end[N + 2] + v0 * end[N + 3]
-            rows.append(end[: N + 2][np.r_[:N, N + 1]])  # the kernels', then p's
-            targets.append(np.where(ok, (goal - base) / safe, 0.0))
-    return np.array(rows), np.array(targets)
+    g, x0, v0 = x.goal, x.x0, x.tau * x.v0
+    gain = g * a_f + x0 * b_f + c_f
+    # Where the forcing term drives nothing its targets are 0 (Formulation.forcing_target).
+    ok = np.any(x.f_target != 0.0, axis=0) & (gain != 0.0)
+    safe = np.where(ok, gain, 1.0)
+    B = np.empty((2, g.shape[0]))
+    for r, goal in enumerate((g, np.zeros_like(g))):
+        base = (g * a1 + x0 * b1 + c1) * one[r] + (g * a_s + x0 * b_s + c_s) * pastor[r]
+        base = base + x0 * end[r, 0] + v0 * end[r, 1]
+        B[r] = np.where(ok, (goal - base) / safe, 0.0)
+    return A, B

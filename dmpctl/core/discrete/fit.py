@@ -43,11 +43,12 @@ from dmpctl.core.canonical import DEFAULT_ALPHA
 from dmpctl.core.defaults import DEFAULT_GATE, DEFAULT_K, DEFAULT_RIDGE
 from dmpctl.core.demo import Demo
 from dmpctl.core.derivatives import velocity_acceleration
-from dmpctl.core.discrete.endpoint import END_WEIGHT, end_rows, ends_at_rest
+from dmpctl.core.discrete.endpoint import ends_at_rest
+from dmpctl.core.discrete.gated_fit import GatedFit
 from dmpctl.core.discrete.model import DMP
 from dmpctl.core.discrete.quality import pooled_rmse
 from dmpctl.core.formulation import formulation as get_formulation
-from dmpctl.core.gating import check_gate, gate_signals, gates_of_phase
+from dmpctl.core.gating import check_gate, gate_signals
 from dmpctl.core.regression import REGRESSIONS, densify, solve_weights
 from dmpctl.core.validation import check_demos, check_parameter
 from dmpctl.errors import DmpctlWarning, UsageError
@@ -55,8 +56,8 @@ from dmpctl.errors import DmpctlWarning, UsageError
 
 @dataclass(frozen=True)
 class FitSample:
-    """Regression data of one demonstration: phase ``s`` and forcing gate ``z`` (n,) each,
-    ``f_target (n, d)``, scalars; ``at_rest``: whether it ends at rest
+    """Regression data of one demonstration: phase ``s``, forcing gate ``z`` and normalized
+    time ``u`` (n,) each, ``f_target (n, d)``, scalars; ``at_rest``: whether it ends at rest
     (:func:`~dmpctl.core.discrete.endpoint.ends_at_rest`)."""
 
     s: np.ndarray
@@ -70,6 +71,7 @@ class FitSample:
     at_rest: bool = True
     #: ``c (d,)``: the target's share of the Pastor signal, ``f_target = rest + c p``.
     pastor: np.ndarray | None = None
+    u: np.ndarray | None = None
 
 
 def fit_samples(
@@ -96,7 +98,7 @@ def fit_samples(
     gain = g * system.goal[2] + x0 * system.start[2] + system.free[2]
     with np.errstate(divide="ignore", invalid="ignore"):
         share = np.where(f.any(axis=0), -(g * a_s + x0 * b_s + c_s) / gain, 0.0)
-    return FitSample(s, q, f, x0, g, xd[0].copy(), T, dt, ends_at_rest(xd), share)
+    return FitSample(s, q, f, x0, g, xd[0].copy(), T, dt, ends_at_rest(xd), share, u)
 
 
 #: The ijspeert formulation warns where a goal change moves the rollout more than this
@@ -250,10 +252,17 @@ class _Fit:
         """The DMP with these kernels and the weights that fit the samples."""
         alpha, samples = self.alpha, self.samples
         width = kernel_width_in_time(kernels, alpha)
-        dense = [self.densified(x, width) for x in samples]
-        s = dense[0][0] if len(dense) == 1 else np.concatenate([x[0] for x in dense])
-        f = dense[0][1] if len(dense) == 1 else np.concatenate([x[1] for x in dense])
-        weights, pastor = self.weights(kernels, s, f)
+        if self.gate == "phase":
+            dense = [densify(x.s, x.f_target, alpha, width) for x in samples]
+            s = dense[0][0] if len(dense) == 1 else np.concatenate([x[0] for x in dense])
+            f = dense[0][1] if len(dense) == 1 else np.concatenate([x[1] for x in dense])
+            weights = solve_weights(kernels, s, f, self.regression, self.ridge)
+            pastor = tails = None
+        else:
+            gated = GatedFit(self.gate, alpha, self.formulation, self.K, self.D)
+            weights, pastor, tails = gated.weights(
+                kernels, samples, width, self.regression, self.ridge
+            )
         return DMP(
             weights=weights,
             kernels=kernels,
@@ -271,48 +280,8 @@ class _Fit:
             regression=self.regression,
             gate=self.gate,
             pastor_weights=pastor,
+            tail_weights=tails,
         )
-
-    def densified(self, x: FitSample, width: float) -> tuple[np.ndarray, np.ndarray]:
-        """:func:`~dmpctl.core.regression.densify` of one sample's targets; for a gated fit
-        the Pastor signal's share (known in closed form, and fast) is taken out before the
-        interpolation and put back exactly at the new points."""
-        if self.gate == "phase":
-            return densify(x.s, x.f_target, self.alpha, width)
-        p = gates_of_phase(self.gate, self.alpha, x.s)[0]
-        s, f = densify(x.s, x.f_target - p[:, None] * x.pastor, self.alpha, width)
-        f = f + gates_of_phase(self.gate, self.alpha, s)[0][:, None] * x.pastor
-        return s, f
-
-    def weights(self, kernels: Kernels, s: np.ndarray, f: np.ndarray):
-        """The kernels' weights (N, d) and the Pastor signal's (d,) (None when ungated).
-
-        A gated ridge fit takes the Pastor signal p as one more regressor, so that the
-        kernels need not follow its shape (:mod:`dmpctl.core.gating`), and the end-state
-        rows of :mod:`dmpctl.core.discrete.endpoint`.
-        """
-        if self.gate == "phase":
-            return solve_weights(kernels, s, f, self.regression, self.ridge), None
-        p, q = gates_of_phase(self.gate, self.alpha, s)
-        if self.regression != "ridge":
-            w = solve_weights(kernels, s, f, self.regression, self.ridge, q)
-            return w, np.zeros(f.shape[1])
-        w = solve_weights(kernels, s, f, "ridge", self.ridge, q, self.end_rows(kernels), p[:, None])
-        return w[:-1], w[-1]
-
-    def end_rows(self, kernels: Kernels) -> tuple[np.ndarray, np.ndarray] | None:
-        """The end-state rows (:mod:`dmpctl.core.discrete.endpoint`), weighted (None:
-        no demonstration ends at rest)."""
-        rows = end_rows(
-            kernels,
-            self.samples,
-            formulation=self.formulation,
-            K=self.K,
-            D=self.D,
-            alpha=self.alpha,
-            gate=self.gate,
-        )
-        return None if rows is None else (END_WEIGHT * rows[0], END_WEIGHT * rows[1])
 
 
 def _mean(values: list):

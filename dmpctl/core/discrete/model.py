@@ -9,7 +9,7 @@ exact ones of :mod:`dmpctl.core.discrete.rollout`, or with coupling terms the RK
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, ClassVar
 
 import numpy as np
@@ -20,7 +20,7 @@ from dmpctl.core.basis import Kernels
 from dmpctl.core.demo import Demo
 from dmpctl.core.discrete.options import ROLLOUT_OPTIONS
 from dmpctl.core.formulation import FORMULATIONS, Formulation, formulation
-from dmpctl.core.gating import GATES, gates_of_phase
+from dmpctl.core.gating import GATES, gate_signals, tail_signals, time_of_phase
 from dmpctl.core.mapping import MappingReader
 from dmpctl.core.primitive import (
     BatchRequest,
@@ -38,13 +38,14 @@ from dmpctl.core.trajectory import Trajectory
 from dmpctl.core.validation import check_batch, check_positive, check_vector, finite_rollout
 from dmpctl.errors import UsageError
 
-#: Version 2 has the gated forcing term (``gate``); version 1, the ungated form (the gate
-#: ``phase``), is still read and written for primitives learned before it.
-MAPPING_VERSION = 2
-VERSIONS = (1, 2)
+#: Version 3 has tail signals (``tail_weights``, a gate with tails: ``linear_tail``);
+#: version 2 the gated forcing term without them (``gate``); version 1, the ungated form
+#: (the gate ``phase``). Each is still read and written for primitives learned in it.
+MAPPING_VERSION = 3
+VERSIONS = (1, 2, 3)
 
 #: The keys every stored discrete primitive has (``version``, ``placement`` and
-#: ``regression`` may be absent in early records; ``gate`` is in version 2 only).
+#: ``regression`` may be absent in early records; ``gate`` is in versions 2 and 3 only).
 REQUIRED = "formulation weights centers widths K D alpha x0 goal v0 tau dt names units".split()
 
 
@@ -79,6 +80,9 @@ class DMP(WeightedKernels):
     pastor_weights : array, shape (n_dims,), or None
         The weight of the Pastor signal p in the forcing term of a gated primitive,
         ``f = q sum w_i psi_i / sum psi_i + w_p p`` (None: 0, the ungated form).
+    tail_weights : array, shape (n_tails, n_dims), or None
+        The weights c_j of the gate's tail signals ``q u^k_j`` (:mod:`dmpctl.core.gating`;
+        None: a gate without tails).
     """
 
     kind: ClassVar[str] = "discrete"
@@ -100,6 +104,22 @@ class DMP(WeightedKernels):
     regression: str = "ridge"
     gate: str = "phase"
     pastor_weights: np.ndarray | None = None
+    tail_weights: np.ndarray | None = None
+
+    @property
+    def basis_weights(self) -> np.ndarray:
+        """The weights of ``r``'s columns, ``(n_kernels + n_tails, n_dims)``: the kernels',
+        then the tails' (the kernels' own array when there are no tails)."""
+        if self.tail_weights is None:
+            return self.weights
+        return np.concatenate([self.weights, self.tail_weights])
+
+    def with_basis_weights(self, w: np.ndarray) -> DMP:
+        """This DMP with :attr:`basis_weights` ``w (n_kernels + n_tails, n_dims)``."""
+        n = self.n_kernels
+        return replace(
+            self, weights=w[:n], tail_weights=None if self.tail_weights is None else w[n:]
+        )
 
     @property
     def point_names(self) -> tuple[str, ...]:
@@ -125,8 +145,13 @@ class DMP(WeightedKernels):
         """
         if self.gate == "phase":
             return s, self.kernels.forcing(s, self.weights)
-        p, q = gates_of_phase(self.gate, self.alpha, s)
-        f = q[:, None] * (self.kernels.means(s) @ self.weights)
+        u = time_of_phase(self.alpha, s)
+        sig = gate_signals(self.gate, self.alpha, u)
+        p, q = sig.p, sig.q
+        r = self.kernels.means(s) @ self.weights
+        if self.tail_weights is not None:
+            r += tail_signals(self.gate, u)[0] @ self.tail_weights
+        f = q[:, None] * r
         f += p[:, None] * self.pastor_weights
         return p, f
 
@@ -217,7 +242,7 @@ class DMP(WeightedKernels):
     def to_mapping(self) -> dict:
         """Plain arrays, numbers and strings: what the HDF5 library stores."""
         out = {
-            "version": 1 if self.gate == "phase" else MAPPING_VERSION,
+            "version": mapping_version(self.gate),
             "formulation": self.formulation,
             "weights": np.array(self.weights, dtype=float),
             "centers": np.array(self.kernels.centers, dtype=float),
@@ -238,6 +263,8 @@ class DMP(WeightedKernels):
         if self.gate != "phase":
             out["gate"] = self.gate
             out["pastor_weights"] = np.array(self.pastor_weights, dtype=float)
+        if self.tail_weights is not None:
+            out["tail_weights"] = np.array(self.tail_weights, dtype=float)
         return out
 
     @classmethod
@@ -249,6 +276,7 @@ class DMP(WeightedKernels):
         w = r.array("weights", (None, None))
         n_k, n_d = w.shape
         wp = None if gate == "phase" else r.array("pastor_weights", (n_d,))
+        wt = read_tail_weights(r, gate, n_d)
         return cls(
             weights=w,
             kernels=Kernels(
@@ -270,12 +298,30 @@ class DMP(WeightedKernels):
             regression=r.text("regression", REGRESSIONS, default="ridge"),
             gate=gate,
             pastor_weights=wp,
+            tail_weights=wt,
         )
 
 
+def mapping_version(gate: str) -> int:
+    """The mapping version a primitive with this gate is stored in: 1 ungated, 2 gated, 3
+    gated with tail signals."""
+    if gate == "phase":
+        return 1
+    return MAPPING_VERSION if GATES[gate].tails else 2
+
+
+def read_tail_weights(r: MappingReader, gate: str, n_dims: int) -> np.ndarray | None:
+    """``tail_weights (n_tails, n_dims)`` of a stored gate with tails (None: without)."""
+    n_t = len(GATES[gate].tails)
+    return r.array("tail_weights", (n_t, n_dims)) if n_t else None
+
+
 def read_gate(r: MappingReader) -> str:
-    """The gate of a stored mapping: ``phase`` in version 1, its ``gate`` key in version 2."""
-    if r.version(VERSIONS) == 1:
+    """The gate of a stored mapping: ``phase`` in version 1, its ``gate`` key in versions
+    2 (a gate without tails) and 3 (with tails, and then ``tail_weights``)."""
+    version = r.version(VERSIONS)
+    if version == 1:
         return "phase"
-    r.require(["gate", "pastor_weights"])  # read with the weights' shape
-    return r.text("gate", [g for g in GATES if g != "phase"])
+    r.require(["gate", "pastor_weights"] + (["tail_weights"] if version == 3 else []))
+    known = [g for g in GATES if g != "phase" and mapping_version(g) == version]
+    return r.text("gate", known)

@@ -53,7 +53,7 @@ import numpy as np
 
 from dmpctl.core.basis import Kernels, widths_from_overlap
 from dmpctl.core.formulation import formulation as get_formulation
-from dmpctl.core.gating import gates_of_phase
+from dmpctl.core.gating import gates_of_phase, tail_signals
 from dmpctl.core.lti import expm_small, system_matrix
 from dmpctl.core.regression import NormalizedGram
 
@@ -335,6 +335,9 @@ def build_problem(
             # The Pastor signal's share, as the reference fitted it: the kernels fit the rest.
             p = gates_of_phase(reference.gate, alpha, x.s[idx])[0]
             f_parts[-1] = f_parts[-1] - p[:, None] * reference.pastor_weights
+        if reference.tail_weights is not None:  # and the tail signals' q u^k
+            tails = tail_signals(reference.gate, u[idx])[0]
+            f_parts[-1] = f_parts[-1] - x.z[idx, None] * (tails @ reference.tail_weights)
         g_parts.append(np.broadcast_to(np.sqrt(q) * gain, (idx.shape[0], x.goal.shape[0])))
         segments.append(slice(start, start + idx.shape[0]))
         rows.append(idx)

@@ -23,7 +23,7 @@ import numpy as np
 
 from dmpctl.core import lti
 from dmpctl.core.basis import Kernels
-from dmpctl.core.gating import gate_signals
+from dmpctl.core.gating import GATES, gate_signals, tail_signals
 
 #: Cache budget in bytes (entries larger than a quarter of it are not kept).
 CACHE_BYTES = 64 * 2**20
@@ -44,7 +44,8 @@ class KernelResponses:
     kernels: np.ndarray
     hom_x: np.ndarray
     hom_v: np.ndarray
-    #: All of them as columns (3, n, n_kernels + 4): kernels, one, phase, hom_x, hom_v.
+    #: All of them as columns (3, n, n_kernels + 4): kernels (and a gate's tail signals,
+    #: :mod:`dmpctl.core.gating`), one, phase, hom_x, hom_v.
     stacked: np.ndarray
 
     @property
@@ -94,12 +95,13 @@ def rollout_states(basis: KernelResponses, dmp, tau: float, x0, goal, v0) -> np.
     and ``tau v0``.
     """
     sysf = dmp.system
-    N = dmp.n_kernels
+    w = dmp.basis_weights
+    N = w.shape[0]
     C = np.empty((N + 4, dmp.n_dims))
     a1, a_s, a_f = sysf.goal
     b1, b_s, b_f = sysf.start
     c1, c_s, c_f = sysf.free
-    np.multiply(dmp.weights, goal * a_f + x0 * b_f + c_f, out=C[:N])
+    np.multiply(w, goal * a_f + x0 * b_f + c_f, out=C[:N])
     C[N] = goal * a1 + x0 * b1 + c1
     C[N + 1] = goal * a_s + x0 * b_s + c_s
     if dmp.pastor_weights is not None:  # the forcing term's own share of p
@@ -128,7 +130,13 @@ def _regressors_at(kernels: Kernels, alpha: float, u: np.ndarray, gate: str):
     """:func:`_regressors` of a gated form at normalized times ``u``."""
     sig = gate_signals(gate, alpha, u)
     m, dm = kernels.means_and_derivative(sig.s)  # phi = q m
-    dm *= (-alpha * sig.s * sig.q)[:, None]
+    if GATES[gate].tails:  # r's tail signals u^k, after the kernels' columns
+        tails, dtails = tail_signals(gate, u)
+        dm *= (-alpha * sig.s)[:, None]
+        m, dm = np.concatenate([m, tails], 1), np.concatenate([dm, dtails], 1)
+        dm *= sig.q[:, None]
+    else:
+        dm *= (-alpha * sig.s * sig.q)[:, None]
     left = dm + sig.dq_left[:, None] * m  # from the left at q's kink (dmpctl.core.gating)
     dm += sig.dq[:, None] * m
     m *= sig.q[:, None]
@@ -172,7 +180,7 @@ def propagate_columns(K: float, D: float, h: float, signals, kink=None):
 def compute(kernels: Kernels, K: float, D: float, alpha: float, h: float, n: int, sub: int, gate):
     """Compute (and cache) the responses on a fine grid of n nodes, decimated by ``sub``."""
     global _used
-    N = kernels.n_kernels
+    N = kernels.n_kernels + len(GATES[gate].tails)
     kink = None if gate == "phase" else _regressors_at(kernels, alpha, np.ones(1), gate)
     x, v, F = propagate_columns(K, D, h, _regressors(kernels, alpha, h, n, gate), kink)
     acc = -K * x - D * v + F

@@ -24,7 +24,7 @@ import numpy as np
 import dmpctl.core.discrete.responses as kr
 from dmpctl.core import lti
 from dmpctl.core.basis import kernel_width_in_time
-from dmpctl.core.gating import gate_signals
+from dmpctl.core.gating import gate_signals, tail_signals
 from dmpctl.core.timegrid import check_grid, time_grid
 from dmpctl.core.trajectory import BatchTrajectory, Trajectory
 from dmpctl.core.validation import check_batch, check_positive, check_vector
@@ -115,7 +115,14 @@ def _forcing_at(dmp, u: np.ndarray):
     alpha = dmp.alpha
     sig = gate_signals(dmp.gate, alpha, u)
     r, dr = dmp.kernels.weighted_mean_and_derivative(sig.s, dmp.weights)
-    dr *= (-alpha * sig.s * sig.q)[:, None]
+    if dmp.tail_weights is None:
+        dr *= (-alpha * sig.s * sig.q)[:, None]
+    else:  # r's tail signals u^k (dmpctl.core.gating)
+        tails, dtails = tail_signals(dmp.gate, u)
+        r += tails @ dmp.tail_weights
+        dr *= (-alpha * sig.s)[:, None]
+        dr += dtails @ dmp.tail_weights
+        dr *= sig.q[:, None]
     f = sig.q[:, None] * r
     left = dr + sig.dq_left[:, None] * r
     r *= sig.dq[:, None]
@@ -185,7 +192,7 @@ def responses(dmp, duration: float, t: np.ndarray) -> Responses:
     sub, h, n = _substeps(dmp, t, tau)
     if kr.fits(dmp.n_kernels, n, sub):
         basis = kr.get(dmp.kernels, K, D, dmp.alpha, h, n, sub, dmp.gate)
-        rf = np.matmul(basis.kernels, dmp.weights)  # (3, n, d)
+        rf = np.matmul(basis.kernels, dmp.basis_weights)  # (3, n, d)
         if dmp.pastor_weights is not None:
             rf += basis.phase[:, :, None] * dmp.pastor_weights
         R = (basis.one[:, :, None], basis.phase[:, :, None], rf)

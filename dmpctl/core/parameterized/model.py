@@ -2,7 +2,8 @@
 
 Ude, Gams, Asfour and Morimoto (2010), "Task-specific generalization of discrete
 and periodic dynamic movement primitives": every demonstration ``i`` has its own
-discrete DMP (weights ``w_i``, for a gated DMP the Pastor signal's weights ``w_p,i``,
+discrete DMP (weights ``w_i``, with its tail signals' if its gate has them, for a gated
+DMP the Pastor signal's weights ``w_p,i``,
 duration ``tau_i``, start ``x0_i``, goal ``g_i``, start velocity ``v0_i``) and the query
 ``q_i`` it was demonstrated for (its goal, or named task parameters). A new query ``q*``
 gets parameters of its own::
@@ -56,8 +57,9 @@ from dmpctl.errors import DataError, DmpctlWarning, UsageError
 #: version 1 stored them once, from the first demonstration, and is refused (relearn).
 MAPPING_VERSION = 2
 #: The discrete mapping's keys that differ per demonstration (stored with a leading demo axis);
-#: ``pastor_weights`` only in gated (version-2) ones. All other keys must be equal in all demos.
-PER_DEMO = ("weights", "pastor_weights", "x0", "goal", "v0", "tau", "dt")
+#: ``pastor_weights`` only in gated (version-2) ones, ``tail_weights`` in those with tail
+#: signals (version 3). All other keys must be equal in all demos.
+PER_DEMO = ("weights", "pastor_weights", "tail_weights", "x0", "goal", "v0", "tau", "dt")
 #: Where the query comes from: the goal's dimensions, or task parameters named per demo.
 SOURCES = ("goal", "parameters")
 #: A query past the demonstrated range by more than this fraction of it is outside it.
@@ -68,7 +70,8 @@ RANGE_TOLERANCE = 1e-9
 class Prediction:
     """The regression at n queries: the DMPs' parameters and how far the queries are from data.
 
-    weights (n, n_kernels, n_dims); pastor_weights (n, n_dims), or None for ungated DMPs;
+    weights (n, n_kernels + n_tails, n_dims) (the DMPs' ``basis_weights``); pastor_weights
+    (n, n_dims), or None for ungated DMPs;
     tau, std, nearest (n,); x0, goal, v0 (n, n_dims);
     outside (n,) bool: some query dimension lies outside the demonstrated range.
     (``std`` is NaN for a regression without variance: locally weighted.)
@@ -152,7 +155,7 @@ class ParameterizedDMP:
         goal, v0 (the Pastor weights' part is empty for ungated DMPs)."""
         d = self.demos[0]
         n_p = d.n_dims if self.gated else 0
-        return (d.n_kernels * d.n_dims, n_p, 1, d.n_dims, d.n_dims, d.n_dims)
+        return (d.basis_weights.size, n_p, 1, d.n_dims, d.n_dims, d.n_dims)
 
     @property
     def query_dims(self) -> np.ndarray:
@@ -169,7 +172,7 @@ class ParameterizedDMP:
         q = np.atleast_2d(np.asarray(queries, dtype=float))
         y, std = self._posterior.predict(q)
         d = self.demos[0]
-        nk, nd = d.n_kernels, d.n_dims
+        nk, nd = d.basis_weights.shape
         parts = np.split(y, np.cumsum(self.blocks)[:-1], axis=1)
         goal = parts[4]
         if self.source == "goal":  # the goal is the query: reached as asked
@@ -194,8 +197,7 @@ class ParameterizedDMP:
         """The discrete DMP of prediction ``i``: the demonstrations' shared fields, the
         predicted parameters and the median sample interval."""
         return replace(
-            self.demos[0],
-            weights=p.weights[i],
+            self.demos[0].with_basis_weights(p.weights[i]),
             pastor_weights=None if p.pastor_weights is None else p.pastor_weights[i],
             dt=self.dt,
             x0=p.x0[i],
@@ -458,7 +460,7 @@ def outputs_of(demos: tuple[DMP, ...]) -> np.ndarray:
         [
             np.concatenate(
                 [
-                    np.ravel(d.weights),
+                    np.ravel(d.basis_weights),
                     [] if d.pastor_weights is None else d.pastor_weights,
                     [np.log(d.tau)],
                     d.x0,

@@ -1,0 +1,150 @@
+"""The weights of a gated discrete DMP (:mod:`dmpctl.core.gating`), in one solve.
+
+The forcing term ``f = q (sum_i w_i psi_i / sum psi + sum_j c_j u^k_j) + w_p p`` is linear
+in its weights, with the columns ``phi = [q m_1..q m_N, q u^k_1..q u^k_m, p]`` (``m_i =
+psi_i / sum psi``). For every demonstration (its samples, or its targets interpolated
+onto a finer grid where the kernels are narrower than its sample spacing,
+:func:`~dmpctl.core.regression.densify_time`) the ridge fit minimizes
+
+    J = |phi w - f_target|^2 + END_WEIGHT^2 |A w - B|^2 + ridge |S w|^2
+
+over every dimension at once (one Cholesky-free solve of the normal equations, the
+dimensions as its right-hand sides), with the end rows ``A w = B`` of the
+demonstrations that end at rest (:mod:`dmpctl.core.discrete.endpoint`) and ``S`` the
+norms of the *ungated* columns (``m_i``, ``u^k``, p), so that a column the gate makes small
+is penalized as if it were not and its weight stays bounded. The columns are evaluated
+once, on the demonstration's own grid; the end rows are a small product with them.
+
+Locally weighted regression (``lwr``) fits each kernel's weight on its own (Schaal 2006);
+the tail signals' and the Pastor signal's weights are then fitted by the same ridge
+problem on what the kernels leave, end rows included, so that an ``lwr`` primitive ends
+at rest at its goal too (with a gate of at least two such columns: ``linear_tail``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from dmpctl.core.basis import Kernels
+from dmpctl.core.discrete.endpoint import END_WEIGHT, end_rows
+from dmpctl.core.gating import GATES, gate_signals, tail_signals
+from dmpctl.core.regression import NormalizedGram, densify_time
+
+#: The end rows take the input's derivatives as differences of its values
+#: (:func:`~dmpctl.core.discrete.endpoint.end_weights`), whose error at the last node
+#: grows like h^4 times the input's third derivative: a grid of fewer nodes (pour.2 has
+#: 61) is replaced by one of this many for them.
+END_NODES = 401
+
+
+@dataclass(frozen=True)
+class Columns:
+    """One demonstration's regression data: ``phi`` and ``ungated (n, c)`` (module
+    docstring; c = N + m + 1), the targets ``f (n, d)``, the phase s and the gate q (n,);
+    its end rows ``(A (2, c), B (2, d))``, unweighted, or None (it does not end at rest)."""
+
+    phi: np.ndarray
+    ungated: np.ndarray
+    f: np.ndarray
+    s: np.ndarray
+    q: np.ndarray
+    rows: tuple[np.ndarray, np.ndarray] | None
+
+
+@dataclass(frozen=True)
+class GatedFit:
+    """What the columns depend on besides the kernels and the demonstration."""
+
+    gate: str
+    alpha: float
+    formulation: str
+    K: float
+    D: float
+
+    def signals(self, kernels: Kernels, u: np.ndarray):
+        """``phi``, ``ungated`` (n, c), s and q (n,) at normalized times ``u``."""
+        sig = gate_signals(self.gate, self.alpha, u)
+        N, m = kernels.n_kernels, len(GATES[self.gate].tails)
+        ungated = np.empty((u.shape[0], N + m + 1))
+        ungated[:, :N] = kernels.means(sig.s)
+        if m:
+            ungated[:, N : N + m] = tail_signals(self.gate, u)[0]
+        ungated[:, -1] = sig.p
+        phi = ungated.copy()
+        phi[:, :-1] *= sig.q[:, None]
+        return phi, ungated, sig.s, sig.q
+
+    def columns(self, kernels: Kernels, x, width: float) -> Columns:
+        """The :class:`Columns` of the demonstration ``x`` (a FitSample); ``width``: the
+        narrowest kernel's standard deviation in u."""
+        u, f = x.u, x.f_target
+        if np.diff(u).max() > width:
+            # Interpolate what is not the Pastor signal's share (known in closed form).
+            p = gate_signals(self.gate, self.alpha, u).p
+            u, f = densify_time(u, f - p[:, None] * x.pastor, width)
+            f = f + gate_signals(self.gate, self.alpha, u).p[:, None] * x.pastor
+        phi, ungated, s, q = self.signals(kernels, u)
+        rows = None
+        if x.at_rest:
+            n = u.shape[0]
+            h = 1.0 / (n - 1)
+            uniform = np.abs(np.diff(u) - h).max() <= 1e-9 * h
+            if uniform and n >= END_NODES and h <= 0.25 * width:
+                grid_phi = phi
+            else:  # a grid as fine as the exact rollout's steps (dmpctl.core.discrete.rollout)
+                n = int(min(max(END_NODES, np.ceil(4.0 / width) + 1), 200_001))
+                grid_phi = self.signals(kernels, np.linspace(0.0, 1.0, n))[0]
+            rows = end_rows(
+                grid_phi, grid_phi[:, -1], x, formulation=self.formulation, K=self.K, D=self.D
+            )
+        return Columns(phi, ungated, f, s, q, rows)
+
+    def weights(
+        self, kernels: Kernels, samples: Sequence, width: float, regression: str, ridge: float
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """The kernels' weights (N, d), the Pastor signal's (d,) and the tails' (m, d) (None:
+        a gate without tails)."""
+        cols = [self.columns(kernels, x, width) for x in samples]
+        one = len(cols) == 1
+        phi = cols[0].phi if one else np.concatenate([c.phi for c in cols])
+        ungated = cols[0].ungated if one else np.concatenate([c.ungated for c in cols])
+        f = cols[0].f if one else np.concatenate([c.f for c in cols])
+        ends = [c.rows for c in cols if c.rows is not None]
+        A = np.concatenate([a for a, _ in ends]) * END_WEIGHT if ends else None
+        B = np.concatenate([b for _, b in ends]) * END_WEIGHT if ends else None
+        N, m = kernels.n_kernels, len(GATES[self.gate].tails)
+        if regression == "ridge":
+            w = _ridge(phi, ungated, f, A, B, ridge)
+        else:
+            s = cols[0].s if one else np.concatenate([c.s for c in cols])
+            q = cols[0].q if one else np.concatenate([c.q for c in cols])
+            w_k = _lwr(kernels.activations(s), q, f)
+            rest = _ridge(
+                phi[:, N:],
+                ungated[:, N:],
+                f - phi[:, :N] @ w_k,
+                None if A is None else A[:, N:],
+                None if A is None else B - A[:, :N] @ w_k,
+                ridge,
+            )
+            w = np.concatenate([w_k, rest])
+        return w[:N], w[-1], (w[N : N + m] if m else None)
+
+
+def _ridge(phi, ungated, f, A, B, ridge: float) -> np.ndarray:
+    """``argmin |phi w - f|^2 + |A w - B|^2 + ridge |S w|^2`` (module docstring), (c, d)."""
+    if A is None:
+        return NormalizedGram(phi, ridge, ungated).solve(phi.T @ f)
+    gram = NormalizedGram(np.concatenate([phi, A]), ridge, ungated)
+    return gram.solve(phi.T @ f + A.T @ B)
+
+
+def _lwr(psi: np.ndarray, q: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """Locally weighted regression of each kernel on the gate (Schaal 2006, gated):
+    ``w_i = sum_k psi_i(s_k) q_k f_k / sum_k psi_i(s_k) q_k^2``, psi (n, N)."""
+    num = psi.T @ (q[:, None] * f)
+    den = psi.T @ (q * q)
+    return num / np.maximum(den, np.finfo(float).tiny)[:, None]
