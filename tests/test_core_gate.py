@@ -10,10 +10,13 @@ from cli_helpers import SAMPLES
 from core_demos import smooth_demo
 
 import dmpctl
+from dmpctl.core import lti
 from dmpctl.core.batch import envelope, peak
 from dmpctl.core.defaults import DEFAULT_GATE
+from dmpctl.core.discrete.endpoint import end_weights
 from dmpctl.core.discrete.fit import fit_samples
 from dmpctl.core.discrete.model import DMP
+from dmpctl.core.discrete.quality import reproduction_error
 from dmpctl.core.discrete.summary import batch_peaks
 from dmpctl.core.primitive import BatchRequest
 from dmpctl.errors import DataError
@@ -64,10 +67,11 @@ def _extent(y: np.ndarray) -> float:
 
 @pytest.mark.parametrize("name", sorted(DEMOS))
 @pytest.mark.parametrize("n_kernels", [10, 50])
-def test_settles_at_the_goal_by_T_and_stays_there(name, n_kernels):
+@pytest.mark.parametrize("regression", ["ridge", "lwr"])
+def test_settles_at_the_goal_by_T_and_stays_there(name, n_kernels, regression):
     demo = DEMOS[name]
     ext = _extent(demo.y)
-    dmp = dmpctl.learn(demo, n_kernels)
+    dmp = dmpctl.learn(demo, n_kernels, regression=regression)
     assert dmp.gate == DEFAULT_GATE
     T = dmp.tau
     moved = dmp.goal + 0.2 * np.ptp(demo.y, axis=0)
@@ -83,6 +87,41 @@ def test_settles_at_the_goal_by_T_and_stays_there(name, n_kernels):
     s_after = np.exp(-dmp.alpha * np.array([1.0, 1.5, 3.0]))
     p, f = dmp.drive(s_after)
     assert np.array_equal(p, np.zeros(3)) and np.array_equal(f, np.zeros((3, dmp.n_dims)))
+
+
+@pytest.mark.parametrize("name", sorted(DEMOS))
+def test_tail_signals_reproduce_better_than_the_ungated_form(name):
+    """The tails follow the deceleration into the goal (dmpctl.core.gating): with the end
+    rows, the default form reproduces each demo no worse than the ungated alpha = 4.6 form
+    (which ends off its goal), at 10 kernels at least 15% better than without tails."""
+    demo = DEMOS[name]
+    for n in (10, 20, 50):
+        tail = reproduction_error(dmpctl.learn(demo, n), demo).rmse
+        ungated = reproduction_error(dmpctl.learn(demo, n, gate="phase", alpha=4.6), demo).rmse
+        assert tail <= ungated, n
+        if n == 10:
+            fast = reproduction_error(dmpctl.learn(demo, n, gate="linear_fast"), demo).rmse
+            assert tail <= 0.85 * fast
+
+
+@pytest.mark.parametrize("n", [401, 1000])
+def test_end_rows_are_the_exact_rollouts_end_state(n):
+    """The end-state functional (dmpctl.core.discrete.endpoint.end_weights) against the exact
+    stepping of dmpctl.core.lti with the input's true derivatives, for inputs like the
+    regressors: a kernel-like bump, a tail signal (1 - u) u^16 with its kink at u = 1, and a
+    constant; from a nonzero start."""
+    K, D = 156.25, 25.0
+    u = np.linspace(0.0, 1.0, n)
+    F = np.stack([np.exp(-((u - 0.7) ** 2) / 0.002), (1 - u) * u**16, np.ones(n)], axis=1)
+    dF = np.stack([-(u - 0.7) / 0.001 * F[:, 0], 16 * u**15 - 17 * u**16, np.zeros(n)], axis=1)
+    z0 = (np.array([0.3, -1.0, 2.0]), np.array([1.5, 0.0, -0.5]))
+    b = lti.step_inputs(lti.hermite_step(K, D, 1.0 / (n - 1)), F, dF)
+    x, v = lti.propagate(K, D, 1.0 / (n - 1), z0[0], z0[1], b)
+    C, end = end_weights(K, D, n)
+    got = C @ F + end @ np.stack(z0)
+    # The derivatives as differences: O(h^4) at the ends, 1e-9 of the states at 401 nodes.
+    np.testing.assert_allclose(got[0], x[-1], rtol=0, atol=1e-8 * np.abs(x).max())
+    np.testing.assert_allclose(got[1], v[-1], rtol=0, atol=1e-8 * np.abs(v).max())
 
 
 @pytest.mark.parametrize("name", sorted(DEMOS))

@@ -65,9 +65,19 @@ class NormalizedGram:
     stays bounded (``|w_i| <= ||f|| / (2 sqrt(ridge) ||ungated_i||)``).
     """
 
-    def __init__(self, phi: np.ndarray, ridge: float, ungated: np.ndarray | None = None) -> None:
+    def __init__(
+        self,
+        phi: np.ndarray,
+        ridge: float,
+        ungated: np.ndarray | None = None,
+        *,
+        scale: np.ndarray | None = None,
+    ) -> None:
+        """``scale``: the norms ``||ungated_i||`` themselves, instead of ``ungated``."""
         gram = phi.T @ phi
-        if ungated is None:
+        if scale is not None:
+            scale = np.array(scale, dtype=float)
+        elif ungated is None:
             scale = np.sqrt(np.diag(gram))
         else:
             scale = np.sqrt(np.einsum("ij,ij->j", ungated, ungated))

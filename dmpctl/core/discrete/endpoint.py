@@ -50,8 +50,8 @@ REST_FRACTION = 0.05
 
 def ends_at_rest(v: np.ndarray) -> bool:
     """Whether a demonstration of velocities ``v (n, d)`` ends at rest."""
-    speed = np.linalg.norm(v, axis=1)
-    return bool(speed[-1] <= REST_FRACTION * speed.max())
+    speed2 = np.einsum("ij,ij->i", v, v)  # squared speeds
+    return bool(speed2[-1] <= REST_FRACTION**2 * speed2.max())
 
 
 @lru_cache(maxsize=64)
@@ -60,24 +60,25 @@ def end_weights(K: float, D: float, n: int) -> tuple[np.ndarray, np.ndarray]:
     an input sampled at ``u_j = j / (n - 1)`` (module docstring); read-only, ``n >= 3``."""
     h = 1.0 / (n - 1)
     G = lti.hermite_step(K, D, h)  # (2, 4): F_k, F'_k, F_{k+1}, F'_{k+1}
-    P = lti.matrix_powers(K, D, h, n - 1)[0]  # Phi^j, j = 0..n-1
     # Step k is propagated by Phi^(n-2-k) to the end: node j gets G0, G1 through step j
     # (j <= n-2) and G2, G3 through step j-1 (j >= 1).
+    P = lti.expm_2x2(K, D, h * np.arange(n - 2, -1, -1.0))  # Phi^(n-2-k), k = 0..n-2
+    PG = P @ G  # (n - 1, 2, 4)
     a = np.zeros((n, 2))
     b = np.zeros((n, 2))
-    a[:-1] += P[n - 2 :: -1] @ G[:, 0]
-    b[:-1] += P[n - 2 :: -1] @ G[:, 1]
-    a[1:] += P[n - 2 :: -1] @ G[:, 2]
-    b[1:] += P[n - 2 :: -1] @ G[:, 3]
+    a[:-1] += PG[:, :, 0]
+    b[:-1] += PG[:, :, 1]
+    a[1:] += PG[:, :, 2]
+    b[1:] += PG[:, :, 3]
     # F'_j: central differences inside, second-order one-sided ones at the ends.
     b /= 2.0 * h
-    C = a.copy()
+    C = a
     C[2:] += b[1:-1]
     C[:-2] -= b[1:-1]
     C[:3] += b[0, None] * np.array([[-3.0], [4.0], [-1.0]])
     C[-3:] += b[-1, None] * np.array([[1.0], [-4.0], [3.0]])
     C = np.ascontiguousarray(C.T)
-    end = np.array(P[n - 1])
+    end = lti.expm_2x2(K, D, np.ones(1))[0]  # Phi^(n-1) = exp(A)
     C.setflags(write=False)
     end.setflags(write=False)
     return C, end

@@ -48,7 +48,7 @@ from dmpctl.core.discrete.gated_fit import GatedFit
 from dmpctl.core.discrete.model import DMP
 from dmpctl.core.discrete.quality import pooled_rmse
 from dmpctl.core.formulation import formulation as get_formulation
-from dmpctl.core.gating import check_gate, gate_signals
+from dmpctl.core.gating import Signals, check_gate, gate_signals
 from dmpctl.core.regression import REGRESSIONS, densify, solve_weights
 from dmpctl.core.validation import check_demos, check_parameter
 from dmpctl.errors import DmpctlWarning, UsageError
@@ -72,6 +72,8 @@ class FitSample:
     #: ``c (d,)``: the target's share of the Pastor signal, ``f_target = rest + c p``.
     pastor: np.ndarray | None = None
     u: np.ndarray | None = None
+    #: The gate's signals at ``u`` (:func:`~dmpctl.core.gating.gate_signals`; None ungated).
+    signals: Signals | None = None
 
 
 def fit_samples(
@@ -82,6 +84,7 @@ def fit_samples(
     T = float(t[-1])
     xd, xdd = velocity_acceleration(t, demo.y)
     u = t / T
+    sig = None
     if gate == "phase":
         s = p = q = np.exp(-alpha * u)
     else:
@@ -98,7 +101,7 @@ def fit_samples(
     gain = g * system.goal[2] + x0 * system.start[2] + system.free[2]
     with np.errstate(divide="ignore", invalid="ignore"):
         share = np.where(f.any(axis=0), -(g * a_s + x0 * b_s + c_s) / gain, 0.0)
-    return FitSample(s, q, f, x0, g, xd[0].copy(), T, dt, ends_at_rest(xd), share, u)
+    return FitSample(s, q, f, x0, g, xd[0].copy(), T, dt, ends_at_rest(xd), share, u, sig)
 
 
 #: The ijspeert formulation warns where a goal change moves the rollout more than this

@@ -30,7 +30,7 @@ import numpy as np
 
 from dmpctl.core.basis import Kernels
 from dmpctl.core.discrete.endpoint import END_WEIGHT, end_rows
-from dmpctl.core.gating import GATES, gate_signals, tail_signals
+from dmpctl.core.gating import GATES, Signals, gate_signals, tail_signals
 from dmpctl.core.regression import NormalizedGram, densify_time
 
 #: The end rows take the input's derivatives as differences of its values
@@ -42,12 +42,13 @@ END_NODES = 401
 
 @dataclass(frozen=True)
 class Columns:
-    """One demonstration's regression data: ``phi`` and ``ungated (n, c)`` (module
-    docstring; c = N + m + 1), the targets ``f (n, d)``, the phase s and the gate q (n,);
-    its end rows ``(A (2, c), B (2, d))``, unweighted, or None (it does not end at rest)."""
+    """One demonstration's regression data: ``phi (n, c)`` (module docstring; c = N + m + 1)
+    and the squared norms of the ungated columns (c,), the targets ``f (n, d)``, the phase s
+    and the gate q (n,); its end rows ``(A (2, c), B (2, d))``, unweighted, or None (it does
+    not end at rest)."""
 
     phi: np.ndarray
-    ungated: np.ndarray
+    norms: np.ndarray
     f: np.ndarray
     s: np.ndarray
     q: np.ndarray
@@ -64,29 +65,35 @@ class GatedFit:
     K: float
     D: float
 
-    def signals(self, kernels: Kernels, u: np.ndarray):
-        """``phi``, ``ungated`` (n, c), s and q (n,) at normalized times ``u``."""
-        sig = gate_signals(self.gate, self.alpha, u)
+    def signals(self, kernels: Kernels, u: np.ndarray, sig: Signals | None = None):
+        """``phi (n, c)``, the squared norms of its ungated columns (c,), s and q (n,) at
+        normalized times ``u`` (``sig``: the gate's signals there, if known)."""
+        if sig is None:
+            sig = gate_signals(self.gate, self.alpha, u)
         N, m = kernels.n_kernels, len(GATES[self.gate].tails)
-        ungated = np.empty((u.shape[0], N + m + 1))
-        ungated[:, :N] = kernels.means(sig.s)
+        phi = np.empty((u.shape[0], N + m + 1))
+        means = kernels.means(sig.s)
+        norms = np.empty(N + m + 1)
+        norms[:N] = np.einsum("ij,ij->j", means, means)
+        np.multiply(means, sig.q[:, None], out=phi[:, :N])
         if m:
-            ungated[:, N : N + m] = tail_signals(self.gate, u)[0]
-        ungated[:, -1] = sig.p
-        phi = ungated.copy()
-        phi[:, :-1] *= sig.q[:, None]
-        return phi, ungated, sig.s, sig.q
+            tails = tail_signals(self.gate, u)[0]
+            norms[N : N + m] = np.einsum("ij,ij->j", tails, tails)
+            np.multiply(tails, sig.q[:, None], out=phi[:, N : N + m])
+        phi[:, -1] = sig.p
+        norms[-1] = sig.p @ sig.p
+        return phi, norms, sig.s, sig.q
 
     def columns(self, kernels: Kernels, x, width: float) -> Columns:
         """The :class:`Columns` of the demonstration ``x`` (a FitSample); ``width``: the
         narrowest kernel's standard deviation in u."""
-        u, f = x.u, x.f_target
+        u, f, sig = x.u, x.f_target, x.signals
         if np.diff(u).max() > width:
             # Interpolate what is not the Pastor signal's share (known in closed form).
-            p = gate_signals(self.gate, self.alpha, u).p
-            u, f = densify_time(u, f - p[:, None] * x.pastor, width)
-            f = f + gate_signals(self.gate, self.alpha, u).p[:, None] * x.pastor
-        phi, ungated, s, q = self.signals(kernels, u)
+            u, f = densify_time(u, f - sig.p[:, None] * x.pastor, width)
+            sig = gate_signals(self.gate, self.alpha, u)
+            f = f + sig.p[:, None] * x.pastor
+        phi, norms, s, q = self.signals(kernels, u, sig)
         rows = None
         if x.at_rest:
             n = u.shape[0]
@@ -100,7 +107,7 @@ class GatedFit:
             rows = end_rows(
                 grid_phi, grid_phi[:, -1], x, formulation=self.formulation, K=self.K, D=self.D
             )
-        return Columns(phi, ungated, f, s, q, rows)
+        return Columns(phi, norms, f, s, q, rows)
 
     def weights(
         self, kernels: Kernels, samples: Sequence, width: float, regression: str, ridge: float
@@ -110,21 +117,21 @@ class GatedFit:
         cols = [self.columns(kernels, x, width) for x in samples]
         one = len(cols) == 1
         phi = cols[0].phi if one else np.concatenate([c.phi for c in cols])
-        ungated = cols[0].ungated if one else np.concatenate([c.ungated for c in cols])
+        norms = np.sqrt(np.sum([c.norms for c in cols], axis=0))
         f = cols[0].f if one else np.concatenate([c.f for c in cols])
         ends = [c.rows for c in cols if c.rows is not None]
         A = np.concatenate([a for a, _ in ends]) * END_WEIGHT if ends else None
         B = np.concatenate([b for _, b in ends]) * END_WEIGHT if ends else None
         N, m = kernels.n_kernels, len(GATES[self.gate].tails)
         if regression == "ridge":
-            w = _ridge(phi, ungated, f, A, B, ridge)
+            w = _ridge(phi, norms, f, A, B, ridge)
         else:
             s = cols[0].s if one else np.concatenate([c.s for c in cols])
             q = cols[0].q if one else np.concatenate([c.q for c in cols])
             w_k = _lwr(kernels.activations(s), q, f)
             rest = _ridge(
                 phi[:, N:],
-                ungated[:, N:],
+                norms[N:],
                 f - phi[:, :N] @ w_k,
                 None if A is None else A[:, N:],
                 None if A is None else B - A[:, :N] @ w_k,
@@ -134,11 +141,12 @@ class GatedFit:
         return w[:N], w[-1], (w[N : N + m] if m else None)
 
 
-def _ridge(phi, ungated, f, A, B, ridge: float) -> np.ndarray:
-    """``argmin |phi w - f|^2 + |A w - B|^2 + ridge |S w|^2`` (module docstring), (c, d)."""
+def _ridge(phi, norms, f, A, B, ridge: float) -> np.ndarray:
+    """``argmin |phi w - f|^2 + |A w - B|^2 + ridge |S w|^2`` (module docstring), (c, d);
+    ``norms`` (c,): S's diagonal, the ungated columns' norms."""
     if A is None:
-        return NormalizedGram(phi, ridge, ungated).solve(phi.T @ f)
-    gram = NormalizedGram(np.concatenate([phi, A]), ridge, ungated)
+        return NormalizedGram(phi, ridge, scale=norms).solve(phi.T @ f)
+    gram = NormalizedGram(np.concatenate([phi, A]), ridge, scale=norms)
     return gram.solve(phi.T @ f + A.T @ B)
 
 
