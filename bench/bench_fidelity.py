@@ -42,11 +42,15 @@ from dmpctl.core.discrete.fit import fit_samples, learn  # noqa: E402
 from dmpctl.core.discrete.quality import reproduction_residual  # noqa: E402
 from dmpctl.core.discrete.rollout import rollout  # noqa: E402
 
-#: The candidate forms: (label, gate, alpha). The first is the form of mapping version 1
-#: with its default alpha, the second the same with alpha = 4.6 (the issue's reference).
+#: The candidate forms: (label, gate, alpha[, kernels more than N]). The first is the form of
+#: mapping version 1 with its default alpha, the second the same with alpha = 4.6 (the
+#: issue's reference); a 4th entry adds kernels: N + 1 (the tail signal's weight as a kernel
+#: instead), N + 2 (as many weights per dimension as the tail form's N kernels, its tail and
+#: the Pastor signal).
 CANDIDATES = [
     ("v1 alpha=15", "phase", 15.0),
     ("v1 alpha=4.6", "phase", 4.6),
+    ("v1 alpha=4.6, N+2 kernels", "phase", 4.6, 2),
     ("linear alpha=2", "linear", 2.0),
     ("linear_half alpha=2", "linear_half", 2.0),
     ("linear_phase alpha=2", "linear_phase", 2.0),
@@ -54,6 +58,10 @@ CANDIDATES = [
     ("linear_fast alpha=2", "linear_fast", 2.0),
     ("linear_fast alpha=3", "linear_fast", 3.0),
     ("linear_fast alpha=4.6", "linear_fast", 4.6),
+    ("linear_fast alpha=2, N+1 kernels", "linear_fast", 2.0, 1),
+    ("linear_tail alpha=1", "linear_tail", 1.0),
+    ("linear_tail alpha=2", "linear_tail", 2.0),
+    ("linear_tail alpha=3", "linear_tail", 3.0),
 ]
 KERNELS = (10, 20, 50)
 
@@ -110,18 +118,19 @@ def demo_peak_acc(demo: Demo) -> tuple[float, float]:
 def form_table(demos) -> tuple[list[str], dict]:
     """Rows of the form comparison and the raw numbers per (label, n)."""
     raw = {}
-    for label, gate, alpha in CANDIDATES:
+    for label, gate, alpha, *more in CANDIDATES:
         for n in KERNELS:
-            raw[label, n] = {name: measure(d, gate, alpha, n) for name, d in demos}
+            k = n + (more[0] if more else 0)
+            raw[label, n] = {name: measure(d, gate, alpha, k) for name, d in demos}
     lines = [
-        f"{'form':30s} {'N':>3s} {'rmse med':>9s} {'rmse max':>9s} {'at T max':>9s} "
+        f"{'form':33s} {'N':>3s} {'rmse med':>9s} {'rmse max':>9s} {'at T max':>9s} "
         f"{'after max':>9s} {'moved max':>9s} {'|w|/|f|':>9s} {'pour.2 acc':>16s}"
     ]
     for (label, n), per in raw.items():
         col = {k: np.array([m[k] for m in per.values()]) for k in next(iter(per.values()))}
         pour = per["pour.2"]
         lines.append(
-            f"{label:30s} {n:3d} {np.median(col['rmse']):9.2e} {col['rmse'].max():9.2e} "
+            f"{label:33s} {n:3d} {np.median(col['rmse']):9.2e} {col['rmse'].max():9.2e} "
             f"{col['at_T'].max():9.2e} {col['after'].max():9.2e} {col['moved'].max():9.2e} "
             f"{col['wf'].max():9.2e} {pour['peak_acc']:7.3f} / {pour['peak_acc_joint']:6.3f}"
         )
@@ -230,7 +239,7 @@ def target_rows(raw: dict, demo_acc: tuple[float, float]) -> list[str]:
     """Issue 17's targets for the default form (DEFAULT_GATE, DEFAULT_ALPHA)."""
     from dmpctl.core.defaults import DEFAULT_ALPHA, DEFAULT_GATE
 
-    label = next(lb for lb, g, a in CANDIDATES if g == DEFAULT_GATE and a == DEFAULT_ALPHA)
+    label = next(c[0] for c in CANDIDATES if c[1:] == (DEFAULT_GATE, DEFAULT_ALPHA))
 
     def col(form: str, n: int, key: str) -> np.ndarray:
         return np.array([m[key] for m in raw[form, n].values()])
@@ -247,6 +256,20 @@ def target_rows(raw: dict, demo_acc: tuple[float, float]) -> list[str]:
             f"median {np.median(new) / np.median(ref):.2f}, "
             f"max {new.max() / ref.max():.2f}, demos no worse {int((new <= ref).sum())}/{new.size}"
             " (target <= 1)"
+        )
+    for n in KERNELS:
+        new, ref = col(label, n, "rmse"), col("v1 alpha=4.6, N+2 kernels", n, "rmse")
+        out.append(
+            f"rmse at {n} kernels / alpha 4.6 ungated at {n + 2} kernels (as many weights): "
+            f"median {np.median(new) / np.median(ref):.2f}, max {new.max() / ref.max():.2f}"
+        )
+    for n in KERNELS:
+        new, ref = col(label, n, "rmse"), col("linear_fast alpha=2", n, "rmse")
+        more = col("linear_fast alpha=2, N+1 kernels", n, "rmse")
+        out.append(
+            f"rmse at {n} kernels / linear_fast at {n} kernels: median "
+            f"{np.median(new) / np.median(ref):.2f}; linear_fast at {n + 1} / at {n}: median "
+            f"{np.median(more) / np.median(ref):.2f}"
         )
     new, old = col(label, 10, "rmse"), col("v1 alpha=15", 10, "rmse")
     out.append(

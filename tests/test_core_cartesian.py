@@ -441,7 +441,7 @@ def test_mapping_round_trip_gives_bit_identical_rollouts(cdmp, tmp_path):
         and m["gate"] == "linear_tail"
         and m["names"] == POSE_NAMES
         and m["weights"].shape == (50, 6)
-        and m["tail_weights"].shape == (2, 6)
+        and m["tail_weights"].shape == (1, 6)
     )
     for key, value in m.items():
         assert type(value) in (np.ndarray, float, str, tuple, int), key

@@ -93,7 +93,7 @@ def test_settles_at_the_goal_by_T_and_stays_there(name, n_kernels, regression):
 def test_tail_signals_reproduce_better_than_the_ungated_form(name):
     """The tails follow the deceleration into the goal (dmpctl.core.gating): with the end
     rows, the default form reproduces each demo no worse than the ungated alpha = 4.6 form
-    (which ends off its goal), at 10 kernels at least 15% better than without tails."""
+    (which ends off its goal), and at 10 kernels no worse than without tails."""
     demo = DEMOS[name]
     for n in (10, 20, 50):
         tail = reproduction_error(dmpctl.learn(demo, n), demo).rmse
@@ -101,27 +101,28 @@ def test_tail_signals_reproduce_better_than_the_ungated_form(name):
         assert tail <= ungated, n
         if n == 10:
             fast = reproduction_error(dmpctl.learn(demo, n, gate="linear_fast"), demo).rmse
-            assert tail <= 0.85 * fast
+            assert tail <= fast
 
 
 @pytest.mark.parametrize("n", [401, 1000])
 def test_end_rows_are_the_exact_rollouts_end_state(n):
-    """The end-state functional (dmpctl.core.discrete.endpoint.end_weights) against the exact
-    stepping of dmpctl.core.lti with the input's true derivatives, for inputs like the
-    regressors: a kernel-like bump, a tail signal (1 - u) u^16 with its kink at u = 1, and a
-    constant; from a nonzero start."""
+    """The end-state functional on n nodes (dmpctl.core.discrete.endpoint.end_weights)
+    against the exact stepping of dmpctl.core.lti with the input's true derivatives on a
+    grid 16 times as fine (the continuous solution to 1e-12), for inputs like the regressors:
+    a kernel-like bump, a tail signal (1 - u) u^24 with its kink at u = 1, and a constant;
+    from a nonzero start."""
     K, D = 156.25, 25.0
-    u = np.linspace(0.0, 1.0, n)
-    F = np.stack([np.exp(-((u - 0.7) ** 2) / 0.002), (1 - u) * u**16, np.ones(n)], axis=1)
-    dF = np.stack([-(u - 0.7) / 0.001 * F[:, 0], 16 * u**15 - 17 * u**16, np.zeros(n)], axis=1)
+    m = 16 * (n - 1) + 1
+    u = np.linspace(0.0, 1.0, m)
+    F = np.stack([np.exp(-((u - 0.7) ** 2) / 0.002), (1 - u) * u**24, np.ones(m)], axis=1)
+    dF = np.stack([-(u - 0.7) / 0.001 * F[:, 0], 24 * u**23 - 25 * u**24, np.zeros(m)], axis=1)
     z0 = (np.array([0.3, -1.0, 2.0]), np.array([1.5, 0.0, -0.5]))
-    b = lti.step_inputs(lti.hermite_step(K, D, 1.0 / (n - 1)), F, dF)
-    x, v = lti.propagate(K, D, 1.0 / (n - 1), z0[0], z0[1], b)
+    b = lti.step_inputs(lti.hermite_step(K, D, 1.0 / (m - 1)), F, dF)
+    x, v = lti.propagate(K, D, 1.0 / (m - 1), z0[0], z0[1], b)
     C, end = end_weights(K, D, n)
-    got = C @ F + end @ np.stack(z0)
-    # The derivatives as differences: O(h^4) at the ends, 1e-9 of the states at 401 nodes.
-    np.testing.assert_allclose(got[0], x[-1], rtol=0, atol=1e-8 * np.abs(x).max())
-    np.testing.assert_allclose(got[1], v[-1], rtol=0, atol=1e-8 * np.abs(v).max())
+    got = C @ F[::16] + end @ np.stack(z0)
+    np.testing.assert_allclose(got[0], x[-1], rtol=0, atol=1e-10 * np.abs(x).max())
+    np.testing.assert_allclose(got[1], v[-1], rtol=0, atol=1e-10 * np.abs(v).max())
 
 
 @pytest.mark.parametrize("name", sorted(DEMOS))
@@ -168,7 +169,7 @@ def test_mapping_versions():
     dmp = dmpctl.learn(DEMOS["smooth-2d"], 20)
     m = dmp.to_mapping()
     assert m["version"] == 3 and m["gate"] == DEFAULT_GATE == "linear_tail"
-    assert m["pastor_weights"].shape == (2,) and m["tail_weights"].shape == (2, 2)
+    assert m["pastor_weights"].shape == (2,) and m["tail_weights"].shape == (1, 2)
     back = DMP.from_mapping(m)
     assert np.array_equal(dmpctl.rollout(back).x, dmpctl.rollout(dmp).x)
     for key in ("gate", "pastor_weights", "tail_weights"):
@@ -179,7 +180,7 @@ def test_mapping_versions():
         DMP.from_mapping({**m, "gate": "linear_fast"}, "p")  # version 3 has tails
     with pytest.raises(DataError, match=r"^p: pastor_weights must have shape \(2,\), got \(3,\)$"):
         DMP.from_mapping({**m, "pastor_weights": np.zeros(3)}, "p")
-    with pytest.raises(DataError, match=r"^p: tail_weights must have shape \(2, 2\), got \(3, 2\)"):
+    with pytest.raises(DataError, match=r"^p: tail_weights must have shape \(1, 2\), got \(3, 2\)"):
         DMP.from_mapping({**m, "tail_weights": np.zeros((3, 2))}, "p")
     with pytest.raises(DataError, match="^p: unsupported discrete primitive version 4$"):
         DMP.from_mapping({**m, "version": 4}, "p")

@@ -32,7 +32,7 @@ def reference_rk45(dmp: DMP, x0, goal, duration, t):
     tail signals written out here; solved in pieces at u = 1, where q has a kink.
     """
     sysf = dmp.system
-    powers = {"linear_tail": (8, 16)}.get(dmp.gate, ())
+    powers = {"linear_tail": (24,)}.get(dmp.gate, ())
 
     def rhs(time, z):
         d = dmp.n_dims

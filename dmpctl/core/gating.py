@@ -27,17 +27,17 @@ name in :data:`GATES`):
   system is at a new goal (the lag of the critically damped spring behind
   ``g - (g - x0) p``).
 
-Tail signals (mapping version 3, ``linear_tail``): ``q u^k_j`` with their own weights
-c_j. A movement that comes to rest ends with a forcing target ``f ~ sigma (1 - u)``, but
+Tail signals (mapping version 3; ``linear_tail`` has one, k = 24): ``q u^k_j`` with their
+own weights c_j. A movement that comes to rest ends with a forcing target ``f ~ sigma (1 - u)``, but
 before that its deceleration into the goal often changes faster than the kernels can
-follow: ``f / q`` rises steeply over the last tenth (for bench/demos.py's reaches from
--1.4 to 7.6 within u = 0.9..1). The kernels' normalized mean cannot follow that at 10
-kernels, and the rows that make the reproduction end at rest at its goal
-(:mod:`dmpctl.core.discrete.endpoint`) then pull the whole end of the fit (reproduction
-RMSE 5x that of the ungated alpha = 4.6 form at 10 kernels). Powers of u are 0 for most
-of the movement and steep at its end, and they add to the mean rather than compete in
-its normalization: with ``k = 8, 16`` the median RMSE at 10 kernels is 0.2x the
-reference's (two more kernels instead: 2.2x; bench/bench_fidelity.py).
+follow, so that ``f / q`` rises steeply over the last tenth of the movement. The kernels'
+normalized mean cannot follow that with few kernels, and the rows that make the
+reproduction end at rest at its goal (:mod:`dmpctl.core.discrete.endpoint`) then pull the
+whole end of the fit. Powers of u are 0 for most of the movement and steep at its end,
+and they add to the mean rather than compete in its normalization; more kernels instead
+help far less (bench/bench_fidelity.py compares them, and the ungated alpha = 4.6 form with
+as many weights: bench/results.md, "Fidelity"). One tail: two (u^8 and u^16) fitted about
+as well, but cancelled each other and the last kernel in part, with far larger weights.
 
 q has a kink at u = 1: the exact rollout (:mod:`dmpctl.core.discrete.rollout`) takes its
 one-sided derivatives where u = 1 is a grid node and splits the step across it where it is
@@ -79,7 +79,7 @@ GATES: dict[str, Gate] = {
     "linear_half": Gate(0.0, 0.5, True),
     "linear_phase": Gate(None, 1.0, True),
     "linear_fast": Gate(15.0, 1.0, True),
-    "linear_tail": Gate(15.0, 1.0, True, (8.0, 16.0)),
+    "linear_tail": Gate(15.0, 1.0, True, (24.0,)),
 }
 
 
@@ -87,21 +87,9 @@ GATES: dict[str, Gate] = {
 class Signals:
     """``s``, the Pastor signal p and the forcing gate q with their u-derivatives.
 
-        Tail signals (mapping version 3, ``linear_tail``): ``q u^k_j`` with their own weights
-    c_j. A movement that comes to rest ends with a forcing target ``f ~ sigma (1 - u)``, but
-    before that its deceleration into the goal often changes faster than the kernels can
-    follow: ``f / q`` rises steeply over the last tenth (for bench/demos.py's reaches from
-    -1.4 to 7.6 within u = 0.9..1). The kernels' normalized mean cannot follow that at 10
-    kernels, and the rows that make the reproduction end at rest at its goal
-    (:mod:`dmpctl.core.discrete.endpoint`) then pull the whole end of the fit (reproduction
-    RMSE 5x that of the ungated alpha = 4.6 form at 10 kernels). Powers of u are 0 for most
-    of the movement and steep at its end, and they add to the mean rather than compete in
-    its normalization: with ``k = 8, 16`` the median RMSE at 10 kernels is 0.2x the
-    reference's (two more kernels instead: 2.2x; bench/bench_fidelity.py).
-
     q has a kink at u = 1: ``dq`` is its derivative from the right (what a step starting
-        there sees), ``dq_left`` from the left (what a step ending there sees). A grid node
-        within 1e-9 of u = 1 is taken to be u = 1.
+    there sees), ``dq_left`` from the left (what a step ending there sees). A grid node
+    within 1e-9 of u = 1 is taken to be u = 1.
     """
 
     s: np.ndarray

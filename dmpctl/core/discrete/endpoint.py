@@ -24,11 +24,12 @@ than it gains (measured: 1.2e-4 against 3.8e-6 rad).
 The end state is a fixed linear functional of the input on the grid (:func:`end_weights`):
 the exact rollout (:mod:`dmpctl.core.lti`) steps ``z_{k+1} = Phi z_k + G (F_k, F'_k,
 F_{k+1}, F'_{k+1})``, so ``z(1) = Phi^{n-1} z_0 + sum_j (a_j F_j + b_j F'_j)``. With the
-derivatives F'_j as second-order differences of the values, ``z(1) = Phi^{n-1} z_0 + C F``
+derivatives F'_j as fourth-order differences of the values, ``z(1) = Phi^{n-1} z_0 + C F``
 for weights ``C (2, n)`` that depend only on K, D and n: the rows are one small product
-with the regressors the fit evaluates anyway, no responses to integrate. (The differences
-change the end state by ``O(h^4 F''')``: the derivatives' weights of neighbouring steps
-cancel to ``O(h^3)``; bench/bench_fidelity.py measures the end at 1e-9 of the extent.)
+with the regressors the fit evaluates anyway, no responses to integrate. (The weights
+``b_j`` are ``O(h^2)``, the differences' errors ``O(h^4)`` times the input's fifth
+derivative; a tail signal u^24 has a large one, hence fourth order, not second:
+tests/test_core_gate.py checks the end state against exact stepping.)
 """
 
 from __future__ import annotations
@@ -54,10 +55,16 @@ def ends_at_rest(v: np.ndarray) -> bool:
     return bool(speed2[-1] <= REST_FRACTION**2 * speed2.max())
 
 
+#: Fourth-order one-sided differences: ``12 h F'_0`` and ``12 h F'_1`` from ``F_0..F_4``
+#: (mirrored, with the opposite sign, at the other end).
+_END_STENCIL = np.array([-25.0, 48.0, -36.0, 16.0, -3.0])
+_NEXT_STENCIL = np.array([-3.0, -10.0, 18.0, -6.0, 1.0])
+
+
 @lru_cache(maxsize=64)
 def end_weights(K: float, D: float, n: int) -> tuple[np.ndarray, np.ndarray]:
     """``C (2, n)`` and ``Phi^{n-1} (2, 2)``: ``(x(1), dx/du(1)) = Phi^{n-1} z_0 + C F`` for
-    an input sampled at ``u_j = j / (n - 1)`` (module docstring); read-only, ``n >= 3``."""
+    an input sampled at ``u_j = j / (n - 1)`` (module docstring); read-only, ``n >= 5``."""
     h = 1.0 / (n - 1)
     G = lti.hermite_step(K, D, h)  # (2, 4): F_k, F'_k, F_{k+1}, F'_{k+1}
     # Step k is propagated by Phi^(n-2-k) to the end: node j gets G0, G1 through step j
@@ -70,13 +77,14 @@ def end_weights(K: float, D: float, n: int) -> tuple[np.ndarray, np.ndarray]:
     b[:-1] += PG[:, :, 1]
     a[1:] += PG[:, :, 2]
     b[1:] += PG[:, :, 3]
-    # F'_j: central differences inside, second-order one-sided ones at the ends.
-    b /= 2.0 * h
+    # F'_j: fourth-order differences, central inside and skewed at the two nodes of each end.
+    b /= 12.0 * h
     C = a
-    C[2:] += b[1:-1]
-    C[:-2] -= b[1:-1]
-    C[:3] += b[0, None] * np.array([[-3.0], [4.0], [-1.0]])
-    C[-3:] += b[-1, None] * np.array([[1.0], [-4.0], [3.0]])
+    for shift, weight in ((-2, 1.0), (-1, -8.0), (1, 8.0), (2, -1.0)):
+        C[2 + shift : n - 2 + shift] += weight * b[2:-2]
+    for j, stencil in ((0, _END_STENCIL), (1, _NEXT_STENCIL)):
+        C[:5] += b[j, None] * stencil[:, None]
+        C[-5:] -= b[-1 - j, None] * stencil[::-1, None]
     C = np.ascontiguousarray(C.T)
     end = lti.expm_2x2(K, D, np.ones(1))[0]  # Phi^(n-1) = exp(A)
     C.setflags(write=False)

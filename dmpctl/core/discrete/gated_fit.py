@@ -16,9 +16,10 @@ is penalized as if it were not and its weight stays bounded. The columns are eva
 once, on the demonstration's own grid; the end rows are a small product with them.
 
 Locally weighted regression (``lwr``) fits each kernel's weight on its own (Schaal 2006);
-the tail signals' and the Pastor signal's weights are then fitted by the same ridge
-problem on what the kernels leave, end rows included, so that an ``lwr`` primitive ends
-at rest at its goal too (with a gate of at least two such columns: ``linear_tail``).
+the last kernel's weight (the one nearest the end, where the end rows act), the tail
+signals' and the Pastor signal's are then fitted by the same ridge problem on what the
+other kernels leave, end rows included, so that an ``lwr`` primitive ends at rest at its
+goal too.
 """
 
 from __future__ import annotations
@@ -128,16 +129,19 @@ class GatedFit:
         else:
             s = cols[0].s if one else np.concatenate([c.s for c in cols])
             q = cols[0].q if one else np.concatenate([c.q for c in cols])
-            w_k = _lwr(kernels.activations(s), q, f)
-            rest = _ridge(
-                phi[:, N:],
-                norms[N:],
-                f - phi[:, :N] @ w_k,
-                None if A is None else A[:, N:],
-                None if A is None else B - A[:, :N] @ w_k,
+            w = _lwr(kernels.activations(s), q, f)
+            # Refitted with the end rows: the last kernel's weight, the tails' and p's.
+            refit = np.r_[np.argmin(kernels.centers), N : phi.shape[1]]
+            w[refit[0]] = 0.0
+            w = np.concatenate([w, np.zeros((phi.shape[1] - N, f.shape[1]))])
+            w[refit] = _ridge(
+                phi[:, refit],
+                norms[refit],
+                f - phi[:, :N] @ w[:N],
+                None if A is None else A[:, refit],
+                None if A is None else B - A[:, :N] @ w[:N],
                 ridge,
             )
-            w = np.concatenate([w_k, rest])
         return w[:N], w[-1], (w[N : N + m] if m else None)
 
 
