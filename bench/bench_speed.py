@@ -21,7 +21,8 @@ Measured, each the lowest of repeated calls after a warm-up, garbage collector o
   fraction of samples where the field is exactly 0 (what a solver that skips the coupling
   where it vanishes could skip).
 * ``learn``: ``learn(Demo(t, y), 50)`` on the six 1000 x 7 demos of bench/demos.py, the
-  median over them, target <= 0.5 ms.
+  median over them, target <= 0.5 ms; and the same with every cache a learn keeps for the
+  next cleared before each call (what a demonstration of a new length costs).
 * ``each``: one 2,000-sample 7-joint JointState MCAP (100 Hz, zstd chunks) through what
   ``learn --each`` does per file, stage by stage: open (the bytes), scan (the records),
   decode (messages to a Demo), preprocess, fit, quality (reproduction errors), record (the
@@ -113,12 +114,31 @@ def measure_learn(budget: float) -> dict:
 
     import dmpctl
 
-    times = [
-        timed(lambda d=d: dmpctl.learn(dmpctl.Demo(d.t, d.y), 50), budget)
-        for d in make_demos()
-        if d.y.shape[1] == 7
-    ]
-    return {"learn": np.median(times, axis=0)}
+    demos = [dmpctl.Demo(d.t, d.y) for d in make_demos() if d.y.shape[1] == 7]
+    times = [timed(lambda d=d: dmpctl.learn(d, 50), budget) for d in demos]
+    cold = [timed(lambda d=d: (clear_caches(), dmpctl.learn(d, 50)), budget) for d in demos]
+    return {"learn": np.median(times, axis=0), "learn cold": np.median(cold, axis=0)}
+
+
+def clear_caches() -> None:
+    """Forget what a learn keeps for the next one (cached responses, matrix powers, end-row
+    weights): a demonstration of a length not seen before. In both trees, where they exist."""
+    import importlib
+
+    for module, names in (
+        ("dmpctl.core.discrete.endpoint", ("end_weights",)),
+        ("dmpctl.core.lti", ("matrix_powers", "hermite_step")),
+        ("dmpctl.core.discrete.responses", ("clear_cache",)),
+    ):
+        try:
+            mod = importlib.import_module(module)
+        except ImportError:
+            continue
+        for name in names:
+            fn = getattr(mod, name, None)
+            clear = getattr(fn, "cache_clear", fn if name == "clear_cache" else None)
+            if clear is not None:
+                clear()
 
 
 def write_recording(path: str, n: int = 2000) -> None:
@@ -283,6 +303,7 @@ def report(old: dict, new: dict, args, loads: tuple[float, float], rev: str) -> 
         ("rollout steering", "one 1000-step 3-D rollout, 5 obstacles, steering"),
         ("field only steering", "  the 4000 field evaluations alone, steering"),
         ("learn", "learn 1000 x 7, 50 kernels (median of 6 demos)"),
+        ("learn cold", "  the same with every cache cleared before each"),
         *[(k, f"learn --each, 2,000 x 7 MCAP: {k}") for k in EACH],
         ("learn_file", "  learn_file (open to record)"),
         ("per file", "  per file: learn_file + transfer + write"),
