@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
@@ -280,7 +279,7 @@ def test_obstacles_behind_the_motion_change_nothing(straight2, dmp3):
     # motion never heads back towards what lies behind it. (A learned primitive may turn back
     # by a hair near its goal, which then does see obstacles behind it, faintly.)
     for learned in (straight2, dmp3):
-        dmp = dataclasses.replace(learned, weights=np.zeros_like(learned.weights))
+        dmp = learned.with_basis_weights(np.zeros_like(learned.basis_weights))
         ref = dmpctl.rollout(dmp, v0=np.zeros(dmp.n_dims), t_end=2 * dmp.tau)
         back = dmp.x0 - 0.5 * (dmp.goal - dmp.x0)  # behind the start, the motion moves away
         far_behind = dmp.x0 - 3.0 * (dmp.goal - dmp.x0)

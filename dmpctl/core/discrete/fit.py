@@ -7,11 +7,14 @@ gates p(u) and q(u) of :mod:`dmpctl.core.gating`) the forcing term that reproduc
     ijspeert: f_target = (T^2 x'' + D T x' - K (g - x)) / (g - x0)
     pastor:   f_target = (T^2 x'' + D T x') / K - (g - x) + (g - x0) p
 
-and the weights minimize ``J = sum (f_target - f)^2``, ``f = q sum w_i psi_i(s) / sum
-psi_i(s)``, over every sample of every demonstration (each with its own start, goal and
-duration), by ridge or locally weighted regression (:mod:`dmpctl.core.regression`).
-Where the gate is small the regressors are, and the ridge penalty is taken relative to
-the ungated regressors there, so that those weights stay bounded.
+and the weights minimize ``J = sum (f_target - f)^2``, ``f = q (sum w_i psi_i(s) / sum
+psi_i(s) + sum_j c_j u^k_j) + w_p p``, over every sample of every demonstration (each with
+its own start, goal and duration), by ridge or locally weighted regression: the ungated
+form through :mod:`dmpctl.core.regression`, a gated one through
+:mod:`dmpctl.core.discrete.gated_fit` (one solve with the rows that make a reproduction end
+at rest at its goal, :mod:`dmpctl.core.discrete.endpoint`). Where the gate is small the
+regressors are, and the ridge penalty is taken relative to the ungated regressors there,
+so that those weights stay bounded.
 
 Kernels come from a placement strategy (:data:`dmpctl.core.basis.PLACEMENTS`);
 ``optimized`` (:mod:`dmpctl.core.discrete.placement_opt`) registers itself when it is
