@@ -1,5 +1,6 @@
 """The gated forcing term (mapping version 2) and the ungated form it replaced (version 1)."""
 
+import dataclasses
 import importlib.util
 import json
 from pathlib import Path
@@ -19,7 +20,7 @@ from dmpctl.core.discrete.model import DMP
 from dmpctl.core.discrete.quality import reproduction_error
 from dmpctl.core.discrete.summary import batch_peaks
 from dmpctl.core.primitive import BatchRequest
-from dmpctl.errors import DataError
+from dmpctl.errors import DataError, UsageError
 from dmpctl.io import read_demos
 from dmpctl.tasks.segment import segment_auto
 
@@ -192,6 +193,14 @@ def test_mapping_versions():
         DMP.from_mapping({**v2, "gate": "phase"}, "p")  # version 2 is always gated
     with pytest.raises(DataError, match=r"^p: unknown gate 'linear_tail' \(known: linear, "):
         DMP.from_mapping({**v2, "gate": "linear_tail"}, "p")  # and has no tails
+    with pytest.raises(
+        UsageError, match=r"^tail_weights of gate 'linear_tail': shape \(1, 2\), got None$"
+    ):
+        dataclasses.replace(dmp, tail_weights=None)
+    with pytest.raises(
+        UsageError, match=r"^tail_weights of gate 'linear_fast': none, got \(1, 2\)$"
+    ):
+        dataclasses.replace(dmp, gate="linear_fast")
     # A version-1 primitive is written back as version 1, without the new keys.
     old = dmpctl.learn(DEMOS["smooth-2d"], 20, gate="phase", alpha=15.0).to_mapping()
     assert old["version"] == 1 and "gate" not in old and "pastor_weights" not in old

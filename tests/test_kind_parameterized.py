@@ -279,14 +279,15 @@ def test_the_predicted_dmp_has_the_regressed_pastor_weights(shelf, reach):
 )
 def test_demonstrations_with_other_shared_fields_are_refused(reach, field, value):
     demos = list(reach.demos)
-    demos[3] = dataclasses.replace(demos[3], **{field: value})
+    other = {"tail_weights": None} if field == "gate" else {}  # linear has no tail signal
+    demos[3] = dataclasses.replace(demos[3], **{field: value}, **other)
     with pytest.raises(DataError, match=rf"demonstration 4 .* than the first \({field} differs\)"):
         dataclasses.replace(reach, demos=tuple(demos))
 
 
 def test_a_gated_and_an_ungated_demonstration_are_refused(reach):
     demos = list(reach.demos)
-    demos[1] = dataclasses.replace(demos[1], gate="phase", pastor_weights=None)
+    demos[1] = dataclasses.replace(demos[1], gate="phase", pastor_weights=None, tail_weights=None)
     with pytest.raises(DataError, match=r"demonstration 2 .* \(gate differs\)"):
         dataclasses.replace(reach, demos=tuple(demos))
 

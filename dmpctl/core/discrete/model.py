@@ -106,6 +106,13 @@ class DMP(WeightedKernels):
     pastor_weights: np.ndarray | None = None
     tail_weights: np.ndarray | None = None
 
+    def __post_init__(self) -> None:
+        n_t = len(GATES[self.gate].tails) if self.gate in GATES else 0
+        shape = None if self.tail_weights is None else np.shape(self.tail_weights)
+        if shape != (None if n_t == 0 else (n_t, self.n_dims)):
+            want = "none" if n_t == 0 else f"shape ({n_t}, {self.n_dims})"
+            raise UsageError(f"tail_weights of gate {self.gate!r}: {want}, got {shape}")
+
     @property
     def basis_weights(self) -> np.ndarray:
         """The weights of ``r``'s columns, ``(n_kernels + n_tails, n_dims)``: the kernels',
