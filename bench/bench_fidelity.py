@@ -82,11 +82,13 @@ def bench_demos() -> list[tuple[str, Demo]]:
     return out + [("pour.2", pour_segment())]
 
 
-def measure(demo: Demo, gate: str, alpha: float, n: int) -> dict[str, float]:
+def measure(
+    demo: Demo, gate: str, alpha: float, n: int, regression: str = "ridge"
+) -> dict[str, float]:
     """The numbers of one demo in one form with n kernels (module docstring)."""
     y = demo.y
     extent = float(np.linalg.norm(np.ptp(y, axis=0)))
-    dmp = learn(demo, n, gate=gate, alpha=alpha)
+    dmp = learn(demo, n, gate=gate, alpha=alpha, regression=regression)
     T = dmp.tau
     rmse = float(np.sqrt(np.mean(reproduction_residual(dmp, demo) ** 2)))
     tr = rollout(dmp, t_end=3 * T, dt=T / 1000)
@@ -286,6 +288,22 @@ def target_rows(raw: dict, demo_acc: tuple[float, float]) -> list[str]:
     return out
 
 
+def lwr_rows(demos) -> list[str]:
+    """The end of the default form fitted by locally weighted regression (whose last kernel,
+    tail and Pastor weights are refitted under the end rows), per kernel count."""
+    from dmpctl.core.defaults import DEFAULT_ALPHA, DEFAULT_GATE
+
+    out = []
+    for n in KERNELS:
+        per = [measure(d, DEFAULT_GATE, DEFAULT_ALPHA, n, "lwr") for _, d in demos]
+        out.append(
+            f"lwr at {n} kernels: max |x(T) - g| / extent {max(m['at_T'] for m in per):.1e}, "
+            f"max excess over [T, 3T] {max(m['after'] for m in per):.1e}, "
+            f"median rmse {np.median([m['rmse'] for m in per]):.2e}"
+        )
+    return out
+
+
 def main() -> int:
     demos = bench_demos()
     lines, raw = form_table(demos)
@@ -297,6 +315,7 @@ def main() -> int:
     print("\n".join(lines))
     print()
     print("\n".join(target_rows(raw, (norm, joint))))
+    print("\n".join(lwr_rows(demos)))
     prim = ee_pose_primitive()
     rows, _ = orientation_rows(prim)
     print()
