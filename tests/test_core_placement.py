@@ -58,13 +58,17 @@ def test_never_worse_than_equal_spacing(name, n_kernels):
 
 
 def test_optimized_is_much_better_on_smooth_demos():
-    ratios = []
+    """At 10 kernels much better; at 20 still better (the tail signal made the equal-time
+    baseline 6 to 7.5 times better there, the optimized kernels 1.3 to 1.5 times)."""
+    ratios = {}
     for name in ("smooth-2d", "smooth-7d"):
         demos = DEMOS[name]
         for n in (10, 20):
             equal = pooled_rmse(dmpctl.learn(demos, n), demos)
-            ratios.append(pooled_rmse(dmpctl.learn(demos, n, placement="optimized"), demos) / equal)
-    assert max(ratios) < 0.5, ratios
+            optimized = pooled_rmse(dmpctl.learn(demos, n, placement="optimized"), demos)
+            ratios[name, n] = optimized / equal
+    assert max(r for (_, n), r in ratios.items() if n == 10) < 0.1, ratios
+    assert max(r for (_, n), r in ratios.items() if n == 20) < 0.8, ratios
 
 
 @pytest.mark.parametrize("formulation", ["pastor", "ijspeert"])

@@ -93,12 +93,18 @@ def test_each_step_starts_where_the_previous_ended(prims):
     # the sampled trajectory is continuous: x and v are consistent everywhere
     assert fd_consistency(tr.t, tr.x, tr.v).max() < 5e-3  # a jump J in x: J / (2 dt)
     # without blending the acceleration jumps (the new system's own acceleration), and
-    # the derivative of v straddling the hand-over shows half of it
+    # the derivative of v straddling the hand-over shows half of it: the central difference
+    # is the mean of a over [t - h, t + h], a linear on each side (the first step's a
+    # extrapolated to the hand-over from its last two samples, where it changes fast)
     for b in c.boundaries:
         assert b.jump_acc > 1
         i = int(round(b.t / h))
         seen = fd_consistency(tr.t[i - 2 : i + 2], tr.v[i - 2 : i + 2], tr.a[i - 2 : i + 2])
-        assert seen.max() == pytest.approx(b.jump_acc / 2, rel=0.2)
+        a = tr.a
+        left = 2 * a[i - 1] - a[i - 2]  # the first step's a at the hand-over
+        want = np.abs((a[i - 1] + left + a[i] + a[i + 1]) / 4 - a[i])
+        assert seen.max() == pytest.approx(want.max(), rel=0.05)
+        assert np.abs(a[i] - left).max() == pytest.approx(b.jump_acc, rel=0.1)
 
 
 def test_blending_makes_velocity_and_acceleration_continuous(prims):
