@@ -8,7 +8,7 @@ onto a finer grid where the kernels are narrower than its sample spacing,
 
     J = |phi w - f_target|^2 + END_WEIGHT^2 |A w - B|^2 + ridge |S w|^2
 
-over every dimension at once (one Cholesky-free solve of the normal equations, the
+over every dimension at once (one solve of the normal equations, the
 dimensions as its right-hand sides), with the end rows ``A w = B`` of the
 demonstrations that end at rest (:mod:`dmpctl.core.discrete.endpoint`) and ``S`` the
 norms of the *ungated* columns (``m_i``, ``u^k``, p), so that a column the gate makes small
