@@ -1,5 +1,6 @@
 """The gated forcing term (mapping version 2) and the ungated form it replaced (version 1)."""
 
+import dataclasses
 import importlib.util
 import json
 from pathlib import Path
@@ -10,13 +11,16 @@ from cli_helpers import SAMPLES
 from core_demos import smooth_demo
 
 import dmpctl
+from dmpctl.core import lti
 from dmpctl.core.batch import envelope, peak
 from dmpctl.core.defaults import DEFAULT_GATE
+from dmpctl.core.discrete.endpoint import end_weights
 from dmpctl.core.discrete.fit import fit_samples
 from dmpctl.core.discrete.model import DMP
+from dmpctl.core.discrete.quality import reproduction_error
 from dmpctl.core.discrete.summary import batch_peaks
 from dmpctl.core.primitive import BatchRequest
-from dmpctl.errors import DataError
+from dmpctl.errors import DataError, UsageError
 from dmpctl.io import read_demos
 from dmpctl.tasks.segment import segment_auto
 
@@ -30,10 +34,13 @@ def _fixtures():
     return mod
 
 
-def test_version_1_primitives_roll_out_bit_for_bit_as_before():
+@pytest.mark.parametrize("version", [1, 2])
+def test_stored_primitives_roll_out_bit_for_bit_as_before(version):
+    """Exports of the shipped library in mapping versions 1 (ungated) and 2 (linear_fast,
+    before the tail signals), rolled out by today's code: the same bits as by their own."""
     fx = _fixtures()
-    want = json.loads((DATA / "v1_rollouts.json").read_text())
-    got = {k: fx.digest(v) for k, v in fx.rollouts().items()}
+    want = json.loads((DATA / f"v{version}_rollouts.json").read_text())
+    got = {k: fx.digest(v) for k, v in fx.rollouts(version).items()}
     assert sorted(got) == sorted(want)
     for key in want:
         assert got[key] == want[key], key
@@ -61,10 +68,11 @@ def _extent(y: np.ndarray) -> float:
 
 @pytest.mark.parametrize("name", sorted(DEMOS))
 @pytest.mark.parametrize("n_kernels", [10, 50])
-def test_settles_at_the_goal_by_T_and_stays_there(name, n_kernels):
+@pytest.mark.parametrize("regression", ["ridge", "lwr"])
+def test_settles_at_the_goal_by_T_and_stays_there(name, n_kernels, regression):
     demo = DEMOS[name]
     ext = _extent(demo.y)
-    dmp = dmpctl.learn(demo, n_kernels)
+    dmp = dmpctl.learn(demo, n_kernels, regression=regression)
     assert dmp.gate == DEFAULT_GATE
     T = dmp.tau
     moved = dmp.goal + 0.2 * np.ptp(demo.y, axis=0)
@@ -80,6 +88,42 @@ def test_settles_at_the_goal_by_T_and_stays_there(name, n_kernels):
     s_after = np.exp(-dmp.alpha * np.array([1.0, 1.5, 3.0]))
     p, f = dmp.drive(s_after)
     assert np.array_equal(p, np.zeros(3)) and np.array_equal(f, np.zeros((3, dmp.n_dims)))
+
+
+@pytest.mark.parametrize("name", sorted(DEMOS))
+def test_tail_signals_reproduce_better_than_the_ungated_form(name):
+    """The tails follow the deceleration into the goal (dmpctl.core.gating): with the end
+    rows, the default form reproduces each demo no worse than the ungated alpha = 4.6 form
+    (which ends off its goal), and at 10 kernels no worse than without tails."""
+    demo = DEMOS[name]
+    for n in (10, 20, 50):
+        tail = reproduction_error(dmpctl.learn(demo, n), demo).rmse
+        ungated = reproduction_error(dmpctl.learn(demo, n, gate="phase", alpha=4.6), demo).rmse
+        assert tail <= ungated, n
+        if n == 10:
+            fast = reproduction_error(dmpctl.learn(demo, n, gate="linear_fast"), demo).rmse
+            assert tail <= fast
+
+
+@pytest.mark.parametrize("n", [401, 1000])
+def test_end_rows_are_the_exact_rollouts_end_state(n):
+    """The end-state functional on n nodes (dmpctl.core.discrete.endpoint.end_weights)
+    against the exact stepping of dmpctl.core.lti with the input's true derivatives on a
+    grid 16 times as fine (the continuous solution to 1e-12), for inputs like the regressors:
+    a kernel-like bump, a tail signal (1 - u) u^24 with its kink at u = 1, and a constant;
+    from a nonzero start."""
+    K, D = 156.25, 25.0
+    m = 16 * (n - 1) + 1
+    u = np.linspace(0.0, 1.0, m)
+    F = np.stack([np.exp(-((u - 0.7) ** 2) / 0.002), (1 - u) * u**24, np.ones(m)], axis=1)
+    dF = np.stack([-(u - 0.7) / 0.001 * F[:, 0], 24 * u**23 - 25 * u**24, np.zeros(m)], axis=1)
+    z0 = (np.array([0.3, -1.0, 2.0]), np.array([1.5, 0.0, -0.5]))
+    b = lti.step_inputs(lti.hermite_step(K, D, 1.0 / (m - 1)), F, dF)
+    x, v = lti.propagate(K, D, 1.0 / (m - 1), z0[0], z0[1], b)
+    C, end = end_weights(K, D, n)
+    got = C @ F[::16] + end @ np.stack(z0)
+    np.testing.assert_allclose(got[0], x[-1], rtol=0, atol=1e-10 * np.abs(x).max())
+    np.testing.assert_allclose(got[1], v[-1], rtol=0, atol=1e-10 * np.abs(v).max())
 
 
 @pytest.mark.parametrize("name", sorted(DEMOS))
@@ -125,19 +169,38 @@ def test_a_grid_off_the_kink_at_T_is_still_exact():
 def test_mapping_versions():
     dmp = dmpctl.learn(DEMOS["smooth-2d"], 20)
     m = dmp.to_mapping()
-    assert m["version"] == 2 and m["gate"] == DEFAULT_GATE and m["pastor_weights"].shape == (2,)
+    assert m["version"] == 3 and m["gate"] == DEFAULT_GATE == "linear_tail"
+    assert m["pastor_weights"].shape == (2,) and m["tail_weights"].shape == (1, 2)
     back = DMP.from_mapping(m)
     assert np.array_equal(dmpctl.rollout(back).x, dmpctl.rollout(dmp).x)
-    for key in ("gate", "pastor_weights"):
+    for key in ("gate", "pastor_weights", "tail_weights"):
         bad = {k: v for k, v in m.items() if k != key}
         with pytest.raises(DataError, match=f"^p: discrete primitive is missing {key}$"):
             DMP.from_mapping(bad, "p")
-    with pytest.raises(DataError, match=r"^p: unknown gate 'phase' \(known: linear, "):
-        DMP.from_mapping({**m, "gate": "phase"}, "p")  # version 2 is always gated
+    with pytest.raises(DataError, match=r"^p: unknown gate 'linear_fast' \(known: linear_tail\)$"):
+        DMP.from_mapping({**m, "gate": "linear_fast"}, "p")  # version 3 has tails
     with pytest.raises(DataError, match=r"^p: pastor_weights must have shape \(2,\), got \(3,\)$"):
         DMP.from_mapping({**m, "pastor_weights": np.zeros(3)}, "p")
-    with pytest.raises(DataError, match="^p: unsupported discrete primitive version 3$"):
-        DMP.from_mapping({**m, "version": 3}, "p")
+    with pytest.raises(DataError, match=r"^p: tail_weights must have shape \(1, 2\), got \(3, 2\)"):
+        DMP.from_mapping({**m, "tail_weights": np.zeros((3, 2))}, "p")
+    with pytest.raises(DataError, match="^p: unsupported discrete primitive version 4$"):
+        DMP.from_mapping({**m, "version": 4}, "p")
+    # Version 2: gated without tails, written back as version 2 without tail_weights.
+    v2 = dmpctl.learn(DEMOS["smooth-2d"], 20, gate="linear_fast").to_mapping()
+    assert v2["version"] == 2 and "tail_weights" not in v2
+    assert DMP.from_mapping(v2).tail_weights is None
+    with pytest.raises(DataError, match=r"^p: unknown gate 'phase' \(known: linear, "):
+        DMP.from_mapping({**v2, "gate": "phase"}, "p")  # version 2 is always gated
+    with pytest.raises(DataError, match=r"^p: unknown gate 'linear_tail' \(known: linear, "):
+        DMP.from_mapping({**v2, "gate": "linear_tail"}, "p")  # and has no tails
+    with pytest.raises(
+        UsageError, match=r"^tail_weights of gate 'linear_tail': shape \(1, 2\), got None$"
+    ):
+        dataclasses.replace(dmp, tail_weights=None)
+    with pytest.raises(
+        UsageError, match=r"^tail_weights of gate 'linear_fast': none, got \(1, 2\)$"
+    ):
+        dataclasses.replace(dmp, gate="linear_fast")
     # A version-1 primitive is written back as version 1, without the new keys.
     old = dmpctl.learn(DEMOS["smooth-2d"], 20, gate="phase", alpha=15.0).to_mapping()
     assert old["version"] == 1 and "gate" not in old and "pastor_weights" not in old
