@@ -7,6 +7,7 @@ returns records, only the caller writes the library.
 
 from __future__ import annotations
 
+import functools
 import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
@@ -126,11 +127,29 @@ def settings(opts: LearnOptions) -> LearnSettings:
     )
 
 
+@functools.cache
+def _blas():
+    """This process's BLAS libraries (numpy's and scipy's), to run them on one thread."""
+    import scipy.linalg  # noqa: F401  (scipy may load a BLAS of its own)
+    from threadpoolctl import ThreadpoolController
+
+    return ThreadpoolController()
+
+
+def one_blas_thread():
+    """A context in which BLAS runs on one thread, so a fit's bits do not depend on the
+    machine: a threaded BLAS splits a product's sums between its threads, and a fit on
+    2 threads (a serial ``learn --each``) differed from one on a Dask worker (1 thread)
+    by 2e-9 in its weights. The fits' matrices are small: one thread costs no time."""
+    return _blas().limit(limits=1, user_api="blas")
+
+
 def fit(demos: Sequence[Demo], opts: LearnOptions):
     """The primitive learned from ``demos`` with ``opts``, by the kind's own ``learn``.
 
     A kernel count over the cap (:func:`~dmpctl.core.caps.check_kernels`) is refused
-    before any fitting; values so large that the fit overflows are one DataError.
+    before any fitting; values so large that the fit overflows are one DataError. BLAS
+    runs on one thread (:func:`one_blas_thread`): the same bits on every machine.
     """
     from dmpctl import kinds
 
@@ -141,7 +160,7 @@ def fit(demos: Sequence[Demo], opts: LearnOptions):
         raise UsageError(f"{foreign[0]} does not apply to {kind.name} primitives")
     if isinstance(s.n_kernels, int) and demos:
         check_kernels(s.n_kernels, sum(d.n_steps for d in demos))
-    with overflow_as_error(demos[0].source if len(demos) == 1 else ""):
+    with overflow_as_error(demos[0].source if len(demos) == 1 else ""), one_blas_thread():
         return kind.learn(demos, s)
 
 
@@ -152,7 +171,8 @@ def fit_quality(prim, demos: Sequence[Demo]) -> dict:
     keys ending in ``rmse`` pool as root mean squares weighted by the samples,
     the others as maxima; ``n_demos`` follows the first three.
     """
-    quality = [prim.quality(d) for d in demos]
+    with one_blas_thread():
+        quality = [prim.quality(d) for d in demos]
     n = np.array([d.n_steps for d in demos])
     out: dict = {}
     for key in quality[0]:
