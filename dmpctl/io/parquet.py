@@ -45,6 +45,8 @@ MANIFEST = "_manifest.json"
 MANIFEST_FORMAT = "dmpctl-parquet-parts"
 #: Rows per row group (the last of a file fewer): ~48 MB of a 7-D long table.
 ROW_GROUP_ROWS = 1 << 18
+#: Summary columns of text (the rest are numbers): the link nearest an obstacle.
+TEXT_COLUMNS = ("link_clearance_link",)
 #: Compression of every column (measured in bench/bench_outputs.py).
 COMPRESSION = "snappy"
 
@@ -99,10 +101,13 @@ class TableSpec:
         return cls(table, tuple(columns), json.dumps(body))
 
     def schema(self):
-        """The Arrow schema: ``run`` int64, ``within_limits`` bool, every other column float64."""
+        """The Arrow schema: ``run`` int64, ``within_limits`` bool, :data:`TEXT_COLUMNS`
+        strings, every other column float64."""
         import pyarrow as pa
 
         def type_of(c: str):
+            if c in TEXT_COLUMNS:
+                return pa.string()
             return {"run": pa.int64(), "within_limits": pa.bool_()}.get(c, pa.float64())
 
         fields = [pa.field(c, type_of(c), nullable=False) for c in self.columns]
@@ -131,10 +136,12 @@ def summary_table(spec: TableSpec, runs, first_run: int):
     import pyarrow as pa
 
     numbers = [runs.start, runs.goal, runs.duration, runs.final_error, runs.peak_vel]
-    numbers += [runs.peak_acc, *runs.extra.values()]
-    block = np.column_stack(numbers)
-    cols = [np.arange(first_run, first_run + runs.n_runs, dtype=np.int64)]
+    block = np.column_stack([*numbers, runs.peak_acc])
+    cols: list = [np.arange(first_run, first_run + runs.n_runs, dtype=np.int64)]
     cols += [np.ascontiguousarray(block[:, j], dtype=float) for j in range(block.shape[1])]
+    for name, values in runs.extra.items():  # names (a link's) as text, the rest as numbers
+        text = name in TEXT_COLUMNS
+        cols.append(pa.array([str(v) for v in values]) if text else np.asarray(values, float))
     cols.append(np.asarray(runs.within_limits, dtype=bool))
     if len(cols) != len(spec.columns):
         raise DataError(f"summary has {len(cols)} columns, its header {len(spec.columns)}")

@@ -57,6 +57,13 @@ class Avoidance:
 
         return min_clearance(x, self.obstacles, t)
 
+    def report(self, prim: Primitive, request, r) -> dict:
+        """What a rollout's summary says of the avoidance: ``min_clearance`` of rollout
+        ``r`` (of ``request`` with :meth:`terms` added) and :meth:`info`."""
+        return {"min_clearance": float(self.min_clearance(r.path.x[None], r.path.t)[0])} | (
+            self.info(prim)
+        )
+
     def info(self, prim: Primitive) -> dict:
         """What a summary reports about the avoidance."""
         out: dict = {"avoidance": self.method}

@@ -337,8 +337,8 @@ def run_part(
     out = Part(first_run, runs.n_runs, runs.broken, columns=tuple(runs.extra), outside=outside)
     if runs.broken:
         out.first_break = _first_break(prim, sweep, runs, first_run)
-    if "link_clearance" in runs.extra:  # a run whose links enter an obstacle counts too
-        hit = runs.extra["link_clearance"] < 0
+    if "collision" in runs.extra:  # a run whose links enter an obstacle counts too
+        hit = runs.extra["collision"] > 0
         out.broken += int((hit & runs.within_limits).sum())
         if hit.any() and out.first_break is None:
             i = int(np.argmax(hit))

@@ -65,9 +65,7 @@ def roll(
     if avoid is not None and arm is not None:
         if fit_limits:
             raise UsageError("fitting to the limits is not available with a robot's obstacles")
-        return _around_links(prim, request, limits, avoid.for_arm(arm))
-    if avoid is not None:
-        request = replace(request, couplings=request.couplings + avoid.terms(prim))
+        avoid = avoid.for_arm(arm)  # the links steered, the obstacles in the robot's base frame
     rolled = _measured(prim, request, limits, avoid, hold)
     broken = {b["limit"] for b in rolled.summary.get("limits_broken", ())}
     if fit_limits and limits.active and broken & {"velocity", "acceleration"}:
@@ -90,30 +88,22 @@ def roll_in_joints(rolled: Rolled, arm: Arm, q0=None, avoid: Avoidance | None = 
     return Rolled(joints, {**summary, "tool": rolled.summary})
 
 
-def _around_links(prim, request: RolloutRequest, limits: Limits, avoid) -> Rolled:
-    """A joint-space rollout steered around obstacles by its robot's links
-    (:class:`dmpctl.robot.avoid.ArmAvoidance`), with the clearance summary."""
-    bare = prim.rollout(request).path.x
-    r = prim.rollout(replace(request, couplings=request.couplings + avoid.terms(prim)))
-    summary = rollout_summary(prim, r, limits)
-    summary.update(avoid.summary(r.path.x, bare))
-    summary.update(avoid.arm.summary(r.path.x, limits))
-    return Rolled(r, summary)
-
-
-def _measured(
-    prim, request: RolloutRequest, limits: Limits, avoid: Avoidance | None, hold: float
-) -> Rolled:
+def _measured(prim, request: RolloutRequest, limits: Limits, avoid, hold: float) -> Rolled:
+    """``request`` rolled out (``avoid``'s coupling terms added) and summarized, its peaks
+    those of the continuous trajectory; ``avoid`` (:class:`~dmpctl.jobs.avoid.Avoidance`
+    or a robot's :class:`~dmpctl.robot.avoid.ArmAvoidance`) reports on the rollout."""
     T = float(prim.movement_duration(request))
     if hold:
         WAIT.check(hold, "hold", UsageError)
         request = replace(request, t_end=T + hold)
-    r = prim.rollout(request)
-    pv, pa, _ = continuous_peaks(prim, request, r)
+    coupled = request
+    if avoid is not None:
+        coupled = replace(request, couplings=request.couplings + avoid.terms(prim))
+    r = prim.rollout(coupled)
+    pv, pa, _ = continuous_peaks(prim, coupled, r)
     summary = rollout_summary(prim, r, limits, (pv, pa))
     if hold:  # the movement's duration, then the time at rest after it
         summary = {**summary, "duration": T, "hold": float(r.path.t[-1]) - T}
     if avoid is not None:
-        summary["min_clearance"] = float(avoid.min_clearance(r.path.x[None], r.path.t)[0])
-        summary.update(avoid.info(prim))
+        summary.update(avoid.report(prim, request, r))
     return Rolled(r, summary)

@@ -103,26 +103,47 @@ class ArmAvoidance:
         p0 = self.arm.poses(x_unperturbed)[0]
         return np.linalg.norm(p - p0, axis=-1).max(axis=-1)
 
-    def columns(self, x: np.ndarray, x_unperturbed: np.ndarray) -> dict[str, np.ndarray]:
+    def columns(self, x: np.ndarray, x_unperturbed: np.ndarray | None = None) -> dict:
         """Summary columns of runs ``x (n_runs, n_steps, n_joints)``: ``link_clearance``,
-        ``link_clearance_link`` (names, dtype object), ``link_clearance_obstacle`` and
-        ``ee_deviation`` (from the unperturbed runs ``x_unperturbed``), each (n_runs,)."""
+        ``link_clearance_link`` (names, dtype object), ``link_clearance_obstacle``,
+        ``ee_deviation`` (from the unperturbed runs ``x_unperturbed``, when given) and
+        ``collision`` (1.0 where the clearance is below 0, else 0.0), each (n_runs,)."""
         c, links, obstacle = self.link_clearance(x)
-        return {
+        out = {
             "link_clearance": c,
             "link_clearance_link": np.array(links, dtype=object),
             "link_clearance_obstacle": obstacle.astype(float),
-            "ee_deviation": self.ee_deviation(x, x_unperturbed),
         }
+        if x_unperturbed is not None:
+            out["ee_deviation"] = self.ee_deviation(x, x_unperturbed)
+        out["collision"] = (c < 0).astype(float)
+        return out
+
+    def report(self, prim, request, r) -> dict:
+        """:meth:`summary` of rollout ``r`` of ``prim``, the unperturbed one ``request``
+        rolled out without the term (``r``: with it)."""
+        return self.summary(r.path.x, prim.rollout(request).path.x)
 
     def summary(self, x: np.ndarray, x_unperturbed: np.ndarray) -> dict:
         """``link_clearance`` ({min, link, obstacle}), ``ee_deviation``, ``collision`` and
         the avoidance's parameters, of one run ``x (n_steps, n_joints)``."""
-        c, links, obstacle = self.link_clearance(x[None])
+        col = self.columns(x[None], x_unperturbed[None])
         return {
-            "link_clearance": {"min": float(c[0]), "link": links[0], "obstacle": int(obstacle[0])},
-            "ee_deviation": float(self.ee_deviation(x[None], x_unperturbed[None])[0]),
-            "collision": bool(c[0] < 0),
+            **clearance_summary(col),
+            "ee_deviation": float(col["ee_deviation"][0]),
             "avoidance": self.mode,
             "margin": self.margin_used,
         }
+
+
+def clearance_summary(columns: dict[str, np.ndarray], run: int = 0) -> dict:
+    """``link_clearance`` ({min, link, obstacle}) and ``collision`` of run ``run`` of
+    summary ``columns`` (:meth:`ArmAvoidance.columns`), as ``--json`` gives them."""
+    return {
+        "link_clearance": {
+            "min": float(columns["link_clearance"][run]),
+            "link": str(columns["link_clearance_link"][run]),
+            "obstacle": int(columns["link_clearance_obstacle"][run]),
+        },
+        "collision": bool(columns["collision"][run] > 0),
+    }

@@ -171,11 +171,7 @@ def in_joint_space(arm: Arm, rollout, q0: np.ndarray | None = None, avoid=None, 
     summary["ik_error"] = path.summary()
     summary.update(arm.judged(traj, limits))
     if avoid is not None:
-        c, links, obstacle = avoid.link_clearance(path.q[None])
-        summary["link_clearance"] = {
-            "min": float(c[0]),
-            "link": links[0],
-            "obstacle": int(obstacle[0]),
-        }
-        summary["collision"] = bool(c[0] < 0)
+        from dmpctl.robot.avoid import clearance_summary
+
+        summary.update(clearance_summary(avoid.columns(path.q[None])))
     return joints, summary
