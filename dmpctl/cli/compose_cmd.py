@@ -9,11 +9,13 @@ import click
 from dmpctl.cli.options import (
     echo_json,
     name_completer,
+    obstacle_options,
     open_library,
     trajectory_output_options,
 )
-from dmpctl.cli.robot_options import robot_trajectory_outputs
+from dmpctl.cli.robot_options import raise_if_broken, robot_trajectory_outputs
 from dmpctl.cli.ros_options import ros_output_options
+from dmpctl.errors import UsageError
 
 TASKS = {"namespace": "tasks"}
 
@@ -69,7 +71,8 @@ def _file_source(path: str) -> dict:
 @click.option("--save", "save_name", metavar="NAME", help="Store the task in the library as NAME.")
 @click.option("--replace", is_flag=True, help="With --save: overwrite a stored task of that name.")
 @click.option("--tag", "tags", multiple=True, help="With --save: tag to store (repeatable).")
-@robot_trajectory_outputs(task="the task file")
+@obstacle_options
+@robot_trajectory_outputs(task="the task file", **{"obstacle_args.path": "the --obstacles file"})
 def compose(
     task,
     output,
@@ -83,6 +86,7 @@ def compose(
     library_path,
     robot_args,
     ee_csv,
+    obstacle_args,
 ):
     """Roll a task out into one continuous trajectory.
 
@@ -107,11 +111,17 @@ def compose(
     primitive) the composed trajectory is checked against its joints'
     position and velocity limits (and --acc-limits); a broken one exits
     with 3. --json then gives the end effector's final pose and path length.
+    With a robot, --obstacle is in its base frame and the links avoid it: in a
+    task of joint-space steps every step is steered (the end effector kept on
+    course, as for rollout), --json gives link_clearance and ee_deviation; a
+    task of Cartesian steps is executed by the joints (inverse kinematics from
+    --start-joints, each step from the joints where the previous one ended):
+    the outputs are the joints', --json gives ik_error, link_clearance and the
+    tool's summary under tool. A run whose links enter an obstacle exits with 3.
     """
     from dmpctl.catalog import created_timestamp
     from dmpctl.cli.outputs import load_demo, output_kind
     from dmpctl.storage import check_name
-    from dmpctl.tasks.sequence import compose as run_task
     from dmpctl.tasks.store import save_task, task_meta
 
     kind = output_kind(output, ("csv", "mcap", "yaml"))
@@ -124,37 +134,32 @@ def compose(
             f"task {save_name!r} already exists in {lib.path} (use --replace to overwrite it)"
         )
     spec, names, prims, label, source = load_target(lib, task)
-    result = run_task(spec, prims)
-    traj = result.trajectory
-    summary = result.summary(save_name or label)
     first = spec.steps[0].primitive if lib.exists(spec.steps[0].primitive) else None
-    arm = robot_args.arm(library_path, first, result.names, ee_csv)
-    if arm is not None:
-        from dmpctl.core.batch import Limits
-
-        summary.update(arm.judged(traj, arm.limits(Limits.from_values(len(result.names)))))
+    arm = robot_args.pose_arm(names) or robot_args.arm(library_path, first, names, ee_csv)
+    avoid = obstacle_args.avoidance()
+    if avoid is not None and arm is None:
+        raise UsageError(
+            "--obstacle is for a robot's links: give --robot (a step's own obstacles go in "
+            "the task file)"
+        )
+    result, joints, summary = _composed(spec, prims, arm, avoid, robot_args, save_name or label)
+    traj = result.trajectory
     if kind is None and not rrd and not as_json and save_name is None and ee_csv != "-":
         kind, output = "csv", "-"  # the one output on stdout, unless --ee-csv - is
     if kind is not None:
-        _write(kind, output, result, ros, lib, spec)
+        _write(kind, output, result, joints, ros, (lib, spec))
     if rrd:
         from dmpctl.viz.rerun_log import write_rrd
 
         demo = load_demo(demo_path) if demo_path else None
-        obstacles = [o for s in spec.steps for o in s.obstacles]
-        kw = {}
-        if obstacles and len(result.points) in (2, 3):
-            import numpy as np
-
-            o = np.array(obstacles)
-            kw = {"obstacles": o[:, :-1], "obstacle_radii": o[:, -1]}
+        kw = _rrd_obstacles(spec, result, avoid)
         if arm is not None:
-            kw["robot"] = (arm, [traj])
+            kw["robot"] = (arm, [joints])
         write_rrd(rrd, [traj], demo=demo, labels=[save_name or label], **kw)
     if ee_csv:
         from dmpctl.robot.outputs import write_ee_csv
 
-        write_ee_csv(ee_csv, arm, traj.t, traj.x)
+        write_ee_csv(ee_csv, arm, joints.t, joints.x)
     if as_json:
         echo_json(summary)
     elif output != "-":
@@ -165,12 +170,7 @@ def compose(
             f"acceleration {jumps['acceleration']:.3g}",
             err=True,
         )
-    if not summary.get("within_limits", True):
-        from dmpctl.errors import LimitsExceeded
-        from dmpctl.jobs.breaks import describe
-
-        breaks = describe(summary["limits_broken"])
-        raise LimitsExceeded(f"{label}: the task breaks a limit ({breaks})")
+    raise_if_broken(label, summary, "the task")
     # saved only once it is judged within its limits: a failing command changes nothing
     if save_name is not None:
         meta = task_meta(created=created_timestamp(), source=source, tags=tags)
@@ -189,20 +189,57 @@ def compose(
         )
 
 
-def _write(kind: str, output: str, result, ros, lib, spec) -> None:
-    """The composed trajectory to ``output``; the first step's recording gives the defaults."""
+def _composed(spec, prims, arm, avoid, robot_args, label: str):
+    """The composition, the trajectory of the arm's joints (the composition's without an
+    arm) and the task's summary."""
+    if arm is None:
+        from dmpctl.tasks.sequence import compose as run_task
+
+        result = run_task(spec, prims)
+        return result, result.trajectory, result.summary(label)
+    from dmpctl.jobs.arm_task import compose_on_arm
+
+    done = compose_on_arm(spec, prims, arm, avoid, robot_args.start(arm))
+    summary = done.composition.summary(label)
+    if not done.in_joints:  # the joints' summary; the tool's as the primitives composed it
+        return done.composition, done.joints, {"task": label, **done.summary, "tool": summary}
+    from dmpctl.core.batch import Limits
+
+    summary.update(done.summary)
+    summary.update(arm.judged(done.joints, arm.limits(Limits.from_values(len(arm.joints)))))
+    return done.composition, done.joints, summary
+
+
+def _rrd_obstacles(spec, result, avoid) -> dict:
+    """The obstacles to draw: the steps' own (2-D or 3-D points) and a robot's."""
+    import numpy as np
+
+    kw: dict = {}
+    obstacles = [o for s in spec.steps for o in s.obstacles]
+    if obstacles and len(result.points) in (2, 3):
+        o = np.array(obstacles)
+        kw = {"obstacles": o[:, :-1], "obstacle_radii": o[:, -1]}
+    if avoid is not None:  # in the robot's base frame, which the scene's origin is
+        o = avoid.obstacles
+        kw = {"obstacles": o.centers, "obstacle_radii": o.radii}
+    return kw
+
+
+def _write(kind: str, output: str, result, joints, ros, where) -> None:
+    """The composed trajectory (with a robot: its ``joints``) to ``output``; the first
+    step's recording gives the defaults. ``where``: the library and the task."""
     from dmpctl.catalog import recorded_origin
     from dmpctl.cli.outputs import write_trajectory
     from dmpctl.core.primitive import Rollout
-    from dmpctl.errors import UsageError
 
+    lib, spec = where
     trajectory = kind == "yaml" or ros.message == "joint-trajectory"
-    if trajectory and result.points != result.names:
+    if trajectory and joints is result.trajectory and result.points != result.names:
         raise UsageError("a pose task's trajectory is not a joint trajectory: write it as .csv")
     origin = (None, None)
     if ros.needs_origin(kind):
         origin = recorded_origin(lib.get(spec.steps[0].primitive).meta)
-    write_trajectory(kind, output, Rollout(result.trajectory, result.trajectory), ros, origin)
+    write_trajectory(kind, output, Rollout(joints, joints), ros, origin)
 
 
 COMMANDS = [compose]

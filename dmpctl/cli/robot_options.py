@@ -200,3 +200,20 @@ def robot_trajectory_outputs(**inputs: str):
         return f
 
     return decorate
+
+
+def raise_if_broken(name: str, summary: dict, what: str) -> None:
+    """Exit 3 (LimitsExceeded) for a ``summary`` whose links enter an obstacle
+    (``collision``) or that broke a limit; ``what``: "the rollout", "the task"."""
+    from dmpctl.errors import LimitsExceeded
+
+    if summary.get("collision"):
+        c = summary["link_clearance"]
+        raise LimitsExceeded(
+            f"{name}: link {c['link']} enters obstacle {c['obstacle']} (clearance {c['min']:.4g} m)"
+        )
+    if not summary.get("within_limits", True):
+        from dmpctl.jobs.breaks import describe
+
+        breaks = describe(summary["limits_broken"])
+        raise LimitsExceeded(f"{name}: {what} breaks a limit ({breaks})")

@@ -12,10 +12,9 @@ from dmpctl.cli.options import (
     obstacle_options,
     trajectory_output_options,
 )
-from dmpctl.cli.robot_options import robot_trajectory_outputs
+from dmpctl.cli.robot_options import raise_if_broken, robot_trajectory_outputs
 from dmpctl.cli.rollout_options import pop_kind_values, request_from, request_options
 from dmpctl.cli.ros_options import ros_output_options
-from dmpctl.errors import LimitsExceeded
 
 
 @click.command("rollout")
@@ -125,16 +124,7 @@ def rollout(
         _write_rrd(rrd, name, done.rollout, demo_path, avoid, arm)
     if as_json:
         echo_json({"name": name, "kind": prim.kind, **done.summary})
-    if done.summary.get("collision"):
-        c = done.summary["link_clearance"]
-        raise LimitsExceeded(
-            f"{name}: link {c['link']} enters obstacle {c['obstacle']} (clearance {c['min']:.4g} m)"
-        )
-    if not done.summary["within_limits"]:
-        from dmpctl.jobs.breaks import describe
-
-        breaks = describe(done.summary["limits_broken"])
-        raise LimitsExceeded(f"{name}: the rollout breaks a limit ({breaks})")
+    raise_if_broken(name, done.summary, "the rollout")
 
 
 def _write_rrd(path, name, r, demo_path, avoid, arm) -> None:

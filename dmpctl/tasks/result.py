@@ -99,6 +99,10 @@ class Composition:
     starts: tuple[int, ...] = ()
     #: the same task composed on a grid m times finer (for the peaks), or None
     refined: Callable[[int], Composition] | None = field(default=None, repr=False, compare=False)
+    #: a step has coupling terms: its peaks are refined at most as a coupled rollout's
+    coupled: bool = False
+    #: the first of the four columns holding a pose's orientation (w, x, y, z), or None
+    orientation_at: int | None = None
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -129,7 +133,7 @@ class Composition:
         again on grids refined until the envelopes are within
         :data:`~dmpctl.core.batch.PEAK_RTOL` of the samples (as a rollout's peaks)."""
         ev, ea = self.envelopes()
-        m, cap = 1, max_oversampling(self.trajectory.n_steps)
+        m, cap = 1, max_oversampling(self.trajectory.n_steps, self.coupled)
         while self.refined is not None and m < cap:
             need = int(max(ev.oversampling(), ea.oversampling()))
             if need <= 1:

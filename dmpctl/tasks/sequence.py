@@ -153,6 +153,7 @@ def compose(
     prims: Mapping[str, Primitive],
     *,
     couplings: CouplingFactory | None = None,
+    every: tuple = (),
     oversampling: int = 1,
 ) -> Composition:
     """Roll ``task`` out with the primitives ``prims`` (name -> primitive) into one trajectory.
@@ -166,6 +167,9 @@ def compose(
         ``couplings(step, point_names, where) -> terms`` for steps with obstacles (the
         terms are added to the transformation system, :mod:`dmpctl.core.coupling`).
         Default: :func:`obstacle_couplings`.
+    every : tuple
+        Coupling terms added to every step (a robot's link avoidance,
+        :class:`dmpctl.core.coupling.links.LinkAvoidance`).
     oversampling : int
         Sample the task on a grid this many times finer than ``dt`` (the same layout:
         hand-overs, holds and blends at the same instants). The composition's peaks
@@ -184,11 +188,12 @@ def compose(
     names = check_steps(task, prims)
     points = tuple(prims[task.steps[0].primitive].point_names)
     task = task.resolved(names, points)
-    plans = [_plan(task, i, prims, couplings) for i in range(len(task.steps))]
+    plans = [_plan(task, i, prims, couplings, every) for i in range(len(task.steps))]
     dt = task.dt if task.dt is not None else min(p.prim.dt for p in plans)
     lay = _layout(task, [p.duration for p in plans], dt).refined(oversampling)
     cols = [names.index(p) for p in points]
     out = np.empty((3, lay.n, len(names)))
+    quat = None  # the orientation's columns, if a pose
     results: list[StepResult] = []
     bounds: list[Boundary] = []
     prev: tuple[Primitive, Trajectory, np.ndarray] | None = None  # as written
@@ -231,10 +236,19 @@ def compose(
     nb_time = float(lay.nb * lay.h)
 
     def refined(m: int) -> Composition:
-        return compose(task, prims, couplings=couplings, oversampling=oversampling * m)
+        return compose(task, prims, couplings=couplings, every=every, oversampling=oversampling * m)
 
     return Composition(
-        traj, tuple(results), tuple(bounds), nb_time, float(lay.h), points, lay.first, refined
+        traj,
+        tuple(results),
+        tuple(bounds),
+        nb_time,
+        float(lay.h),
+        points,
+        lay.first,
+        refined,
+        coupled=any(p.request.couplings for p in plans),
+        orientation_at=None if quat is None else quat.start,
     )
 
 
@@ -247,8 +261,9 @@ def _located(where: str) -> Iterator[None]:
         raise DataError(f"{where}{e}") from None
 
 
-def _plan(task: Task, i: int, prims: Mapping[str, Primitive], couplings) -> _Plan:
-    """Step ``i``'s request (timing, kind options, obstacle terms) and movement duration."""
+def _plan(task: Task, i: int, prims: Mapping[str, Primitive], couplings, every=()) -> _Plan:
+    """Step ``i``'s request (timing, kind options, obstacle terms and ``every`` step's
+    terms) and movement duration."""
     step, where = task.steps[i], task.where(i)
     prim = prims[step.primitive]
     terms: Sequence[Any] = ()
@@ -269,7 +284,7 @@ def _plan(task: Task, i: int, prims: Mapping[str, Primitive], couplings) -> _Pla
         duration=step.duration,
         time_scale=1.0 if step.tau is None else step.tau,
         options=_options(step, prim),
-        couplings=tuple(terms),
+        couplings=tuple(terms) + tuple(every),
     )
     # an absolute goal is known before the hand-over (a parameterized primitive's timing
     # depends on it); the request's goal is set again when the step is rolled out
