@@ -250,3 +250,235 @@ def test_compose_obstacles_need_a_robot(tmp_path):
         "Error: --obstacle is for a robot's links: give --robot (a step's own obstacles go "
         "in the task file)\n"
     )
+
+
+# -- generalize of a Cartesian primitive with a robot -----------------------------------
+
+
+def _pose_sweep(tmp_path, arm) -> tuple[tuple, np.ndarray]:
+    """generalize ee_pose from the tool's pose at READY to three goals about the tool's pose
+    at READY + a 0.5 rad offset (no singularity on the way); the arguments, the goals."""
+    goal_q = READY + np.array([0.5, 0.4, 0.1, 0.5, 0.2, -0.3, 0.2])
+    (p0, o0), (pg, og) = arm.poses(READY), arm.poses(goal_q)
+    goals = pg + np.array([[0.0, 0.0, 0.0], [0.03, 0.0, 0.0], [0.0, 0.03, -0.02]])
+    starts, goals_csv = tmp_path / "starts.csv", tmp_path / "goals.csv"
+    starts.write_text("x,y,z\n" + ",".join(map(repr, p0.tolist())) + "\n")
+    goals_csv.write_text("x,y,z\n" + "".join(",".join(map(repr, g)) + "\n" for g in goals.tolist()))
+
+    def values(v):
+        return ",".join(map(repr, np.asarray(v).tolist()))
+
+    args = ("generalize", "ee_pose", "--library", LIBRARY, "--starts", starts, "--goals",
+            goals_csv, "--start-quat", values(o0), "--goal-quat", values(og),
+            "--durations", "4")  # fmt: skip
+    return args, goals
+
+
+@pytest.fixture(scope="module")
+def panda():
+    from dmpctl.robot.arm import arm_for
+    from dmpctl.robot.model import load_robot
+
+    return arm_for(load_robot("panda"), JOINTS)
+
+
+def test_generalize_executes_cartesian_runs_by_the_joints(tmp_path, panda):
+    import pandas as pd
+
+    args, goals = _pose_sweep(tmp_path, panda)
+    tool_csv = tmp_path / "tool.csv"
+    r = run(*args, "-o", tool_csv)
+    assert r.exit_code == 0, r.stderr
+    tool = pd.read_csv(tool_csv)
+    robot = ("--robot", "panda", "--start-joints", ",".join(map(repr, READY.tolist())))
+    summary, joints_csv = tmp_path / "summary.csv", tmp_path / "joints.csv"
+    r = run(*args, *robot, "--summary", summary, "-o", joints_csv)
+    assert r.exit_code == 0, r.stderr
+    rows, joints = pd.read_csv(summary), pd.read_csv(joints_csv)
+    assert rows["joints_within_limits"].tolist() == [1.0] * 3 and rows["within_limits"].all()
+    assert list(joints.columns[:3]) == ["run", "t", "panda_joint1"]
+    for i in range(3):
+        q = joints[joints["run"] == i][JOINTS].to_numpy()
+        np.testing.assert_allclose(q[0], READY, atol=1e-6)
+        p = tool[tool["run"] == i][["x", "y", "z"]].to_numpy()
+        error = np.linalg.norm(_tool(q) - p, axis=1)  # Pinocchio's kinematics of the joints
+        assert error.max() < 1e-4
+        assert rows["ik_max_position_error"][i] == pytest.approx(error.max(), abs=1e-9)
+        assert rows["ik_max_rotation_error"][i] < 1e-3
+        np.testing.assert_allclose(_tool(q[[-1]])[0], goals[i], atol=1e-4)
+    worst = int(rows["ik_max_position_error"].idxmax())
+    value = rows["ik_max_position_error"][worst]
+    assert f"Note: largest ik_max_position_error: {value:.3g} (run {worst})\n" in r.stderr
+    # batched or run by run: the same bytes
+    one = tmp_path / "one.csv"
+    r = run(*args, *robot, "--summary", one, "--chunk", "1")
+    assert r.exit_code == 0, r.stderr
+    assert one.read_bytes() == summary.read_bytes()
+
+
+def test_generalize_of_cartesian_runs_judges_the_joints(tmp_path, panda):
+    import pandas as pd
+
+    args, _ = _pose_sweep(tmp_path, panda)
+    robot = ("--robot", "panda", "--start-joints", ",".join(map(repr, READY.tolist())))
+    limits = tmp_path / "joint_limits.yaml"
+    limits.write_text("joint_limits:\n  panda_joint1:\n    max_acceleration: 0.01\n")
+    summary = tmp_path / "summary.csv"
+    r = run(*args, *robot, "--acc-limits", limits, "--summary", summary, "--keep-output")
+    assert r.exit_code == 3
+    assert r.stderr.splitlines()[-1].startswith(
+        "Error: 3 of 3 runs break a limit (first: run 0: panda_joint1 acceleration limit 0.01: "
+    )
+    rows = pd.read_csv(summary)
+    assert rows["joints_within_limits"].tolist() == [0.0] * 3
+    assert not rows["within_limits"].any()
+    # the links kept out of a sphere around the shoulder: impossible, flagged
+    r = run(*args, *robot, "--obstacle", SHOULDER_SPHERE, "--summary", summary, "--keep-output")
+    assert r.exit_code == 3
+    assert r.stderr.splitlines()[-1] == (
+        "Error: 3 of 3 runs break a limit (first: run 0: link panda_link1 enters an obstacle)"
+    )
+    rows = pd.read_csv(summary)
+    assert rows["collision"].tolist() == [1.0] * 3
+    assert rows["link_clearance_link"].tolist() == ["panda_link1"] * 3
+
+
+# -- the "Done when" of issue 16, read back from the recordings ---------------------------
+
+#: The Panda's chain, base to tool: the control points lie on the segments between
+#: consecutive frames' origins (the shipped model has no collision geometry).
+CHAIN = [f"panda_link{i}" for i in range(1, 9)] + ["panda_hand", "panda_hand_tcp"]
+
+
+def _recorded_frames(rrd, base: str = "panda_link0") -> dict[str, np.ndarray]:
+    """Every frame's pose in ``base`` (n_t, 4, 4) per time of the recording, composed
+    from its Transform3D rows (a joint's per time, the fixed ones static) as Rerun's
+    reader gives them."""
+    from rerun.chunk import RrdReader
+
+    def matrix(t, q) -> np.ndarray:
+        x, y, z, w = q
+        T = np.eye(4)
+        T[:3, :3] = [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+        T[:3, 3] = t
+        return T
+
+    edges: dict[str, tuple[str, np.ndarray]] = {}
+    reader = RrdReader(rrd)
+    for chunk in reader.store(store=reader.recordings()[0]).stream():
+        b = chunk.to_record_batch()
+        if "Transform3D:quaternion" not in b.schema.names:
+            continue
+        timed = "time" in b.schema.names
+        rows = sorted(b.to_pylist(), key=lambda row: row["time"]) if timed else b.to_pylist()
+        by_child: dict[str, list] = {}
+        for row in rows:
+            by_child.setdefault(row["Transform3D:child_frame"][0], []).append(row)
+        for child, mine in by_child.items():
+            parent = mine[0]["Transform3D:parent_frame"][0]
+            T = np.stack(
+                [
+                    matrix(row["Transform3D:translation"][0], row["Transform3D:quaternion"][0])
+                    for row in mine
+                ]
+            )
+            if timed or child not in edges:  # a joint's motion over its static placement
+                edges[child] = (parent, T if timed else T[-1])
+
+    def pose(frame: str) -> np.ndarray:
+        if frame == base:
+            return np.eye(4)
+        parent, T = edges[frame]
+        return pose(parent) @ T
+
+    poses = {frame: pose(frame) for frame in CHAIN}
+    return {frame: P if P.ndim == 3 else P[None] for frame, P in poses.items()}
+
+
+def _segment_clearance(frames: dict[str, np.ndarray], center, radius) -> np.ndarray:
+    """Per time (n_t,): the smallest distance of the chain's segments to a sphere's surface."""
+    c = np.asarray(center, dtype=float)
+    points = [frames[f][:, :3, 3] for f in CHAIN]
+    out = np.full(max(p.shape[0] for p in points), np.inf)
+    for a, b in zip(points[:-1], points[1:], strict=True):
+        a, b = np.broadcast_arrays(a, b)
+        ab = b - a
+        s = np.clip(((c - a) * ab).sum(axis=1) / np.maximum((ab * ab).sum(axis=1), 1e-18), 0, 1)
+        out = np.minimum(out, np.linalg.norm(a + s[:, None] * ab - c, axis=1) - radius)
+    return out
+
+
+def _recorded_obstacle(rrd) -> tuple[list, float]:
+    from rerun.chunk import RrdReader
+
+    reader = RrdReader(rrd)
+    for chunk in reader.store(store=reader.recordings()[0]).stream():
+        if chunk.entity_path == "/obstacles":
+            row = chunk.to_record_batch().to_pylist()[0]
+            return row["Points3D:positions"][0], row["Points3D:radii"][0]
+    raise AssertionError("no /obstacles in the recording")
+
+
+def test_done_when_the_arm_clears_a_sphere_on_its_elbows_path(tmp_path):
+    """Issue 16: on the shipped Panda a joint-space reach whose elbow passes through a
+    sphere clears it with the tool's path unchanged (within 1 mm), and the same scene
+    through a Cartesian primitive (learned from that reach's tool path) gives a joint
+    trajectory that clears it too; both read back from their .rrd."""
+    import pandas as pd
+
+    lib = tmp_path / "scene.h5"
+    lib.write_bytes(LIBRARY.read_bytes())
+    goal = ",".join(map(repr, GOAL.tolist()))
+    center, radius = (-0.155, -0.215, 0.557), 0.04
+    scene = ("--obstacle", ELBOW_SPHERE, "--margin", "0.06")
+    reach = ("rollout", "arm_reach", "--robot", "panda", "--goal", goal, "--library", lib)
+    bare_csv, tool_csv = tmp_path / "bare.csv", tmp_path / "tool.csv"
+    r = run(*reach, "-o", bare_csv, "--ee-csv", tool_csv, "--rrd", tmp_path / "bare.rrd")
+    assert r.exit_code == 0, r.stderr
+    bare = pd.read_csv(bare_csv)[JOINTS].to_numpy()
+    assert _clearance(bare, [(*center, radius)]) < -0.01  # the elbow goes through
+    assert _segment_clearance(_recorded_frames(tmp_path / "bare.rrd"), center, radius).min() < 0
+
+    rrd, csv = tmp_path / "reach.rrd", tmp_path / "reach.csv"
+    r = run(*reach, *scene, "--json", "--rrd", rrd, "-o", csv)
+    assert r.exit_code == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["link_clearance"]["min"] > 0.03 and out["ee_deviation"] < 1e-3
+    assert out["within_limits"] is True
+    q = pd.read_csv(csv)[JOINTS].to_numpy()
+    np.testing.assert_allclose(q[-1], GOAL, atol=2e-2)
+    # the recording: the sphere where it is, the arm clear of it, the tool on its path
+    at, r_at = _recorded_obstacle(rrd)
+    np.testing.assert_allclose(at, center, atol=1e-7)
+    assert r_at == pytest.approx(radius, abs=1e-7)
+    frames = _recorded_frames(rrd)
+    clear = _segment_clearance(frames, center, radius)
+    assert clear.shape == (q.shape[0],) and clear.min() > 0.02
+    assert clear.min() <= out["link_clearance"]["min"] + 1e-5  # segments, not points
+    recorded_tool = frames["panda_hand_tcp"][:, :3, 3]
+    assert np.linalg.norm(recorded_tool - _tool(bare), axis=1).max() < 1e-3
+
+    # the same scene through a Cartesian primitive: the reach's tool path, learned
+    r = run("learn", tool_csv, "--name", "tool_reach", "--library", lib)
+    assert r.exit_code == 0, r.stderr
+    start = ",".join(map(repr, bare[0].tolist()))
+    cartesian = ("rollout", "tool_reach", "--robot", "panda", "--start-joints", start,
+                 "--library", lib, "--json")  # fmt: skip
+    rrd, csv = tmp_path / "tool_reach.rrd", tmp_path / "tool_joints.csv"
+    r = run(*cartesian, *scene, "--rrd", rrd, "-o", csv)
+    assert r.exit_code == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["within_limits"] is True and out["collision"] is False
+    assert out["ik_error"]["ik_max_position_error"] < 1e-4
+    assert out["ik_error"]["ik_max_rotation_error"] < 1e-3
+    q = pd.read_csv(csv)[JOINTS].to_numpy()
+    tool = pd.read_csv(tool_csv)[["x", "y", "z"]].to_numpy()
+    assert np.linalg.norm(_tool(q) - tool, axis=1).max() < 1e-3  # the learned tool path
+    frames = _recorded_frames(rrd)
+    clear = _segment_clearance(frames, center, radius)
+    assert clear.shape == (q.shape[0],) and clear.min() > 0.0
+    assert np.linalg.norm(frames["panda_hand_tcp"][:, :3, 3] - _tool(q), axis=1).max() < 1e-5

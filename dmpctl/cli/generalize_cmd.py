@@ -202,7 +202,14 @@ def generalize(
     With a robot (--robot, or the one learn --robot stored) every joint is
     checked against its URDF position and velocity limits too, and every
     summary row gives the end effector's final pose (ee_x ... ee_qz, base
-    frame) and path length.
+    frame) and path length. With a robot, --obstacle is in its base frame and
+    the links avoid it (summary columns link_clearance, link_clearance_link,
+    link_clearance_obstacle, ee_deviation, collision; a run whose links enter
+    an obstacle breaks a limit). A Cartesian primitive with --robot is executed
+    by the robot's joints (inverse kinematics from --start-joints, every run):
+    -o and --rrd hold the joints, each row its tracking error
+    (ik_max_position_error m, ik_max_rotation_error rad; the largest is noted
+    on stderr) and joints_within_limits.
 
     \b
     With --workers N (a local Dask cluster) or --scheduler ADDRESS the runs
@@ -212,7 +219,7 @@ def generalize(
     with the workers), and its manifest last (docs/runs-parquet.md).
     """
     from dmpctl.cli.outputs import runs_output_kind
-    from dmpctl.jobs.generalize import Outputs, Sweep
+    from dmpctl.jobs.generalize import Outputs, Sweep, Tally
     from dmpctl.jobs.generalize import generalize as run
 
     kind = runs_output_kind(output, ("csv", "h5", "parquet"))
@@ -226,7 +233,8 @@ def generalize(
         raise UsageError("--fit-limits is not available with obstacles")
     prim = load_primitive(library_path, name)
     starts, goals, durs = sweep_points(prim, goals_path, goal_grid, starts_path, durations)
-    arm = robot_args.arm(library_path, name, prim.names)
+    joints = _in_joints(robot_args, prim, avoid)
+    arm = None if joints is not None else robot_args.arm(library_path, name, prim.names)
     limits = limit_args.limits(prim)
     sweep = Sweep(
         starts=starts,
@@ -236,9 +244,10 @@ def generalize(
         dt=dt,
         options=kind_values(prim, kind_options),
         fit_limits=limit_args.fit_limits,
-        avoid=avoid,
+        avoid=avoid if joints is None else None,  # with joints: the links', not the tool's
         chunk=chunk,
         arm=arm,
+        joints=joints,
     )
     outputs = Outputs(
         summary=summary_path or (None if output or rrd == STDOUT else STDOUT),
@@ -247,14 +256,28 @@ def generalize(
         rrd=rrd,
         summary_format=summary_kind or "csv",
     )
-    first: list[str] = []
-    broken = _run(run, prim, name, sweep, outputs, cluster, chunk_size, first.append)
+    tally = Tally()
+    broken = _run(run, prim, name, sweep, outputs, cluster, chunk_size, tally)
+    for key, (value, i) in tally.maxima.items():  # the inverse kinematics' tracking errors
+        click.echo(f"Note: largest {key}: {value:.3g} (run {i})", err=True)
     if broken:
-        detail = f" (first: {first[0]})" if first else ""
+        detail = f" (first: {tally.first_break})" if tally.first_break else ""
         raise LimitsExceeded(f"{broken} of {sweep.n_runs} runs break a limit{detail}")
 
 
-def _run(run, prim, name, sweep, outputs, cluster, chunk_size, on_break) -> int:
+def _in_joints(robot_args, prim, avoid):
+    """A Cartesian primitive with ``--robot``: its runs executed by the robot's joints
+    (:class:`~dmpctl.robot.ik.InJoints`, from ``--start-joints``, the links clear of the
+    obstacles); else None."""
+    arm = robot_args.pose_arm(prim.names)
+    if arm is None:
+        return None
+    from dmpctl.robot.ik import InJoints
+
+    return InJoints(arm, robot_args.start(arm), avoid)
+
+
+def _run(run, prim, name, sweep, outputs, cluster, chunk_size, tally) -> int:
     from dmpctl.parallel.runners import open_runner
 
     bar = Progress(sweep.n_runs, "rollouts", min_total=1000)
@@ -267,7 +290,7 @@ def _run(run, prim, name, sweep, outputs, cluster, chunk_size, on_break) -> int:
             runner=runner,
             part_size=chunk_size,
             progress=bar.update,
-            on_break=on_break,
+            tally=tally,
         )
     bar.close()
     return broken

@@ -75,7 +75,7 @@ class RobotArgs:
         ``--ee-frame`` (default: the chain's tip), which executes the pose; else None."""
         if self.robot is None:
             return None
-        from dmpctl.robot.arm import arm_for
+        from dmpctl.robot.arm import arm_for, read_acceleration_limits
         from dmpctl.robot.model import load_robot
 
         model = load_robot(self.robot)
@@ -84,7 +84,10 @@ class RobotArgs:
         frame = self.ee_frame or model.chain_tip(model.joint_names)
         chain = set(model.chain(frame))
         joints = [j for j, link in model.joint_links if link in chain]
-        return arm_for(model, joints, frame)
+        acc = None
+        if self.acc_limits is not None:  # the joints' (--acc-limits), as for a joint primitive
+            acc = read_acceleration_limits(self.acc_limits, model.joint_names)
+        return arm_for(model, joints, frame, acc)
 
     def start(self, arm):
         """``--start-joints`` for ``arm`` (values in its joint order, or name=value

@@ -44,6 +44,7 @@ from dmpctl.jobs.summary import (
 
 if TYPE_CHECKING:
     from dmpctl.robot.arm import Arm
+    from dmpctl.robot.ik import InJoints
 
 
 @dataclass(frozen=True)
@@ -62,6 +63,10 @@ class Sweep:
     arm : a robot (:class:`dmpctl.robot.arm.Arm`) whose joints the dimensions are: its
         limits belong in ``limits`` (``arm.limits``); every run gets its end effector's
         final pose and path length (``dmpctl.robot.arm.EE_COLUMNS``)
+    joints : a Cartesian primitive's runs executed by a robot's joints
+        (:class:`dmpctl.robot.ik.InJoints`): every run gets the inverse kinematics'
+        tracking error, the joints' limits judged (a run that breaks one is not within
+        its limits) and, with its obstacles, the links' clearance
     """
 
     starts: np.ndarray | None
@@ -74,6 +79,7 @@ class Sweep:
     avoid: Avoidance | None = None
     chunk: int = 64
     arm: Arm | None = None
+    joints: InJoints | None = None
 
     def __post_init__(self) -> None:
         if self.chunk < 1:
@@ -98,6 +104,11 @@ class Sweep:
     @property
     def n_runs(self) -> int:
         return int(self.goals.shape[0])
+
+    def run_names(self, prim: Primitive) -> tuple[str, ...]:
+        """The dimensions of the trajectories written: the joints' when :attr:`joints`
+        executes the runs, else the primitive's."""
+        return tuple(prim.names) if self.joints is None else tuple(self.joints.arm.joints)
 
     def part(self, lo: int, hi: int) -> Sweep:
         """Runs ``lo ... hi - 1``."""
@@ -155,7 +166,7 @@ def summarize(
     from dmpctl import kinds
 
     # position limits and a robot's end effector need every position: no fast path
-    rolled_out = sweep.limits.bounded or sweep.arm is not None
+    rolled_out = sweep.limits.bounded or sweep.arm is not None or sweep.joints is not None
     fast = None if rolled_out else kinds.kind_of(prim).peaks
     R = sweep.n_runs
     runs = empty_runs(R, len(prim.point_names))
@@ -186,6 +197,8 @@ def summarize(
     if sweep.starts is not None:  # as asked (the rollouts start there)
         runs.start[:] = sweep.starts
     fit_to_limits(runs, sweep.limits, sweep.fit_limits)
+    if sweep.joints is not None:  # and the joints' limits
+        runs.within_limits &= runs.extra["joints_within_limits"] > 0
     return runs
 
 
@@ -195,16 +208,25 @@ def _fill_rolled(prim: Primitive, sweep: Sweep, runs: Runs, sel, request: BatchR
     clearance = None
     if sweep.avoid is not None and sweep.arm is not None:
         bare = prim.rollout_batch(replace(request, couplings=())).path.x
-        for key, values in _avoidance(sweep).columns(b.path.x, bare).items():
-            default = np.full(runs.n_runs, "" if values.dtype == object else np.nan, values.dtype)
-            runs.extra.setdefault(key, default)[sel] = values
+        _set_columns(runs, sel, _avoidance(sweep).columns(b.path.x, bare))
     elif sweep.avoid is not None:
         clearance = sweep.avoid.min_clearance(b.path.x, b.path.t)
     need = fill_runs(runs, sel, b, clearance)
     if sweep.arm is not None:
         for key, values in sweep.arm.columns(b.path.x).items():
             runs.extra.setdefault(key, np.full(runs.n_runs, np.nan))[sel] = values
+    if sweep.joints is not None:
+        columns, why = sweep.joints.columns(b)
+        _set_columns(runs, sel, columns)
+        runs.breaks.update({int(sel[i]): text for i, text in why.items()})
     return b, need
+
+
+def _set_columns(runs: Runs, sel, columns: Mapping[str, np.ndarray]) -> None:
+    """Rows ``sel`` of the extra columns ``columns`` (names: dtype object, else numbers)."""
+    for key, values in columns.items():
+        default = np.full(runs.n_runs, "" if values.dtype == object else np.nan, values.dtype)
+        runs.extra.setdefault(key, default)[sel] = values
 
 
 def _refine_peaks(prim: Primitive, sweep: Sweep, runs: Runs, durations, need, couplings) -> None:
@@ -312,11 +334,12 @@ class Part:
     summary: str | None = None
     csv: str | None = None
     runs: Runs | None = None
-    batches: list[tuple[int, BatchRollout]] | None = None
+    batches: list[tuple[int, BatchRollout, Any]] | None = None  # (first run, batch, joints)
     summary_rows: Any = None  # pyarrow.Table
     runs_rows: Any = None  # pyarrow.Table
     files: dict[str, dict] = field(default_factory=dict)
     first_break: str | None = None  # the first broken run's first broken limit, in words
+    maxima: dict[str, tuple[float, int]] = field(default_factory=dict)  # see Tally
 
 
 def run_part(
@@ -344,6 +367,12 @@ def run_part(
             i = int(np.argmax(hit))
             link = runs.extra["link_clearance_link"][i]
             out.first_break = f"run {first_run + i}: link {link} enters an obstacle"
+    if sweep.joints is not None and runs.n_runs:
+        from dmpctl.robot.ik import IK_COLUMNS
+
+        for key in IK_COLUMNS:
+            i = int(np.argmax(runs.extra[key]))
+            out.maxima[key] = (float(runs.extra[key][i]), first_run + i)
     if wanted.summary:
         from dmpctl.io.trajcsv import summary_rows
 
@@ -378,14 +407,19 @@ def _roll_out_part(prim, sweep, runs, rolled, wanted: Wanted, out: Part, index: 
         writer = None
         if spec is not None and wanted.runs_dir is not None:
             writer = stack.enter_context(_part_writer(wanted.runs_dir, index, spec))
+        links = None
+        if sweep.joints is not None and sweep.joints.avoid is not None:
+            links = sweep.joints.avoid.for_arm(sweep.joints.arm)
         for lo, b in batches(prim, sweep, runs, rolled):
             run0 = out.first_run + lo
+            # the trajectories written: the joints' when a robot executes the runs
+            traj = b.traj if sweep.joints is None else sweep.joints.joints(b, links)[0]
             if text is not None:
-                write_runs_csv(text, b.traj, run0, wanted.arrow_csv)
+                write_runs_csv(text, traj, run0, wanted.arrow_csv)
             if kept is not None:
-                kept.append((run0, b))
+                kept.append((run0, b, None if traj is b.traj else traj))
             if spec is not None:
-                table = runs_table(spec, b.traj, run0)
+                table = runs_table(spec, traj, run0)
                 writer.write(table) if writer is not None else tables.append(table)
         if writer is not None:
             out.files["runs"] = {**writer.close(), "first_run": out.first_run, "runs": out.n_runs}
@@ -408,6 +442,8 @@ def _first_break(prim: Primitive, sweep: Sweep, runs: Runs, first_run: int) -> s
     from dmpctl.jobs.breaks import describe, run_breaks
 
     i = int(np.argmax(~runs.within_limits))
+    if i in runs.breaks:  # its joints' (a Cartesian run executed by a robot)
+        return f"run {first_run + i}: {runs.breaks[i]}"
     extremes = (None, None) if runs.pos_min is None else (runs.pos_min[i], runs.pos_max[i])
     args = (runs.peak_vel[i], runs.peak_acc[i], *extremes)
     return f"run {first_run + i}: {describe(run_breaks(prim.point_names, sweep.limits, *args))}"
@@ -415,6 +451,30 @@ def _first_break(prim: Primitive, sweep: Sweep, runs: Runs, first_run: int) -> s
 
 #: The summary column in which a kind flags runs outside what it was demonstrated for (1.0).
 OUTSIDE = "outside_range"
+
+
+@dataclass
+class Tally:
+    """What a job tells besides its outputs, filled in as the parts arrive.
+
+    first_break : the first broken run's first broken limit, in words (``run 3:
+        panda_joint4 upper position limit -0.0698: 0.12``), or None
+    maxima : summary column -> (its largest value, the run): the inverse kinematics'
+        tracking errors (:data:`dmpctl.robot.ik.IK_COLUMNS`) of a Cartesian primitive's
+        runs executed by a robot's joints
+    """
+
+    first_break: str | None = None
+    maxima: dict[str, tuple[float, int]] = field(default_factory=dict)
+
+    def add(self, part: Part, broken_before: int) -> None:
+        """Part ``part``, after ``broken_before`` broken runs in the parts before it."""
+        if part.first_break is not None and not broken_before:
+            self.first_break = part.first_break
+        for key, (value, run) in part.maxima.items():
+            if key not in self.maxima or value > self.maxima[key][0]:
+                self.maxima[key] = (value, run)
+
 
 # -- the job ----------------------------------------------------------------------------------
 
@@ -440,8 +500,9 @@ class Outputs:
     def writing_runs(self) -> bool:
         return bool(self.trajectories or self.rrd)
 
-    def wanted(self, prim: Primitive, name: str, columns: tuple[str, ...]) -> Wanted:
-        """What each task computes, returns or writes (``columns``: the summary's extra ones)."""
+    def wanted(self, prim: Primitive, name: str, columns: tuple[str, ...], names=None) -> Wanted:
+        """What each task computes, returns or writes (``columns``: the summary's extra ones;
+        ``names``: the trajectories' dimensions, default the primitive's)."""
         from dmpctl.io.parquet import primitive_metadata
         from dmpctl.io.trajcsv import trajectory_header
 
@@ -452,7 +513,7 @@ class Outputs:
         if summary_pq:
             tables["summary_table"] = TableSpec.of("summary", summary_header(prim, columns), meta)
         if runs_pq:
-            header = ["run", *trajectory_header(prim.names)]
+            header = ["run", *trajectory_header(prim.names if names is None else names)]
             tables["runs_table"] = TableSpec.of("runs", header, meta)
         return Wanted(
             summary=self.summary is not None and self.summary_format == "csv",
@@ -473,15 +534,15 @@ def generalize(
     runner=None,
     part_size: int | None = None,
     progress: Callable[[int], None] | None = None,
-    on_break: Callable[[str], None] | None = None,
+    tally: Tally | None = None,
 ) -> int:
     """Run ``sweep`` and write ``outputs``; the number of runs that broke a limit.
 
     ``runner`` (default: in this process) runs parts of ``part_size`` runs
-    (default: :func:`dmpctl.parallel.runners.runs_per_task`); ``on_break`` is told the
-    first broken run's first broken limit, in words (``run 3: panda_joint4 upper
-    position limit -0.0698: 0.12``). A folder output's parts are written by the
-    tasks, its manifest here once every part is done.
+    (default: :func:`dmpctl.parallel.runners.runs_per_task`); ``tally`` is filled in
+    with the first broken run's first broken limit and the job's largest tracking
+    errors (:class:`Tally`). A folder output's parts are written by the tasks, its
+    manifest here once every part is done.
     """
     from dmpctl.parallel.runners import SerialRunner, chunks, counting_progress
 
@@ -493,7 +554,8 @@ def generalize(
     bounds = chunks(sweep.n_runs, part_size)
     columns = summary_columns(prim, sweep) if outputs.summary is not None else ()
     wanted = replace(
-        outputs.wanted(prim, name, columns), arrow_csv=_arrow_csv(prim, sweep, outputs)
+        outputs.wanted(prim, name, columns, sweep.run_names(prim)),
+        arrow_csv=_arrow_csv(prim, sweep, outputs),
     )
     mapping = prim.to_mapping()
     tasks = (
@@ -507,7 +569,7 @@ def generalize(
     parts = (
         p for _, p in runner.map(run_part, tasks, ordered=True, on_done=on_done, describe=describe)
     )
-    return _write(prim, name, sweep, outputs, (columns, wanted), parts, on_break)
+    return _write(prim, name, sweep, outputs, (columns, wanted), parts, tally or Tally())
 
 
 def _samples_per_run(prim: Primitive, sweep: Sweep) -> int:
@@ -556,7 +618,7 @@ def summary_columns(prim: Primitive, sweep: Sweep) -> tuple[str, ...]:
 
 
 def _write(
-    prim: Primitive, name: str, sweep: Sweep, outputs: Outputs, plan, parts, on_break
+    prim: Primitive, name: str, sweep: Sweep, outputs: Outputs, plan, parts, tally: Tally
 ) -> int:
     """Write the parts, in run order, to ``outputs``; the number of runs that broke a limit.
 
@@ -574,8 +636,7 @@ def _write(
             if outputs.summary is not None and part.columns != columns:
                 raise DmpctlError(f"runs {part.first_run}-: summary columns {part.columns}")
             sinks.add(part)
-            if part.first_break is not None and not broken and on_break is not None:
-                on_break(part.first_break)
+            tally.add(part, broken)
             broken += part.broken
             outside += part.outside
         sinks.finish(outputs, wanted, sweep)

@@ -58,12 +58,13 @@ class Sinks:
             from dmpctl.io.trajcsv import trajectory_header
 
             sinks.csv_fh = stack.enter_context(atomic_output(outputs.trajectories))
-            sinks.csv_fh.write(",".join(["run"] + trajectory_header(prim.names)) + "\n")
+            header = trajectory_header(sweep.run_names(prim))
+            sinks.csv_fh.write(",".join(["run", *header]) + "\n")
         elif outputs.format == "h5":
             from dmpctl.io.batch_h5 import BatchH5Writer
 
             sinks.h5 = BatchH5Writer(
-                outputs.trajectories, sweep.n_runs, prim.names, name, prim.point_names
+                outputs.trajectories, sweep.n_runs, sweep.run_names(prim), name, prim.point_names
             )
         elif outputs.format == "parquet":
             sinks.runs_pq = stack.enter_context(open_table(outputs.trajectories, wanted.runs_table))
@@ -98,17 +99,21 @@ class Sinks:
         if wanted.runs_dir is not None:
             write_manifest(wanted.runs_dir, wanted.runs_table, self.entries["runs"])
         if outputs.rrd:
-            _write_rrd(outputs.rrd, self.paths, sweep.avoid, sweep.arm)
+            arm, avoid = sweep.arm, sweep.avoid
+            if sweep.joints is not None:  # a robot's joints execute the runs
+                arm, avoid = sweep.joints.arm, sweep.joints.avoid
+            _write_rrd(outputs.rrd, self.paths, avoid, arm)
 
 
 def _keep(part, h5, paths: list | None) -> None:
+    """The batches of ``part`` (first run, rollout, the joints executing it or None)."""
     runs = part.runs
-    for run0, b in part.batches:
+    for run0, b, joints in part.batches:
+        tr = b.traj if joints is None else joints
         for k in range(b.n_runs):
             run = run0 + k
             j = run - part.first_run
             if h5 is not None:
-                tr = b.traj
                 h5.add(
                     run,
                     tr.t,
@@ -121,21 +126,24 @@ def _keep(part, h5, paths: list | None) -> None:
                 )
             if paths is not None:
                 pose = None if b.orientation is None else (b.path.x[k], b.orientation[k])
-                paths.append((b.path.run(k), pose))
+                paths.append((b.path.run(k), pose, None if joints is None else joints.run(k)))
 
 
 def _write_rrd(path: str, paths: list, avoid: Avoidance | None, arm) -> None:
+    """Every run's path (and pose); ``arm`` moves along the joints (the runs' own, or
+    those executing them)."""
     from dmpctl.viz.rerun_log import write_rrd
 
-    poses = [p for _, p in paths] if paths and paths[0][1] is not None else None
+    poses = [p for _, p, _ in paths] if paths and paths[0][1] is not None else None
     obstacles = None if avoid is None else avoid.obstacles
+    joints = [tr if q is None else q for tr, _, q in paths]
     note = write_rrd(
         path,
-        [tr for tr, _ in paths],
+        [tr for tr, _, _ in paths],
         poses=poses,
         obstacles=None if obstacles is None else obstacles.centers,
         obstacle_radii=None if obstacles is None else obstacles.radii,
-        robot=None if arm is None else (arm, [tr for tr, _ in paths]),
+        robot=None if arm is None else (arm, joints),
     )
     if note is not None:
         warnings.warn(f"the recording holds {note}", DmpctlWarning, stacklevel=2)

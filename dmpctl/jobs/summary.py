@@ -119,6 +119,8 @@ class Runs:
     extra : name -> (n_runs,), the kind's own columns and ``min_clearance``;
     pos_min, pos_max : (n_runs, n_points) extreme positions, when the runs were rolled
     out (None from a kind's fast summary), judged against position limits.
+    breaks : row -> the limits it breaks, in words, of rows judged beyond their point
+    coordinates (the joints executing a Cartesian run).
     """
 
     start: np.ndarray
@@ -132,6 +134,7 @@ class Runs:
     extra: dict[str, np.ndarray] = field(default_factory=dict)
     pos_min: np.ndarray | None = None
     pos_max: np.ndarray | None = None
+    breaks: dict[int, str] = field(default_factory=dict)
 
     @property
     def n_runs(self) -> int:

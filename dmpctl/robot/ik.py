@@ -45,12 +45,15 @@ MAX_STEP = 0.2
 ITERATIONS = 8
 #: Pose error below which a sample's iterations stop (m; rad).
 TOLERANCE = 1e-7
+#: The summary columns of the tracking error per run (m; rad), as ``--json``'s ``ik_error``.
+IK_COLUMNS = ("ik_max_position_error", "ik_max_rotation_error")
 
 
 @dataclass(frozen=True)
 class JointPath:
     """q (n, n_joints) per sample; position_error (n,) metres and rotation_error (n,)
-    radians of the tool against the path asked for."""
+    radians of the tool against the path asked for (:func:`follow_runs`: a leading run
+    axis on each)."""
 
     q: np.ndarray
     position_error: np.ndarray
@@ -62,17 +65,23 @@ class JointPath:
             "ik_max_rotation_error": float(self.rotation_error.max()),
         }
 
-
-def _pose_error(fr, p: np.ndarray, R: np.ndarray) -> np.ndarray:
-    """(6,) ``[p - p(q); 1/2 sum r_i x r_ref_i]`` of one configuration."""
-    Rq = fr.ee_rotation[0]
-    rot = 0.5 * np.cross(Rq.T, R.T).sum(axis=0)
-    return np.concatenate([p - fr.ee_position[0], rot])
+    def columns(self) -> dict[str, np.ndarray]:
+        """Per run (of :func:`follow_runs`): the largest errors, :data:`IK_COLUMNS`."""
+        errors = (self.position_error.max(axis=-1), self.rotation_error.max(axis=-1))
+        return dict(zip(IK_COLUMNS, errors, strict=True))
 
 
-def _angle(Ra: np.ndarray, Rb: np.ndarray) -> float:
-    c = (np.trace(Ra.T @ Rb) - 1.0) / 2.0
-    return float(np.arccos(np.clip(c, -1.0, 1.0)))
+def _pose_errors(fr, p: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """(r, 6) ``[p - p(q); 1/2 sum r_i x r_ref_i]`` of r configurations."""
+    Rq = fr.ee_rotation
+    rot = 0.5 * np.cross(Rq.transpose(0, 2, 1), R.transpose(0, 2, 1)).sum(axis=1)
+    return np.concatenate([p - fr.ee_position, rot], axis=1)
+
+
+def _angles(Ra: np.ndarray, Rb: np.ndarray) -> np.ndarray:
+    """(r,) angles of the rotations ``Ra^T Rb`` of r pairs (r, 3, 3)."""
+    c = (np.einsum("rij,rij->r", Ra, Rb) - 1.0) / 2.0  # trace(Ra^T Rb)
+    return np.arccos(np.clip(c, -1.0, 1.0))
 
 
 def follow(
@@ -85,6 +94,23 @@ def follow(
     """Joints of ``arm`` along tool ``positions (n, 3)`` and ``rotations (n, 3, 3)`` (the
     robot's base frame) from the start configuration ``q0 (n_joints,)``; ``avoid``: an
     :class:`dmpctl.robot.avoid.ArmAvoidance` whose obstacles the links keep clear of."""
+    path = follow_runs(arm, positions[None], rotations[None], np.asarray(q0)[None], avoid)
+    return JointPath(path.q[0], path.position_error[0], path.rotation_error[0])
+
+
+def follow_runs(
+    arm: Arm,
+    positions: np.ndarray,
+    rotations: np.ndarray,
+    q0: np.ndarray,
+    avoid=None,
+) -> JointPath:
+    """:func:`follow` of R runs at once: ``positions (R, n, 3)``, ``rotations (R, n, 3, 3)``,
+    ``q0 (R or 1, n_joints)``; a :class:`JointPath` with a leading run axis.
+
+    Each run iterates until its own pose is reached (the others go on without it), so a
+    run's joints do not depend on which runs share its batch.
+    """
     from dmpctl.robot.links import arm_geometry
 
     geo = avoid.geometry if avoid is not None else arm_geometry(arm)
@@ -94,38 +120,45 @@ def follow(
     finite = np.isfinite(lower) & np.isfinite(upper)
     mid = np.where(finite, (lower + upper) / 2, 0.0)
     span = np.where(finite, upper - lower, np.inf)
-    q = np.clip(np.asarray(q0, dtype=float), lower, upper)
-    n = positions.shape[0]
-    out = np.empty((n, q.shape[0]))
-    pos_err, rot_err = np.empty(n), np.empty(n)
+    R, n = positions.shape[:2]
+    d = lower.shape[0]
+    q = np.clip(np.broadcast_to(np.asarray(q0, dtype=float), (R, d)), lower, upper)
+    out = np.empty((R, n, d))
+    pos_err, rot_err = np.empty((R, n)), np.empty((R, n))
     for k in range(n):
+        idx = np.arange(R)  # the runs still iterating on sample k
         for _ in range(ITERATIONS * (50 if k == 0 else 1)):
-            fr = geo.frames(q[None])
-            e = _pose_error(fr, positions[k], rotations[k])
+            qa = q[idx]
+            fr = geo.frames(qa)
+            e = _pose_errors(fr, positions[idx, k], rotations[idx, k])
             J = ee_jacobian(fr, geo)
-            Jp = damped_pinv(J, DAMPING)[0]
-            N = np.eye(q.shape[0]) - Jp @ J[0]
-            clear = np.zeros(q.shape[0]) if avoid is None else _clear(fr, geo, avoid, N)
-            if np.abs(e).max() < TOLERANCE and not clear.any():
+            Jp = damped_pinv(J, DAMPING)
+            N = np.eye(d) - Jp @ J
+            clear = np.zeros_like(qa) if avoid is None else _clear(fr, geo, avoid, N)
+            go = (np.abs(e).max(axis=1) >= TOLERANCE) | clear.any(axis=1)
+            if not go.any():
                 break
-            z = -LIMIT_GAIN * 2.0 * (q - mid) / (span * span)
-            step = Jp @ e + N @ z + clear
-            q = np.clip(q + np.clip(step, -MAX_STEP, MAX_STEP), lower, upper)
-        fr = geo.frames(q[None])
-        out[k] = q
-        pos_err[k] = float(np.linalg.norm(positions[k] - fr.ee_position[0]))
-        rot_err[k] = _angle(fr.ee_rotation[0], rotations[k])
+            idx, qa, e, Jp, N, clear = idx[go], qa[go], e[go], Jp[go], N[go], clear[go]
+            z = -LIMIT_GAIN * 2.0 * (qa - mid) / (span * span)
+            step = (Jp @ e[..., None])[..., 0] + (N @ z[..., None])[..., 0] + clear
+            q[idx] = np.clip(qa + np.clip(step, -MAX_STEP, MAX_STEP), lower, upper)
+        fr = geo.frames(q)
+        out[:, k] = q
+        pos_err[:, k] = np.linalg.norm(positions[:, k] - fr.ee_position, axis=1)
+        rot_err[:, k] = _angles(fr.ee_rotation, rotations[:, k])
     return JointPath(out, pos_err, rot_err)
 
 
 def _clear(fr, geo, avoid, N: np.ndarray) -> np.ndarray:
-    """The null-space step that moves the links out of the obstacles' margins (n,)."""
+    """The null-space steps (r, n) that move the links out of the obstacles' margins, of
+    r configurations whose null-space projectors are ``N (r, n, n)``."""
     m = avoid.margin_used
+    out = np.zeros(N.shape[:2])
     near, d, Jn = distance_jacobians(fr, geo, avoid.term_obstacles, m)
-    if near.size == 0:
-        return np.zeros(N.shape[0])
-    push = OBSTACLE_GAIN * np.maximum(m - d, 0.0)
-    return null_space_push(Jn, N[None], push, 0.05).sum(axis=1)[0]
+    if near.size:
+        push = OBSTACLE_GAIN * np.maximum(m - d, 0.0)
+        out[near] = null_space_push(Jn, N[near], push, 0.05).sum(axis=1)
+    return out
 
 
 def rotations(quaternions: np.ndarray) -> np.ndarray:
@@ -175,3 +208,57 @@ def in_joint_space(arm: Arm, rollout, q0: np.ndarray | None = None, avoid=None, 
 
         summary.update(clearance_summary(avoid.columns(path.q[None])))
     return joints, summary
+
+
+@dataclass(frozen=True)
+class InJoints:
+    """Runs of a Cartesian primitive executed by ``arm``'s joints (``generalize --robot``).
+
+    q0 : (n_joints,) the start configuration of every run (None: :func:`neutral`)
+    avoid : the obstacles (a :class:`dmpctl.jobs.avoid.Avoidance`, in the robot's base
+        frame) the links keep clear of (:meth:`~dmpctl.jobs.avoid.Avoidance.for_arm`, made
+        where the runs are computed: plain values travel to a job's workers), or None
+    limits : :class:`dmpctl.core.batch.Limits` over the joints (None: the robot's alone)
+    """
+
+    arm: Arm
+    q0: np.ndarray | None = None
+    avoid: object = None
+    limits: object = None
+
+    def joints(self, b, links=None):
+        """The joints of the runs of ``b`` (a BatchRollout with an orientation), the links
+        clear of ``links`` (an ArmAvoidance): a :class:`~dmpctl.core.trajectory.
+        BatchTrajectory` (velocities and accelerations central differences of the
+        samples) and the :class:`JointPath` (errors per run)."""
+        from dmpctl.core.trajectory import BatchTrajectory
+
+        q0 = neutral(self.arm) if self.q0 is None else np.asarray(self.q0, dtype=float)
+        t = b.path.t
+        path = follow_runs(self.arm, b.path.x, rotations(b.orientation), q0[None], links)
+        dq = np.gradient(path.q, t, axis=1)
+        ddq = np.gradient(dq, t, axis=1)
+        return BatchTrajectory(t, path.q, dq, ddq, tuple(self.arm.joints)), path
+
+    def columns(self, b) -> tuple[dict[str, np.ndarray], dict[int, str]]:
+        """Summary columns of the runs of ``b``, each (n_runs,): :data:`IK_COLUMNS`,
+        ``joints_within_limits`` (1.0: the joints' samples hold the limits, else 0.0) and
+        with obstacles the links' clearance (:meth:`ArmAvoidance.columns`); and for the
+        runs that break a joint limit (row in ``b`` -> the breaks, in words)."""
+        from dmpctl.core.batch import Limits
+        from dmpctl.jobs.breaks import broken_limits, describe
+
+        links = None if self.avoid is None else self.avoid.for_arm(self.arm)
+        traj, path = self.joints(b, links)
+        limits = self.arm.limits(self.limits or Limits.from_values(len(self.arm.joints)))
+        held = limits.held(np.abs(traj.v).max(axis=1), np.abs(traj.a).max(axis=1))
+        held &= limits.positions_held(traj.x.min(axis=1), traj.x.max(axis=1))
+        out = {**path.columns(), "joints_within_limits": held.astype(float)}
+        if links is not None:
+            out.update(links.columns(traj.x))
+        why = {}
+        for i in np.flatnonzero(~held):
+            run = traj.run(int(i))
+            breaks = broken_limits(self.arm.joints, limits, run.t, run.x, run.v, run.a)
+            why[int(i)] = describe(breaks)
+        return out, why
