@@ -84,13 +84,7 @@ def _angles(Ra: np.ndarray, Rb: np.ndarray) -> np.ndarray:
     return np.arccos(np.clip(c, -1.0, 1.0))
 
 
-def follow(
-    arm: Arm,
-    positions: np.ndarray,
-    rotations: np.ndarray,
-    q0: np.ndarray,
-    avoid=None,
-) -> JointPath:
+def follow(arm: Arm, positions: np.ndarray, rotations: np.ndarray, q0, avoid=None) -> JointPath:
     """Joints of ``arm`` along tool ``positions (n, 3)`` and ``rotations (n, 3, 3)`` (the
     robot's base frame) from the start configuration ``q0 (n_joints,)``; ``avoid``: an
     :class:`dmpctl.robot.avoid.ArmAvoidance` whose obstacles the links keep clear of."""
