@@ -147,7 +147,8 @@ def test_compose_steers_the_links_of_every_joint_space_step(tmp_path):
     sphere = (-0.155, -0.215, 0.557, 0.04)
     assert _clearance(bare, [sphere]) < -0.01  # without avoidance the elbow goes through
     avoided = ("--obstacle", ELBOW_SPHERE, "--margin", "0.06")
-    r = run(*base, *avoided, "-o", csv)
+    rrd = tmp_path / "task.rrd"
+    r = run(*base, *avoided, "-o", csv, "--rrd", rrd)
     assert r.exit_code == 0, r.stderr
     out = json.loads(r.stdout)
     assert out["within_limits"] is True and out["collision"] is False
@@ -160,6 +161,12 @@ def test_compose_steers_the_links_of_every_joint_space_step(tmp_path):
     assert deviation < 1e-3 and deviation == pytest.approx(out["ee_deviation"], abs=1e-9)
     assert np.abs(q - bare).max() > 0.05  # the links did move
     np.testing.assert_allclose(q[-1], READY, atol=2e-2)  # back where it started
+    # the arm in the recording, clear of the sphere drawn there
+    at, radius = _recorded_obstacle(rrd)
+    np.testing.assert_allclose([*at, radius], sphere, atol=1e-7)
+    frames = _recorded_frames(rrd)
+    assert frames["panda_link4"].shape[0] == q.shape[0]
+    assert _segment_clearance(frames, sphere[:3], sphere[3]).min() > 0.02
     # the same joints as one JointTrajectory (read back with mcap-ros2-support)
     r = run(*base, *avoided, "-o", mcap, "--message", "joint-trajectory", "--max-points", 100000)
     assert r.exit_code == 0, r.stderr
@@ -208,7 +215,7 @@ def test_compose_executes_cartesian_steps_by_the_joints(tmp_path):
     import pandas as pd
 
     task, goal_q = _pose_task(tmp_path)
-    tool_csv, csv = tmp_path / "tool.csv", tmp_path / "joints.csv"
+    tool_csv, csv, mcap = tmp_path / "tool.csv", tmp_path / "joints.csv", tmp_path / "q.mcap"
     r = run("compose", task, "--library", LIBRARY, "-o", tool_csv)
     assert r.exit_code == 0, r.stderr
     tool = pd.read_csv(tool_csv)
@@ -232,6 +239,13 @@ def test_compose_executes_cartesian_steps_by_the_joints(tmp_path):
     i = int(np.argmin(np.abs(joints["t"] - 4.0)))  # the first step's end: at its goal pose
     np.testing.assert_allclose(_tool(q[[i]])[0], _tool(goal_q[None])[0], atol=1e-3)
     assert np.abs(np.diff(q, axis=0)).max() < 0.05  # one continuous path over both steps
+    # a pose task's joints as one JointTrajectory (refused without a robot)
+    r = run(*base, "-o", mcap, "--message", "joint-trajectory", "--max-points", 100000)
+    assert r.exit_code == 0, r.stderr
+    from tests.test_ros_outputs import _messages
+
+    points = _messages(mcap)[2][0][2].points
+    np.testing.assert_array_equal([list(p.positions) for p in points], q)
     # the links kept out of a sphere around the shoulder: impossible, exit 3, no output
     bad = run(*base, "--obstacle", SHOULDER_SPHERE, "-o", tmp_path / "bad.csv")
     assert bad.exit_code == 3
