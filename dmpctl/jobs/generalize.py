@@ -30,8 +30,9 @@ from dmpctl.core.batch import Limits, envelope, max_oversampling
 from dmpctl.core.primitive import BatchRequest, BatchRollout, Primitive, RolloutRequest
 from dmpctl.errors import DataError, DmpctlError, DmpctlWarning, UsageError
 from dmpctl.io.parquet import TableSpec
+from dmpctl.jobs.arm_rows import fill_arm, judge_arm, tally_arm
 from dmpctl.jobs.avoid import Avoidance
-from dmpctl.jobs.sinks import STDOUT  # noqa: F401  (``Outputs.summary`` for standard output)
+from dmpctl.jobs.sinks import STDOUT, Tally  # noqa: F401  (STDOUT: ``Outputs.summary``'s stdout)
 from dmpctl.jobs.summary import (
     Runs,
     empty_runs,
@@ -155,13 +156,14 @@ def summarize(
     prim: Primitive,
     sweep: Sweep,
     progress: Callable[[int], None] | None = None,
-    keep: dict[int, BatchRollout] | None = None,
+    keep: dict[int, tuple[BatchRollout, Any]] | None = None,
 ) -> Runs:
     """One row per run of ``sweep`` (see :class:`~dmpctl.jobs.summary.Runs`).
 
     A kind's fast path (:attr:`~dmpctl.core.primitive.Kind.peaks`) gives the same
     numbers without rolling every position out; else each batch is rolled out,
-    and kept in ``keep`` (first run -> batch) when given, for :func:`batches`.
+    and kept in ``keep`` (first run -> the batch and the joints executing it, or None)
+    when given, for :func:`batches`.
     """
     from dmpctl import kinds
 
@@ -187,9 +189,10 @@ def summarize(
             need[idx] = fill_peaks(runs, idx, got)
         for lo in range(0, idx.size if got is None else 0, sweep.chunk):
             sel = idx[lo : lo + sweep.chunk]
-            b, need[sel] = _fill_rolled(prim, sweep, runs, sel, sweep.request(sel, couplings))
+            request = sweep.request(sel, couplings)
+            b, need[sel], joints = _fill_rolled(prim, sweep, runs, sel, request)
             if keep is not None and sel[-1] - sel[0] + 1 == sel.size:
-                keep[int(sel[0])] = b
+                keep[int(sel[0])] = (b, joints)
         done += idx.size
         if progress is not None:
             progress(done)
@@ -197,36 +200,19 @@ def summarize(
     if sweep.starts is not None:  # as asked (the rollouts start there)
         runs.start[:] = sweep.starts
     fit_to_limits(runs, sweep.limits, sweep.fit_limits)
-    if sweep.joints is not None:  # and the joints' limits
-        runs.within_limits &= runs.extra["joints_within_limits"] > 0
+    judge_arm(sweep, runs)
     return runs
 
 
 def _fill_rolled(prim: Primitive, sweep: Sweep, runs: Runs, sel, request: BatchRequest):
-    """Rows ``sel`` rolled out; the batch, and per run the refinement its peaks need."""
+    """Rows ``sel`` rolled out; the batch, per run the refinement its peaks need, and the
+    joints executing the batch (:attr:`Sweep.joints`; else None)."""
     b = prim.rollout_batch(request)
     clearance = None
-    if sweep.avoid is not None and sweep.arm is not None:
-        bare = prim.rollout_batch(replace(request, couplings=())).path.x
-        _set_columns(runs, sel, _avoidance(sweep).columns(b.path.x, bare))
-    elif sweep.avoid is not None:
+    if sweep.avoid is not None and sweep.arm is None:  # with a robot: its links' (fill_arm)
         clearance = sweep.avoid.min_clearance(b.path.x, b.path.t)
     need = fill_runs(runs, sel, b, clearance)
-    if sweep.arm is not None:
-        for key, values in sweep.arm.columns(b.path.x).items():
-            runs.extra.setdefault(key, np.full(runs.n_runs, np.nan))[sel] = values
-    if sweep.joints is not None:
-        columns, why = sweep.joints.columns(b)
-        _set_columns(runs, sel, columns)
-        runs.breaks.update({int(sel[i]): text for i, text in why.items()})
-    return b, need
-
-
-def _set_columns(runs: Runs, sel, columns: Mapping[str, np.ndarray]) -> None:
-    """Rows ``sel`` of the extra columns ``columns`` (names: dtype object, else numbers)."""
-    for key, values in columns.items():
-        default = np.full(runs.n_runs, "" if values.dtype == object else np.nan, values.dtype)
-        runs.extra.setdefault(key, default)[sel] = values
+    return b, need, fill_arm(prim, sweep, runs, sel, request, b)
 
 
 def _refine_peaks(prim: Primitive, sweep: Sweep, runs: Runs, durations, need, couplings) -> None:
@@ -263,13 +249,14 @@ def _refine_peaks(prim: Primitive, sweep: Sweep, runs: Runs, durations, need, co
 
 
 def batches(
-    prim: Primitive, sweep: Sweep, runs: Runs, kept: dict[int, BatchRollout] | None = None
-) -> Iterator[tuple[int, BatchRollout]]:
-    """Every run of ``runs`` rolled out in full, as ``(first run, batch)`` in run order.
+    prim: Primitive, sweep: Sweep, runs: Runs, kept: dict | None = None
+) -> Iterator[tuple[int, BatchRollout, Any]]:
+    """Every run of ``runs`` rolled out in full, as ``(first run, batch, joints)`` in run
+    order (joints: the BatchTrajectory of :attr:`Sweep.joints` executing it, else None).
 
     Consecutive runs of one timing share a batch of at most ``sweep.chunk`` runs. A
     batch that :func:`summarize` already rolled out (``kept``) is not rolled out
-    again unless fitting to limits stretched it.
+    again (nor are its joints) unless fitting to limits stretched it.
     """
     couplings = _couplings(prim, sweep)
     R = runs.n_runs
@@ -283,10 +270,11 @@ def batches(
             and runs.time_scale[hi] == runs.time_scale[lo]
         ):
             hi += 1
-        done = None if kept is None else kept.pop(lo, None)
+        done, joints = (None, None) if kept is None else kept.pop(lo, (None, None))
         if done is None or done.n_runs != hi - lo or (runs.time_scale[lo:hi] != 1.0).any():
             done = prim.rollout_batch(sweep.request(slice(lo, hi), couplings, runs))
-        yield lo, done
+            joints = None if sweep.joints is None else sweep.joints.joints(done)[0]
+        yield lo, done, joints
         lo = hi
 
 
@@ -354,25 +342,13 @@ def run_part(
     from dmpctl import kinds
 
     prim = kinds.get(kind).primitive.from_mapping(mapping, where="primitive")
-    rolled: dict[int, BatchRollout] | None = {} if wanted.rolling_out else None
+    rolled: dict | None = {} if wanted.rolling_out else None
     runs = summarize(prim, sweep, keep=rolled)
     outside = int(np.count_nonzero(runs.extra.get(OUTSIDE, np.zeros(0)) > 0))
     out = Part(first_run, runs.n_runs, runs.broken, columns=tuple(runs.extra), outside=outside)
     if runs.broken:
         out.first_break = _first_break(prim, sweep, runs, first_run)
-    if "collision" in runs.extra:  # a run whose links enter an obstacle counts too
-        hit = runs.extra["collision"] > 0
-        out.broken += int((hit & runs.within_limits).sum())
-        if hit.any() and out.first_break is None:
-            i = int(np.argmax(hit))
-            link = runs.extra["link_clearance_link"][i]
-            out.first_break = f"run {first_run + i}: link {link} enters an obstacle"
-    if sweep.joints is not None and runs.n_runs:
-        from dmpctl.robot.ik import IK_COLUMNS
-
-        for key in IK_COLUMNS:
-            i = int(np.argmax(runs.extra[key]))
-            out.maxima[key] = (float(runs.extra[key][i]), first_run + i)
+    tally_arm(runs, first_run, out)
     if wanted.summary:
         from dmpctl.io.trajcsv import summary_rows
 
@@ -407,17 +383,13 @@ def _roll_out_part(prim, sweep, runs, rolled, wanted: Wanted, out: Part, index: 
         writer = None
         if spec is not None and wanted.runs_dir is not None:
             writer = stack.enter_context(_part_writer(wanted.runs_dir, index, spec))
-        links = None
-        if sweep.joints is not None and sweep.joints.avoid is not None:
-            links = sweep.joints.avoid.for_arm(sweep.joints.arm)
-        for lo, b in batches(prim, sweep, runs, rolled):
+        for lo, b, joints in batches(prim, sweep, runs, rolled):
             run0 = out.first_run + lo
-            # the trajectories written: the joints' when a robot executes the runs
-            traj = b.traj if sweep.joints is None else sweep.joints.joints(b, links)[0]
+            traj = b.traj if joints is None else joints  # the joints' when a robot executes it
             if text is not None:
                 write_runs_csv(text, traj, run0, wanted.arrow_csv)
             if kept is not None:
-                kept.append((run0, b, None if traj is b.traj else traj))
+                kept.append((run0, b, joints))
             if spec is not None:
                 table = runs_table(spec, traj, run0)
                 writer.write(table) if writer is not None else tables.append(table)
@@ -451,29 +423,6 @@ def _first_break(prim: Primitive, sweep: Sweep, runs: Runs, first_run: int) -> s
 
 #: The summary column in which a kind flags runs outside what it was demonstrated for (1.0).
 OUTSIDE = "outside_range"
-
-
-@dataclass
-class Tally:
-    """What a job tells besides its outputs, filled in as the parts arrive.
-
-    first_break : the first broken run's first broken limit, in words (``run 3:
-        panda_joint4 upper position limit -0.0698: 0.12``), or None
-    maxima : summary column -> (its largest value, the run): the inverse kinematics'
-        tracking errors (:data:`dmpctl.robot.ik.IK_COLUMNS`) of a Cartesian primitive's
-        runs executed by a robot's joints
-    """
-
-    first_break: str | None = None
-    maxima: dict[str, tuple[float, int]] = field(default_factory=dict)
-
-    def add(self, part: Part, broken_before: int) -> None:
-        """Part ``part``, after ``broken_before`` broken runs in the parts before it."""
-        if part.first_break is not None and not broken_before:
-            self.first_break = part.first_break
-        for key, (value, run) in part.maxima.items():
-            if key not in self.maxima or value > self.maxima[key][0]:
-                self.maxima[key] = (value, run)
 
 
 # -- the job ----------------------------------------------------------------------------------

@@ -22,6 +22,30 @@ STDOUT = "-"
 
 
 @dataclass
+class Tally:
+    """What a job tells besides its outputs, filled in as the parts arrive.
+
+    first_break : the first broken run's first broken limit, in words (``run 3:
+        panda_joint4 upper position limit -0.0698: 0.12``), or None
+    maxima : summary column -> (its largest value, the run): the inverse kinematics'
+        tracking errors (:data:`dmpctl.robot.ik.IK_COLUMNS`) of a Cartesian primitive's
+        runs executed by a robot's joints
+    """
+
+    first_break: str | None = None
+    maxima: dict[str, tuple[float, int]] = field(default_factory=dict)
+
+    def add(self, part: Any, broken_before: int) -> None:
+        """Part ``part`` (a :class:`~dmpctl.jobs.generalize.Part`), after ``broken_before``
+        broken runs in the parts before it."""
+        if part.first_break is not None and not broken_before:
+            self.first_break = part.first_break
+        for key, (value, run) in part.maxima.items():
+            if key not in self.maxima or value > self.maxima[key][0]:
+                self.maxima[key] = (value, run)
+
+
+@dataclass
 class Sinks:
     """The open outputs of a job (None: not written), fed part by part in run order."""
 

@@ -222,11 +222,13 @@ class InJoints:
 
     def joints(self, b, links=None):
         """The joints of the runs of ``b`` (a BatchRollout with an orientation), the links
-        clear of ``links`` (an ArmAvoidance): a :class:`~dmpctl.core.trajectory.
-        BatchTrajectory` (velocities and accelerations central differences of the
-        samples) and the :class:`JointPath` (errors per run)."""
+        clear of ``links`` (an ArmAvoidance; None: of :attr:`avoid`'s obstacles): a
+        :class:`~dmpctl.core.trajectory.BatchTrajectory` (velocities and accelerations
+        central differences of the samples) and the :class:`JointPath` (errors per run)."""
         from dmpctl.core.trajectory import BatchTrajectory
 
+        if links is None and self.avoid is not None:
+            links = self.avoid.for_arm(self.arm)
         q0 = neutral(self.arm) if self.q0 is None else np.asarray(self.q0, dtype=float)
         t = b.path.t
         path = follow_runs(self.arm, b.path.x, rotations(b.orientation), q0[None], links)
@@ -234,11 +236,12 @@ class InJoints:
         ddq = np.gradient(dq, t, axis=1)
         return BatchTrajectory(t, path.q, dq, ddq, tuple(self.arm.joints)), path
 
-    def columns(self, b) -> tuple[dict[str, np.ndarray], dict[int, str]]:
-        """Summary columns of the runs of ``b``, each (n_runs,): :data:`IK_COLUMNS`,
-        ``joints_within_limits`` (1.0: the joints' samples hold the limits, else 0.0) and
-        with obstacles the links' clearance (:meth:`ArmAvoidance.columns`); and for the
-        runs that break a joint limit (row in ``b`` -> the breaks, in words)."""
+    def columns(self, b) -> tuple:
+        """The joints of the runs of ``b`` (:meth:`joints`), their summary columns, each
+        (n_runs,): :data:`IK_COLUMNS`, ``joints_within_limits`` (1.0: the joints' samples
+        hold the limits, else 0.0) and with obstacles the links' clearance
+        (:meth:`ArmAvoidance.columns`); and for the runs that break a joint limit (row in
+        ``b`` -> the breaks, in words)."""
         from dmpctl.core.batch import Limits
         from dmpctl.jobs.breaks import broken_limits, describe
 
@@ -255,4 +258,4 @@ class InJoints:
             run = traj.run(int(i))
             breaks = broken_limits(self.arm.joints, limits, run.t, run.x, run.v, run.a)
             why[int(i)] = describe(breaks)
-        return out, why
+        return traj, out, why
