@@ -496,3 +496,16 @@ def test_done_when_the_arm_clears_a_sphere_on_its_elbows_path(tmp_path):
     clear = _segment_clearance(frames, center, radius)
     assert clear.shape == (q.shape[0],) and clear.min() > 0.0
     assert np.linalg.norm(frames["panda_hand_tcp"][:, :3, 3] - _tool(q), axis=1).max() < 1e-5
+
+
+def test_rollout_holds_with_the_links_steered():
+    goal = ",".join(map(repr, GOAL.tolist()))
+    base = ("rollout", "arm_reach", "--robot", "panda", "--library", LIBRARY, "--json",
+            "--goal", goal, "--obstacle", ELBOW_SPHERE, "--margin", "0.06")  # fmt: skip
+    r = run(*base, "--hold", "1")
+    assert r.exit_code == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["duration"] == 4.0 and out["hold"] == pytest.approx(1.0, abs=1e-9)
+    assert out["n_steps"] == 501  # 5 s at the learned 0.01 s
+    assert out["link_clearance"]["min"] > 0.03 and out["ee_deviation"] < 1e-3
+    assert out["within_limits"] is True
