@@ -70,11 +70,15 @@ def test_generalize_rows_are_the_rollouts_summaries(tmp_path):
     import pandas as pd
 
     goals = [GOAL, GOAL + np.array([0.05, 0, 0, 0, 0, 0, 0])]
-    csv = tmp_path / "runs.csv"
-    r = run("generalize", "arm_reach", "--robot", "panda", "--library", LIBRARY,
+    csv, one = tmp_path / "runs.csv", tmp_path / "one.csv"
+    args = ("generalize", "arm_reach", "--robot", "panda", "--library", LIBRARY,
             "--goals", _goals(tmp_path, *(g.tolist() for g in goals)),
-            "--obstacle", ELBOW_SPHERE, "--margin", "0.06", "--summary", csv)  # fmt: skip
+            "--obstacle", ELBOW_SPHERE, "--margin", "0.06")  # fmt: skip
+    r = run(*args, "--summary", csv)
     assert r.exit_code == 0, r.stderr
+    r = run(*args, "--summary", one, "--chunk", "1")  # batched or run by run: the same bytes
+    assert r.exit_code == 0, r.stderr
+    assert one.read_bytes() == csv.read_bytes()
     rows = pd.read_csv(csv)
     for i, goal in enumerate(goals):
         one = run("rollout", "arm_reach", "--robot", "panda", "--library", LIBRARY, "--json",
