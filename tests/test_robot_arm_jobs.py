@@ -158,7 +158,13 @@ def test_compose_steers_the_links_of_every_joint_space_step(tmp_path):
     assert out["within_limits"] is True and out["collision"] is False
     assert out["link_clearance"]["min"] > 0.03
     assert out["link_clearance"]["link"] in ("panda_link3", "panda_link4")
+    steps = [step["link_clearance"]["min"] for step in out["steps"]]
+    assert len(steps) == 2 and min(steps) == out["link_clearance"]["min"]
     q = pd.read_csv(csv)[JOINTS].to_numpy()
+    t = pd.read_csv(csv)["t"].to_numpy()
+    for step, clearance in zip(out["steps"], steps, strict=True):  # each while it runs
+        sel = (t >= step["t_start"] - 1e-9) & (t <= step["t_end"] + 1e-9)
+        assert _clearance(q[sel], [sphere]) == pytest.approx(clearance, abs=1e-12)
     assert _clearance(q, [sphere]) == pytest.approx(out["link_clearance"]["min"], abs=1e-12)
     # the tool's path unchanged within 1 mm, by Pinocchio's kinematics
     deviation = np.linalg.norm(_tool(q) - _tool(bare), axis=1).max()

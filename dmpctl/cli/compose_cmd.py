@@ -201,6 +201,8 @@ def _composed(spec, prims, arm, avoid, robot_args, label: str):
 
     done = compose_on_arm(spec, prims, arm, avoid, robot_args.start(arm))
     summary = done.composition.summary(label)
+    for step, clearance in zip(summary["steps"], done.steps, strict=False):
+        step["link_clearance"] = clearance
     if not done.in_joints:  # the joints' summary; the tool's as the primitives composed it
         return done.composition, done.joints, {"task": label, **done.summary, "tool": summary}
     from dmpctl.core.batch import Limits

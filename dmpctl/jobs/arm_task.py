@@ -16,9 +16,10 @@ in its tool's pose:
   model's neutral pose); with obstacles the links are kept clear in the null space.
 
 The summary adds to the task's: the links' clearance (``link_clearance`` {min, link,
-obstacle}, ``collision``), ``ee_deviation`` (joint-space steps) or the inverse
-kinematics' tracking error (``ik_error``: the largest position error, metres, and
-rotation error, radians, over the task's samples), and the arm's limits judged.
+obstacle}, ``collision``; each step's own, while it runs, in its entry of ``steps``),
+``ee_deviation`` (joint-space steps) or the inverse kinematics' tracking error
+(``ik_error``: the largest position error, metres, and rotation error, radians, over the
+task's samples), and the arm's limits judged.
 """
 
 from __future__ import annotations
@@ -49,12 +50,15 @@ class ArmTask:
     summary : what the task's summary gets besides the composition's (its own for a
         pose task: the tool's summary goes under ``tool``)
     in_joints : the steps were joint-space ones
+    steps : with obstacles, per step the links' ``link_clearance`` ({min, link, obstacle})
+        while it runs (from its first sample to its hand-over), else empty
     """
 
     composition: Composition
     joints: Trajectory
     summary: dict
     in_joints: bool
+    steps: tuple[dict, ...] = ()
 
 
 def compose_on_arm(
@@ -78,10 +82,24 @@ def compose_on_arm(
         result = compose(task, prims, every=links.terms())
         bare = compose(task, prims).trajectory
         summary = links.summary(result.trajectory.x, bare.x)
-        return ArmTask(result, result.trajectory, summary, True)
+        steps = _step_clearances(result, links, result.trajectory)
+        return ArmTask(result, result.trajectory, summary, True, steps)
     result = compose(task, prims)
     joints, summary = _through_ik(result, arm, q0, links)
-    return ArmTask(result, joints, summary, False)
+    steps = () if links is None else _step_clearances(result, links, joints)
+    return ArmTask(result, joints, summary, False, steps)
+
+
+def _step_clearances(result: Composition, links, joints: Trajectory) -> tuple[dict, ...]:
+    """Per step of ``result``: the links' clearance of ``joints`` while it runs."""
+    from dmpctl.robot.avoid import clearance_summary
+
+    t = joints.t
+    out = []
+    for step in result.steps:
+        sel = (t >= step.t_start - 1e-12) & (t <= step.t_end + 1e-12)
+        out.append(clearance_summary(links.columns(joints.x[sel][None]))["link_clearance"])
+    return tuple(out)
 
 
 def _through_ik(result: Composition, arm: Arm, q0, links) -> tuple[Trajectory, dict]:
