@@ -289,7 +289,7 @@ class Wanted:
     arrays : the rolled-out batches (HDF5, Rerun)
     summary_table, runs_table : the Parquet tables (:class:`~dmpctl.io.parquet.TableSpec`),
         returned, or written by the task as its part file in ``summary_dir``/``runs_dir``
-    arrow_csv : format the CSV with Arrow (the job is large; the same bytes as ``repr``)
+    fast_csv : format the CSV compiled or with Arrow (the job is large; the same bytes as ``repr``)
     """
 
     summary: bool = False
@@ -299,7 +299,7 @@ class Wanted:
     runs_table: TableSpec | None = None
     summary_dir: str | None = None
     runs_dir: str | None = None
-    arrow_csv: bool | None = None
+    fast_csv: bool | None = None
 
     @property
     def rolling_out(self) -> bool:
@@ -352,7 +352,7 @@ def run_part(
     if wanted.summary:
         from dmpctl.io.trajcsv import summary_rows
 
-        out.summary = summary_rows(runs, first_run, wanted.arrow_csv)
+        out.summary = summary_rows(runs, first_run, wanted.fast_csv)
     if wanted.summary_table is not None:
         from dmpctl.io.parquet import summary_table
 
@@ -387,7 +387,7 @@ def _roll_out_part(prim, sweep, runs, rolled, wanted: Wanted, out: Part, index: 
             run0 = out.first_run + lo
             traj = b.traj if joints is None else joints  # the joints' when a robot executes it
             if text is not None:
-                write_runs_csv(text, traj, run0, wanted.arrow_csv)
+                write_runs_csv(text, traj, run0, wanted.fast_csv)
             if kept is not None:
                 kept.append((run0, b, joints))
             if spec is not None:
@@ -504,7 +504,7 @@ def generalize(
     columns = summary_columns(prim, sweep) if outputs.summary is not None else ()
     wanted = replace(
         outputs.wanted(prim, name, columns, sweep.run_names(prim)),
-        arrow_csv=_arrow_csv(prim, sweep, outputs),
+        fast_csv=_fast_csv(prim, sweep, outputs),
     )
     mapping = prim.to_mapping()
     tasks = (
@@ -531,14 +531,14 @@ def _samples_per_run(prim: Primitive, sweep: Sweep) -> int:
     return int(round(longest / step)) + 1
 
 
-def _arrow_csv(prim: Primitive, sweep: Sweep, outputs: Outputs) -> bool:
-    """Whether the job's CSV is large enough for Arrow's formatter (decided once per job)."""
-    from dmpctl.io.trajcsv import use_arrow
+def _fast_csv(prim: Primitive, sweep: Sweep, outputs: Outputs) -> bool:
+    """Whether the job's CSV is large enough for the fast formatters (decided once per job)."""
+    from dmpctl.io.trajcsv import use_fast
 
     values = sweep.n_runs * (4 * len(prim.point_names) + 3)  # the summary's, about
     if outputs.format == "csv":
         values += sweep.n_runs * _samples_per_run(prim, sweep) * (1 + 3 * prim.n_dims)
-    return use_arrow(values)
+    return use_fast(values)
 
 
 def _part_size(prim: Primitive, sweep: Sweep, outputs: Outputs, nthreads: int) -> int:

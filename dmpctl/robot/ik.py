@@ -28,12 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dmpctl.core.coupling.links import (
-    damped_pinv,
-    distance_jacobians,
-    ee_jacobian,
-    null_space_push,
-)
+from dmpctl.core.coupling.links import damped_pinv
 from dmpctl.robot.arm import Arm
 
 #: Damping lambda, joint-limit gain alpha, obstacle gain beta (per iteration).
@@ -123,12 +118,11 @@ def follow_runs(
         idx = np.arange(R)  # the runs still iterating on sample k
         for _ in range(ITERATIONS * (50 if k == 0 else 1)):
             qa = q[idx]
-            fr = geo.frames(qa)
+            fr, J = geo.ee_jacobian(qa)
             e = _pose_errors(fr, positions[idx, k], rotations[idx, k])
-            J = ee_jacobian(fr, geo)
             Jp = damped_pinv(J, DAMPING)
             N = np.eye(d) - Jp @ J
-            clear = np.zeros_like(qa) if avoid is None else _clear(fr, geo, avoid, N)
+            clear = np.zeros_like(qa) if avoid is None else _clear(qa, geo, avoid, N)
             go = (np.abs(e).max(axis=1) >= TOLERANCE) | clear.any(axis=1)
             if not go.any():
                 break
@@ -143,15 +137,14 @@ def follow_runs(
     return JointPath(out, pos_err, rot_err)
 
 
-def _clear(fr, geo, avoid, N: np.ndarray) -> np.ndarray:
+def _clear(q: np.ndarray, geo, avoid, N: np.ndarray) -> np.ndarray:
     """The null-space steps (r, n) that move the links out of the obstacles' margins, of
-    r configurations whose null-space projectors are ``N (r, n, n)``."""
-    m = avoid.margin_used
-    out = np.zeros(N.shape[:2])
-    near, d, Jn = distance_jacobians(fr, geo, avoid.term_obstacles, m)
-    if near.size:
-        push = OBSTACLE_GAIN * np.maximum(m - d, 0.0)
-        out[near] = null_space_push(Jn, N[near], push, 0.05).sum(axis=1)
+    r configurations ``q (r, n)`` whose null-space projectors are ``N (r, n, n)``."""
+    out = np.zeros_like(q)
+    for i in range(q.shape[0]):  # one configuration at a time (a compiled step)
+        out[i] = geo.clearing_step(
+            q[i], N[i], avoid.term_obstacles, avoid.margin_used, OBSTACLE_GAIN, 0.05
+        )
     return out
 
 
