@@ -170,6 +170,9 @@ def column_codecs(table) -> dict[str, str]:
     starts = sorted({0, max(0, n // 2 - SAMPLE_VALUES // 2), max(0, n - SAMPLE_VALUES)})
     codecs = {}
     for name, column in zip(table.column_names, table.columns, strict=True):
+        if pa.types.is_string(column.type):  # names (TEXT_COLUMNS): few, repeated
+            codecs[name] = COMPRESSION
+            continue
         raw = packed = 0
         for s in starts:
             block = np.ascontiguousarray(column.slice(s, SAMPLE_VALUES).to_numpy())
