@@ -30,8 +30,9 @@ from dmpctl.core.batch import Limits, envelope, max_oversampling
 from dmpctl.core.primitive import BatchRequest, BatchRollout, Primitive, RolloutRequest
 from dmpctl.errors import DataError, DmpctlError, DmpctlWarning, UsageError
 from dmpctl.io.parquet import TableSpec
+from dmpctl.jobs.arm_rows import fill_arm, judge_arm, tally_arm
 from dmpctl.jobs.avoid import Avoidance
-from dmpctl.jobs.sinks import STDOUT  # noqa: F401  (``Outputs.summary`` for standard output)
+from dmpctl.jobs.sinks import STDOUT, Tally  # noqa: F401  (STDOUT: ``Outputs.summary``'s stdout)
 from dmpctl.jobs.summary import (
     Runs,
     empty_runs,
@@ -44,6 +45,7 @@ from dmpctl.jobs.summary import (
 
 if TYPE_CHECKING:
     from dmpctl.robot.arm import Arm
+    from dmpctl.robot.ik import InJoints
 
 
 @dataclass(frozen=True)
@@ -62,6 +64,10 @@ class Sweep:
     arm : a robot (:class:`dmpctl.robot.arm.Arm`) whose joints the dimensions are: its
         limits belong in ``limits`` (``arm.limits``); every run gets its end effector's
         final pose and path length (``dmpctl.robot.arm.EE_COLUMNS``)
+    joints : a Cartesian primitive's runs executed by a robot's joints
+        (:class:`dmpctl.robot.ik.InJoints`): every run gets the inverse kinematics'
+        tracking error, the joints' limits judged (a run that breaks one is not within
+        its limits) and, with its obstacles, the links' clearance
     """
 
     starts: np.ndarray | None
@@ -74,6 +80,7 @@ class Sweep:
     avoid: Avoidance | None = None
     chunk: int = 64
     arm: Arm | None = None
+    joints: InJoints | None = None
 
     def __post_init__(self) -> None:
         if self.chunk < 1:
@@ -98,6 +105,11 @@ class Sweep:
     @property
     def n_runs(self) -> int:
         return int(self.goals.shape[0])
+
+    def run_names(self, prim: Primitive) -> tuple[str, ...]:
+        """The dimensions of the trajectories written: the joints' when :attr:`joints`
+        executes the runs, else the primitive's."""
+        return tuple(prim.names) if self.joints is None else tuple(self.joints.arm.joints)
 
     def part(self, lo: int, hi: int) -> Sweep:
         """Runs ``lo ... hi - 1``."""
@@ -144,18 +156,19 @@ def summarize(
     prim: Primitive,
     sweep: Sweep,
     progress: Callable[[int], None] | None = None,
-    keep: dict[int, BatchRollout] | None = None,
+    keep: dict[int, tuple[BatchRollout, Any]] | None = None,
 ) -> Runs:
     """One row per run of ``sweep`` (see :class:`~dmpctl.jobs.summary.Runs`).
 
     A kind's fast path (:attr:`~dmpctl.core.primitive.Kind.peaks`) gives the same
     numbers without rolling every position out; else each batch is rolled out,
-    and kept in ``keep`` (first run -> batch) when given, for :func:`batches`.
+    and kept in ``keep`` (first run -> the batch and the joints executing it, or None)
+    when given, for :func:`batches`.
     """
     from dmpctl import kinds
 
     # position limits and a robot's end effector need every position: no fast path
-    rolled_out = sweep.limits.bounded or sweep.arm is not None
+    rolled_out = sweep.limits.bounded or sweep.arm is not None or sweep.joints is not None
     fast = None if rolled_out else kinds.kind_of(prim).peaks
     R = sweep.n_runs
     runs = empty_runs(R, len(prim.point_names))
@@ -176,9 +189,10 @@ def summarize(
             need[idx] = fill_peaks(runs, idx, got)
         for lo in range(0, idx.size if got is None else 0, sweep.chunk):
             sel = idx[lo : lo + sweep.chunk]
-            b, need[sel] = _fill_rolled(prim, sweep, runs, sel, sweep.request(sel, couplings))
+            request = sweep.request(sel, couplings)
+            b, need[sel], joints = _fill_rolled(prim, sweep, runs, sel, request)
             if keep is not None and sel[-1] - sel[0] + 1 == sel.size:
-                keep[int(sel[0])] = b
+                keep[int(sel[0])] = (b, joints)
         done += idx.size
         if progress is not None:
             progress(done)
@@ -186,25 +200,19 @@ def summarize(
     if sweep.starts is not None:  # as asked (the rollouts start there)
         runs.start[:] = sweep.starts
     fit_to_limits(runs, sweep.limits, sweep.fit_limits)
+    judge_arm(sweep, runs)
     return runs
 
 
 def _fill_rolled(prim: Primitive, sweep: Sweep, runs: Runs, sel, request: BatchRequest):
-    """Rows ``sel`` rolled out; the batch, and per run the refinement its peaks need."""
+    """Rows ``sel`` rolled out; the batch, per run the refinement its peaks need, and the
+    joints executing the batch (:attr:`Sweep.joints`; else None)."""
     b = prim.rollout_batch(request)
     clearance = None
-    if sweep.avoid is not None and sweep.arm is not None:
-        bare = prim.rollout_batch(replace(request, couplings=())).path.x
-        for key, values in _avoidance(sweep).columns(b.path.x, bare).items():
-            default = np.full(runs.n_runs, "" if values.dtype == object else np.nan, values.dtype)
-            runs.extra.setdefault(key, default)[sel] = values
-    elif sweep.avoid is not None:
+    if sweep.avoid is not None and sweep.arm is None:  # with a robot: its links' (fill_arm)
         clearance = sweep.avoid.min_clearance(b.path.x, b.path.t)
     need = fill_runs(runs, sel, b, clearance)
-    if sweep.arm is not None:
-        for key, values in sweep.arm.columns(b.path.x).items():
-            runs.extra.setdefault(key, np.full(runs.n_runs, np.nan))[sel] = values
-    return b, need
+    return b, need, fill_arm(prim, sweep, runs, sel, request, b)
 
 
 def _refine_peaks(prim: Primitive, sweep: Sweep, runs: Runs, durations, need, couplings) -> None:
@@ -241,13 +249,14 @@ def _refine_peaks(prim: Primitive, sweep: Sweep, runs: Runs, durations, need, co
 
 
 def batches(
-    prim: Primitive, sweep: Sweep, runs: Runs, kept: dict[int, BatchRollout] | None = None
-) -> Iterator[tuple[int, BatchRollout]]:
-    """Every run of ``runs`` rolled out in full, as ``(first run, batch)`` in run order.
+    prim: Primitive, sweep: Sweep, runs: Runs, kept: dict | None = None
+) -> Iterator[tuple[int, BatchRollout, Any]]:
+    """Every run of ``runs`` rolled out in full, as ``(first run, batch, joints)`` in run
+    order (joints: the BatchTrajectory of :attr:`Sweep.joints` executing it, else None).
 
     Consecutive runs of one timing share a batch of at most ``sweep.chunk`` runs. A
     batch that :func:`summarize` already rolled out (``kept``) is not rolled out
-    again unless fitting to limits stretched it.
+    again (nor are its joints) unless fitting to limits stretched it.
     """
     couplings = _couplings(prim, sweep)
     R = runs.n_runs
@@ -261,10 +270,11 @@ def batches(
             and runs.time_scale[hi] == runs.time_scale[lo]
         ):
             hi += 1
-        done = None if kept is None else kept.pop(lo, None)
+        done, joints = (None, None) if kept is None else kept.pop(lo, (None, None))
         if done is None or done.n_runs != hi - lo or (runs.time_scale[lo:hi] != 1.0).any():
             done = prim.rollout_batch(sweep.request(slice(lo, hi), couplings, runs))
-        yield lo, done
+            joints = None if sweep.joints is None else sweep.joints.joints(done)[0]
+        yield lo, done, joints
         lo = hi
 
 
@@ -312,11 +322,12 @@ class Part:
     summary: str | None = None
     csv: str | None = None
     runs: Runs | None = None
-    batches: list[tuple[int, BatchRollout]] | None = None
+    batches: list[tuple[int, BatchRollout, Any]] | None = None  # (first run, batch, joints)
     summary_rows: Any = None  # pyarrow.Table
     runs_rows: Any = None  # pyarrow.Table
     files: dict[str, dict] = field(default_factory=dict)
     first_break: str | None = None  # the first broken run's first broken limit, in words
+    maxima: dict[str, tuple[float, int]] = field(default_factory=dict)  # see Tally
 
 
 def run_part(
@@ -331,19 +342,13 @@ def run_part(
     from dmpctl import kinds
 
     prim = kinds.get(kind).primitive.from_mapping(mapping, where="primitive")
-    rolled: dict[int, BatchRollout] | None = {} if wanted.rolling_out else None
+    rolled: dict | None = {} if wanted.rolling_out else None
     runs = summarize(prim, sweep, keep=rolled)
     outside = int(np.count_nonzero(runs.extra.get(OUTSIDE, np.zeros(0)) > 0))
     out = Part(first_run, runs.n_runs, runs.broken, columns=tuple(runs.extra), outside=outside)
     if runs.broken:
         out.first_break = _first_break(prim, sweep, runs, first_run)
-    if "link_clearance" in runs.extra:  # a run whose links enter an obstacle counts too
-        hit = runs.extra["link_clearance"] < 0
-        out.broken += int((hit & runs.within_limits).sum())
-        if hit.any() and out.first_break is None:
-            i = int(np.argmax(hit))
-            link = runs.extra["link_clearance_link"][i]
-            out.first_break = f"run {first_run + i}: link {link} enters an obstacle"
+    tally_arm(runs, first_run, out)
     if wanted.summary:
         from dmpctl.io.trajcsv import summary_rows
 
@@ -378,14 +383,15 @@ def _roll_out_part(prim, sweep, runs, rolled, wanted: Wanted, out: Part, index: 
         writer = None
         if spec is not None and wanted.runs_dir is not None:
             writer = stack.enter_context(_part_writer(wanted.runs_dir, index, spec))
-        for lo, b in batches(prim, sweep, runs, rolled):
+        for lo, b, joints in batches(prim, sweep, runs, rolled):
             run0 = out.first_run + lo
+            traj = b.traj if joints is None else joints  # the joints' when a robot executes it
             if text is not None:
-                write_runs_csv(text, b.traj, run0, wanted.fast_csv)
+                write_runs_csv(text, traj, run0, wanted.fast_csv)
             if kept is not None:
-                kept.append((run0, b))
+                kept.append((run0, b, joints))
             if spec is not None:
-                table = runs_table(spec, b.traj, run0)
+                table = runs_table(spec, traj, run0)
                 writer.write(table) if writer is not None else tables.append(table)
         if writer is not None:
             out.files["runs"] = {**writer.close(), "first_run": out.first_run, "runs": out.n_runs}
@@ -408,6 +414,8 @@ def _first_break(prim: Primitive, sweep: Sweep, runs: Runs, first_run: int) -> s
     from dmpctl.jobs.breaks import describe, run_breaks
 
     i = int(np.argmax(~runs.within_limits))
+    if i in runs.breaks:  # its joints' (a Cartesian run executed by a robot)
+        return f"run {first_run + i}: {runs.breaks[i]}"
     extremes = (None, None) if runs.pos_min is None else (runs.pos_min[i], runs.pos_max[i])
     args = (runs.peak_vel[i], runs.peak_acc[i], *extremes)
     return f"run {first_run + i}: {describe(run_breaks(prim.point_names, sweep.limits, *args))}"
@@ -415,6 +423,7 @@ def _first_break(prim: Primitive, sweep: Sweep, runs: Runs, first_run: int) -> s
 
 #: The summary column in which a kind flags runs outside what it was demonstrated for (1.0).
 OUTSIDE = "outside_range"
+
 
 # -- the job ----------------------------------------------------------------------------------
 
@@ -440,8 +449,9 @@ class Outputs:
     def writing_runs(self) -> bool:
         return bool(self.trajectories or self.rrd)
 
-    def wanted(self, prim: Primitive, name: str, columns: tuple[str, ...]) -> Wanted:
-        """What each task computes, returns or writes (``columns``: the summary's extra ones)."""
+    def wanted(self, prim: Primitive, name: str, columns: tuple[str, ...], names=None) -> Wanted:
+        """What each task computes, returns or writes (``columns``: the summary's extra ones;
+        ``names``: the trajectories' dimensions, default the primitive's)."""
         from dmpctl.io.parquet import primitive_metadata
         from dmpctl.io.trajcsv import trajectory_header
 
@@ -452,7 +462,7 @@ class Outputs:
         if summary_pq:
             tables["summary_table"] = TableSpec.of("summary", summary_header(prim, columns), meta)
         if runs_pq:
-            header = ["run", *trajectory_header(prim.names)]
+            header = ["run", *trajectory_header(prim.names if names is None else names)]
             tables["runs_table"] = TableSpec.of("runs", header, meta)
         return Wanted(
             summary=self.summary is not None and self.summary_format == "csv",
@@ -473,15 +483,15 @@ def generalize(
     runner=None,
     part_size: int | None = None,
     progress: Callable[[int], None] | None = None,
-    on_break: Callable[[str], None] | None = None,
+    tally: Tally | None = None,
 ) -> int:
     """Run ``sweep`` and write ``outputs``; the number of runs that broke a limit.
 
     ``runner`` (default: in this process) runs parts of ``part_size`` runs
-    (default: :func:`dmpctl.parallel.runners.runs_per_task`); ``on_break`` is told the
-    first broken run's first broken limit, in words (``run 3: panda_joint4 upper
-    position limit -0.0698: 0.12``). A folder output's parts are written by the
-    tasks, its manifest here once every part is done.
+    (default: :func:`dmpctl.parallel.runners.runs_per_task`); ``tally`` is filled in
+    with the first broken run's first broken limit and the job's largest tracking
+    errors (:class:`Tally`). A folder output's parts are written by the tasks, its
+    manifest here once every part is done.
     """
     from dmpctl.parallel.runners import SerialRunner, chunks, counting_progress
 
@@ -492,7 +502,10 @@ def generalize(
         raise UsageError(f"part size must be at least 1, got {part_size}")
     bounds = chunks(sweep.n_runs, part_size)
     columns = summary_columns(prim, sweep) if outputs.summary is not None else ()
-    wanted = replace(outputs.wanted(prim, name, columns), fast_csv=_fast_csv(prim, sweep, outputs))
+    wanted = replace(
+        outputs.wanted(prim, name, columns, sweep.run_names(prim)),
+        fast_csv=_fast_csv(prim, sweep, outputs),
+    )
     mapping = prim.to_mapping()
     tasks = (
         (prim.kind, mapping, sweep.part(lo, hi), lo, wanted, k) for k, (lo, hi) in enumerate(bounds)
@@ -505,7 +518,7 @@ def generalize(
     parts = (
         p for _, p in runner.map(run_part, tasks, ordered=True, on_done=on_done, describe=describe)
     )
-    return _write(prim, name, sweep, outputs, (columns, wanted), parts, on_break)
+    return _write(prim, name, sweep, outputs, (columns, wanted), parts, tally or Tally())
 
 
 def _samples_per_run(prim: Primitive, sweep: Sweep) -> int:
@@ -554,7 +567,7 @@ def summary_columns(prim: Primitive, sweep: Sweep) -> tuple[str, ...]:
 
 
 def _write(
-    prim: Primitive, name: str, sweep: Sweep, outputs: Outputs, plan, parts, on_break
+    prim: Primitive, name: str, sweep: Sweep, outputs: Outputs, plan, parts, tally: Tally
 ) -> int:
     """Write the parts, in run order, to ``outputs``; the number of runs that broke a limit.
 
@@ -572,8 +585,7 @@ def _write(
             if outputs.summary is not None and part.columns != columns:
                 raise DmpctlError(f"runs {part.first_run}-: summary columns {part.columns}")
             sinks.add(part)
-            if part.first_break is not None and not broken and on_break is not None:
-                on_break(part.first_break)
+            tally.add(part, broken)
             broken += part.broken
             outside += part.outside
         sinks.finish(outputs, wanted, sweep)
