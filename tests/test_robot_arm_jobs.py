@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -519,3 +520,52 @@ def test_rollout_holds_with_the_links_steered():
     assert out["n_steps"] == 501  # 5 s at the learned 0.01 s
     assert out["link_clearance"]["min"] > 0.03 and out["ee_deviation"] < 1e-3
     assert out["within_limits"] is True
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (("rollout", "s_1", "--margin", "0.1"), "--margin needs --obstacle or --obstacles"),
+        (("rollout", "s_1", "--lambda", "0.1"), "--lambda needs --obstacle or --obstacles"),
+        (
+            ("rollout", "arm_reach", "--start-joints", "0,0,0,0,0,0,0"),
+            "--start-joints is for a Cartesian primitive executed by a robot's joints "
+            "(with --robot)",
+        ),
+        (
+            ("generalize", "ee_pose", "--goal-grid", "x=0:0.1:2", "--start-joints", "0,0"),
+            "--start-joints is for a Cartesian primitive executed by a robot's joints "
+            "(with --robot)",
+        ),
+        (
+            ("rollout", "ee_pose", "--robot", "panda", "--start-joints", "0,0,0,-2,0,2,5"),
+            "--start-joints: panda_joint7 = 5 is outside its limits [-2.8973, 2.8973]",
+        ),
+    ],
+)
+def test_options_that_would_be_ignored_are_refused(tmp_path, args, message):
+    r = run(*args, "--library", LIBRARY, "-o", tmp_path / "x.csv")
+    assert r.exit_code == 2
+    assert r.stderr == f"Error: {message}\n"
+    assert not (tmp_path / "x.csv").exists()
+
+
+def test_start_joints_that_miss_the_tools_start_are_named(tmp_path, panda):
+    """Joints that do not put the tool at the rollout's start: the IK's first sample is
+    elsewhere, and a warning says by how much (a controller would jump there)."""
+    args, _ = _pose_sweep(tmp_path, panda)
+    starts = tmp_path / "starts.csv"
+    p0 = np.loadtxt(starts, delimiter=",", skiprows=1)
+    o0 = args[args.index("--start-quat") + 1]
+    base = ("rollout", "ee_pose", "--library", LIBRARY, "--robot", "panda", "--start",
+            ",".join(map(repr, p0.tolist())), "--start-quat", o0, "--duration", "4",
+            "-o", tmp_path / "j.csv")  # fmt: skip
+    ready = ",".join(map(repr, READY.tolist()))
+    r = run(*base, "--start-joints", ready)
+    assert "the joints start" not in r.stderr
+    off = READY + np.eye(7)[6] * 0.3  # the wrist turned: the tool's orientation differs
+    r = run(*base, "--start-joints", ",".join(map(repr, off.tolist())))
+    jump = re.search(
+        r"Warning: the joints start ([0-9.]+) rad from the start joints \(panda_joint7\)", r.stderr
+    )
+    assert jump and 0.1 < float(jump[1]) <= 0.3

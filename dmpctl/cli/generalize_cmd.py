@@ -270,6 +270,7 @@ def _in_joints(robot_args, prim, avoid):
     (:class:`~dmpctl.robot.ik.InJoints`, from ``--start-joints``, the links clear of the
     obstacles); else None."""
     arm = robot_args.pose_arm(prim.names)
+    robot_args.check_start_used(arm is not None)
     if arm is None:
         return None
     from dmpctl.robot.ik import InJoints

@@ -433,6 +433,10 @@ class ObstacleArgs:
     def avoidance(self):
         """The :class:`~dmpctl.jobs.avoid.Avoidance` they ask for, or None."""
         if not self.specs and not self.path:
+            words = {"lam": "--lambda", "beta": "--beta", "gamma": "--gamma", "margin": "--margin"}
+            asked = [w for k, w in words.items() if getattr(self, k) is not None]
+            if asked:  # a field's parameter without a field: refused, not ignored
+                raise UsageError(f"{asked[0]} needs --obstacle or --obstacles")
             return None
         from dmpctl.io.obstacles import parse_obstacles, read_obstacles_csv
         from dmpctl.jobs.avoid import Avoidance

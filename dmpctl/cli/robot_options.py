@@ -119,7 +119,22 @@ class RobotArgs:
                 )
         except ValueError:
             raise UsageError(f"--start-joints: not numbers: {self.start_joints!r}") from None
+        for name, value in zip(arm.joints, q, strict=True):
+            joint = arm.robot.joint(name)
+            if not joint.lower <= value <= joint.upper:  # the IK would start elsewhere
+                raise UsageError(
+                    f"--start-joints: {name} = {value:g} is outside its limits "
+                    f"[{joint.lower:g}, {joint.upper:g}]"
+                )
         return q
+
+    def check_start_used(self, executed: bool) -> None:
+        """``--start-joints`` only where a pose is executed by the robot's joints."""
+        if self.start_joints is not None and not executed:
+            raise UsageError(
+                "--start-joints is for a Cartesian primitive executed by a robot's joints "
+                "(with --robot)"
+            )
 
 
 #: ``--robot``, ``--ee-frame``, ``--acc-limits``: the command gets ``robot_args``

@@ -104,6 +104,7 @@ def rollout(
     avoid = obstacle_args.avoidance()
     request = request_from(prim, options=options, **kw)
     pose_arm = robot_args.pose_arm(prim.names)
+    robot_args.check_start_used(pose_arm is not None)
     arm = pose_arm or robot_args.arm(library_path, name, prim.names, ee_csv)
     fit = limit_args.fit_limits
     if pose_arm is None:

@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
+
+import numpy as np
 
 from dmpctl.core.batch import Limits
 from dmpctl.core.caps import WAIT
 from dmpctl.core.primitive import Primitive, Rollout, RolloutRequest
-from dmpctl.errors import UsageError
+from dmpctl.errors import DmpctlWarning, UsageError
 from dmpctl.jobs.avoid import Avoidance
 from dmpctl.jobs.summary import continuous_peaks, rollout_summary, scale_for_limits
 
@@ -85,7 +88,24 @@ def roll_in_joints(rolled: Rolled, arm: Arm, q0=None, avoid: Avoidance | None = 
 
     links = None if avoid is None else avoid.for_arm(arm)
     joints, summary = in_joint_space(arm, rolled.rollout, q0, links)
+    if q0 is not None:
+        _warn_start_jump(arm, np.asarray(q0, dtype=float), joints.path.x[0])
     return Rolled(joints, {**summary, "tool": rolled.summary})
+
+
+def _warn_start_jump(arm: Arm, q0: np.ndarray, first: np.ndarray) -> None:
+    """Warn when the IK's first sample is not ``q0``: those joints do not put the tool at
+    the rollout's start pose, and a controller would jump between them at t = 0."""
+    jump = np.abs(first - q0)
+    k = int(np.argmax(jump))
+    if jump[k] > 1e-4:  # radians (metres for a prismatic joint): what a controller notices
+        warnings.warn(
+            f"the joints start {jump[k]:.3g} rad from the start joints ({arm.joints[k]}): "
+            "they do not put the tool at the rollout's start pose; give the tool's start "
+            "(--start, --start-quat) as the pose of those joints",
+            DmpctlWarning,
+            stacklevel=2,
+        )
 
 
 def _measured(prim, request: RolloutRequest, limits: Limits, avoid, hold: float) -> Rolled:
