@@ -238,3 +238,16 @@ def test_only_the_columns_that_shrink_are_compressed(tmp_path):
         assert codecs == ["SNAPPY", "SNAPPY", "SNAPPY", "UNCOMPRESSED"]
     back = pd.read_parquet(tmp_path / "r.parquet")
     pd.testing.assert_frame_equal(back, pd.DataFrame(cols), check_exact=True)
+
+
+@pytest.mark.parametrize("ext", ["h5", "mcap", "rrd", "json"])
+def test_a_summary_named_for_another_format_is_refused(library, tmp_path, ext):
+    """Any other extension is CSV text (runs.txt), but not one of dmpctl's other formats."""
+    path = tmp_path / f"runs.{ext}"
+    r = generalize(library, "s_1", *GRID, "--summary", path)
+    assert r.exit_code == 2
+    assert r.stderr == f"Error: {path}: output must be .csv, .parquet or a folder/\n"
+    assert not path.exists()
+    r = generalize(library, "s_1", *GRID, "--summary", tmp_path / "runs.txt")
+    assert r.exit_code == 0, r.stderr
+    assert (tmp_path / "runs.txt").read_text().startswith("run,")

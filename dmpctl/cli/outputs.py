@@ -82,12 +82,17 @@ def output_kind(path: str | None, allowed: tuple[str, ...]) -> str | None:
     return ext
 
 
+#: Extensions of formats dmpctl writes or reads, never taken as CSV text.
+OTHER_FORMATS = frozenset({"h5", "hdf5", "mcap", "rrd", "yaml", "yml", "parquet", "json"})
+
+
 def runs_output_kind(
     path: str | None, allowed: tuple[str, ...], other: str | None = None
 ) -> str | None:
     """:func:`output_kind`, or ``parts`` for a folder output (a trailing ``/``, an existing folder).
 
-    ``other``: the kind of any other extension (else refused).
+    ``other``: the kind of any other extension (else refused), but for the extensions of
+    dmpctl's other formats (``runs.h5`` is not CSV text).
     """
     if path is None:
         return None
@@ -95,6 +100,9 @@ def runs_output_kind(
         return "parts"
     if other is not None:
         ext = os.path.splitext(path)[1].lower().lstrip(".")
+        if ext in OTHER_FORMATS and ext not in allowed:
+            exts = ", ".join(f".{a}" for a in allowed)
+            raise UsageError(f"{shown(path)}: output must be .{other}, {exts} or a folder/")
         return ext if path != STDOUT and ext in allowed else other
     return output_kind(path, allowed)
 
