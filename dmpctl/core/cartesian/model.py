@@ -155,12 +155,7 @@ class CartesianModel:
             "units": tuple(self.units),
             "regression": d.regression,
         }
-        if d.gate != "phase":
-            out["gate"] = d.gate
-            out["pastor_weights"] = np.array(d.pastor_weights, dtype=float)
-        if d.tail_weights is not None:
-            out["tail_weights"] = np.array(d.tail_weights, dtype=float)
-        return out
+        return {**out, **d.gate_fields()}
 
     @classmethod
     def from_mapping(cls, m: Mapping[str, Any], where: str = "") -> Self:

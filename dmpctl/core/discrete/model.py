@@ -267,6 +267,12 @@ class DMP(WeightedKernels):
             "units": tuple(self.units),
             "regression": self.regression,
         }
+        return {**out, **self.gate_fields()}
+
+    def gate_fields(self) -> dict:
+        """The stored fields of the gated forcing term (none for the phase form, version 1):
+        ``gate``, ``pastor_weights`` and, with tails, ``tail_weights``."""
+        out: dict = {}
         if self.gate != "phase":
             out["gate"] = self.gate
             out["pastor_weights"] = np.array(self.pastor_weights, dtype=float)
