@@ -447,6 +447,33 @@ def ee_jacobians_batch(chain, ee_support, prismatic, q):
 
 
 @numba.njit(cache=True, error_model="numpy")
+def ee_motion_batch(chain, ee_support, prismatic, q, dq):
+    """The end effector's pose and twist at configurations and joint velocities ``q, dq
+    (R, n)``: positions (R, 3), rotations (R, 3, 3), linear and angular velocities ``J dq``
+    (R, 3) each (:func:`frames`, :func:`ee_jacobian`; give ``chain`` without control
+    points, they are not needed)."""
+    R, n = q.shape
+    before = np.empty((chain[0].shape[0] + 1, 2, 3, 4))
+    origins, axes, points = np.empty((n, 3)), np.empty((n, 3)), np.empty((chain[6].shape[0], 3))
+    ee, J = np.empty((3, 4)), np.empty((6, n))
+    position, rotation = np.empty((R, 3)), np.empty((R, 3, 3))
+    velocity, omega = np.empty((R, 3)), np.empty((R, 3))
+    for r in range(R):
+        frames(chain, q[r], before, origins, axes, points, ee)
+        ee_jacobian(origins, axes, ee, ee_support, prismatic, J)
+        for i in range(3):
+            position[r, i] = ee[i, 3]
+            for c in range(3):
+                rotation[r, i, c] = ee[i, c]
+            lin, ang = 0.0, 0.0
+            for k in range(n):
+                lin += J[i, k] * dq[r, k]
+                ang += J[3 + i, k] * dq[r, k]
+            velocity[r, i], omega[r, i] = lin, ang
+    return position, rotation, velocity, omega
+
+
+@numba.njit(cache=True, error_model="numpy")
 def damped_pinv_batch(J, damping):
     """:func:`damped_pinv` of each ``J (R, r, n)``: (R, n, r)."""
     out = np.empty((J.shape[0], J.shape[2], J.shape[1]))

@@ -147,6 +147,15 @@ class ArmGeometry:
         )
         return ArmFrames(points, origins, axes, ee[:, :, 3], ee[:, :, :3]), J
 
+    def ee_motion(self, q: np.ndarray, dq: np.ndarray) -> tuple:
+        """The end effector's positions (R, 3), rotations (R, 3, 3), linear and angular
+        velocities (R, 3) at configurations and joint velocities ``q, dq (R, n)``."""
+        from dmpctl.core.coupling.armkernels import ee_motion_batch
+
+        c = self.chain  # without the control points (the same types: no other compilation)
+        tip = c[:6] + (c[6][:0], c[7][:0]) + c[8:]
+        return ee_motion_batch(tip, self.ee_support, self.prismatic, _rows(q), _rows(dq))
+
     def clearances(self, q: np.ndarray, obstacles: Obstacles) -> np.ndarray:
         """(R, m, k) distance of every control point's sphere to every obstacle's surface."""
         from dmpctl.core.coupling.armkernels import point_distances_batch
@@ -245,14 +254,13 @@ class LinkAvoidance:
         """The term holding the tool on the path of joint rollouts ``q, dq (R, n_t, n)``
         (per second) sampled at ``t (n_t,)``."""
         R, n_t, n = q.shape
-        fr, J = self.geometry.ee_jacobian(q.reshape(-1, n))
-        twist = (J @ dq.reshape(-1, n, 1))[..., 0].reshape(R, n_t, 6)
+        p, rotation, velocity, omega = self.geometry.ee_motion(q.reshape(-1, n), dq.reshape(-1, n))
         ref = EEReference(
             np.asarray(t, dtype=float),
-            fr.ee_position.reshape(R, n_t, 3),
-            np.ascontiguousarray(fr.ee_rotation.reshape(R, n_t, 3, 3)),
-            np.ascontiguousarray(twist[..., :3]),
-            np.ascontiguousarray(twist[..., 3:]),
+            p.reshape(R, n_t, 3),
+            rotation.reshape(R, n_t, 3, 3),
+            velocity.reshape(R, n_t, 3),
+            omega.reshape(R, n_t, 3),
         )
         return replace(self, reference=ref)
 

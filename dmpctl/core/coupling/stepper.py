@@ -259,42 +259,77 @@ def rollout_coupled(
         t = time_grid(st.tau, dmp.dt if dt is None else check_positive(dt, "dt"), t_end)
     else:
         t = check_grid(grid)
-    st.couplings = prepare(st.couplings, lambda: _unperturbed(dmp, st, t))
+    n, h = t.shape[0], float(t[1] - t[0]) / st.tau
+    fine: list = []  # the reference's stage drive, if a term asks for the reference
+
+    def unperturbed() -> tuple:
+        fine.append(stage_drive(dmp, h, n, 4))
+        return _unperturbed(dmp, st, t, fine[0])
+
+    st.couplings = prepare(st.couplings, unperturbed)
+    # the rollout's stages are every other stage of the reference's (u = (j / 4) h, j even)
+    drive = tuple(a[::2] for a in fine[0]) if fine else stage_drive(dmp, h, n, 2)
     # No terms: numpy (the same bits), so that numba is not imported for a plain rollout.
     specs = _compiled_specs(st.couplings, dmp.n_dims) if st.couplings else None
     if specs is None:
-        X, V, A = _vectorized(dmp, st, t)
+        X, V, A = _vectorized(dmp, st, n, h, drive)
     else:
-        X, V, A = _compiled(dmp, st, t, specs)
+        X, V, A = _compiled(dmp, st, n, h, specs, drive)
     return BatchTrajectory(t, X, V, A, dmp.names)
 
 
-def _unperturbed(dmp, st: DMPStepper, t: np.ndarray) -> tuple:
-    """The rollout without coupling terms at every RK4 stage time (``t`` halved):
-    times, x and v per second (see :func:`dmpctl.core.coupling.links.prepare`)."""
+def _unperturbed(dmp, st: DMPStepper, t: np.ndarray, drive: tuple) -> tuple:
+    """The rollout without coupling terms at every RK4 stage time (``t`` halved, step
+    ``h / 2``; ``drive`` its stage drive, :func:`stage_drive` with ``sub = 4``): times, x
+    and v per second (see :func:`dmpctl.core.coupling.links.prepare`)."""
     half = np.linspace(t[0], t[-1], 2 * t.shape[0] - 1)
     bare = DMPStepper(dmp, x0=st.x0, goal=st.g, v0=st.v / st.tau, duration=st.tau)
-    X, V, _ = _compiled(dmp, bare, half, _compiled_specs((), dmp.n_dims))
+    h = float(t[1] - t[0]) / st.tau
+    X, V, _ = _compiled(dmp, bare, half.shape[0], 0.5 * h, _compiled_specs((), dmp.n_dims), drive)
     return half, X, V
 
 
-def _inputs(dmp, x0: np.ndarray, g: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
-    """``F(u) (len(u), n_runs, n_dims)`` at normalized times u, phase ``exp(-alpha u)``."""
+#: OpenBLAS keeps a product of up to 2^18 multiply-adds on one thread.
+_ONE_THREAD_MADDS = 2**18
 
-    def inputs(u: np.ndarray) -> np.ndarray:
-        z, f = dmp.drive(np.exp(-dmp.alpha * u))
-        return dmp.system.input(z[:, None, None], f[:, None, :], x0, g)
+
+def stage_drive(dmp, h: float, n: int, sub: int) -> tuple[np.ndarray, np.ndarray]:
+    """``dmp.drive`` (z (m,), f (m, n_dims)) at ``u_j = (j / sub) h``, ``j = 0 .. sub (n -
+    1)``, phase ``exp(-alpha u)``: every RK4 stage time of ``n`` samples of step ``h``
+    (``sub = 2``: the start, then each step's midpoint and end) or of step ``h / 2`` (``sub
+    = 4``), whose even rows are those of ``sub = 2`` (the same values of u: ``j / 4`` and
+    ``j / 2`` are exact).
+
+    Computed once for every run and both loops, so they take the same bits; in chunks of
+    rows whose product ``means @ weights`` OpenBLAS keeps on one thread: a threaded one
+    left its threads spinning through the compiled loop after it (twice the CPU time of
+    one run on 2 cores, and under load 10 times the product's wall time).
+    """
+    u = np.arange(sub * (n - 1) + 1) * (1.0 / sub) * h
+    rows = max(8, _ONE_THREAD_MADDS // max(dmp.weights.size, 1) // 8 * 8)
+    z, f = np.empty(u.shape[0]), np.empty((u.shape[0], dmp.n_dims))
+    for lo in range(0, u.shape[0], rows):
+        z[lo : lo + rows], f[lo : lo + rows] = dmp.drive(np.exp(-dmp.alpha * u[lo : lo + rows]))
+    return z, f
+
+
+def _inputs(dmp, drive: tuple, x0: np.ndarray, g: np.ndarray) -> Callable[[Any], np.ndarray]:
+    """``F (len(rows), n_runs, n_dims)`` at rows (an index or slice) of the stage drive."""
+    z, f = drive
+
+    def inputs(rows) -> np.ndarray:
+        return dmp.system.input(z[rows, None, None], f[rows, None, :], x0, g)
 
     return inputs
 
 
-def _vectorized(dmp, st: DMPStepper, t: np.ndarray):
-    """x, v (per s), a (per s^2), each (n_runs, n_steps, n_dims), numpy across runs."""
-    n, tau = t.shape[0], st.tau
+def _vectorized(dmp, st: DMPStepper, n: int, h: float, drive: tuple):
+    """x, v (per s), a (per s^2), each (n_runs, n_steps, n_dims), numpy across runs, for
+    ``n`` samples of step ``h`` (normalized time) with the stage ``drive``."""
+    tau = st.tau
     R, d = st.x0.shape
-    h = (t[1] - t[0]) / tau
     K, D, terms = dmp.K, dmp.D, st.couplings
-    inputs = _inputs(dmp, st.x0, st.g)
+    inputs = _inputs(dmp, drive, st.x0, st.g)
 
     def f(stage: tuple, y: list) -> list:
         F, time = stage
@@ -304,7 +339,7 @@ def _vectorized(dmp, st: DMPStepper, t: np.ndarray):
     def steps() -> Iterator[tuple[tuple, tuple]]:
         for base in range(0, n - 1, _BLOCK):
             ks = np.arange(base, min(base + _BLOCK, n - 1))
-            F_mid, F_end = inputs((ks + 0.5) * h), inputs((ks + 1) * h)
+            F_mid, F_end = inputs(2 * ks + 1), inputs(2 * ks + 2)
             for j, k in enumerate(ks.tolist()):
                 yield (F_mid[j], (k + 0.5) * h * tau), (F_end[j], (k + 1) * h * tau)
 
@@ -315,7 +350,7 @@ def _vectorized(dmp, st: DMPStepper, t: np.ndarray):
         k = next(sample)
         X[:, k], V[:, k], A[:, k] = y[0], y[1], dy[1]
 
-    integrate(f, [st.x, st.v], (inputs(np.zeros(1))[0], 0.0), steps(), h, record)
+    integrate(f, [st.x, st.v], (inputs(slice(0, 1))[0], 0.0), steps(), h, record)
     V /= tau
     A /= tau * tau
     return X, V, A
@@ -339,23 +374,22 @@ def _compiled_specs(terms: Sequence[CouplingTerm], n_dims: int) -> tuple | None:
     return kernel_arrays(point_table(points, n_dims)), arm
 
 
-def _compiled(dmp, st: DMPStepper, t: np.ndarray, specs: tuple):
+def _compiled(dmp, st: DMPStepper, n: int, h: float, specs: tuple, drive: tuple):
     """:func:`_vectorized` in one compiled loop, ``_BLOCK`` runs at a time (the inputs of
     a block at every stage, (n_steps, runs, n_dims), are computed in numpy first)."""
     from dmpctl.core.coupling.compiled import rk4_runs
 
-    n, tau = t.shape[0], float(st.tau)
+    tau = float(st.tau)
     R, d = st.x0.shape
-    h = float(t[1] - t[0]) / tau
     table, arm = specs
-    ks = np.arange(n - 1)
     X, V, A = (np.empty((R, n, d)) for _ in range(3))
     x, v, g = (np.broadcast_to(a, (R, d)) for a in (st.x, st.v, st.g))
     for lo in range(0, R, _BLOCK):
         sl = slice(lo, min(lo + _BLOCK, R))
-        inputs = _inputs(dmp, st.x0[sl], g[sl])
+        inputs = _inputs(dmp, drive, st.x0[sl], g[sl])
         F0, Fmid, Fend = (
-            np.ascontiguousarray(inputs(u)) for u in (np.zeros(1), (ks + 0.5) * h, (ks + 1) * h)
+            np.ascontiguousarray(inputs(rows))
+            for rows in (slice(0, 1), slice(1, None, 2), slice(2, None, 2))
         )
         rk4_runs(
             F0[0], Fmid, Fend, np.ascontiguousarray(x[sl]), np.ascontiguousarray(v[sl]),
