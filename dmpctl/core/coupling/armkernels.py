@@ -116,11 +116,11 @@ def ee_jacobian(origins, axes, ee, ee_support, prismatic, J) -> None:
 
 
 @numba.njit(cache=True, error_model="numpy")
-def damped_pinv(J, damping: float, out) -> None:
-    """``out (n, r) = J^T (J J^T + damping^2 I)^-1`` of ``J (r, n)`` (Cholesky: the matrix
-    is symmetric positive definite for ``damping > 0``)."""
+def gram_cholesky(J, damping: float, L, inv) -> None:
+    """``L L^T = J J^T + damping^2 I`` of ``J (r, n)``: ``L (r, r)`` lower triangular (the
+    matrix is symmetric positive definite for ``damping > 0``), ``inv (r,)`` the reciprocals
+    of its diagonal (what the solves multiply by)."""
     r, n = J.shape
-    L = np.zeros((r, r))
     for i in range(r):
         for j in range(i + 1):
             s = 0.0
@@ -130,19 +130,41 @@ def damped_pinv(J, damping: float, out) -> None:
                 s += damping * damping
             for k in range(j):
                 s -= L[i, k] * L[j, k]
-            L[i, j] = math.sqrt(s) if i == j else s / L[j, j]
-    y = np.empty(r)
-    for c in range(n):  # column c of J: solve L L^T x = J[:, c]; x is row c of out
+            if i == j:
+                L[i, i] = math.sqrt(s)
+                inv[i] = 1.0 / L[i, i]
+            else:
+                L[i, j] = s * inv[j]
+
+
+@numba.njit(cache=True, error_model="numpy")
+def gram_solve(L, inv, b, y, out) -> None:
+    """``out = (L L^T)^-1 b`` (:func:`gram_cholesky`), ``b, out (r,)``; ``y (r,)`` work."""
+    r = b.shape[0]
+    for i in range(r):
+        s = b[i]
+        for k in range(i):
+            s -= L[i, k] * y[k]
+        y[i] = s * inv[i]
+    for i in range(r - 1, -1, -1):
+        s = y[i]
+        for k in range(i + 1, r):
+            s -= L[k, i] * out[k]
+        out[i] = s * inv[i]
+
+
+@numba.njit(cache=True, error_model="numpy")
+def damped_pinv(J, damping: float, out) -> None:
+    """``out (n, r) = J^T (J J^T + damping^2 I)^-1`` of ``J (r, n)``: row c of ``out`` is
+    ``(J J^T + damping^2 I)^-1 J[:, c]`` (the matrix is symmetric)."""
+    r, n = J.shape
+    L, inv, y = np.empty((r, r)), np.empty(r), np.empty(r)
+    gram_cholesky(J, damping, L, inv)
+    column = np.empty(r)
+    for c in range(n):
         for i in range(r):
-            s = J[i, c]
-            for k in range(i):
-                s -= L[i, k] * y[k]
-            y[i] = s / L[i, i]
-        for i in range(r - 1, -1, -1):
-            s = y[i]
-            for k in range(i + 1, r):
-                s -= L[k, i] * out[c, k]
-            out[c, i] = s / L[i, i]
+            column[i] = J[i, c]
+        gram_solve(L, inv, column, y, out[c])
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -169,26 +191,36 @@ def point_distances_batch(chain, q, point_radii, centers, radii):
 @numba.njit(cache=True, error_model="numpy")
 def workspace(arm):
     """Work arrays for :func:`links_at` of ``arm``: the frames (before/after each joint),
-    origins, axes, points, ee; J, J^+, N; distances (m, k); four (n,) vectors, one (3,) row;
-    dq and acc (n,)."""
+    origins, axes, points, ee; J, B^T = (L^-1 J)^T, N; distances (m, k); four (n,)
+    vectors, one (3,) row; dq and acc (n,); the Cholesky factor L (6, 6) of ``J J^T +
+    lambda^2 I`` and its diagonal's reciprocals (6,); the servo's reference (12,) and three
+    (6,) vectors."""
     chain, obstacles = arm[0], arm[2]
     nj, n, m, k = chain[0].shape[0], chain[5].shape[0], chain[6].shape[0], obstacles[0].shape[0]
     mats = (np.empty((nj + 1, 2, 3, 4)), np.empty((n, 3)), np.empty((n, 3)), np.empty((m, 3)))
     more = (np.empty((3, 4)), np.empty((6, n)), np.empty((n, 6)), np.empty((n, n)))
-    return mats + more + (np.empty((m, k)), np.empty(n), np.empty(n), np.empty(n), np.empty(3),
-                          np.empty(n), np.empty(n))  # fmt: skip
+    vectors = (np.empty((m, k)), np.empty(n), np.empty(n), np.empty(n), np.empty(3))
+    servo = (np.empty((6, 6)), np.empty(6), np.empty(12), np.empty(6), np.empty(6), np.empty(6))
+    return mats + more + vectors + (np.empty(n), np.empty(n)) + servo
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _null_projector(Jp, J, N) -> None:
-    """``N = I - J^+ J``."""
-    n = N.shape[0]
+def _null_projector(J, L, inv, Bt, N) -> None:
+    """``N = I - J^+ J = I - B^T B``, ``B = L^-1 J`` (``J^+ = J^T (L L^T)^-1``,
+    :func:`gram_cholesky`); ``Bt (n, r)`` receives ``B^T``. Symmetric by construction."""
+    r, n = J.shape
+    for c in range(n):
+        for i in range(r):
+            s = J[i, c]
+            for k in range(i):
+                s -= L[i, k] * Bt[c, k]
+            Bt[c, i] = s * inv[i]
     for i in range(n):
-        for j in range(n):
+        for j in range(i + 1):
             s = 0.0
-            for c in range(J.shape[0]):
-                s += Jp[i, c] * J[c, j]
-            N[i, j] = (1.0 if i == j else 0.0) - s
+            for k in range(r):
+                s += Bt[i, k] * Bt[j, k]
+            N[i, j] = N[j, i] = (1.0 if i == j else 0.0) - s
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -233,12 +265,12 @@ def _obstacles(arm, ws, dq, acc) -> float:
     (then ``N = I - J^+ J`` in ``ws`` is not computed)."""
     layout, (centers, radii), params = arm[1], arm[2], arm[3]
     margin, w, mu, crit = params[0], params[1], params[4], params[5]
-    origins, axes, points, J, Jp, N, dist = ws[1], ws[2], ws[3], ws[5], ws[6], ws[7], ws[8]
+    origins, axes, points, J, Bt, N, dist = ws[1], ws[2], ws[3], ws[5], ws[6], ws[7], ws[8]
     Jn, rN, row = ws[9], ws[10], ws[12]
     point_distances(points, layout[0], centers, radii, dist)
     if dist.size == 0 or dist.min() >= margin:
         return -1.0  # no point within the margin (and N not needed)
-    _null_projector(Jp, J, N)
+    _null_projector(J, ws[15], ws[16], Bt, N)
     n, handover, dc = dq.shape[0], 0.0, crit * margin
     for j in range(centers.shape[0]):
         d = distance_rate(layout, origins, axes, points, dist, centers[j], j, row, Jn)
@@ -283,13 +315,14 @@ def _reference(ref, run: int, t: float, dt: float, e, de) -> None:
 
 @numba.njit(cache=True, error_model="numpy")
 def _servo(arm, ws, dq, run: int, t: float, gain: float, acc) -> None:
-    """Add ``gain J^+ a_e`` (the primary task, closed-loop IK on the reference) to ``acc``."""
+    """Add ``gain J^+ a_e = gain J^T (J J^T + lambda^2 I)^-1 a_e`` (the primary task,
+    closed-loop IK on the reference) to ``acc`` (``ws``: the Cholesky factor of
+    :func:`links_at`)."""
     params, ref = arm[3], arm[4]
     k = params[2]
-    ee, J, Jp = ws[4], ws[5], ws[6]
-    ref_e, de = np.empty(12), np.empty(6)
+    ee, J, L, inv = ws[4], ws[5], ws[15], ws[16]
+    ref_e, de, err, y = ws[17], ws[18], ws[19], ws[20]
     _reference(ref, run, t, params[7], ref_e, de)
-    err = np.empty(6)
     for c in range(3):
         err[c] = ref_e[c] - ee[c, 3]
     # e_rot = 1/2 sum_i r_i x r_ref,i (r_i the rotations' columns)
@@ -308,10 +341,11 @@ def _servo(arm, ws, dq, run: int, t: float, gain: float, acc) -> None:
         for kk in range(dq.shape[0]):
             s += J[i, kk] * dq[kk]
         de[i] = k * k * err[i] + 2.0 * k * (de[i] - s)
+    gram_solve(L, inv, de, y, err)  # err = (J J^T + lambda^2 I)^-1 a_e
     for c in range(dq.shape[0]):
         s = 0.0
         for i in range(6):
-            s += Jp[c, i] * de[i]
+            s += J[i, c] * err[i]
         acc[c] += gain * s
 
 
@@ -328,7 +362,7 @@ def _limits(arm, ws, q, dq, have_n: bool, acc) -> None:
     mu^2)`` (:func:`null_push` with ``J_n = e_k``), so the tool's course is kept."""
     lower, upper, band = arm[5]
     wl, mu = arm[3][9], arm[3][4]
-    J, Jp, N, e, work = ws[5], ws[6], ws[7], ws[9], ws[11]
+    J, Bt, N, e, work = ws[5], ws[6], ws[7], ws[9], ws[11]
     n = q.shape[0]
     for k in range(n):
         b = band[k]
@@ -338,7 +372,7 @@ def _limits(arm, ws, q, dq, have_n: bool, acc) -> None:
         if d_lo == 0.0 and d_hi == 0.0:
             continue
         if not have_n:
-            _null_projector(Jp, J, N)
+            _null_projector(J, ws[15], ws[16], Bt, N)
             have_n = True
         fade_lo, fade_hi = min(1.0, 4.0 * d_lo / b), min(1.0, 4.0 * d_hi / b)
         damp = max(-dq[k], 0.0) * fade_lo - max(dq[k], 0.0) * fade_hi
@@ -353,7 +387,7 @@ def links_at(x, v, t, run: int, arm, ws, out) -> None:
     (n,), time ``t`` seconds, of run ``run`` (its reference), to ``out`` (the equations of
     :class:`dmpctl.core.coupling.links.LinkAvoidance`)."""
     chain, (_, _, ee_support, prismatic), params = arm[0], arm[1], arm[3]
-    before, origins, axes, points, ee, J, Jp, N = ws[:8]
+    before, origins, axes, points, ee, J = ws[:6]
     tau = params[6]
     n = x.shape[0]
     dq, acc = ws[13], ws[14]
@@ -362,7 +396,7 @@ def links_at(x, v, t, run: int, arm, ws, out) -> None:
         acc[k] = 0.0
     frames(chain, x, before, origins, axes, points, ee)
     ee_jacobian(origins, axes, ee, ee_support, prismatic, J)
-    damped_pinv(J, params[3], Jp)
+    gram_cholesky(J, params[3], ws[15], ws[16])  # J^+ = J^T (L L^T)^-1, where needed
     handover = _obstacles(arm, ws, dq, acc)
     have_n = handover >= 0.0
     if params[8] > 0.0:
