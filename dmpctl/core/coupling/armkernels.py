@@ -17,6 +17,14 @@ effector ``T_j G``. ``chain = (parents (nj,), constants (nj, 4, 4), prismatic (n
 columns (nj,) the joint's index in q or -1 (held at rest), rest (nj,), driven (n,) the
 driven joints' model ids, point_joints (m,), point_local (m, 4), ee_joint (1,),
 ee_local (4, 4))``; model ids count from 1 (0 is the base).
+
+The kernels that take the arm's and the workspace's tuples at every stage (``arm_field``,
+``links_at``, ``_obstacles``, ``_servo``, ``_limits``) are inlined by numba
+(``inline="always"``) into the one function that calls them per stage
+(:func:`dmpctl.core.coupling.compiled._acceleration`): a compiled call counts a reference
+to every array of its tuples on entry and exit (atomic operations), which took 38% of a
+rollout's samples under ``perf``. Inlined once, not at each RK4 stage: compiling stays
+under half a minute.
 """
 
 from __future__ import annotations
@@ -258,7 +266,7 @@ def null_push(Jn, N, a: float, mu: float, gain: float, rN, out) -> None:
         out[c] += gain * (rN[c] * g)
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def _obstacles(arm, ws, dq, acc) -> float:
     """Add the obstacles' joint accelerations (the secondary task) to ``acc (n,)``;
     returns the hand-over ``h = max_j h_j``, or -1 when no point is within the margin
@@ -313,7 +321,7 @@ def _reference(ref, run: int, t: float, dt: float, e, de) -> None:
             e[3 + 3 * c + r] = lo * a + hi * b if hi else a
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def _servo(arm, ws, dq, run: int, t: float, gain: float, acc) -> None:
     """Add ``gain J^+ a_e = gain J^T (J J^T + lambda^2 I)^-1 a_e`` (the primary task,
     closed-loop IK on the reference) to ``acc`` (``ws``: the Cholesky factor of
@@ -349,7 +357,7 @@ def _servo(arm, ws, dq, run: int, t: float, gain: float, acc) -> None:
         acc[c] += gain * s
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def _limits(arm, ws, q, dq, have_n: bool, acc) -> None:
     """Add the joint limits' secondary tasks to ``acc``: per joint k inside a band ``b > 0``
     at its limits ``[lo, hi]``, depths ``d_lo = max(lo + b - q, 0)``, ``d_hi = max(q - hi +
@@ -381,7 +389,7 @@ def _limits(arm, ws, q, dq, have_n: bool, acc) -> None:
         null_push(e, N, wl * wl * (d_lo - d_hi) + 2.0 * wl * damp, mu, 1.0, work, acc)
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def links_at(x, v, t, run: int, arm, ws, out) -> None:
     """Add the link-avoidance term ``phi (n,)`` at joints ``x`` and scaled velocities ``v``
     (n,), time ``t`` seconds, of run ``run`` (its reference), to ``out`` (the equations of
@@ -431,7 +439,7 @@ def tool_at(x, v, t, arm, ws, out) -> None:
         out[k] += pinv[k, 0] * phi[0] + pinv[k, 1] * phi[1] + pinv[k, 2] * phi[2]
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def arm_field(x, v, t, run: int, arm, ws, out) -> None:
     """Add the arm term of ``arm`` (kind ``params[13]``: 0 none, 1 links, 2 tool) to ``out``."""
     kind = arm[3][13]
