@@ -19,12 +19,13 @@ driven joints' model ids, point_joints (m,), point_local (m, 4), ee_joint (1,),
 ee_local (4, 4))``; model ids count from 1 (0 is the base).
 
 The kernels that take the arm's and the workspace's tuples at every stage (``arm_field``,
-``links_at``, ``_obstacles``, ``_servo``, ``_limits``) are inlined by numba
-(``inline="always"``) into the one function that calls them per stage
-(:func:`dmpctl.core.coupling.compiled._acceleration`): a compiled call counts a reference
-to every array of its tuples on entry and exit (atomic operations), which took 38% of a
-rollout's samples under ``perf``. Inlined once, not at each RK4 stage: compiling stays
-under half a minute.
+``links_at``, ``_obstacles``, ``_servo``, ``_limits``, and ``frames`` and
+``distance_rate``, which take the chain's) are inlined by numba (``inline="always"``) into
+the one function that calls them per stage (:func:`dmpctl.core.coupling.compiled.
+_acceleration`, itself inlined at the loop's one call): a compiled call counts a
+reference to every array of its tuples on entry and exit (atomic operations), which took
+38% of a rollout's samples under ``perf``. Inlined once, not at each RK4 stage, which
+keeps the first compile of the arm's loop near what it was (about 35 s of CPU time here).
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ import numpy as np
 from dmpctl.core.coupling.kernels import HERE, flush_stale, park_at
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def frames(chain, q, before, origins, axes, points, ee):
     """The kinematics at ``q (n,)``: ``origins, axes (n, 3)``, ``points (m, 3)`` and
     ``ee (3, 4)`` (rotation, position), with ``before (nj + 1, 2, 3, 4)`` as work space
@@ -231,7 +232,7 @@ def _null_projector(J, L, inv, Bt, N) -> None:
             N[i, j] = N[j, i] = (1.0 if i == j else 0.0) - s
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def distance_rate(layout, origins, axes, points, dist, center, j: int, row, Jn) -> float:
     """The nearest control point's distance ``d`` to obstacle ``j`` (returned) and the rate
     of that distance ``J_n = n^T J_c`` into ``Jn (n,)``, ``n`` the outward normal."""

@@ -10,13 +10,16 @@ The stages and the arithmetic of :func:`dmpctl.core.coupling.stepper.integrate` 
     x += h/6 (v + 2 (bv + cv) + ev),  v += h/6 (a + 2 (b + c) + e)
 
 and each sample's derivative is the next step's ``k1``. ``F`` at the stage times is
-computed by the caller (numpy, exact phase); the coupling ``phi`` is evaluated by the
+computed by the caller (numpy, exact phase, once per rollout:
+:func:`dmpctl.core.coupling.stepper.stage_drive`); the coupling ``phi`` is evaluated by the
 compiled kernels of the terms (:mod:`.kernels`, :mod:`.armkernels`), so a stage never goes
 back to Python. A term takes this path when it offers ``compiled()`` (see
 :mod:`dmpctl.core.coupling`): a :class:`PointTerm` (an obstacle field on the point the
 primitive moves) or an arm term (:mod:`.links`).
 
-Compiled with ``cache=True``: the first process on a machine compiles (a few seconds), the
+The stages run as one loop with one call of ``_acceleration`` (inlined there once, with
+the arm's kernels it calls: :mod:`.armkernels`). Compiled with ``cache=True``: the first
+process on a machine compiles (seconds; half a minute and more with an arm term), the
 next load the machine code from numba's cache (``__pycache__`` beside this file, or a user
 cache directory where that is read-only; docs/architecture.md).
 """
@@ -45,7 +48,7 @@ def _arm_workspace(arm):
     return lambda arm: workspace(arm)
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def _acceleration(F, x, v, K, D, t, table, arm, ws, run, phi, out) -> None:
     """``out = F - K x - D v + phi(x, v, t)`` (the order of the numpy path); ``phi`` the
     point fields of ``table`` and then the arm term of ``arm`` (run ``run``)."""
@@ -75,27 +78,36 @@ def rk4_runs(F0, Fmid, Fend, X0, V0, K, D, h, tau, table, arm, first, X, V, A) -
     ws = arm_workspace(arm) + (np.empty((5, d)),)  # the arm's, then the point fields'
     for r in range(R):
         x, v, run = X0[r].copy(), V0[r].copy(), first + r
-        _acceleration(F0[r], x, v, K, D, 0.0, table, arm, ws, run, phi, a)
-        X[r, 0], V[r, 0], A[r, 0] = x, v, a
-        for k in range(n - 1):
-            tm, te = (k + 0.5) * h * tau, (k + 1) * h * tau
-            for i in range(d):
-                bx[i] = x[i] + hh * v[i]
-                bv[i] = v[i] + hh * a[i]
-            _acceleration(Fmid[k, r], bx, bv, K, D, tm, table, arm, ws, run, phi, b)
-            for i in range(d):
-                cx[i] = x[i] + hh * bv[i]
-                cv[i] = v[i] + hh * b[i]
-            _acceleration(Fmid[k, r], cx, cv, K, D, tm, table, arm, ws, run, phi, c)
-            for i in range(d):
-                ex[i] = x[i] + h * cv[i]
-                ev[i] = v[i] + h * c[i]
-            _acceleration(Fend[k, r], ex, ev, K, D, te, table, arm, ws, run, phi, e)
-            for i in range(d):
-                x[i] = x[i] + h6 * (v[i] + 2.0 * (bv[i] + cv[i]) + ev[i])
-                v[i] = v[i] + h6 * (a[i] + 2.0 * (b[i] + c[i]) + e[i])
-            _acceleration(Fend[k, r], x, v, K, D, te, table, arm, ws, run, phi, a)
-            X[r, k + 1], V[r, k + 1], A[r, k + 1] = x, v, a
+        # Stage j of step k: the midpoint from (v, a), from (bv, b), the end from (cv, c),
+        # then the step's end (its derivative: the next step's k1); first the start's
+        # derivative (i = 0: k = -1, j = 3). One call of _acceleration, which numba inlines.
+        for i in range(4 * n - 3):
+            k, j = (i - 1) // 4, (i - 1) % 4
+            if j == 0:
+                for q in range(d):
+                    bx[q] = x[q] + hh * v[q]
+                    bv[q] = v[q] + hh * a[q]
+                sx, sv, out = bx, bv, b
+            elif j == 1:
+                for q in range(d):
+                    cx[q] = x[q] + hh * bv[q]
+                    cv[q] = v[q] + hh * b[q]
+                sx, sv, out = cx, cv, c
+            elif j == 2:
+                for q in range(d):
+                    ex[q] = x[q] + h * cv[q]
+                    ev[q] = v[q] + h * c[q]
+                sx, sv, out = ex, ev, e
+            else:
+                for q in range(d if k >= 0 else 0):
+                    x[q] = x[q] + h6 * (v[q] + 2.0 * (bv[q] + cv[q]) + ev[q])
+                    v[q] = v[q] + h6 * (a[q] + 2.0 * (b[q] + c[q]) + e[q])
+                sx, sv, out = x, v, a
+            F = Fmid[k, r] if j < 2 else (Fend[k, r] if k >= 0 else F0[r])
+            t = (k + 0.5) * h * tau if j < 2 else (k + 1) * h * tau
+            _acceleration(F, sx, sv, K, D, t, table, arm, ws, run, phi, out)
+            if j == 3:
+                X[r, k + 1], V[r, k + 1], A[r, k + 1] = x, v, a
 
 
 flush_stale(globals(), tuple(HERE / n for n in ("kernels.py", "armkernels.py", "compiled.py")))

@@ -156,7 +156,7 @@ def steering_at(x, v, t, centers, velocities, gamma, beta, tau, work, out) -> No
         out[2] += m * (c0 * vr[1] - c1 * vr[0])
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def point_fields(x, v, t, table, work, out) -> None:
     """Add the terms of a point-field ``table`` at one state ``x, v (d,)`` to ``out (d,)``.
 
