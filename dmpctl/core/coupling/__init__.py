@@ -90,6 +90,8 @@ def kernel_arrays(tree):
     type, and another compilation)."""
     if isinstance(tree, tuple):
         return tuple(kernel_arrays(a) for a in tree)
+    if isinstance(tree, np.ndarray) and tree.flags.c_contiguous and tree.flags.writeable:
+        return tree  # what np.require returns, without its cost (a rollout passes ~50 arrays)
     return np.require(tree, requirements=["C", "W"])
 
 
