@@ -97,6 +97,36 @@ def primitive_from_record(record, where: str = ""):
         raise LibraryError(str(e)) from None
 
 
+def primitive_index(prim, record) -> dict[str, Any]:
+    """The listing fields of a primitive's library entry, derived from the primitive."""
+    from dmpctl.storage import default_index
+
+    index = {**default_index(record), "n_dims": prim.n_dims, "n_kernels": prim.n_kernels}
+    return {**index, **prim.listing()}
+
+
+def checked_entry(name: str, record, index: dict) -> dict:
+    """Validate an entry read from outside (``dmpctl import``); return the index to store.
+
+    A primitive must rebuild through its kind (an unknown gate or a weight matrix of the
+    wrong shape is refused before it is stored) and gets the index its own fields give:
+    the document's index is a listing, not a source of truth. A task must parse as a
+    task; its index (durations come from its primitives) is kept.
+    """
+    from dmpctl.errors import DataError
+
+    if record.namespace == "tasks":
+        from dmpctl.tasks.model import task_from_record
+
+        task_from_record(record, name, where=f"task {name!r}")
+        return index
+    try:
+        prim = primitive_from_record(record, where=name)
+    except LibraryError as e:
+        raise DataError(str(e)) from None  # the document is bad, not the library
+    return primitive_index(prim, record)
+
+
 def load_primitive(library, name: str):
     """Primitive ``name`` from ``library`` (a :class:`dmpctl.storage.Library`)."""
     record = library.get(name)

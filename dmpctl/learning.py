@@ -228,7 +228,7 @@ def as_learned(
     extra_meta: Mapping[str, Any] | None = None,
 ) -> Learned:
     """Measure and wrap the primitive ``prim`` learned from ``demos`` with ``options``."""
-    from dmpctl.catalog import provenance, record_from_primitive
+    from dmpctl.catalog import primitive_index, provenance, record_from_primitive
 
     with overflow_as_error(name):
         quality = fit_quality(prim, demos)
@@ -253,10 +253,7 @@ def as_learned(
         **{k: v for k, v in quality.items() if k.endswith("rmse") and k != "rmse"},
     }
     record = record_from_primitive(prim, meta=meta)
-    from dmpctl.storage import default_index
-
-    index = {**default_index(record), "n_dims": prim.n_dims, "n_kernels": prim.n_kernels}
-    return Learned(name, prim, record, report, {**index, **listing})
+    return Learned(name, prim, record, report, primitive_index(prim, record))
 
 
 def learn_file(path: str, name: str, opts: LearnOptions, tags=(), created="") -> Learned:

@@ -3,6 +3,7 @@ import io
 import json
 import shutil
 import subprocess
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -291,6 +292,38 @@ def test_library_housekeeping_round_trip(library, tmp_path):
     )
     r = run("rm", "--library", library, "nope")
     assert r.exit_code == 1 and "no primitive named 'nope'" in r.stderr
+
+
+def _exported(library, tmp_path, edit) -> Path:
+    js = tmp_path / "s_1.json"
+    assert run("export", "--library", library, "s_1", "-o", js).exit_code == 0
+    doc = json.loads(js.read_text())
+    edit(doc)
+    js.write_text(json.dumps(doc))
+    return js
+
+
+def test_import_refuses_a_primitive_its_kind_cannot_rebuild(library, tmp_path):
+    js = _exported(library, tmp_path, lambda d: d["data"]["gate"].update(value="bogus"))
+    before = Path(library).read_bytes()
+    r = run("import", "--library", library, js, "--name", "bad")
+    assert r.exit_code == 1
+    assert r.stderr == f"Error: {js}: bad: unknown gate 'bogus' (known: linear_tail)\n"
+    assert Path(library).read_bytes() == before
+
+
+def test_import_lists_what_the_primitive_holds_not_what_the_document_says(library, tmp_path):
+    def lie(doc):
+        doc["index"].update(n_dims=3, duration=99.0, n_kernels=1)
+
+    js = _exported(library, tmp_path, lie)
+    assert run("import", "--library", library, js, "--name", "s_copy").exit_code == 0
+    listed = {
+        p["name"]: p
+        for p in json.loads(run("inspect", "--library", library, "--json").stdout)["primitives"]
+    }
+    for key in ("n_dims", "n_kernels", "duration"):
+        assert listed["s_copy"][key] == listed["s_1"][key]
 
 
 def test_installed_command_runs_as_a_subprocess(built_library, tmp_path):

@@ -133,12 +133,14 @@ def import_(file, name, replace, library_path):
     Example:
       dmpctl import arm_reach.json --name arm_reach_copy
     """
+    from dmpctl.catalog import checked_entry
     from dmpctl.errors import DataError
     from dmpctl.io.common import read_text
 
     text, _ = read_text(file, "JSON file")
+    lib = open_library(library_path)
     try:
-        stored = open_library(library_path).import_json(text, name, replace=replace)
+        stored = lib.import_json(text, name, replace=replace, check=checked_entry)
     except DataError as e:
         raise DataError(f"{file}: {e}") from None
     click.echo(f"imported {stored}", err=True)

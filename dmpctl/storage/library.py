@@ -12,7 +12,7 @@ sees a complete library. A folder's writes add a segment and replace its manifes
 from __future__ import annotations
 
 import os
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -272,16 +272,28 @@ class Library:
                 tx.put_many(records, replace=replace, index=index)
         return sum(map(len, read.values()))
 
-    def import_json(self, text: str, name: str | None = None, *, replace: bool = False) -> str:
+    def import_json(
+        self,
+        text: str,
+        name: str | None = None,
+        *,
+        replace: bool = False,
+        check: Callable[[str, Record, dict], dict] | None = None,
+    ) -> str:
         """Store the entry of a JSON document of :meth:`export_json`; return its name.
 
         ``name`` overrides the name in the document. Malformed documents raise
-        DataError ``not a dmpctl entry JSON document (<reason>)``.
+        DataError ``not a dmpctl entry JSON document (<reason>)``. ``check(name, record,
+        index)``, when given, validates the entry before anything is written and returns
+        the index to store: the storage layer knows records, not primitive kinds, so a
+        caller that knows them (:func:`dmpctl.catalog.checked_entry`) rebuilds the entry.
         """
         from dmpctl.storage.jsonfmt import loads_entry
 
         stored, record, index = loads_entry(text)
         name = stored if name is None else check_name(name)
+        if check is not None:
+            index = check(name, record, index)
         self.put(name, record, replace=replace, index=index)
         return name
 
