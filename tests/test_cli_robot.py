@@ -176,6 +176,23 @@ def test_unknown_joint_name_lists_the_urdfs_joints(tmp_path):
     assert not (tmp_path / "l.h5").exists()
 
 
+@pytest.mark.parametrize("command", ["rollout", "generalize"])
+def test_a_primitive_neither_joints_nor_a_pose_is_refused_with_a_robot(tmp_path, command):
+    lib = tmp_path / "l.h5"
+    assert (
+        run("learn", SAMPLES / "strokes" / "s_1.csv", "--name", "s", "--library", lib).exit_code
+        == 0
+    )
+    extra = ["--goal-grid", "x=0:0.1:2"] if command == "generalize" else []
+    r = run(command, "s", "--robot", "panda", *extra, "--library", lib)
+    assert r.exit_code == 1
+    assert r.stderr == (
+        "Error: dimension 'x' is not a joint of robot 'panda' (its joints: "
+        + ", ".join(PANDA_JOINTS)
+        + ")\n"
+    )
+
+
 def test_a_position_limit_from_the_urdf_exits_3_naming_the_joint(arm3, tmp_path):
     urdf, lib = arm3
     out = tmp_path / "rolled.csv"

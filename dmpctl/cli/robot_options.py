@@ -70,17 +70,17 @@ class RobotArgs:
         return arm_for(model, names, self.ee_frame, acc)
 
     def pose_arm(self, names):
-        """With ``--robot`` and dimensions ``names`` that are not its joints (a Cartesian
-        primitive): the :class:`~dmpctl.robot.arm.Arm` of all the robot's joints that move
+        """With ``--robot`` and dimensions ``names`` of a pose (a Cartesian primitive:
+        x y z qw qx qy qz): the :class:`~dmpctl.robot.arm.Arm` of all the robot's joints that move
         ``--ee-frame`` (default: the chain's tip), which executes the pose; else None."""
-        if self.robot is None:
-            return None
+        from dmpctl.io.common import POSE_NAMES
+
+        if self.robot is None or tuple(names) != POSE_NAMES:
+            return None  # not a pose: the dimensions must be joints (arm() says which are not)
         from dmpctl.robot.arm import arm_for, read_acceleration_limits
         from dmpctl.robot.model import load_robot
 
         model = load_robot(self.robot)
-        if set(names) <= set(model.joint_names):
-            return None
         frame = self.ee_frame or model.chain_tip(model.joint_names)
         chain = set(model.chain(frame))
         joints = [j for j, link in model.joint_links if link in chain]
