@@ -77,6 +77,17 @@ def recorded_origin(meta: Mapping[str, Any]) -> tuple[str | None, int | None]:
     return frame or None, ns
 
 
+def recorded_tool(meta: Mapping[str, Any]) -> tuple[str | None, str | None]:
+    """``(frame, base)`` of a pose primitive learned from TF: the link whose pose was
+    demonstrated and the frame it was expressed in (None for what no source records)."""
+    sources = (meta.get("provenance") or {}).get("sources") or []
+
+    def first(key: str) -> str | None:
+        return next((s[key] for s in sources if isinstance(s.get(key), str) and s[key]), None)
+
+    return first("frame"), first("base")
+
+
 def record_from_primitive(prim, *, meta: Mapping[str, Any]):
     """The library record of a primitive (``data`` = ``prim.to_mapping()``)."""
     from dmpctl.storage import Record

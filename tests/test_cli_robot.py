@@ -433,3 +433,67 @@ def test_an_ee_frame_that_is_not_a_link_is_a_usage_error(reach_lib):
     assert r.stderr.startswith(
         "Error: --ee-frame 'nolink' is not a link of robot 'panda' (its links: panda_link0, "
     )
+
+
+@pytest.fixture(scope="module")
+def hand_lib(tmp_path_factory):
+    """The hand's pose in the sample bag (written by rosbags), learned in the Panda's base
+    frame (``hand``) and in its first link's (``hand_in_link1``)."""
+    lib = tmp_path_factory.mktemp("hand") / "lib.h5"
+    for base, name in (("panda_link0", "hand"), ("panda_link1", "hand_in_link1")):
+        r = run("learn", SAMPLES / "panda_bag", "--frame", "panda_hand", "--base", base,
+                "--name", name, "--library", lib)  # fmt: skip
+        assert r.exit_code == 0, r.stderr
+    return lib
+
+
+def test_a_pose_is_executed_by_the_link_it_was_learned_for_from_no_start(hand_lib):
+    # No --start-joints: the IK finds a start (the Panda's neutral pose is stretched out,
+    # where it stalls) and the tool is the link the pose was learned for, not the tcp.
+    r = run("rollout", "hand", "--robot", "panda", "--json", "--library", hand_lib)
+    assert r.exit_code == 0, r.stderr
+    done = json.loads(r.stdout)
+    assert done["ee_final"]["frame"] == "panda_hand"
+    assert done["ik_error"]["ik_max_position_error"] < 1e-6
+    assert done["ik_error"]["ik_max_rotation_error"] < 1e-6
+    rows = list(csv.DictReader(run("rollout", "hand", "--library", hand_lib).stdout.splitlines()))
+    last = [float(rows[-1][k]) for k in ("x", "y", "z")]
+    np.testing.assert_allclose(done["ee_final"]["position"], last, atol=1e-6)
+
+
+def test_a_pose_the_joints_cannot_reach_exits_3(hand_lib, tmp_path):
+    r = run("rollout", "hand", "--robot", "panda", "--goal", "1.5,0,0.3", "--library", hand_lib)
+    assert r.exit_code == 3
+    assert r.stderr.startswith("Error: hand: the joints do not reach the tool's pose from t = ")
+    assert r.stderr.endswith("rad off; at most 0.001 m, 0.01 rad)\n")
+    out = tmp_path / "runs.csv"
+    r = run("generalize", "hand", "--robot", "panda", "--goal-grid", "x=0.3:1.5:3",
+            "--summary", out, "--keep-output", "--library", hand_lib)  # fmt: skip
+    assert r.exit_code == 3
+    assert "2 of 3 runs break a limit" in r.stderr
+    rows = list(csv.DictReader(out.open()))
+    assert float(rows[0]["ik_max_position_error"]) < 1e-6
+    assert float(rows[2]["ik_max_position_error"]) > 0.1
+
+
+def test_a_pose_learned_in_another_frame_than_the_robots_base_is_refused(hand_lib):
+    r = run("rollout", "hand_in_link1", "--robot", "panda", "--library", hand_lib)
+    assert r.exit_code == 2
+    assert r.stderr == (
+        "Error: hand_in_link1: its poses are in frame 'panda_link1', not in panda's base "
+        "'panda_link0' (learn it with --base panda_link0)\n"
+    )
+
+
+def test_starts_found_per_run_do_not_depend_on_the_batch(hand_lib, tmp_path):
+    out = {}
+    for chunk in ("1", "64"):
+        out[chunk] = tmp_path / f"runs{chunk}.csv"
+        r = run("generalize", "hand", "--robot", "panda", "--goal-grid", "x=0.3:0.4:3",
+                "--goal-grid", "z=0.6:0.7:2", "--chunk", chunk, "--summary", out[chunk],
+                "--library", hand_lib)  # fmt: skip
+        assert r.exit_code == 0, r.stderr
+    assert out["1"].read_bytes() == out["64"].read_bytes()
+    rows = list(csv.DictReader(out["1"].open()))
+    assert len(rows) == 6
+    assert max(float(row["ik_max_position_error"]) for row in rows) < 1e-6

@@ -135,7 +135,9 @@ def compose(
         )
     spec, names, prims, label, source = load_target(lib, task)
     first = spec.steps[0].primitive if lib.exists(spec.steps[0].primitive) else None
-    arm = robot_args.pose_arm(names) or robot_args.arm(library_path, first, names, ee_csv)
+    arm = robot_args.pose_arm(names, library_path, first) or robot_args.arm(
+        library_path, first, names, ee_csv
+    )
     avoid = obstacle_args.avoidance()
     if avoid is not None and arm is None:
         raise UsageError(

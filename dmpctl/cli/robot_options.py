@@ -69,10 +69,14 @@ class RobotArgs:
             acc = read_acceleration_limits(self.acc_limits, model.joint_names)
         return arm_for(model, names, self.ee_frame, acc)
 
-    def pose_arm(self, names):
+    def pose_arm(self, names, library_path=None, name: str | None = None):
         """With ``--robot`` and dimensions ``names`` of a pose (a Cartesian primitive:
-        x y z qw qx qy qz): the :class:`~dmpctl.robot.arm.Arm` of all the robot's joints that move
-        ``--ee-frame`` (default: the chain's tip), which executes the pose; else None."""
+        x y z qw qx qy qz): the :class:`~dmpctl.robot.arm.Arm` of all the robot's joints
+        that move ``--ee-frame``, which executes the pose; else None.
+
+        The frame defaults to the link whose pose primitive ``name`` (in ``library_path``)
+        was learned from (``learn --frame``), when the robot has it, else the chain's tip;
+        a pose learned in another frame than the robot's base is refused (``--base``)."""
         from dmpctl.io.common import POSE_NAMES
 
         if self.robot is None or tuple(names) != POSE_NAMES:
@@ -81,7 +85,14 @@ class RobotArgs:
         from dmpctl.robot.model import load_robot
 
         model = load_robot(self.robot)
-        frame = self.ee_frame or model.chain_tip(model.joint_names)
+        tool, base = (None, None) if name is None else _recorded_tool(library_path, name)
+        if base is not None and base != model.base:
+            raise UsageError(
+                f"{name}: its poses are in frame {base!r}, not in {model.name}'s base "
+                f"{model.base!r} (learn it with --base {model.base})"
+            )
+        frame = self.ee_frame or (tool if tool in model.frames else None)
+        frame = frame or model.chain_tip(model.joint_names)
         chain = set(model.chain(frame))
         joints = [j for j, link in model.joint_links if link in chain]
         acc = None
@@ -220,9 +231,18 @@ def robot_trajectory_outputs(**inputs: str):
     return decorate
 
 
+def _recorded_tool(library_path, name: str) -> tuple[str | None, str | None]:
+    from dmpctl.catalog import recorded_tool
+    from dmpctl.cli.options import open_library
+
+    lib = open_library(library_path)
+    return recorded_tool(lib.get(name).meta) if lib.exists(name) else (None, None)
+
+
 def raise_if_broken(name: str, summary: dict, what: str) -> None:
     """Exit 3 (LimitsExceeded) for a ``summary`` whose links enter an obstacle
-    (``collision``) or that broke a limit; ``what``: "the rollout", "the task"."""
+    (``collision``), whose joints miss the tool's pose (``ik_missed``) or that broke a
+    limit; ``what``: "the rollout", "the task"."""
     from dmpctl.errors import LimitsExceeded
 
     if summary.get("collision"):
@@ -230,6 +250,8 @@ def raise_if_broken(name: str, summary: dict, what: str) -> None:
         raise LimitsExceeded(
             f"{name}: link {c['link']} enters obstacle {c['obstacle']} (clearance {c['min']:.4g} m)"
         )
+    if "ik_missed" in summary:
+        raise LimitsExceeded(f"{name}: {summary['ik_missed']}")
     if not summary.get("within_limits", True):
         from dmpctl.jobs.breaks import describe
 

@@ -9,7 +9,8 @@
   limits judged and, with obstacles, the links' clearance.
 
 A run whose links enter an obstacle (``collision``) counts among the runs that break a
-limit, as does one whose joints break a joint limit (its ``within_limits`` is false).
+limit, as does one whose joints break a joint limit (its ``within_limits`` is false) and
+one whose joints miss the tool's pose by more than :data:`dmpctl.robot.ik.REACH`.
 """
 
 from __future__ import annotations
@@ -55,18 +56,30 @@ def judge_arm(sweep, runs: Runs) -> None:
 
 def tally_arm(runs: Runs, first_run: int, part: Any) -> None:
     """Add to ``part`` (a :class:`~dmpctl.jobs.generalize.Part` of runs from ``first_run``)
-    the runs whose links enter an obstacle (and, if it has none yet, the first of them in
-    words) and the largest tracking errors (:data:`dmpctl.robot.ik.IK_COLUMNS`)."""
-    if "collision" in runs.extra:  # counted once: a run broken anyway is not counted again
+    the runs whose links enter an obstacle or whose joints miss the tool's pose (and, if it
+    has none yet, the first of them in words) and the largest tracking errors
+    (:data:`dmpctl.robot.ik.IK_COLUMNS`)."""
+    counted = runs.within_limits.copy()  # a run broken anyway is not counted again
+    if "collision" in runs.extra:
         hit = runs.extra["collision"] > 0
-        part.broken += int((hit & runs.within_limits).sum())
+        part.broken += int((hit & counted).sum())
+        counted &= ~hit
         if hit.any() and part.first_break is None:
             i = int(np.argmax(hit))
             link = runs.extra["link_clearance_link"][i]
             part.first_break = f"run {first_run + i}: link {link} enters an obstacle"
     if "ik_max_position_error" in runs.extra and runs.n_runs:
-        from dmpctl.robot.ik import IK_COLUMNS
+        from dmpctl.robot.ik import IK_COLUMNS, REACH
 
+        pos, rot = (runs.extra[key] for key in IK_COLUMNS)
+        missed = (pos > REACH[0]) | (rot > REACH[1])
+        part.broken += int((missed & counted).sum())
+        if missed.any() and part.first_break is None:
+            i = int(np.argmax(missed))
+            part.first_break = (
+                f"run {first_run + i}: the joints miss the tool's pose by {pos[i]:.3g} m, "
+                f"{rot[i]:.3g} rad"
+            )
         for key in IK_COLUMNS:
             i = int(np.argmax(runs.extra[key]))
             part.maxima[key] = (float(runs.extra[key][i]), first_run + i)

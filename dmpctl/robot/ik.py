@@ -40,6 +40,12 @@ MAX_STEP = 0.2
 ITERATIONS = 8
 #: Pose error below which a sample's iterations stop (m; rad).
 TOLERANCE = 1e-7
+#: Pose error (m; rad) beyond which the joints do not execute the pose: the run counts as
+#: broken (exit 3), as for a broken limit.
+REACH = (1e-3, 1e-2)
+#: Start configurations tried beyond the seed and the middle of the ranges
+#: (:func:`start_configurations`).
+RESTARTS = 16
 #: The summary columns of the tracking error per run (m; rad), as ``--json``'s ``ik_error``.
 IK_COLUMNS = ("ik_max_position_error", "ik_max_rotation_error")
 
@@ -59,6 +65,19 @@ class JointPath:
             "ik_max_position_error": float(self.position_error.max()),
             "ik_max_rotation_error": float(self.rotation_error.max()),
         }
+
+    def missed(self, t: np.ndarray) -> str | None:
+        """Where the joints miss the pose by more than :data:`REACH` (of :func:`follow`'s
+        path, sample times ``t``), in words; None where they reach it everywhere."""
+        off = np.maximum(self.position_error / REACH[0], self.rotation_error / REACH[1])
+        if off.max() <= 1.0:
+            return None
+        k = int(np.argmax(off > 1.0))
+        return (
+            f"the joints do not reach the tool's pose from t = {t[k]:.6g} s "
+            f"({self.position_error[k]:.3g} m, {self.rotation_error[k]:.3g} rad off; "
+            f"at most {REACH[0]:g} m, {REACH[1]:g} rad)"
+        )
 
     def columns(self) -> dict[str, np.ndarray]:
         """Per run (of :func:`follow_runs`): the largest errors, :data:`IK_COLUMNS`."""
@@ -103,9 +122,7 @@ def follow_runs(
     from dmpctl.robot.links import arm_geometry
 
     geo = avoid.geometry if avoid is not None else arm_geometry(arm)
-    joints = [arm.robot.joint(n) for n in arm.joints]
-    lower = np.array([j.lower for j in joints])
-    upper = np.array([j.upper for j in joints])
+    lower, upper = _bounds(arm)
     finite = np.isfinite(lower) & np.isfinite(upper)
     mid = np.where(finite, (lower + upper) / 2, 0.0)
     span = np.where(finite, upper - lower, np.inf)
@@ -161,6 +178,44 @@ def rotations(quaternions: np.ndarray) -> np.ndarray:
     return np.stack([np.stack(r, axis=-1) for r in rows], axis=-2)
 
 
+def start_configurations(arm: Arm, positions, rotations, seed) -> np.ndarray:
+    """Joints (R, n_joints) of ``arm`` that put the tool at ``positions (R, 3)``,
+    ``rotations (R, 3, 3)``: the starts of R runs that are given no start configuration.
+
+    The IK from ``seed`` (n_joints,) can stall with every joint at a limit (the Panda's
+    neutral pose is stretched out, a singularity), so it restarts as IK solvers do: from
+    the middle of the joints' ranges, then from :data:`RESTARTS` points spread over them
+    (an unscrambled Halton sequence: the same on every run). Each run keeps the first
+    solution within :data:`REACH`, else the one with the smallest error; runs are solved
+    together, each on its own (:func:`follow_runs`), so a run's start does not depend on
+    the runs beside it.
+    """
+    from scipy.stats import qmc
+
+    lower, upper = _bounds(arm)
+    lo, hi = np.where(np.isfinite(lower), lower, -np.pi), np.where(np.isfinite(upper), upper, np.pi)
+    spread = qmc.Halton(d=lo.shape[0], scramble=False).random(RESTARTS + 1)[1:]
+    seeds = [np.asarray(seed, dtype=float), (lo + hi) / 2, *(lo + spread * (hi - lo))]
+    p, R = np.asarray(positions)[:, None], np.asarray(rotations)[:, None]
+    out = np.empty((p.shape[0], lo.shape[0]))
+    best = np.full(p.shape[0], np.inf)
+    todo = np.arange(p.shape[0])
+    for q in seeds:
+        path = follow_runs(arm, p[todo], R[todo], q[None])
+        err = np.maximum(path.position_error[:, 0] / REACH[0], path.rotation_error[:, 0] / REACH[1])
+        better = err < best[todo]
+        out[todo[better]], best[todo[better]] = path.q[better, 0], err[better]
+        todo = todo[err > 1.0]
+        if not todo.size:
+            break
+    return out
+
+
+def _bounds(arm: Arm) -> tuple[np.ndarray, np.ndarray]:
+    joints = [arm.robot.joint(n) for n in arm.joints]
+    return np.array([j.lower for j in joints]), np.array([j.upper for j in joints])
+
+
 def neutral(arm: Arm) -> np.ndarray:
     """The model's neutral configuration of ``arm``'s joints (0, or the nearest limit)."""
     from dmpctl.robot.kinematics import rest_value
@@ -180,15 +235,20 @@ def in_joint_space(arm: Arm, rollout, q0: np.ndarray | None = None, avoid=None, 
     from dmpctl.core.primitive import Rollout
     from dmpctl.core.trajectory import Trajectory
 
-    start = neutral(arm) if q0 is None else np.asarray(q0, dtype=float)
-    t = rollout.path.t
-    path = follow(arm, rollout.path.x, rotations(rollout.orientation), start, avoid)
+    t, Rs = rollout.path.t, rotations(rollout.orientation)
+    if q0 is None:
+        start = start_configurations(arm, rollout.path.x[:1], Rs[:1], neutral(arm))[0]
+    else:
+        start = np.asarray(q0, dtype=float)
+    path = follow(arm, rollout.path.x, Rs, start, avoid)
     dq = np.gradient(path.q, t, axis=0)
     traj = Trajectory(t, path.q, dq, np.gradient(dq, t, axis=0), tuple(arm.joints))
     joints = Rollout(traj, traj, goal=path.q[-1])
     limits = arm.limits(limits or Limits.from_values(len(arm.joints)))
     summary: dict = {"duration": float(t[-1]), "dt": float(t[1] - t[0]), "n_steps": len(t)}
     summary["ik_error"] = path.summary()
+    if (missed := path.missed(t)) is not None:
+        summary["ik_missed"] = missed
     summary.update(arm.judged(traj, limits))
     if avoid is not None:
         from dmpctl.robot.avoid import clearance_summary
@@ -201,7 +261,8 @@ def in_joint_space(arm: Arm, rollout, q0: np.ndarray | None = None, avoid=None, 
 class InJoints:
     """Runs of a Cartesian primitive executed by ``arm``'s joints (``generalize --robot``).
 
-    q0 : (n_joints,) the start configuration of every run (None: :func:`neutral`)
+    q0 : (n_joints,) the start configuration of every run (None: each run's own, found by
+        :func:`start_configurations`)
     avoid : the obstacles (a :class:`dmpctl.jobs.avoid.Avoidance`, in the robot's base
         frame) the links keep clear of (:meth:`~dmpctl.jobs.avoid.Avoidance.for_arm`, made
         where the runs are computed: plain values travel to a job's workers), or None
@@ -222,9 +283,12 @@ class InJoints:
 
         if links is None and self.avoid is not None:
             links = self.avoid.for_arm(self.arm)
-        q0 = neutral(self.arm) if self.q0 is None else np.asarray(self.q0, dtype=float)
-        t = b.path.t
-        path = follow_runs(self.arm, b.path.x, rotations(b.orientation), q0[None], links)
+        t, Rs = b.path.t, rotations(b.orientation)
+        if self.q0 is None:  # each run from where its own first pose is reached
+            q0 = start_configurations(self.arm, b.path.x[:, 0], Rs[:, 0], neutral(self.arm))
+        else:
+            q0 = np.asarray(self.q0, dtype=float)[None]
+        path = follow_runs(self.arm, b.path.x, Rs, q0, links)
         dq = np.gradient(path.q, t, axis=1)
         ddq = np.gradient(dq, t, axis=1)
         return BatchTrajectory(t, path.q, dq, ddq, tuple(self.arm.joints)), path
