@@ -338,3 +338,42 @@ def test_csv_layout_options_are_refused_elsewhere(built_library):
     r = run("inspect", "arm_reach", "--time-unit", "ms", "--library", built_library)
     assert r.exit_code == 2
     assert r.stderr == "Error: --columns, --time-column and --time-unit describe a CSV file\n"
+
+
+def test_learn_each_takes_the_files_from_a_list(tmp_path):
+    files = sorted((SAMPLES / "strokes").glob("s_*.csv"))
+    listing = tmp_path / "files.txt"
+    listing.write_text("\n".join(str(f) for f in files[1:]) + "\n\n")
+    libs = {k: tmp_path / f"{k}.h5" for k in ("args", "file", "stdin")}
+    r = run("learn", "--each", *files, "--library", libs["args"])
+    assert r.exit_code == 0, r.stderr
+    r = run("learn", "--each", files[0], "--files-from", listing, "--library", libs["file"])
+    assert r.exit_code == 0, r.stderr
+    r = run("learn", "--each", "--files-from", "-", "--library", libs["stdin"],
+            input="\n".join(str(f) for f in files))  # fmt: skip
+    assert r.exit_code == 0, r.stderr
+    rolled = {
+        k: [run("rollout", f.stem, "--library", lib).stdout for f in files]
+        for k, lib in libs.items()
+    }
+    assert rolled["args"] == rolled["file"] == rolled["stdin"]
+
+
+@pytest.mark.parametrize(
+    ("args", "stdin", "message"),
+    [
+        ([], None, "give the demonstrations: DEMOS... or --files-from FILE"),
+        (["--files-from", "-"], "\n\n", "give the demonstrations: DEMOS... or --files-from FILE"),
+        (
+            ["-", "--files-from", "-"],
+            "",
+            "standard input cannot be both a demonstration and --files-from",
+        ),
+    ],
+)
+def test_learn_without_demonstrations_is_a_usage_error(tmp_path, args, stdin, message):
+    lib = tmp_path / "l.h5"
+    r = run("learn", "--each", *args, "--library", lib, input=stdin)
+    assert r.exit_code == 2
+    assert r.stderr == f"Error: {message}\n"
+    assert not lib.exists()

@@ -112,8 +112,28 @@ def learn_each_files(
         raise SystemExit(1)
 
 
+def listed_files(demos: tuple[str, ...], files_from: str | None) -> tuple[str, ...]:
+    """DEMOS, then the paths of ``--files-from`` (one per line, ``-``: standard input;
+    empty lines skipped): a fleet's 10^5 files do not fit on a command line."""
+    if files_from is not None:
+        from dmpctl.io.common import read_text
+
+        if files_from == "-" and "-" in demos:
+            raise UsageError("standard input cannot be both a demonstration and --files-from")
+        text, _ = read_text(files_from, "list of files")
+        demos = (*demos, *(line for line in text.splitlines() if line))
+    if not demos:
+        raise UsageError("give the demonstrations: DEMOS... or --files-from FILE")
+    return demos
+
+
 @click.command("learn")
-@click.argument("demos", nargs=-1, required=True, shell_complete=complete_files)
+@click.argument("demos", nargs=-1, shell_complete=complete_files)
+@click.option(
+    "--files-from",
+    metavar="FILE",
+    help="Also the demonstration files listed in FILE, one path per line (- for stdin).",
+)
 @click.option("--name", help="Name of the primitive learned from all DEMOS.")
 @click.option("--each", is_flag=True, help="One primitive per file, named after the file.")
 @click.option(
@@ -243,6 +263,7 @@ def learn_each_files(
 @guard_outputs({}, flags={"as_json": "--json"})
 def learn(
     demos,
+    files_from,
     name,
     each,
     n_kernels,
@@ -297,6 +318,7 @@ def learn(
       dmpctl learn sample_data/pour.csv --segment auto --name pour
       dmpctl learn sample_data/pour.csv --segment at=2.3,4.7 --name pour3
       dmpctl learn --each demos/*.mcap --workers 8 --keep-going
+      find fleet -name '*.mcap' | dmpctl learn --each --files-from - --library fleet.lib/
       dmpctl learn sample_data/shelf/*.csv --name shelf_reach --parameterized --query z
       dmpctl learn sample_data/arm_reach_place.mcap --take 1 --name reach --robot panda
       dmpctl learn sample_data/panda_bag --name arm_bag          # a rosbag2 folder
@@ -312,6 +334,7 @@ def learn(
     from dmpctl.learning import LearnOptions, learn_segmented, learned, read_files
     from dmpctl.storage import check_name
 
+    demos = listed_files(demos, files_from)
     if bool(name) == bool(each):
         raise UsageError("give either --name NAME or --each")
     cluster = cluster_spec(workers, scheduler, chunk_size)
