@@ -189,7 +189,11 @@ def show_primitive(info: dict) -> None:
 def show_file(path: str, topic, as_json: bool, layout: dict) -> None:
     from dmpctl.io import inspect_file
 
-    info = inspect_file(path, topic=topic, **layout)
+    show_info(inspect_file(path, topic=topic, **layout), as_json)
+
+
+def show_info(info: dict, as_json: bool) -> None:
+    """A file's description: JSON, or one ``key: value`` line per field."""
     if as_json:
         echo_json(info)
         return
@@ -263,7 +267,8 @@ def show_file(path: str, topic, as_json: bool, layout: dict) -> None:
     inputs={"target": "the file", "demo_path": "the --demo file"},
 )
 def inspect(target, is_task, topic, plot_path, demo_path, as_json, library_path, **layout_kw):
-    """Show the library, one primitive or task, or a demonstration file or ROS bag.
+    """Show the library, one primitive or task, a demonstration file or ROS bag, or a
+    run output (Parquet, -o DIR/, runs.h5, .rrd: from their metadata).
 
     \b
     TARGET is read as a file or folder when one exists, else as a stored name.
@@ -276,11 +281,14 @@ def inspect(target, is_task, topic, plot_path, demo_path, as_json, library_path,
       dmpctl inspect sample_data/arm_reach_place.mcap
       dmpctl inspect sample_data/panda_bag   # a ROS bag: joint sets, TF tree
       dmpctl inspect echo.csv --columns t,x,y    # a CSV without a header row
+      dmpctl inspect runs.parquet          # rows, runs, columns, the primitive
       dmpctl inspect arm_reach --plot arm.png --demo sample_data/arm_reach_place.csv
     """
     layout = csv_layout(layout_kw)
     # a path is always a path (a file, or a ROS bag folder); a name only when none exists
     is_file = target is not None and (target == "-" or os.path.exists(target))
+    if is_file and target != "-" and _show_runs(target, plot_path, layout, as_json):
+        return
     if is_file and os.path.isfile(target) and target.endswith(LIBRARY_SUFFIXES):
         if plot_path:
             raise UsageError("--plot needs a primitive name")
@@ -318,6 +326,18 @@ def inspect(target, is_task, topic, plot_path, demo_path, as_json, library_path,
         echo_json(info)
     elif not plot_path:
         show_primitive(info)
+
+
+def _show_runs(target: str, plot_path, layout: dict, as_json: bool) -> bool:
+    """Describe ``target`` if it is a run output (Parquet, rollouts HDF5, ``.rrd``)."""
+    from dmpctl.io.inspect_runs import inspect_runs, runs_format
+
+    if runs_format(target) is None:
+        return False
+    if plot_path or any(v is not None for v in layout.values()):
+        raise UsageError(f"{target}: a run output takes no --plot, --columns or --time-*")
+    show_info(inspect_runs(target), as_json)
+    return True
 
 
 def check_found(lib, target: str) -> None:
