@@ -377,3 +377,12 @@ def test_learn_without_demonstrations_is_a_usage_error(tmp_path, args, stdin, me
     assert r.exit_code == 2
     assert r.stderr == f"Error: {message}\n"
     assert not lib.exists()
+
+
+def test_inspect_of_a_folder_librarys_path_lists_it(tmp_path):
+    lib = tmp_path / "fleet"
+    strokes = sorted((SAMPLES / "strokes").glob("s_*.csv"))
+    assert run("learn", "--each", *strokes, "--library", f"{lib}/").exit_code == 0
+    listed = run("inspect", "--library", f"{lib}/").stdout
+    assert "s_2" in listed
+    assert run("inspect", lib).stdout == run("inspect", f"{lib}/").stdout == listed

@@ -289,7 +289,7 @@ def inspect(target, is_task, topic, plot_path, demo_path, as_json, library_path,
     is_file = target is not None and (target == "-" or os.path.exists(target))
     if is_file and target != "-" and _show_runs(target, plot_path, layout, as_json):
         return
-    if is_file and os.path.isfile(target) and target.endswith(LIBRARY_SUFFIXES):
+    if is_file and _is_library(target):
         if plot_path:
             raise UsageError("--plot needs a primitive name")
         list_library(open_library(target), as_json)
@@ -326,6 +326,15 @@ def inspect(target, is_task, topic, plot_path, demo_path, as_json, library_path,
         echo_json(info)
     elif not plot_path:
         show_primitive(info)
+
+
+def _is_library(target: str) -> bool:
+    """A library file (by its suffix) or a folder library (a folder with a manifest)."""
+    from dmpctl.storage.folder import MANIFEST
+
+    if os.path.isdir(target):
+        return os.path.isfile(os.path.join(target, MANIFEST))
+    return os.path.isfile(target) and target.endswith(LIBRARY_SUFFIXES)
 
 
 def _show_runs(target: str, plot_path, layout: dict, as_json: bool) -> bool:
