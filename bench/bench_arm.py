@@ -20,8 +20,9 @@ and method: the smallest link clearance over the runs, the runs that collide, th
 largest end-effector deviation from the unperturbed path, and the time of the batch (wall
 and the process's CPU time: on a shared machine the wall clock also counts the time slices
 of others). Then the time of one run of 1000 steps (dt 4 ms) with three obstacles, the
-best of 5. The rollouts are compiled (numba, dmpctl.core.coupling.compiled): a warm-up
-rollout first loads (or compiles) the machine code, outside the timings.
+best of 5, and the CPU time of its two parts outside the compiled loops. The rollouts are
+compiled (numba, dmpctl.core.coupling.compiled): a warm-up rollout first loads (or
+compiles) the machine code, outside the timings.
 """
 
 from __future__ import annotations
@@ -45,6 +46,7 @@ def main() -> int:
     from dmpctl.catalog import load_primitive
     from dmpctl.cli.options import open_library
     from dmpctl.core.coupling.obstacles import Obstacles
+    from dmpctl.core.coupling.stepper import stage_drive
     from dmpctl.core.primitive import BatchRequest, RolloutRequest
     from dmpctl.robot.arm import arm_for
     from dmpctl.robot.avoid import ArmAvoidance
@@ -90,16 +92,31 @@ def main() -> int:
     )
     avoid = ArmAvoidance(arm, three, margin=0.06)
     one = RolloutRequest(goal=GOAL, dt=0.004, couplings=avoid.terms())
+    wall, cpu = best_of_5(lambda: prim.rollout(one))
+    r = prim.rollout(one)
+    print(f"one run, {r.path.t.shape[0]} steps, 3 obstacles (links): best of 5 "
+          f"{wall * 1e3:.1f} ms wall, {cpu * 1e3:.1f} ms CPU")  # fmt: skip
+    # Outside the compiled loops: the stage table (the drive at the reference's quarter
+    # steps) and the reference's end-effector pose and twist (2 n - 1 configurations).
+    n = r.path.t.shape[0]
+    q = np.ascontiguousarray(np.repeat(r.path.x, 2, axis=0)[: 2 * n - 1])
+    table = best_of_5(lambda: stage_drive(prim, 0.004 / prim.tau, n, 4))[1]
+    ee = best_of_5(lambda: avoid.geometry.ee_motion(q, q))[1]
+    print(f"  of which (CPU) the stage table {table * 1e3:.1f} ms, the reference's "
+          f"end-effector pose and twist {ee * 1e3:.1f} ms")  # fmt: skip
+    print(f"load average (1 min) at the start {load:.2f}, at the end {os.getloadavg()[0]:.2f}")
+    return 0
+
+
+def best_of_5(run) -> tuple[float, float]:
+    """The smallest wall and CPU times (s) of 5 calls of ``run()``."""
     walls, cpus = [], []
     for _ in range(5):
         t0, c0 = time.perf_counter(), time.process_time()
-        r = prim.rollout(one)
+        run()
         walls.append(time.perf_counter() - t0)
         cpus.append(time.process_time() - c0)
-    print(f"one run, {r.path.t.shape[0]} steps, 3 obstacles (links): best of 5 "
-          f"{min(walls) * 1e3:.1f} ms wall, {min(cpus) * 1e3:.1f} ms CPU")  # fmt: skip
-    print(f"load average (1 min) at the start {load:.2f}, at the end {os.getloadavg()[0]:.2f}")
-    return 0
+    return min(walls), min(cpus)
 
 
 if __name__ == "__main__":
