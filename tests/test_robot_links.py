@@ -226,3 +226,17 @@ def test_joint_limits_are_kept_in_the_null_space(arm, reach):
     avoid = ArmAvoidance(arm, SPHERE, margin=0.06)
     assert avoid.link_clearance(kept[None])[0][0] > 0
     np.testing.assert_allclose(kept[-1], GOAL + shift, atol=1e-3)
+
+
+def test_the_references_pose_and_twist_match_pinocchio(arm):
+    """The unperturbed path's end-effector pose and twist (the primary task's reference)."""
+    geo = arm_geometry(arm)
+    rng = np.random.default_rng(5)
+    q, dq = rng.uniform(-1.5, 1.5, (4, 7)), rng.normal(0.0, 1.0, (4, 7))
+    p, rotation, velocity, omega = geo.ee_motion(q, dq)
+    ee = base_from_frame_pinocchio(arm.robot, JOINTS, arm.frame, q)
+    np.testing.assert_allclose(p, ee[:, :3, 3], atol=1e-12)
+    np.testing.assert_allclose(rotation, ee[:, :3, :3], atol=1e-12)
+    for i in range(4):
+        twist = jacobian(arm.robot, JOINTS, arm.frame, q[i]) @ dq[i]
+        np.testing.assert_allclose(np.r_[velocity[i], omega[i]], twist, atol=1e-12)
