@@ -98,25 +98,28 @@ def frames_batch(chain, q):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def motion_row(axis, origin, point, prismatic: bool, out) -> None:
-    """A joint's contribution to a point's velocity: ``u`` (prismatic) or ``u x (p - o)``."""
+def motion_row(axes, origins, k: int, p0: float, p1: float, p2: float, prismatic: bool, out):
+    """Joint ``k``'s contribution to the velocity of the point ``p``: ``u_k`` (prismatic)
+    or ``u_k x (p - o_k)`` into ``out (3,)`` (rows indexed, not sliced: a view costs a
+    reference count)."""
     if prismatic:
-        out[:] = axis
+        for i in range(3):
+            out[i] = axes[k, i]
         return
-    d0, d1, d2 = point[0] - origin[0], point[1] - origin[1], point[2] - origin[2]
-    out[0] = axis[1] * d2 - axis[2] * d1
-    out[1] = axis[2] * d0 - axis[0] * d2
-    out[2] = axis[0] * d1 - axis[1] * d0
+    d0, d1, d2 = p0 - origins[k, 0], p1 - origins[k, 1], p2 - origins[k, 2]
+    out[0] = axes[k, 1] * d2 - axes[k, 2] * d1
+    out[1] = axes[k, 2] * d0 - axes[k, 0] * d2
+    out[2] = axes[k, 0] * d1 - axes[k, 1] * d0
 
 
 @numba.njit(cache=True, error_model="numpy")
 def ee_jacobian(origins, axes, ee, ee_support, prismatic, J) -> None:
     """``J (6, n)``: the end effector's linear (rows 0-2) and angular (3-5) velocity."""
     row = np.empty(3)
-    p = ee[:, 3]
+    p0, p1, p2 = ee[0, 3], ee[1, 3], ee[2, 3]
     for k in range(origins.shape[0]):
         if ee_support[k]:
-            motion_row(axes[k], origins[k], p, prismatic[k], row)
+            motion_row(axes, origins, k, p0, p1, p2, prismatic[k], row)
         else:
             row[:] = 0.0
         for i in range(3):
@@ -233,17 +236,23 @@ def _null_projector(J, L, inv, Bt, N) -> None:
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
-def distance_rate(layout, origins, axes, points, dist, center, j: int, row, Jn) -> float:
+def distance_rate(layout, origins, axes, points, dist, centers, j: int, row, Jn) -> float:
     """The nearest control point's distance ``d`` to obstacle ``j`` (returned) and the rate
     of that distance ``J_n = n^T J_c`` into ``Jn (n,)``, ``n`` the outward normal."""
     _, support, _, prismatic = layout
-    i = np.argmin(dist[:, j])
-    n0, n1, n2 = points[i, 0] - center[0], points[i, 1] - center[1], points[i, 2] - center[2]
+    i, best = 0, dist[0, j]  # np.argmin of column j (the first minimum; a NaN is one)
+    for c in range(1, dist.shape[0]):
+        if best != best:
+            break
+        if dist[c, j] < best or dist[c, j] != dist[c, j]:
+            i, best = c, dist[c, j]
+    p0, p1, p2 = points[i, 0], points[i, 1], points[i, 2]
+    n0, n1, n2 = p0 - centers[j, 0], p1 - centers[j, 1], p2 - centers[j, 2]
     length = max(math.sqrt(n0 * n0 + n1 * n1 + n2 * n2), 1e-12)
     n0, n1, n2 = n0 / length, n1 / length, n2 / length
     for k in range(Jn.shape[0]):
         if support[i, k]:
-            motion_row(axes[k], origins[k], points[i], prismatic[k], row)
+            motion_row(axes, origins, k, p0, p1, p2, prismatic[k], row)
             Jn[k] = row[0] * n0 + row[1] * n1 + row[2] * n2
         else:
             Jn[k] = 0.0
@@ -282,7 +291,7 @@ def _obstacles(arm, ws, dq, acc) -> float:
     _null_projector(J, ws[15], ws[16], Bt, N)
     n, handover, dc = dq.shape[0], 0.0, crit * margin
     for j in range(centers.shape[0]):
-        d = distance_rate(layout, origins, axes, points, dist, centers[j], j, row, Jn)
+        d = distance_rate(layout, origins, axes, points, dist, centers, j, row, Jn)
         inside = max(margin - d, 0.0)
         if inside == 0.0:
             continue  # a = 0: nothing to add, and h = 0 (d >= margin > d_c)
@@ -473,7 +482,7 @@ def clearing_step(chain, layout, centers, radii, q, N, margin, gain, mu):
     point_distances(points, layout[0], centers, radii, dist)
     out, row, Jn, rN = np.zeros(n), np.empty(3), np.empty(n), np.empty(n)
     for j in range(k):
-        d = distance_rate(layout, origins, axes, points, dist, centers[j], j, row, Jn)
+        d = distance_rate(layout, origins, axes, points, dist, centers, j, row, Jn)
         if d < margin:
             null_push(Jn, N, gain * (margin - d), mu, 1.0, rN, out)
     return out
