@@ -229,6 +229,7 @@ def as_learned(
 ) -> Learned:
     """Measure and wrap the primitive ``prim`` learned from ``demos`` with ``options``."""
     from dmpctl.catalog import provenance, record_from_primitive
+    from dmpctl.io.startjoints import start_record
 
     with overflow_as_error(name):
         quality = fit_quality(prim, demos)
@@ -239,6 +240,9 @@ def as_learned(
         "created": created,
         **(extra_meta or {}),
     }
+    start = start_record(demos[0]) if demos else None
+    if start is not None:  # the joints at the (first) demonstration's start (a TF pose)
+        meta["start_joints"] = start
     listing = prim.listing()
     report = {
         "name": name,

@@ -142,7 +142,8 @@ def compose(
             "--obstacle is for a robot's links: give --robot (a step's own obstacles go in "
             "the task file)"
         )
-    result, joints, summary = _composed(spec, prims, arm, avoid, robot_args, save_name or label)
+    start = robot_args.start(arm, library_path, first) if arm is not None else None
+    result, joints, summary = _composed(spec, prims, arm, avoid, start, save_name or label)
     traj = result.trajectory
     if kind is None and not rrd and not as_json and save_name is None and ee_csv != "-":
         kind, output = "csv", "-"  # the one output on stdout, unless --ee-csv - is
@@ -189,9 +190,9 @@ def compose(
         )
 
 
-def _composed(spec, prims, arm, avoid, robot_args, label: str):
+def _composed(spec, prims, arm, avoid, start, label: str):
     """The composition, the trajectory of the arm's joints (the composition's without an
-    arm) and the task's summary."""
+    arm) and the task's summary; ``start``: a pose task's start joints (None: neutral)."""
     if arm is None:
         from dmpctl.tasks.sequence import compose as run_task
 
@@ -199,7 +200,7 @@ def _composed(spec, prims, arm, avoid, robot_args, label: str):
         return result, result.trajectory, result.summary(label)
     from dmpctl.jobs.arm_task import compose_on_arm
 
-    done = compose_on_arm(spec, prims, arm, avoid, robot_args.start(arm))
+    done = compose_on_arm(spec, prims, arm, avoid, start)
     summary = done.composition.summary(label)
     for step, clearance in zip(summary["steps"], done.steps, strict=False):
         step["link_clearance"] = clearance

@@ -233,7 +233,7 @@ def generalize(
         raise UsageError("--fit-limits is not available with obstacles")
     prim = load_primitive(library_path, name)
     starts, goals, durs = sweep_points(prim, goals_path, goal_grid, starts_path, durations)
-    joints = _in_joints(robot_args, prim, avoid)
+    joints = _in_joints(robot_args, prim, avoid, (library_path, name))
     arm = None if joints is not None else robot_args.arm(library_path, name, prim.names)
     limits = limit_args.limits(prim)
     sweep = Sweep(
@@ -265,17 +265,17 @@ def generalize(
         raise LimitsExceeded(f"{broken} of {sweep.n_runs} runs break a limit{detail}")
 
 
-def _in_joints(robot_args, prim, avoid):
+def _in_joints(robot_args, prim, avoid, entry):
     """A Cartesian primitive with ``--robot``: its runs executed by the robot's joints
-    (:class:`~dmpctl.robot.ik.InJoints`, from ``--start-joints``, the links clear of the
-    obstacles); else None."""
+    (:class:`~dmpctl.robot.ik.InJoints`, from ``--start-joints`` or the start recorded
+    with ``entry`` (library path, name), the links clear of the obstacles); else None."""
     arm = robot_args.pose_arm(prim.names)
     robot_args.check_start_used(arm is not None)
     if arm is None:
         return None
     from dmpctl.robot.ik import InJoints
 
-    return InJoints(arm, robot_args.start(arm), avoid)
+    return InJoints(arm, robot_args.start(arm, *entry), avoid)
 
 
 def _run(run, prim, name, sweep, outputs, cluster, chunk_size, tally) -> int:

@@ -175,6 +175,10 @@ def show_primitive(info: dict) -> None:
     for key, value in info.items():
         if key in skip or key.endswith(("_centers", "_widths")):
             continue
+        if key == "start_joints" and isinstance(value, dict):  # recorded with a TF pose
+            from dmpctl.robot.start import described
+
+            value = described(value)
         click.echo(f"{key + ':':16s}{_shown(value)}")
     prov = info.get("provenance") or {}
     for src in prov.get("sources", []):

@@ -40,6 +40,8 @@ OPTION_WORDS = (
     (re.compile(r"\(select them with joints\)"), "(select them with --joints)"),
     (re.compile(r"\bwith frame and base\b"), "with --frame and --base"),
     (re.compile(r"^base goes with frame\b"), "--base goes with --frame"),
+    (re.compile(r"^joint_topic goes with frame\b"), "--joint-topic goes with --frame"),
+    (re.compile(r"(?<![.\w])(joint_topic|start_joints)\b"), lambda m: _flag(m[1])),
     # a request's parameters, as the rollout options name them
     (
         re.compile(r"\bgive (\w+) or (\w+), not both"),

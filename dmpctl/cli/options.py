@@ -247,6 +247,13 @@ def reader_options(f):
                 "--base",
                 help="With --frame: the frame the pose is in [default: the root of the tree].",
             ),
+            click.option(
+                "--joint-topic",
+                metavar="TOPIC",
+                help="With --frame: the JointState topic whose joints at the demonstration's "
+                "start are stored as the primitive's start joints (the IK starts there) "
+                "[default: /joint_states, when recorded].",
+            ),
             choice_option(
                 "--time-source",
                 choices=["header", "log"],
@@ -289,6 +296,7 @@ def read_options(kw: dict) -> dict:
         "joints": _names(kw.pop("joints")),
         "frame": kw.pop("frame"),
         "base": kw.pop("base"),
+        "joint_topic": kw.pop("joint_topic"),
         "time_source": kw.pop("time_source"),
         "split_gap": kw.pop("split_gap"),
         "dedupe": kw.pop("dedupe"),

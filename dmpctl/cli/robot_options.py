@@ -89,11 +89,18 @@ class RobotArgs:
             acc = read_acceleration_limits(self.acc_limits, model.joint_names)
         return arm_for(model, joints, frame, acc)
 
-    def start(self, arm):
+    def start(self, arm, library_path=None, name: str | None = None):
         """``--start-joints`` for ``arm`` (values in its joint order, or name=value
-        pairs; joints not named at their neutral value), or None: the neutral pose."""
+        pairs; joints not named at their neutral value), else the start recorded with
+        primitive ``name`` (:mod:`dmpctl.robot.start`), else None: the neutral pose."""
         if self.start_joints is None:
-            return None
+            if name is None:
+                return None
+            from dmpctl.cli.options import open_library
+            from dmpctl.robot.start import start_joints, stored_start
+
+            recorded = stored_start(open_library(library_path), name)
+            return None if recorded is None else start_joints(arm, recorded)
         import numpy as np
 
         from dmpctl.robot.ik import neutral
@@ -166,7 +173,8 @@ robot_options = grouped(
             "--start-joints",
             metavar="Q1,..|NAME=Q,..",
             help="A Cartesian primitive with --robot: the joints' start for the inverse "
-            "kinematics [default: the model's neutral pose].",
+            "kinematics [default: the one recorded with the demonstration (learn --frame "
+            "from a recording with joint states), else the model's neutral pose].",
         ),
     ],
 )

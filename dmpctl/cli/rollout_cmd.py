@@ -89,7 +89,8 @@ def rollout(
     and Klein 1985): --json gives link_clearance (min, link, obstacle) and
     ee_deviation; a run whose links enter an obstacle exits with code 3.
     A Cartesian primitive with --robot is executed by its joints (differential
-    inverse kinematics from --start-joints): the outputs are the joints', and
+    inverse kinematics from --start-joints, else the joints recorded with its
+    demonstration, else the neutral pose): the outputs are the joints', and
     --json gives the IK's largest errors (ik_error) and the links' clearance.
     """
     from dmpctl.cli.outputs import output_kind, write_trajectory
@@ -111,7 +112,8 @@ def rollout(
         done = roll(prim, request, limits=limits, fit_limits=fit, avoid=avoid, arm=arm, hold=hold)
     else:  # a pose executed by the robot's joints
         done = roll(prim, request, limits=limits, fit_limits=fit, hold=hold)
-        done = roll_in_joints(done, pose_arm, robot_args.start(pose_arm), avoid)
+        q0 = robot_args.start(pose_arm, library_path, name)
+        done = roll_in_joints(done, pose_arm, q0, avoid)
     if kind is None and not rrd and not as_json and ee_csv != "-":
         kind, output = "csv", "-"  # the one output on stdout, unless --ee-csv - is
     if kind is not None:

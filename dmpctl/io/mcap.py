@@ -258,7 +258,7 @@ def read_mcap(
         The file (``-``: standard input).
     **options
         ``topic``, ``joints``, ``frame``, ``base``, ``time_source``, ``split_gap``,
-        ``dedupe``, ``dt``: see :func:`dmpctl.io.recording.read_request`.
+        ``dedupe``, ``dt``, ``joint_topic``: see :func:`dmpctl.io.recording.read_request`.
 
     Returns
     -------

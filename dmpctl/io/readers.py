@@ -41,6 +41,7 @@ def read_demos(
     frame: str | None = None,
     base: str | None = None,
     dt: float | None = None,
+    joint_topic: str | None = None,
 ) -> list[Demo]:
     """Read the demonstrations in a CSV or MCAP file or a ROS bag.
 
@@ -53,8 +54,8 @@ def read_demos(
     fmt : {'csv', 'mcap', 'rosbag'}, optional
         Default: a ROS bag for a folder, ``.db3`` or ``.bag``; else from the extension
         (``.csv``, ``.tsv``, ``.txt``, ``.mcap``), else sniffed.
-    topic, joints, time_source, split_gap, frame, base, dt
-        MCAP and ROS bags; see :func:`dmpctl.io.mcap.read_mcap`.
+    topic, joints, time_source, split_gap, frame, base, dt, joint_topic
+        MCAP and ROS bags; see :func:`dmpctl.io.recording.read_request`.
     columns, time_column, time_unit
         CSV only; see :func:`dmpctl.io.csv.read_csv`.
     dedupe : bool
@@ -85,6 +86,7 @@ def read_demos(
         "split_gap": split_gap,
         "dedupe": dedupe,
         "dt": dt,
+        "joint_topic": joint_topic,
     }
     if fmt == "rosbag" or (fmt is None and is_bag(path)):
         from dmpctl.io.rosbag import read_bag

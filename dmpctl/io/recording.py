@@ -27,7 +27,10 @@ class ReadRequest:
     ``joints``: the joints to keep, in this order (None: the most frequent joint set);
     ``frame``/``base``: read the pose of TF frame ``frame`` in ``base`` instead of a topic;
     ``dt``: the step of the common time base of merged joint states and TF poses (None:
-    the fastest selected joint publisher's stamps, the slowest moving TF link's stamps).
+    the fastest selected joint publisher's stamps, the slowest moving TF link's stamps);
+    ``joint_topic``: with ``frame``, the JointState topic whose joints at each
+    demonstration's start are kept (:mod:`dmpctl.io.startjoints`; None: ``/joint_states``
+    when recorded).
     """
 
     topic: str | None = None
@@ -38,6 +41,7 @@ class ReadRequest:
     split_gap: float = DEFAULT_SPLIT_GAP
     dedupe: bool = False
     dt: float | None = None
+    joint_topic: str | None = None
 
 
 def read_request(
@@ -50,6 +54,7 @@ def read_request(
     split_gap: float | None = None,
     dedupe: bool = False,
     dt: float | None = None,
+    joint_topic: str | None = None,
 ) -> ReadRequest:
     """A checked :class:`ReadRequest`: the options of the MCAP and ROS bag readers.
 
@@ -75,6 +80,10 @@ def read_request(
         failing.
     dt : float, optional
         The step of the common time base of merged joint states and TF poses.
+    joint_topic : str, optional
+        With ``frame``: the JointState topic recorded with the TF tree, whose joints at
+        each demonstration's first sample become the primitive's start configuration
+        (default ``/joint_states``, when the recording has it).
     """
     if time_source not in ("header", "log"):
         raise UsageError(f"time source must be 'header' or 'log', got {time_source!r}")
@@ -95,9 +104,11 @@ def read_request(
         raise UsageError("base goes with frame (the TF frame whose pose is read)")
     if frame is not None and joints is not None:
         raise UsageError("give joints or frame, not both")
+    if joint_topic is not None and frame is None:
+        raise UsageError("joint_topic goes with frame (the TF frame whose pose is read)")
     frame = None if frame is None else frame.lstrip("/")
     base = None if base is None else base.lstrip("/")
-    return ReadRequest(topic, joints, frame, base, time_source, gap, dedupe, dt)
+    return ReadRequest(topic, joints, frame, base, time_source, gap, dedupe, dt, joint_topic)
 
 
 @dataclass(frozen=True)
@@ -119,16 +130,18 @@ class Recording:
 def keep_channels(request: ReadRequest):
     """Which channels' messages a scan keeps for ``request``: (channel, schema) -> bool."""
     from dmpctl.io.msgdecode import channel_kind
+    from dmpctl.io.startjoints import DEFAULT_TOPIC
     from dmpctl.io.topics import wanted_topics
 
     wanted = wanted_topics(request.topic)
+    joint_topics = wanted_topics(request.joint_topic or DEFAULT_TOPIC)
 
     def keep(ch, schema) -> bool:
         if schema is None:
             return False
         kind = channel_kind(ch.message_encoding, schema.name, schema.encoding)
-        if request.frame is not None:
-            return kind == "tf"
+        if request.frame is not None:  # the TF tree, and the joint states beside it
+            return kind == "tf" or (kind == "joint" and ch.topic in joint_topics)
         if wanted is not None and ch.topic not in wanted:
             return False
         return kind is not None

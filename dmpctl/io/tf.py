@@ -409,6 +409,11 @@ def read_frame(rec, request):
         "tf_chain": [f"{lk.parent} -> {lk.child}" for lk in from_base + from_frame[::-1]],
         "time_base": label,
     }
+    from dmpctl.io.startjoints import META_KEY, read_joint_states
+
+    states = read_joint_states(rec, request.joint_topic, request.time_source, used, request.dedupe)
+    if states is not None:  # not stored: the start joints are taken from it when learned
+        meta[META_KEY] = states
     return make_demos(where, "pose", (), samples, meta)
 
 

@@ -8,6 +8,7 @@
 - :mod:`dmpctl.robot.arm`: a primitive's dimensions bound to a robot's joints
   (:class:`~dmpctl.robot.arm.Arm`): limits, end-effector summaries and paths;
 - :mod:`dmpctl.robot.store`: the robot stored with a primitive in the library;
+- :mod:`dmpctl.robot.start`: the start joints recorded with a Cartesian demonstration;
 - :mod:`dmpctl.robot.rerun_robot`: the moving robot in a Rerun recording;
 - :mod:`dmpctl.robot.outputs`: the end-effector path as CSV (``--ee-csv``).
 
