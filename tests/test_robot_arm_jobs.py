@@ -16,6 +16,10 @@ from tests.test_robot_links import GOAL, JOINTS  # noqa: E402
 LIBRARY = REPO / "library" / "primitives.h5"
 #: On the elbow's path of the reach to GOAL (tests/test_robot_links.py), 15 cm from the tool's.
 ELBOW_SPHERE = "-0.155,-0.215,0.557,r=0.04"
+#: On the elbow's path (panda_link3) of the IK of the Cartesian reach from READY (which
+#: keeps its elbow 16 cm from ELBOW_SPHERE), 33 cm from the tool's; the IK's start is
+#: 5 cm from it (bench/arm_scene.py's IK_SPHERE).
+IK_SPHERE = "-0.267,-0.053,0.499,r=0.04"
 #: Around the Panda's shoulder (joints 1 and 2 meet at 0.333 m): no motion of the arm
 #: moves that point, so every run collides, within its joint limits.
 SHOULDER_SPHERE = "0,0,0.333,r=0.05"
@@ -487,26 +491,59 @@ def test_done_when_the_arm_clears_a_sphere_on_its_elbows_path(tmp_path):
     recorded_tool = frames["panda_hand_tcp"][:, :3, 3]
     assert np.linalg.norm(recorded_tool - _tool(bare), axis=1).max() < 1e-3
 
-    # the same scene through a Cartesian primitive: the reach's tool path, learned
+    # the same scene through a Cartesian primitive: the reach's tool path, learned, and
+    # executed by the IK, whose elbow keeps clear of the sphere but crosses IK_SPHERE
     r = run("learn", tool_csv, "--name", "tool_reach", "--library", lib)
     assert r.exit_code == 0, r.stderr
+    rollout_csv = tmp_path / "tool_rollout.csv"  # the Cartesian rollout the tool follows
+    assert run("rollout", "tool_reach", "--library", lib, "-o", rollout_csv).exit_code == 0
+    poses = pd.read_csv(rollout_csv)[["x", "y", "z", "qw", "qx", "qy", "qz"]].to_numpy()
     start = ",".join(map(repr, bare[0].tolist()))
     cartesian = ("rollout", "tool_reach", "--robot", "panda", "--start-joints", start,
                  "--library", lib, "--json")  # fmt: skip
+    spheres = [(*center, radius), tuple(float(v) for v in IK_SPHERE.replace("r=", "").split(","))]
+    r = run(*cartesian, "--rrd", tmp_path / "ik_bare.rrd", "-o", tmp_path / "ik_bare.csv")
+    assert r.exit_code == 0, r.stderr
+    q = pd.read_csv(tmp_path / "ik_bare.csv")[JOINTS].to_numpy()
+    assert _clearance(q, spheres[:1]) > 0.1  # the IK's elbow far from the reach's sphere...
+    assert _clearance(q, spheres[1:]) < -0.015  # ...but through IK_SPHERE
+    frames = _recorded_frames(tmp_path / "ik_bare.rrd")
+    assert _segment_clearance(frames, spheres[1][:3], spheres[1][3]).min() < -0.015
+    _assert_follows(frames, poses)
     rrd, csv = tmp_path / "tool_reach.rrd", tmp_path / "tool_joints.csv"
-    r = run(*cartesian, *scene, "--rrd", rrd, "-o", csv)
+    ik_scene = ("--obstacle", ELBOW_SPHERE, "--obstacle", IK_SPHERE, "--margin", "0.04")
+    r = run(*cartesian, *ik_scene, "--rrd", rrd, "-o", csv)
     assert r.exit_code == 0, r.stderr
     out = json.loads(r.stdout)
     assert out["within_limits"] is True and out["collision"] is False
+    assert out["link_clearance"]["min"] > 0.03
     assert out["ik_error"]["ik_max_position_error"] < 1e-4
     assert out["ik_error"]["ik_max_rotation_error"] < 1e-3
     q = pd.read_csv(csv)[JOINTS].to_numpy()
-    tool = pd.read_csv(tool_csv)[["x", "y", "z"]].to_numpy()
-    assert np.linalg.norm(_tool(q) - tool, axis=1).max() < 1e-3  # the learned tool path
+    assert _clearance(q, spheres) == pytest.approx(out["link_clearance"]["min"], abs=1e-12)
+    # the recording: both spheres, the arm clear of them, the tool on the rollout's poses
     frames = _recorded_frames(rrd)
-    clear = _segment_clearance(frames, center, radius)
-    assert clear.shape == (q.shape[0],) and clear.min() > 0.0
+    for sphere in spheres:
+        clear = _segment_clearance(frames, sphere[:3], sphere[3])
+        assert clear.shape == (q.shape[0],) and clear.min() > 0.02
+    _assert_follows(frames, poses)
     assert np.linalg.norm(frames["panda_hand_tcp"][:, :3, 3] - _tool(q), axis=1).max() < 1e-5
+
+
+def _assert_follows(frames: dict[str, np.ndarray], poses: np.ndarray) -> None:
+    """The recorded tool (panda_hand_tcp) on ``poses`` (n, 7: x y z qw qx qy qz) within
+    1e-4 m and 1e-3 rad."""
+    from dmpctl.robot.ik import rotations
+
+    T = frames["panda_hand_tcp"]
+    assert T.shape[0] == poses.shape[0]
+    assert np.linalg.norm(T[:, :3, 3] - poses[:, :3], axis=1).max() < 1e-4
+    E = np.swapaxes(rotations(poses[:, 3:]), 1, 2) @ T[:, :3, :3]  # R^T T, near I
+    # the angle from the skew part, sin(a) = |vee(E - E^T)| / 2 (arccos of the trace would
+    # lose it in the recording's float32 rotations)
+    skew = E - np.swapaxes(E, 1, 2)
+    sin = np.linalg.norm(skew[:, [2, 0, 1], [1, 2, 0]], axis=1) / 2
+    assert np.arcsin(np.clip(sin, 0, 1)).max() < 1e-3
 
 
 def test_rollout_holds_with_the_links_steered():
