@@ -61,6 +61,33 @@ def test_ik_reproduces_a_cartesian_rollout(arm, ee_pose):
     assert np.abs(np.diff(path.q, axis=0)).max() < 0.05  # a continuous joint path
 
 
+def test_the_joints_come_to_rest_with_the_tool(arm, ee_pose):
+    """The joint-limit term weighted by the tool's step: where the tool creeps into its
+    goal (held on to 1.2 T) the joints do not drift along the self-motion; the tracking
+    error and the limits' distance as with the term at full strength (rest_step=0)."""
+    goal_q = READY + np.array([0.5, 0.4, 0.1, 0.5, 0.2, -0.3, 0.2])
+    (p0, o0), (pg, og) = arm.poses(READY), arm.poses(goal_q)
+    request = {"start": p0, "goal": pg, "duration": 4.0,
+               "options": {"start_quat": o0, "goal_quat": og}}  # fmt: skip
+    r = ee_pose.rollout(RolloutRequest(**request, t_end=4.8))
+    t = r.path.t
+    after = t > 4.0 + 1e-9
+    assert np.linalg.norm(r.path.v[after], axis=1).max() < 1e-5  # the tool: at rest
+    lower, upper = _limits(arm)
+    paths = {}
+    for rest_step in (0.0, 1e-3):
+        path = follow(arm, r.path.x, rotations(r.orientation), READY, rest_step=rest_step)
+        speed = np.abs(np.gradient(path.q, t, axis=0)).max(axis=1)
+        paths[rest_step] = (path, speed)
+        assert path.position_error.max() < 1e-6 and path.rotation_error.max() < 1e-6
+    (old, old_speed), (new, speed) = paths[0.0], paths[1e-3]
+    assert old_speed[after].max() > 0.01  # at full strength the joints drift on
+    assert speed[after].max() < 1e-4 and np.abs(new.q[-1] - new.q[after][0]).max() < 1e-5
+    assert speed[0] < 2e-3 and (new.q[0] == READY).all()  # no drift before the tool moves
+    to_limit = [np.minimum(p.q - lower, upper - p.q).min() for p in (old, new)]
+    assert to_limit[1] == pytest.approx(to_limit[0], abs=1e-3) and to_limit[1] > 0.5
+
+
 def test_ik_respects_joint_limits_and_reports_what_it_costs(arm, ee_pose):
     """ee_pose as learned drives the wrist into its limits: clipped, and the error told."""
     r = ee_pose.rollout(RolloutRequest())

@@ -132,8 +132,8 @@ def test_a_trimmed_start_is_interpolated_between_the_joint_states(tmp_path):
     np.testing.assert_allclose(q, q_true(t0), atol=2e-5)
     r = run("rollout", "hand", "--robot", "panda", "--library", lib, "-o", tmp_path / "j.csv")
     assert r.exit_code == 0, r.stderr
-    assert "disagree" not in r.stderr
-    np.testing.assert_allclose(_joints(tmp_path / "j.csv")[0], q, atol=1e-3)
+    assert "Warning" not in r.stderr  # no disagreement, no jump at the start
+    np.testing.assert_allclose(_joints(tmp_path / "j.csv")[0], q, atol=1e-4)
 
 
 def test_joint_states_that_disagree_with_the_tf_are_named(tmp_path):

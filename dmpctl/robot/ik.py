@@ -9,8 +9,14 @@ is reached (closed-loop: the error, not the path's velocity, drives every step):
 
 ``z`` is the secondary task in the Jacobian's null space (it leaves the pose alone):
 
-* joint limits (Liegeois 1977): ``z = -alpha grad H``, ``H = sum_j ((q_j - c_j) /
-  (u_j - l_j))^2`` (c the middle of the range [l, u]), pushing away from the limits;
+* joint limits (Liegeois 1977): ``z = -alpha w_k grad H``, ``H = sum_j ((q_j - c_j) /
+  (u_j - l_j))^2`` (c the middle of the range [l, u]), pushing away from the limits.
+  ``w_k = min(1, |e_k| / s)`` with ``e_k`` the pose error of sample k's first iteration
+  (the tool's step from the previous sample, m and rad) and ``s`` = :data:`REST_STEP`:
+  at full strength while the tool moves at least ``s`` a sample, below that in
+  proportion to its motion, so the null-space motion comes to rest when the tool does
+  (a gradient step every iteration would drift the joints along the self-motion for as
+  long as the tool creeps into its goal);
 * with obstacles (:class:`dmpctl.robot.avoid.ArmAvoidance`), Maciejewski and Klein's
   secondary task as in :mod:`dmpctl.core.coupling.links`: for each obstacle the nearest
   control point within the margin m is moved out along its normal,
@@ -40,6 +46,9 @@ MAX_STEP = 0.2
 ITERATIONS = 8
 #: Pose error below which a sample's iterations stop (m; rad).
 TOLERANCE = 1e-7
+#: The tool's step per sample (m; rad) from which the joint-limit term acts at full
+#: strength (w_k above): 1 mm a sample is 0.1 m/s at the 10 ms of the shipped primitives.
+REST_STEP = 1e-3
 #: The summary columns of the tracking error per run (m; rad), as ``--json``'s ``ik_error``.
 IK_COLUMNS = ("ik_max_position_error", "ik_max_rotation_error")
 
@@ -79,11 +88,20 @@ def _angles(Ra: np.ndarray, Rb: np.ndarray) -> np.ndarray:
     return np.arccos(np.clip(c, -1.0, 1.0))
 
 
-def follow(arm: Arm, positions: np.ndarray, rotations: np.ndarray, q0, avoid=None) -> JointPath:
+def follow(
+    arm: Arm,
+    positions: np.ndarray,
+    rotations: np.ndarray,
+    q0,
+    avoid=None,
+    rest_step: float = REST_STEP,
+) -> JointPath:
     """Joints of ``arm`` along tool ``positions (n, 3)`` and ``rotations (n, 3, 3)`` (the
     robot's base frame) from the start configuration ``q0 (n_joints,)``; ``avoid``: an
-    :class:`dmpctl.robot.avoid.ArmAvoidance` whose obstacles the links keep clear of."""
-    path = follow_runs(arm, positions[None], rotations[None], np.asarray(q0)[None], avoid)
+    :class:`dmpctl.robot.avoid.ArmAvoidance` whose obstacles the links keep clear of;
+    ``rest_step``: :data:`REST_STEP` (0: the joint-limit term at full strength always)."""
+    q0 = np.asarray(q0)[None]
+    path = follow_runs(arm, positions[None], rotations[None], q0, avoid, rest_step)
     return JointPath(path.q[0], path.position_error[0], path.rotation_error[0])
 
 
@@ -93,6 +111,7 @@ def follow_runs(
     rotations: np.ndarray,
     q0: np.ndarray,
     avoid=None,
+    rest_step: float = REST_STEP,
 ) -> JointPath:
     """:func:`follow` of R runs at once: ``positions (R, n, 3)``, ``rotations (R, n, 3, 3)``,
     ``q0 (R or 1, n_joints)``; a :class:`JointPath` with a leading run axis.
@@ -116,10 +135,14 @@ def follow_runs(
     pos_err, rot_err = np.empty((R, n)), np.empty((R, n))
     for k in range(n):
         idx = np.arange(R)  # the runs still iterating on sample k
+        w = None  # per run: the joint-limit term's weight w_k
         for _ in range(ITERATIONS * (50 if k == 0 else 1)):
             qa = q[idx]
             fr, J = geo.ee_jacobian(qa)
             e = _pose_errors(fr, positions[idx, k], rotations[idx, k])
+            if w is None:  # the tool's step to sample k
+                step_k = np.linalg.norm(e, axis=1)
+                w = np.minimum(1.0, step_k / rest_step) if rest_step > 0 else np.ones(R)
             Jp = damped_pinv(J, DAMPING)
             N = np.eye(d) - Jp @ J
             clear = np.zeros_like(qa) if avoid is None else _clear(qa, geo, avoid, N)
@@ -127,7 +150,7 @@ def follow_runs(
             if not go.any():
                 break
             idx, qa, e, Jp, N, clear = idx[go], qa[go], e[go], Jp[go], N[go], clear[go]
-            z = -LIMIT_GAIN * 2.0 * (qa - mid) / (span * span)
+            z = -LIMIT_GAIN * w[idx, None] * 2.0 * (qa - mid) / (span * span)
             step = (Jp @ e[..., None])[..., 0] + (N @ z[..., None])[..., 0] + clear
             q[idx] = np.clip(qa + np.clip(step, -MAX_STEP, MAX_STEP), lower, upper)
         fr = geo.frames(q)
