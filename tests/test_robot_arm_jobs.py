@@ -575,6 +575,18 @@ def test_rollout_holds_with_the_links_steered():
             "(with --robot)",
         ),
         (
+            (
+                "compose",
+                REPO / "examples" / "pour_new_cup.toml",
+                "--robot",
+                "panda",
+                "--start-joints",
+                "0",
+            ),
+            "--start-joints is for a Cartesian primitive executed by a robot's joints "
+            "(with --robot)",
+        ),
+        (
             ("rollout", "ee_pose", "--robot", "panda", "--start-joints", "0,0,0,-2,0,2,5"),
             "--start-joints: panda_joint7 = 5 is outside its limits [-2.8973, 2.8973]",
         ),

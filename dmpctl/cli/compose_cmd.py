@@ -135,14 +135,16 @@ def compose(
         )
     spec, names, prims, label, source = load_target(lib, task)
     first = spec.steps[0].primitive if lib.exists(spec.steps[0].primitive) else None
-    arm = robot_args.pose_arm(names) or robot_args.arm(library_path, first, names, ee_csv)
+    pose_arm = robot_args.pose_arm(names)  # a pose task, executed by the joints
+    robot_args.check_start_used(pose_arm is not None)
+    arm = pose_arm or robot_args.arm(library_path, first, names, ee_csv)
     avoid = obstacle_args.avoidance()
     if avoid is not None and arm is None:
         raise UsageError(
             "--obstacle is for a robot's links: give --robot (a step's own obstacles go in "
             "the task file)"
         )
-    start = robot_args.start(arm, library_path, first) if arm is not None else None
+    start = None if pose_arm is None else robot_args.start(pose_arm, library_path, first)
     result, joints, summary = _composed(spec, prims, arm, avoid, start, save_name or label)
     traj = result.trajectory
     if kind is None and not rrd and not as_json and save_name is None and ee_csv != "-":

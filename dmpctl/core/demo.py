@@ -28,7 +28,9 @@ class Demo:
     source : str
         Where the demo came from (file path, topic); errors name it.
     meta : dict
-        Provenance (file sha256, topic, columns, ...), JSON-serializable.
+        Provenance (file sha256, topic, columns, ...), JSON-serializable; a reader may
+        add values the learn pipeline uses but does not store as they are (a TF pose's
+        ``joint_states``: :mod:`dmpctl.io.startjoints`).
 
     Validation raises :class:`dmpctl.errors.DataError` with an exact message
     for wrong shapes, NaN/inf, fewer than 5 samples and non-increasing time.
