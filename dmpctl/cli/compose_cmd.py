@@ -135,7 +135,7 @@ def compose(
         )
     spec, names, prims, label, source = load_target(lib, task)
     first = spec.steps[0].primitive if lib.exists(spec.steps[0].primitive) else None
-    pose_arm = robot_args.pose_arm(names)  # a pose task, executed by the joints
+    pose_arm = robot_args.pose_arm(names, library_path, first)  # a pose task: the joints
     robot_args.check_start_used(pose_arm is not None)
     arm = pose_arm or robot_args.arm(library_path, first, names, ee_csv)
     avoid = obstacle_args.avoidance()
