@@ -103,7 +103,7 @@ class RobotArgs:
     def start(self, arm, library_path=None, name: str | None = None):
         """``--start-joints`` for ``arm`` (values in its joint order, or name=value
         pairs; joints not named at their neutral value), else the start recorded with
-        primitive ``name`` (:mod:`dmpctl.robot.start`), else None: the neutral pose."""
+        primitive ``name`` (:mod:`dmpctl.robot.start`), else None: a start the IK finds."""
         if self.start_joints is None:
             if name is None:
                 return None
@@ -185,7 +185,8 @@ robot_options = grouped(
             metavar="Q1,..|NAME=Q,..",
             help="A Cartesian primitive with --robot: the joints' start for the inverse "
             "kinematics [default: the one recorded with the demonstration (learn --frame "
-            "from a recording with joint states), else the model's neutral pose].",
+            "from a recording with joint states), else a start the IK finds for the "
+            "first pose].",
         ),
     ],
 )
