@@ -201,3 +201,23 @@ def test_joint_states_that_start_late_record_no_start(tmp_path):
     ) in r.stderr
     info = json.loads(run("inspect", "hand", "--library", lib, "--json").stdout)
     assert "start_joints" not in info
+
+
+def test_entries_without_a_start_read_as_before_and_a_malformed_one_is_refused():
+    from dmpctl.errors import DataError
+    from dmpctl.robot.start import recorded_start
+
+    assert recorded_start({"provenance": {}}, "lib.h5: p") is None  # learned before
+    good = {"names": ["a", "b"], "positions": [0.5, -1]}
+    start = recorded_start({"start_joints": good}, "lib.h5: p")
+    assert start.names == ("a", "b") and start.positions.tolist() == [0.5, -1.0]
+    assert start.pose is None  # no pose to check the joints against
+    for bad, what in (
+        ({"names": "a", "positions": [0.5]}, "names"),
+        ({"names": ["a", "b"], "positions": [0.5]}, "positions"),
+        ({"names": ["a"], "positions": [True]}, "positions"),
+        ([1, 2], "names"),
+    ):
+        with pytest.raises(DataError) as e:
+            recorded_start({"start_joints": bad}, "lib.h5: p")
+        assert str(e.value) == f"lib.h5: p: meta.start_joints is malformed ({what})"
