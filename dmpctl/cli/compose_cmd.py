@@ -194,7 +194,7 @@ def compose(
 
 def _composed(spec, prims, arm, avoid, start, label: str):
     """The composition, the trajectory of the arm's joints (the composition's without an
-    arm) and the task's summary; ``start``: a pose task's start joints (None: neutral)."""
+    arm) and the task's summary; ``start``: a pose task's start joints (None: found)."""
     if arm is None:
         from dmpctl.tasks.sequence import compose as run_task
 

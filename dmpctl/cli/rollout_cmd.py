@@ -90,7 +90,7 @@ def rollout(
     ee_deviation; a run whose links enter an obstacle exits with code 3.
     A Cartesian primitive with --robot is executed by its joints (differential
     inverse kinematics from --start-joints, else the joints recorded with its
-    demonstration, else the neutral pose): the outputs are the joints', and
+    demonstration, else a start it finds): the outputs are the joints', and
     --json gives the IK's largest errors (ik_error) and the links' clearance.
     """
     from dmpctl.cli.outputs import output_kind, write_trajectory
