@@ -5,13 +5,13 @@ import numpy as np
 import pytest
 from cli_helpers import REPO, SAMPLES, run
 
-from dmpctl.cli.main import cli
+from dmpctl.cli.main import COMMANDS
 
 
 def test_every_command_has_help_with_an_example_and_is_in_the_readme():
     readme = (REPO / "README.md").read_text()
-    assert cli.commands
-    for name in cli.commands:
+    assert COMMANDS
+    for name in COMMANDS:
         r = run(name, "--help")
         assert r.exit_code == 0
         assert "Example" in r.stdout, name

@@ -242,6 +242,3 @@ def _write(kind: str, output: str, result, joints, ros, where) -> None:
     if ros.needs_origin(kind):
         origin = recorded_origin(lib.get(spec.steps[0].primitive).meta)
     write_trajectory(kind, output, Rollout(joints, joints), ros, origin)
-
-
-COMMANDS = [compose]

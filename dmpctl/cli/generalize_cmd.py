@@ -295,6 +295,3 @@ def _run(run, prim, name, sweep, outputs, cluster, chunk_size, tally) -> int:
         )
     bar.close()
     return broken
-
-
-COMMANDS = [generalize]

@@ -354,6 +354,3 @@ def inspect_task(lib, name: str, plot_path, demo_path, as_json: bool) -> None:
         echo_json(info)
     elif not plot_path:
         show_task(info)
-
-
-COMMANDS = [inspect]

@@ -443,6 +443,3 @@ def _store(items, segmented, name, replace, as_json, library_path, model) -> Non
             f"{info['rmse']:.3g} (max error {info['max_error']:.3g})",
             err=True,
         )
-
-
-COMMANDS = [learn]

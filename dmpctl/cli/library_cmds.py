@@ -145,4 +145,3 @@ def import_(file, name, replace, library_path):
 
 
 import_.name = "import"
-COMMANDS = [rm, mv, cp, export, import_]

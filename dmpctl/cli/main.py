@@ -77,6 +77,56 @@ def for_the_command_line(message: str) -> str:
     return message
 
 
+#: Every command: name -> (``module:attribute`` of its click command, its short help: the
+#: first sentence of its help, as ``dmpctl --help`` lists it). A command's module is
+#: imported only when that command runs (or its own help is asked for), so start-up
+#: costs what the command uses; tests/test_cli_startup.py checks this table against
+#: the commands themselves.
+COMMANDS: dict[str, tuple[str, str]] = {
+    "compose": (
+        "dmpctl.cli.compose_cmd:compose",
+        "Roll a task out into one continuous trajectory.",
+    ),
+    "cp": (
+        "dmpctl.cli.library_cmds:cp",
+        "Copy primitives to another library (or, with --all, convert a whole library).",
+    ),
+    "export": (
+        "dmpctl.cli.library_cmds:export",
+        "Export one primitive as JSON (bit for bit: floats as exact values).",
+    ),
+    "generalize": (
+        "dmpctl.cli.generalize_cmd:generalize",
+        "Roll a primitive out to many goals (and starts, durations) in one batch.",
+    ),
+    "import": (
+        "dmpctl.cli.library_cmds:import_",
+        "Import a primitive exported with ``dmpctl export``.",
+    ),
+    "inspect": (
+        "dmpctl.cli.inspect_cmd:inspect",
+        "Show the library, one primitive or task, or a demonstration file or ROS bag.",
+    ),
+    "learn": (
+        "dmpctl.cli.learn_cmd:learn",
+        "Learn primitives from demonstration files (CSV, MCAP, ROS bags) and store them.",
+    ),
+    "mv": ("dmpctl.cli.library_cmds:mv", "Rename a primitive."),
+    "rm": (
+        "dmpctl.cli.library_cmds:rm",
+        "Remove primitives (or tasks) from the library, in one write.",
+    ),
+    "rollout": (
+        "dmpctl.cli.rollout_cmd:rollout",
+        "Roll a primitive out to a new start, goal and duration.",
+    ),
+    "select": (
+        "dmpctl.cli.select_cmd:select",
+        "Rank the library's primitives by how well they fit a new goal (and start).",
+    ),
+}
+
+
 class DmpctlGroup(click.Group):
     """A click group whose ``main`` is the one error boundary of dmpctl.
 
@@ -127,6 +177,29 @@ class DmpctlGroup(click.Group):
             sys.exit(code)
         return code
 
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return sorted(COMMANDS)
+
+    def get_command(self, ctx: click.Context, cmd_name: str) -> click.Command | None:
+        """The command ``cmd_name``, its module imported now (None: no such command)."""
+        if cmd_name not in self.commands and cmd_name in COMMANDS:
+            import importlib
+
+            module, attribute = COMMANDS[cmd_name][0].split(":")
+            self.add_command(getattr(importlib.import_module(module), attribute), cmd_name)
+        return self.commands.get(cmd_name)
+
+    def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
+        """The commands and their short help, from :data:`COMMANDS`: no command imported.
+        Each help is shortened as click shortens a command's own."""
+        limit = formatter.width - 6 - max(map(len, COMMANDS))
+        rows = [
+            (name, click.Command(name, help=COMMANDS[name][1]).get_short_help_str(limit))
+            for name in self.list_commands(ctx)
+        ]
+        with formatter.section("Commands"):
+            formatter.write_dl(rows)
+
     def invoke(self, ctx: click.Context):
         # click turns a closed stdout into exit 1; the shell's convention is quiet success
         try:
@@ -158,28 +231,6 @@ def cli(ctx: click.Context, debug: bool) -> None:
     unless --library or DMPCTL_LIBRARY says otherwise.
     """
     ctx.obj = {"debug": debug}
-
-
-def _register() -> None:
-    # Command modules import only what their options need; the heavy work is
-    # imported inside the commands.
-    from dmpctl.cli import (
-        compose_cmd,
-        generalize_cmd,
-        inspect_cmd,
-        learn_cmd,
-        library_cmds,
-        rollout_cmd,
-        select_cmd,
-    )
-
-    commands = (learn_cmd, inspect_cmd, rollout_cmd, generalize_cmd, library_cmds, compose_cmd)
-    for mod in (*commands, select_cmd):
-        for command in mod.COMMANDS:
-            cli.add_command(command)
-
-
-_register()
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:

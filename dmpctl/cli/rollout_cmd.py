@@ -143,6 +143,3 @@ def _write_rrd(path, name, r, demo_path, avoid, arm) -> None:
         obstacle_radii=None if obstacles is None else obstacles.radii,
         robot=None if arm is None else (arm, [r.path]),
     )
-
-
-COMMANDS = [rollout]

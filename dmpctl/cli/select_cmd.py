@@ -79,6 +79,3 @@ def _detail(info: dict) -> str:
         elif isinstance(value, float):
             shown.append(f"{key.replace('_', ' ')} {value:.3g}")
     return ", ".join(shown)
-
-
-COMMANDS = [select]
