@@ -99,5 +99,11 @@ def primitive_from_record(record, where: str = ""):
 
 def load_primitive(library, name: str):
     """Primitive ``name`` from ``library`` (a :class:`dmpctl.storage.Library`)."""
+    return load_entry(library, name)[0]
+
+
+def load_entry(library, name: str):
+    """Primitive ``name`` from ``library`` and its stored meta (robot, provenance), from
+    one read."""
     record = library.get(name)
-    return primitive_from_record(record, where=f"{library.path}: {name}")
+    return primitive_from_record(record, where=f"{library.path}: {name}"), record.meta

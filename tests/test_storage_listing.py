@@ -12,7 +12,7 @@ import pytest
 from cli_helpers import REPO, run
 from storage_helpers import sample_record
 
-from dmpctl.errors import LibraryError
+from dmpctl.errors import LibraryError, NotFoundError
 from dmpctl.storage import Library
 from dmpctl.storage.columns import NO_INT, entries, merged, to_table
 from dmpctl.storage.folder import MANIFEST
@@ -179,6 +179,40 @@ def test_the_manifest_ranges_spare_a_lookup_the_segments_outside_them(tmp_path: 
     assert lib.exists("a99") is False  # inside the old range only
     with pytest.raises(LibraryError, match="library format version 99"):
         lib.get("b01")
+
+
+def test_a_lookup_opens_only_the_segments_whose_ranges_hold_the_name(tmp_path: Path) -> None:
+    """``get``, ``exists`` and ``summary`` open no segment outside the name's range (one
+    of 40 at 10^6 entries); a missing name's suggestions still come from every segment."""
+    lib = Library(f"{tmp_path / 'fleet'}/")
+    lib.put_many({f"a{i:02d}": sample_record(i, n_kernels=3, n_dims=2) for i in range(40)})
+    lib.put_many({f"b{i:02d}": sample_record(i, n_kernels=3, n_dims=2) for i in range(12)})
+    lib.put_many({f"c{i:02d}": sample_record(i, n_kernels=3, n_dims=2) for i in range(3)})
+    old, new, newest = _manifest(lib)["segments"]
+    (lib.path / new).write_bytes(b"not an HDF5 file")  # never opened for an a or a c
+    (lib.path / newest).unlink()  # nor this one for an a
+    assert lib.get("a07").data["K"] == 156.25
+    assert lib.exists("a07") and not lib.exists("a99")
+    assert lib.summary("a07")["n_kernels"] == 3
+    lib.check_new(["a99", "a98"])
+    with pytest.raises(LibraryError, match=f"{new}: not a dmpctl library"):
+        lib.get("b01")
+    with pytest.raises(LibraryError, match="no such library file"):
+        lib.get("c01")
+    with pytest.raises(LibraryError, match=f"{new}: not a dmpctl library"):
+        lib.names()  # the listing reads every segment
+
+
+def test_a_missing_name_of_a_lookup_suggests_from_every_segment(tmp_path: Path) -> None:
+    lib = Library(f"{tmp_path / 'fleet'}/")
+    lib.put_many({f"reach_{i}": sample_record(i, n_kernels=3, n_dims=2) for i in range(3)})
+    lib.put("wipe", sample_record(9, n_kernels=3, n_dims=2))
+    for missing, close in (("reach_7", "'reach_0'"), ("wipr", "'wipe'"), ("a", None)):
+        with pytest.raises(NotFoundError) as info:
+            lib.get(missing)
+        message = str(info.value)
+        assert message.startswith(f"no primitive named {missing!r} in {lib.path}"), message
+        assert (close in message) if close else "did you mean" not in message
 
 
 def test_ranges_follow_removals_and_merges(tmp_path: Path) -> None:

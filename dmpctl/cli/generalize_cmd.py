@@ -12,7 +12,7 @@ from dmpctl.cli.options import (
     complete_primitives,
     library_option,
     limit_options,
-    load_primitive,
+    load_stored,
     obstacle_options,
     parse_floats,
 )
@@ -231,10 +231,10 @@ def generalize(
     avoid = obstacle_args.avoidance()
     if avoid is not None and limit_args.fit_limits:
         raise UsageError("--fit-limits is not available with obstacles")
-    prim = load_primitive(library_path, name)
+    prim, meta = load_stored(library_path, name)  # one read: the primitive and its robot
     starts, goals, durs = sweep_points(prim, goals_path, goal_grid, starts_path, durations)
     joints = _in_joints(robot_args, prim, avoid)
-    arm = None if joints is not None else robot_args.arm(library_path, name, prim.names)
+    arm = None if joints is not None else robot_args.arm(library_path, name, prim.names, meta=meta)
     limits = limit_args.limits(prim)
     sweep = Sweep(
         starts=starts,

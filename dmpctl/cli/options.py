@@ -46,6 +46,13 @@ def load_primitive(library_path: str | None, name: str):
     return load(open_library(library_path), name)
 
 
+def load_stored(library_path: str | None, name: str):
+    """``(primitive, its stored meta)`` of ``name``, from one read of the library."""
+    from dmpctl.catalog import load_entry
+
+    return load_entry(open_library(library_path), name)
+
+
 def echo_json(obj) -> None:
     click.echo(json.dumps(obj, indent=2, sort_keys=False, default=_json_default))
 

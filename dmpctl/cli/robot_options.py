@@ -35,18 +35,16 @@ class RobotArgs:
     acc_limits: str | None
     start_joints: str | None = None
 
-    def arm(self, library_path, name: str | None, names, ee_csv: str | None = None):
+    def arm(self, library_path, name: str | None, names, ee_csv: str | None = None, meta=None):
         """The :class:`~dmpctl.robot.arm.Arm` of primitive ``name`` (dimensions ``names``):
-        ``--robot``, else the one stored with it; None when there is neither."""
-        from dmpctl.cli.options import open_library
-        from dmpctl.robot.arm import arm_for, read_acceleration_limits
-        from dmpctl.robot.model import load_robot
-        from dmpctl.robot.store import stored_robot
-
+        ``--robot``, else the one stored with it (in ``meta``, its stored meta, when the
+        command has read it already); None when there is neither."""
         if self.robot is not None:
+            from dmpctl.robot.model import load_robot
+
             model = load_robot(self.robot)
         else:
-            model = None if name is None else stored_robot(open_library(library_path), name)
+            model = None if name is None else _stored_robot(library_path, name, meta)
         if model is None:
             given = (
                 (self.ee_frame, "--ee-frame"),
@@ -64,6 +62,8 @@ class RobotArgs:
                 model.chain(self.ee_frame)
             except DataError as e:  # an option's value: a usage error (exit 2)
                 raise UsageError(str(e).replace("frame", "--ee-frame", 1)) from None
+        from dmpctl.robot.arm import arm_for, read_acceleration_limits
+
         acc = None
         if self.acc_limits is not None:
             acc = read_acceleration_limits(self.acc_limits, model.joint_names)
@@ -135,6 +135,17 @@ class RobotArgs:
                 "--start-joints is for a Cartesian primitive executed by a robot's joints "
                 "(with --robot)"
             )
+
+
+def _stored_robot(library_path, name: str, meta):
+    """The robot stored with primitive ``name`` (None: none), from its ``meta`` if read."""
+    from dmpctl.cli.options import open_library
+    from dmpctl.robot.store import robot_of_meta, stored_robot
+
+    library = open_library(library_path)
+    if meta is None:
+        return stored_robot(library, name)
+    return robot_of_meta(meta, f"{library.path}: {name}")
 
 
 #: ``--robot``, ``--ee-frame``, ``--acc-limits``: the command gets ``robot_args``

@@ -8,7 +8,7 @@ from dmpctl.cli.options import (
     complete_primitives,
     echo_json,
     limit_options,
-    load_primitive,
+    load_stored,
     obstacle_options,
     trajectory_output_options,
 )
@@ -99,13 +99,13 @@ def rollout(
     kind = output_kind(output, ("csv", "mcap", "yaml"))
     ros = ros_args.for_output(kind)
     options = pop_kind_values(kw)
-    prim = load_primitive(library_path, name)
+    prim, meta = load_stored(library_path, name)  # one read: the primitive and its robot
     limits = limit_args.limits(prim)
     avoid = obstacle_args.avoidance()
     request = request_from(prim, options=options, **kw)
     pose_arm = robot_args.pose_arm(prim.names)
     robot_args.check_start_used(pose_arm is not None)
-    arm = pose_arm or robot_args.arm(library_path, name, prim.names, ee_csv)
+    arm = pose_arm or robot_args.arm(library_path, name, prim.names, ee_csv, meta)
     fit = limit_args.fit_limits
     if pose_arm is None:
         done = roll(prim, request, limits=limits, fit_limits=fit, avoid=avoid, arm=arm, hold=hold)

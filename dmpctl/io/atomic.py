@@ -23,10 +23,8 @@ from __future__ import annotations
 
 import contextlib
 import functools
-import hashlib
 import os
 import re
-import socket
 import stat
 import sys
 import tempfile
@@ -64,6 +62,9 @@ def host_tag() -> str:
     A pid means something only where it was issued: temp files of another
     host or container sharing the folder are never judged by it.
     """
+    import hashlib  # here: a command that writes no file does not load OpenSSL
+    import socket
+
     try:
         namespace = os.readlink("/proc/self/ns/pid")
     except OSError:

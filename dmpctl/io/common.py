@@ -5,7 +5,6 @@ Kept free of heavy imports: every reader imports this module.
 
 from __future__ import annotations
 
-import hashlib
 import io
 import os
 import sys
@@ -105,6 +104,8 @@ def sha256_of(data: bytes | str) -> str:
     """Hex sha256 of the input as read (text streams are hashed as UTF-8)."""
     if isinstance(data, str):
         data = data.encode("utf-8", "surrogatepass")
+    import hashlib  # here: loading OpenSSL is for provenance, not for every reader
+
     return hashlib.sha256(data).hexdigest()
 
 

@@ -15,7 +15,6 @@ velocity of 0) is no limit: +-inf.
 from __future__ import annotations
 
 import contextlib
-import hashlib
 import math
 import os
 import sys
@@ -159,6 +158,8 @@ def robot_from_urdf(text: str, source: str) -> RobotModel:
         lines = [ln.strip() for ln in (said() + "\n" + error).splitlines() if ln.strip()]
         reason = lines[0].removeprefix("Error:").strip() if lines else "not valid"
         raise DataError(f"{source}: not a URDF robot model ({reason})")
+    import hashlib  # here: loading OpenSSL is for robots, not for every rollout
+
     sha = hashlib.sha256(text.encode("utf-8")).hexdigest()
     joints = []
     for jid in range(1, model.njoints):

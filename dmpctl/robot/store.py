@@ -9,7 +9,6 @@ digest, so a URDF changed in the file is refused, not used. Entries without it
 
 from __future__ import annotations
 
-import hashlib
 import os
 from collections.abc import Mapping
 from typing import Any
@@ -51,6 +50,8 @@ def robot_of_meta(meta: Mapping[str, Any], where: str) -> RobotModel | None:
         return None
     if not isinstance(entry, Mapping) or not isinstance(entry.get("urdf"), str):
         raise DataError(f"{where}: meta.robot must hold the robot's URDF text")
+    import hashlib  # here: loading OpenSSL is for robots, not for every rollout
+
     text = entry["urdf"]
     digest = hashlib.sha256(text.encode("utf-8")).hexdigest()
     if entry.get("sha256") != digest:

@@ -11,7 +11,8 @@ from dmpctl.core.lazy import lazy_exports
 
 #: module (absolute, or a submodule of this package) -> the names it exports here
 _EXPORTS = {
-    "library": "Library Transaction EntryExistsError default_library_path DEFAULT_LIBRARY",
+    "library": "Library default_library_path DEFAULT_LIBRARY",
+    "transaction": "Transaction EntryExistsError",
     "record": "Record identical default_index",
     "names": "check_name KINDS NAMESPACES NAME_RULE",
 }

@@ -113,6 +113,15 @@ def _good_ranges(ranges: object) -> bool:
     )
 
 
+def in_range(ranges: Mapping | None, namespace: str, names: Iterable[str]) -> bool:
+    """Whether a segment whose manifest range is ``ranges`` (None: not known) may store
+    or remove one of ``names`` of ``namespace``."""
+    if ranges is None:
+        return True
+    first_last = ranges[namespace]
+    return first_last is not None and any(first_last[0] <= n <= first_last[1] for n in names)
+
+
 def span(names: Iterable[str]) -> list[str] | None:
     """``[first, last]`` of ``names`` in sorted order (None: there are none)."""
     names = list(names)
@@ -180,10 +189,8 @@ class Segment(View):
 
     def decides(self, name: str, namespace: str) -> bool:
         """Whether this segment stores or removes ``name`` (so older ones do not matter)."""
-        if self.span is not None:  # its range in the manifest: outside, not read at all
-            first_last = self.span[namespace]
-            if first_last is None or not first_last[0] <= name <= first_last[1]:
-                return False
+        if not in_range(self.span, namespace, (name,)):  # outside its range: not read at all
+            return False
         return name in self.removed[namespace] or self._has(name, namespace)
 
     def table(self, namespace: str):
@@ -204,11 +211,17 @@ class Segment(View):
 
 
 class FolderView(View):
-    """Reads over a folder library's segments, the newest deciding (the methods of View)."""
+    """Reads over a folder library's segments, the newest deciding (the methods of View).
 
-    def __init__(self, segments: list[Segment], shown: Path) -> None:
+    A view of only the segments that may decide some names (``partial``: the folder,
+    :func:`reading`'s ``only``) answers ``get``, ``exists`` and ``summary`` for those
+    names; a name it does not find is looked up in a full view for the suggestions.
+    """
+
+    def __init__(self, segments: list[Segment], shown: Path, partial: Path | None = None):
         super().__init__(None, None, shown)
         self._segments = segments
+        self._partial = partial
         self._forget()
 
     def _forget(self) -> None:
@@ -220,6 +233,8 @@ class FolderView(View):
         """The live entries' listing rows of ``namespace``, sorted by name."""
         from dmpctl.storage.columns import merged
 
+        if self._partial is not None:
+            raise RuntimeError("a folder view opened for some names does not list")
         if namespace not in self._listing:
             segments = self._segments
             self._listing[namespace] = merged(
@@ -253,6 +268,9 @@ class FolderView(View):
         return None
 
     def _missing(self, name: str, namespace: str):
+        if self._partial is not None:  # the close names come from every segment
+            with reading(self._partial, self._shown) as full:
+                return full._missing(name, namespace)
         return not_found(name, namespace, self._shown, self.names(namespace=namespace))
 
     def exists(self, name: str, *, namespace: str = "primitives") -> bool:
@@ -287,13 +305,19 @@ def open_segments(
     return segments
 
 
-def open_current(folder: Path, shown: object, stack: ExitStack) -> tuple[dict | None, list]:
-    """The manifest in force and its segments (retried if a writer's merge raced the read)."""
+def open_current(
+    folder: Path, shown: object, stack: ExitStack, only: tuple[str, Iterable[str]] | None = None
+) -> tuple[dict | None, list]:
+    """The manifest in force and its segments (retried if a writer's merge raced the read);
+    with ``only`` (a namespace and names), only the segments that may decide those names,
+    by their ranges in the manifest."""
     for attempt in range(OPEN_TRIES):
         manifest = read_manifest(folder, shown)
         names = [] if manifest is None else manifest["segments"]
+        ranges = {} if manifest is None else manifest.get(RANGES, {})
+        if only is not None:
+            names = [n for n in names if in_range(ranges.get(n), *only)]
         try:
-            ranges = {} if manifest is None else manifest.get(RANGES, {})
             return manifest, open_segments(folder, names, shown, stack, ranges)
         except LibraryError:
             if attempt + 1 < OPEN_TRIES and not all((folder / n).exists() for n in names):
@@ -303,15 +327,19 @@ def open_current(folder: Path, shown: object, stack: ExitStack) -> tuple[dict | 
 
 
 @contextmanager
-def reading(folder: Path, shown: Path) -> Iterator[FolderView]:
-    """A :class:`FolderView` of the library in force."""
+def reading(
+    folder: Path, shown: Path, only: tuple[str, Iterable[str]] | None = None
+) -> Iterator[FolderView]:
+    """A :class:`FolderView` of the library in force; with ``only`` (a namespace and some
+    names), a partial one, of the segments that may decide them (a lookup opens one
+    segment of many)."""
     if not folder.is_dir():
         if folder.exists():
             raise not_a_folder(shown)
         raise LibraryError(f"{shown}: no such library folder")
     with ExitStack() as stack:
-        _, segments = open_current(folder, shown, stack)
-        yield FolderView(segments, shown)
+        _, segments = open_current(folder, shown, stack, only)
+        yield FolderView(segments, shown, None if only is None else folder)
 
 
 def write_manifest(folder: Path, segments: list[str], nxt: int, ranges: Mapping = {}) -> None:

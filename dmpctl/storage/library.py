@@ -15,14 +15,16 @@ import os
 from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from dmpctl.errors import UsageError
 from dmpctl.storage.folder import is_folder_library
 from dmpctl.storage.names import check_name, check_namespace
 from dmpctl.storage.record import Index, Indexes, Record, Records
-from dmpctl.storage.transaction import EntryExistsError, Transaction, exists_error
 from dmpctl.storage.view import View
+
+if TYPE_CHECKING:  # the write path: imported by the first write, not by reads
+    from dmpctl.storage.transaction import Transaction
 
 DEFAULT_LIBRARY = Path("library/primitives.h5")
 ENV_VAR = "DMPCTL_LIBRARY"
@@ -82,13 +84,16 @@ class Library:
         return f"Library({str(self.path)!r})"
 
     @contextmanager
-    def _reading(self) -> Iterator[View]:
+    def _reading(self, namespace: str | None = None, *names: str) -> Iterator[View]:
+        """A view of the library; given a namespace and names, one that needs only answer
+        for them (of a folder library, only the segments whose ranges hold them)."""
         from dmpctl.storage import codec
 
         if self.is_folder:
             from dmpctl.storage.folder import reading
 
-            with reading(self.path, self.path) as view:
+            only = None if namespace is None else (namespace, names)
+            with reading(self.path, self.path, only) as view:
                 yield view
             return
         with codec.open_file(self.path, "r", self.path) as f:
@@ -113,6 +118,8 @@ class Library:
             return FolderTransaction(
                 self.path, lock_timeout=self.lock_timeout, create_folder=self.create_folder
             )
+        from dmpctl.storage.transaction import Transaction
+
         return Transaction(
             self.path, lock_timeout=self.lock_timeout, create_folder=self.create_folder
         )
@@ -152,7 +159,7 @@ class Library:
     def summary(self, name: str, *, namespace: str = "primitives") -> dict[str, Any]:
         """The listing row of one entry."""
         _check_args([name], namespace)
-        with self._reading() as view:
+        with self._reading(namespace, name) as view:
             return view.summary(name, namespace=namespace)
 
     def check_new(self, names: list[str], *, namespace: str = "primitives") -> None:
@@ -160,9 +167,11 @@ class Library:
         _check_args(names, namespace)
         if not self.path.exists():
             return
-        with self._reading() as view:  # one open for all the names
+        with self._reading(namespace, *names) as view:  # one open for all the names
             taken = [n for n in names if view.exists(n, namespace=namespace)]
         if taken:
+            from dmpctl.storage.transaction import exists_error
+
             raise exists_error(taken, namespace, self.path)
 
     def exists(self, name: str, *, namespace: str = "primitives") -> bool:
@@ -170,13 +179,13 @@ class Library:
         _check_args([name], namespace)
         if not self.path.exists():
             return False
-        with self._reading() as view:
+        with self._reading(namespace, name) as view:
             return view.exists(name, namespace=namespace)
 
     def get(self, name: str, *, namespace: str = "primitives") -> Record:
         """The record stored as ``name`` (bit for bit what was put)."""
         _check_args([name], namespace)
-        with self._reading() as view:
+        with self._reading(namespace, name) as view:
             return view.get(name, namespace=namespace)
 
     def export_json(self, name: str, *, namespace: str = "primitives") -> str:
@@ -184,7 +193,7 @@ class Library:
         from dmpctl.storage.jsonfmt import dumps_entry
 
         _check_args([name], namespace)
-        with self._reading() as view:
+        with self._reading(namespace, name) as view:
             record, index = view.read_entry(name, namespace)
             return dumps_entry(namespace, name, record, index)
 
@@ -291,4 +300,4 @@ class Library:
             tx.compact()
 
 
-__all__ = ["EntryExistsError", "Library", "Transaction", "default_library_path"]
+__all__ = ["Library", "default_library_path"]

@@ -6,7 +6,6 @@ parsing arguments.
 
 from __future__ import annotations
 
-import difflib
 import re
 from collections.abc import Iterable
 
@@ -98,6 +97,8 @@ def not_found(name: str, namespace: str, path: object, existing: Iterable[str]) 
     ``no primitive named 'reahc' in library/primitives.h5 (did you mean 'reach'?)``;
     an empty namespace says ``(the library holds no primitives)``.
     """
+    import difflib  # only for a name that is not there
+
     existing = list(existing)
     word = NAMESPACES.get(namespace, "entry")
     message = f"no {word} named {name!r} in {path}"
