@@ -53,13 +53,18 @@ def test_a_changed_source_flushes_the_cached_kernels(tmp_path):
 
 def test_numba_is_imported_only_for_coupled_rollouts():
     """``import dmpctl``, the CLI's modules and rollouts without coupling terms leave numba
-    out (it costs a fraction of a second to import); a rollout with an obstacle loads it."""
+    out (it costs a fraction of a second to import); a rollout with an obstacle loads it.
+    ``import dmpctl`` and the CLI's entry point load none of the heavy optional imports."""
     import subprocess
 
     code = """
 import sys
 import numpy as np
+before = set(sys.modules)
 import dmpctl, dmpctl.cli.main
+heavy = "scipy sklearn pyarrow rerun numba dask pinocchio rosbags pytransform3d mcap pandas"
+loaded = {m.split(".")[0] for m in set(sys.modules) - before}
+print(sorted(loaded & set(heavy.split())) or "none")
 from dmpctl.core.coupling.stepper import rollout_coupled
 from dmpctl.core.coupling.avoidance import avoidance
 t = np.linspace(0.0, 1.0, 200)
@@ -71,4 +76,4 @@ rollout_coupled(dmp, couplings=[avoidance([[0.5, 0.3]], "park")])
 print("numba" in sys.modules)
 """
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert done.stdout.split() == ["False", "True"]
+    assert done.stdout.split() == ["none", "False", "True"]
