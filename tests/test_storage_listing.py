@@ -269,6 +269,7 @@ def test_malformed_ranges_are_one_error(tmp_path: Path, ranges) -> None:
         {"accent": {"kind": "discrete", "tags": ["\u00e9t\u00e9"]}},  # row by row
         {"spaced": {"kind": "discrete", "created": "2026-01-01 "}},  # rstrip decides
         {"tabbed": {"kind": "discrete", "created": "x\t"}},
+        {"nul": {"kind": "discrete", "tags": ["a\u0000b"]}},  # a NUL in a cell: row by row
     ],
 )
 def test_the_table_equals_the_row_by_row_table(more: dict, monkeypatch) -> None:
@@ -287,3 +288,47 @@ def test_the_table_equals_the_row_by_row_table(more: dict, monkeypatch) -> None:
     assert primitive_table(to_table(given)) == expected
     monkeypatch.undo()
     assert primitive_table(to_table({})) == text_table([[]] * 9, PRIMITIVE_HEADER)
+
+
+@pytest.mark.parametrize("chunk", [1, 7, 1 << 16])
+@pytest.mark.parametrize("stamped", [True, False])
+def test_the_table_laid_out_in_chunks_equals_the_row_by_row_table(
+    chunk: int, stamped: bool, monkeypatch
+) -> None:
+    """The numpy layout, in chunks of any size, with last cells of one length (every
+    entry stamped) or of several (gathered): the row-by-row text, byte for byte. Values
+    that compare equal but print differently (0.0 and -0.0) keep their own text."""
+    from dmpctl.cli import listing
+    from dmpctl.cli.listing import PRIMITIVE_HEADER, primitive_cells, primitive_table, text_table
+    from dmpctl.storage.view import summary_row
+
+    monkeypatch.setattr(listing, "_decoded_table", None)  # never the row-by-row table
+    monkeypatch.setattr(listing, "CHUNK_ROWS", chunk)
+    given = {}
+    for i in range(40):
+        entry = {"kind": ("discrete", "rhythmic")[i % 2], "n_dims": 7, "rmse": (i % 5) / 3}
+        entry |= {"duration": (0.0, -0.0, 2.5)[i % 3], "tags": [["a"], ["a", "bb"], []][i % 3]}
+        if i % 2:
+            entry["period"] = -0.0 if i % 4 == 1 else 0.0
+        if stamped or i % 3:
+            entry["created"] = f"2026-12-{1 + i % 28:02d}T00:00:00Z"
+        given[f"p{i:03d}"] = entry
+    rows = [primitive_cells(summary_row(n, e)) for n, e in sorted(given.items())]
+    expected = text_table([list(c) for c in zip(*rows, strict=True)], PRIMITIVE_HEADER)
+    assert "-0.000" in expected and " 0.000" in expected
+    assert primitive_table(to_table(given)) == expected
+
+
+def test_merged_joins_segments_whose_names_do_not_overlap_in_name_order() -> None:
+    """Segments of disjoint name ranges (a fleet's) are joined without sorting, in the
+    order of their names whatever the order of the segments; overlapping ones are merged."""
+    late = to_table({"c": {"kind": "discrete"}, "d": {"kind": "discrete", "n_dims": 4}})
+    early = to_table({"a": {"kind": "discrete", "tags": ["long tag"]}, "b": {"kind": "discrete"}})
+    empty = to_table({})
+    rows = merged([late, empty, early], [set(), set(), set()])
+    assert rows["name"].tolist() == [b"a", b"b", b"c", b"d"]
+    assert entries(rows)["a"] == {"kind": "discrete", "tags": ["long tag"]}
+    touching = to_table({"b": {"kind": "rhythmic"}})  # b in two segments: the newest wins
+    rows = merged([early, late, touching], [set(), set(), set()])
+    assert rows["name"].tolist() == [b"a", b"b", b"c", b"d"]
+    assert entries(rows)["b"] == {"kind": "rhythmic"}

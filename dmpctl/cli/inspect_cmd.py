@@ -6,7 +6,7 @@ import os
 
 import click
 
-from dmpctl.cli.listing import fmt, primitive_table, text_table
+from dmpctl.cli.listing import fmt, primitive_table_bytes, text_table
 from dmpctl.cli.options import (
     complete_files,
     csv_layout,
@@ -44,7 +44,8 @@ def list_library(lib, as_json: bool) -> None:
     if not len(prims) and not tasks:
         click.echo(f"{lib.path}: empty library", err=True)
         return
-    click.echo(primitive_table(prims))
+    for chunk in primitive_table_bytes(prims):  # written as it is laid out: 10^6 rows
+        click.echo(chunk, nl=False)
     if tasks:
         click.echo("")
         rows = [

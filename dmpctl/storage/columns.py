@@ -149,6 +149,10 @@ def merged(tables: list[np.ndarray], removed: list[set[str]]) -> np.ndarray:
         return np.zeros(0, dtype=table_dtype({}))
     widths = {k: max([1, *(t.dtype[k].itemsize for t in tables)]) for k in TEXT_KEYS}
     dtype = table_dtype(widths)
+    order = None if any(removed) else _disjoint_order(tables)
+    if order is not None:  # a fleet's segments, merged by name ranges: no sort needed
+        joined = [tables[i].astype(dtype, copy=False) for i in order]
+        return np.concatenate([np.zeros(0, dtype), *joined])
     rows = np.concatenate([t.astype(dtype) for t in tables]) if tables else np.zeros(0, dtype)
     gone = [np.array(sorted(r), dtype=f"S{widths['name']}") for r in removed]
     width = max([widths["name"], *(g.dtype.itemsize for g in gone)])
@@ -165,3 +169,14 @@ def merged(tables: list[np.ndarray], removed: list[set[str]]) -> np.ndarray:
     first[1:] = keys[order[1:]] != keys[order[:-1]]
     decided = order[first]
     return rows[decided[decided < len(rows)]]
+
+
+def _disjoint_order(tables: list[np.ndarray]) -> list[int] | None:
+    """The order of the non-empty ``tables`` (each sorted by name) in which their names
+    follow one another without overlapping, so that joined they are sorted (None: some
+    overlap)."""
+    full = sorted((i for i, t in enumerate(tables) if len(t)), key=lambda i: tables[i]["name"][0])
+    for a, b in zip(full[:-1], full[1:], strict=True):
+        if not tables[a]["name"][-1] < tables[b]["name"][0]:
+            return None
+    return full

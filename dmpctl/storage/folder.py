@@ -200,6 +200,8 @@ class Segment(View):
 
         if self._new:  # being written: its entries change
             return columns.to_table(self._index[namespace])
+        if self.span is not None and self.span[namespace] is None:
+            return columns.to_table({})  # its manifest range: it holds none of them
         if namespace not in self._tables:
             self._check()
             with codec.damage_as_library_error(self._shown):
