@@ -105,7 +105,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     ),
     "inspect": (
         "dmpctl.cli.inspect_cmd:inspect",
-        "Show the library, one primitive or task, or a demonstration file or ROS bag.",
+        "Show the library, one primitive or task, a demonstration file or ROS bag, or a run "
+        "output (Parquet, -o DIR/, runs.h5, .rrd: from their metadata).",
     ),
     "learn": (
         "dmpctl.cli.learn_cmd:learn",
