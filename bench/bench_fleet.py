@@ -189,6 +189,7 @@ def main(argv: list[str] | None = None) -> int:
     rows, built = [], {}
     with tempfile.TemporaryDirectory(prefix="bench_fleet_") as tmp:
         env = installed_env(f"{tmp}/pycache")
+        bare = fresh([sys.executable, "-c", "pass"], env)
         floor = fresh([sys.executable, "-c", "import numpy, h5py, click"], env)
         shipped = fresh(
             [sys.executable, "-m", "dmpctl.cli.main", "rollout", "arm_reach", "--library",
@@ -212,7 +213,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"Folder libraries in segments of {args.segment:,} entries; built in ", end="")
     print(", ".join(f"{t:.0f} s ({n:,})" for n, t in built.items()) + ".")
     print("Fresh processes: wall seconds, median of 3 (CPU seconds of the process).\n")
-    print(f"Reference: `python -c 'import numpy, h5py, click'` {cell(floor)}; ", end="")
+    print(f"Reference: `python -c pass` {cell(bare)}; ", end="")
+    print(f"`python -c 'import numpy, h5py, click'` {cell(floor)}; ", end="")
     print(f"`dmpctl rollout arm_reach` from the shipped 3-primitive file {cell(shipped)}.\n")
     columns = ["library", "primitives", "`dmpctl inspect`", "`dmpctl rollout` (oldest segment)"]
     columns += ["add one (`put`)", "bytes per primitive", "older folder: inspect", "rollout"]
@@ -224,14 +226,14 @@ def main(argv: list[str] | None = None) -> int:
             f"| {m['add'] * 1e3:.0f} ms | {m['bytes'] / (size + 3):,.0f} "
             f"| {cell(m.get('old inspect'))} | {cell(m.get('old rollout'))} |"
         )
-    print("\n" + verdict(rows, floor))
+    print("\n" + verdict(rows, floor, bare))
     return 0
 
 
 TARGETS = {"inspect": 1.0, "rollout": 0.3, "add": 0.2}  # seconds, at 10^5 (issue 20)
 
 
-def verdict(rows: list, floor: tuple[float, float]) -> str:
+def verdict(rows: list, floor: tuple[float, float], bare: tuple[float, float]) -> str:
     """Where the library file stops serving, and the targets at 10^5, from the rows."""
     lines = []
     files = [(size, m["add"]) for kind, size, m in rows if kind == "file"]
@@ -259,7 +261,8 @@ def verdict(rows: list, floor: tuple[float, float]) -> str:
                 )
     lines.append(
         f"The interpreter's start-up and the imports alone (`import numpy, h5py, click`) take "
-        f"{floor[0]:.2f} s wall, {floor[1]:.2f} s CPU in this run."
+        f"{floor[0]:.2f} s wall, {floor[1]:.2f} s CPU in this run (`python -c pass`: "
+        f"{bare[0]:.2f} s wall, {bare[1]:.2f} s CPU)."
     )
     return "\n".join(lines)
 
