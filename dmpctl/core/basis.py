@@ -57,14 +57,15 @@ class Kernels:
 
         ``c`` and ``h`` sorted by center.
         """
-        hi = np.clip(np.searchsorted(c, s), 0, c.shape[0] - 1)
+        hi = np.minimum(np.searchsorted(c, s), c.shape[0] - 1)  # searchsorted is >= 0
         lo = np.maximum(hi - 1, 0)
         e_hi = h[hi] * (s - c[hi]) ** 2
         e_lo = h[lo] * (s - c[lo]) ** 2
         return np.minimum(e_hi, e_lo)
 
-    def _relative(self, s: np.ndarray, derivative: bool = False):
-        """``psi / psi_nearest`` (n_steps, n_kernels), and its s-derivative if asked.
+    def _relative(self, s: np.ndarray, derivative: bool = False, out: np.ndarray | None = None):
+        """``psi / psi_nearest`` (n_steps, n_kernels), and its s-derivative if asked
+        (``out``: the array to write psi into).
 
         The normalized forcing term needs only ratios of activations; dividing
         by the activation of the nearest kernel keeps them from underflowing far
@@ -75,9 +76,12 @@ class Kernels:
         than the dense passes they save at 50 kernels.)
         """
         _, c, h = self._sorted()
-        diff = s[:, None] - self.centers[None, :]
-        e = diff * diff
-        e *= -self.widths[None, :]
+        # In place, one (n_steps, n_kernels) array (two when the derivative is asked): a
+        # fresh large temporary per step costs more in page faults than its arithmetic.
+        e = np.subtract(s[:, None], self.centers, out=out)
+        diff = e.copy() if derivative else None
+        np.multiply(e, e, out=e)
+        e *= -self.widths
         e += self._nearest_exponent(s, c, h)[:, None]
         # exp() only above the floor (see features); the rest becomes 0 below as before.
         np.exp(e, out=e, where=e > -_CUT)
@@ -162,9 +166,10 @@ class Kernels:
 
     # -- the gated form (dmpctl.core.gating): f = z(u) sum w psi / sum psi ---------------
 
-    def means(self, s: np.ndarray) -> np.ndarray:
-        """``psi_i(s) / sum_j psi_j(s)``, shape (n_steps, n_kernels): ``phi_i = z means_i``."""
-        psi, _ = self._relative(s)
+    def means(self, s: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """``psi_i(s) / sum_j psi_j(s)``, shape (n_steps, n_kernels): ``phi_i = z means_i``
+        (``out``: the array to write them into, for example columns of a larger one)."""
+        psi, _ = self._relative(s, out=out)
         psi /= psi.sum(axis=1, keepdims=True)
         return psi
 

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dmpctl.core.columns import column_max_abs
 from dmpctl.errors import UsageError
 
 
@@ -67,10 +68,12 @@ class Formulation:
         out += dv
         out += D * v
         out -= g * a1 + x0 * b1 + c1
-        out -= s[:, None] * (g * a_s + x0 * b_s + c_s)
-        gain = np.broadcast_to(g * a_f + x0 * b_f + self.free[2], out.shape[1:])
+        out -= np.multiply.outer(s, g * a_s + x0 * b_s + c_s)
+        gain = g * a_f + x0 * b_f + self.free[2]
+        if gain.shape != out.shape[1:]:
+            gain = np.broadcast_to(gain, out.shape[1:])
         # A gain that cancels to rounding level (ijspeert with g == x0) drives nothing.
-        size = np.abs(x).max(axis=0)
+        size = column_max_abs(x)
         scale = abs(a_f) * (np.abs(g) + size) + abs(b_f) * (np.abs(x0) + size) + abs(self.free[2])
         ok = np.abs(gain) > 1e-9 * scale
         if ok.all():

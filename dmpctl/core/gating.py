@@ -146,10 +146,14 @@ def time_of_phase(alpha: float, s: np.ndarray) -> np.ndarray:
         return -np.log(s) / alpha
 
 
-def tail_signals(gate: str, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``u^k_j`` and their u-derivatives, (n, m) each, for the gate's tail powers (m may
-    be 0); constant from u = 1 on, where q is 0."""
+def tail_signals(
+    gate: str, u: np.ndarray, derivative: bool = True
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """``u^k_j`` and their u-derivatives (None if not asked), (n, m) each, for the gate's
+    tail powers (m may be 0); constant from u = 1 on, where q is 0."""
     k = np.asarray(GATES[gate].tails, dtype=float)
     w = np.minimum(np.asarray(u, dtype=float), 1.0)[:, None]
     values = w**k
+    if not derivative:
+        return values, None
     return values, np.where(w < 1.0, k * w ** (k - 1.0), 0.0)

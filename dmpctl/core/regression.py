@@ -85,7 +85,7 @@ class NormalizedGram:
         # The normalized Gram matrix without forming Phin: S^-1 Phi^T Phi S^-1.
         gram /= scale[:, None]
         gram /= scale[None, :]
-        gram[np.diag_indices_from(gram)] += ridge
+        gram.flat[:: gram.shape[0] + 1] += ridge  # the diagonal
         self.scale = scale
         self.gram = gram
 

@@ -39,6 +39,7 @@ from functools import lru_cache
 import numpy as np
 
 from dmpctl.core import lti
+from dmpctl.core.columns import column_any
 from dmpctl.core.formulation import formulation as get_formulation
 
 #: Weight of an end-state row against one sample row of the forcing target (squared:
@@ -111,7 +112,9 @@ def end_rows(
     g, x0, v0 = x.goal, x.x0, x.tau * x.v0
     gain = g * a_f + x0 * b_f + c_f
     # Where the forcing term drives nothing its targets are 0 (Formulation.forcing_target).
-    ok = np.any(x.f_target != 0.0, axis=0) & (gain != 0.0)
+    driven = getattr(x, "driven", None)
+    driven = column_any(x.f_target) if driven is None else driven
+    ok = driven & (gain != 0.0)
     safe = np.where(ok, gain, 1.0)
     B = np.empty((2, g.shape[0]))
     for r, goal in enumerate((g, np.zeros_like(g))):

@@ -43,6 +43,7 @@ from dmpctl.core.basis import (
     place_kernels,
 )
 from dmpctl.core.canonical import DEFAULT_ALPHA
+from dmpctl.core.columns import column_any
 from dmpctl.core.defaults import DEFAULT_GATE, DEFAULT_K, DEFAULT_RIDGE
 from dmpctl.core.demo import Demo
 from dmpctl.core.derivatives import velocity_acceleration
@@ -77,6 +78,9 @@ class FitSample:
     u: np.ndarray | None = None
     #: The gate's signals at ``u`` (:func:`~dmpctl.core.gating.gate_signals`; None ungated).
     signals: Signals | None = None
+    #: ``(d,)`` bool: the dimensions whose targets are not all 0 (the forcing term drives
+    #: them, :meth:`~dmpctl.core.formulation.Formulation.forcing_target`); None: not known.
+    driven: np.ndarray | None = None
 
 
 def fit_samples(
@@ -97,14 +101,18 @@ def fit_samples(
     g = demo.y[-1].copy()
     system = get_formulation(formulation, K)
     f = system.forcing_target(demo.y, T * xd, T * T * xdd, p, x0, g, K, D)
-    d = np.diff(t)
+    d = t[1:] - t[:-1]
     # The median interval; a uniform grid (the usual case) needs no sort.
-    dt = float(d.mean()) if np.ptp(d) <= 1e-9 * d.mean() else float(np.median(d))
+    dt = float(d.mean()) if d.max() - d.min() <= 1e-9 * d.mean() else float(np.median(d))
     a_s, b_s, c_s = system.goal[1], system.start[1], system.free[1]
     gain = g * system.goal[2] + x0 * system.start[2] + system.free[2]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        share = np.where(f.any(axis=0), -(g * a_s + x0 * b_s + c_s) / gain, 0.0)
-    return FitSample(s, q, f, x0, g, xd[0].copy(), T, dt, ends_at_rest(xd), share, u, sig)
+    driven = column_any(f)
+    if driven.all() and gain.all():
+        share = -(g * a_s + x0 * b_s + c_s) / gain
+    else:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            share = np.where(driven, -(g * a_s + x0 * b_s + c_s) / gain, 0.0)
+    return FitSample(s, q, f, x0, g, xd[0].copy(), T, dt, ends_at_rest(xd), share, u, sig, driven)
 
 
 #: The ijspeert formulation warns where a goal change moves the rollout more than this

@@ -24,6 +24,7 @@ goal too.
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -46,7 +47,8 @@ class Columns:
     """One demonstration's regression data: ``phi (n, c)`` (module docstring; c = N + m + 1)
     and the squared norms of the ungated columns (c,), the targets ``f (n, d)``, the phase s
     and the gate q (n,); its end rows ``(A (2, c), B (2, d))``, unweighted, or None (it does
-    not end at rest)."""
+    not end at rest). ``stacked (n + 2, c)``: phi's array with two rows to spare below it,
+    where a single demonstration's weighted end rows go for the normal equations."""
 
     phi: np.ndarray
     norms: np.ndarray
@@ -54,6 +56,7 @@ class Columns:
     s: np.ndarray
     q: np.ndarray
     rows: tuple[np.ndarray, np.ndarray] | None
+    stacked: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -66,19 +69,23 @@ class GatedFit:
     K: float
     D: float
 
-    def signals(self, kernels: Kernels, u: np.ndarray, sig: Signals | None = None):
+    def signals(self, kernels: Kernels, u: np.ndarray, sig: Signals | None = None, spare: int = 0):
         """``phi (n, c)``, the squared norms of its ungated columns (c,), s and q (n,) at
-        normalized times ``u`` (``sig``: the gate's signals there, if known)."""
+        normalized times ``u`` (``sig``: the gate's signals there, if known). ``phi`` is the
+        first n rows of an ``(n + spare, c)`` array (:attr:`Columns.stacked`)."""
         if sig is None:
             sig = gate_signals(self.gate, self.alpha, u)
         N, m = kernels.n_kernels, len(GATES[self.gate].tails)
-        phi = np.empty((u.shape[0], N + m + 1))
-        means = kernels.means(sig.s)
+        n = u.shape[0]
+        stacked = np.empty((n + spare, N + m + 1))
+        phi = stacked[:n]
+        # Contiguous (numpy loops over strided rows slowly), in this thread's scratch array.
+        means = kernels.means(sig.s, out=scratch((n, N)))
         norms = np.empty(N + m + 1)
         norms[:N] = np.einsum("ij,ij->j", means, means)
         np.multiply(means, sig.q[:, None], out=phi[:, :N])
         if m:
-            tails = tail_signals(self.gate, u)[0]
+            tails = tail_signals(self.gate, u, derivative=False)[0]
             norms[N : N + m] = np.einsum("ij,ij->j", tails, tails)
             np.multiply(tails, sig.q[:, None], out=phi[:, N : N + m])
         phi[:, -1] = sig.p
@@ -89,17 +96,21 @@ class GatedFit:
         """The :class:`Columns` of the demonstration ``x`` (a FitSample); ``width``: the
         narrowest kernel's standard deviation in u."""
         u, f, sig = x.u, x.f_target, x.signals
-        if np.diff(u).max() > width:
+        du = u[1:] - u[:-1]
+        if du.max() > width:
             # Interpolate what is not the Pastor signal's share (known in closed form).
             u, f = densify_time(u, f - sig.p[:, None] * x.pastor, width)
             sig = gate_signals(self.gate, self.alpha, u)
             f = f + sig.p[:, None] * x.pastor
-        phi, norms, s, q = self.signals(kernels, u, sig)
+            du = u[1:] - u[:-1]
+        spare = 2 if x.at_rest else 0
+        phi, norms, s, q = self.signals(kernels, u, sig, spare)
         rows = None
         if x.at_rest:
             n = u.shape[0]
             h = 1.0 / (n - 1)
-            uniform = np.abs(np.diff(u) - h).max() <= 1e-9 * h
+            du -= h
+            uniform = np.abs(du, out=du).max() <= 1e-9 * h
             if uniform and n >= END_NODES and h <= 0.25 * width:
                 grid_phi = phi
             else:  # a grid as fine as the exact rollout's steps (dmpctl.core.discrete.rollout)
@@ -108,7 +119,7 @@ class GatedFit:
             rows = end_rows(
                 grid_phi, grid_phi[:, -1], x, formulation=self.formulation, K=self.K, D=self.D
             )
-        return Columns(phi, norms, f, s, q, rows)
+        return Columns(phi, norms, f, s, q, rows, phi.base if spare else None)
 
     def weights(
         self, kernels: Kernels, samples: Sequence, width: float, regression: str, ridge: float
@@ -125,7 +136,7 @@ class GatedFit:
         B = np.concatenate([b for _, b in ends]) * END_WEIGHT if ends else None
         N, m = kernels.n_kernels, len(GATES[self.gate].tails)
         if regression == "ridge":
-            w = _ridge(phi, norms, f, A, B, ridge)
+            w = _ridge(phi, norms, f, A, B, ridge, cols[0].stacked if one else None)
         else:
             s = cols[0].s if one else np.concatenate([c.s for c in cols])
             q = cols[0].q if one else np.concatenate([c.q for c in cols])
@@ -145,12 +156,39 @@ class GatedFit:
         return w[:N], w[-1], (w[N : N + m] if m else None)
 
 
-def _ridge(phi, norms, f, A, B, ridge: float) -> np.ndarray:
+_SCRATCH = threading.local()
+#: The largest scratch array kept between calls (elements: 8 MB).
+SCRATCH_LIMIT = 2**20
+
+
+def scratch(shape: tuple[int, int]) -> np.ndarray:
+    """An uninitialized ``shape`` array that this thread reuses from call to call.
+
+    For a temporary that never leaves its caller: a fresh one of a few hundred kB per fit
+    would be returned to the system when freed and cost its page faults again on the next
+    fit (measured: 0.5 ms of a 1.3 ms learn, 1000 x 7), where the array's own arithmetic
+    costs 0.1 ms. Above :data:`SCRATCH_LIMIT` elements a fresh array.
+    """
+    size = shape[0] * shape[1]
+    if size > SCRATCH_LIMIT:
+        return np.empty(shape)
+    buf = getattr(_SCRATCH, "buf", None)
+    if buf is None or buf.size < size:
+        buf = _SCRATCH.buf = np.empty(max(size, 2**16))
+    return buf[:size].reshape(shape)
+
+
+def _ridge(phi, norms, f, A, B, ridge: float, stacked=None) -> np.ndarray:
     """``argmin |phi w - f|^2 + |A w - B|^2 + ridge |S w|^2`` (module docstring), (c, d);
-    ``norms`` (c,): S's diagonal, the ungated columns' norms."""
+    ``norms`` (c,): S's diagonal, the ungated columns' norms. ``stacked``: phi's array with
+    A's rows to spare below it (:class:`Columns`), filled instead of a new ``[phi; A]``."""
     if A is None:
         return NormalizedGram(phi, ridge, scale=norms).solve(phi.T @ f)
-    gram = NormalizedGram(np.concatenate([phi, A]), ridge, scale=norms)
+    if stacked is not None and stacked.shape[0] == phi.shape[0] + A.shape[0]:
+        stacked[phi.shape[0] :] = A
+    else:
+        stacked = np.concatenate([phi, A])
+    gram = NormalizedGram(stacked, ridge, scale=norms)
     return gram.solve(phi.T @ f + A.T @ B)
 
 
