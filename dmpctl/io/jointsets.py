@@ -129,6 +129,8 @@ def select(groups: list[Group], joints: tuple[str, ...] | None, ctx, frame_id=No
             ctx.fail(first, f"no joint {', '.join(map(repr, missing))} ({message}: {has})")
         groups = [g for g in groups if set(g.names) & set(joints)]
     key = {frozenset(s.names): k for k, s in enumerate(sets)}
+    if len(groups) == 1:
+        return _one_group(groups[0], joints, key, frame_id)
     rows = np.sort(np.concatenate([g.rows for g in groups]))
     where_row = np.empty(int(rows.max()) + 1, dtype=np.intp)
     where_row[rows] = np.arange(rows.size)
@@ -150,6 +152,28 @@ def select(groups: list[Group], joints: tuple[str, ...] | None, ctx, frame_id=No
         present[np.ix_(where_row[g.rows], [j for j, n in enumerate(joints) if n in g.names])] = 1
     st = stamps if has_stamps else None
     return Extracted(st, y, joints, rows, present, publisher, frame_id)
+
+
+def _one_group(g: Group, joints: tuple[str, ...], key: dict, frame_id):
+    """:func:`select`'s Extracted when one joint set carries every selected joint (the
+    usual recording): its columns, with no row to merge."""
+    from dmpctl.io.series import Extracted
+
+    col = {n: k for k, n in reversed(list(enumerate(g.names)))}
+    cols = [col[n] for n in joints]
+    rows, values, stamps = g.rows, g.values, g.stamps
+    if rows.size > 1 and not (rows[1:] > rows[:-1]).all():  # in message order
+        order = np.argsort(rows, kind="stable")
+        rows, values = rows[order], values[order]
+        stamps = None if stamps is None else stamps[order]
+    if cols == list(range(values.shape[1])):
+        y = np.asarray(values, dtype=float)
+    else:
+        y = np.asarray(values[:, cols], dtype=float)
+    present = np.ones(y.shape, dtype=bool)
+    publisher = np.full(rows.size, key[frozenset(g.names)], dtype=np.intp)
+    stamps = None if stamps is None else np.asarray(stamps, dtype=np.int64)
+    return Extracted(stamps, y, joints, rows, present, publisher, frame_id)
 
 
 def merge(where: str, ns: np.ndarray, ex, request) -> tuple[np.ndarray, np.ndarray]:

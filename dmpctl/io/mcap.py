@@ -22,7 +22,8 @@ from dmpctl.io.common import (
     load_source,
     sha256_of,
 )
-from dmpctl.io.mcap_chunks import same_length_messages
+from dmpctl.io.mcap_chunks import Table, same_length_messages
+from dmpctl.io.payloads import Payloads
 
 MAGIC = b"\x89MCAP0\r\n"
 
@@ -64,7 +65,7 @@ class Scan:
     ----------
     schemas, channels : dict of id -> record
     counts : dict of channel id -> number of messages read
-    log_times, datas : dict of channel id -> list
+    log_times, datas : dict of channel id -> list of int, :class:`~dmpctl.io.payloads.Payloads`
         Only for the channels ``keep`` accepted.
     all_times : dict of channel id -> list
         Log times of every channel, when the reader was asked for them (a ROS bag's).
@@ -77,7 +78,7 @@ class Scan:
         self.channels: dict = {}
         self.counts: dict[int, int] = {}
         self.log_times: dict[int, list[int]] = {}
-        self.datas: dict[int, list[bytes]] = {}
+        self.datas: dict[int, Payloads] = {}
         self.all_times: dict[int, list[int]] = {}
         self.error: str | None = None
         self.bad_magic = False
@@ -172,15 +173,29 @@ def scan(data: bytes, keep=None) -> Scan:
             out.counts[r.id] = 0
             kept[r.id] = bool(keep and keep(r, out.schemas.get(r.schema_id)))
             if kept[r.id]:
-                out.log_times[r.id], out.datas[r.id] = [], []
+                out.log_times[r.id], out.datas[r.id] = [], Payloads()
 
-    def add_messages(msgs: list[tuple[int, int, bytes]]) -> None:
+    def add_table(table: Table) -> None:
+        cid = int(table.cids[0])
+        if cid not in out.channels or (table.cids != cid).any():
+            add_messages(table.messages())  # several channels: message by message
+            return
+        out.counts[cid] += len(table.log_times)
+        if kept[cid]:
+            out.log_times[cid] += table.log_times
+            out.datas[cid].add_table(table.rows)
+
+    def add_messages(msgs: list[tuple[int, int, bytes]], table: Table | None = None) -> None:
+        if table is not None:
+            add_messages(msgs)
+            add_table(table)
+            return
         ids = {m[0] for m in msgs}
         if len(ids) == 1 and (cid := ids.pop()) in out.channels:  # one channel: at once
             out.counts[cid] += len(msgs)
             if kept[cid]:
                 out.log_times[cid] += [m[1] for m in msgs]
-                out.datas[cid] += [m[2] for m in msgs]
+                out.datas[cid].extend(m[2] for m in msgs)
             return
         for cid, log_time, payload in msgs:
             if cid not in out.channels:
@@ -191,9 +206,11 @@ def scan(data: bytes, keep=None) -> Scan:
                 out.datas[cid].append(payload)
 
     def records(buf, off: int, top: bool):
-        """Messages of ``buf`` from ``off``; other records go to add_meta / are checked."""
+        """Messages of ``buf`` from ``off`` (a list, and a Table of the rest of a chunk or
+        None); other records go to add_meta / are checked."""
         n = len(buf)
         msgs: list[tuple[int, int, bytes]] = []
+        table = None
         while off < n or top:
             if off + 9 > n:
                 raise EOFError
@@ -202,9 +219,8 @@ def scan(data: bytes, keep=None) -> Scan:
             if end > n:
                 raise EOFError
             if op == Opcode.MESSAGE:
-                if not top and (rest := same_length_messages(buf, off)) is not None:
-                    msgs += rest  # the rest of the chunk, at once
-                    break
+                if not top and (table := same_length_messages(buf, off)) is not None:
+                    break  # the rest of the chunk, at once
                 if length < 22:
                     raise _Damage("message record too short")
                 cid, _, log_time = msg_head(buf, body)
@@ -217,7 +233,7 @@ def scan(data: bytes, keep=None) -> Scan:
                 if not top and op not in (Opcode.SCHEMA, Opcode.CHANNEL):
                     raise _Damage(f"{Opcode(op).name} record inside a chunk")
                 if isinstance(r, Chunk):
-                    add_messages(records(_chunk_bytes(r), 0, False))
+                    add_messages(*records(_chunk_bytes(r), 0, False))
                 elif isinstance(r, DataEnd):
                     if r.data_section_crc and zlib.crc32(buf[:off]) != r.data_section_crc:
                         raise _Damage("CRC mismatch in the data section")
@@ -230,7 +246,7 @@ def scan(data: bytes, keep=None) -> Scan:
                 else:
                     add_meta(r)
             off = end  # skip indexes, attachments, metadata, statistics
-        return msgs
+        return msgs, table
 
     if not data.startswith(MAGIC):
         out.bad_magic = not MAGIC.startswith(data)

@@ -38,7 +38,7 @@ import json
 import math
 import re
 import struct
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 
 import numpy as np
 
@@ -251,20 +251,17 @@ def pose_layout(data: bytes) -> tuple[str, int, int, tuple[str, ...]]:
     return e, off, 7, ()
 
 
-def _bulk(datas: list[bytes], layout_fn, on_error) -> Iterable[tuple]:
+def _bulk(datas: Sequence[bytes], layout_fn, on_error) -> Iterable[tuple]:
     """Group messages by identical layout bytes; yield (indices, layout, values, sec, nsec).
 
     ``values`` has shape (len(indices), n_values). The stamp sits at bytes 4..12 of every
     CDR message with a std_msgs/Header first.
     """
-    lengths = np.fromiter(map(len, datas), dtype=np.int64, count=len(datas))
-    for length in np.unique(lengths):
-        gi = np.flatnonzero(lengths == length)
-        if length < 16:
+    from dmpctl.io.payloads import length_groups
+
+    for gi, buf in length_groups(datas):
+        if buf.shape[1] < 16:
             on_error(int(gi[0]), "message is too short")
-        # every message of one length (the usual case): the list as it is
-        group = datas if gi.size == len(datas) else [datas[i] for i in gi.tolist()]
-        buf = np.frombuffer(b"".join(group), np.uint8).reshape(gi.size, length)
         rest = np.arange(gi.size)
         tries = 0
         while rest.size:

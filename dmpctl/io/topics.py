@@ -22,6 +22,7 @@ than any pause inside a demonstration, shorter than the time to reset between tw
 from __future__ import annotations
 
 import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -120,9 +121,12 @@ class Topic:
     def schema(self):
         return self.rec.scan.schemas[self.channel.schema_id]
 
-    def messages(self) -> tuple[np.ndarray, list[bytes]]:
+    def messages(self) -> tuple[np.ndarray, Sequence[bytes]]:
         """Log times (int64 ns, shape (n_msgs,)) and payloads of the topic, in file order."""
         sc = self.rec.scan
+        if len(self.channels) == 1:  # as scanned (an MCAP's Payloads: its tables kept)
+            cid = self.channel.id
+            return np.array(sc.log_times[cid], dtype=np.int64), sc.datas[cid]
         log_times = [lt for c in self.channels for lt in sc.log_times[c.id]]
         datas = [d for c in self.channels for d in sc.datas[c.id]]
         return np.array(log_times, dtype=np.int64), datas
