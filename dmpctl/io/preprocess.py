@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from dmpctl.core.caps import DEMO_SAMPLES
+from dmpctl.core.columns import column_max_abs
 from dmpctl.core.demo import Demo
 from dmpctl.core.validation import MIN_SAMPLES, check_positive
 from dmpctl.errors import DataError, UsageError
@@ -279,20 +280,25 @@ def dimension_warnings(demo: Demo) -> list[str]:
     """
     qi = set(quaternion_columns(demo) or ())
     what: dict[int, str] = {}
+    yt = np.ascontiguousarray(demo.y.T)  # each dimension a contiguous row
+    constant = yt.max(axis=1) == yt.min(axis=1)
+    dy = yt[:, 1:] - yt[:, :-1]
+    monotone = (dy > 0).all(axis=1) | (dy < 0).all(axis=1)
     for j in range(demo.n_dims):
-        y = demo.y[:, j]
         if j in qi:
             continue
-        if np.ptp(y) == 0:
-            what[j] = f"is constant ({y[0]:g})"
-        elif _straight_and_monotone(demo.t, y):
+        if constant[j]:
+            what[j] = f"is constant ({yt[j, 0]:g})"
+        elif monotone[j] and _straight(demo.t, yt[j]):
             what[j] = "changes at a steady rate all along, like a counter or a time stamp"
-    mag = np.abs(demo.y).max(axis=0)
+    mag = column_max_abs(demo.y)
     rest = [j for j in range(demo.n_dims) if j not in qi and j not in what]
-    for j in rest:
-        others = [mag[k] for k in rest if k != j]
-        scale = float(np.median(others)) if others else 0.0
-        if others and mag[j] > SCALE_RATIO * max(scale, 1e-12):
+    if len(rest) > 1:  # the median of the others' magnitudes, for each at once
+        others = np.array([[mag[k] for k in rest if k != j] for j in rest])
+        scales = np.median(others, axis=1)
+    for i, j in enumerate(rest):
+        if len(rest) > 1 and mag[j] > SCALE_RATIO * max(float(scales[i]), 1e-12):
+            scale = float(scales[i])
             what[j] = (
                 f"reaches {mag[j]:.3g}, over {SCALE_RATIO:g} times the other dimensions' "
                 f"scale ({scale:.3g})"
@@ -304,10 +310,8 @@ def dimension_warnings(demo: Demo) -> list[str]:
     ]
 
 
-def _straight_and_monotone(t: np.ndarray, y: np.ndarray) -> bool:
-    dy = np.diff(y)
-    if not ((dy > 0).all() or (dy < 0).all()):
-        return False
+def _straight(t: np.ndarray, y: np.ndarray) -> bool:
+    """Whether the (monotone) ``y`` is a straight line of the time or the sample number."""
     tol = STRAIGHT_FRACTION * np.ptp(y)
     for x in (t, np.arange(y.shape[0], dtype=float)):
         line = np.polyval(np.polyfit(x - x[0], y, 1), x - x[0])
