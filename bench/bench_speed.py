@@ -27,7 +27,11 @@ Measured, each the lowest of repeated calls after a warm-up, garbage collector o
   ``learn --each`` does per file, stage by stage: open (the bytes), scan (the records),
   decode (messages to a Demo), preprocess, fit, quality (reproduction errors), record (the
   library record and listing), transfer (a worker's result pickled and unpickled), write
-  (the client's library write, per record of a batch of 20). Target <= 5 ms per file.
+  (the client's library write, per record of a batch of 20). Target <= 5 ms per file. The
+  same file is read again and again, so what a learn keeps for the next (the kernel
+  responses of a rollout grid, matrix powers, end-row weights, keyed by the
+  demonstration's length) is warm; the ``cold`` rows clear it before each call, as a
+  fleet's recordings of other lengths would find it.
 """
 
 from __future__ import annotations
@@ -220,8 +224,12 @@ def measure_each(budget: float, path: str, folder: str) -> dict:
         "transfer": timed(lambda: pickle.loads(pickle.dumps(result)), budget),
         "write": timed(write, budget, 3, 20) / BATCH,
         "learn_file": timed(lambda: learn_file(path, "p", opts), budget),
+        # What a file of a length not seen before costs (a fleet's recordings differ).
+        "quality cold": timed(lambda: (clear_caches(), fit_quality(prim, ready)), budget),
+        "learn_file cold": timed(lambda: (clear_caches(), learn_file(path, "p", opts)), budget),
     }
     out["per file"] = out["learn_file"] + out["transfer"] + out["write"]
+    out["per file cold"] = out["learn_file cold"] + out["transfer"] + out["write"]
     return out
 
 
@@ -265,7 +273,13 @@ def run_child(tree: str, args) -> dict:
     return {k: np.array(v) for k, v in json.loads(done.stdout.strip().splitlines()[-1]).items()}
 
 
-TARGETS = {"rollout park": 5e-3, "rollout steering": 5e-3, "learn": 0.5e-3, "per file": 5e-3}
+TARGETS = {
+    "rollout park": 5e-3,
+    "rollout steering": 5e-3,
+    "learn": 0.5e-3,
+    "per file": 5e-3,
+    "per file cold": 5e-3,
+}
 EACH = ("open", "scan", "decode", "preprocess", "fit", "quality", "record", "transfer", "write")
 
 
@@ -300,6 +314,9 @@ def report(old: dict, new: dict, args, loads: tuple[float, float], rev: str) -> 
         *[(k, f"learn --each, 2,000 x 7 MCAP: {k}") for k in EACH],
         ("learn_file", "  learn_file (open to record)"),
         ("per file", "  per file: learn_file + transfer + write"),
+        ("quality cold", "  quality, every cache cleared before each"),
+        ("learn_file cold", "  learn_file, every cache cleared before each"),
+        ("per file cold", "  per file, every cache cleared before each"),
     ]
     for key, label in rows:
         if key not in new:
