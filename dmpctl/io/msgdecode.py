@@ -34,6 +34,7 @@ This module is imported only when a recording is read.
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import re
@@ -188,8 +189,10 @@ def _fields(block: str) -> list[tuple[str, str]]:
     return out
 
 
+@functools.lru_cache(maxsize=64)
 def is_standard_definition(kind: str, text: str) -> bool:
-    """True if a ros2msg definition lays out JointState / PoseStamped the standard way."""
+    """True if a ros2msg definition lays out JointState / PoseStamped the standard way
+    (kept for the next file of a fleet recorded with the same definition)."""
     blocks = _SEP.split(text)
     by_name = {"": _fields(blocks[0])}
     for b in blocks[1:]:
@@ -279,8 +282,7 @@ def _bulk(datas: Sequence[bytes], layout_fn, on_error) -> Iterable[tuple]:
             e, off, n = layout[0], layout[1], layout[2]
             # no copy of the rows while all are left (the usual case: one layout)
             cur = buf if rest.size == gi.size else buf[rest]
-            match = (cur[:, 0:4] == buf[r0, 0:4]).all(axis=1)
-            match &= (cur[:, 12:off] == buf[r0, 12:off]).all(axis=1)
+            match = _same_bytes(cur, buf[r0], 0, 4) & _same_bytes(cur, buf[r0], 12, off)
             rows = rest[match]
             sub = cur if rows.size == cur.shape[0] else buf[rows]
             values = sub[:, off : off + 8 * n].copy().view(e + "f8")
@@ -288,6 +290,15 @@ def _bulk(datas: Sequence[bytes], layout_fn, on_error) -> Iterable[tuple]:
             nsec = sub[:, 8:12].copy().view(e + "u4")[:, 0]
             yield gi[rows], layout, values, sec, nsec
             rest = rest[~match]
+
+
+def _same_bytes(rows: np.ndarray, ref: np.ndarray, a: int, b: int) -> np.ndarray:
+    """Whether bytes ``a:b`` of each row of ``rows (k, length)`` (uint8) are those of
+    ``ref``, (k,) bool: one comparison of ``b - a`` bytes a row (a void view)."""
+    if b <= a:
+        return np.ones(rows.shape[0], dtype=bool)
+    block = np.ascontiguousarray(rows[:, a:b]).view(f"V{b - a}")[:, 0]
+    return block == np.ascontiguousarray(ref[a:b]).view(f"V{b - a}")[0]
 
 
 def _one(datas, i, layout_fn, on_error):
