@@ -22,7 +22,10 @@ Measured, each the lowest of repeated calls after a warm-up, garbage collector o
   exactly 0.
 * ``learn``: ``learn(Demo(t, y), 50)`` on the six 1000 x 7 demos of bench/demos.py, the
   median over them, target <= 0.5 ms; and the same with every cache a learn keeps for the
-  next cleared before each call (what a demonstration of a new length costs).
+  next cleared before each call (what a demonstration of a new length costs); and the
+  first demo's learn stage by stage (the regression data, the regressors with the end
+  rows, the normal equations), where the tree has the gated fit (``-`` in the old column
+  otherwise).
 * ``each``: one 2,000-sample 7-joint JointState MCAP (100 Hz, zstd chunks) through what
   ``learn --each`` does per file, stage by stage: open (the bytes), scan (the records),
   decode (messages to a Demo), preprocess, fit, quality (reproduction errors), record (the
@@ -116,7 +119,42 @@ def measure_learn(budget: float) -> dict:
     demos = [dmpctl.Demo(d.t, d.y) for d in make_demos() if d.y.shape[1] == 7]
     times = [timed(lambda d=d: dmpctl.learn(d, 50), budget) for d in demos]
     cold = [timed(lambda d=d: (clear_caches(), dmpctl.learn(d, 50)), budget) for d in demos]
-    return {"learn": np.median(times, axis=0), "learn cold": np.median(cold, axis=0)}
+    out = {"learn": np.median(times, axis=0), "learn cold": np.median(cold, axis=0)}
+    return {**out, **learn_stages(demos[0], budget)}
+
+
+def learn_stages(demo, budget: float) -> dict:
+    """The learn of ``demo`` stage by stage, in a tree with the gated fit (else nothing):
+    the regression data (``fit_samples``), the regressors and end rows (``columns``) and
+    the normal equations (``_ridge``), on what the learn itself computes."""
+    try:
+        from dmpctl.core.discrete import fit as F
+        from dmpctl.core.discrete import gated_fit as G
+    except ImportError:
+        return {}
+    from dmpctl.core.basis import kernel_width_in_time, place_kernels
+    from dmpctl.core.defaults import DEFAULT_GATE, DEFAULT_K, DEFAULT_RIDGE
+
+    K, alpha = DEFAULT_K, F.DEFAULT_ALPHA
+    args = ("pastor", K, 2.0 * np.sqrt(K), alpha, DEFAULT_GATE)
+    x = F.fit_samples(demo, *args)
+    kernels = place_kernels("time", 50, alpha)
+    width = kernel_width_in_time(kernels, alpha)
+    gated = G.GatedFit(DEFAULT_GATE, alpha, "pastor", K, 2.0 * np.sqrt(K))
+    cols = gated.columns(kernels, x, width)
+    (a, b), norms = cols.rows, np.sqrt(cols.norms)
+    stacked = getattr(cols, "stacked", None)
+    end = G.END_WEIGHT
+
+    def solve() -> None:
+        extra = () if stacked is None else (stacked,)
+        G._ridge(cols.phi, norms, cols.f, a * end, b * end, DEFAULT_RIDGE, *extra)
+
+    return {
+        "learn: fit_samples": timed(lambda: F.fit_samples(demo, *args), budget),
+        "learn: columns": timed(lambda: gated.columns(kernels, x, width), budget),
+        "learn: normal equations": timed(solve, budget),
+    }
 
 
 def clear_caches() -> None:
@@ -311,6 +349,9 @@ def report(old: dict, new: dict, args, loads: tuple[float, float], rev: str) -> 
         ("rollout steering", "one 1000-step 3-D rollout, 5 obstacles, steering"),
         ("learn", "learn 1000 x 7, 50 kernels (median of 6 demos)"),
         ("learn cold", "  the same with every cache cleared before each"),
+        ("learn: fit_samples", "  demo 1: targets, gate signals (fit_samples)"),
+        ("learn: columns", "  demo 1: regressors and end rows (columns)"),
+        ("learn: normal equations", "  demo 1: normal equations and solve"),
         *[(k, f"learn --each, 2,000 x 7 MCAP: {k}") for k in EACH],
         ("learn_file", "  learn_file (open to record)"),
         ("per file", "  per file: learn_file + transfer + write"),
@@ -322,10 +363,11 @@ def report(old: dict, new: dict, args, loads: tuple[float, float], rev: str) -> 
         if key not in new:
             continue
         target = f"<= {ms(TARGETS[key])}" if key in TARGETS else ""
-        (ow, oc), (nw, nc) = old[key], new[key]
+        (nw, nc), missing = new[key], key not in old
+        (ow, oc) = (nw, nc) if missing else old[key]
+        ow_, oc_, ratio = ("-", "-", "-") if missing else (ms(ow), ms(oc), f"{oc / nc:.2f}")
         lines.append(
-            f"{label:48s} {target:>7s} {ms(ow):>8s} {ms(nw):>8s} {ms(oc):>8s} {ms(nc):>8s} "
-            f"{oc / nc:>7.2f}"
+            f"{label:48s} {target:>7s} {ow_:>8s} {ms(nw):>8s} {oc_:>8s} {ms(nc):>8s} {ratio:>7s}"
         )
     for method in ("park", "steering"):
         key = f"zero fraction {method}"

@@ -126,6 +126,40 @@ def _chunk_bytes(chunk) -> bytes:
     return buf
 
 
+def _add_table(out: Scan, kept: dict[int, bool], table: Table) -> None:
+    """A chunk's table of same-size messages into ``out``: at once for one known channel."""
+    cid = int(table.cids[0])
+    if cid not in out.channels or (table.cids != cid).any():
+        _add_messages(out, kept, table.messages())  # several channels: message by message
+        return
+    out.counts[cid] += len(table.log_times)
+    if kept[cid]:
+        out.log_times[cid] += table.log_times
+        out.datas[cid].add_table(table.rows)
+
+
+def _add_messages(out: Scan, kept: dict[int, bool], msgs: list, table: Table | None = None):
+    """Messages ``(channel id, log time, payload)`` (and a table after them) into ``out``."""
+    if table is not None:
+        _add_messages(out, kept, msgs)
+        _add_table(out, kept, table)
+        return
+    ids = {m[0] for m in msgs}
+    if len(ids) == 1 and (cid := ids.pop()) in out.channels:  # one channel: at once
+        out.counts[cid] += len(msgs)
+        if kept[cid]:
+            out.log_times[cid] += [m[1] for m in msgs]
+            out.datas[cid].extend(m[2] for m in msgs)
+        return
+    for cid, log_time, payload in msgs:
+        if cid not in out.channels:
+            raise _Damage(f"message on unknown channel id {cid}")
+        out.counts[cid] += 1
+        if kept[cid]:
+            out.log_times[cid].append(log_time)
+            out.datas[cid].append(payload)
+
+
 def scan(data: bytes, keep=None) -> Scan:
     """Read every record of ``data`` in file order, stopping at the first damage.
 
@@ -175,36 +209,6 @@ def scan(data: bytes, keep=None) -> Scan:
             if kept[r.id]:
                 out.log_times[r.id], out.datas[r.id] = [], Payloads()
 
-    def add_table(table: Table) -> None:
-        cid = int(table.cids[0])
-        if cid not in out.channels or (table.cids != cid).any():
-            add_messages(table.messages())  # several channels: message by message
-            return
-        out.counts[cid] += len(table.log_times)
-        if kept[cid]:
-            out.log_times[cid] += table.log_times
-            out.datas[cid].add_table(table.rows)
-
-    def add_messages(msgs: list[tuple[int, int, bytes]], table: Table | None = None) -> None:
-        if table is not None:
-            add_messages(msgs)
-            add_table(table)
-            return
-        ids = {m[0] for m in msgs}
-        if len(ids) == 1 and (cid := ids.pop()) in out.channels:  # one channel: at once
-            out.counts[cid] += len(msgs)
-            if kept[cid]:
-                out.log_times[cid] += [m[1] for m in msgs]
-                out.datas[cid].extend(m[2] for m in msgs)
-            return
-        for cid, log_time, payload in msgs:
-            if cid not in out.channels:
-                raise _Damage(f"message on unknown channel id {cid}")
-            out.counts[cid] += 1
-            if kept[cid]:
-                out.log_times[cid].append(log_time)
-                out.datas[cid].append(payload)
-
     def records(buf, off: int, top: bool):
         """Messages of ``buf`` from ``off`` (a list, and a Table of the rest of a chunk or
         None); other records go to add_meta / are checked."""
@@ -226,14 +230,14 @@ def scan(data: bytes, keep=None) -> Scan:
                 cid, _, log_time = msg_head(buf, body)
                 msgs.append((cid, log_time, buf[body + 22 : end]))
                 if top:  # an unchunked message is complete on its own: keep it now
-                    add_messages(msgs)
+                    _add_messages(out, kept, msgs)
                     msgs = []
             elif op in classes:
                 r = parse(buf, body, end, classes[op])
                 if not top and op not in (Opcode.SCHEMA, Opcode.CHANNEL):
                     raise _Damage(f"{Opcode(op).name} record inside a chunk")
                 if isinstance(r, Chunk):
-                    add_messages(*records(_chunk_bytes(r), 0, False))
+                    _add_messages(out, kept, *records(_chunk_bytes(r), 0, False))
                 elif isinstance(r, DataEnd):
                     if r.data_section_crc and zlib.crc32(buf[:off]) != r.data_section_crc:
                         raise _Damage("CRC mismatch in the data section")
