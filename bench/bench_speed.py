@@ -33,8 +33,8 @@ Measured, each the lowest of repeated calls after a warm-up, garbage collector o
   (the client's library write, per record of a batch of 20). Target <= 5 ms per file. The
   same file is read again and again, so what a learn keeps for the next (the kernel
   responses of a rollout grid, matrix powers, end-row weights, keyed by the
-  demonstration's length) is warm; the ``cold`` rows clear it before each call, as a
-  fleet's recordings of other lengths would find it.
+  demonstration's length) is warm; the ``new`` rows meet a length not seen before at every
+  call, as a fleet's recordings of other lengths do (:func:`new_lengths`).
 """
 
 from __future__ import annotations
@@ -262,13 +262,40 @@ def measure_each(budget: float, path: str, folder: str) -> dict:
         "transfer": timed(lambda: pickle.loads(pickle.dumps(result)), budget),
         "write": timed(write, budget, 3, 20) / BATCH,
         "learn_file": timed(lambda: learn_file(path, "p", opts), budget),
-        # What a file of a length not seen before costs (a fleet's recordings differ).
-        "quality cold": timed(lambda: (clear_caches(), fit_quality(prim, ready)), budget),
-        "learn_file cold": timed(lambda: (clear_caches(), learn_file(path, "p", opts)), budget),
+        **new_lengths(budget, folder, opts),
     }
     out["per file"] = out["learn_file"] + out["transfer"] + out["write"]
-    out["per file cold"] = out["learn_file cold"] + out["transfer"] + out["write"]
+    out["per file new"] = out["learn_file new"] + out["transfer"] + out["write"]
     return out
+
+
+#: Recordings of as many other lengths (2,000 + k samples) for the ``new`` rows.
+NEW_LENGTHS = 24
+
+
+def new_lengths(budget: float, folder: str, opts) -> dict:
+    """``quality`` and ``learn_file`` where every call meets a length not seen before (a
+    fleet's recordings differ in length): each call on the next of NEW_LENGTHS recordings
+    of 2,000 + k samples (others for the two timings), nothing cleared in between."""
+    from dmpctl.learning import fit, fit_quality, learn_file, read_file
+
+    def paths(first: int) -> list[str]:
+        out = [os.path.join(folder, f"n{first + k}.mcap") for k in range(NEW_LENGTHS)]
+        for k, p in enumerate(out):
+            write_recording(p, first + k)
+        return out
+
+    fitted = []
+    for p in paths(2100):
+        ready = read_file(p, opts)
+        fitted.append((fit(ready, opts), ready))
+    quality = iter(fitted)
+    files = iter(paths(2000))
+    reps = NEW_LENGTHS - 1  # the warm-up call takes one
+    return {
+        "quality new": timed(lambda: fit_quality(*next(quality)), budget, reps, reps),
+        "learn_file new": timed(lambda: learn_file(next(files), "p", opts), budget, reps, reps),
+    }
 
 
 def child(args) -> int:
@@ -316,7 +343,7 @@ TARGETS = {
     "rollout steering": 5e-3,
     "learn": 0.5e-3,
     "per file": 5e-3,
-    "per file cold": 5e-3,
+    "per file new": 5e-3,
 }
 EACH = ("open", "scan", "decode", "preprocess", "fit", "quality", "record", "transfer", "write")
 
@@ -355,9 +382,9 @@ def report(old: dict, new: dict, args, loads: tuple[float, float], rev: str) -> 
         *[(k, f"learn --each, 2,000 x 7 MCAP: {k}") for k in EACH],
         ("learn_file", "  learn_file (open to record)"),
         ("per file", "  per file: learn_file + transfer + write"),
-        ("quality cold", "  quality, every cache cleared before each"),
-        ("learn_file cold", "  learn_file, every cache cleared before each"),
-        ("per file cold", "  per file, every cache cleared before each"),
+        ("quality new", "  quality, a length not seen before each time"),
+        ("learn_file new", "  learn_file, a length not seen before each time"),
+        ("per file new", "  per file, a length not seen before each time"),
     ]
     for key, label in rows:
         if key not in new:
