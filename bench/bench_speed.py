@@ -25,7 +25,8 @@ Measured, each the lowest of repeated calls after a warm-up, garbage collector o
   next cleared before each call (what a demonstration of a new length costs); and the
   first demo's learn stage by stage (the regression data, the regressors with the end
   rows, the normal equations), where the tree has the gated fit (``-`` in the old column
-  otherwise).
+  otherwise); and how far activations rounded one unit in the last place differently move
+  the weights (:func:`ulp_sensitivity`: why a faster learn must keep every rounding).
 * ``each``: one 2,000-sample 7-joint JointState MCAP (100 Hz, zstd chunks) through what
   ``learn --each`` does per file, stage by stage: open (the bytes), scan (the records),
   decode (messages to a Demo), preprocess, fit, quality (reproduction errors), record (the
@@ -120,7 +121,33 @@ def measure_learn(budget: float) -> dict:
     times = [timed(lambda d=d: dmpctl.learn(d, 50), budget) for d in demos]
     cold = [timed(lambda d=d: (clear_caches(), dmpctl.learn(d, 50)), budget) for d in demos]
     out = {"learn": np.median(times, axis=0), "learn cold": np.median(cold, axis=0)}
+    out["ulp sensitivity"] = np.full(2, ulp_sensitivity(demos))
     return {**out, **learn_stages(demos[0], budget)}
+
+
+def ulp_sensitivity(demos) -> float:
+    """The median over ``demos`` of ``max |dw| / max |w|`` when every kernel activation of
+    the fit is moved by at most one unit in the last place (seeded): how far a learn that
+    rounds differently anywhere (another order of a sum, another exp) moves the weights."""
+    import dmpctl
+    from dmpctl.core.basis import Kernels
+
+    rng = np.random.default_rng(0)
+    exact = [dmpctl.learn(d, 50).weights for d in demos]
+    relative = Kernels._relative
+
+    def rounded(self, s, *args, **kwargs):
+        psi, dpsi = relative(self, s, *args, **kwargs)
+        psi *= 1.0 + rng.integers(-1, 2, psi.shape) * np.finfo(float).eps
+        return psi, dpsi
+
+    Kernels._relative = rounded
+    try:
+        moved = [dmpctl.learn(d, 50).weights for d in demos]
+    finally:
+        Kernels._relative = relative
+    change = [np.abs(b - a).max() / np.abs(a).max() for a, b in zip(exact, moved, strict=True)]
+    return float(np.median(change))
 
 
 def learn_stages(demo, budget: float) -> dict:
@@ -400,6 +427,12 @@ def report(old: dict, new: dict, args, loads: tuple[float, float], rev: str) -> 
         key = f"zero fraction {method}"
         if key in new:
             lines.append(f"{method}: the field is exactly 0 at {new[key][0]:.1%} of the samples")
+    if "ulp sensitivity" in new:
+        lines.append(
+            "learn: activations moved by one unit in the last place move the weights by "
+            f"{new['ulp sensitivity'][0]:.1e} of their largest (median of the 6 demos): a "
+            "faster learn must round exactly as this one to keep the weights"
+        )
     return "\n".join(lines)
 
 
