@@ -135,16 +135,17 @@ def compose(
         )
     spec, names, prims, label, source = load_target(lib, task)
     first = spec.steps[0].primitive if lib.exists(spec.steps[0].primitive) else None
-    arm = robot_args.pose_arm(names, library_path, first) or robot_args.arm(
-        library_path, first, names, ee_csv
-    )
+    pose_arm = robot_args.pose_arm(names, library_path, first)  # a pose task: the joints
+    robot_args.check_start_used(pose_arm is not None)
+    arm = pose_arm or robot_args.arm(library_path, first, names, ee_csv)
     avoid = obstacle_args.avoidance()
     if avoid is not None and arm is None:
         raise UsageError(
             "--obstacle is for a robot's links: give --robot (a step's own obstacles go in "
             "the task file)"
         )
-    result, joints, summary = _composed(spec, prims, arm, avoid, robot_args, save_name or label)
+    start = None if pose_arm is None else robot_args.start(pose_arm, library_path, first)
+    result, joints, summary = _composed(spec, prims, arm, avoid, start, save_name or label)
     traj = result.trajectory
     if kind is None and not rrd and not as_json and save_name is None and ee_csv != "-":
         kind, output = "csv", "-"  # the one output on stdout, unless --ee-csv - is
@@ -191,9 +192,9 @@ def compose(
         )
 
 
-def _composed(spec, prims, arm, avoid, robot_args, label: str):
+def _composed(spec, prims, arm, avoid, start, label: str):
     """The composition, the trajectory of the arm's joints (the composition's without an
-    arm) and the task's summary."""
+    arm) and the task's summary; ``start``: a pose task's start joints (None: found)."""
     if arm is None:
         from dmpctl.tasks.sequence import compose as run_task
 
@@ -201,7 +202,7 @@ def _composed(spec, prims, arm, avoid, robot_args, label: str):
         return result, result.trajectory, result.summary(label)
     from dmpctl.jobs.arm_task import compose_on_arm
 
-    done = compose_on_arm(spec, prims, arm, avoid, robot_args.start(arm))
+    done = compose_on_arm(spec, prims, arm, avoid, start)
     summary = done.composition.summary(label)
     for step, clearance in zip(summary["steps"], done.steps, strict=False):
         step["link_clearance"] = clearance

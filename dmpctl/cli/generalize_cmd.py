@@ -267,15 +267,15 @@ def generalize(
 
 def _in_joints(robot_args, prim, avoid, library_path, name):
     """A Cartesian primitive with ``--robot``: its runs executed by the robot's joints
-    (:class:`~dmpctl.robot.ik.InJoints`, from ``--start-joints``, the links clear of the
-    obstacles); else None."""
+    (:class:`~dmpctl.robot.ik.InJoints`, from ``--start-joints`` or the start recorded
+    with primitive ``name``, the links clear of the obstacles); else None."""
     arm = robot_args.pose_arm(prim.names, library_path, name)
     robot_args.check_start_used(arm is not None)
     if arm is None:
         return None
     from dmpctl.robot.ik import InJoints
 
-    return InJoints(arm, robot_args.start(arm), avoid)
+    return InJoints(arm, robot_args.start(arm, library_path, name), avoid)
 
 
 def _run(run, prim, name, sweep, outputs, cluster, chunk_size, tally) -> int:
