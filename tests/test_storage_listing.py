@@ -12,7 +12,7 @@ import pytest
 from cli_helpers import REPO, run
 from storage_helpers import sample_record
 
-from dmpctl.errors import LibraryError
+from dmpctl.errors import LibraryError, NotFoundError
 from dmpctl.storage import Library
 from dmpctl.storage.columns import NO_INT, entries, merged, to_table
 from dmpctl.storage.folder import MANIFEST
@@ -181,6 +181,40 @@ def test_the_manifest_ranges_spare_a_lookup_the_segments_outside_them(tmp_path: 
         lib.get("b01")
 
 
+def test_a_lookup_opens_only_the_segments_whose_ranges_hold_the_name(tmp_path: Path) -> None:
+    """``get``, ``exists`` and ``summary`` open no segment outside the name's range (one
+    of 40 at 10^6 entries); a missing name's suggestions still come from every segment."""
+    lib = Library(f"{tmp_path / 'fleet'}/")
+    lib.put_many({f"a{i:02d}": sample_record(i, n_kernels=3, n_dims=2) for i in range(40)})
+    lib.put_many({f"b{i:02d}": sample_record(i, n_kernels=3, n_dims=2) for i in range(12)})
+    lib.put_many({f"c{i:02d}": sample_record(i, n_kernels=3, n_dims=2) for i in range(3)})
+    old, new, newest = _manifest(lib)["segments"]
+    (lib.path / new).write_bytes(b"not an HDF5 file")  # never opened for an a or a c
+    (lib.path / newest).unlink()  # nor this one for an a
+    assert lib.get("a07").data["K"] == 156.25
+    assert lib.exists("a07") and not lib.exists("a99")
+    assert lib.summary("a07")["n_kernels"] == 3
+    lib.check_new(["a99", "a98"])
+    with pytest.raises(LibraryError, match=f"{new}: not a dmpctl library"):
+        lib.get("b01")
+    with pytest.raises(LibraryError, match="no such library file"):
+        lib.get("c01")
+    with pytest.raises(LibraryError, match=f"{new}: not a dmpctl library"):
+        lib.names()  # the listing reads every segment
+
+
+def test_a_missing_name_of_a_lookup_suggests_from_every_segment(tmp_path: Path) -> None:
+    lib = Library(f"{tmp_path / 'fleet'}/")
+    lib.put_many({f"reach_{i}": sample_record(i, n_kernels=3, n_dims=2) for i in range(3)})
+    lib.put("wipe", sample_record(9, n_kernels=3, n_dims=2))
+    for missing, close in (("reach_7", "'reach_0'"), ("wipr", "'wipe'"), ("a", None)):
+        with pytest.raises(NotFoundError) as info:
+            lib.get(missing)
+        message = str(info.value)
+        assert message.startswith(f"no primitive named {missing!r} in {lib.path}"), message
+        assert (close in message) if close else "did you mean" not in message
+
+
 def test_ranges_follow_removals_and_merges(tmp_path: Path) -> None:
     """A segment that removes a name covers it; merges carry their ranges."""
     lib = Library(f"{tmp_path / 'fleet'}/")
@@ -235,6 +269,7 @@ def test_malformed_ranges_are_one_error(tmp_path: Path, ranges) -> None:
         {"accent": {"kind": "discrete", "tags": ["\u00e9t\u00e9"]}},  # row by row
         {"spaced": {"kind": "discrete", "created": "2026-01-01 "}},  # rstrip decides
         {"tabbed": {"kind": "discrete", "created": "x\t"}},
+        {"nul": {"kind": "discrete", "tags": ["a\u0000b"]}},  # a NUL in a cell: row by row
     ],
 )
 def test_the_table_equals_the_row_by_row_table(more: dict, monkeypatch) -> None:
@@ -253,3 +288,47 @@ def test_the_table_equals_the_row_by_row_table(more: dict, monkeypatch) -> None:
     assert primitive_table(to_table(given)) == expected
     monkeypatch.undo()
     assert primitive_table(to_table({})) == text_table([[]] * 9, PRIMITIVE_HEADER)
+
+
+@pytest.mark.parametrize("chunk", [1, 7, 1 << 16])
+@pytest.mark.parametrize("stamped", [True, False])
+def test_the_table_laid_out_in_chunks_equals_the_row_by_row_table(
+    chunk: int, stamped: bool, monkeypatch
+) -> None:
+    """The numpy layout, in chunks of any size, with last cells of one length (every
+    entry stamped) or of several (gathered): the row-by-row text, byte for byte. Values
+    that compare equal but print differently (0.0 and -0.0) keep their own text."""
+    from dmpctl.cli import listing
+    from dmpctl.cli.listing import PRIMITIVE_HEADER, primitive_cells, primitive_table, text_table
+    from dmpctl.storage.view import summary_row
+
+    monkeypatch.setattr(listing, "_decoded_table", None)  # never the row-by-row table
+    monkeypatch.setattr(listing, "CHUNK_ROWS", chunk)
+    given = {}
+    for i in range(40):
+        entry = {"kind": ("discrete", "rhythmic")[i % 2], "n_dims": 7, "rmse": (i % 5) / 3}
+        entry |= {"duration": (0.0, -0.0, 2.5)[i % 3], "tags": [["a"], ["a", "bb"], []][i % 3]}
+        if i % 2:
+            entry["period"] = -0.0 if i % 4 == 1 else 0.0
+        if stamped or i % 3:
+            entry["created"] = f"2026-12-{1 + i % 28:02d}T00:00:00Z"
+        given[f"p{i:03d}"] = entry
+    rows = [primitive_cells(summary_row(n, e)) for n, e in sorted(given.items())]
+    expected = text_table([list(c) for c in zip(*rows, strict=True)], PRIMITIVE_HEADER)
+    assert "-0.000" in expected and " 0.000" in expected
+    assert primitive_table(to_table(given)) == expected
+
+
+def test_merged_joins_segments_whose_names_do_not_overlap_in_name_order() -> None:
+    """Segments of disjoint name ranges (a fleet's) are joined without sorting, in the
+    order of their names whatever the order of the segments; overlapping ones are merged."""
+    late = to_table({"c": {"kind": "discrete"}, "d": {"kind": "discrete", "n_dims": 4}})
+    early = to_table({"a": {"kind": "discrete", "tags": ["long tag"]}, "b": {"kind": "discrete"}})
+    empty = to_table({})
+    rows = merged([late, empty, early], [set(), set(), set()])
+    assert rows["name"].tolist() == [b"a", b"b", b"c", b"d"]
+    assert entries(rows)["a"] == {"kind": "discrete", "tags": ["long tag"]}
+    touching = to_table({"b": {"kind": "rhythmic"}})  # b in two segments: the newest wins
+    rows = merged([early, late, touching], [set(), set(), set()])
+    assert rows["name"].tolist() == [b"a", b"b", b"c", b"d"]
+    assert entries(rows)["b"] == {"kind": "rhythmic"}
