@@ -22,12 +22,20 @@ Measured, each the lowest of repeated calls after a warm-up, garbage collector o
   exactly 0.
 * ``learn``: ``learn(Demo(t, y), 50)`` on the six 1000 x 7 demos of bench/demos.py, the
   median over them, target <= 0.5 ms; and the same with every cache a learn keeps for the
-  next cleared before each call (what a demonstration of a new length costs).
+  next cleared before each call (what a demonstration of a new length costs); and the
+  first demo's learn stage by stage (the regression data, the regressors with the end
+  rows, the normal equations), where the tree has the gated fit (``-`` in the old column
+  otherwise); and how far activations rounded one unit in the last place differently move
+  the weights (:func:`ulp_sensitivity`: why a faster learn must keep every rounding).
 * ``each``: one 2,000-sample 7-joint JointState MCAP (100 Hz, zstd chunks) through what
   ``learn --each`` does per file, stage by stage: open (the bytes), scan (the records),
   decode (messages to a Demo), preprocess, fit, quality (reproduction errors), record (the
   library record and listing), transfer (a worker's result pickled and unpickled), write
-  (the client's library write, per record of a batch of 20). Target <= 5 ms per file.
+  (the client's library write, per record of a batch of 20). Target <= 5 ms per file. The
+  same file is read again and again, so what a learn keeps for the next (the kernel
+  responses of a rollout grid, matrix powers, end-row weights, keyed by the
+  demonstration's length) is warm; the ``new`` rows meet a length not seen before at every
+  call, as a fleet's recordings of other lengths do (:func:`new_lengths`).
 """
 
 from __future__ import annotations
@@ -112,7 +120,68 @@ def measure_learn(budget: float) -> dict:
     demos = [dmpctl.Demo(d.t, d.y) for d in make_demos() if d.y.shape[1] == 7]
     times = [timed(lambda d=d: dmpctl.learn(d, 50), budget) for d in demos]
     cold = [timed(lambda d=d: (clear_caches(), dmpctl.learn(d, 50)), budget) for d in demos]
-    return {"learn": np.median(times, axis=0), "learn cold": np.median(cold, axis=0)}
+    out = {"learn": np.median(times, axis=0), "learn cold": np.median(cold, axis=0)}
+    out["ulp sensitivity"] = np.full(2, ulp_sensitivity(demos))
+    return {**out, **learn_stages(demos[0], budget)}
+
+
+def ulp_sensitivity(demos) -> float:
+    """The median over ``demos`` of ``max |dw| / max |w|`` when every kernel activation of
+    the fit is moved by at most one unit in the last place (seeded): how far a learn that
+    rounds differently anywhere (another order of a sum, another exp) moves the weights."""
+    import dmpctl
+    from dmpctl.core.basis import Kernels
+
+    rng = np.random.default_rng(0)
+    exact = [dmpctl.learn(d, 50).weights for d in demos]
+    relative = Kernels._relative
+
+    def rounded(self, s, *args, **kwargs):
+        psi, dpsi = relative(self, s, *args, **kwargs)
+        psi *= 1.0 + rng.integers(-1, 2, psi.shape) * np.finfo(float).eps
+        return psi, dpsi
+
+    Kernels._relative = rounded
+    try:
+        moved = [dmpctl.learn(d, 50).weights for d in demos]
+    finally:
+        Kernels._relative = relative
+    change = [np.abs(b - a).max() / np.abs(a).max() for a, b in zip(exact, moved, strict=True)]
+    return float(np.median(change))
+
+
+def learn_stages(demo, budget: float) -> dict:
+    """The learn of ``demo`` stage by stage, in a tree with the gated fit (else nothing):
+    the regression data (``fit_samples``), the regressors and end rows (``columns``) and
+    the normal equations (``_ridge``), on what the learn itself computes."""
+    try:
+        from dmpctl.core.discrete import fit as F
+        from dmpctl.core.discrete import gated_fit as G
+    except ImportError:
+        return {}
+    from dmpctl.core.basis import kernel_width_in_time, place_kernels
+    from dmpctl.core.defaults import DEFAULT_GATE, DEFAULT_K, DEFAULT_RIDGE
+
+    K, alpha = DEFAULT_K, F.DEFAULT_ALPHA
+    args = ("pastor", K, 2.0 * np.sqrt(K), alpha, DEFAULT_GATE)
+    x = F.fit_samples(demo, *args)
+    kernels = place_kernels("time", 50, alpha)
+    width = kernel_width_in_time(kernels, alpha)
+    gated = G.GatedFit(DEFAULT_GATE, alpha, "pastor", K, 2.0 * np.sqrt(K))
+    cols = gated.columns(kernels, x, width)
+    (a, b), norms = cols.rows, np.sqrt(cols.norms)
+    stacked = getattr(cols, "stacked", None)
+    end = G.END_WEIGHT
+
+    def solve() -> None:
+        extra = () if stacked is None else (stacked,)
+        G._ridge(cols.phi, norms, cols.f, a * end, b * end, DEFAULT_RIDGE, *extra)
+
+    return {
+        "learn: fit_samples": timed(lambda: F.fit_samples(demo, *args), budget),
+        "learn: columns": timed(lambda: gated.columns(kernels, x, width), budget),
+        "learn: normal equations": timed(solve, budget),
+    }
 
 
 def clear_caches() -> None:
@@ -220,9 +289,40 @@ def measure_each(budget: float, path: str, folder: str) -> dict:
         "transfer": timed(lambda: pickle.loads(pickle.dumps(result)), budget),
         "write": timed(write, budget, 3, 20) / BATCH,
         "learn_file": timed(lambda: learn_file(path, "p", opts), budget),
+        **new_lengths(budget, folder, opts),
     }
     out["per file"] = out["learn_file"] + out["transfer"] + out["write"]
+    out["per file new"] = out["learn_file new"] + out["transfer"] + out["write"]
     return out
+
+
+#: Recordings of as many other lengths (2,000 + k samples) for the ``new`` rows.
+NEW_LENGTHS = 24
+
+
+def new_lengths(budget: float, folder: str, opts) -> dict:
+    """``quality`` and ``learn_file`` where every call meets a length not seen before (a
+    fleet's recordings differ in length): each call on the next of NEW_LENGTHS recordings
+    of 2,000 + k samples (others for the two timings), nothing cleared in between."""
+    from dmpctl.learning import fit, fit_quality, learn_file, read_file
+
+    def paths(first: int) -> list[str]:
+        out = [os.path.join(folder, f"n{first + k}.mcap") for k in range(NEW_LENGTHS)]
+        for k, p in enumerate(out):
+            write_recording(p, first + k)
+        return out
+
+    fitted = []
+    for p in paths(2100):
+        ready = read_file(p, opts)
+        fitted.append((fit(ready, opts), ready))
+    quality = iter(fitted)
+    files = iter(paths(2000))
+    reps = NEW_LENGTHS - 1  # the warm-up call takes one
+    return {
+        "quality new": timed(lambda: fit_quality(*next(quality)), budget, reps, reps),
+        "learn_file new": timed(lambda: learn_file(next(files), "p", opts), budget, reps, reps),
+    }
 
 
 def child(args) -> int:
@@ -265,7 +365,13 @@ def run_child(tree: str, args) -> dict:
     return {k: np.array(v) for k, v in json.loads(done.stdout.strip().splitlines()[-1]).items()}
 
 
-TARGETS = {"rollout park": 5e-3, "rollout steering": 5e-3, "learn": 0.5e-3, "per file": 5e-3}
+TARGETS = {
+    "rollout park": 5e-3,
+    "rollout steering": 5e-3,
+    "learn": 0.5e-3,
+    "per file": 5e-3,
+    "per file new": 5e-3,
+}
 EACH = ("open", "scan", "decode", "preprocess", "fit", "quality", "record", "transfer", "write")
 
 
@@ -297,23 +403,36 @@ def report(old: dict, new: dict, args, loads: tuple[float, float], rev: str) -> 
         ("rollout steering", "one 1000-step 3-D rollout, 5 obstacles, steering"),
         ("learn", "learn 1000 x 7, 50 kernels (median of 6 demos)"),
         ("learn cold", "  the same with every cache cleared before each"),
+        ("learn: fit_samples", "  demo 1: targets, gate signals (fit_samples)"),
+        ("learn: columns", "  demo 1: regressors and end rows (columns)"),
+        ("learn: normal equations", "  demo 1: normal equations and solve"),
         *[(k, f"learn --each, 2,000 x 7 MCAP: {k}") for k in EACH],
         ("learn_file", "  learn_file (open to record)"),
         ("per file", "  per file: learn_file + transfer + write"),
+        ("quality new", "  quality, a length not seen before each time"),
+        ("learn_file new", "  learn_file, a length not seen before each time"),
+        ("per file new", "  per file, a length not seen before each time"),
     ]
     for key, label in rows:
         if key not in new:
             continue
         target = f"<= {ms(TARGETS[key])}" if key in TARGETS else ""
-        (ow, oc), (nw, nc) = old[key], new[key]
+        (nw, nc), missing = new[key], key not in old
+        (ow, oc) = (nw, nc) if missing else old[key]
+        ow_, oc_, ratio = ("-", "-", "-") if missing else (ms(ow), ms(oc), f"{oc / nc:.2f}")
         lines.append(
-            f"{label:48s} {target:>7s} {ms(ow):>8s} {ms(nw):>8s} {ms(oc):>8s} {ms(nc):>8s} "
-            f"{oc / nc:>7.2f}"
+            f"{label:48s} {target:>7s} {ow_:>8s} {ms(nw):>8s} {oc_:>8s} {ms(nc):>8s} {ratio:>7s}"
         )
     for method in ("park", "steering"):
         key = f"zero fraction {method}"
         if key in new:
             lines.append(f"{method}: the field is exactly 0 at {new[key][0]:.1%} of the samples")
+    if "ulp sensitivity" in new:
+        lines.append(
+            "learn: activations moved by one unit in the last place move the weights by "
+            f"{new['ulp sensitivity'][0]:.1e} of their largest (median of the 6 demos): a "
+            "faster learn must round exactly as this one to keep the weights"
+        )
     return "\n".join(lines)
 
 
