@@ -39,11 +39,12 @@ import json
 import math
 import re
 import struct
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable
 
 import numpy as np
 
 from dmpctl.errors import DataError
+from dmpctl.io.cdr import bulk_values, cdr_string, joint_layout, pose_layout
 from dmpctl.io.common import fmt_ns, printable
 from dmpctl.io.series import Extracted
 
@@ -68,8 +69,6 @@ READABLE = "sensor_msgs/msg/JointState, geometry_msgs/msg/PoseStamped (cdr or js
 )
 FIELD_ERRORS = (KeyError, TypeError, ValueError, AttributeError, OverflowError, IndexError)
 _MAX_NS = 2**62  # stamps beyond this do not fit int64 arithmetic (and are garbage anyway)
-#: Distinct byte layouts tried in bulk per message length before decoding one by one.
-MAX_LAYOUTS = 32
 
 
 def channel_kind(message_encoding: str, schema_name: str, schema_encoding: str) -> str | None:
@@ -205,113 +204,6 @@ def is_standard_definition(kind: str, text: str) -> bool:
     return all(by_name.get(k) == v for k, v in want.items())
 
 
-# --- bulk CDR decoding ----------------------------------------------------------------------
-
-
-def _align(off: int, n: int) -> int:
-    # CDR aligns relative to the end of the 4-byte encapsulation header
-    return off + (-(off - 4)) % n
-
-
-def _cdr_string(data: bytes, off: int, e: str) -> tuple[str, int]:
-    off = _align(off, 4)
-    (n,) = struct.unpack_from(e + "I", data, off)
-    off += 4
-    if off + n > len(data):
-        raise ValueError("string runs past the end of the message")
-    s = data[off : off + n - 1].decode("utf-8") if n > 1 else ""
-    return s, off + n
-
-
-def joint_layout(data: bytes) -> tuple[str, int, int, tuple[str, ...]]:
-    """(endianness, offset of positions, number of positions, joint names) of a CDR message."""
-    e = "<" if data[1] & 1 else ">"
-    _, off = _cdr_string(data, 12, e)  # frame_id
-    off = _align(off, 4)
-    (count,) = struct.unpack_from(e + "I", data, off)
-    if count > len(data):
-        raise ValueError("name count larger than the message")
-    off += 4
-    names = []
-    for _ in range(count):
-        s, off = _cdr_string(data, off, e)
-        names.append(s)
-    off = _align(off, 4)
-    (npos,) = struct.unpack_from(e + "I", data, off)
-    off = _align(off + 4, 8)
-    if off + 8 * npos > len(data):
-        raise ValueError("positions run past the end of the message")
-    return e, off, npos, tuple(names)
-
-
-def pose_layout(data: bytes) -> tuple[str, int, int, tuple[str, ...]]:
-    """(endianness, offset of the 7 pose values, 7, ()) of a CDR PoseStamped."""
-    e = "<" if data[1] & 1 else ">"
-    _, off = _cdr_string(data, 12, e)
-    off = _align(off, 8)
-    if off + 56 > len(data):
-        raise ValueError("pose runs past the end of the message")
-    return e, off, 7, ()
-
-
-def _bulk(datas: Sequence[bytes], layout_fn, on_error) -> Iterable[tuple]:
-    """Group messages by identical layout bytes; yield (indices, layout, values, sec, nsec).
-
-    ``values`` has shape (len(indices), n_values). The stamp sits at bytes 4..12 of every
-    CDR message with a std_msgs/Header first.
-    """
-    from dmpctl.io.payloads import length_groups
-
-    for gi, buf in length_groups(datas):
-        if buf.shape[1] < 16:
-            on_error(int(gi[0]), "message is too short")
-        rest = np.arange(gi.size)
-        tries = 0
-        while rest.size:
-            r0 = int(rest[0])
-            if tries >= MAX_LAYOUTS:
-                # Too many distinct layouts (e.g. names shuffled in every message): one by one
-                for r in rest:
-                    yield _one(datas, int(gi[r]), layout_fn, on_error)
-                break
-            tries += 1
-            try:
-                layout = layout_fn(datas[gi[r0]])
-            except (ValueError, struct.error, IndexError) as ex:
-                on_error(int(gi[r0]), str(ex))
-            e, off, n = layout[0], layout[1], layout[2]
-            # no copy of the rows while all are left (the usual case: one layout)
-            cur = buf if rest.size == gi.size else buf[rest]
-            match = _same_bytes(cur, buf[r0], 0, 4) & _same_bytes(cur, buf[r0], 12, off)
-            rows = rest[match]
-            sub = cur if rows.size == cur.shape[0] else buf[rows]
-            values = sub[:, off : off + 8 * n].copy().view(e + "f8")
-            sec = sub[:, 4:8].copy().view(e + "i4")[:, 0]
-            nsec = sub[:, 8:12].copy().view(e + "u4")[:, 0]
-            yield gi[rows], layout, values, sec, nsec
-            rest = rest[~match]
-
-
-def _same_bytes(rows: np.ndarray, ref: np.ndarray, a: int, b: int) -> np.ndarray:
-    """Whether bytes ``a:b`` of each row of ``rows (k, length)`` (uint8) are those of
-    ``ref``, (k,) bool: one comparison of ``b - a`` bytes a row (a void view)."""
-    if b <= a:
-        return np.ones(rows.shape[0], dtype=bool)
-    block = np.ascontiguousarray(rows[:, a:b]).view(f"V{b - a}")[:, 0]
-    return block == np.ascontiguousarray(ref[a:b]).view(f"V{b - a}")[0]
-
-
-def _one(datas, i, layout_fn, on_error):
-    try:
-        layout = layout_fn(datas[i])
-        e, off, n = layout[0], layout[1], layout[2]
-        values = np.array(struct.unpack_from(f"{e}{n}d", datas[i], off), dtype=float)[None, :]
-        sec, nsec = struct.unpack_from(e + "iI", datas[i], 4)
-    except (ValueError, struct.error, IndexError) as ex:
-        on_error(i, str(ex))
-    return np.array([i]), layout, values, np.array([sec]), np.array([nsec])
-
-
 def _stamps_ns(sec, nsec) -> np.ndarray:
     return sec.astype(np.int64) * 1_000_000_000 + nsec.astype(np.int64)
 
@@ -399,7 +291,7 @@ def _frame_id(m) -> str | None:
 def _cdr_frame_id(data: bytes) -> str | None:
     """The ``header.frame_id`` of a CDR message whose first field is a std_msgs/Header."""
     try:
-        frame, _ = _cdr_string(data, 12, "<" if data[1] & 1 else ">")
+        frame, _ = cdr_string(data, 12, "<" if data[1] & 1 else ">")
     except (ValueError, struct.error, IndexError):  # UnicodeDecodeError is a ValueError
         return None
     return frame or None
@@ -450,7 +342,7 @@ def joint_groups(message_encoding: str, schema, log_times, datas, where: str, fa
 
     ctx = MessageContext(where, log_times, schema.name)
     if message_encoding == "cdr" and is_standard_definition("joint", _text(schema)):
-        bulk = _bulk(datas, joint_layout, ctx.undecodable)
+        bulk = bulk_values(datas, joint_layout, ctx.undecodable)
         groups = [Group(r, lay[3], v, _stamps_ns(sec, ns)) for r, lay, v, sec, ns in bulk]
         return groups, ctx, _cdr_frame_id(datas[0])
     msgs = decode_all(message_encoding, schema, datas, ctx, factories)
@@ -480,7 +372,7 @@ def joint_groups(message_encoding: str, schema, log_times, datas, where: str, fa
 def _pose_cdr(datas, ctx: MessageContext) -> Extracted:
     y = np.empty((len(datas), 7))
     stamps = np.empty(len(datas), dtype=np.int64)
-    for rows, _, values, sec, nsec in _bulk(datas, pose_layout, ctx.undecodable):
+    for rows, _, values, sec, nsec in bulk_values(datas, pose_layout, ctx.undecodable):
         y[rows] = values[:, [0, 1, 2, 6, 3, 4, 5]]  # x y z | qx qy qz qw -> qw first
         stamps[rows] = _stamps_ns(sec, nsec)
     return Extracted(stamps, y, (), frame_id=_cdr_frame_id(datas[0]))

@@ -207,7 +207,7 @@ def tf_transforms(data: bytes) -> list[tuple]:
     mcap-ros2's decoders build an object a field, ten times slower)."""
     import struct
 
-    from dmpctl.io.msgdecode import _align, _cdr_string
+    from dmpctl.io.cdr import align, cdr_string
 
     e = "<" if data[1] & 1 else ">"
     (count,) = struct.unpack_from(e + "I", data, 4)
@@ -216,11 +216,11 @@ def tf_transforms(data: bytes) -> list[tuple]:
     off, out = 8, []
     head, values = struct.Struct(e + "iI"), struct.Struct(e + "7d")
     for _ in range(count):
-        off = _align(off, 4)
+        off = align(off, 4)
         sec, nsec = head.unpack_from(data, off)
-        parent, off = _cdr_string(data, off + 8, e)
-        child, off = _cdr_string(data, off, e)
-        off = _align(off, 8)
+        parent, off = cdr_string(data, off + 8, e)
+        child, off = cdr_string(data, off, e)
+        off = align(off, 8)
         x, y, z, qx, qy, qz, qw = values.unpack_from(data, off)
         off += 56
         out.append((parent, child, sec * 1_000_000_000 + nsec, [x, y, z, qw, qx, qy, qz]))
