@@ -618,3 +618,43 @@ def test_start_joints_that_miss_the_tools_start_are_named(tmp_path, panda):
         r"Warning: the joints start ([0-9.]+) rad from the start joints \(panda_joint7\)", r.stderr
     )
     assert jump and 0.1 < float(jump[1]) <= 0.3
+
+
+def test_runs_whose_joints_miss_the_pose_are_not_within_the_limits(tmp_path, panda):
+    """A goal 1.5 m out, beyond the Panda's reach: the run is broken (exit 3) and says so
+    in within_limits, as one that breaks a joint limit does; counted once."""
+    import pandas as pd
+
+    args, goals = _pose_sweep(tmp_path, panda)
+    far = np.array([1.5, 0.0, 0.3])
+    goals_csv = tmp_path / "goals.csv"
+    rows = "".join(",".join(map(repr, g.tolist())) + "\n" for g in (goals[0], far))
+    goals_csv.write_text("x,y,z\n" + rows)
+    robot = ("--robot", "panda", "--start-joints", ",".join(map(repr, READY.tolist())))
+    summary = tmp_path / "summary.csv"
+    r = run(*args, *robot, "--summary", summary, "--keep-output")
+    assert r.exit_code == 3
+    last = r.stderr.splitlines()[-1]
+    assert last.startswith(
+        "Error: 1 of 2 runs break a limit (first: run 1: the joints do not reach the tool's "
+        "pose from t = "
+    ), last
+    rows = pd.read_csv(summary)
+    assert rows["within_limits"].tolist() == [True, False]
+    assert rows["ik_max_position_error"][1] > 0.1  # 1.5 m out, the arm ~0.86 m long
+    # one run: --json's within_limits false, the miss among limits_broken
+    rollout = ("rollout", "ee_pose", "--library", LIBRARY, *robot, "--json",
+               "--start", ",".join(map(repr, panda.poses(READY)[0].tolist())),
+               "--goal", "1.5,0,0.3", "--start-quat", args[args.index("--start-quat") + 1],
+               "--goal-quat", args[args.index("--goal-quat") + 1], "--duration", "4",
+               "-o", tmp_path / "j.csv")  # fmt: skip
+    r = run(*rollout)
+    assert r.exit_code == 3
+    assert "the joints do not reach the tool's pose" in r.stderr
+    out = json.loads(r.stdout)
+    assert out["within_limits"] is False
+    reach = out["limits_broken"][0]
+    assert reach["dimension"] == "tool position" and reach["limit"] == "reach"
+    assert reach["bound"] == 1e-3 and reach["value"] == pytest.approx(
+        out["ik_error"]["ik_max_position_error"]
+    )

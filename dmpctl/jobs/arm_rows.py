@@ -49,37 +49,30 @@ def fill_arm(prim: Primitive, sweep, runs: Runs, sel, request: BatchRequest, b: 
 
 
 def judge_arm(sweep, runs: Runs) -> None:
-    """After the limits are judged: a run whose joints break a limit is not within them."""
+    """After the limits are judged: a run whose joints break a limit or miss the tool's
+    pose (:func:`dmpctl.robot.ik.within_reach`) is not within them."""
     if sweep.joints is not None:
+        from dmpctl.robot.ik import IK_COLUMNS, within_reach
+
         runs.within_limits &= runs.extra["joints_within_limits"] > 0
+        runs.within_limits &= within_reach(*(runs.extra[key] for key in IK_COLUMNS))
 
 
 def tally_arm(runs: Runs, first_run: int, part: Any) -> None:
     """Add to ``part`` (a :class:`~dmpctl.jobs.generalize.Part` of runs from ``first_run``)
-    the runs whose links enter an obstacle or whose joints miss the tool's pose (and, if it
-    has none yet, the first of them in words) and the largest tracking errors
-    (:data:`dmpctl.robot.ik.IK_COLUMNS`)."""
-    counted = runs.within_limits.copy()  # a run broken anyway is not counted again
+    the runs whose links enter an obstacle (and, if it has none yet, the first of them in
+    words) and the largest tracking errors (:data:`dmpctl.robot.ik.IK_COLUMNS`); a run
+    whose joints miss the pose is among ``part.broken`` already (:func:`judge_arm`)."""
     if "collision" in runs.extra:
         hit = runs.extra["collision"] > 0
-        part.broken += int((hit & counted).sum())
-        counted &= ~hit
+        part.broken += int((hit & runs.within_limits).sum())  # a broken run counts once
         if hit.any() and part.first_break is None:
             i = int(np.argmax(hit))
             link = runs.extra["link_clearance_link"][i]
             part.first_break = f"run {first_run + i}: link {link} enters an obstacle"
     if "ik_max_position_error" in runs.extra and runs.n_runs:
-        from dmpctl.robot.ik import IK_COLUMNS, REACH
+        from dmpctl.robot.ik import IK_COLUMNS
 
-        pos, rot = (runs.extra[key] for key in IK_COLUMNS)
-        missed = (pos > REACH[0]) | (rot > REACH[1])
-        part.broken += int((missed & counted).sum())
-        if missed.any() and part.first_break is None:
-            i = int(np.argmax(missed))
-            part.first_break = (
-                f"run {first_run + i}: the joints miss the tool's pose by {pos[i]:.3g} m, "
-                f"{rot[i]:.3g} rad"
-            )
         for key in IK_COLUMNS:
             i = int(np.argmax(runs.extra[key]))
             part.maxima[key] = (float(runs.extra[key][i]), first_run + i)

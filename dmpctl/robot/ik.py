@@ -88,10 +88,32 @@ class JointPath:
             f"at most {REACH[0]:g} m, {REACH[1]:g} rad)"
         )
 
+    def reach_breaks(self, t: np.ndarray) -> list[dict]:
+        """The errors of one path (:func:`follow`'s, sample times ``t``) beyond
+        :data:`REACH`, as :func:`dmpctl.jobs.breaks.broken_limits` names a broken limit:
+        ``dimension`` "tool position" (m) or "tool rotation" (rad), ``limit`` "reach",
+        ``bound``, the largest error ``value`` and the time ``t`` it is reached."""
+        out = []
+        errors = (self.position_error, self.rotation_error)
+        for what, err, bound in zip(("tool position", "tool rotation"), errors, REACH, strict=True):
+            if err.max() > bound:
+                k = int(np.argmax(err))
+                out.append(
+                    {"dimension": what, "limit": "reach", "bound": bound, "value": float(err[k])}
+                    | {"t": float(t[k])}
+                )
+        return out
+
     def columns(self) -> dict[str, np.ndarray]:
         """Per run (of :func:`follow_runs`): the largest errors, :data:`IK_COLUMNS`."""
         errors = (self.position_error.max(axis=-1), self.rotation_error.max(axis=-1))
         return dict(zip(IK_COLUMNS, errors, strict=True))
+
+
+def within_reach(position_error: np.ndarray, rotation_error: np.ndarray) -> np.ndarray:
+    """Whether runs whose largest errors are ``position_error``, ``rotation_error`` (m; rad,
+    each (n_runs,): :data:`IK_COLUMNS`) execute the pose: both at most :data:`REACH`."""
+    return (position_error <= REACH[0]) & (rotation_error <= REACH[1])
 
 
 def _pose_errors(fr, p: np.ndarray, R: np.ndarray) -> np.ndarray:
@@ -273,6 +295,9 @@ def in_joint_space(arm: Arm, rollout, q0: np.ndarray | None = None, avoid=None, 
     if (missed := path.missed(t)) is not None:
         summary["ik_missed"] = missed
     summary.update(arm.judged(traj, limits))
+    if missed is not None:  # a pose the joints do not execute breaks the run, as a limit does
+        summary["within_limits"] = False
+        summary["limits_broken"] = path.reach_breaks(t) + summary.get("limits_broken", [])
     if avoid is not None:
         from dmpctl.robot.avoid import clearance_summary
 
@@ -320,8 +345,8 @@ class InJoints:
         """The joints of the runs of ``b`` (:meth:`joints`), their summary columns, each
         (n_runs,): :data:`IK_COLUMNS`, ``joints_within_limits`` (1.0: the joints' samples
         hold the limits, else 0.0) and with obstacles the links' clearance
-        (:meth:`ArmAvoidance.columns`); and for the runs that break a joint limit (row in
-        ``b`` -> the breaks, in words)."""
+        (:meth:`ArmAvoidance.columns`); and for the runs whose joints miss the pose
+        (:func:`within_reach`) or break a joint limit (row in ``b`` -> why, in words)."""
         from dmpctl.core.batch import Limits
         from dmpctl.jobs.breaks import broken_limits, describe
 
@@ -333,9 +358,16 @@ class InJoints:
         out = {**path.columns(), "joints_within_limits": held.astype(float)}
         if links is not None:
             out.update(links.columns(traj.x))
+        reached = within_reach(*(out[key] for key in IK_COLUMNS))
         why = {}
-        for i in np.flatnonzero(~held):
-            run = traj.run(int(i))
-            breaks = broken_limits(self.arm.joints, limits, run.t, run.x, run.v, run.a)
-            why[int(i)] = describe(breaks)
+        for i in np.flatnonzero(~held | ~reached):
+            words = []
+            if not reached[i]:
+                one = JointPath(path.q[i], path.position_error[i], path.rotation_error[i])
+                words.append(one.missed(traj.t))
+            if not held[i]:
+                run = traj.run(int(i))
+                breaks = broken_limits(self.arm.joints, limits, run.t, run.x, run.v, run.a)
+                words.append(describe(breaks))
+            why[int(i)] = "; ".join(words)
         return traj, out, why
