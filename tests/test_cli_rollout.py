@@ -312,6 +312,32 @@ def test_import_refuses_a_primitive_its_kind_cannot_rebuild(library, tmp_path):
     assert Path(library).read_bytes() == before
 
 
+#: A URDF whose stored digest is not its text's.
+_TAMPERED = {"name": "r", "sha256": "0" * 64, "urdf": '<robot name="r"><link name="a"/></robot>'}
+
+
+@pytest.mark.parametrize(
+    ("meta", "problem"),
+    [
+        ({"start_joints": {"names": ["a", "b"], "positions": [0.1]}}, "malformed (positions)"),
+        ({"start_joints": {"names": ["a"], "positions": ["x"]}}, "malformed (positions)"),
+        ({"start_joints": {"names": "ab", "positions": [0.1]}}, "malformed (names)"),
+        ({"robot": _TAMPERED}, "meta.robot: the stored robot's URDF does not match its sha256"),
+        ({"robot": {"name": "r"}}, "meta.robot must hold the robot's URDF text"),
+    ],
+)
+def test_import_refuses_start_joints_or_a_robot_rollout_cannot_read(
+    library, tmp_path, meta, problem
+):
+    js = _exported(library, tmp_path, lambda d: d["meta"].update(meta))
+    before = Path(library).read_bytes()
+    r = run("import", "--library", library, js, "--name", "bad")
+    assert r.exit_code == 1
+    assert r.stderr.startswith(f"Error: {js}: bad: ") and problem in r.stderr, r.stderr
+    assert len(r.stderr.splitlines()) == 1
+    assert Path(library).read_bytes() == before
+
+
 def test_import_lists_what_the_primitive_holds_not_what_the_document_says(library, tmp_path):
     def lie(doc):
         doc["index"].update(n_dims=3, duration=99.0, n_kernels=1)

@@ -221,3 +221,16 @@ def test_entries_without_a_start_read_as_before_and_a_malformed_one_is_refused()
         with pytest.raises(DataError) as e:
             recorded_start({"start_joints": bad}, "lib.h5: p")
         assert str(e.value) == f"lib.h5: p: meta.start_joints is malformed ({what})"
+
+
+def test_a_malformed_start_is_described_not_a_traceback():
+    from dmpctl.robot.start import described
+
+    good = {"names": ["a"], "positions": [0.5], "topic": "/joint_states"}
+    good |= {"time": {"sec": 1, "nanosec": 5}, "frame": "tool", "base": "base"}
+    assert described(good) == "a=0.5 (/joint_states at 1.000000005 s; the pose of tool in base)"
+    late = {**good, "time": {"sec": 1, "nanosec": "z"}}
+    assert described(late) == "a=0.5 (/joint_states at -; the pose of tool in base)"
+    assert described({**good, "positions": "xy"}) == "malformed (positions)"
+    assert described({**good, "positions": [0.1, 0.2]}) == "malformed (positions)"
+    assert described([1, 2]) == "malformed (names)"

@@ -56,17 +56,24 @@ def _numbers(value, n: int | None) -> np.ndarray | None:
     return np.array(value, dtype=float)
 
 
+def _malformed(entry) -> str | None:
+    """The field of a ``meta['start_joints']`` entry that is malformed ("names": not a
+    list of strings; "positions": not one finite number per name), or None."""
+    names = entry.get("names") if isinstance(entry, Mapping) else None
+    if not (isinstance(names, list) and names and all(isinstance(n, str) for n in names)):
+        return "names"
+    return "positions" if _numbers(entry.get("positions"), len(names)) is None else None
+
+
 def recorded_start(meta: Mapping, where: str) -> RecordedStart | None:
     """The start recorded in an entry's ``meta`` (None: none); DataError when malformed."""
     entry = meta.get(KEY)
     if entry is None:
         return None
-    names = entry.get("names") if isinstance(entry, Mapping) else None
-    if not (isinstance(names, list) and names and all(isinstance(n, str) for n in names)):
-        raise DataError(f"{where}: meta.start_joints is malformed (names)")
-    positions = _numbers(entry.get("positions"), len(names))
-    if positions is None:
-        raise DataError(f"{where}: meta.start_joints is malformed (positions)")
+    if (bad := _malformed(entry)) is not None:
+        raise DataError(f"{where}: meta.start_joints is malformed ({bad})")
+    names = entry["names"]
+    positions = _numbers(entry["positions"], len(names))
     pose = _numbers(entry.get("pose"), 7) if entry.get("pose") is not None else None
     frame, base = entry.get("frame"), entry.get("base")
     if pose is None or not (isinstance(frame, str) and isinstance(base, str)):
@@ -126,11 +133,16 @@ def pose_mismatch(arm, recorded: RecordedStart, q: np.ndarray) -> tuple[float, f
 
 def described(entry: Mapping) -> str:
     """``meta['start_joints']`` on one line, for ``inspect``: each joint's position, the
-    topic and the time they were recorded at, the frame and base of the pose."""
-    names, positions = entry.get("names") or [], entry.get("positions") or []
-    joints = ", ".join(f"{n}={v:.6g}" for n, v in zip(names, positions, strict=False))
-    t = entry.get("time") or {}
-    when = f"{t.get('sec')}.{int(t.get('nanosec', 0)):09d} s" if "sec" in t else "-"
+    topic and the time they were recorded at, the frame and base of the pose; which field
+    is malformed in an entry written by another tool."""
+    if (bad := _malformed(entry)) is not None:
+        return f"malformed ({bad})"
+    joints = ", ".join(
+        f"{n}={v:.6g}" for n, v in zip(entry["names"], entry["positions"], strict=True)
+    )
+    t = entry.get("time")
+    ok = isinstance(t, Mapping) and all(isinstance(t.get(k, 0), int) for k in ("sec", "nanosec"))
+    when = f"{t['sec']}.{t.get('nanosec', 0):09d} s" if ok and "sec" in t else "-"
     where = f"{entry.get('frame')} in {entry.get('base')}"
     return f"{joints} ({entry.get('topic')} at {when}; the pose of {where})"
 

@@ -56,13 +56,13 @@ def robot_of_meta(meta: Mapping[str, Any], where: str) -> RobotModel | None:
     digest = hashlib.sha256(text.encode("utf-8")).hexdigest()
     if entry.get("sha256") != digest:
         raise DataError(
-            f"{where}: the stored robot's URDF does not match its sha256 "
+            f"{where}: meta.robot: the stored robot's URDF does not match its sha256 "
             f"({str(entry.get('sha256'))[:12]}... stored, {digest[:12]}... computed)"
         )
     try:
         return robot_from_urdf(text, str(entry.get("source") or entry.get("name") or "robot"))
     except DataError as e:
-        raise DataError(f"{where}: stored robot: {e}") from None
+        raise DataError(f"{where}: meta.robot: stored robot: {e}") from None
 
 
 def stored_robot(library, name: str) -> RobotModel | None:
