@@ -234,3 +234,34 @@ def test_a_malformed_start_is_described_not_a_traceback():
     assert described({**good, "positions": "xy"}) == "malformed (positions)"
     assert described({**good, "positions": [0.1, 0.2]}) == "malformed (positions)"
     assert described([1, 2]) == "malformed (names)"
+
+
+def test_a_shorter_ee_frame_compares_the_recorded_frame_at_the_recorded_joints(tmp_path):
+    """--ee-frame panda_link5: the arm's joints are the first five; the recorded frame
+    (panda_hand_tcp) is still moved by joints 6 and 7, whose recorded values are used."""
+    lib = tmp_path / "lib.h5"
+    _learn(_scene_bag(tmp_path / "scene"), lib)
+    base = ("rollout", "hand", "--robot", "panda", "--library", lib, "--ee-frame", "panda_link5")
+    r = run(*base, "-o", tmp_path / "j.csv")
+    assert "disagree" not in r.stderr, r.stderr
+    _learn(_scene_bag(tmp_path / "off", offset=0.02), lib, "--replace")
+    r = run(*base, "-o", tmp_path / "k.csv")
+    m = re.search(
+        r"put panda_hand_tcp ([0-9.]+) mm and ([0-9.]+) rad from its first pose", r.stderr
+    )
+    assert m and float(m[2]) == pytest.approx(0.02, rel=1e-2), r.stderr
+
+
+def test_no_comparison_where_a_joint_moving_the_frame_was_not_recorded():
+    from dmpctl.robot.model import load_robot
+    from dmpctl.robot.start import RecordedStart, pose_mismatch
+
+    panda = load_robot("panda")
+    names = tuple(f"panda_joint{i}" for i in range(1, 8))
+    pose = np.array([0.3, 0.0, 0.5, 1.0, 0.0, 0.0, 0.0])
+    full = RecordedStart("p", names, np.zeros(7), "panda_hand_tcp", "panda_link0", pose)
+    assert pose_mismatch(panda, full) is not None
+    five = RecordedStart("p", names[:5], np.zeros(5), "panda_hand_tcp", "panda_link0", pose)
+    assert pose_mismatch(panda, five) is None  # joints 6 and 7 unknown
+    link5 = RecordedStart("p", names[:5], np.zeros(5), "panda_link5", "panda_link0", pose)
+    assert pose_mismatch(panda, link5) is not None

@@ -10,7 +10,8 @@ A recorded start that lacks one of the arm's joints is a DataError naming both s
 recording of another robot: its poses are not this robot's either, so a silent fall-back
 to the neutral pose would execute them from a configuration nobody recorded); a joint
 outside its URDF limits is one too, as for given start joints. The recorded frame's pose
-by the robot's forward kinematics at those joints, ``base_T_frame(q_0)``, is compared
+by the robot's forward kinematics at the recorded joints, ``base_T_frame(q_0)`` (every joint
+moving the frame or the base recorded, whatever the --ee-frame; else no comparison), is compared
 with the recorded pose: more than :data:`POSITION_TOLERANCE` or :data:`ROTATION_TOLERANCE`
 apart is a warning (the TF tree and the joint states of the recording disagree: another
 URDF, a calibration, a time offset).
@@ -84,7 +85,8 @@ def recorded_start(meta: Mapping, where: str) -> RecordedStart | None:
 def start_joints(arm, recorded: RecordedStart) -> np.ndarray:
     """(n_joints,) ``recorded``'s positions of ``arm``'s joints, in its order; DataError for
     a missing joint or one outside its limits; a warning where the forward kinematics of
-    the recorded frame misses the recorded pose (:func:`pose_mismatch`)."""
+    the recorded frame at the recorded joints misses the recorded pose
+    (:func:`pose_mismatch`)."""
     missing = [j for j in arm.joints if j not in recorded.names]
     if missing:
         raise DataError(
@@ -100,7 +102,7 @@ def start_joints(arm, recorded: RecordedStart) -> np.ndarray:
                 f"{recorded.where}: the start joints recorded with the demonstration have "
                 f"{name} = {value:g}, outside its limits [{joint.lower:g}, {joint.upper:g}]"
             )
-    mismatch = pose_mismatch(arm, recorded, q)
+    mismatch = pose_mismatch(arm.robot, recorded)
     if mismatch is not None and (
         mismatch[0] > POSITION_TOLERANCE or mismatch[1] > ROTATION_TOLERANCE
     ):
@@ -114,16 +116,25 @@ def start_joints(arm, recorded: RecordedStart) -> np.ndarray:
     return q
 
 
-def pose_mismatch(arm, recorded: RecordedStart, q: np.ndarray) -> tuple[float, float] | None:
-    """(metres, radians) between ``base_T_frame(q)`` by ``arm``'s kinematics and the recorded
-    pose; None when the entry has no pose or its frames are not links of the robot."""
+def pose_mismatch(robot, recorded: RecordedStart) -> tuple[float, float] | None:
+    """(metres, radians) between ``base_T_frame(q)`` by ``robot``'s kinematics at the
+    recorded joints and the recorded pose; None when the entry has no pose, its frames are
+    not links of the robot, or a joint moving either is not among the recorded ones (the
+    frames' pose at such joints is unknown: not guessed, and not warned about)."""
     from dmpctl.robot.kinematics import base_from_frame, chain, quaternions
 
-    robot, frames = arm.robot, arm.robot.frames
-    if recorded.pose is None or recorded.frame not in frames or recorded.base not in frames:
+    if recorded.pose is None or recorded.frame not in robot.frames:
         return None
-    ends = (recorded.frame, recorded.base)
-    root_T = {f: base_from_frame(chain(robot, arm.joints, f), q) for f in ends}
+    if recorded.base not in robot.frames:
+        return None
+    joints = [n for n in recorded.names if n in robot.joint_names]
+    q = np.array([recorded.positions[recorded.names.index(n)] for n in joints])
+    root_T = {}
+    for f in (recorded.frame, recorded.base):
+        c = chain(robot, joints, f)
+        if (c.columns < 0).any():  # a joint on the way was not recorded
+            return None
+        root_T[f] = base_from_frame(c, q)
     base_T_frame = np.linalg.inv(root_T[recorded.base]) @ root_T[recorded.frame]
     position = float(np.linalg.norm(base_T_frame[:3, 3] - recorded.pose[:3]))
     quat = quaternions(base_T_frame[:3, :3])
