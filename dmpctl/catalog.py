@@ -116,45 +116,6 @@ def primitive_index(prim, record) -> dict[str, Any]:
     return {**index, **prim.listing()}
 
 
-def checked_entry(name: str, record, index: dict) -> dict:
-    """Validate an entry read from outside (``dmpctl import``); return the index to store.
-
-    A primitive must rebuild through its kind (an unknown gate or a weight matrix of the
-    wrong shape is refused before it is stored) and gets the index its own fields give:
-    the document's index is a listing, not a source of truth. A task must parse as a
-    task; its index (durations come from its primitives) is kept. A primitive's recorded
-    start joints (``meta.start_joints``) and robot (``meta.robot``, its URDF against its
-    sha256) must read as rollout reads them (:mod:`dmpctl.robot.start`,
-    :mod:`dmpctl.robot.store`).
-    """
-    from dmpctl.errors import DataError
-
-    if record.namespace == "tasks":
-        from dmpctl.tasks.model import task_from_record
-
-        task_from_record(record, name, where=f"task {name!r}")
-        return index
-    try:
-        prim = primitive_from_record(record, where=name)
-    except LibraryError as e:
-        raise DataError(str(e)) from None  # the document is bad, not the library
-    _check_robot_meta(name, record.meta)
-    return primitive_index(prim, record)
-
-
-def _check_robot_meta(name: str, meta: Mapping[str, Any]) -> None:
-    """DataError naming ``meta.start_joints`` or ``meta.robot`` where either does not read
-    back as every rollout reads it."""
-    if "start_joints" in meta:
-        from dmpctl.robot.start import recorded_start
-
-        recorded_start(meta, name)
-    if "robot" in meta:
-        from dmpctl.robot.store import robot_of_meta
-
-        robot_of_meta(meta, name)
-
-
 def load_primitive(library, name: str):
     """Primitive ``name`` from ``library`` (a :class:`dmpctl.storage.Library`)."""
     return load_entry(library, name)[0]

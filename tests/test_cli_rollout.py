@@ -338,6 +338,40 @@ def test_import_refuses_start_joints_or_a_robot_rollout_cannot_read(
     assert Path(library).read_bytes() == before
 
 
+def _tasks(library) -> dict:
+    listed = json.loads(run("inspect", "--library", library, "--json").stdout)["tasks"]
+    return {t["name"]: t for t in listed}
+
+
+def test_import_of_a_task_derives_its_index_from_the_record(library, tmp_path):
+    toml = tmp_path / "t.toml"
+    toml.write_text(
+        '[task]\nname = "t"\n[[step]]\nprimitive = "s_1"\n[[step]]\nprimitive = "s_2"\n'
+    )
+    r = run("compose", toml, "--library", library, "--save", "t")
+    assert r.exit_code == 0, r.stderr
+    from dmpctl.storage import Library
+
+    js = tmp_path / "t.json"  # `export` writes primitives: the library's own export
+    doc = json.loads(Library(library).export_json("t", namespace="tasks"))
+    doc["index"].update(n_steps=99, duration=-1.0, n_primitives=7)
+    js.write_text(json.dumps(doc))
+    r = run("import", "--library", library, js, "--name", "t_copy")
+    assert r.exit_code == 0, r.stderr
+    tasks = _tasks(library)
+    assert tasks["t_copy"]["n_steps"] == 2 and tasks["t_copy"]["n_primitives"] == 2
+    assert tasks["t_copy"]["duration"] == tasks["t"]["duration"] > 0  # as compose --save
+    # a task naming a primitive the library lacks: refused, nothing written
+    doc["data"]["primitives"]["value"] = ["s_1", "nope"]
+    js.write_text(json.dumps(doc))
+    before = Path(library).read_bytes()
+    r = run("import", "--library", library, js, "--name", "t_nope")
+    assert r.exit_code == 1
+    assert r.stderr.startswith(f"Error: {js}: task 't_nope': step 2: no primitive named 'nope' in ")
+    assert len(r.stderr.splitlines()) == 1
+    assert Path(library).read_bytes() == before
+
+
 def test_import_lists_what_the_primitive_holds_not_what_the_document_says(library, tmp_path):
     def lie(doc):
         doc["index"].update(n_dims=3, duration=99.0, n_kernels=1)

@@ -133,14 +133,17 @@ def import_(file, name, replace, library_path):
     Example:
       dmpctl import arm_reach.json --name arm_reach_copy
     """
-    from dmpctl.catalog import checked_entry
+    import functools
+
     from dmpctl.errors import DataError
+    from dmpctl.importing import checked_entry
     from dmpctl.io.common import read_text
 
     text, _ = read_text(file, "JSON file")
     lib = open_library(library_path)
     try:
-        stored = lib.import_json(text, name, replace=replace, check=checked_entry)
+        check = functools.partial(checked_entry, library=lib)
+        stored = lib.import_json(text, name, replace=replace, check=check)
     except DataError as e:
         raise DataError(f"{file}: {e}") from None
     click.echo(f"imported {stored}", err=True)

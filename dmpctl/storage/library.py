@@ -295,7 +295,7 @@ class Library:
         DataError ``not a dmpctl entry JSON document (<reason>)``. ``check(name, record,
         index)``, when given, validates the entry before anything is written and returns
         the index to store: the storage layer knows records, not primitive kinds, so a
-        caller that knows them (:func:`dmpctl.catalog.checked_entry`) rebuilds the entry.
+        caller that knows them (:func:`dmpctl.importing.checked_entry`) rebuilds the entry.
         """
         from dmpctl.storage.jsonfmt import loads_entry
 

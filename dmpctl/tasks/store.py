@@ -73,8 +73,6 @@ def load_stored_task(lib, name: str) -> tuple[Task, tuple[str, ...], dict[str, A
         in <library> (removed or renamed since the task was saved)``, a primitive
         whose dimensions changed, or one that no longer takes a step's kind options.
     """
-    from dmpctl.tasks.sequence import check_steps
-
     record = lib.get(name, namespace="tasks")
     try:
         task, names = task_from_record(record, name, where=f"{lib.path}: task {name!r}")
@@ -87,19 +85,54 @@ def load_stored_task(lib, name: str) -> tuple[Task, tuple[str, ...], dict[str, A
             f"longer in {lib.path} (removed or renamed since the task was saved)"
         )
 
+    def bad(why: str) -> Exception:
+        return LibraryError(f"task {name!r} cannot run: {why}")
+
+    return task, tuple(names), _checked_primitives(lib, task, names, missing, bad)
+
+
+def _checked_primitives(lib, task: Task, names: Sequence[str], missing, bad) -> dict[str, Any]:
+    """name -> primitive of each of ``task``'s steps (over dimensions ``names``) from
+    ``lib``, checked against the steps (:func:`dmpctl.tasks.sequence.check_steps`);
+    ``missing`` as for :func:`_step_primitives`, ``bad(why)`` the exception for a
+    primitive whose dimensions are not ``names`` or that does not take its step."""
+    from dmpctl.tasks.sequence import check_steps
+
     prims: dict[str, Any] = {}
     for i, p, dmp in _step_primitives(lib, task, missing):
         if tuple(dmp.names) != tuple(names):
-            raise LibraryError(
-                f"task {name!r} cannot run: primitive {p!r} (step {i + 1}) now has dimensions "
+            raise bad(
+                f"primitive {p!r} (step {i + 1}) now has dimensions "
                 f"{', '.join(dmp.names)}, but the task was saved for {', '.join(names)}"
             )
         prims[p] = dmp
     try:
         check_steps(task, prims)
     except DataError as e:
-        raise LibraryError(f"task {name!r} cannot run: {e}") from None
-    return task, tuple(names), prims
+        raise bad(str(e)) from None
+    return prims
+
+
+def imported_task_index(lib, name: str, record) -> dict[str, Any]:
+    """The index of task ``record`` read from outside (``dmpctl import``) as ``name`` into
+    ``lib``: derived from the record and its primitives in ``lib``, its duration the
+    composition's (:func:`dmpctl.tasks.sequence.compose`), as ``compose --save`` stores
+    it. DataError for a record that is not a task, a primitive ``lib`` lacks or one
+    whose dimensions or options do not fit its step."""
+    from dmpctl.tasks.sequence import compose
+
+    where = f"task {name!r}"
+    task, names = task_from_record(record, name, where=where)
+
+    def missing(i: int, p: str, e: NotFoundError) -> Exception:
+        return DataError(f"{where}: step {i + 1}: {e}")
+
+    def bad(why: str) -> Exception:
+        return DataError(f"{where}: {why}")
+
+    prims = _checked_primitives(lib, task, names, missing, bad)
+    duration = float(compose(task, prims).trajectory.t[-1])
+    return task_index(task, names, duration, record.meta)
 
 
 def task_meta(
