@@ -35,10 +35,12 @@ def q_true(t: np.ndarray) -> np.ndarray:
     return MB.Q_START + (MB.Q_GOAL - MB.Q_START) * s
 
 
-def _scene_bag(path, names=ARM, offset=0.0, joints_from=-0.007, topic="/joint_states") -> str:
+def _scene_bag(
+    path, names=ARM, offset=0.0, joints_from=-0.007, topic="/joint_states", repeat=False
+) -> str:
     """The arm's TF tree at 100 Hz (from 0 to 3 s) and its joint states at 50 Hz, 3 ms
-    off the TF's stamps, from ``joints_from`` s; joint 1 off the TF's by ``offset`` rad.
-    Written by rosbags' writer (sqlite3 storage)."""
+    off the TF's stamps, from ``joints_from`` s; joint 1 off the TF's by ``offset`` rad;
+    ``repeat``: the first joint state twice. Written by rosbags' writer (sqlite3)."""
     from pytransform3d.transformations import pq_from_transform
 
     ts = typestore()
@@ -53,6 +55,8 @@ def _scene_bag(path, names=ARM, offset=0.0, joints_from=-0.007, topic="/joint_st
         ns = T0 + round(t * S)
         q = q_true(t) + offset * np.eye(7)[0]
         msgs.append((topic, JS, ns, joint_state(ts, ns, names, q)))
+    if repeat:
+        msgs.append(next(m for m in msgs if m[0] == topic))
     return write_bag(path, sorted(msgs, key=lambda m: m[2]), storage="sqlite3")
 
 
@@ -221,3 +225,20 @@ def test_entries_without_a_start_read_as_before_and_a_malformed_one_is_refused()
         with pytest.raises(DataError) as e:
             recorded_start({"start_joints": bad}, "lib.h5: p")
         assert str(e.value) == f"lib.h5: p: meta.start_joints is malformed ({what})"
+
+
+def test_unreadable_joint_states_nobody_asked_for_only_warn(tmp_path):
+    bag = _scene_bag(tmp_path / "dup", repeat=True)
+    lib = tmp_path / "lib.h5"
+    r = run("learn", bag, "--name", "hand", *FRAME, "--library", lib)
+    assert r.exit_code == 0, r.stderr
+    assert "repeated timestamp" in r.stderr and r.stderr.count("Warning:") == 1
+    assert r.stderr.splitlines()[0].endswith(": no start joints recorded")
+    assert "start_joints" not in json.loads(
+        run("inspect", "hand", "--library", lib, "--json").stdout
+    )
+    # named, the same topic is what the user asked for: its problem is an error
+    r = run("learn", bag, "--name", "hand2", *FRAME, "--joint-topic", "/joint_states",
+            "--library", lib)  # fmt: skip
+    assert r.exit_code == 1
+    assert "repeated timestamp" in r.stderr and r.stderr.startswith("Error: ")

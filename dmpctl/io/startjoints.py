@@ -69,7 +69,18 @@ def read_joint_states(rec, topic: str | None, time_source: str, tf_time: str, de
     """The :class:`JointStates` of ``topic`` (None: :data:`DEFAULT_TOPIC`, if recorded) in
     ``rec``, on the times the TF poses used (``tf_time``: 'header' or 'log'); None when
     there is no such topic and none was named. DataError for a named topic that is not
-    there or not JointState."""
+    there, not JointState or unreadable; the default topic, which nobody asked for, only
+    warns (the pose is learned without start joints)."""
+    try:
+        return _joint_states(rec, topic, time_source, tf_time, dedupe)
+    except DataError as e:
+        if topic is not None:
+            raise
+        warnings.warn(DataWarning(f"{e}: no start joints recorded"), stacklevel=2)
+        return None
+
+
+def _joint_states(rec, topic: str | None, time_source: str, tf_time: str, dedupe: bool):
     from dmpctl.io.jointsets import GAP_FACTOR, joint_sets, select
     from dmpctl.io.msgdecode import joint_groups
     from dmpctl.io.series import choose_times, sort_unique
