@@ -78,14 +78,15 @@ def recorded_origin(meta: Mapping[str, Any]) -> tuple[str | None, int | None]:
 
 
 def recorded_tool(meta: Mapping[str, Any]) -> tuple[str | None, str | None]:
-    """``(frame, base)`` of a pose primitive learned from TF: the link whose pose was
-    demonstrated and the frame it was expressed in (None for what no source records)."""
+    """``(frame, base)`` of a pose primitive: the link whose pose was demonstrated
+    (``learn --frame``) and the frame the poses are expressed in (``--base``, else the
+    messages' ``frame_id``); None for what no source records."""
     sources = (meta.get("provenance") or {}).get("sources") or []
 
     def first(key: str) -> str | None:
         return next((s[key] for s in sources if isinstance(s.get(key), str) and s[key]), None)
 
-    return first("frame"), first("base")
+    return first("frame"), first("base") or first("frame_id")
 
 
 def record_from_primitive(prim, *, meta: Mapping[str, Any]):

@@ -497,3 +497,70 @@ def test_starts_found_per_run_do_not_depend_on_the_batch(hand_lib, tmp_path):
     rows = list(csv.DictReader(out["1"].open()))
     assert len(rows) == 6
     assert max(float(row["ik_max_position_error"]) for row in rows) < 1e-6
+
+
+def test_pose_named_dimensions_of_another_kind_are_not_run_as_a_pose(tmp_path):
+    lib = tmp_path / "l.h5"
+    r = run("learn", SAMPLES / "ee_pose.csv", "--kind", "discrete", "--name", "p", "--library", lib)
+    assert r.exit_code == 0, r.stderr
+    r = run("rollout", "p", "--robot", "panda", "--library", lib)
+    assert r.exit_code == 1
+    assert r.stderr.startswith("Error: dimension 'x' is not a joint of robot 'panda'")
+
+
+def test_a_pose_learned_for_a_link_the_robot_lacks_needs_ee_frame(hand_lib, tmp_path):
+    from dmpctl.robot.model import shipped_urdf
+
+    urdf = tmp_path / "renamed.urdf"
+    urdf.write_text(shipped_urdf("panda").replace("panda_hand", "gripper_base"))
+    r = run("rollout", "hand", "--robot", urdf, "--library", hand_lib)
+    assert r.exit_code == 2
+    assert r.stderr == (
+        "Error: hand: it was learned for frame 'panda_hand', which robot 'panda' lacks: "
+        "give --ee-frame LINK\n"
+    )
+    r = run("rollout", "hand", "--robot", urdf, "--ee-frame", "gripper_base", "--json",
+            "--library", hand_lib)  # fmt: skip
+    assert r.exit_code == 0, r.stderr
+    r = run("rollout", "hand", "--robot", "panda", "--ee-frame", "nope", "--library", hand_lib)
+    assert r.exit_code == 2
+    assert r.stderr.startswith("Error: --ee-frame 'nope' is not a link of robot 'panda'")
+
+
+def test_start_joints_must_be_finite(hand_lib):
+    r = run("rollout", "hand", "--robot", "panda", "--start-joints", "0,0,0,-1.5,0,1.5,inf",
+            "--library", hand_lib)  # fmt: skip
+    assert r.exit_code == 2
+    assert r.stderr == "Error: --start-joints: panda_joint7 = inf is not a finite number\n"
+
+
+def test_a_pose_stamped_in_another_frame_than_the_robots_base_is_refused(tmp_path):
+    from mcap_ros2.writer import Writer
+    from dmpctl.io.writers import POSE_STAMPED_MSGDEF
+
+    path = tmp_path / "world.mcap"
+    with open(path, "wb") as f:
+        w = Writer(f)
+        schema = w.register_msgdef("geometry_msgs/msg/PoseStamped", POSE_STAMPED_MSGDEF)
+        for k in range(50):
+            ns = 10**18 + k * 10**7
+            msg = {
+                "header": {
+                    "stamp": {"sec": ns // 10**9, "nanosec": ns % 10**9},
+                    "frame_id": "world",
+                },
+                "pose": {
+                    "position": {"x": 0.4 + 0.002 * k, "y": 0.0, "z": 0.5},
+                    "orientation": {"x": 1.0, "y": 0.0, "z": 0.0, "w": 0.0},
+                },
+            }
+            w.write_message("/pose", schema, msg, log_time=ns)
+        w.finish()
+    lib = tmp_path / "l.h5"
+    assert run("learn", path, "--name", "pw", "--library", lib).exit_code == 0
+    r = run("rollout", "pw", "--robot", "panda", "--library", lib)
+    assert r.exit_code == 2
+    assert r.stderr == (
+        "Error: pw: its poses are in frame 'world', not in panda's base 'panda_link0' "
+        "(learn it with --base panda_link0)\n"
+    )

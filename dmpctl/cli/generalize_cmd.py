@@ -269,7 +269,7 @@ def _in_joints(robot_args, prim, avoid, library_path, name):
     """A Cartesian primitive with ``--robot``: its runs executed by the robot's joints
     (:class:`~dmpctl.robot.ik.InJoints`, from ``--start-joints`` or the start recorded
     with primitive ``name``, the links clear of the obstacles); else None."""
-    arm = robot_args.pose_arm(prim.names, library_path, name)
+    arm = robot_args.pose_arm(prim.names, library_path, name, prim.point_names)
     robot_args.check_start_used(arm is not None)
     if arm is None:
         return None

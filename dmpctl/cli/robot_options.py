@@ -3,6 +3,8 @@
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass
 
 import click
@@ -69,18 +71,20 @@ class RobotArgs:
             acc = read_acceleration_limits(self.acc_limits, model.joint_names)
         return arm_for(model, names, self.ee_frame, acc)
 
-    def pose_arm(self, names, library_path=None, name: str | None = None):
+    def pose_arm(self, names, library_path=None, name: str | None = None, point_names=None):
         """With ``--robot`` and dimensions ``names`` of a pose (a Cartesian primitive:
-        x y z qw qx qy qz): the :class:`~dmpctl.robot.arm.Arm` of all the robot's joints
-        that move ``--ee-frame``, which executes the pose; else None.
+        x y z qw qx qy qz, its ``point_names`` x y z): the :class:`~dmpctl.robot.arm.Arm` of
+        all the robot's joints that move ``--ee-frame``, which executes the pose; else None.
 
         The frame defaults to the link whose pose primitive ``name`` (in ``library_path``)
-        was learned from (``learn --frame``), when the robot has it, else the chain's tip;
-        a pose learned in another frame than the robot's base is refused (``--base``)."""
+        was learned from (``learn --frame``), else the chain's tip; a pose learned for a
+        link the robot lacks, or in another frame than the robot's base, is refused."""
         from dmpctl.io.common import POSE_NAMES
 
         if self.robot is None or tuple(names) != POSE_NAMES:
             return None  # not a pose: the dimensions must be joints (arm() says which are not)
+        if point_names is not None and tuple(point_names) != POSE_NAMES[:3]:
+            return None  # pose-named dimensions of another kind: no orientation to follow
         from dmpctl.robot.arm import arm_for, read_acceleration_limits
         from dmpctl.robot.model import load_robot
 
@@ -91,9 +95,16 @@ class RobotArgs:
                 f"{name}: its poses are in frame {base!r}, not in {model.name}'s base "
                 f"{model.base!r} (learn it with --base {model.base})"
             )
-        frame = self.ee_frame or (tool if tool in model.frames else None)
-        frame = frame or model.chain_tip(model.joint_names)
-        chain = set(model.chain(frame))
+        if self.ee_frame is None and tool is not None and tool not in model.frames:
+            raise UsageError(
+                f"{name}: it was learned for frame {tool!r}, which robot {model.name!r} "
+                "lacks: give --ee-frame LINK"
+            )
+        frame = self.ee_frame or tool or model.chain_tip(model.joint_names)
+        try:
+            chain = set(model.chain(frame))
+        except DataError as e:  # an option's value: a usage error (exit 2)
+            raise UsageError(str(e).replace("frame", "--ee-frame", 1)) from None
         joints = [j for j, link in model.joint_links if link in chain]
         acc = None
         if self.acc_limits is not None:  # the joints' (--acc-limits), as for a joint primitive
@@ -138,6 +149,8 @@ class RobotArgs:
         except ValueError:
             raise UsageError(f"--start-joints: not numbers: {self.start_joints!r}") from None
         for name, value in zip(arm.joints, q, strict=True):
+            if not math.isfinite(value):
+                raise UsageError(f"--start-joints: {name} = {value:g} is not a finite number")
             joint = arm.robot.joint(name)
             if not joint.lower <= value <= joint.upper:  # the IK would start elsewhere
                 raise UsageError(

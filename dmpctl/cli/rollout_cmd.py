@@ -104,7 +104,7 @@ def rollout(
     limits = limit_args.limits(prim)
     avoid = obstacle_args.avoidance()
     request = request_from(prim, options=options, **kw)
-    pose_arm = robot_args.pose_arm(prim.names, library_path, name)
+    pose_arm = robot_args.pose_arm(prim.names, library_path, name, prim.point_names)
     robot_args.check_start_used(pose_arm is not None)
     arm = pose_arm or robot_args.arm(library_path, name, prim.names, ee_csv, meta)
     fit = limit_args.fit_limits
