@@ -208,3 +208,27 @@ def test_python_api_load_and_roll_out(built_library):
     r = prim.rollout(dmpctl.RolloutRequest(goal=prim.goal + 0.01))
     assert r.traj.x.shape[1] == prim.n_dims
     assert dmpctl.load("s_1", dmpctl.Library(built_library)).kind == prim.kind
+
+
+@pytest.mark.parametrize(
+    "message",
+    [
+        "no primitive named 'nope' in joint_topic/start_joints.h5",
+        "no primitive named 'start_joints' in lib.h5",
+        "data/time_unit.csv: no such file",
+        "meta.start_joints: not a mapping",
+    ],
+)
+def test_parameter_words_inside_paths_and_names_are_left_alone(message):
+    from dmpctl.cli.main import for_the_command_line
+
+    assert for_the_command_line(message) == message
+
+
+def test_a_path_named_like_a_parameter_is_shown_as_it_is(built_library, tmp_path):
+    lib = tmp_path / "joint_topic" / "start_joints.h5"
+    lib.parent.mkdir()
+    lib.write_bytes(built_library.read_bytes())
+    r = run("rollout", "nope", "--library", lib)
+    assert r.exit_code == 1
+    assert f"in {lib}" in r.stderr

@@ -30,6 +30,9 @@ Examples:
 
 #: How the library names a parameter in a message -> what a user of the command types.
 #: Library code never names command-line options; its messages are worded for both.
+#: A parameter word standing alone: not part of a path, a file or a quoted name.
+_WORD = r"(?<![\w./'\"-])(%s)(?![\w./'\"-])"
+
 OPTION_WORDS = (
     (re.compile(r"\(replace=True overwrites (it|them)\)"), r"(use --replace to overwrite \1)"),
     (re.compile(r"\(dedupe=True keeps"), "(--dedupe keeps"),
@@ -41,7 +44,7 @@ OPTION_WORDS = (
     (re.compile(r"\bwith frame and base\b"), "with --frame and --base"),
     (re.compile(r"^base goes with frame\b"), "--base goes with --frame"),
     (re.compile(r"^joint_topic goes with frame\b"), "--joint-topic goes with --frame"),
-    (re.compile(r"(?<![.\w])(joint_topic|start_joints)\b"), lambda m: _flag(m[1])),
+    (re.compile(_WORD % "joint_topic|start_joints"), lambda m: _flag(m[1])),
     # a request's parameters, as the rollout options name them
     (
         re.compile(r"\bgive (\w+) or (\w+), not both"),
@@ -50,7 +53,7 @@ OPTION_WORDS = (
     (re.compile(r"^(\w+)( must| does not apply|:)"), lambda m: _flag(m[1], only_known=True) + m[2]),
     # the CSV reader's parameters (dmpctl.io.csv): "columns=NAME,..." -> "--columns NAME,..."
     (re.compile(r"\b(columns|time_column|time_unit)=(?=\w)"), lambda m: _flag(m[1]) + " "),
-    (re.compile(r"\b(time_column|time_unit)\b"), lambda m: _flag(m[1])),
+    (re.compile(_WORD % "time_column|time_unit"), lambda m: _flag(m[1])),
     (re.compile(r"\bcolumns(?= selects no column)"), "--columns"),
     (
         re.compile(r"\b(columns|time_column|time_unit)(?= and | describe a CSV)"),
