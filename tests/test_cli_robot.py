@@ -536,6 +536,7 @@ def test_start_joints_must_be_finite(hand_lib):
 
 def test_a_pose_stamped_in_another_frame_than_the_robots_base_is_refused(tmp_path):
     from mcap_ros2.writer import Writer
+
     from dmpctl.io.writers import POSE_STAMPED_MSGDEF
 
     path = tmp_path / "world.mcap"
