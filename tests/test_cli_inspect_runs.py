@@ -84,3 +84,22 @@ def test_a_rerun_recording_is_named_with_its_viewer(built_library, tmp_path):
     assert run("rollout", "s_1", "--rrd", rrd, "--library", built_library).exit_code == 0
     info = inspected(rrd)
     assert (info["format"], info["viewer"]) == ("rrd", f"rerun {rrd}")
+
+
+@pytest.mark.parametrize("names", ["not json", '["x"]'])
+def test_a_malformed_rollouts_file_is_one_error_line(tmp_path, names):
+    import h5py
+
+    path = tmp_path / "fake.h5"
+    with h5py.File(path, "w") as f:
+        f.attrs["format"] = "dmpctl-rollouts"
+        f.attrs["names"] = names
+        f.create_group("x")  # a group where the samples should be
+    r = run("inspect", path)
+    if names == "not json":
+        assert r.exit_code == 1
+        assert r.stderr.startswith(f"Error: {path}: unreadable rollouts file (JSONDecodeError: ")
+        assert r.stderr.count("\n") == 1
+    else:  # what can be read is described
+        assert r.exit_code == 0, r.stderr
+        assert "runs:" not in r.stdout and "datasets:       x" in r.stdout

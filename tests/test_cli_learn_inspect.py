@@ -343,7 +343,7 @@ def test_csv_layout_options_are_refused_elsewhere(built_library):
 def test_learn_each_takes_the_files_from_a_list(tmp_path):
     files = sorted((SAMPLES / "strokes").glob("s_*.csv"))
     listing = tmp_path / "files.txt"
-    listing.write_text("\n".join(str(f) for f in files[1:]) + "\n\n")
+    listing.write_text("\n".join(str(f) for f in files[1:]) + "\n  \n\n")
     libs = {k: tmp_path / f"{k}.h5" for k in ("args", "file", "stdin")}
     r = run("learn", "--each", *files, "--library", libs["args"])
     assert r.exit_code == 0, r.stderr

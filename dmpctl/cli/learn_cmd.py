@@ -114,14 +114,14 @@ def learn_each_files(
 
 def listed_files(demos: tuple[str, ...], files_from: str | None) -> tuple[str, ...]:
     """DEMOS, then the paths of ``--files-from`` (one per line, ``-``: standard input;
-    empty lines skipped): a fleet's 10^5 files do not fit on a command line."""
+    blank lines skipped): a fleet's 10^5 files do not fit on a command line."""
     if files_from is not None:
         from dmpctl.io.common import read_text
 
         if files_from == "-" and "-" in demos:
             raise UsageError("standard input cannot be both a demonstration and --files-from")
         text, _ = read_text(files_from, "list of files")
-        demos = (*demos, *(line for line in text.splitlines() if line))
+        demos = (*demos, *(line for line in text.splitlines() if line.strip()))
     if not demos:
         raise UsageError("give the demonstrations: DEMOS... or --files-from FILE")
     return demos

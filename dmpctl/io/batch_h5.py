@@ -22,6 +22,9 @@ import numpy as np
 from dmpctl.errors import DataError
 from dmpctl.io.atomic import atomic_path
 
+#: The ``format`` attribute of a rollouts file.
+FORMAT = "dmpctl-rollouts"
+
 
 class BatchH5Writer:
     """Collect runs (in run order) and write them atomically on :meth:`close`.
@@ -58,7 +61,7 @@ class BatchH5Writer:
             T[i, :n], X[i, :n], V[i, :n], A[i, :n] = t, x, v, a
             n_steps[i], S[i], G[i], Dur[i] = n, s, g, dur
         with atomic_path(self.path) as tmp, h5py.File(tmp, "w") as f:
-            f.attrs["format"] = "dmpctl-rollouts"
+            f.attrs["format"] = FORMAT
             f.attrs["version"] = 1
             f.attrs["primitive"] = self.primitive
             f.attrs["names"] = json.dumps(self.names)

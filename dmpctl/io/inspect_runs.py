@@ -17,12 +17,12 @@ from dmpctl.errors import DataError
 PARQUET_MAGIC = b"PAR1"
 HDF5_MAGIC = b"\x89HDF\r\n\x1a\n"
 RRD_MAGIC = b"RRF2"
-ROLLOUTS_FORMAT = "dmpctl-rollouts"
 
 
 def runs_format(path: str) -> str | None:
     """``parquet``, ``parquet-parts``, ``rollouts-h5`` or ``rrd`` for a run output at
     ``path``; None for anything else (a demonstration, a library)."""
+    from dmpctl.io.batch_h5 import FORMAT
     from dmpctl.io.parquet import MANIFEST
 
     if os.path.isdir(path):
@@ -36,7 +36,7 @@ def runs_format(path: str) -> str | None:
         return "parquet"
     if head.startswith(RRD_MAGIC):
         return "rrd"
-    if head == HDF5_MAGIC and _hdf5_format(path) == ROLLOUTS_FORMAT:
+    if head == HDF5_MAGIC and _hdf5_format(path) == FORMAT:
         return "rollouts-h5"
     return None
 
@@ -131,12 +131,16 @@ def _parts(path: str) -> dict:
 def _rollouts_h5(path: str) -> dict:
     import h5py
 
-    with h5py.File(path, "r", locking=False) as f:
-        hard = {k for k in f if isinstance(f.get(k, getlink=True), h5py.HardLink)}
-        shape = f["x"].shape if "x" in hard else ()
-        attrs = {k: f.attrs[k] for k in ("primitive", "names") if k in f.attrs}
-    names = json.loads(attrs["names"]) if "names" in attrs else []
-    out = {"size_bytes": os.path.getsize(path), "primitive": attrs.get("primitive")}
+    try:
+        with h5py.File(path, "r", locking=False) as f:
+            hard = {k for k in f if isinstance(f.get(k, getlink=True), h5py.HardLink)}
+            x = f["x"] if "x" in hard else None
+            shape = x.shape if isinstance(x, h5py.Dataset) else ()
+            primitive, names = f.attrs.get("primitive"), f.attrs.get("names")
+        names = json.loads(names) if names is not None else []
+    except (OSError, ValueError, TypeError) as e:  # JSONDecodeError is a ValueError
+        raise DataError(f"{path}: unreadable rollouts file ({type(e).__name__}: {e})") from None
+    out = {"size_bytes": os.path.getsize(path), "primitive": primitive}
     if len(shape) == 3:
         out.update(runs=shape[0], max_samples=shape[1], names=names)
     out["datasets"] = sorted(hard)
