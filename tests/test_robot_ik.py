@@ -149,3 +149,28 @@ def test_cli_rolls_a_cartesian_primitive_out_in_joint_space(tmp_path, arm):
     assert list(table.columns[:2]) == ["t", "panda_joint1"] and set(JOINTS) <= set(table.columns)
     q = table[JOINTS].to_numpy()
     np.testing.assert_allclose(arm.poses(q[-1])[0], pg, atol=1e-4)
+
+
+def test_a_continuous_joint_is_followed_without_numerical_warnings(tmp_path, ee_pose):
+    import warnings
+
+    from dmpctl.robot.model import shipped_urdf
+
+    urdf = shipped_urdf("panda")
+    start = urdf.index('<joint name="panda_joint7"')
+    end = urdf.index("</joint>", start)
+    joint7 = urdf[start:end]
+    free = joint7.replace('type="revolute"', 'type="continuous"')
+    path = tmp_path / "panda_free7.urdf"
+    path.write_text(urdf[:start] + free + urdf[end:])
+    robot = load_robot(str(path))
+    assert not np.isfinite(robot.joint("panda_joint7").upper)
+    arm7 = arm_for(robot, JOINTS)
+    goal_q = READY + np.array([0.5, 0.4, 0.1, 0.5, 0.2, -0.3, 0.2])
+    (p0, o0), (pg, og) = arm7.poses(READY), arm7.poses(goal_q)
+    options = {"start_quat": o0, "goal_quat": og}
+    r = ee_pose.rollout(RolloutRequest(start=p0, goal=pg, options=options))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # inf - inf in the limit term was a RuntimeWarning
+        path = follow(arm7, r.path.x, rotations(r.orientation), READY)
+    assert path.position_error.max() < 1e-4

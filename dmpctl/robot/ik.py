@@ -143,8 +143,9 @@ def follow_runs(
     geo = avoid.geometry if avoid is not None else arm_geometry(arm)
     lower, upper = _bounds(arm)
     finite = np.isfinite(lower) & np.isfinite(upper)
-    mid = np.where(finite, (lower + upper) / 2, 0.0)
-    span = np.where(finite, upper - lower, np.inf)
+    lo, hi = np.where(finite, lower, 0.0), np.where(finite, upper, 0.0)  # no inf - inf
+    mid = (lo + hi) / 2
+    span = np.where(finite, hi - lo, np.inf)
     R, n = positions.shape[:2]
     d = lower.shape[0]
     q = np.clip(np.broadcast_to(np.asarray(q0, dtype=float), (R, d)), lower, upper)
