@@ -565,3 +565,30 @@ def test_a_pose_stamped_in_another_frame_than_the_robots_base_is_refused(tmp_pat
         "Error: pw: its poses are in frame 'world', not in panda's base 'panda_link0' "
         "(learn it with --base panda_link0)\n"
     )
+
+
+def test_every_step_of_a_pose_task_is_checked_for_its_frames(hand_lib, tmp_path):
+    import shutil
+
+    lib = tmp_path / "lib.h5"
+    shutil.copy(hand_lib, lib)
+    r = run("learn", SAMPLES / "panda_bag", "--frame", "panda_hand_tcp", "--base", "panda_link0",
+            "--name", "tcp", "--library", lib)  # fmt: skip
+    assert r.exit_code == 0, r.stderr
+    task = tmp_path / "t.toml"
+    task.write_text(
+        '[task]\nname = "t"\n[[step]]\nprimitive = "hand"\n[[step]]\nprimitive = "tcp"\n'
+    )
+    r = run("compose", task, "--robot", "panda", "--library", lib, "-o", tmp_path / "t.csv")
+    assert r.exit_code == 2
+    assert r.stderr == (
+        "Error: the task's steps were learned for different links (hand: panda_hand, "
+        "tcp: panda_hand_tcp): give --ee-frame\n"
+    )
+    task.write_text(
+        '[task]\nname = "t"\n[[step]]\nprimitive = "hand"\n[[step]]\nprimitive = "hand_in_link1"\n'
+    )
+    r = run("compose", task, "--robot", "panda", "--library", lib, "-o", tmp_path / "t.csv")
+    assert r.exit_code == 2
+    assert r.stderr.startswith("Error: hand_in_link1: its poses are in frame 'panda_link1'")
+    assert not (tmp_path / "t.csv").exists()

@@ -135,7 +135,7 @@ def compose(
         )
     spec, names, prims, label, source = load_target(lib, task)
     first = spec.steps[0].primitive if lib.exists(spec.steps[0].primitive) else None
-    pose_arm = robot_args.pose_arm(names, library_path, first)  # a pose task: the joints
+    pose_arm = _pose_arm(robot_args, names, library_path, spec, lib)  # a pose task: the joints
     robot_args.check_start_used(pose_arm is not None)
     arm = pose_arm or robot_args.arm(library_path, first, names, ee_csv)
     avoid = obstacle_args.avoidance()
@@ -190,6 +190,20 @@ def compose(
         click.echo(
             f"stored task {save_name}: {len(spec.steps)} steps, {traj.t[-1]:.3f} s", err=True
         )
+
+
+def _pose_arm(robot_args, names, library_path, spec, lib):
+    """The arm executing a pose task (:meth:`RobotArgs.pose_arm`), every step's primitive
+    checked: each must be in the robot's base frame and all learned for the same link."""
+    steps = [p for p in dict.fromkeys(s.primitive for s in spec.steps) if lib.exists(p)]
+    arms = {p: robot_args.pose_arm(names, library_path, p) for p in steps or [None]}
+    frames = {p: a.frame for p, a in arms.items() if a is not None}
+    if len(set(frames.values())) > 1:
+        learned = ", ".join(f"{p}: {f}" for p, f in frames.items())
+        raise UsageError(
+            f"the task's steps were learned for different links ({learned}): give --ee-frame"
+        )
+    return next(iter(arms.values()))
 
 
 def _composed(spec, prims, arm, avoid, start, label: str):
