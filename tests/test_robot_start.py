@@ -242,3 +242,13 @@ def test_unreadable_joint_states_nobody_asked_for_only_warn(tmp_path):
             "--library", lib)  # fmt: skip
     assert r.exit_code == 1
     assert "repeated timestamp" in r.stderr and r.stderr.startswith("Error: ")
+
+
+def test_start_joints_pairs_change_the_recorded_start_where_they_name_a_joint(tmp_path):
+    lib = tmp_path / "lib.h5"
+    _learn(BAG, lib)
+    r = run("rollout", "hand", "--robot", "panda", "--library", lib, "-o", tmp_path / "k.csv",
+            "--start-joints", f"panda_joint7={float(MB.Q_START[6])!r}")  # fmt: skip
+    assert r.exit_code == 0, r.stderr
+    assert "Warning" not in r.stderr  # the others at the recorded start: no jump
+    np.testing.assert_allclose(_joints(tmp_path / "k.csv")[0], MB.Q_START, atol=1e-12)

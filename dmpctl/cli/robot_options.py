@@ -112,22 +112,23 @@ class RobotArgs:
 
     def start(self, arm, library_path=None, name: str | None = None):
         """``--start-joints`` for ``arm`` (values in its joint order, or name=value
-        pairs; joints not named at their neutral value), else the start recorded with
-        primitive ``name`` (:mod:`dmpctl.robot.start`), else None: a start the IK finds."""
+        pairs: the joints not named at the recorded start, else at their neutral value),
+        else the start recorded with primitive ``name`` (:mod:`dmpctl.robot.start`), else
+        None: a start the IK finds."""
         if self.start_joints is None:
-            if name is None:
-                return None
-            from dmpctl.cli.options import open_library
-            from dmpctl.robot.start import start_joints, stored_start
-
-            recorded = stored_start(open_library(library_path), name)
-            return None if recorded is None else start_joints(arm, recorded)
+            return _recorded_start(arm, library_path, name)
         import numpy as np
 
         from dmpctl.robot.ik import neutral
 
-        q = neutral(arm)
         parts = [p.strip() for p in self.start_joints.split(",") if p.strip()]
+        q = neutral(arm)
+        if parts and all("=" in p for p in parts):  # the others where they were recorded
+            try:
+                recorded = _recorded_start(arm, library_path, name)
+            except DataError:  # another robot's joints: the pairs still name this one's
+                recorded = None
+            q = q if recorded is None else np.array(recorded, dtype=float)
         try:
             if all("=" in p for p in parts):
                 for p in parts:
@@ -261,6 +262,17 @@ def robot_trajectory_outputs(**inputs: str):
         return f
 
     return decorate
+
+
+def _recorded_start(arm, library_path, name: str | None):
+    """The start recorded with primitive ``name`` as ``arm``'s joints, or None."""
+    if name is None:
+        return None
+    from dmpctl.cli.options import open_library
+    from dmpctl.robot.start import start_joints, stored_start
+
+    stored = stored_start(open_library(library_path), name)
+    return None if stored is None else start_joints(arm, stored)
 
 
 def _recorded_tool(library_path, name: str) -> tuple[str | None, str | None]:
