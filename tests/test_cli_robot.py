@@ -592,3 +592,14 @@ def test_every_step_of_a_pose_task_is_checked_for_its_frames(hand_lib, tmp_path)
     assert r.exit_code == 2
     assert r.stderr.startswith("Error: hand_in_link1: its poses are in frame 'panda_link1'")
     assert not (tmp_path / "t.csv").exists()
+
+
+def test_a_pose_run_by_joints_names_the_joints_in_its_parquet_metadata(hand_lib, tmp_path):
+    pytest.importorskip("pyarrow")
+    out = tmp_path / "r.parquet"
+    r = run("generalize", "hand", "--robot", "panda", "--goal-grid", "x=0.3:0.4:2", "-o", out,
+            "--library", hand_lib)  # fmt: skip
+    assert r.exit_code == 0, r.stderr
+    info = json.loads(run("inspect", out, "--json").stdout)
+    assert info["names"] == PANDA_JOINTS
+    assert info["columns"][2] == "panda_joint1: double"

@@ -79,12 +79,13 @@ def _plain(o):
     raise TypeError(f"not JSON serializable: {type(o).__name__}")
 
 
-def primitive_metadata(name: str, prim) -> dict:
-    """What every file says about the primitive ``name`` it was rolled out from."""
+def primitive_metadata(name: str, prim, names: Sequence[str] | None = None) -> dict:
+    """What every file says about the primitive ``name`` it was rolled out from; ``names``:
+    the runs' dimensions where they are not the primitive's (a pose run by joints)."""
     return {
         "primitive": name,
         "kind": prim.kind,
-        "names": list(prim.names),
+        "names": list(prim.names if names is None else names),
         "point_names": list(prim.point_names),
         "parameters": json.loads(json.dumps(prim.to_mapping(), default=_plain)),
     }

@@ -457,7 +457,7 @@ class Outputs:
 
         summary_pq = self.summary is not None and self.summary_format in ("parquet", "parts")
         runs_pq = self.format in ("parquet", "parts")
-        meta = primitive_metadata(name, prim) if summary_pq or runs_pq else {}
+        meta = primitive_metadata(name, prim, names) if summary_pq or runs_pq else {}
         tables = {}
         if summary_pq:
             tables["summary_table"] = TableSpec.of("summary", summary_header(prim, columns), meta)
