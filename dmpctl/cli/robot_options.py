@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import click
@@ -69,18 +70,20 @@ class RobotArgs:
             acc = read_acceleration_limits(self.acc_limits, model.joint_names)
         return arm_for(model, names, self.ee_frame, acc)
 
-    def pose_arm(self, names, library_path=None, name: str | None = None):
+    def pose_arm(self, names, library_path=None, name: str | None = None, point_names=None):
         """With ``--robot`` and dimensions ``names`` of a pose (a Cartesian primitive:
-        x y z qw qx qy qz): the :class:`~dmpctl.robot.arm.Arm` of all the robot's joints
-        that move ``--ee-frame``, which executes the pose; else None.
+        x y z qw qx qy qz, its ``point_names`` x y z): the :class:`~dmpctl.robot.arm.Arm` of
+        all the robot's joints that move ``--ee-frame``, which executes the pose; else None.
 
         The frame defaults to the link whose pose primitive ``name`` (in ``library_path``)
-        was learned from (``learn --frame``), when the robot has it, else the chain's tip;
-        a pose learned in another frame than the robot's base is refused (``--base``)."""
+        was learned from (``learn --frame``), else the chain's tip; a pose learned for a
+        link the robot lacks, or in another frame than the robot's base, is refused."""
         from dmpctl.io.common import POSE_NAMES
 
         if self.robot is None or tuple(names) != POSE_NAMES:
             return None  # not a pose: the dimensions must be joints (arm() says which are not)
+        if point_names is not None and tuple(point_names) != POSE_NAMES[:3]:
+            return None  # pose-named dimensions of another kind: no orientation to follow
         from dmpctl.robot.arm import arm_for, read_acceleration_limits
         from dmpctl.robot.model import load_robot
 
@@ -91,9 +94,16 @@ class RobotArgs:
                 f"{name}: its poses are in frame {base!r}, not in {model.name}'s base "
                 f"{model.base!r} (learn it with --base {model.base})"
             )
-        frame = self.ee_frame or (tool if tool in model.frames else None)
-        frame = frame or model.chain_tip(model.joint_names)
-        chain = set(model.chain(frame))
+        if self.ee_frame is None and tool is not None and tool not in model.frames:
+            raise UsageError(
+                f"{name}: it was learned for frame {tool!r}, which robot {model.name!r} "
+                "lacks: give --ee-frame LINK"
+            )
+        frame = self.ee_frame or tool or model.chain_tip(model.joint_names)
+        try:
+            chain = set(model.chain(frame))
+        except DataError as e:  # an option's value: a usage error (exit 2)
+            raise UsageError(str(e).replace("frame", "--ee-frame", 1)) from None
         joints = [j for j, link in model.joint_links if link in chain]
         acc = None
         if self.acc_limits is not None:  # the joints' (--acc-limits), as for a joint primitive
@@ -102,22 +112,23 @@ class RobotArgs:
 
     def start(self, arm, library_path=None, name: str | None = None):
         """``--start-joints`` for ``arm`` (values in its joint order, or name=value
-        pairs; joints not named at their neutral value), else the start recorded with
-        primitive ``name`` (:mod:`dmpctl.robot.start`), else None: a start the IK finds."""
+        pairs: the joints not named at the recorded start, else at their neutral value),
+        else the start recorded with primitive ``name`` (:mod:`dmpctl.robot.start`), else
+        None: a start the IK finds."""
         if self.start_joints is None:
-            if name is None:
-                return None
-            from dmpctl.cli.options import open_library
-            from dmpctl.robot.start import start_joints, stored_start
-
-            recorded = stored_start(open_library(library_path), name)
-            return None if recorded is None else start_joints(arm, recorded)
+            return _recorded_start(arm, library_path, name)
         import numpy as np
 
         from dmpctl.robot.ik import neutral
 
-        q = neutral(arm)
         parts = [p.strip() for p in self.start_joints.split(",") if p.strip()]
+        q = neutral(arm)
+        if parts and all("=" in p for p in parts):  # the others where they were recorded
+            try:
+                recorded = _recorded_start(arm, library_path, name)
+            except DataError:  # another robot's joints: the pairs still name this one's
+                recorded = None
+            q = q if recorded is None else np.array(recorded, dtype=float)
         try:
             if all("=" in p for p in parts):
                 for p in parts:
@@ -138,6 +149,8 @@ class RobotArgs:
         except ValueError:
             raise UsageError(f"--start-joints: not numbers: {self.start_joints!r}") from None
         for name, value in zip(arm.joints, q, strict=True):
+            if not math.isfinite(value):
+                raise UsageError(f"--start-joints: {name} = {value:g} is not a finite number")
             joint = arm.robot.joint(name)
             if not joint.lower <= value <= joint.upper:  # the IK would start elsewhere
                 raise UsageError(
@@ -249,6 +262,17 @@ def robot_trajectory_outputs(**inputs: str):
         return f
 
     return decorate
+
+
+def _recorded_start(arm, library_path, name: str | None):
+    """The start recorded with primitive ``name`` as ``arm``'s joints, or None."""
+    if name is None:
+        return None
+    from dmpctl.cli.options import open_library
+    from dmpctl.robot.start import start_joints, stored_start
+
+    stored = stored_start(open_library(library_path), name)
+    return None if stored is None else start_joints(arm, stored)
 
 
 def _recorded_tool(library_path, name: str) -> tuple[str | None, str | None]:
