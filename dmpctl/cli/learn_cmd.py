@@ -74,30 +74,35 @@ def stored_line(s: dict) -> str:
 
 
 def learn_each_files(
-    paths, names, opts, tags, cluster, chunk_size, keep_going, replace, as_json, library_path, model
+    paths, names, opts, tags, cluster, chunk_size, keep_going, replace, as_json, library_path, robot
 ) -> None:
-    """``learn --each``: one primitive per file, here or on Dask; one library write."""
+    """``learn --each``: one primitive per file, here or on Dask; one library write (on
+    Dask into a folder library, the workers write segments that this write adopts)."""
     from dmpctl.catalog import created_timestamp
     from dmpctl.parallel import failure_line, learn_each, open_runner
 
     created = created_timestamp()
     progress = Progress(len(paths), "learning")
-    with open_runner(cluster) as runner:
+    lib = open_library(library_path)
+    if robot is not None and Path(robot).exists():
+        robot = str(Path(robot).resolve())  # workers elsewhere read it as the client does
+    each = dict(tags=tags, created=created, chunk_size=chunk_size, keep_going=keep_going)
+    with open_runner(cluster) as runner, lib.writing_job(runner.distributed) as job:
         result = learn_each(
             paths,
             names,
             opts,
-            tags=tags,
-            created=created,
             runner=runner,
-            chunk_size=chunk_size,
-            keep_going=keep_going,
             progress=progress.update,
+            robot=robot,
+            job=job,
+            **each,
         )
-    progress.close()
-    lib = open_library(library_path)
+        progress.close()
+        if job is not None:
+            lib.adopt(result.segments, [s["name"] for s in result.reports], replace=replace)
     if result.records:
-        lib.put_many(_with_robot(result.records, model), replace=replace, index=result.index)
+        lib.put_many(result.records, replace=replace, index=result.index)
     if as_json:
         out = {"library": str(lib.path), "stored": result.reports}
         if keep_going:
@@ -360,7 +365,7 @@ def learn(
         if segment is not None:
             lib.check_new(names, namespace="tasks")
     if each:
-        each_args = (chunk_size, keep_going, replace, as_json, library_path, model)
+        each_args = (chunk_size, keep_going, replace, as_json, library_path, robot)
         return learn_each_files(demos, names, opts, tags, cluster, *each_args)
     progress = Progress(len(demos), "reading")
     pooled = read_files(demos, opts, progress.update)

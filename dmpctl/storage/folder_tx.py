@@ -15,7 +15,7 @@ from __future__ import annotations
 import contextlib
 import os
 import warnings
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from contextlib import ExitStack
 from pathlib import Path
 
@@ -70,26 +70,21 @@ class FolderTransaction(Writes, FolderView):
         self._live: list[str] = []
         self._next = 1
         self._dirty = self._broken = self._merge_all = False
+        self._adopted: list = []  # task segments to list at commit (adopt)
         self._due: list[str] = []  # segments to merge once this write is committed
 
     # -- life cycle -----------------------------------------------------------------
 
     def _open(self) -> None:
+        from dmpctl.storage.jobfiles import clean_dead_jobs
+
         folder = self._real = Path(self._key)
-        if folder.exists() and not folder.is_dir():
-            raise not_a_folder(self.path)
-        if not folder.is_dir():
-            atomic.check_folder(folder, self.create_folder)
-            try:
-                folder.mkdir(exist_ok=True)  # another first writer may have made it
-            except OSError as exc:
-                raise LibraryError(
-                    f"{self.path}: cannot create the folder ({exc.strerror})"
-                ) from None
+        make_folder(folder, self.path, self.create_folder)
         self._lock = atomic.FileLock(folder / MANIFEST, self.lock_timeout, shown=self.path)
         self._lock.acquire()
         atomic.clean_stale_temps(folder / MANIFEST)
         atomic.clean_stale_temps(folder / MERGING)
+        clean_dead_jobs(folder)
         manifest, self._segments = open_current(folder, self.path, self._stack)
         self._ranges: dict = {}  # the manifest's ranges of segments (folder.RANGES)
         if manifest is not None:
@@ -117,13 +112,22 @@ class FolderTransaction(Writes, FolderView):
             return
         folder, live = self._real, list(self._live)
         ranges = dict(self._ranges)
+        nxt = self._next
         if self._new is not None:
             ranges[self._new_name] = _seal(self._new)
             live.append(self._new_name)
+            nxt += 1
         self._stack.close()  # every segment is re-opened read-only for a merge
         self._new = None
-        nxt = self._next + 1
-        start = _merge_start(folder, live, self._merge_all)
+        for part in self._adopted:  # renamed to the next numbers, listed by this manifest
+            os.replace(folder / part.file, folder / segment_name(nxt))
+            ranges[segment_name(nxt)] = part.span
+            live.append(segment_name(nxt))
+            nxt += 1
+        nxt = max(nxt, self._next + 1)
+        # An adopted job's segments wait for a later write's merge (copying them here
+        # would put the job's whole size back on the client).
+        start = len(live) - 1 if self._adopted else _merge_start(folder, live, self._merge_all)
         old = []
         if self._merge_all:  # asked for: done now, under the lock
             merged = segment_name(nxt)
@@ -151,6 +155,21 @@ class FolderTransaction(Writes, FolderView):
         self._dirty = True
         self._forget()
         return self._new
+
+    def adopt(self, parts: Sequence, names: Iterable[str], *, replace: bool = False) -> None:
+        """List the task segments ``parts`` (:class:`~dmpctl.storage.adopt.TaskSegment`,
+        files in the folder, primitives ``names`` together) at commit, newest last.
+
+        If any of ``names`` exists and not ``replace``, EntryExistsError names them all
+        and nothing is adopted (the caller deletes the files).
+        """
+        self._check_open()
+        if not replace:
+            taken = [n for n in names if self.exists(n)]
+            if taken:
+                raise exists_error(taken, "primitives", self.path)
+        self._adopted = [*self._adopted, *parts]
+        self._dirty = True
 
     def compact(self) -> None:
         """Merge every segment into one at commit."""
@@ -206,17 +225,34 @@ def _spans(stored: dict[str, Iterable[str]], removed: dict[str, Iterable[str]]) 
 
 def _seal(seg: Segment) -> dict:
     """Write a new segment's index and removals, close and fsync it; return its range."""
+    return seal(seg._f, seg._loaded, {ns: sorted(seg.removed[ns]) for ns in NAMESPACES})
+
+
+def seal(f, index: dict, removed: dict[str, list[str]]) -> dict:
+    """Write the open new segment ``f``'s ``index``, listing and ``removed`` names, close
+    and fsync it; return its range (for the manifest)."""
     from dmpctl.storage import codec
 
-    f = seg._f
-    codec.write_index(f, seg._loaded)
-    write_listing(f, seg._loaded)
-    removed = {ns: sorted(seg.removed[ns]) for ns in NAMESPACES}
+    codec.write_index(f, index)
+    write_listing(f, index)
     f.attrs[REMOVED_ATTR] = codec.fixed_str(dumps(removed))
     path = f.filename
     f.close()
     _fsync(path)
-    return _spans(seg._loaded, removed)
+    return _spans(index, removed)
+
+
+def make_folder(folder: Path, shown: object, create_folder: bool) -> None:
+    """Make the folder of a new folder library (its parent must exist unless
+    ``create_folder``); LibraryError if ``folder`` is a file."""
+    if folder.exists() and not folder.is_dir():
+        raise not_a_folder(shown)
+    if not folder.is_dir():
+        atomic.check_folder(folder, create_folder)
+        try:
+            folder.mkdir(exist_ok=True)  # another first writer may have made it
+        except OSError as exc:
+            raise LibraryError(f"{shown}: cannot create the folder ({exc.strerror})") from None
 
 
 def _merge_start(folder: Path, live: list[str], merge_all: bool) -> int:

@@ -220,6 +220,31 @@ class Library:
         with self.transaction() as tx:
             tx.put_many(records, replace=replace, index=index)
 
+    @contextmanager
+    def writing_job(self, wanted: bool = True) -> Iterator[Any]:
+        """A :class:`~dmpctl.storage.adopt.SegmentJob` whose tasks write task segments
+        into this folder library, for :meth:`adopt`; None for a library file (or when not
+        ``wanted``). An exception in the block deletes the job's task files."""
+        if not (wanted and self.is_folder):
+            yield None
+            return
+        from dmpctl.storage.adopt import segment_job
+
+        with segment_job(
+            self.path, self.path, create_folder=self.create_folder, lock_timeout=self.lock_timeout
+        ) as job:
+            yield job
+
+    def adopt(self, segments: list, names: list[str], *, replace: bool = False) -> None:
+        """List a job's task segments (holding primitives ``names``) in ONE write.
+
+        If any name exists and not ``replace``, EntryExistsError names them all and
+        nothing is adopted (a :meth:`writing_job` block then deletes the files).
+        """
+        _check_args(names, "primitives")
+        with self.transaction() as tx:
+            tx.adopt(segments, names, replace=replace)
+
     def remove(self, name: str, *, namespace: str = "primitives") -> None:
         """Delete one entry."""
         _check_args([name], namespace)
