@@ -50,16 +50,13 @@ def grid_of_goals(specs, prim):
             raise UsageError(f"--goal-grid {key}: n must be at least 1, got {n}")
         axes.append((names.index(key), (lo, hi, n)))
     from dmpctl.core.caps import check_goal_grid
+    from dmpctl.jobs.grid import GoalGrid
 
     check_goal_grid([n for _, (_, _, n) in axes])  # before anything is allocated
-    axes = [(i, np.linspace(lo, hi, n)) for i, (lo, hi, n) in axes]
     if len({i for i, _ in axes}) != len(axes):
         raise UsageError("--goal-grid: a dimension is given twice")
-    mesh = np.meshgrid(*[a for _, a in axes], indexing="ij")
-    goals = np.tile(prim.goal, (mesh[0].size, 1))
-    for (i, _), m in zip(axes, mesh, strict=True):
-        goals[:, i] = m.ravel()
-    return goals
+    # built by the tasks, each its own rows: the client never holds the grid
+    return GoalGrid(np.asarray(prim.goal, dtype=float), tuple((i, *a) for i, a in axes))
 
 
 def sweep_points(prim, goals_path, goal_grid, starts_path, durations):
@@ -67,6 +64,7 @@ def sweep_points(prim, goals_path, goal_grid, starts_path, durations):
     import numpy as np
 
     from dmpctl.io.trajcsv import read_points
+    from dmpctl.jobs.grid import GoalGrid
 
     if bool(goals_path) == bool(goal_grid):
         raise UsageError("give --goals FILE or --goal-grid DIM=LO:HI:N")
@@ -92,7 +90,8 @@ def sweep_points(prim, goals_path, goal_grid, starts_path, durations):
     n = len(durs)
     if starts is not None and starts.shape[0] > 1:
         starts = np.tile(starts, (n, 1))
-    return starts, np.tile(goals, (n, 1)), np.repeat(np.asarray(durs, dtype=float), goals.shape[0])
+    tiled = goals.tiled(n) if isinstance(goals, GoalGrid) else np.tile(goals, (n, 1))
+    return starts, tiled, np.repeat(np.asarray(durs, dtype=float), goals.shape[0])
 
 
 @click.command("generalize")

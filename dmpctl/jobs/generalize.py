@@ -54,7 +54,8 @@ class Sweep:
 
     starts : (n_runs, n_points), or (1, n_points) for one start shared by every run, or
         None: the kind's own start (the learned one; a rhythmic primitive's on its cycle)
-    goals : (n_runs, n_points) (a rhythmic primitive's goal is its anchor)
+    goals : (n_runs, n_points) (a rhythmic primitive's goal is its anchor), or a
+        :class:`~dmpctl.jobs.grid.GoalGrid` of as many rows
     durations : (n_runs,) seconds, or None: every run at the kind's own timing (the
         learned duration; a rhythmic primitive's cycles of its period)
     dt, options : as in :class:`~dmpctl.core.primitive.BatchRequest`, shared
@@ -111,8 +112,14 @@ class Sweep:
         executes the runs, else the primitive's."""
         return tuple(prim.names) if self.joints is None else tuple(self.joints.arm.joints)
 
+    def built(self) -> Sweep:
+        """With the goals as an array (a :class:`~dmpctl.jobs.grid.GoalGrid` built, in the task)."""
+        from dmpctl.jobs.grid import materialized
+
+        return replace(self, goals=materialized(self.goals))
+
     def part(self, lo: int, hi: int) -> Sweep:
-        """Runs ``lo ... hi - 1``."""
+        """Runs ``lo ... hi - 1`` (a goal grid's part stays a grid)."""
         starts = self.starts
         if starts is not None and starts.shape[0] > 1:
             starts = starts[lo:hi]
@@ -342,6 +349,7 @@ def run_part(
     from dmpctl import kinds
 
     prim = kinds.get(kind).primitive.from_mapping(mapping, where="primitive")
+    sweep = sweep.built()
     rolled: dict | None = {} if wanted.rolling_out else None
     runs = summarize(prim, sweep, keep=rolled)
     outside = int(np.count_nonzero(runs.extra.get(OUTSIDE, np.zeros(0)) > 0))
@@ -563,7 +571,7 @@ def _part_size(prim: Primitive, sweep: Sweep, outputs: Outputs, nthreads: int) -
 
 def summary_columns(prim: Primitive, sweep: Sweep) -> tuple[str, ...]:
     """The kind's extra summary columns of ``sweep``'s parts, from its first run alone."""
-    return tuple(summarize(prim, sweep.part(0, 1)).extra)
+    return tuple(summarize(prim, sweep.part(0, 1).built()).extra)
 
 
 def _write(
