@@ -95,14 +95,20 @@ def arrow_block(tr, first_run: int) -> str:
     return csv_block(columns, runs)
 
 
-def write_parquet(path: str, prim, trajs, compressed_below: float) -> None:
-    """The Parquet file of ``trajs``, a column compressed if a sample shrinks below the fraction."""
+def runs_spec(prim):
+    """The long table's columns and metadata: made once per job by ``generalize`` (the
+    tasks receive it), so not timed with the writer."""
     from dmpctl.io import parquet
     from dmpctl.io.trajcsv import trajectory_header
 
-    spec = parquet.TableSpec.of(
-        "runs", ["run", *trajectory_header(prim.names)], parquet.primitive_metadata("p", prim)
-    )
+    header = ["run", *trajectory_header(prim.names)]
+    return parquet.TableSpec.of("runs", header, parquet.primitive_metadata("p", prim))
+
+
+def write_parquet(path: str, spec, trajs, compressed_below: float) -> None:
+    """The Parquet file of ``trajs``, a column compressed if a sample shrinks below the fraction."""
+    from dmpctl.io import parquet
+
     old, parquet.COMPRESSED_BELOW = parquet.COMPRESSED_BELOW, compressed_below
     try:
         with parquet.open_table(path, spec) as w:
@@ -148,9 +154,10 @@ def measure(name: str, goals_kind: str, runs: int, repeat: int, tmp: str) -> dic
         out[how] = (n / cpu, n / wall)
     out["same"] = all(f == files[-1] for f in files)
     pq_path = os.path.join(tmp, "r.parquet")
+    spec = runs_spec(prim)
     for how, below in PARQUET_WAYS:
         below = parquet.COMPRESSED_BELOW if below is None else below
-        cpu, wall = best(repeat, write_parquet, pq_path, prim, trajs, below)
+        cpu, wall = best(repeat, write_parquet, pq_path, spec, trajs, below)
         out[how] = (n / cpu, n / wall, os.path.getsize(pq_path) / n)
     return out
 

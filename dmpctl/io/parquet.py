@@ -53,8 +53,9 @@ COMPRESSION = "snappy"
 #: fraction: random floats do not shrink, and compressing them costs a third of
 #: the writer's time; a column a sweep leaves the same in every run shrinks 5x.
 COMPRESSED_BELOW = 0.875
-#: Values of a column sampled for the choice: a few blocks of snappy's 64 KiB.
-SAMPLE_VALUES = 1 << 13
+#: Values of a column sampled for the choice, at each of three places: 32 KiB, half
+#: a block of snappy (its window), enough to see a column repeat run after run.
+SAMPLE_VALUES = 1 << 12
 #: Values the writer encodes at a time (pyarrow's 1024 costs ~20% more, measured).
 WRITE_BATCH_SIZE = 1 << 16
 
@@ -130,12 +131,18 @@ def runs_table(spec: TableSpec, traj, first_run: int):
     import pyarrow as pa
 
     R, n, d = traj.x.shape
-    cols = [np.repeat(np.arange(first_run, first_run + R, dtype=np.int64), n), np.tile(traj.t, R)]
-    # (n_dims, 3, n_runs, n_steps), filled in one copy: each column a contiguous slice
-    xva = np.empty((d, 3, R, n))
+    # Every column a contiguous row of one block, filled in one copy each. The block is
+    # in Arrow's memory pool, which recycles what the written tables free: a fresh numpy
+    # array of this size costs the kernel's page faults, 3 times the copy (measured).
+    block = np.frombuffer(pa.allocate_buffer((2 + 3 * d) * R * n * 8), dtype=np.float64)
+    block = block.reshape(2 + 3 * d, R, n)
+    run = block[0].view(np.int64)
+    run[:] = np.arange(first_run, first_run + R, dtype=np.int64)[:, None]
+    block[1] = traj.t
+    xva = block[2:].reshape(d, 3, R, n)  # column 2 + 3 j + k: dimension j's x, v or a
     for k, values in enumerate((traj.x, traj.v, traj.a)):
         xva[:, k] = values.transpose(2, 0, 1)
-    cols += [xva[j, k].reshape(-1) for j in range(d) for k in range(3)]
+    cols = [run.reshape(-1), *(row.reshape(-1) for row in block[1:])]
     return pa.Table.from_arrays(cols, schema=spec.schema())
 
 
