@@ -172,3 +172,24 @@ def _options():
     from dmpctl.learning import LearnOptions
 
     return LearnOptions()
+
+
+def test_robot_stored_by_the_workers(cluster, tmp_path, monkeypatch):
+    pytest.importorskip("pinocchio")
+    from test_cli_robot import ARM_URDF
+
+    from dmpctl.robot.store import stored_robot
+
+    (tmp_path / "arm3.urdf").write_text(ARM_URDF)
+    t = [i / 100 for i in range(201)]
+    rows = "".join(f"{v:.2f},{0.4 * v:.4f},{0.3 * v:.4f},{-0.6 * v:.4f}\n" for v in t)
+    files = []
+    for k in range(3):
+        (tmp_path / f"swing{k}.csv").write_text("t,yaw,shoulder,elbow\n" + rows)
+        files.append(f"swing{k}.csv")
+    monkeypatch.chdir(tmp_path)  # relative paths: the workers read them as the command does
+    r = learn("lib", files, "--robot", "arm3.urdf", "--scheduler", cluster, "--chunk-size", "1")
+    assert r.exit_code == 0, r.stderr
+    for k in range(3):
+        robot = stored_robot(Library("lib/"), f"swing{k}")
+        assert robot.name == "arm3" and robot.urdf == ARM_URDF
