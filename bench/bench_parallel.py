@@ -512,6 +512,9 @@ def parquet_main(args) -> int:
         if "sched_idle" not in res:
             with Cluster(2) as c:
                 res["sched_idle"] = idle_scheduler(IDLE_SECONDS)
+        for key, code in IMPORTS.items():  # the start-up's parts outside dmpctl, alone
+            if key not in res:
+                res[key] = timed([sys.executable, "-c", code], args, env)
         for n in (1, 2):
             if all(f"{job}_d{n}" in res for job in sizes):
                 continue
@@ -545,6 +548,13 @@ def parquet_main(args) -> int:
         write_section(args.out, section, (PQ_BEGIN, PQ_END))
     return 0
 
+
+#: The interpreter alone, and with what every cluster command imports (CPU time of each).
+IMPORTS = {
+    "import_none": "pass",
+    "import_base": "import numpy, h5py, click",
+    "import_distributed": "import distributed",
+}
 
 #: Seconds over which the CPU time of an idle scheduler (2 workers) is measured.
 IDLE_SECONDS = 10.0
@@ -590,7 +600,9 @@ def render_parquet(r: dict) -> str:
         f"{r['load_start']:.2f} at the start, {r['load_end']:.2f} at the end. `generalize "
         "arm_reach` (7-D, 401 steps) over a grid of goals, each task writing its own part "
         "into the output folder and the client only the manifest, and `learn --each` into "
-        "a folder library (the workers return the records, the client writes them): "
+        "a folder library (each task writes its records into a segment of the library "
+        "folder, the segments are merged on the workers, and the client lists them in one "
+        "manifest write: docs/library-format.md): "
         "serially, and through `--scheduler` on a running cluster of 1 and of 2 workers "
         "(started by the benchmark: its scheduler runs in the benchmark's process).",
         "",
@@ -625,6 +637,15 @@ def render_parquet(r: dict) -> str:
             f"{m['B'] - m['start']:.2f} s | {m['W']:.1f} s | {m['t32']:.2f} s | "
             f"{m['speedup32']:.1f}x | {'identical' if same else '**differ**'} |"
         )
+    cpu = {k: r[k]["client_cpu"] for k in IMPORTS}
+    lines += [
+        "",
+        f"The start-up alone (CPU time of a fresh interpreter, same run): `python -c pass` "
+        f"{cpu['import_none']:.2f} s, `import numpy, h5py, click` {cpu['import_base']:.2f} s, "
+        f"`import distributed` {cpu['import_distributed']:.2f} s; so of each command's "
+        f"start-up, {cpu['import_distributed'] - cpu['import_none']:.2f} s is importing Dask's "
+        "client, which dmpctl does not control.",
+    ]
     lines += [
         "",
         "**Wall times** and the fit of `T(N) = B + W / N` to the 1- and 2-worker runs; "
