@@ -53,8 +53,9 @@ COMPRESSION = "snappy"
 #: fraction: random floats do not shrink, and compressing them costs a third of
 #: the writer's time; a column a sweep leaves the same in every run shrinks 5x.
 COMPRESSED_BELOW = 0.875
-#: Values of a column sampled for the choice, at each of three places: 32 KiB, half
-#: a block of snappy (its window), enough to see a column repeat run after run.
+#: Values of a column sampled for the choice: 64 KiB, a block of snappy (its window),
+#: 20 runs of 401 samples: enough to see a column repeat run after run. One block: each
+#: costs more in calls than in compressing (measured).
 SAMPLE_VALUES = 1 << 12
 #: Values the writer encodes at a time (pyarrow's 1024 costs ~20% more, measured).
 WRITE_BATCH_SIZE = 1 << 16
@@ -166,26 +167,22 @@ def summary_table(spec: TableSpec, runs, first_run: int):
 def column_codecs(table) -> dict[str, str]:
     """Per column, :data:`COMPRESSION` if it shrinks a sample of the column enough, else none.
 
-    The sample: :data:`SAMPLE_VALUES` values at the start, the middle and the end
-    of ``table`` (the file's first row group, so the choice depends on the rows
-    only). A column of random floats stays uncompressed; ``run``, ``t`` and the
-    columns a sweep repeats run after run are compressed.
+    The sample: :data:`SAMPLE_VALUES` values in the middle of ``table`` (the file's
+    first row group, so the choice depends on the rows only). A column of random floats
+    stays uncompressed; ``run``, ``t`` and the columns a sweep repeats run after run
+    are compressed.
     """
     import pyarrow as pa
 
-    n = table.num_rows
-    starts = sorted({0, max(0, n // 2 - SAMPLE_VALUES // 2), max(0, n - SAMPLE_VALUES)})
+    start = max(0, table.num_rows // 2 - SAMPLE_VALUES // 2)
     codecs = {}
     for name, column in zip(table.column_names, table.columns, strict=True):
         if pa.types.is_string(column.type):  # names (TEXT_COLUMNS): few, repeated
             codecs[name] = COMPRESSION
             continue
-        raw = packed = 0
-        for s in starts:
-            block = np.ascontiguousarray(column.slice(s, SAMPLE_VALUES).to_numpy())
-            raw += block.nbytes
-            packed += pa.compress(block.view(np.uint8), codec=COMPRESSION).size
-        shrinks = raw > 0 and packed < COMPRESSED_BELOW * raw
+        block = np.ascontiguousarray(column.slice(start, SAMPLE_VALUES).to_numpy())
+        packed = pa.compress(block.view(np.uint8), codec=COMPRESSION).size
+        shrinks = block.nbytes > 0 and packed < COMPRESSED_BELOW * block.nbytes
         codecs[name] = COMPRESSION if shrinks else "none"
     return codecs
 

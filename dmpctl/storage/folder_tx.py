@@ -168,8 +168,9 @@ class FolderTransaction(Writes, FolderView):
             taken = [n for n in names if self.exists(n)]
             if taken:
                 raise exists_error(taken, "primitives", self.path)
-        self._adopted = [*self._adopted, *parts]
-        self._dirty = True
+        if parts:  # nothing learned: nothing written
+            self._adopted = [*self._adopted, *parts]
+            self._dirty = True
 
     def compact(self) -> None:
         """Merge every segment into one at commit."""
