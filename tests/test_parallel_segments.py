@@ -4,7 +4,6 @@ adopts them in one transaction (dmpctl.storage.adopt). Against the serial run.""
 from __future__ import annotations
 
 import json
-import logging
 import os
 import time
 
@@ -12,6 +11,7 @@ import pytest
 
 distributed = pytest.importorskip("distributed")
 
+import test_parallel_local  # noqa: E402
 from cli_helpers import run  # noqa: E402
 from test_parallel_local import EPOCH, write_demos  # noqa: E402
 
@@ -19,20 +19,7 @@ from dmpctl.storage import Library  # noqa: E402
 from dmpctl.storage.adopt import TASK_FILE, SegmentJob, clean_dead_jobs  # noqa: E402
 from dmpctl.storage.transaction import EntryExistsError  # noqa: E402
 
-
-@pytest.fixture(scope="module")
-def cluster():
-    c = distributed.LocalCluster(
-        n_workers=2,
-        threads_per_worker=1,
-        processes=True,
-        dashboard_address=None,
-        silence_logs=logging.ERROR,
-    )
-    try:
-        yield c.scheduler_address
-    finally:
-        c.close()
+cluster = test_parallel_local.cluster  # its module's fixture: a local cluster of 2 workers
 
 
 @pytest.fixture(scope="module")
