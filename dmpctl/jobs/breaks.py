@@ -78,3 +78,14 @@ def describe(breaks: Sequence[dict]) -> str:
     at = f" at t = {b['t']:.3f} s" if "t" in b else ""
     more = f", and {len(breaks) - 1} more" if len(breaks) > 1 else ""
     return f"{b['dimension']} {what} limit {b['bound']:.6g}: {b['value']:.6g}{at}{more}"
+
+
+def first_break(point_names: Sequence[str], limits: Limits, runs, first_run: int) -> str:
+    """The first broken run of ``runs`` (a :class:`~dmpctl.jobs.summary.Runs`, numbered
+    from ``first_run``) and its first broken limit, in words."""
+    i = int(np.argmax(~runs.within_limits))
+    if i in runs.breaks:  # its joints' (a Cartesian run executed by a robot)
+        return f"run {first_run + i}: {runs.breaks[i]}"
+    extremes = (None, None) if runs.pos_min is None else (runs.pos_min[i], runs.pos_max[i])
+    args = (runs.peak_vel[i], runs.peak_acc[i], *extremes)
+    return f"run {first_run + i}: {describe(run_breaks(point_names, limits, *args))}"

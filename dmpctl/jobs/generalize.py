@@ -355,7 +355,9 @@ def run_part(
     outside = int(np.count_nonzero(runs.extra.get(OUTSIDE, np.zeros(0)) > 0))
     out = Part(first_run, runs.n_runs, runs.broken, columns=tuple(runs.extra), outside=outside)
     if runs.broken:
-        out.first_break = _first_break(prim, sweep, runs, first_run)
+        from dmpctl.jobs.breaks import first_break
+
+        out.first_break = first_break(prim.point_names, sweep.limits, runs, first_run)
     tally_arm(runs, first_run, out)
     if wanted.summary:
         from dmpctl.io.trajcsv import summary_rows
@@ -416,17 +418,6 @@ def _part_writer(folder: str, index: int, spec: TableSpec):
     from dmpctl.io.parquet import open_table, part_name
 
     return open_table(os.path.join(folder, part_name(index)), spec)
-
-
-def _first_break(prim: Primitive, sweep: Sweep, runs: Runs, first_run: int) -> str:
-    from dmpctl.jobs.breaks import describe, run_breaks
-
-    i = int(np.argmax(~runs.within_limits))
-    if i in runs.breaks:  # its joints' (a Cartesian run executed by a robot)
-        return f"run {first_run + i}: {runs.breaks[i]}"
-    extremes = (None, None) if runs.pos_min is None else (runs.pos_min[i], runs.pos_max[i])
-    args = (runs.peak_vel[i], runs.peak_acc[i], *extremes)
-    return f"run {first_run + i}: {describe(run_breaks(prim.point_names, sweep.limits, *args))}"
 
 
 #: The summary column in which a kind flags runs outside what it was demonstrated for (1.0).
