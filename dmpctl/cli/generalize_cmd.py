@@ -12,7 +12,7 @@ from dmpctl.cli.options import (
     complete_primitives,
     library_option,
     limit_options,
-    load_primitive,
+    load_stored,
     obstacle_options,
     parse_floats,
 )
@@ -230,10 +230,10 @@ def generalize(
     avoid = obstacle_args.avoidance()
     if avoid is not None and limit_args.fit_limits:
         raise UsageError("--fit-limits is not available with obstacles")
-    prim = load_primitive(library_path, name)
+    prim, meta = load_stored(library_path, name)  # one read: the primitive and its robot
     starts, goals, durs = sweep_points(prim, goals_path, goal_grid, starts_path, durations)
     joints = _in_joints(robot_args, prim, avoid, library_path, name)
-    arm = None if joints is not None else robot_args.arm(library_path, name, prim.names)
+    arm = None if joints is not None else robot_args.arm(library_path, name, prim.names, meta=meta)
     limits = limit_args.limits(prim)
     sweep = Sweep(
         starts=starts,
@@ -266,15 +266,15 @@ def generalize(
 
 def _in_joints(robot_args, prim, avoid, library_path, name):
     """A Cartesian primitive with ``--robot``: its runs executed by the robot's joints
-    (:class:`~dmpctl.robot.ik.InJoints`, from ``--start-joints``, the links clear of the
-    obstacles); else None."""
+    (:class:`~dmpctl.robot.ik.InJoints`, from ``--start-joints`` or the start recorded
+    with primitive ``name``, the links clear of the obstacles); else None."""
     arm = robot_args.pose_arm(prim.names, library_path, name)
     robot_args.check_start_used(arm is not None)
     if arm is None:
         return None
     from dmpctl.robot.ik import InJoints
 
-    return InJoints(arm, robot_args.start(arm), avoid)
+    return InJoints(arm, robot_args.start(arm, library_path, name), avoid)
 
 
 def _run(run, prim, name, sweep, outputs, cluster, chunk_size, tally) -> int:
@@ -294,6 +294,3 @@ def _run(run, prim, name, sweep, outputs, cluster, chunk_size, tally) -> int:
         )
     bar.close()
     return broken
-
-
-COMMANDS = [generalize]

@@ -6,7 +6,7 @@ import os
 
 import click
 
-from dmpctl.cli.listing import fmt, primitive_table, text_table
+from dmpctl.cli.listing import fmt, primitive_table_bytes, text_table
 from dmpctl.cli.options import (
     complete_files,
     csv_layout,
@@ -44,7 +44,8 @@ def list_library(lib, as_json: bool) -> None:
     if not len(prims) and not tasks:
         click.echo(f"{lib.path}: empty library", err=True)
         return
-    click.echo(primitive_table(prims))
+    for chunk in primitive_table_bytes(prims):  # written as it is laid out: 10^6 rows
+        click.echo(chunk, nl=False)
     if tasks:
         click.echo("")
         rows = [
@@ -175,6 +176,10 @@ def show_primitive(info: dict) -> None:
     for key, value in info.items():
         if key in skip or key.endswith(("_centers", "_widths")):
             continue
+        if key == "start_joints" and isinstance(value, dict):  # recorded with a TF pose
+            from dmpctl.robot.start import described
+
+            value = described(value)
         click.echo(f"{key + ':':16s}{_shown(value)}")
     prov = info.get("provenance") or {}
     for src in prov.get("sources", []):
@@ -383,6 +388,3 @@ def inspect_task(lib, name: str, plot_path, demo_path, as_json: bool) -> None:
         echo_json(info)
     elif not plot_path:
         show_task(info)
-
-
-COMMANDS = [inspect]

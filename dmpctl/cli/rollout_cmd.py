@@ -8,7 +8,7 @@ from dmpctl.cli.options import (
     complete_primitives,
     echo_json,
     limit_options,
-    load_primitive,
+    load_stored,
     obstacle_options,
     trajectory_output_options,
 )
@@ -89,7 +89,8 @@ def rollout(
     and Klein 1985): --json gives link_clearance (min, link, obstacle) and
     ee_deviation; a run whose links enter an obstacle exits with code 3.
     A Cartesian primitive with --robot is executed by its joints (differential
-    inverse kinematics from --start-joints): the outputs are the joints', and
+    inverse kinematics from --start-joints, else the joints recorded with its
+    demonstration, else a start it finds): the outputs are the joints', and
     --json gives the IK's largest errors (ik_error) and the links' clearance.
     """
     from dmpctl.cli.outputs import output_kind, write_trajectory
@@ -99,19 +100,20 @@ def rollout(
     kind = output_kind(output, ("csv", "mcap", "yaml"))
     ros = ros_args.for_output(kind)
     options = pop_kind_values(kw)
-    prim = load_primitive(library_path, name)
+    prim, meta = load_stored(library_path, name)  # one read: the primitive and its robot
     limits = limit_args.limits(prim)
     avoid = obstacle_args.avoidance()
     request = request_from(prim, options=options, **kw)
     pose_arm = robot_args.pose_arm(prim.names, library_path, name)
     robot_args.check_start_used(pose_arm is not None)
-    arm = pose_arm or robot_args.arm(library_path, name, prim.names, ee_csv)
+    arm = pose_arm or robot_args.arm(library_path, name, prim.names, ee_csv, meta)
     fit = limit_args.fit_limits
     if pose_arm is None:
         done = roll(prim, request, limits=limits, fit_limits=fit, avoid=avoid, arm=arm, hold=hold)
     else:  # a pose executed by the robot's joints
         done = roll(prim, request, limits=limits, fit_limits=fit, hold=hold)
-        done = roll_in_joints(done, pose_arm, robot_args.start(pose_arm), avoid)
+        q0 = robot_args.start(pose_arm, library_path, name)
+        done = roll_in_joints(done, pose_arm, q0, avoid)
     if kind is None and not rrd and not as_json and ee_csv != "-":
         kind, output = "csv", "-"  # the one output on stdout, unless --ee-csv - is
     if kind is not None:
@@ -143,6 +145,3 @@ def _write_rrd(path, name, r, demo_path, avoid, arm) -> None:
         obstacle_radii=None if obstacles is None else obstacles.radii,
         robot=None if arm is None else (arm, [r.path]),
     )
-
-
-COMMANDS = [rollout]

@@ -22,7 +22,8 @@ from dmpctl.io.common import (
     load_source,
     sha256_of,
 )
-from dmpctl.io.mcap_chunks import same_length_messages
+from dmpctl.io.mcap_chunks import Table, same_length_messages
+from dmpctl.io.payloads import Payloads
 
 MAGIC = b"\x89MCAP0\r\n"
 
@@ -64,7 +65,7 @@ class Scan:
     ----------
     schemas, channels : dict of id -> record
     counts : dict of channel id -> number of messages read
-    log_times, datas : dict of channel id -> list
+    log_times, datas : dict of channel id -> list of int, :class:`~dmpctl.io.payloads.Payloads`
         Only for the channels ``keep`` accepted.
     all_times : dict of channel id -> list
         Log times of every channel, when the reader was asked for them (a ROS bag's).
@@ -77,7 +78,7 @@ class Scan:
         self.channels: dict = {}
         self.counts: dict[int, int] = {}
         self.log_times: dict[int, list[int]] = {}
-        self.datas: dict[int, list[bytes]] = {}
+        self.datas: dict[int, Payloads] = {}
         self.all_times: dict[int, list[int]] = {}
         self.error: str | None = None
         self.bad_magic = False
@@ -123,6 +124,40 @@ def _chunk_bytes(chunk) -> bytes:
     if chunk.uncompressed_crc != 0 and zlib.crc32(buf) != chunk.uncompressed_crc:
         raise _Damage("CRC mismatch in a chunk")
     return buf
+
+
+def _add_table(out: Scan, kept: dict[int, bool], table: Table) -> None:
+    """A chunk's table of same-size messages into ``out``: at once for one known channel."""
+    cid = int(table.cids[0])
+    if cid not in out.channels or (table.cids != cid).any():
+        _add_messages(out, kept, table.messages())  # several channels: message by message
+        return
+    out.counts[cid] += len(table.log_times)
+    if kept[cid]:
+        out.log_times[cid] += table.log_times
+        out.datas[cid].add_table(table.rows)
+
+
+def _add_messages(out: Scan, kept: dict[int, bool], msgs: list, table: Table | None = None):
+    """Messages ``(channel id, log time, payload)`` (and a table after them) into ``out``."""
+    if table is not None:
+        _add_messages(out, kept, msgs)
+        _add_table(out, kept, table)
+        return
+    ids = {m[0] for m in msgs}
+    if len(ids) == 1 and (cid := ids.pop()) in out.channels:  # one channel: at once
+        out.counts[cid] += len(msgs)
+        if kept[cid]:
+            out.log_times[cid] += [m[1] for m in msgs]
+            out.datas[cid].extend(m[2] for m in msgs)
+        return
+    for cid, log_time, payload in msgs:
+        if cid not in out.channels:
+            raise _Damage(f"message on unknown channel id {cid}")
+        out.counts[cid] += 1
+        if kept[cid]:
+            out.log_times[cid].append(log_time)
+            out.datas[cid].append(payload)
 
 
 def scan(data: bytes, keep=None) -> Scan:
@@ -172,28 +207,14 @@ def scan(data: bytes, keep=None) -> Scan:
             out.counts[r.id] = 0
             kept[r.id] = bool(keep and keep(r, out.schemas.get(r.schema_id)))
             if kept[r.id]:
-                out.log_times[r.id], out.datas[r.id] = [], []
-
-    def add_messages(msgs: list[tuple[int, int, bytes]]) -> None:
-        ids = {m[0] for m in msgs}
-        if len(ids) == 1 and (cid := ids.pop()) in out.channels:  # one channel: at once
-            out.counts[cid] += len(msgs)
-            if kept[cid]:
-                out.log_times[cid] += [m[1] for m in msgs]
-                out.datas[cid] += [m[2] for m in msgs]
-            return
-        for cid, log_time, payload in msgs:
-            if cid not in out.channels:
-                raise _Damage(f"message on unknown channel id {cid}")
-            out.counts[cid] += 1
-            if kept[cid]:
-                out.log_times[cid].append(log_time)
-                out.datas[cid].append(payload)
+                out.log_times[r.id], out.datas[r.id] = [], Payloads()
 
     def records(buf, off: int, top: bool):
-        """Messages of ``buf`` from ``off``; other records go to add_meta / are checked."""
+        """Messages of ``buf`` from ``off`` (a list, and a Table of the rest of a chunk or
+        None); other records go to add_meta / are checked."""
         n = len(buf)
         msgs: list[tuple[int, int, bytes]] = []
+        table = None
         while off < n or top:
             if off + 9 > n:
                 raise EOFError
@@ -202,22 +223,21 @@ def scan(data: bytes, keep=None) -> Scan:
             if end > n:
                 raise EOFError
             if op == Opcode.MESSAGE:
-                if not top and (rest := same_length_messages(buf, off)) is not None:
-                    msgs += rest  # the rest of the chunk, at once
-                    break
+                if not top and (table := same_length_messages(buf, off)) is not None:
+                    break  # the rest of the chunk, at once
                 if length < 22:
                     raise _Damage("message record too short")
                 cid, _, log_time = msg_head(buf, body)
                 msgs.append((cid, log_time, buf[body + 22 : end]))
                 if top:  # an unchunked message is complete on its own: keep it now
-                    add_messages(msgs)
+                    _add_messages(out, kept, msgs)
                     msgs = []
             elif op in classes:
                 r = parse(buf, body, end, classes[op])
                 if not top and op not in (Opcode.SCHEMA, Opcode.CHANNEL):
                     raise _Damage(f"{Opcode(op).name} record inside a chunk")
                 if isinstance(r, Chunk):
-                    add_messages(records(_chunk_bytes(r), 0, False))
+                    _add_messages(out, kept, *records(_chunk_bytes(r), 0, False))
                 elif isinstance(r, DataEnd):
                     if r.data_section_crc and zlib.crc32(buf[:off]) != r.data_section_crc:
                         raise _Damage("CRC mismatch in the data section")
@@ -230,7 +250,7 @@ def scan(data: bytes, keep=None) -> Scan:
                 else:
                     add_meta(r)
             off = end  # skip indexes, attachments, metadata, statistics
-        return msgs
+        return msgs, table
 
     if not data.startswith(MAGIC):
         out.bad_magic = not MAGIC.startswith(data)
@@ -258,7 +278,7 @@ def read_mcap(
         The file (``-``: standard input).
     **options
         ``topic``, ``joints``, ``frame``, ``base``, ``time_source``, ``split_gap``,
-        ``dedupe``, ``dt``: see :func:`dmpctl.io.recording.read_request`.
+        ``dedupe``, ``dt``, ``joint_topic``: see :func:`dmpctl.io.recording.read_request`.
 
     Returns
     -------
