@@ -17,6 +17,15 @@ effector ``T_j G``. ``chain = (parents (nj,), constants (nj, 4, 4), prismatic (n
 columns (nj,) the joint's index in q or -1 (held at rest), rest (nj,), driven (n,) the
 driven joints' model ids, point_joints (m,), point_local (m, 4), ee_joint (1,),
 ee_local (4, 4))``; model ids count from 1 (0 is the base).
+
+The kernels that take the arm's and the workspace's tuples at every stage (``arm_field``,
+``links_at``, ``_obstacles``, ``_servo``, ``_limits``, and ``frames`` and
+``distance_rate``, which take the chain's) are inlined by numba (``inline="always"``) into
+the one function that calls them per stage (:func:`dmpctl.core.coupling.compiled.
+_acceleration`, itself inlined at the loop's one call): a compiled call counts a
+reference to every array of its tuples on entry and exit (atomic operations), which took
+38% of a rollout's samples under ``perf``. Inlined once, not at each RK4 stage, which
+keeps the first compile of the arm's loop near what it was (about 35 s of CPU time here).
 """
 
 from __future__ import annotations
@@ -29,7 +38,7 @@ import numpy as np
 from dmpctl.core.coupling.kernels import HERE, flush_stale, park_at
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def frames(chain, q, before, origins, axes, points, ee):
     """The kinematics at ``q (n,)``: ``origins, axes (n, 3)``, ``points (m, 3)`` and
     ``ee (3, 4)`` (rotation, position), with ``before (nj + 1, 2, 3, 4)`` as work space
@@ -89,25 +98,28 @@ def frames_batch(chain, q):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def motion_row(axis, origin, point, prismatic: bool, out) -> None:
-    """A joint's contribution to a point's velocity: ``u`` (prismatic) or ``u x (p - o)``."""
+def motion_row(axes, origins, k: int, p0: float, p1: float, p2: float, prismatic: bool, out):
+    """Joint ``k``'s contribution to the velocity of the point ``p``: ``u_k`` (prismatic)
+    or ``u_k x (p - o_k)`` into ``out (3,)`` (rows indexed, not sliced: a view costs a
+    reference count)."""
     if prismatic:
-        out[:] = axis
+        for i in range(3):
+            out[i] = axes[k, i]
         return
-    d0, d1, d2 = point[0] - origin[0], point[1] - origin[1], point[2] - origin[2]
-    out[0] = axis[1] * d2 - axis[2] * d1
-    out[1] = axis[2] * d0 - axis[0] * d2
-    out[2] = axis[0] * d1 - axis[1] * d0
+    d0, d1, d2 = p0 - origins[k, 0], p1 - origins[k, 1], p2 - origins[k, 2]
+    out[0] = axes[k, 1] * d2 - axes[k, 2] * d1
+    out[1] = axes[k, 2] * d0 - axes[k, 0] * d2
+    out[2] = axes[k, 0] * d1 - axes[k, 1] * d0
 
 
 @numba.njit(cache=True, error_model="numpy")
 def ee_jacobian(origins, axes, ee, ee_support, prismatic, J) -> None:
     """``J (6, n)``: the end effector's linear (rows 0-2) and angular (3-5) velocity."""
     row = np.empty(3)
-    p = ee[:, 3]
+    p0, p1, p2 = ee[0, 3], ee[1, 3], ee[2, 3]
     for k in range(origins.shape[0]):
         if ee_support[k]:
-            motion_row(axes[k], origins[k], p, prismatic[k], row)
+            motion_row(axes, origins, k, p0, p1, p2, prismatic[k], row)
         else:
             row[:] = 0.0
         for i in range(3):
@@ -116,11 +128,11 @@ def ee_jacobian(origins, axes, ee, ee_support, prismatic, J) -> None:
 
 
 @numba.njit(cache=True, error_model="numpy")
-def damped_pinv(J, damping: float, out) -> None:
-    """``out (n, r) = J^T (J J^T + damping^2 I)^-1`` of ``J (r, n)`` (Cholesky: the matrix
-    is symmetric positive definite for ``damping > 0``)."""
+def gram_cholesky(J, damping: float, L, inv) -> None:
+    """``L L^T = J J^T + damping^2 I`` of ``J (r, n)``: ``L (r, r)`` lower triangular (the
+    matrix is symmetric positive definite for ``damping > 0``), ``inv (r,)`` the reciprocals
+    of its diagonal (what the solves multiply by)."""
     r, n = J.shape
-    L = np.zeros((r, r))
     for i in range(r):
         for j in range(i + 1):
             s = 0.0
@@ -130,19 +142,41 @@ def damped_pinv(J, damping: float, out) -> None:
                 s += damping * damping
             for k in range(j):
                 s -= L[i, k] * L[j, k]
-            L[i, j] = math.sqrt(s) if i == j else s / L[j, j]
-    y = np.empty(r)
-    for c in range(n):  # column c of J: solve L L^T x = J[:, c]; x is row c of out
+            if i == j:
+                L[i, i] = math.sqrt(s)
+                inv[i] = 1.0 / L[i, i]
+            else:
+                L[i, j] = s * inv[j]
+
+
+@numba.njit(cache=True, error_model="numpy")
+def gram_solve(L, inv, b, y, out) -> None:
+    """``out = (L L^T)^-1 b`` (:func:`gram_cholesky`), ``b, out (r,)``; ``y (r,)`` work."""
+    r = b.shape[0]
+    for i in range(r):
+        s = b[i]
+        for k in range(i):
+            s -= L[i, k] * y[k]
+        y[i] = s * inv[i]
+    for i in range(r - 1, -1, -1):
+        s = y[i]
+        for k in range(i + 1, r):
+            s -= L[k, i] * out[k]
+        out[i] = s * inv[i]
+
+
+@numba.njit(cache=True, error_model="numpy")
+def damped_pinv(J, damping: float, out) -> None:
+    """``out (n, r) = J^T (J J^T + damping^2 I)^-1`` of ``J (r, n)``: row c of ``out`` is
+    ``(J J^T + damping^2 I)^-1 J[:, c]`` (the matrix is symmetric)."""
+    r, n = J.shape
+    L, inv, y = np.empty((r, r)), np.empty(r), np.empty(r)
+    gram_cholesky(J, damping, L, inv)
+    column = np.empty(r)
+    for c in range(n):
         for i in range(r):
-            s = J[i, c]
-            for k in range(i):
-                s -= L[i, k] * y[k]
-            y[i] = s / L[i, i]
-        for i in range(r - 1, -1, -1):
-            s = y[i]
-            for k in range(i + 1, r):
-                s -= L[k, i] * out[c, k]
-            out[c, i] = s / L[i, i]
+            column[i] = J[i, c]
+        gram_solve(L, inv, column, y, out[c])
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -169,40 +203,56 @@ def point_distances_batch(chain, q, point_radii, centers, radii):
 @numba.njit(cache=True, error_model="numpy")
 def workspace(arm):
     """Work arrays for :func:`links_at` of ``arm``: the frames (before/after each joint),
-    origins, axes, points, ee; J, J^+, N; distances (m, k); four (n,) vectors, one (3,) row;
-    dq and acc (n,)."""
+    origins, axes, points, ee; J, B^T = (L^-1 J)^T, N; distances (m, k); four (n,)
+    vectors, one (3,) row; dq and acc (n,); the Cholesky factor L (6, 6) of ``J J^T +
+    lambda^2 I`` and its diagonal's reciprocals (6,); the servo's reference (12,) and three
+    (6,) vectors."""
     chain, obstacles = arm[0], arm[2]
     nj, n, m, k = chain[0].shape[0], chain[5].shape[0], chain[6].shape[0], obstacles[0].shape[0]
     mats = (np.empty((nj + 1, 2, 3, 4)), np.empty((n, 3)), np.empty((n, 3)), np.empty((m, 3)))
     more = (np.empty((3, 4)), np.empty((6, n)), np.empty((n, 6)), np.empty((n, n)))
-    return mats + more + (np.empty((m, k)), np.empty(n), np.empty(n), np.empty(n), np.empty(3),
-                          np.empty(n), np.empty(n))  # fmt: skip
+    vectors = (np.empty((m, k)), np.empty(n), np.empty(n), np.empty(n), np.empty(3))
+    servo = (np.empty((6, 6)), np.empty(6), np.empty(12), np.empty(6), np.empty(6), np.empty(6))
+    return mats + more + vectors + (np.empty(n), np.empty(n)) + servo
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _null_projector(Jp, J, N) -> None:
-    """``N = I - J^+ J``."""
-    n = N.shape[0]
+def _null_projector(J, L, inv, Bt, N) -> None:
+    """``N = I - J^+ J = I - B^T B``, ``B = L^-1 J`` (``J^+ = J^T (L L^T)^-1``,
+    :func:`gram_cholesky`); ``Bt (n, r)`` receives ``B^T``. Symmetric by construction."""
+    r, n = J.shape
+    for c in range(n):
+        for i in range(r):
+            s = J[i, c]
+            for k in range(i):
+                s -= L[i, k] * Bt[c, k]
+            Bt[c, i] = s * inv[i]
     for i in range(n):
-        for j in range(n):
+        for j in range(i + 1):
             s = 0.0
-            for c in range(J.shape[0]):
-                s += Jp[i, c] * J[c, j]
-            N[i, j] = (1.0 if i == j else 0.0) - s
+            for k in range(r):
+                s += Bt[i, k] * Bt[j, k]
+            N[i, j] = N[j, i] = (1.0 if i == j else 0.0) - s
 
 
-@numba.njit(cache=True, error_model="numpy")
-def distance_rate(layout, origins, axes, points, dist, center, j: int, row, Jn) -> float:
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def distance_rate(layout, origins, axes, points, dist, centers, j: int, row, Jn) -> float:
     """The nearest control point's distance ``d`` to obstacle ``j`` (returned) and the rate
     of that distance ``J_n = n^T J_c`` into ``Jn (n,)``, ``n`` the outward normal."""
     _, support, _, prismatic = layout
-    i = np.argmin(dist[:, j])
-    n0, n1, n2 = points[i, 0] - center[0], points[i, 1] - center[1], points[i, 2] - center[2]
+    i, best = 0, dist[0, j]  # np.argmin of column j (the first minimum; a NaN is one)
+    for c in range(1, dist.shape[0]):
+        if best != best:
+            break
+        if dist[c, j] < best or dist[c, j] != dist[c, j]:
+            i, best = c, dist[c, j]
+    p0, p1, p2 = points[i, 0], points[i, 1], points[i, 2]
+    n0, n1, n2 = p0 - centers[j, 0], p1 - centers[j, 1], p2 - centers[j, 2]
     length = max(math.sqrt(n0 * n0 + n1 * n1 + n2 * n2), 1e-12)
     n0, n1, n2 = n0 / length, n1 / length, n2 / length
     for k in range(Jn.shape[0]):
         if support[i, k]:
-            motion_row(axes[k], origins[k], points[i], prismatic[k], row)
+            motion_row(axes, origins, k, p0, p1, p2, prismatic[k], row)
             Jn[k] = row[0] * n0 + row[1] * n1 + row[2] * n2
         else:
             Jn[k] = 0.0
@@ -226,22 +276,22 @@ def null_push(Jn, N, a: float, mu: float, gain: float, rN, out) -> None:
         out[c] += gain * (rN[c] * g)
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def _obstacles(arm, ws, dq, acc) -> float:
     """Add the obstacles' joint accelerations (the secondary task) to ``acc (n,)``;
     returns the hand-over ``h = max_j h_j``, or -1 when no point is within the margin
     (then ``N = I - J^+ J`` in ``ws`` is not computed)."""
     layout, (centers, radii), params = arm[1], arm[2], arm[3]
     margin, w, mu, crit = params[0], params[1], params[4], params[5]
-    origins, axes, points, J, Jp, N, dist = ws[1], ws[2], ws[3], ws[5], ws[6], ws[7], ws[8]
+    origins, axes, points, J, Bt, N, dist = ws[1], ws[2], ws[3], ws[5], ws[6], ws[7], ws[8]
     Jn, rN, row = ws[9], ws[10], ws[12]
     point_distances(points, layout[0], centers, radii, dist)
     if dist.size == 0 or dist.min() >= margin:
         return -1.0  # no point within the margin (and N not needed)
-    _null_projector(Jp, J, N)
+    _null_projector(J, ws[15], ws[16], Bt, N)
     n, handover, dc = dq.shape[0], 0.0, crit * margin
     for j in range(centers.shape[0]):
-        d = distance_rate(layout, origins, axes, points, dist, centers[j], j, row, Jn)
+        d = distance_rate(layout, origins, axes, points, dist, centers, j, row, Jn)
         inside = max(margin - d, 0.0)
         if inside == 0.0:
             continue  # a = 0: nothing to add, and h = 0 (d >= margin > d_c)
@@ -281,15 +331,16 @@ def _reference(ref, run: int, t: float, dt: float, e, de) -> None:
             e[3 + 3 * c + r] = lo * a + hi * b if hi else a
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def _servo(arm, ws, dq, run: int, t: float, gain: float, acc) -> None:
-    """Add ``gain J^+ a_e`` (the primary task, closed-loop IK on the reference) to ``acc``."""
+    """Add ``gain J^+ a_e = gain J^T (J J^T + lambda^2 I)^-1 a_e`` (the primary task,
+    closed-loop IK on the reference) to ``acc`` (``ws``: the Cholesky factor of
+    :func:`links_at`)."""
     params, ref = arm[3], arm[4]
     k = params[2]
-    ee, J, Jp = ws[4], ws[5], ws[6]
-    ref_e, de = np.empty(12), np.empty(6)
+    ee, J, L, inv = ws[4], ws[5], ws[15], ws[16]
+    ref_e, de, err, y = ws[17], ws[18], ws[19], ws[20]
     _reference(ref, run, t, params[7], ref_e, de)
-    err = np.empty(6)
     for c in range(3):
         err[c] = ref_e[c] - ee[c, 3]
     # e_rot = 1/2 sum_i r_i x r_ref,i (r_i the rotations' columns)
@@ -308,14 +359,15 @@ def _servo(arm, ws, dq, run: int, t: float, gain: float, acc) -> None:
         for kk in range(dq.shape[0]):
             s += J[i, kk] * dq[kk]
         de[i] = k * k * err[i] + 2.0 * k * (de[i] - s)
+    gram_solve(L, inv, de, y, err)  # err = (J J^T + lambda^2 I)^-1 a_e
     for c in range(dq.shape[0]):
         s = 0.0
         for i in range(6):
-            s += Jp[c, i] * de[i]
+            s += J[i, c] * err[i]
         acc[c] += gain * s
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def _limits(arm, ws, q, dq, have_n: bool, acc) -> None:
     """Add the joint limits' secondary tasks to ``acc``: per joint k inside a band ``b > 0``
     at its limits ``[lo, hi]``, depths ``d_lo = max(lo + b - q, 0)``, ``d_hi = max(q - hi +
@@ -328,7 +380,7 @@ def _limits(arm, ws, q, dq, have_n: bool, acc) -> None:
     mu^2)`` (:func:`null_push` with ``J_n = e_k``), so the tool's course is kept."""
     lower, upper, band = arm[5]
     wl, mu = arm[3][9], arm[3][4]
-    J, Jp, N, e, work = ws[5], ws[6], ws[7], ws[9], ws[11]
+    J, Bt, N, e, work = ws[5], ws[6], ws[7], ws[9], ws[11]
     n = q.shape[0]
     for k in range(n):
         b = band[k]
@@ -338,7 +390,7 @@ def _limits(arm, ws, q, dq, have_n: bool, acc) -> None:
         if d_lo == 0.0 and d_hi == 0.0:
             continue
         if not have_n:
-            _null_projector(Jp, J, N)
+            _null_projector(J, ws[15], ws[16], Bt, N)
             have_n = True
         fade_lo, fade_hi = min(1.0, 4.0 * d_lo / b), min(1.0, 4.0 * d_hi / b)
         damp = max(-dq[k], 0.0) * fade_lo - max(dq[k], 0.0) * fade_hi
@@ -347,13 +399,13 @@ def _limits(arm, ws, q, dq, have_n: bool, acc) -> None:
         null_push(e, N, wl * wl * (d_lo - d_hi) + 2.0 * wl * damp, mu, 1.0, work, acc)
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def links_at(x, v, t, run: int, arm, ws, out) -> None:
     """Add the link-avoidance term ``phi (n,)`` at joints ``x`` and scaled velocities ``v``
     (n,), time ``t`` seconds, of run ``run`` (its reference), to ``out`` (the equations of
     :class:`dmpctl.core.coupling.links.LinkAvoidance`)."""
     chain, (_, _, ee_support, prismatic), params = arm[0], arm[1], arm[3]
-    before, origins, axes, points, ee, J, Jp, N = ws[:8]
+    before, origins, axes, points, ee, J = ws[:6]
     tau = params[6]
     n = x.shape[0]
     dq, acc = ws[13], ws[14]
@@ -362,7 +414,7 @@ def links_at(x, v, t, run: int, arm, ws, out) -> None:
         acc[k] = 0.0
     frames(chain, x, before, origins, axes, points, ee)
     ee_jacobian(origins, axes, ee, ee_support, prismatic, J)
-    damped_pinv(J, params[3], Jp)
+    gram_cholesky(J, params[3], ws[15], ws[16])  # J^+ = J^T (L L^T)^-1, where needed
     handover = _obstacles(arm, ws, dq, acc)
     have_n = handover >= 0.0
     if params[8] > 0.0:
@@ -397,7 +449,7 @@ def tool_at(x, v, t, arm, ws, out) -> None:
         out[k] += pinv[k, 0] * phi[0] + pinv[k, 1] * phi[1] + pinv[k, 2] * phi[2]
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def arm_field(x, v, t, run: int, arm, ws, out) -> None:
     """Add the arm term of ``arm`` (kind ``params[13]``: 0 none, 1 links, 2 tool) to ``out``."""
     kind = arm[3][13]
@@ -430,7 +482,7 @@ def clearing_step(chain, layout, centers, radii, q, N, margin, gain, mu):
     point_distances(points, layout[0], centers, radii, dist)
     out, row, Jn, rN = np.zeros(n), np.empty(3), np.empty(n), np.empty(n)
     for j in range(k):
-        d = distance_rate(layout, origins, axes, points, dist, centers[j], j, row, Jn)
+        d = distance_rate(layout, origins, axes, points, dist, centers, j, row, Jn)
         if d < margin:
             null_push(Jn, N, gain * (margin - d), mu, 1.0, rN, out)
     return out
@@ -444,6 +496,33 @@ def ee_jacobians_batch(chain, ee_support, prismatic, q):
     for r in range(q.shape[0]):
         ee_jacobian(origins[r], axes[r], ee[r], ee_support, prismatic, J[r])
     return origins, axes, points, ee, J
+
+
+@numba.njit(cache=True, error_model="numpy")
+def ee_motion_batch(chain, ee_support, prismatic, q, dq):
+    """The end effector's pose and twist at configurations and joint velocities ``q, dq
+    (R, n)``: positions (R, 3), rotations (R, 3, 3), linear and angular velocities ``J dq``
+    (R, 3) each (:func:`frames`, :func:`ee_jacobian`; give ``chain`` without control
+    points, they are not needed)."""
+    R, n = q.shape
+    before = np.empty((chain[0].shape[0] + 1, 2, 3, 4))
+    origins, axes, points = np.empty((n, 3)), np.empty((n, 3)), np.empty((chain[6].shape[0], 3))
+    ee, J = np.empty((3, 4)), np.empty((6, n))
+    position, rotation = np.empty((R, 3)), np.empty((R, 3, 3))
+    velocity, omega = np.empty((R, 3)), np.empty((R, 3))
+    for r in range(R):
+        frames(chain, q[r], before, origins, axes, points, ee)
+        ee_jacobian(origins, axes, ee, ee_support, prismatic, J)
+        for i in range(3):
+            position[r, i] = ee[i, 3]
+            for c in range(3):
+                rotation[r, i, c] = ee[i, c]
+            lin, ang = 0.0, 0.0
+            for k in range(n):
+                lin += J[i, k] * dq[r, k]
+                ang += J[3 + i, k] * dq[r, k]
+            velocity[r, i], omega[r, i] = lin, ang
+    return position, rotation, velocity, omega
 
 
 @numba.njit(cache=True, error_model="numpy")
