@@ -53,8 +53,10 @@ COMPRESSION = "snappy"
 #: fraction: random floats do not shrink, and compressing them costs a third of
 #: the writer's time; a column a sweep leaves the same in every run shrinks 5x.
 COMPRESSED_BELOW = 0.875
-#: Values of a column sampled for the choice: a few blocks of snappy's 64 KiB.
-SAMPLE_VALUES = 1 << 13
+#: Values of a column sampled for the choice: 64 KiB, a block of snappy (its window),
+#: 20 runs of 401 samples: enough to see a column repeat run after run. One block: each
+#: costs more in calls than in compressing (measured).
+SAMPLE_VALUES = 1 << 12
 #: Values the writer encodes at a time (pyarrow's 1024 costs ~20% more, measured).
 WRITE_BATCH_SIZE = 1 << 16
 
@@ -131,12 +133,18 @@ def runs_table(spec: TableSpec, traj, first_run: int):
     import pyarrow as pa
 
     R, n, d = traj.x.shape
-    cols = [np.repeat(np.arange(first_run, first_run + R, dtype=np.int64), n), np.tile(traj.t, R)]
-    # (n_dims, 3, n_runs, n_steps), filled in one copy: each column a contiguous slice
-    xva = np.empty((d, 3, R, n))
+    # Every column a contiguous row of one block, filled in one copy each. The block is
+    # in Arrow's memory pool, which recycles what the written tables free: a fresh numpy
+    # array of this size costs the kernel's page faults, 3 times the copy (measured).
+    block = np.frombuffer(pa.allocate_buffer((2 + 3 * d) * R * n * 8), dtype=np.float64)
+    block = block.reshape(2 + 3 * d, R, n)
+    run = block[0].view(np.int64)
+    run[:] = np.arange(first_run, first_run + R, dtype=np.int64)[:, None]
+    block[1] = traj.t
+    xva = block[2:].reshape(d, 3, R, n)  # column 2 + 3 j + k: dimension j's x, v or a
     for k, values in enumerate((traj.x, traj.v, traj.a)):
         xva[:, k] = values.transpose(2, 0, 1)
-    cols += [xva[j, k].reshape(-1) for j in range(d) for k in range(3)]
+    cols = [run.reshape(-1), *(row.reshape(-1) for row in block[1:])]
     return pa.Table.from_arrays(cols, schema=spec.schema())
 
 
@@ -160,26 +168,22 @@ def summary_table(spec: TableSpec, runs, first_run: int):
 def column_codecs(table) -> dict[str, str]:
     """Per column, :data:`COMPRESSION` if it shrinks a sample of the column enough, else none.
 
-    The sample: :data:`SAMPLE_VALUES` values at the start, the middle and the end
-    of ``table`` (the file's first row group, so the choice depends on the rows
-    only). A column of random floats stays uncompressed; ``run``, ``t`` and the
-    columns a sweep repeats run after run are compressed.
+    The sample: :data:`SAMPLE_VALUES` values in the middle of ``table`` (the file's
+    first row group, so the choice depends on the rows only). A column of random floats
+    stays uncompressed; ``run``, ``t`` and the columns a sweep repeats run after run
+    are compressed.
     """
     import pyarrow as pa
 
-    n = table.num_rows
-    starts = sorted({0, max(0, n // 2 - SAMPLE_VALUES // 2), max(0, n - SAMPLE_VALUES)})
+    start = max(0, table.num_rows // 2 - SAMPLE_VALUES // 2)
     codecs = {}
     for name, column in zip(table.column_names, table.columns, strict=True):
         if pa.types.is_string(column.type):  # names (TEXT_COLUMNS): few, repeated
             codecs[name] = COMPRESSION
             continue
-        raw = packed = 0
-        for s in starts:
-            block = np.ascontiguousarray(column.slice(s, SAMPLE_VALUES).to_numpy())
-            raw += block.nbytes
-            packed += pa.compress(block.view(np.uint8), codec=COMPRESSION).size
-        shrinks = raw > 0 and packed < COMPRESSED_BELOW * raw
+        block = np.ascontiguousarray(column.slice(start, SAMPLE_VALUES).to_numpy())
+        packed = pa.compress(block.view(np.uint8), codec=COMPRESSION).size
+        shrinks = block.nbytes > 0 and packed < COMPRESSED_BELOW * block.nbytes
         codecs[name] = COMPRESSION if shrinks else "none"
     return codecs
 

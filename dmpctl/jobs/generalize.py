@@ -17,21 +17,19 @@ one duration are integrated ``chunk`` at a time (vectorized across runs).
 from __future__ import annotations
 
 import contextlib
-import math
 import os
 import warnings
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field, replace
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
-from dmpctl.core.batch import Limits, envelope, max_oversampling
+from dmpctl.core.batch import envelope, max_oversampling
 from dmpctl.core.primitive import BatchRequest, BatchRollout, Primitive, RolloutRequest
-from dmpctl.errors import DataError, DmpctlError, DmpctlWarning, UsageError
+from dmpctl.errors import DmpctlError, DmpctlWarning, UsageError
 from dmpctl.io.parquet import TableSpec
 from dmpctl.jobs.arm_rows import fill_arm, judge_arm, tally_arm
-from dmpctl.jobs.avoid import Avoidance
 from dmpctl.jobs.sinks import STDOUT, Tally  # noqa: F401  (STDOUT: ``Outputs.summary``'s stdout)
 from dmpctl.jobs.summary import (
     Runs,
@@ -42,102 +40,7 @@ from dmpctl.jobs.summary import (
     set_peaks,
     summary_header,
 )
-
-if TYPE_CHECKING:
-    from dmpctl.robot.arm import Arm
-    from dmpctl.robot.ik import InJoints
-
-
-@dataclass(frozen=True)
-class Sweep:
-    """The runs of a job: run i goes from ``starts[i]`` to ``goals[i]`` in ``durations[i]`` s.
-
-    starts : (n_runs, n_points), or (1, n_points) for one start shared by every run, or
-        None: the kind's own start (the learned one; a rhythmic primitive's on its cycle)
-    goals : (n_runs, n_points) (a rhythmic primitive's goal is its anchor)
-    durations : (n_runs,) seconds, or None: every run at the kind's own timing (the
-        learned duration; a rhythmic primitive's cycles of its period)
-    dt, options : as in :class:`~dmpctl.core.primitive.BatchRequest`, shared
-    limits, fit_limits : judge every run against the limits; stretch those that break one
-    avoid : obstacle avoidance (no fitting to limits with it: not an exact rescaling)
-    chunk : runs integrated at once
-    arm : a robot (:class:`dmpctl.robot.arm.Arm`) whose joints the dimensions are: its
-        limits belong in ``limits`` (``arm.limits``); every run gets its end effector's
-        final pose and path length (``dmpctl.robot.arm.EE_COLUMNS``)
-    joints : a Cartesian primitive's runs executed by a robot's joints
-        (:class:`dmpctl.robot.ik.InJoints`): every run gets the inverse kinematics'
-        tracking error, the joints' limits judged (a run that breaks one is not within
-        its limits) and, with its obstacles, the links' clearance
-    """
-
-    starts: np.ndarray | None
-    goals: np.ndarray
-    durations: np.ndarray | None
-    limits: Limits
-    dt: float | None = None
-    options: Mapping = field(default_factory=dict)
-    fit_limits: bool = False
-    avoid: Avoidance | None = None
-    chunk: int = 64
-    arm: Arm | None = None
-    joints: InJoints | None = None
-
-    def __post_init__(self) -> None:
-        if self.chunk < 1:
-            raise UsageError(f"chunk must be at least 1, got {self.chunk}")
-        if self.dt is not None and not (math.isfinite(self.dt) and self.dt > 0):
-            raise UsageError(f"dt must be positive, got {self.dt!r}")
-        if self.durations is not None:
-            bad = ~(np.isfinite(self.durations) & (self.durations > 0))
-            if bad.any():
-                i = int(np.argmax(bad))
-                raise DataError(
-                    f"duration of run {i} must be positive, got {float(self.durations[i])!r}"
-                )
-        if self.avoid is not None and self.fit_limits:
-            raise UsageError("fitting to the limits is not available with obstacles")
-        if self.starts is not None and self.starts.shape[0] not in (1, self.goals.shape[0]):
-            raise UsageError(
-                f"{self.starts.shape[0]} starts for {self.goals.shape[0]} goals: "
-                "give one start or one per goal"
-            )
-
-    @property
-    def n_runs(self) -> int:
-        return int(self.goals.shape[0])
-
-    def run_names(self, prim: Primitive) -> tuple[str, ...]:
-        """The dimensions of the trajectories written: the joints' when :attr:`joints`
-        executes the runs, else the primitive's."""
-        return tuple(prim.names) if self.joints is None else tuple(self.joints.arm.joints)
-
-    def part(self, lo: int, hi: int) -> Sweep:
-        """Runs ``lo ... hi - 1``."""
-        starts = self.starts
-        if starts is not None and starts.shape[0] > 1:
-            starts = starts[lo:hi]
-        durations = None if self.durations is None else self.durations[lo:hi]
-        return replace(self, starts=starts, goals=self.goals[lo:hi], durations=durations)
-
-    def request(self, sel, couplings: tuple, runs: Runs | None = None) -> BatchRequest:
-        """The batch of runs ``sel`` (indices or a slice; one timing). ``runs``: after fitting."""
-        first = sel.start if isinstance(sel, slice) else int(sel[0])
-        # fitting to limits changes the timing only
-        starts, goals = self.starts, self.goals
-        duration = None
-        if self.durations is not None:
-            duration = float((self.durations if runs is None else runs.duration)[first])
-        if starts is not None and starts.shape[0] > 1:
-            starts = starts[sel]
-        return BatchRequest(
-            starts=starts,
-            goals=goals[sel],
-            duration=duration,
-            time_scale=1.0 if runs is None else float(runs.time_scale[first]),
-            dt=self.dt,
-            options=self.options,
-            couplings=couplings,
-        )
+from dmpctl.jobs.sweep import Sweep
 
 
 def _couplings(prim: Primitive, sweep: Sweep) -> tuple:
@@ -342,12 +245,15 @@ def run_part(
     from dmpctl import kinds
 
     prim = kinds.get(kind).primitive.from_mapping(mapping, where="primitive")
+    sweep = sweep.built()
     rolled: dict | None = {} if wanted.rolling_out else None
     runs = summarize(prim, sweep, keep=rolled)
     outside = int(np.count_nonzero(runs.extra.get(OUTSIDE, np.zeros(0)) > 0))
     out = Part(first_run, runs.n_runs, runs.broken, columns=tuple(runs.extra), outside=outside)
     if runs.broken:
-        out.first_break = _first_break(prim, sweep, runs, first_run)
+        from dmpctl.jobs.breaks import first_break
+
+        out.first_break = first_break(prim.point_names, sweep.limits, runs, first_run)
     tally_arm(runs, first_run, out)
     if wanted.summary:
         from dmpctl.io.trajcsv import summary_rows
@@ -408,17 +314,6 @@ def _part_writer(folder: str, index: int, spec: TableSpec):
     from dmpctl.io.parquet import open_table, part_name
 
     return open_table(os.path.join(folder, part_name(index)), spec)
-
-
-def _first_break(prim: Primitive, sweep: Sweep, runs: Runs, first_run: int) -> str:
-    from dmpctl.jobs.breaks import describe, run_breaks
-
-    i = int(np.argmax(~runs.within_limits))
-    if i in runs.breaks:  # its joints' (a Cartesian run executed by a robot)
-        return f"run {first_run + i}: {runs.breaks[i]}"
-    extremes = (None, None) if runs.pos_min is None else (runs.pos_min[i], runs.pos_max[i])
-    args = (runs.peak_vel[i], runs.peak_acc[i], *extremes)
-    return f"run {first_run + i}: {describe(run_breaks(prim.point_names, sweep.limits, *args))}"
 
 
 #: The summary column in which a kind flags runs outside what it was demonstrated for (1.0).
@@ -563,7 +458,7 @@ def _part_size(prim: Primitive, sweep: Sweep, outputs: Outputs, nthreads: int) -
 
 def summary_columns(prim: Primitive, sweep: Sweep) -> tuple[str, ...]:
     """The kind's extra summary columns of ``sweep``'s parts, from its first run alone."""
-    return tuple(summarize(prim, sweep.part(0, 1)).extra)
+    return tuple(summarize(prim, sweep.part(0, 1).built()).extra)
 
 
 def _write(
