@@ -486,17 +486,22 @@ def test_a_pose_learned_in_another_frame_than_the_robots_base_is_refused(hand_li
 
 
 def test_starts_found_per_run_do_not_depend_on_the_batch(hand_lib, tmp_path):
+    # every run from its own first pose (the starts differ), found from the same seeds
+    goals, starts = tmp_path / "goals.csv", tmp_path / "starts.csv"
+    goals.write_text("x,y,z\n" + "".join(f"{0.30 + 0.02 * k},0.3,0.65\n" for k in range(6)))
+    starts.write_text("x,y,z\n" + "".join(f"{0.28 + 0.01 * k},{0.02 * k},0.6\n" for k in range(6)))
     out = {}
     for chunk in ("1", "64"):
         out[chunk] = tmp_path / f"runs{chunk}.csv"
-        r = run("generalize", "hand", "--robot", "panda", "--goal-grid", "x=0.3:0.4:3",
-                "--goal-grid", "z=0.6:0.7:2", "--chunk", chunk, "--summary", out[chunk],
-                "--library", hand_lib)  # fmt: skip
+        r = run("generalize", "hand", "--robot", "panda", "--goals", goals, "--starts", starts,
+                "--chunk", chunk, "-o", out[chunk], "--library", hand_lib)  # fmt: skip
         assert r.exit_code == 0, r.stderr
     assert out["1"].read_bytes() == out["64"].read_bytes()
     rows = list(csv.DictReader(out["1"].open()))
-    assert len(rows) == 6
-    assert max(float(row["ik_max_position_error"]) for row in rows) < 1e-6
+    firsts = {row["run"]: row for row in reversed(rows)}  # each run's first sample
+    assert len(firsts) == 6
+    q0 = {tuple(row[j] for j in PANDA_JOINTS) for row in firsts.values()}
+    assert len(q0) == 6  # six different start configurations
 
 
 def test_pose_named_dimensions_of_another_kind_are_not_run_as_a_pose(tmp_path):
