@@ -232,7 +232,7 @@ def generalize(
         raise UsageError("--fit-limits is not available with obstacles")
     prim, meta = load_stored(library_path, name)  # one read: the primitive and its robot
     starts, goals, durs = sweep_points(prim, goals_path, goal_grid, starts_path, durations)
-    joints = _in_joints(robot_args, prim, avoid, library_path, name)
+    joints = _in_joints(robot_args, prim, avoid, library_path, name, meta)
     arm = None if joints is not None else robot_args.arm(library_path, name, prim.names, meta=meta)
     limits = limit_args.limits(prim)
     sweep = Sweep(
@@ -264,17 +264,17 @@ def generalize(
         raise LimitsExceeded(f"{broken} of {sweep.n_runs} runs break a limit{detail}")
 
 
-def _in_joints(robot_args, prim, avoid, library_path, name):
+def _in_joints(robot_args, prim, avoid, library_path, name, meta):
     """A Cartesian primitive with ``--robot``: its runs executed by the robot's joints
     (:class:`~dmpctl.robot.ik.InJoints`, from ``--start-joints`` or the start recorded
     with primitive ``name``, the links clear of the obstacles); else None."""
-    arm = robot_args.pose_arm(prim.names, library_path, name, prim.point_names)
+    arm = robot_args.pose_arm(prim.names, library_path, name, prim.point_names, meta)
     robot_args.check_start_used(arm is not None)
     if arm is None:
         return None
     from dmpctl.robot.ik import InJoints
 
-    return InJoints(arm, robot_args.start(arm, library_path, name), avoid)
+    return InJoints(arm, robot_args.start(arm, library_path, name, meta), avoid)
 
 
 def _run(run, prim, name, sweep, outputs, cluster, chunk_size, tally) -> int:

@@ -59,36 +59,41 @@ class RobotArgs:
                     )
             return None
         if self.ee_frame is not None:
-            try:
-                model.chain(self.ee_frame)
-            except DataError as e:  # an option's value: a usage error (exit 2)
-                raise UsageError(str(e).replace("frame", "--ee-frame", 1)) from None
+            _chain(model, self.ee_frame)
+        return self._arm_for(model, names, self.ee_frame)
+
+    def _arm_for(self, model, joints, frame: str | None):
+        """The arm of ``joints`` of ``model`` moving ``frame``, with ``--acc-limits``."""
         from dmpctl.robot.arm import arm_for, read_acceleration_limits
 
         acc = None
         if self.acc_limits is not None:
             acc = read_acceleration_limits(self.acc_limits, model.joint_names)
-        return arm_for(model, names, self.ee_frame, acc)
+        return arm_for(model, joints, frame, acc)
 
-    def pose_arm(self, names, library_path=None, name: str | None = None, point_names=None):
+    def pose_arm(
+        self, names, library_path=None, name: str | None = None, point_names=None, meta=None
+    ):
         """With ``--robot`` and dimensions ``names`` of a pose (a Cartesian primitive:
         x y z qw qx qy qz, its ``point_names`` x y z): the :class:`~dmpctl.robot.arm.Arm` of
         all the robot's joints that move ``--ee-frame``, which executes the pose; else None.
 
         The frame defaults to the link whose pose primitive ``name`` (in ``library_path``)
         was learned from (``learn --frame``), else the chain's tip; a pose learned for a
-        link the robot lacks, or in another frame than the robot's base, is refused."""
+        link the robot lacks, or in another frame than the robot's base, is refused.
+        ``meta``: the primitive's stored meta, when the command has read it already."""
         from dmpctl.io.common import POSE_NAMES
 
         if self.robot is None or tuple(names) != POSE_NAMES:
             return None  # not a pose: the dimensions must be joints (arm() says which are not)
         if point_names is not None and tuple(point_names) != POSE_NAMES[:3]:
             return None  # pose-named dimensions of another kind: no orientation to follow
-        from dmpctl.robot.arm import arm_for, read_acceleration_limits
+        from dmpctl.catalog import recorded_tool
         from dmpctl.robot.model import load_robot
 
         model = load_robot(self.robot)
-        tool, base = (None, None) if name is None else _recorded_tool(library_path, name)
+        meta = _stored_meta(library_path, name, meta)
+        tool, base = (None, None) if meta is None else recorded_tool(meta)
         if base is not None and base != model.base:
             raise UsageError(
                 f"{name}: its poses are in frame {base!r}, not in {model.name}'s base "
@@ -100,23 +105,17 @@ class RobotArgs:
                 "lacks: give --ee-frame LINK"
             )
         frame = self.ee_frame or tool or model.chain_tip(model.joint_names)
-        try:
-            chain = set(model.chain(frame))
-        except DataError as e:  # an option's value: a usage error (exit 2)
-            raise UsageError(str(e).replace("frame", "--ee-frame", 1)) from None
+        chain = set(_chain(model, frame))
         joints = [j for j, link in model.joint_links if link in chain]
-        acc = None
-        if self.acc_limits is not None:  # the joints' (--acc-limits), as for a joint primitive
-            acc = read_acceleration_limits(self.acc_limits, model.joint_names)
-        return arm_for(model, joints, frame, acc)
+        return self._arm_for(model, joints, frame)
 
-    def start(self, arm, library_path=None, name: str | None = None):
+    def start(self, arm, library_path=None, name: str | None = None, meta=None):
         """``--start-joints`` for ``arm`` (values in its joint order, or name=value
         pairs: the joints not named at the recorded start, else at their neutral value),
         else the start recorded with primitive ``name`` (:mod:`dmpctl.robot.start`), else
-        None: a start the IK finds."""
+        None: a start the IK finds. ``meta``: as for :meth:`pose_arm`."""
         if self.start_joints is None:
-            return _recorded_start(arm, library_path, name)
+            return _recorded_start(arm, library_path, name, meta)
         import numpy as np
 
         from dmpctl.robot.ik import neutral
@@ -125,7 +124,7 @@ class RobotArgs:
         q = neutral(arm)
         if parts and all("=" in p for p in parts):  # the others where they were recorded
             try:
-                recorded = _recorded_start(arm, library_path, name)
+                recorded = _recorded_start(arm, library_path, name, meta)
             except DataError:  # another robot's joints: the pairs still name this one's
                 recorded = None
             q = q if recorded is None else np.array(recorded, dtype=float)
@@ -264,23 +263,35 @@ def robot_trajectory_outputs(**inputs: str):
     return decorate
 
 
-def _recorded_start(arm, library_path, name: str | None):
-    """The start recorded with primitive ``name`` as ``arm``'s joints, or None."""
-    if name is None:
-        return None
-    from dmpctl.cli.options import open_library
-    from dmpctl.robot.start import start_joints, stored_start
-
-    stored = stored_start(open_library(library_path), name)
-    return None if stored is None else start_joints(arm, stored)
+def _chain(model, frame: str) -> list[str]:
+    """``model.chain(frame)``; a frame the robot lacks is an option's value: exit 2."""
+    try:
+        return model.chain(frame)
+    except DataError as e:
+        raise UsageError(str(e).replace("frame", "--ee-frame", 1)) from None
 
 
-def _recorded_tool(library_path, name: str) -> tuple[str | None, str | None]:
-    from dmpctl.catalog import recorded_tool
+def _stored_meta(library_path, name: str | None, meta):
+    """Primitive ``name``'s stored meta: ``meta`` if the command read it, else read here
+    (None without a name or an entry)."""
+    if meta is not None or name is None:
+        return meta
     from dmpctl.cli.options import open_library
 
     lib = open_library(library_path)
-    return recorded_tool(lib.get(name).meta) if lib.exists(name) else (None, None)
+    return lib.get(name).meta if lib.exists(name) else None
+
+
+def _recorded_start(arm, library_path, name: str | None, meta=None):
+    """The start recorded with primitive ``name`` as ``arm``'s joints, or None."""
+    meta = _stored_meta(library_path, name, meta)
+    if meta is None:
+        return None
+    from dmpctl.cli.options import open_library
+    from dmpctl.robot.start import recorded_start, start_joints
+
+    stored = recorded_start(meta, f"{open_library(library_path).path}: {name}")
+    return None if stored is None else start_joints(arm, stored)
 
 
 def raise_if_broken(name: str, summary: dict, what: str) -> None:

@@ -104,7 +104,7 @@ def rollout(
     limits = limit_args.limits(prim)
     avoid = obstacle_args.avoidance()
     request = request_from(prim, options=options, **kw)
-    pose_arm = robot_args.pose_arm(prim.names, library_path, name, prim.point_names)
+    pose_arm = robot_args.pose_arm(prim.names, library_path, name, prim.point_names, meta)
     robot_args.check_start_used(pose_arm is not None)
     arm = pose_arm or robot_args.arm(library_path, name, prim.names, ee_csv, meta)
     fit = limit_args.fit_limits
@@ -112,7 +112,7 @@ def rollout(
         done = roll(prim, request, limits=limits, fit_limits=fit, avoid=avoid, arm=arm, hold=hold)
     else:  # a pose executed by the robot's joints
         done = roll(prim, request, limits=limits, fit_limits=fit, hold=hold)
-        q0 = robot_args.start(pose_arm, library_path, name)
+        q0 = robot_args.start(pose_arm, library_path, name, meta)
         done = roll_in_joints(done, pose_arm, q0, avoid)
     if kind is None and not rrd and not as_json and ee_csv != "-":
         kind, output = "csv", "-"  # the one output on stdout, unless --ee-csv - is

@@ -156,8 +156,3 @@ def described(entry: Mapping) -> str:
     when = f"{t['sec']}.{t.get('nanosec', 0):09d} s" if ok and "sec" in t else "-"
     where = f"{entry.get('frame')} in {entry.get('base')}"
     return f"{joints} ({entry.get('topic')} at {when}; the pose of {where})"
-
-
-def stored_start(library, name: str) -> RecordedStart | None:
-    """The start recorded with primitive ``name`` of ``library`` (None: none)."""
-    return recorded_start(library.get(name).meta, f"{library.path}: {name}")
