@@ -67,26 +67,26 @@ def recorded_origin(meta: Mapping[str, Any]) -> tuple[str | None, int | None]:
     and the first that has a start; None for what no source records (a CSV file has
     neither, nor has a primitive stored before dmpctl recorded them).
     """
-    sources = (meta.get("provenance") or {}).get("sources") or []
-    frame = next((s["frame_id"] for s in sources if isinstance(s.get("frame_id"), str)), None)
-    start = next((s["start"] for s in sources if isinstance(s.get("start"), dict)), None)
+    start = _first_source(meta, "start", dict)
     try:
         ns = None if start is None else int(start["sec"]) * 10**9 + int(start["nanosec"])
     except (KeyError, TypeError, ValueError):
         ns = None  # written by another tool: no start rather than a wrong one
-    return frame or None, ns
+    return _first_source(meta, "frame_id"), ns
 
 
 def recorded_tool(meta: Mapping[str, Any]) -> tuple[str | None, str | None]:
     """``(frame, base)`` of a pose primitive: the link whose pose was demonstrated
     (``learn --frame``) and the frame the poses are expressed in (``--base``, else the
     messages' ``frame_id``); None for what no source records."""
+    base = _first_source(meta, "base") or _first_source(meta, "frame_id")
+    return _first_source(meta, "frame"), base
+
+
+def _first_source(meta: Mapping[str, Any], key: str, kind: type = str) -> Any:
+    """``key`` of the first provenance source that records it (a non-empty ``kind``)."""
     sources = (meta.get("provenance") or {}).get("sources") or []
-
-    def first(key: str) -> str | None:
-        return next((s[key] for s in sources if isinstance(s.get(key), str) and s[key]), None)
-
-    return first("frame"), first("base") or first("frame_id")
+    return next((s[key] for s in sources if isinstance(s.get(key), kind) and s[key]), None)
 
 
 def record_from_primitive(prim, *, meta: Mapping[str, Any]):
