@@ -346,11 +346,12 @@ def _show_runs(target: str, plot_path, layout: dict, as_json: bool) -> bool:
     """Describe ``target`` if it is a run output (Parquet, rollouts HDF5, ``.rrd``)."""
     from dmpctl.io.inspect_runs import inspect_runs, runs_format
 
-    if runs_format(target) is None:
+    fmt = runs_format(target)
+    if fmt is None:
         return False
     if plot_path or any(v is not None for v in layout.values()):
         raise UsageError(f"{target}: a run output takes no --plot, --columns or --time-*")
-    show_info(inspect_runs(target), as_json)
+    show_info(inspect_runs(target, fmt), as_json)
     return True
 
 

@@ -57,9 +57,10 @@ def _primitive(meta: dict) -> dict:
     return {k: meta[k] for k in ("primitive", "kind", "names") if k in meta}
 
 
-def inspect_runs(path: str) -> dict:
-    """A JSON-ready description of the run output at ``path`` (:func:`runs_format`)."""
-    fmt = runs_format(path)
+def inspect_runs(path: str, fmt: str | None = None) -> dict:
+    """A JSON-ready description of the run output at ``path`` (``fmt``: its
+    :func:`runs_format`, when the caller has it)."""
+    fmt = fmt or runs_format(path)
     if fmt is None:
         raise DataError(f"{path}: not a run output of dmpctl")
     return {"path": path, "format": fmt, **_READERS[fmt](path)}
